@@ -1,0 +1,46 @@
+"""Rank-revealing pseudo-inverses with explicit relative tolerances.
+
+PAPER.md's traps: coplanar feet give J_lr rank 2n - 3 (not 3n - 6), and J_xr (I - J_lr^+ J_lr)
+is rank-deficient by construction. A singular value counts only when s_i > rtol * s_max; the
+pseudo-inverse inverts just those and the rest of the right singular vectors form an
+orthonormal basis of the (numerical) null space.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class RankPinv:
+    """A^+ and an orthonormal null-space basis N of A (A N = 0 up to the tolerance)."""
+
+    pinv: np.ndarray      # (cols, rows)
+    null: np.ndarray      # (cols, cols - rank)
+    rank: int
+    singular_values: np.ndarray
+
+
+def rank_pinv(A: np.ndarray, rtol: float) -> RankPinv:
+    """Pseudo-inverse of A keeping singular values s > rtol * max(s), with the null basis."""
+    U, s, Vt = np.linalg.svd(A, full_matrices=True)
+    rank = int(np.count_nonzero(s > rtol * s[0])) if s.size and s[0] > 0 else 0
+    pinv = (Vt[:rank].T / s[:rank]) @ U[:, :rank].T
+    return RankPinv(pinv, Vt[rank:].T, rank, s)
+
+
+def damped_leg_inverse(B: np.ndarray, singular_rtol: float) -> tuple[np.ndarray, bool]:
+    """Inverse of one leg's Jacobian block B (3 x k, k >= 3), damped near a singularity.
+
+    Returns (B^#, damped). Where s_min / s_max >= singular_rtol this is the pseudo-inverse
+    B^+ (the inverse for a square leg); below, the damped least-squares inverse
+    B^T (B B^T + lambda^2 I)^-1 with lambda = singular_rtol * s_max, which bounds the joint
+    rates at |r-dot| / (2 lambda) instead of letting them blow up.
+    """
+    U, s, Vt = np.linalg.svd(B, full_matrices=False)
+    if s[-1] >= singular_rtol * s[0]:
+        return (Vt.T / s) @ U.T, False
+    lam = singular_rtol * s[0]
+    return (Vt.T * (s / (s * s + lam * lam))) @ U.T, True

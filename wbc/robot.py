@@ -1,0 +1,275 @@
+"""Robots: a Pinocchio model with its feet, its camera rig and its neutral stance.
+
+A robot is described by a *rig file* (TOML, in robots/ or the user's own): which URDF (or which
+example-robot-data robot), which frames are the feet, where the cameras sit on the base and
+their intrinsics, and the neutral joint configuration. ``load_robot(name)`` accepts a shipped
+rig's name (``titan8``, ``solo12``, ``go1``, ``anymal``), the path of a rig file, or the path of
+a URDF with ``rig=`` (or a rig file of the same stem beside it).
+
+The base is a Pinocchio free flyer: q = [p (m), quaternion (x, y, z, w), joint angles (rad)],
+v = [linear (m/s), angular (rad/s) velocity of the base in the base frame, joint rates (rad/s)].
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from .camera import Intrinsics
+from .config import Table, read_toml
+from .errors import InputError, ModelError
+from .resources import shipped_dir
+
+RIG_KEYS = {"name", "description", "urdf", "example_robot_data", "feet", "neutral", "intrinsics", "cameras"}
+NEUTRAL_KEYS = {"reference", "joints"}
+INTRINSICS_KEYS = {"width", "height", "fx", "fy", "cx", "cy"}
+CAMERA_KEYS = {"name", "position", "optical_axis", "image_down", "intrinsics"}
+
+
+@dataclass(frozen=True)
+class CameraMount:
+    """A camera fixed on the base: pose ^bM_c and intrinsics.
+
+    `rotation` (3 x 3) has the camera axes (x right, y down, z optical axis) as columns,
+    expressed in the base frame; `position` (m) is the optical centre in the base frame.
+    """
+
+    name: str
+    rotation: np.ndarray
+    position: np.ndarray
+    intrinsics: Intrinsics
+
+    @property
+    def placement(self) -> pin.SE3:
+        return pin.SE3(self.rotation, self.position)
+
+
+@dataclass
+class Robot:
+    """A legged robot as wbc sees it.
+
+    Attributes:
+        name: the rig's name.
+        model: Pinocchio model with a free-flyer root.
+        visual_model: Pinocchio visual geometry (for the browser view), or None.
+        foot_frames: names of the foot frames, one per leg, in the order of r = [r_1 .. r_n].
+        foot_ids: Pinocchio frame ids of the feet.
+        leg_joints: for each foot, the indices into the joint-velocity vector u (0 .. nj-1) of
+            the joints that move it (its leg); legs share no joint.
+        cameras: the camera rig.
+        q_neutral: neutral configuration, base level, mean foot height 0 (on the ground z = 0).
+        source: the file the model came from (URDF path or example-robot-data name).
+    """
+
+    name: str
+    model: pin.Model
+    visual_model: pin.GeometryModel | None
+    foot_frames: tuple[str, ...]
+    foot_ids: tuple[int, ...]
+    leg_joints: tuple[np.ndarray, ...]
+    cameras: tuple[CameraMount, ...]
+    q_neutral: np.ndarray
+    source: str
+
+    @property
+    def n_feet(self) -> int:
+        return len(self.foot_frames)
+
+    @property
+    def n_joints(self) -> int:
+        """Number of actuated joint velocities nj = nv - 6."""
+        return self.model.nv - 6
+
+    @property
+    def velocity_limit(self) -> np.ndarray:
+        """Joint velocity limits (rad/s) from the model, shape (nj,)."""
+        return np.asarray(self.model.velocityLimit[6:], dtype=float)
+
+    @property
+    def joint_lower(self) -> np.ndarray:
+        return np.asarray(self.model.lowerPositionLimit[7:], dtype=float)
+
+    @property
+    def joint_upper(self) -> np.ndarray:
+        return np.asarray(self.model.upperPositionLimit[7:], dtype=float)
+
+
+def shipped_robots() -> list[str]:
+    """Names of the rig files shipped in robots/."""
+    return sorted(p.stem for p in shipped_dir("robots").glob("*.toml"))
+
+
+def load_robot(name: str = "titan8", rig: str | Path | None = None) -> Robot:
+    """Load a robot by shipped name, rig-file path, or URDF path (with `rig` or a same-stem rig).
+
+    Raises :class:`InputError` / :class:`ModelError` with a one-line message on bad input.
+    """
+    if rig is not None:
+        return _from_rig(Path(rig), urdf_override=Path(name) if str(name).endswith(".urdf") else None)
+    path = Path(name)
+    if path.suffix == ".toml":
+        return _from_rig(path)
+    if path.suffix == ".urdf":
+        beside = path.with_suffix(".toml")
+        if not beside.is_file():
+            raise InputError(f"robot '{name}': a URDF needs a rig file (feet, cameras); expected {beside} "
+                             "or --rig FILE")
+        return _from_rig(beside, urdf_override=path)
+    shipped = shipped_dir("robots") / f"{name}.toml"
+    if not shipped.is_file():
+        raise InputError(f"unknown robot '{name}': expected one of {shipped_robots()}, "
+                         "a rig file (.toml) or a URDF (.urdf)")
+    return _from_rig(shipped)
+
+
+def _from_rig(rig_path: Path, urdf_override: Path | None = None) -> Robot:
+    cfg = Table(read_toml(rig_path), str(rig_path), RIG_KEYS)
+    name = cfg.string("name", default=rig_path.stem)
+    model, visual, references, source = _load_model(cfg, rig_path, urdf_override)
+
+    feet = cfg.strings("feet", required=True)
+    if len(feet) < 3:
+        raise ModelError(f"{rig_path}: feet = {feet}: expected at least 3 foot frames")
+    foot_ids = []
+    for f in feet:
+        if not model.existFrame(f):
+            raise ModelError(f"{rig_path}: foot frame '{f}' is not in the model {source}")
+        foot_ids.append(model.getFrameId(f))
+    legs = _leg_joints(model, foot_ids, feet, rig_path)
+
+    default_k = _intrinsics(cfg.table("intrinsics", INTRINSICS_KEYS), Intrinsics())
+    cams = []
+    for cam in cfg.tables("cameras", CAMERA_KEYS):
+        cams.append(CameraMount(
+            name=cam.string("name", required=True),
+            rotation=_camera_rotation(cam),
+            position=cam.vector("position", 3, required=True),
+            intrinsics=_intrinsics(cam.table("intrinsics", INTRINSICS_KEYS), default_k),
+        ))
+    if not cams:
+        raise ModelError(f"{rig_path}: no [[cameras]]: expected at least one camera")
+    names = [c.name for c in cams]
+    if len(set(names)) != len(names):
+        raise InputError(f"{rig_path}: camera names {names} are not unique")
+
+    q = _neutral(cfg.table("neutral", NEUTRAL_KEYS), model, references, rig_path)
+    q = _standing(model, q, foot_ids)
+    return Robot(name, model, visual, tuple(feet), tuple(foot_ids), legs, tuple(cams), q, source)
+
+
+def _load_model(cfg: Table, rig_path: Path, urdf_override: Path | None):
+    erd_name = cfg.string("example_robot_data")
+    urdf = cfg.string("urdf")
+    if urdf_override is not None:
+        erd_name, urdf = None, str(urdf_override)
+    elif (erd_name is None) == (urdf is None):
+        raise InputError(f"{rig_path}: expected exactly one of 'urdf' or 'example_robot_data'")
+    if erd_name is not None:
+        import example_robot_data as erd
+
+        try:
+            with contextlib.redirect_stdout(io.StringIO()):
+                wrapper = erd.load(erd_name)
+        except ValueError:
+            raise InputError(f"{rig_path}: example_robot_data = '{erd_name}' is not a robot that "
+                             "example-robot-data knows") from None
+        model = wrapper.model
+        if model.joints[1].shortname() != "JointModelFreeFlyer":
+            raise ModelError(f"{rig_path}: example-robot-data robot '{erd_name}' has no free-flyer base")
+        refs = {e.key(): np.array(e.data()) for e in model.referenceConfigurations}
+        return model, wrapper.visual_model, refs, f"example-robot-data:{erd_name}"
+    path = Path(urdf) if urdf_override is not None else (rig_path.parent / urdf)
+    if not path.is_file():
+        raise InputError(f"{rig_path}: urdf = '{urdf}': no such file {path}")
+    try:
+        model = pin.buildModelFromUrdf(str(path), pin.JointModelFreeFlyer())
+        visual = pin.buildGeomFromUrdf(model, str(path), pin.GeometryType.VISUAL, None, [str(path.parent)])
+    except (RuntimeError, ValueError) as exc:
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else exc.__class__.__name__
+        raise ModelError(f"{path}: not a URDF Pinocchio can read ({first})") from None
+    return model, visual, {}, str(path)
+
+
+def _leg_joints(model: pin.Model, foot_ids: list[int], feet: list[str], rig_path: Path):
+    """Joint-velocity indices (into u) of the chain base -> foot, per foot; checks disjointness."""
+    legs, owner = [], {}
+    for fid, fname in zip(foot_ids, feet):
+        chain = [j for j in model.supports[model.frames[fid].parentJoint] if j > 1]
+        idx = []
+        for j in chain:
+            if j in owner:
+                raise ModelError(f"{rig_path}: feet '{owner[j]}' and '{fname}' share joint "
+                                 f"'{model.names[j]}': expected one independent leg per foot")
+            owner[j] = fname
+            jm = model.joints[j]
+            idx.extend(range(jm.idx_v - 6, jm.idx_v - 6 + jm.nv))
+        if len(idx) < 3:
+            raise ModelError(f"{rig_path}: foot '{fname}' is moved by {len(idx)} joint velocities, "
+                             "expected a leg of at least 3 DOF")
+        legs.append(np.array(idx, dtype=int))
+    return tuple(legs)
+
+
+def _intrinsics(t: Table, default: Intrinsics) -> Intrinsics:
+    return Intrinsics(
+        width=t.integer("width", default.width, minimum=1),
+        height=t.integer("height", default.height, minimum=1),
+        fx=t.number("fx", default.fx, positive=True),
+        fy=t.number("fy", default.fy, positive=True),
+        cx=t.number("cx", default.cx if "width" not in t else None),
+        cy=t.number("cy", default.cy if "height" not in t else None),
+    )
+
+
+def _camera_rotation(cam: Table) -> np.ndarray:
+    """Camera axes in the base frame from the optical axis (z) and the image's down direction (y)."""
+    z = cam.vector("optical_axis", 3, default=[1.0, 0.0, 0.0])
+    down = cam.vector("image_down", 3, default=[0.0, 0.0, -1.0])
+    nz = np.linalg.norm(z)
+    if nz < 1e-9:
+        raise InputError(f"{cam.where}.optical_axis = {z.tolist()}: expected a non-zero vector")
+    z = z / nz
+    y = down - z * (down @ z)
+    ny = np.linalg.norm(y)
+    if ny < 1e-6:
+        raise InputError(f"{cam.where}.image_down = {down.tolist()}: expected a direction not parallel "
+                         "to the optical axis")
+    y = y / ny
+    return np.column_stack((np.cross(y, z), y, z))
+
+
+def _neutral(t: Table, model: pin.Model, refs: dict, rig_path: Path) -> np.ndarray:
+    q = pin.neutral(model)
+    ref = t.string("reference")
+    joints = t.vector("joints")
+    if ref is not None:
+        if ref not in refs:
+            raise InputError(f"{rig_path}: neutral.reference = '{ref}': expected one of {sorted(refs)}")
+        q = refs[ref].copy()
+    if joints is not None:
+        if joints.size != model.nq - 7:
+            raise InputError(f"{rig_path}: neutral.joints has {joints.size} values, expected {model.nq - 7}")
+        q[7:] = joints
+    q[:7] = [0, 0, 0, 0, 0, 0, 1]
+    lo, hi = model.lowerPositionLimit[7:], model.upperPositionLimit[7:]
+    bad = np.flatnonzero((q[7:] < lo) | (q[7:] > hi))
+    if bad.size:
+        j = int(bad[0])
+        raise InputError(f"{rig_path}: neutral joint {j} = {q[7 + j]:.4g} rad is outside the model's "
+                         f"limits [{lo[j]:.4g}, {hi[j]:.4g}]")
+    return q
+
+
+def _standing(model: pin.Model, q: np.ndarray, foot_ids: list[int]) -> np.ndarray:
+    """Lift the level base so that the feet's mean height is 0 (they stand on the ground)."""
+    data = model.createData()
+    pin.framesForwardKinematics(model, data, q)
+    z = np.mean([data.oMf[f].translation[2] for f in foot_ids])
+    q = q.copy()
+    q[2] -= z
+    return q

@@ -1,0 +1,145 @@
+"""Scenarios: every number of an experiment (timing, gains, tolerances, target, motion), from TOML.
+
+The schema (all lengths in m, times in s, gains in 1/s; see tasks/sway_horizontal.toml):
+
+    name, description, robot          strings; robot = the default robot of the scenario
+    [timing]   dt, duration, latency_frames
+    [gains]    stance (K_l), vision (K_x)
+    [numerics] stance_rank_rtol, vision_rank_rtol, leg_singular_rtol
+    [target]   distance (plate centre ahead of the cameras), points = [[right, up], ...] on the plate
+    [motion]   direction (ground frame), amplitude, segment, pattern = [+-1 ...]
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+
+from .config import Table, read_toml
+from .errors import InputError
+from .resources import shipped_dir
+
+TOP_KEYS = {"name", "description", "robot", "timing", "gains", "numerics", "target", "motion"}
+TIMING_KEYS = {"dt", "duration", "latency_frames"}
+GAIN_KEYS = {"stance", "vision"}
+NUMERIC_KEYS = {"stance_rank_rtol", "vision_rank_rtol", "leg_singular_rtol"}
+TARGET_KEYS = {"distance", "points"}
+MOTION_KEYS = {"direction", "amplitude", "segment", "pattern"}
+
+DEFAULT_SCENARIO = "sway_horizontal"
+
+
+@dataclass(frozen=True)
+class SwayMotion:
+    """Target translation along `direction`: segments of out-and-back raised-cosine moves.
+
+    Segment k (duration `segment`, s) moves the target by pattern[k] * amplitude (m) and back:
+    d(tau) = pattern[k] * amplitude * (1 - cos(2 pi tau / segment)) / 2, smooth (zero velocity at
+    both ends). After the last segment the target rests where it started.
+    """
+
+    direction: np.ndarray
+    amplitude: float
+    segment: float
+    pattern: tuple[float, ...]
+
+    @property
+    def duration(self) -> float:
+        return self.segment * len(self.pattern)
+
+    def offset(self, t: float) -> np.ndarray:
+        """Displacement of the target from its start at time t (s), ground frame, m."""
+        k = int(np.floor(t / self.segment))
+        if t < 0 or k >= len(self.pattern):
+            return np.zeros(3)
+        tau = t - k * self.segment
+        s = 0.5 * (1.0 - np.cos(2.0 * np.pi * tau / self.segment))
+        return self.pattern[k] * self.amplitude * s * self.direction
+
+
+@dataclass(frozen=True)
+class Scenario:
+    name: str
+    description: str
+    robot: str
+    dt: float
+    duration: float
+    latency_frames: int
+    K_l: float
+    K_x: float
+    stance_rank_rtol: float
+    vision_rank_rtol: float
+    leg_singular_rtol: float
+    target_distance: float
+    target_points: np.ndarray   # (p, 2): (right, up) on the plate, m
+    motion: SwayMotion
+    source: str
+
+    @property
+    def steps(self) -> int:
+        """Number of control periods: the run logs steps + 1 samples, t = 0 .. steps * dt."""
+        return int(np.ceil(self.duration / self.dt - 1e-9))
+
+    def with_duration(self, duration: float) -> "Scenario":
+        if not np.isfinite(duration) or duration <= 0:
+            raise InputError(f"--duration {duration!r}: expected a positive number of seconds")
+        return replace(self, duration=float(duration))
+
+
+def shipped_scenarios() -> list[str]:
+    return sorted(p.stem for p in shipped_dir("tasks").glob("*.toml"))
+
+
+def scenario_path(name_or_path: str | Path | None) -> Path:
+    """A shipped scenario by name (tasks/NAME.toml), or a user's file."""
+    if name_or_path is None:
+        name_or_path = DEFAULT_SCENARIO
+    path = Path(name_or_path)
+    if path.suffix == ".toml" or path.exists():
+        return path
+    shipped = shipped_dir("tasks") / f"{name_or_path}.toml"
+    if not shipped.is_file():
+        raise InputError(f"unknown scenario '{name_or_path}': expected one of {shipped_scenarios()} "
+                         "or a .toml file")
+    return shipped
+
+
+def load_scenario(name_or_path: str | Path | None = None) -> Scenario:
+    """Read and validate a scenario; every error is a one-line InputError naming the key."""
+    path = scenario_path(name_or_path)
+    cfg = Table(read_toml(path), str(path), TOP_KEYS)
+    timing = cfg.table("timing", TIMING_KEYS)
+    gains = cfg.table("gains", GAIN_KEYS, required=True)
+    num = cfg.table("numerics", NUMERIC_KEYS)
+    target = cfg.table("target", TARGET_KEYS, required=True)
+    motion = cfg.table("motion", MOTION_KEYS, required=True)
+
+    direction = motion.vector("direction", 3, default=[0.0, 1.0, 0.0])
+    if np.linalg.norm(direction) < 1e-12:
+        raise InputError(f"{motion.where}.direction = {direction.tolist()}: expected a non-zero vector")
+    pattern = motion.vector("pattern", default=[1.0, -1.0, 1.0, -1.0])
+    if pattern.size == 0:
+        raise InputError(f"{motion.where}.pattern = []: expected at least one segment")
+    sway = SwayMotion(direction / np.linalg.norm(direction),
+                      motion.number("amplitude", required=True, nonnegative=True),
+                      motion.number("segment", required=True, positive=True),
+                      tuple(float(v) for v in pattern))
+    return Scenario(
+        name=cfg.string("name", default=path.stem),
+        description=cfg.string("description", default=""),
+        robot=cfg.string("robot", default="titan8"),
+        dt=timing.number("dt", 0.033, positive=True),
+        duration=timing.number("duration", sway.duration, positive=True),
+        latency_frames=timing.integer("latency_frames", 1, minimum=0),
+        K_l=gains.number("stance", required=True, positive=True),
+        K_x=gains.number("vision", required=True, positive=True),
+        stance_rank_rtol=num.number("stance_rank_rtol", 1e-3, positive=True),
+        vision_rank_rtol=num.number("vision_rank_rtol", 1e-6, positive=True),
+        leg_singular_rtol=num.number("leg_singular_rtol", 0.02, positive=True),
+        target_distance=target.number("distance", required=True, positive=True),
+        target_points=target.matrix("points", 2, required=True),
+        motion=sway,
+        source=str(path),
+    )

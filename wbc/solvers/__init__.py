@@ -1,0 +1,5 @@
+"""Solvers of the prioritised stance + vision law."""
+
+from .closed_form import ClosedFormLaw, LawSolution
+
+__all__ = ["ClosedFormLaw", "LawSolution"]

@@ -1,0 +1,73 @@
+"""The closed-form hybrid law of eq. 14 (Hosoda, Kamado & Asada 1999), rank-robust.
+
+    u = J_rtheta^-1 [ J_lr^+ K_l (l_d - l)
+          + P { J_xr P }^+ { K_x (x_d - x) - J_xr J_lr^+ K_l (l_d - l) } ],  P = I - J_lr^+ J_lr
+
+Task 1 (stance) fixes r-dot along the row space of J_lr; task 2 (vision) takes what it can of
+the rest. Written with an orthonormal null-space basis N of J_lr (P = N N^T, and
+P (J_xr P)^+ = N (J_xr N)^+ exactly), both pseudo-inverses with explicit relative rank
+tolerances (see wbc.linalg), so that neither the coplanar-feet rank drop of J_lr nor the rank
+deficiency of J_xr P can make a near-zero singular value explode. J_rtheta^-1 is applied leg
+by leg (it is block diagonal), damped near a leg singularity (wbc.linalg.damped_leg_inverse).
+
+Units: K_l, K_x in 1/s; l in m; x in px; r-dot in m/s; u in rad/s.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..kinematics import Snapshot
+from ..linalg import damped_leg_inverse, rank_pinv
+from ..robot import Robot
+
+
+@dataclass
+class LawSolution:
+    """One step's command and what the law saw on the way."""
+
+    u: np.ndarray              # (nj,) joint rates, rad/s
+    rdot: np.ndarray           # (3n,) foot velocities in the base frame, m/s
+    stance_rank: int           # numerical rank of J_lr
+    vision_rank: int           # numerical rank of J_xr N
+    damped_legs: tuple[int, ...]  # legs whose inverse was damped (near a singularity)
+
+
+@dataclass
+class ClosedFormLaw:
+    """Eq. 14 for one robot, with gains and the rank tolerances (see module doc)."""
+
+    robot: Robot
+    K_l: float = 5.0
+    K_x: float = 10.0
+    stance_rtol: float = 1e-3
+    vision_rtol: float = 1e-6
+    leg_singular_rtol: float = 0.02
+
+    def foot_velocities(self, kin: Snapshot, x: np.ndarray, x_d: np.ndarray, l_d: np.ndarray):
+        """r-dot of eq. 14 (the bracket), with the ranks of J_lr and J_xr N."""
+        stance = rank_pinv(kin.J_lr, self.stance_rtol)
+        rdot_stance = stance.pinv @ (self.K_l * (l_d - kin.l))
+        N = stance.null
+        vision = rank_pinv(kin.J_xr @ N, self.vision_rtol)
+        rdot = rdot_stance + N @ (vision.pinv @ (self.K_x * (x_d - x) - kin.J_xr @ rdot_stance))
+        return rdot, stance.rank, vision.rank
+
+    def joint_rates(self, kin: Snapshot, rdot: np.ndarray) -> tuple[np.ndarray, tuple[int, ...]]:
+        """u = J_rtheta^-1 r-dot, leg by leg; returns u and the legs that were damped."""
+        u = np.zeros(self.robot.n_joints)
+        damped = []
+        for i, cols in enumerate(self.robot.leg_joints):
+            inv, was_damped = damped_leg_inverse(kin.J_rtheta[3 * i:3 * i + 3, cols], self.leg_singular_rtol)
+            u[cols] = inv @ rdot[3 * i:3 * i + 3]
+            if was_damped:
+                damped.append(i)
+        return u, tuple(damped)
+
+    def solve(self, kin: Snapshot, x: np.ndarray, x_d: np.ndarray, l_d: np.ndarray) -> LawSolution:
+        """u for the measured features x (px), desired x_d (px) and desired distances l_d (m)."""
+        rdot, rank_l, rank_x = self.foot_velocities(kin, x, x_d, l_d)
+        u, damped = self.joint_rates(kin, rdot)
+        return LawSolution(u, rdot, rank_l, rank_x, damped)
