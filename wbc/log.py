@@ -1,0 +1,97 @@
+"""The run log (run.npz), the run summary (summary.json), written atomically.
+
+run.npz holds what is needed to replay and check a run without the code; it loads with
+``np.load(path, allow_pickle=False)`` (strings are stored as fixed-width unicode arrays).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from . import __version__
+from .sim import RunResult
+
+
+def atomic_write(path: Path, write) -> None:
+    """Call write(file) on a temporary file beside `path`, then rename it onto `path`."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            write(fh)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def log_arrays(res: RunResult) -> dict[str, np.ndarray]:
+    """The arrays of run.npz (keys documented in the README, "What `wbc sway` writes")."""
+    robot, sc = res.robot, res.scenario
+    cams = robot.cameras
+    return dict(
+        t=res.t, q=res.q, u=res.u,
+        x=res.x_used, x_image=res.x_image, x_still=res.x_still, x_d=res.x_d,
+        targets=res.targets, l=res.l, l_d=res.l_d, slip=res.slip, footholds=res.footholds,
+        stance_rank=res.stance_rank, vision_rank=res.vision_rank, damped=res.damped,
+        step_seconds=res.step_seconds,
+        camera_names=np.array([c.name for c in cams]),
+        camera_in_base=np.array([c.placement.homogeneous for c in cams]),
+        intrinsics=np.array([[c.intrinsics.width, c.intrinsics.height, c.intrinsics.fx, c.intrinsics.fy,
+                              c.intrinsics.cx, c.intrinsics.cy] for c in cams]),
+        intrinsics_columns=np.array(["width", "height", "fx", "fy", "cx", "cy"]),
+        foot_frames=np.array(robot.foot_frames),
+        gains=np.array([sc.K_l, sc.K_x]), gains_columns=np.array(["K_l", "K_x"]),
+        latency_frames=np.array(sc.latency_frames), dt=np.array(sc.dt),
+        robot=np.array(robot.name), robot_source=np.array(robot.source), scenario=np.array(sc.source),
+        wbc_version=np.array(__version__), pin_version=np.array(pin.__version__),
+    )
+
+
+def summarize(res: RunResult) -> dict:
+    """The figures `wbc sway` prints: error of point 1 in the first (left) camera, stance, slip, u."""
+    e = np.linalg.norm(res.x_image[:, :2] - res.x_d[:2], axis=1)
+    e_still = np.linalg.norm(res.x_still[:, :2] - res.x_d[:2], axis=1)
+    limit = res.robot.velocity_limit
+    finite = all(np.all(np.isfinite(a)) for a in (res.q, res.u, res.x_image, res.l, res.slip))
+    peak_still = float(e_still.max())
+    return {
+        "robot": res.robot.name,
+        "scenario": res.scenario.name,
+        "steps": int(res.t.size - 1),
+        "dt_s": res.scenario.dt,
+        "duration_s": float(res.t[-1]),
+        "latency_frames": res.scenario.latency_frames,
+        "error_peak_px": float(e.max()),
+        "error_rms_px": float(np.sqrt(np.mean(e ** 2))),
+        "still_error_peak_px": peak_still,
+        "still_error_rms_px": float(np.sqrt(np.mean(e_still ** 2))),
+        "peak_ratio": float(e.max() / peak_still) if peak_still > 0 else None,
+        "stance_error_max_m": float(np.abs(res.l - res.l_d).max()),
+        "foot_slip_max_m": float(np.linalg.norm(res.slip, axis=2).max()),
+        "u_max_rad_s": float(np.abs(res.u).max()),
+        "u_over_limit_max": float((np.abs(res.u) / limit).max()),
+        "damped_steps": int(res.damped.any(axis=1).sum()),
+        "all_finite": bool(finite),
+        "step_us_median": float(np.median(res.step_seconds) * 1e6),
+        "wbc_version": __version__,
+        "pin_version": pin.__version__,
+    }
+
+
+def write_run(res: RunResult, summary: dict, out: Path) -> dict[str, Path]:
+    """Write run.npz and summary.json into `out`; returns their paths."""
+    paths = {"run": out / "run.npz", "summary": out / "summary.json"}
+    arrays = log_arrays(res)
+    atomic_write(paths["run"], lambda fh: np.savez_compressed(fh, **arrays))
+    text = json.dumps(summary, indent=2) + "\n"
+    atomic_write(paths["summary"], lambda fh: fh.write(text.encode()))
+    return paths
