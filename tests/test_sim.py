@@ -8,6 +8,7 @@ import pytest
 
 from conftest import random_state, robot
 from wbc.kinematics import Kinematics, base_pose
+from wbc.linalg import rank_pinv
 from wbc.scenario import load_scenario
 from wbc.sim import ClosedChain, kabsch, run
 
@@ -72,7 +73,9 @@ def test_a_thousand_steps_from_flat_ground_without_a_jump_in_u():
     res = run(robot("titan8"), sc)
     assert res.t.size >= 1000
     assert np.all(np.isfinite(res.u))
-    assert set(res.stance_rank.tolist()) == {5}  # the feet stay coplanar: rank 2n - 3 throughout
+    kin = Kinematics(robot("titan8"))
+    ranks = {rank_pinv(kin.distances(kin.foot_positions_base(q))[1], 1e-3).rank for q in res.q[::10]}
+    assert ranks == {5}  # the feet stay coplanar: J_lr of rank 2n - 3 throughout
     du = np.abs(np.diff(res.u, axis=0)).max()
     assert du < 0.1 * np.abs(res.u).max()
     assert np.abs(res.u).max() < robot("titan8").velocity_limit.min()

@@ -1,7 +1,9 @@
 """The `wbc` command line.
 
-    wbc sway [--robot NAME|URDF|RIG] [--rig FILE] [--scenario NAME|FILE] [--out DIR]
-             [--duration S] [--json] [--debug]
+    wbc sway    [--robot NAME|URDF|RIG] [--rig FILE] [--scenario NAME|FILE] [--out DIR]
+                [--duration S] [--solver analytic|hqp] [--json] [--debug]
+    wbc compare [same robot/scenario/out/duration flags] [--json] [--debug]
+    wbc stack   [--scenario NAME|FILE] [--robot NAME]     print the scenario's task stack
 
 Exit status: 0 on success, 2 for usage and input errors, 1 for failures at run time. Errors
 are one line on stderr (`wbc: error: ...`); --debug shows the traceback instead.
@@ -25,28 +27,41 @@ def _parser() -> argparse.ArgumentParser:
     sway = sub.add_parser("sway", help="run the paper's swaying experiment (closed-form law, eq. 14)",
                           description="Run a swaying scenario; print a summary; write fig4.png, run.npz "
                                       "and summary.json.")
-    sway.add_argument("--robot", help="shipped robot name, rig file (.toml) or URDF (default: the scenario's)")
-    sway.add_argument("--rig", help="rig file (TOML: feet, cameras, intrinsics) for a URDF given with --robot")
-    sway.add_argument("--scenario", help="shipped scenario name or TOML file (default: sway_horizontal)")
-    sway.add_argument("--out", default="out", help="output folder (default: out)")
-    sway.add_argument("--duration", type=float, help="run length in s (default: the scenario's)")
-    sway.add_argument("--json", action="store_true", help="print the summary as JSON on stdout, nothing else")
-    sway.add_argument("--debug", action="store_true", help="show tracebacks")
+    comp = sub.add_parser("compare", help="closed form against the hierarchical QP, step by step",
+                          description="Run a scenario with both solvers in lockstep and free; print the "
+                                      "differences; write compare.json.")
+    show = sub.add_parser("stack", help="print a scenario's task stack with its row counts")
+    for p in (sway, comp, show):
+        p.add_argument("--robot", help="shipped robot name, rig file (.toml) or URDF (default: the scenario's)")
+        p.add_argument("--rig", help="rig file (TOML: feet, cameras, intrinsics) for a URDF given with --robot")
+        p.add_argument("--scenario", help="shipped scenario name or TOML file (default: sway_horizontal)")
+        p.add_argument("--debug", action="store_true", help="show tracebacks")
+    for p in (sway, comp):
+        p.add_argument("--out", default="out", help="output folder (default: out)")
+        p.add_argument("--duration", type=float, help="run length in s (default: the scenario's)")
+        p.add_argument("--json", action="store_true", help="print the result as JSON on stdout, nothing else")
+    sway.add_argument("--solver", default="analytic", choices=["analytic", "hqp"],
+                      help="analytic: eq. 14 (default); hqp: the strict hierarchical QP")
     return ap
+
+
+def _load(args):
+    from .robot import load_robot
+    from .scenario import load_scenario
+
+    scenario = load_scenario(args.scenario)
+    if getattr(args, "duration", None) is not None:
+        scenario = scenario.with_duration(args.duration)
+    return load_robot(args.robot or scenario.robot, rig=args.rig), scenario
 
 
 def _sway(args) -> int:
     from .log import summarize, write_run
     from .plots import fig4
-    from .robot import load_robot
-    from .scenario import load_scenario
     from .sim import run
 
-    scenario = load_scenario(args.scenario)
-    if args.duration is not None:
-        scenario = scenario.with_duration(args.duration)
-    robot = load_robot(args.robot or scenario.robot, rig=args.rig)
-    result = run(robot, scenario)
+    robot, scenario = _load(args)
+    result = run(robot, scenario, args.solver)
     summary = summarize(result)
     out = Path(args.out)
     paths = write_run(result, summary, out)
@@ -59,11 +74,57 @@ def _sway(args) -> int:
     return 0
 
 
+def _compare(args) -> int:
+    from .compare import compare
+    from .log import atomic_write
+
+    robot, scenario = _load(args)
+    result = compare(robot, scenario)
+    text = json.dumps(result, indent=2)
+    path = Path(args.out) / "compare.json"
+    atomic_write(path, lambda fh: fh.write((text + "\n").encode()))
+    if args.json:
+        print(text)
+        return 0
+    from rich.console import Console
+    from rich.table import Table
+
+    table = Table(title=f"wbc compare: {result['robot']}, {result['scenario']} ({result['steps']} steps)")
+    table.add_column("figure")
+    table.add_column("value", justify="right")
+    fixed = result["fixed_vs_distance_u_diff_max_rad_s"]
+    rows = [("lockstep max |u_analytic - u_hqp|", f"{result['lockstep_u_diff_max_rad_s']:.3g} rad/s"),
+            ("lockstep max |u_distances - u_fixed_feet| (HQP)", "n/a" if fixed is None else f"{fixed:.3g} rad/s")]
+    rows += [(f"max residual, {lv['level']}", f"analytic {lv['analytic_residual_max']:.3g} / "
+                                              f"hqp {lv['hqp_residual_max']:.3g}") for lv in result["levels"]]
+    rows += [("free runs: max joint-angle difference", f"{result['trajectory_joint_diff_max_rad']:.3g} rad"),
+             ("free runs: max base-position difference", f"{result['trajectory_base_diff_max_m']:.3g} m"),
+             ("free runs: max feature difference", f"{result['trajectory_feature_diff_max_px']:.3g} px"),
+             ("peak |x - x_d| point 1, analytic / hqp",
+              f"{result['analytic']['error_peak_px']:.3f} / {result['hqp']['error_peak_px']:.3f} px"),
+             ("median step, analytic / hqp",
+              f"{result['analytic']['step_us_median']:.0f} / {result['hqp']['step_us_median']:.0f} us")]
+    for row in rows:
+        table.add_row(*row)
+    console = Console(width=None if sys.stdout.isatty() else 120)
+    console.print(table)
+    console.print(f"wrote {path}")
+    return 0
+
+
+def _stack(args) -> int:
+    robot, scenario = _load(args)
+    n_features = 2 * len(robot.cameras) * scenario.target_points.shape[0]
+    print(f"{scenario.name} on {robot.name}")
+    print(scenario.stack.describe(robot, n_features))
+    return 0
+
+
 def _print_summary(s: dict, files: dict) -> None:
     from rich.console import Console
     from rich.table import Table
 
-    table = Table(title=f"wbc sway: {s['robot']}, {s['scenario']} ({s['duration_s']:.2f} s, "
+    table = Table(title=f"wbc sway: {s['robot']}, {s['scenario']}, {s['solver']} ({s['duration_s']:.2f} s, "
                         f"{s['steps']} steps of {s['dt_s'] * 1e3:.0f} ms, latency {s['latency_frames']} frame)")
     table.add_column("figure")
     table.add_column("value", justify="right")
@@ -80,9 +141,14 @@ def _print_summary(s: dict, files: dict) -> None:
         ("all values finite", "yes" if s["all_finite"] else "NO"),
         ("median time per control step", f"{s['step_us_median']:.1f} us"),
     ]
+    rows += [(f"level {i}: {lv['level']}",
+              f"minimised, max {lv['residual_max']:.2g}" if lv["objective"] else
+              f"met {lv['met_steps']}/{s['steps'] + 1} steps, max residual {lv['residual_max']:.2g}"
+              + (f", max violation {lv['violation_max']:.2g}" if lv["violation_max"] > 0 else ""))
+             for i, lv in enumerate(s["levels"])]
     for row in rows:
         table.add_row(*row)
-    console = Console()
+    console = Console(width=None if sys.stdout.isatty() else 120)
     console.print(table)
     for kind, path in files.items():
         console.print(f"wrote {path}")
@@ -91,8 +157,7 @@ def _print_summary(s: dict, files: dict) -> None:
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     try:
-        if args.command == "sway":
-            return _sway(args)
+        return {"sway": _sway, "compare": _compare, "stack": _stack}[args.command](args)
     except WbcError as exc:
         if args.debug:
             raise
@@ -101,7 +166,6 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("wbc: interrupted", file=sys.stderr)
         return 130
-    return 2
 
 
 if __name__ == "__main__":

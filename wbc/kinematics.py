@@ -65,7 +65,10 @@ class Snapshot:
     depth: np.ndarray        # (m/2,) m, depth Z of each feature point
     J_xp: np.ndarray         # (m, 6) px per (m | rad)
     J_xr: np.ndarray         # (m, 3n) px/m
+    J_rp_pinv: np.ndarray    # (6, 3n): the base twist p-dot that best explains r-dot (eq. 12)
     camera_world: tuple[pin.SE3, ...]  # each camera's pose in the ground frame
+    com: np.ndarray | None = None          # (3,) centre of mass in the ground frame, m
+    J_com: np.ndarray | None = None        # (3, nj) c-dot = J_com u through the closed chain, m/rad
 
 
 class Kinematics:
@@ -114,8 +117,13 @@ class Kinematics:
         P = (points_world - pc) @ Rc          # rows: Rc^T (P - pc)
         return P, project(P, cam.intrinsics).reshape(-1), Rc, pc
 
-    def snapshot(self, q: np.ndarray, points_world: np.ndarray) -> Snapshot:
-        """One Pinocchio pass (FK + joint Jacobians) at q, and the features of `points_world`."""
+    def snapshot(self, q: np.ndarray, points_world: np.ndarray, with_com: bool = False) -> Snapshot:
+        """One Pinocchio pass (FK + joint Jacobians) at q, and the features of `points_world`.
+
+        With `with_com`, also the centre of mass c and its Jacobian through the closed chain:
+        the feet stay put, so the base moves by p-dot = J_rp^+ J_rtheta u (eq. 12) and
+        c-dot = J_c,base [R^T 0; 0 R^T] p-dot + J_c,joints u = J_com u.
+        """
         robot, model, data = self.robot, self.robot.model, self.data
         q = np.asarray(q, dtype=float)
         points_world = np.asarray(points_world, dtype=float).reshape(-1, 3)
@@ -153,6 +161,14 @@ class Kinematics:
             zs.append(P[:, 2])
             cams.append(pin.SE3(Rc, pc))
         J_xp = np.vstack(jx)
-        J_xr = J_xp @ np.linalg.pinv(J_rp)
+        J_rp_pinv = np.linalg.pinv(J_rp)
+        J_xr = J_xp @ J_rp_pinv
+        com = J_com = None
+        if with_com:
+            Jc = pin.jacobianCenterOfMass(model, data, False)
+            com = data.com[0].copy()
+            base = np.hstack((Jc[:, :3] @ R.T, Jc[:, 3:6] @ R.T)) @ J_rp_pinv
+            J_com = base @ J_rtheta + Jc[:, 6:]
         return Snapshot(q.copy(), R, p, r, feet_world, J_rtheta, l, J_lr, J_rp,
-                        np.concatenate(xs), np.concatenate(zs), J_xp, J_xr, tuple(cams))
+                        np.concatenate(xs), np.concatenate(zs), J_xp, J_xr, J_rp_pinv, tuple(cams),
+                        com, J_com)

@@ -23,10 +23,16 @@ class RankPinv:
     singular_values: np.ndarray
 
 
-def rank_pinv(A: np.ndarray, rtol: float) -> RankPinv:
-    """Pseudo-inverse of A keeping singular values s > rtol * max(s), with the null basis."""
+def rank_pinv(A: np.ndarray, rtol: float, scale: float | None = None) -> RankPinv:
+    """Pseudo-inverse of A keeping singular values s > rtol * scale, with the null basis.
+
+    `scale` defaults to max(s). Pass the norm of the unprojected rows when A = A_k P is a
+    projection: a level entirely covered by the levels above leaves A_k P at rounding level,
+    and a tolerance relative to its own largest singular value would invert that noise.
+    """
     U, s, Vt = np.linalg.svd(A, full_matrices=True)
-    rank = int(np.count_nonzero(s > rtol * s[0])) if s.size and s[0] > 0 else 0
+    ref = (s[0] if s.size else 0.0) if scale is None else scale
+    rank = int(np.count_nonzero(s > rtol * ref)) if s.size and ref > 0 else 0
     pinv = (Vt[:rank].T / s[:rank]) @ U[:, :rank].T
     return RankPinv(pinv, Vt[rank:].T, rank, s)
 

@@ -4,10 +4,11 @@ The schema (all lengths in m, times in s, gains in 1/s; see tasks/sway_horizonta
 
     name, description, robot          strings; robot = the default robot of the scenario
     [timing]   dt, duration, latency_frames
-    [gains]    stance (K_l), vision (K_x)
-    [numerics] stance_rank_rtol, vision_rank_rtol, leg_singular_rtol
+    [numerics] rank_rtol (default of every level), leg_singular_rtol
     [target]   distance (plate centre ahead of the cameras), points = [[right, up], ...] on the plate
     [motion]   direction (ground frame), amplitude, segment, pattern = [+-1 ...]
+    [stack]    levels = [[task names], ...], constraints = [task names]   (see wbc.stack)
+    [tasks.NAME] type = "stance_distances" | "image_points" | ..., gain, weight, ...  (see wbc.tasks)
 """
 
 from __future__ import annotations
@@ -20,11 +21,12 @@ import numpy as np
 from .config import Table, read_toml
 from .errors import InputError
 from .resources import shipped_dir
+from .stack import Stack, stack_from_toml
 
-TOP_KEYS = {"name", "description", "robot", "timing", "gains", "numerics", "target", "motion"}
+TOP_KEYS = {"name", "description", "robot", "timing", "numerics", "target", "motion", "stack", "tasks"}
 TIMING_KEYS = {"dt", "duration", "latency_frames"}
-GAIN_KEYS = {"stance", "vision"}
-NUMERIC_KEYS = {"stance_rank_rtol", "vision_rank_rtol", "leg_singular_rtol"}
+NUMERIC_KEYS = {"rank_rtol", "leg_singular_rtol"}
+STACK_KEYS = {"levels", "constraints"}
 TARGET_KEYS = {"distance", "points"}
 MOTION_KEYS = {"direction", "amplitude", "segment", "pattern"}
 
@@ -67,10 +69,8 @@ class Scenario:
     dt: float
     duration: float
     latency_frames: int
-    K_l: float
-    K_x: float
-    stance_rank_rtol: float
-    vision_rank_rtol: float
+    stack: Stack
+    rank_rtol: float
     leg_singular_rtol: float
     target_distance: float
     target_points: np.ndarray   # (p, 2): (right, up) on the plate, m
@@ -81,6 +81,11 @@ class Scenario:
     def steps(self) -> int:
         """Number of control periods: the run logs steps + 1 samples, t = 0 .. steps * dt."""
         return int(np.ceil(self.duration / self.dt - 1e-9))
+
+    def gain(self, kind: str) -> float | None:
+        """The gain of the stack's first task of this type (e.g. K_l of 'stance_distances')."""
+        task = self.stack.find(kind)
+        return None if task is None else task.gain
 
     def with_duration(self, duration: float) -> "Scenario":
         if not np.isfinite(duration) or duration <= 0:
@@ -111,7 +116,8 @@ def load_scenario(name_or_path: str | Path | None = None) -> Scenario:
     path = scenario_path(name_or_path)
     cfg = Table(read_toml(path), str(path), TOP_KEYS)
     timing = cfg.table("timing", TIMING_KEYS)
-    gains = cfg.table("gains", GAIN_KEYS, required=True)
+    stack = stack_from_toml(cfg.table("stack", STACK_KEYS, required=True),
+                            Table(cfg.data.get("tasks", {}), f"{path}.tasks", set(cfg.data.get("tasks", {}))))
     num = cfg.table("numerics", NUMERIC_KEYS)
     target = cfg.table("target", TARGET_KEYS, required=True)
     motion = cfg.table("motion", MOTION_KEYS, required=True)
@@ -133,10 +139,8 @@ def load_scenario(name_or_path: str | Path | None = None) -> Scenario:
         dt=timing.number("dt", 0.033, positive=True),
         duration=timing.number("duration", sway.duration, positive=True),
         latency_frames=timing.integer("latency_frames", 1, minimum=0),
-        K_l=gains.number("stance", required=True, positive=True),
-        K_x=gains.number("vision", required=True, positive=True),
-        stance_rank_rtol=num.number("stance_rank_rtol", 1e-3, positive=True),
-        vision_rank_rtol=num.number("vision_rank_rtol", 1e-6, positive=True),
+        stack=stack,
+        rank_rtol=num.number("rank_rtol", 1e-6, positive=True),
         leg_singular_rtol=num.number("leg_singular_rtol", 0.02, positive=True),
         target_distance=target.number("distance", required=True, positive=True),
         target_points=target.matrix("points", 2, required=True),

@@ -14,6 +14,7 @@ the foot slip: what the legs' stance error forces the feet to do, free of integr
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -22,7 +23,8 @@ import pinocchio as pin
 from .kinematics import Kinematics, with_base_pose
 from .robot import Robot
 from .scenario import Scenario
-from .solvers import ClosedFormLaw
+from .solvers import StackSolution, make_solver
+from .tasks import TaskContext
 
 
 def kabsch(r: np.ndarray, f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -83,6 +85,7 @@ class RunResult:
 
     robot: Robot
     scenario: Scenario
+    solver: str
     t: np.ndarray            # (K,) s
     q: np.ndarray            # (K, nq)
     u: np.ndarray            # (K, nj) rad/s; u[k] is applied over [t_k, t_k+1)
@@ -95,17 +98,28 @@ class RunResult:
     l_d: np.ndarray          # (nC2,) m
     slip: np.ndarray         # (K, n, 3) m, feet's displacement from their footholds
     footholds: np.ndarray    # (n, 3) m
-    stance_rank: np.ndarray  # (K,)
-    vision_rank: np.ndarray  # (K,)
+    level_names: list[str]   # (L,) the stack's levels
+    level_residual: np.ndarray   # (K, L) residual of each level's equalities
+    level_violation: np.ndarray  # (K, L) violation of each level's inequalities
+    level_met: np.ndarray        # (K, L) bool
     damped: np.ndarray       # (K, n) bool: leg inverse damped near a singularity
-    step_seconds: np.ndarray  # (K,) wall time of snapshot + law, s
+    step_seconds: np.ndarray  # (K,) wall time of snapshot + tasks + solve, s
 
 
-def run(robot: Robot, scenario: Scenario) -> RunResult:
-    """The swaying experiment with the closed-form law (eq. 14), from the robot's neutral stance."""
+Observer = Callable[[int, TaskContext, StackSolution], None]
+
+
+def run(robot: Robot, scenario: Scenario, solver: str = "analytic", observe: Observer | None = None) -> RunResult:
+    """The scenario's experiment from the robot's neutral stance, driven by `solver`
+    ('analytic': eq. 14 / recursive null space; 'hqp': the strict hierarchical QP).
+
+    `observe(k, ctx, solution)`, if given, is called after every control step with the step's
+    task context (the same snapshot the solver used), e.g. to evaluate another solver in lockstep.
+    """
     kin = Kinematics(robot)
-    law = ClosedFormLaw(robot, scenario.K_l, scenario.K_x, scenario.stance_rank_rtol,
-                        scenario.vision_rank_rtol, scenario.leg_singular_rtol)
+    stack = scenario.stack
+    law = make_solver(solver, rtol=scenario.rank_rtol, **(
+        {"leg_singular_rtol": scenario.leg_singular_rtol} if solver == "analytic" else {}))
     q = robot.q_neutral.copy()
     chain = ClosedChain(kin, kin.feet_world(q))
     q, slip = chain.fit_base(q)
@@ -116,25 +130,30 @@ def run(robot: Robot, scenario: Scenario) -> RunResult:
 
     first = kin.snapshot(q, targets[0])
     x_d, l_d = first.x.copy(), first.l.copy()
-    n, nj, m = robot.n_feet, robot.n_joints, x_d.size
+    n, nj, m, L = robot.n_feet, robot.n_joints, x_d.size, len(stack.levels)
     log = dict(q=np.empty((K, robot.model.nq)), u=np.empty((K, nj)), x_image=np.empty((K, m)),
                x_used=np.empty((K, m)), l=np.empty((K, l_d.size)), slip=np.empty((K, n, 3)),
-               stance_rank=np.empty(K, int), vision_rank=np.empty(K, int),
-               damped=np.zeros((K, n), bool), step_seconds=np.empty(K))
+               level_residual=np.empty((K, L)), level_violation=np.empty((K, L)),
+               level_met=np.empty((K, L), bool), damped=np.zeros((K, n), bool), step_seconds=np.empty(K))
     q0 = q.copy()
     for k in range(K):
         tic = time.perf_counter()
-        snap = kin.snapshot(q, targets[k])
+        snap = kin.snapshot(q, targets[k], with_com=stack.needs_com)
         log["x_image"][k] = snap.x
         x_used = log["x_image"][max(k - scenario.latency_frames, 0)]
-        sol = law.solve(snap, x_used, x_d, l_d)
+        ctx = TaskContext(robot, snap, x_used, x_d, l_d, chain.footholds, scenario.dt)
+        sol = law.solve(stack, ctx)
         log["step_seconds"][k] = time.perf_counter() - tic
         log["x_used"][k] = x_used
         log["q"][k], log["u"][k], log["l"][k], log["slip"][k] = q, sol.u, snap.l, slip
-        log["stance_rank"][k], log["vision_rank"][k] = sol.stance_rank, sol.vision_rank
+        log["level_residual"][k] = [r.residual for r in sol.levels]
+        log["level_violation"][k] = [r.violation for r in sol.levels]
+        log["level_met"][k] = [r.met for r in sol.levels]
         log["damped"][k, list(sol.damped_legs)] = True
+        if observe is not None:
+            observe(k, ctx, sol)
         if k + 1 < K:
             q, slip = chain.step(q, sol.u, scenario.dt)
     x_still = np.array([kin.project_points(q0, tg) for tg in targets])
-    return RunResult(robot, scenario, t, x_still=x_still, x_d=x_d, targets=targets, l_d=l_d,
-                     footholds=chain.footholds, **log)
+    return RunResult(robot, scenario, solver, t, x_still=x_still, x_d=x_d, targets=targets, l_d=l_d,
+                     footholds=chain.footholds, level_names=[lvl.name() for lvl in stack.levels], **log)

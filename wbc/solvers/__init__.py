@@ -1,5 +1,22 @@
-"""Solvers of the prioritised stance + vision law."""
+"""Solvers of a task stack: the closed form (eq. 14 / recursive null space) and the strict HQP."""
 
-from .closed_form import ClosedFormLaw, LawSolution
+from .closed_form import ClosedForm, ClosedFormLaw, LawSolution
+from .hqp import HierarchicalQP
+from .report import LevelReport, StackSolution
 
-__all__ = ["ClosedFormLaw", "LawSolution"]
+SOLVERS = ("analytic", "hqp")
+
+
+def make_solver(name: str, **kw):
+    """'analytic' -> ClosedForm, 'hqp' -> HierarchicalQP."""
+    from ..errors import InputError
+
+    if name == "analytic":
+        return ClosedForm(**kw)
+    if name == "hqp":
+        return HierarchicalQP(**kw)
+    raise InputError(f"solver '{name}': expected one of {list(SOLVERS)}")
+
+
+__all__ = ["ClosedForm", "ClosedFormLaw", "HierarchicalQP", "LawSolution", "LevelReport", "StackSolution",
+           "SOLVERS", "make_solver"]

@@ -71,3 +71,67 @@ class ClosedFormLaw:
         rdot, rank_l, rank_x = self.foot_velocities(kin, x, x_d, l_d)
         u, damped = self.joint_rates(kin, rdot)
         return LawSolution(u, rdot, rank_l, rank_x, damped)
+
+
+def recursive_null_space(levels_rows, rtols, nj: int) -> np.ndarray:
+    """The classic recursive null-space solution for equality levels (Siciliano & Slotine 1991):
+
+        u_k = u_{k-1} + (A_k P_{k-1})^+ (b_k - A_k u_{k-1}),   P_k = P_{k-1} - (A_k P_{k-1})^+ A_k P_{k-1},
+
+    u_0 = 0, P_0 = I, each pseudo-inverse cut at its level's relative rank tolerance times
+    the Frobenius norm of A_k (not of A_k P_{k-1}: see wbc.linalg.rank_pinv).
+    """
+    u = np.zeros(nj)
+    P = np.eye(nj)
+    for rows, rtol in zip(levels_rows, rtols):
+        if not rows.b.size:
+            continue
+        AP = rows.A @ P
+        AP_pinv = rank_pinv(AP, rtol, scale=np.linalg.norm(rows.A)).pinv
+        u = u + AP_pinv @ (rows.b - rows.A @ u)
+        P = P - AP_pinv @ AP
+    return u
+
+
+class ClosedForm:
+    """The closed-form solver of a stack: eq. 14 where the stack is the paper's, the recursive
+    null-space form for any other stack of equality levels. Inequalities cannot be honoured in
+    closed form: they are left out of the solve, and their levels report what they would be.
+
+    The paper's stack is stance_distances / image_points (every camera and point) with, optionally,
+    a lowest regularization of the feet (eq. 14's pseudo-inverses already pick min ||r-dot||),
+    and any number of inequality-only levels.
+    """
+
+    def __init__(self, rtol: float = 1e-6, tol: float = 1e-6, leg_singular_rtol: float = 0.02,
+                 use_eq14: bool = True):
+        self.rtol, self.tol, self.leg_singular_rtol, self.use_eq14 = rtol, tol, leg_singular_rtol, use_eq14
+
+    def paper_law(self, stack, robot: Robot) -> ClosedFormLaw | None:
+        """The eq. 14 law if `stack` is the paper's (see class doc), else None."""
+        eq_levels = [lvl for lvl in stack.levels if not all(t.is_constraint for t in lvl.tasks)]
+        kinds = [[(t.kind, t.weight) for t in lvl.tasks] for lvl in eq_levels]
+        if len(kinds) not in (2, 3) or kinds[0] != [("stance_distances", 1.0)] or kinds[1] != [("image_points", 1.0)]:
+            return None
+        if len(kinds) == 3 and not (kinds[2] == [("regularization", 1.0)] and eq_levels[2].tasks[0].space == "feet"):
+            return None
+        vision = eq_levels[1].tasks[0]
+        if vision.cameras is not None or vision.points is not None:
+            return None
+        stance = eq_levels[0].tasks[0]
+        return ClosedFormLaw(robot, stance.gain, vision.gain, stance.rank_rtol, self.rtol, self.leg_singular_rtol)
+
+    def solve(self, stack, ctx) -> "StackSolution":
+        from .report import StackSolution, report
+
+        rows = [lvl.rows(ctx) for lvl in stack.levels]
+        law = self.paper_law(stack, ctx.robot) if self.use_eq14 else None
+        damped: tuple[int, ...] = ()
+        if law is not None:
+            sol = law.solve(ctx.snap, ctx.x, ctx.x_d, ctx.l_d)
+            u, damped = sol.u, sol.damped_legs
+        else:
+            u = recursive_null_space(rows, [lvl.rank_rtol(self.rtol) for lvl in stack.levels], ctx.robot.n_joints)
+        reports = [report(i, lvl, r, u, self.tol, "ignored" if r.d.size else "solved")
+                   for i, (lvl, r) in enumerate(zip(stack.levels, rows))]
+        return StackSolution(u, reports, damped)

@@ -1,0 +1,54 @@
+"""Closed form against the hierarchical QP on the same scenario.
+
+1. Lockstep: the analytic solver drives the run; at every step the HQP solves the very same
+   task context (same snapshot), and so does the HQP on the stack with the stance distances
+   replaced by fixed feet. Reported: the largest |u_analytic - u_hqp| and |u_distances - u_fixed|
+   (rad/s), and each level's largest residual under both solvers.
+2. Free runs: each solver drives its own run; reported: the largest joint-angle difference (rad),
+   base-position difference (m), feature difference (px), and both runs' summaries.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .log import summarize
+from .robot import Robot
+from .scenario import Scenario
+from .sim import run
+from .solvers import HierarchicalQP
+from .tasks import FixedFeet
+
+
+def compare(robot: Robot, scenario: Scenario) -> dict:
+    stack = scenario.stack
+    hqp = HierarchicalQP(rtol=scenario.rank_rtol)
+    stance = stack.find("stance_distances")
+    fixed_stack = stack.replace(stance, FixedFeet(name="fixed_feet", gain=stance.gain)) if stance else None
+    du, du_fixed, res_hqp = [], [], []
+
+    def observe(k, ctx, sol):
+        other = hqp.solve(stack, ctx)
+        du.append(np.abs(sol.u - other.u).max())
+        res_hqp.append([r.residual for r in other.levels])
+        if fixed_stack is not None:
+            du_fixed.append(np.abs(other.u - hqp.solve(fixed_stack, ctx).u).max())
+
+    lock = run(robot, scenario, "analytic", observe=observe)
+    free_hqp = run(robot, scenario, "hqp")
+    res_hqp = np.array(res_hqp)
+    return {
+        "robot": robot.name,
+        "scenario": scenario.name,
+        "steps": int(lock.t.size - 1),
+        "lockstep_u_diff_max_rad_s": float(max(du)),
+        "fixed_vs_distance_u_diff_max_rad_s": float(max(du_fixed)) if du_fixed else None,
+        "levels": [{"level": name,
+                    "analytic_residual_max": float(lock.level_residual[:, i].max()),
+                    "hqp_residual_max": float(res_hqp[:, i].max())} for i, name in enumerate(lock.level_names)],
+        "trajectory_joint_diff_max_rad": float(np.abs(lock.q[:, 7:] - free_hqp.q[:, 7:]).max()),
+        "trajectory_base_diff_max_m": float(np.linalg.norm(lock.q[:, :3] - free_hqp.q[:, :3], axis=1).max()),
+        "trajectory_feature_diff_max_px": float(np.abs(lock.x_image - free_hqp.x_image).max()),
+        "analytic": summarize(lock),
+        "hqp": summarize(free_hqp),
+    }

@@ -1,0 +1,150 @@
+"""A strict hierarchical QP: lexicographic, level by level (Kanoun et al. 2011's cascade).
+
+Level k minimises ||A_k u - b_k||^2 + ||w_k||^2 subject to C_k u - w_k <= d_k and to every
+level above it kept at its optimum. Levels above are kept exactly by elimination: their
+equality rows are held by writing u = u_{k-1} + Z_{k-1} y, with Z an orthonormal basis of the
+null space of all equality rows so far (the task values A_j u stay at their optimum), and
+their inequalities C_j u <= d_j + w_j* stay as constraints with their optimal slack w_j*. Each
+level is therefore always feasible (y = 0), and a level that cannot be met (inconsistent rows,
+e.g. a hexapod's 15 stance distances of rank 12; or inequalities that cannot all hold) is met
+in the least-squares sense, with its residual in the report; the solver never raises for it.
+
+Rank safety: a level's equality rows M = A_k Z are compressed by an SVD cut at the level's
+relative rank tolerance (wbc.stack.Level.rank_rtol) times the Frobenius norm of A_k, so a
+near-zero singular value is never inverted, by the QP as by the closed form.
+
+Each level is a QP in (y, w) solved by proxsuite's dense ProxQP (or, by name, any solver of
+qpsolvers: backend="qpsolvers:daqp"). Units: u in rad/s; rows in their tasks' units.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import proxsuite
+
+from ..errors import InputError
+from ..stack import Stack
+from ..tasks import TaskContext
+from .report import StackSolution, report
+
+INF = 1e20
+NULL_WEIGHT = 1e-4   # curvature given to a level's null space, relative to its largest (see _level_qp)
+
+
+@dataclass
+class CompressedRows:
+    """The rank-r part of M y ~ c: ||M y - c||^2 = ||S V^T y - U^T c||^2 + const."""
+
+    SVt: np.ndarray     # (r, k)
+    Utc: np.ndarray     # (r,)
+    null: np.ndarray    # (k, k - r) orthonormal basis of the null space of M at the tolerance
+
+
+def compress(M: np.ndarray, c: np.ndarray, rtol: float, scale: float) -> CompressedRows:
+    """Keep the singular values of M = A Z above rtol * scale (scale: the norm of A itself)."""
+    k = M.shape[1]
+    if M.shape[0] == 0:
+        return CompressedRows(np.zeros((0, k)), np.zeros(0), np.eye(k))
+    U, s, Vt = np.linalg.svd(M, full_matrices=True)
+    r = int(np.count_nonzero(s > rtol * scale)) if s.size and scale > 0 else 0
+    return CompressedRows(s[:r, None] * Vt[:r], U[:, :r].T @ c, Vt[r:].T)
+
+
+class HierarchicalQP:
+    """Solve a :class:`~wbc.stack.Stack` strictly by priority (see module doc).
+
+    Args:
+        rtol: default relative rank tolerance of a level's equality rows (ViSP's 1e-6).
+        tol: a level is met when its residual and violation are below this.
+        eps_abs: proxsuite's absolute accuracy.
+        backend: "proxsuite" (its API directly) or "qpsolvers:NAME".
+    """
+
+    def __init__(self, rtol: float = 1e-6, tol: float = 1e-6, eps_abs: float = 1e-11,
+                 backend: str = "proxsuite"):
+        if backend != "proxsuite" and not backend.startswith("qpsolvers:"):
+            raise InputError(f"HQP backend '{backend}': expected 'proxsuite' or 'qpsolvers:NAME'")
+        self.rtol, self.tol, self.eps_abs, self.backend = rtol, tol, eps_abs, backend
+
+    def solve(self, stack: Stack, ctx: TaskContext) -> StackSolution:
+        nj = ctx.robot.n_joints
+        u = np.zeros(nj)
+        Z = np.eye(nj)
+        kept_C, kept_d = [np.zeros((0, nj))], [np.zeros(0)]
+        reports = []
+        for i, level in enumerate(stack.levels):
+            rows = level.rows(ctx)
+            k = Z.shape[1]
+            status = "solved"
+            if k and (rows.b.size or rows.d.size):
+                comp = compress(rows.A @ Z, rows.b - rows.A @ u, level.rank_rtol(self.rtol), np.linalg.norm(rows.A))
+                y, status = self._level_qp(comp, *self._kept(np.vstack(kept_C), np.concatenate(kept_d), u, Z),
+                                           rows.C @ Z, rows.d - rows.C @ u)
+                u = u + Z @ y
+                Z = Z @ comp.null
+            if rows.d.size:
+                kept_C.append(rows.C)
+                kept_d.append(np.maximum(rows.d, rows.C @ u))   # d + w*: the level's optimal slack
+            reports.append(report(i, level, rows, u, self.tol, status))
+        return StackSolution(u, reports)
+
+    @staticmethod
+    def _kept(C: np.ndarray, d: np.ndarray, u: np.ndarray, Z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The inequalities of the levels above, in y (u = u_prev + Z y): C Z y <= d - C u.
+
+        Rows this level cannot move (||C_i Z|| at rounding level against ||C_i||) are dropped:
+        a bound met to rounding would otherwise ask for an enormous y along a direction the row
+        barely sees. The right-hand side is floored at 0 (the levels above met these rows at
+        u_prev to their solver's accuracy), so y = 0 is always feasible.
+        """
+        CZ = C @ Z
+        keep = np.linalg.norm(CZ, axis=1) > 1e-9 * np.maximum(np.linalg.norm(C, axis=1), 1e-300)
+        return CZ[keep], np.maximum(d[keep] - C[keep] @ u, 0.0)
+
+    def _level_qp(self, comp: CompressedRows, Ca, da, Cl, dl) -> tuple[np.ndarray, str]:
+        """min 1/2 ||SVt y - Utc||^2 + 1/2 ||w||^2  s.t.  Ca y <= da,  Cl y - w <= dl."""
+        k, s = comp.SVt.shape[1], Cl.shape[0]
+        if Ca.shape[0] == 0 and s == 0:   # no inequality: the least-squares optimum, min-norm
+            return np.linalg.lstsq(comp.SVt, comp.Utc, rcond=None)[0], "solved"
+        n = k + s
+        H = np.zeros((n, n))
+        H[:k, :k] = comp.SVt.T @ comp.SVt
+        H[k:, k:] = np.eye(s)
+        g = np.zeros(n)
+        g[:k] = -comp.SVt.T @ comp.Utc
+        C = np.zeros((Ca.shape[0] + s, n))
+        C[:Ca.shape[0], :k] = Ca
+        C[Ca.shape[0]:, :k] = Cl
+        C[Ca.shape[0]:, k:] = -np.eye(s)
+        upper = np.concatenate((da, dl))
+        # scale the objective to unit curvature (the optimum does not change); then, along the
+        # null space N of this level's rows, which its objective cannot see, prefer the smallest
+        # motion: + NULL_WEIGHT ||N^T y||^2 picks the minimum-norm optimum (as the closed form
+        # does) instead of whatever an iterative solver leaves there, which active bounds of
+        # the levels above could then lock in for every level below
+        alpha = max(1.0, float(np.abs(H).max()))
+        H /= alpha
+        g /= alpha
+        H[:k, :k] += NULL_WEIGHT * (comp.null @ comp.null.T)
+        z, status = self._qp(H, g, C, upper)
+        if status != "solved" and np.all(C @ z <= upper + self.tol):
+            status = "solved"   # stopped short of the accuracy asked, but feasible: keep it
+        return (z[:k], status) if status == "solved" else (np.zeros(k), status)
+
+    def _qp(self, H, g, C, upper) -> tuple[np.ndarray, str]:
+        n, m = H.shape[0], C.shape[0]
+        if self.backend == "proxsuite":
+            qp = proxsuite.proxqp.dense.QP(n, 0, m)
+            qp.settings.eps_abs = self.eps_abs
+            qp.settings.eps_rel = 0.0
+            qp.settings.verbose = False
+            qp.init(H, g, None, None, C, np.full(m, -INF), upper)
+            qp.solve()
+            ok = qp.results.info.status == proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED
+            return np.array(qp.results.x, copy=True), ("solved" if ok else f"proxsuite: {qp.results.info.status.name}")
+        import qpsolvers
+
+        x = qpsolvers.solve_qp(H, g, C, upper, solver=self.backend.split(":", 1)[1])
+        return (np.zeros(n), f"{self.backend}: no solution") if x is None else (np.asarray(x), "solved")

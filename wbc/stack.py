@@ -1,0 +1,226 @@
+"""Prioritised task stacks, written as math (after OpenSoT's AutoStack) or in TOML.
+
+    stance / vision / reg            three levels, stance first (highest priority)
+    stance / (vision + 0.1 * other)  tasks sharing a level; 0.1 is other's weight
+    (stance / vision) << limits      limits constrain every level: they become level 0
+
+Every level is solved as well as possible (least squares, with slack for inequalities)
+without degrading any level above it. In TOML (a scenario's [stack] table):
+
+    [stack]
+    levels = [["stance"], ["vision"], ["regularization"]]   # names of [tasks.NAME] tables
+    constraints = ["velocity"]                              # optional: level 0
+
+    [tasks.stance]
+    type = "stance_distances"
+    gain = 5.0
+
+A level entry may also be a table {task = "name", weight = 0.1}.
+"""
+
+from __future__ import annotations
+
+import difflib
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .config import Table
+from .errors import InputError
+from .tasks import TASK_TYPES, Rows, Task, TaskContext
+
+
+@dataclass
+class Level:
+    """Tasks sharing one priority level; their weighted rows are stacked."""
+
+    tasks: list[Task]
+
+    def __add__(self, other) -> "Level":
+        if isinstance(other, Task):
+            return Level([*self.tasks, other])
+        if isinstance(other, Level):
+            return Level([*self.tasks, *other.tasks])
+        return NotImplemented
+
+    def __radd__(self, other):
+        if isinstance(other, Task):
+            return Level([other, *self.tasks])
+        return NotImplemented
+
+    def __truediv__(self, other) -> "Stack":
+        return Stack([self]) / other
+
+    def __rtruediv__(self, other) -> "Stack":
+        return Stack([other]) / self
+
+    def __lshift__(self, constraints) -> "Stack":
+        return Stack([self]) << constraints
+
+    @property
+    def needs_com(self) -> bool:
+        return any(t.needs_com for t in self.tasks)
+
+    @property
+    def is_objective(self) -> bool:
+        """Only regularization tasks: a cost to minimise, never 'met'."""
+        return all(t.is_objective for t in self.tasks)
+
+    def rows(self, ctx: TaskContext) -> Rows:
+        """The level's rows, each task's scaled by sqrt(weight): cost sum_t w_t ||A_t u - b_t||^2."""
+        parts = [(t.rows(ctx), np.sqrt(t.weight)) for t in self.tasks]
+        return Rows(np.vstack([r.A * s for r, s in parts]), np.concatenate([r.b * s for r, s in parts]),
+                    np.vstack([r.C * s for r, s in parts]), np.concatenate([r.d * s for r, s in parts]))
+
+    def name(self) -> str:
+        return " + ".join(t.describe() for t in self.tasks)
+
+    def rank_rtol(self, default: float) -> float:
+        """The level's relative rank tolerance: the largest its tasks ask for, else `default`."""
+        return max([t.rank_rtol for t in self.tasks if t.rank_rtol is not None], default=default)
+
+
+def _as_level(item) -> Level:
+    if isinstance(item, Level):
+        return item
+    if isinstance(item, Task):
+        return Level([item])
+    raise TypeError(f"cannot make a priority level of {item!r}")
+
+
+@dataclass
+class Stack:
+    """Levels in priority order (index 0 first)."""
+
+    levels: list[Level] = field(default_factory=list)
+
+    def __post_init__(self):
+        self.levels = [_as_level(item) for item in self.levels]
+
+    def __truediv__(self, other) -> "Stack":
+        if isinstance(other, Stack):
+            return Stack([*self.levels, *other.levels])
+        return Stack([*self.levels, _as_level(other)])
+
+    def __rtruediv__(self, other) -> "Stack":
+        return Stack([_as_level(other), *self.levels])
+
+    def __lshift__(self, constraints) -> "Stack":
+        return Stack([_as_level(constraints), *self.levels])
+
+    def __len__(self) -> int:
+        return len(self.levels)
+
+    @property
+    def tasks(self) -> list[Task]:
+        return [t for lvl in self.levels for t in lvl.tasks]
+
+    @property
+    def needs_com(self) -> bool:
+        return any(lvl.needs_com for lvl in self.levels)
+
+    def find(self, kind: str) -> Task | None:
+        """The first task of this type, or None."""
+        return next((t for t in self.tasks if t.kind == kind), None)
+
+    def replace(self, old: Task, new: Task) -> "Stack":
+        """A copy with task `old` (by identity) replaced by `new`."""
+        return Stack([Level([new if t is old else t for t in lvl.tasks]) for lvl in self.levels])
+
+    def describe(self, robot=None, n_features: int | None = None) -> str:
+        """Levels, tasks and (with a robot and a feature count) their row counts."""
+        lines = [f"Stack of {len(self.levels)} level(s), highest priority first:"]
+        for i, lvl in enumerate(self.levels):
+            lines.append(f"  level {i}: {lvl.name()}")
+            if robot is not None and n_features is not None:
+                for t in lvl.tasks:
+                    eq, ineq = t.counts(robot, n_features)
+                    lines.append(f"      {t.name}: {eq} equality rows, {ineq} inequality rows")
+        return "\n".join(lines)
+
+    __str__ = describe
+
+
+TASK_KEYS = {
+    "stance_distances": {"gain", "weight", "rank_rtol"},
+    "image_points": {"gain", "weight", "cameras", "points"},
+    "fixed_feet": {"gain", "weight"},
+    "joint_position_limits": {"weight", "margin"},
+    "joint_velocity_limits": {"weight", "limit", "scale"},
+    "field_of_view": {"weight", "margin"},
+    "static_balance": {"weight", "margin"},
+    "regularization": {"weight", "space"},
+}
+
+
+def task_from_table(name: str, data, where: str) -> Task:
+    """Build one task from its [tasks.NAME] table."""
+    if not isinstance(data, dict):
+        raise InputError(f"{where}: expected a table with a 'type', got {data!r}")
+    t = Table(data, where, set(data))
+    kind = t.string("type", required=True)
+    if kind not in TASK_TYPES:
+        close = difflib.get_close_matches(kind, TASK_TYPES, n=1)
+        hint = f"; did you mean '{close[0]}'?" if close else f"; expected one of {sorted(TASK_TYPES)}"
+        raise InputError(f"{t.where}.type = '{kind}': unknown task type{hint}")
+    spec = Table(t.data, t.where, TASK_KEYS[kind] | {"type"})
+    kw = {}
+    for key in TASK_KEYS[kind]:
+        if key not in spec:
+            continue
+        if key in ("cameras",):
+            kw[key] = spec.strings(key)
+        elif key == "points":
+            pts = spec.data[key]
+            if not isinstance(pts, list) or not all(isinstance(p, int) and not isinstance(p, bool) for p in pts):
+                raise InputError(f"{t.where}.points = {pts!r}: expected an array of point indices")
+            kw[key] = pts
+        elif key == "space":
+            kw[key] = spec.string(key)
+        elif key in ("gain", "weight", "limit", "scale"):
+            kw[key] = spec.number(key, positive=True)
+        else:
+            kw[key] = spec.number(key, nonnegative=True)
+    try:
+        return TASK_TYPES[kind](name=name, **kw)
+    except InputError as exc:
+        raise InputError(f"{t.where}: {exc}") from None
+
+
+def stack_from_toml(stack: Table, tasks: Table) -> Stack:
+    """The stack of a scenario: [stack] levels/constraints naming [tasks.NAME] tables."""
+    built: dict[str, Task] = {}
+    for name, data in tasks.data.items():
+        built[name] = task_from_table(name, data, f"{tasks.where}.{name}")
+
+    def entry(item, where) -> Task:
+        if isinstance(item, str):
+            name, weight = item, 1.0
+        elif isinstance(item, dict):
+            spec = Table(item, where, {"task", "weight"})
+            name, weight = spec.string("task", required=True), spec.number("weight", 1.0, positive=True)
+        else:
+            raise InputError(f"{where} = {item!r}: expected a task name or {{task = NAME, weight = W}}")
+        if name not in built:
+            close = difflib.get_close_matches(name, built, n=1)
+            hint = f"; did you mean '{close[0]}'?" if close else f"; the [tasks] tables are {sorted(built)}"
+            raise InputError(f"{where}: no task named '{name}'{hint}")
+        task = built[name]
+        return task if weight == 1.0 else weight * task
+
+    levels_raw = stack.data.get("levels")
+    if not isinstance(levels_raw, list) or not levels_raw:
+        raise InputError(f"{stack.where}.levels: expected a non-empty array of levels (arrays of task names)")
+    levels = []
+    for i, lvl in enumerate(levels_raw):
+        items = lvl if isinstance(lvl, list) else [lvl]
+        if not items:
+            raise InputError(f"{stack.where}.levels[{i}] is empty: expected at least one task")
+        levels.append(Level([entry(it, f"{stack.where}.levels[{i}]") for it in items]))
+    result = Stack(levels)
+    cons = stack.data.get("constraints", [])
+    if not isinstance(cons, list):
+        raise InputError(f"{stack.where}.constraints = {cons!r}: expected an array of task names")
+    if cons:
+        result = result << Level([entry(c, f"{stack.where}.constraints") for c in cons])
+    return result

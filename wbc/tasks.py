@@ -1,0 +1,336 @@
+"""Task types: each turns the per-step snapshot into rows in joint-velocity space u (rad/s).
+
+A task returns equalities A u = b (a least-squares objective ||A u - b||^2 at its level) and/or
+inequalities C u <= d. Every task has a name, a gain (1/s, where it servoes an error) and a
+weight (its share of its level's cost: w ||A u - b||^2). The rows are expressed through the
+closed leg/ground loop: r-dot = J_rtheta u, and the base moves as the feet allow,
+p-dot = J_rp^+ r-dot (eq. 12).
+
+| type (TOML)              | rows                                                                 |
+|--------------------------|----------------------------------------------------------------------|
+| stance_distances         | eq. 5: J_lr J_rtheta u = K_l (l_d - l), its level cut at rank_rtol    |
+| image_points             | eq. 13: J_xr J_rtheta u = K_x (x_d - x), chosen cameras and points   |
+| fixed_feet               | r-dot in range(J_rp): Q^T J_rtheta u = K_f Q^T (r_hold - r)          |
+| joint_position_limits    | lo + margin <= theta + u dt <= hi - margin                           |
+| joint_velocity_limits    | |u| <= limit (or scale x the model's limits)                         |
+| field_of_view            | margin <= x + J_xr J_rtheta u dt <= size - margin, every feature     |
+| static_balance           | CoM after one step inside the feet's support polygon shrunk by margin|
+| regularization           | min ||r-dot|| (space = "feet") or min ||u|| (space = "joints")       |
+"""
+
+from __future__ import annotations
+
+import copy
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import InputError
+from .kinematics import Snapshot
+from .robot import Robot
+
+
+@dataclass
+class TaskContext:
+    """What a task may read at one control step."""
+
+    robot: Robot
+    snap: Snapshot
+    x: np.ndarray            # (m,) measured features the law uses, px
+    x_d: np.ndarray          # (m,) desired features, px
+    l_d: np.ndarray          # (nC2,) desired foot distances, m
+    footholds: np.ndarray    # (n, 3) footholds in the ground frame, m
+    dt: float                # control period, s
+
+
+@dataclass
+class Rows:
+    """A u = b (equalities, objective) and C u <= d (inequalities), u in R^nj."""
+
+    A: np.ndarray
+    b: np.ndarray
+    C: np.ndarray
+    d: np.ndarray
+
+    @staticmethod
+    def make(nj: int, A=None, b=None, C=None, d=None) -> "Rows":
+        e = np.zeros((0, nj)), np.zeros(0)
+        return Rows(*(e if A is None else (A, b)), *(e if C is None else (C, d)))
+
+
+@dataclass
+class Task:
+    """Base class: `name`, `gain` (1/s), `weight` (share of its level's cost)."""
+
+    name: str = ""
+    gain: float = 1.0
+    weight: float = 1.0
+    needs_com = False
+    is_constraint = False  # inequality rows only (limits, field of view, balance)
+    is_objective = False   # a pure cost to minimise (regularization): never 'met', only minimised
+    kind = ""
+    rank_rtol = None  # relative rank tolerance of the task's rows (None: the solver's default)
+
+    def __post_init__(self):
+        if not self.name:
+            self.name = self.kind
+        for attr in ("gain", "weight"):
+            value = getattr(self, attr)
+            if not isinstance(value, (int, float)) or not np.isfinite(value) or value <= 0:
+                raise InputError(f"task '{self.name}': {attr} = {value!r}, expected a positive number")
+
+    def rows(self, ctx: TaskContext) -> Rows:
+        raise NotImplementedError
+
+    def counts(self, robot: Robot, n_features: int) -> tuple[int, int]:
+        """(equality rows, inequality rows) before any rank compression."""
+        raise NotImplementedError
+
+    # --- the math of tasks (see wbc.stack): a + b same level, w * a weight, a / b priority
+    def __rmul__(self, w: float) -> "Task":
+        if not isinstance(w, (int, float)) or w <= 0:
+            raise InputError(f"task '{self.name}': weight {w!r}, expected a positive number")
+        out = copy.copy(self)
+        out.weight = self.weight * float(w)
+        return out
+
+    def __add__(self, other):
+        from .stack import Level
+
+        return Level([self]) + other
+
+    def __truediv__(self, other):
+        from .stack import Stack
+
+        return Stack([self]) / other
+
+    def __lshift__(self, constraints):
+        from .stack import Stack
+
+        return Stack([self]) << constraints
+
+    def describe(self) -> str:
+        w = "" if self.weight == 1.0 else f"{self.weight:g} * "
+        return f"{w}{self.name} ({self.kind})"
+
+
+@dataclass
+class StanceDistances(Task):
+    """Task 1, the stance servo (eq. 5): l-dot = J_lr J_rtheta u = K_l (l_d - l). gain = K_l (1/s).
+
+    Rank-safe: its level is solved with the relative rank tolerance rank_rtol (default 1e-3),
+    so that the out-of-plane flexes of coplanar feet (J_lr of rank 2n - 3, PAPER.md) and the
+    rounding noise along them are never inverted. With 6 feet the 15 rates are not all
+    reachable: the level is then met in the least-squares sense and its report says so.
+    """
+
+    gain: float = 5.0
+    rank_rtol: float = 1e-3
+    kind = "stance_distances"
+
+    def rows(self, ctx):
+        snap = ctx.snap
+        return Rows.make(snap.J_rtheta.shape[1], snap.J_lr @ snap.J_rtheta, self.gain * (ctx.l_d - snap.l))
+
+    def counts(self, robot, n_features):
+        n = robot.n_feet
+        return n * (n - 1) // 2, 0
+
+
+def feature_indices(robot: Robot, n_points: int, cameras, points) -> np.ndarray:
+    """Indices into x (camera, then point, then (u, v)) of the chosen cameras and points."""
+    names = [c.name for c in robot.cameras]
+    cams = range(len(names)) if cameras is None else []
+    if cameras is not None:
+        for c in cameras:
+            if c not in names:
+                raise InputError(f"image_points: camera '{c}' is not in the rig, expected one of {names}")
+            cams.append(names.index(c))
+    pts = range(n_points) if points is None else points
+    for p in pts:
+        if not 0 <= p < n_points:
+            raise InputError(f"image_points: point {p} does not exist, expected 0 .. {n_points - 1}")
+    return np.array([2 * (c * n_points + p) + k for c in cams for p in pts for k in (0, 1)], dtype=int)
+
+
+@dataclass
+class ImagePoints(Task):
+    """Task 2, image-based visual servoing through the closed loop (eq. 13):
+    x-dot = J_xr r-dot = K_x (x_d - x) for the chosen cameras (names) and points (0-based);
+    None means all. gain = K_x (1/s)."""
+
+    gain: float = 10.0
+    cameras: list[str] | None = None
+    points: list[int] | None = None
+    kind = "image_points"
+
+    def rows(self, ctx):
+        snap = ctx.snap
+        idx = feature_indices(ctx.robot, snap.depth.size // len(ctx.robot.cameras), self.cameras, self.points)
+        return Rows.make(snap.J_rtheta.shape[1], snap.J_xr[idx] @ snap.J_rtheta,
+                         self.gain * (ctx.x_d[idx] - ctx.x[idx]))
+
+    def counts(self, robot, n_features):
+        n_points = n_features // (2 * len(robot.cameras))
+        return feature_indices(robot, n_points, self.cameras, self.points).size, 0
+
+
+@dataclass
+class FixedFeet(Task):
+    """The modern contact formulation, for comparison: the feet do not move in the world.
+
+    With the base twist eliminated, the feet are fixed iff r-dot = J_rp p-dot for some p-dot,
+    i.e. r-dot lies in range(J_rp). With Q an orthonormal basis of its complement (3n - 6
+    columns): Q^T J_rtheta u = K_f Q^T (r_hold - r), r_hold_i = R^T (f_i - p) the footholds
+    seen from the base. Unlike the distances, this also forbids the flexes of coplanar feet.
+    """
+
+    gain: float = 5.0
+    kind = "fixed_feet"
+
+    def rows(self, ctx):
+        snap = ctx.snap
+        Q = np.linalg.qr(snap.J_rp, mode="complete")[0][:, 6:]
+        r_hold = (ctx.footholds - snap.p) @ snap.R
+        return Rows.make(snap.J_rtheta.shape[1], Q.T @ snap.J_rtheta,
+                         self.gain * Q.T @ (r_hold - snap.r).reshape(-1))
+
+    def counts(self, robot, n_features):
+        return 3 * robot.n_feet - 6, 0
+
+
+@dataclass
+class JointPositionLimits(Task):
+    """lo + margin <= theta + u dt <= hi - margin (rad), the model's limits; 2 nj rows."""
+
+    margin: float = 0.0
+    kind = "joint_position_limits"
+    is_constraint = True
+
+    def rows(self, ctx):
+        nj = ctx.robot.n_joints
+        theta = ctx.snap.q[7:]
+        lo, hi = ctx.robot.joint_lower + self.margin, ctx.robot.joint_upper - self.margin
+        I = np.eye(nj)
+        return Rows.make(nj, C=np.vstack((I, -I)), d=np.concatenate((hi - theta, theta - lo)) / ctx.dt)
+
+    def counts(self, robot, n_features):
+        return 0, 2 * robot.n_joints
+
+
+@dataclass
+class JointVelocityLimits(Task):
+    """|u_j| <= limit (rad/s) for every joint; limit = None takes scale x the model's limits."""
+
+    limit: float | None = None
+    scale: float = 1.0
+    kind = "joint_velocity_limits"
+    is_constraint = True
+
+    def bound(self, robot: Robot) -> np.ndarray:
+        if self.limit is not None:
+            return np.full(robot.n_joints, float(self.limit))
+        return self.scale * robot.velocity_limit
+
+    def rows(self, ctx):
+        nj = ctx.robot.n_joints
+        v = self.bound(ctx.robot)
+        I = np.eye(nj)
+        return Rows.make(nj, C=np.vstack((I, -I)), d=np.concatenate((v, v)))
+
+    def counts(self, robot, n_features):
+        return 0, 2 * robot.n_joints
+
+
+@dataclass
+class FieldOfView(Task):
+    """Every feature stays inside the image, `margin` px from its border, over the next step:
+    margin <= x + J_xr J_rtheta u dt <= (width | height) - margin, with x the model's features
+    at the current state. 2 rows per feature."""
+
+    margin: float = 5.0
+    kind = "field_of_view"
+    is_constraint = True
+
+    def rows(self, ctx):
+        snap, robot = ctx.snap, ctx.robot
+        n_points = snap.depth.size // len(robot.cameras)
+        size = np.concatenate([np.tile([c.intrinsics.width, c.intrinsics.height], n_points) for c in robot.cameras])
+        J = snap.J_xr @ snap.J_rtheta * ctx.dt
+        return Rows.make(robot.n_joints, C=np.vstack((J, -J)),
+                         d=np.concatenate((size - self.margin - snap.x, snap.x - self.margin)))
+
+    def counts(self, robot, n_features):
+        return 0, 2 * n_features
+
+
+def support_polygon(feet_xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Convex hull of the feet (ground-plane xy) as inward unit normals N (e, 2) and offsets h:
+    a point c is inside iff N c >= h. Gift wrapping (n is small)."""
+    pts = np.asarray(feet_xy, dtype=float)
+    start = int(np.lexsort((pts[:, 1], pts[:, 0]))[0])
+    hull, cur = [], start
+    while True:
+        hull.append(cur)
+        cand = (cur + 1) % len(pts)
+        for k in range(len(pts)):
+            a, b = pts[cand] - pts[cur], pts[k] - pts[cur]
+            if a[0] * b[1] - a[1] * b[0] < -1e-12:  # k is to the right of cur -> cand: wrap tighter
+                cand = k
+        cur = cand
+        if cur == start or len(hull) > len(pts):
+            break
+    verts = pts[hull]
+    edges = np.roll(verts, -1, axis=0) - verts
+    normals = np.column_stack((-edges[:, 1], edges[:, 0]))  # counter-clockwise hull: left normal is inward
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    return normals, np.einsum("ij,ij->i", normals, verts)
+
+
+@dataclass
+class StaticBalance(Task):
+    """The centre of mass, after one step, projects inside the support polygon of the feet
+    shrunk by `margin` (m): N (c_xy + J_com,xy u dt) >= h + margin, with J_com through the
+    closed chain (wbc.kinematics). One row per edge of the polygon."""
+
+    margin: float = 0.02
+    kind = "static_balance"
+    is_constraint = True
+    needs_com = True
+
+    def rows(self, ctx):
+        snap = ctx.snap
+        N, h = support_polygon(ctx.footholds[:, :2])
+        return Rows.make(ctx.robot.n_joints, C=-(N @ snap.J_com[:2]) * ctx.dt,
+                         d=N @ snap.com[:2] - h - self.margin)
+
+    def counts(self, robot, n_features):
+        return 0, robot.n_feet
+
+
+@dataclass
+class Regularization(Task):
+    """The lowest level: min ||r-dot||^2 (space = "feet", what eq. 14's pseudo-inverses pick)
+    or min ||u||^2 (space = "joints")."""
+
+    space: str = "feet"
+    kind = "regularization"
+    is_objective = True
+
+    def __post_init__(self):
+        super().__post_init__()
+        if self.space not in ("feet", "joints"):
+            raise InputError(f"task '{self.name}': space = {self.space!r}, expected 'feet' or 'joints'")
+
+    def rows(self, ctx):
+        nj = ctx.robot.n_joints
+        A = ctx.snap.J_rtheta if self.space == "feet" else np.eye(nj)
+        return Rows.make(nj, A, np.zeros(A.shape[0]))
+
+    def counts(self, robot, n_features):
+        return (3 * robot.n_feet if self.space == "feet" else robot.n_joints), 0
+
+
+TASK_TYPES: dict[str, type[Task]] = {t.kind: t for t in (
+    StanceDistances, ImagePoints, FixedFeet, JointPositionLimits, JointVelocityLimits,
+    FieldOfView, StaticBalance, Regularization)}
