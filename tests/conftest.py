@@ -22,14 +22,17 @@ def two_robots(request) -> wbc.Robot:
     return robot(request.param)
 
 
-def random_state(rob: wbc.Robot, seed: int, joint_spread: float = 0.3, n_points: int = 3):
-    """A random configuration (joints around neutral, any base pose) and points ahead of every camera."""
+def random_state(rob: wbc.Robot, seed: int, joint_spread: float = 0.3, n_points: int = 3, neutral: bool = False):
+    """A random configuration (joints around neutral, any base pose) and points ahead of every
+    camera; with neutral=True, the neutral flat-ground stance and random points."""
     rng = np.random.default_rng(seed)
     q = rob.q_neutral.copy()
     q[7:] += rng.uniform(-joint_spread, joint_spread, rob.n_joints)
     q[7:] = np.clip(q[7:], rob.joint_lower + 1e-3, rob.joint_upper - 1e-3)
     R = pin.exp3(rng.normal(scale=0.3, size=3))
     q = with_base_pose(q, R, rng.normal(scale=0.5, size=3))
+    if neutral:
+        q = rob.q_neutral.copy()
     kin = Kinematics(rob)
     snap = kin.snapshot(q, np.zeros((0, 3)))
     # points 0.6 .. 1.5 m ahead of the first camera, spread so that every camera sees them in front

@@ -69,15 +69,15 @@ class Level:
     def rows(self, ctx: TaskContext) -> Rows:
         """The level's rows, each task's scaled by sqrt(weight): cost sum_t w_t ||A_t u - b_t||^2."""
         parts = [(t.rows(ctx), np.sqrt(t.weight)) for t in self.tasks]
-        return Rows(np.vstack([r.A * s for r, s in parts]), np.concatenate([r.b * s for r, s in parts]),
-                    np.vstack([r.C * s for r, s in parts]), np.concatenate([r.d * s for r, s in parts]))
+        if len(parts) == 1 and parts[0][1] == 1.0:
+            return parts[0][0]
+        stack = lambda key: np.concatenate([getattr(r, key) * s for r, s in parts])
+        return Rows(stack("A"), stack("b"), stack("C"), stack("d"),
+                    float(np.sqrt(sum((r.unreachable * s) ** 2 for r, s in parts))))
 
     def name(self) -> str:
         return " + ".join(t.describe() for t in self.tasks)
 
-    def rank_rtol(self, default: float) -> float:
-        """The level's relative rank tolerance: the largest its tasks ask for, else `default`."""
-        return max([t.rank_rtol for t in self.tasks if t.rank_rtol is not None], default=default)
 
 
 def _as_level(item) -> Level:
@@ -142,7 +142,7 @@ class Stack:
 
 
 TASK_KEYS = {
-    "stance_distances": {"gain", "weight", "rank_rtol"},
+    "stance_distances": {"gain", "weight", "rank_rtol", "hold_flexes"},
     "image_points": {"gain", "weight", "cameras", "points"},
     "fixed_feet": {"gain", "weight"},
     "joint_position_limits": {"weight", "margin"},
@@ -177,6 +177,10 @@ def task_from_table(name: str, data, where: str) -> Task:
             kw[key] = pts
         elif key == "space":
             kw[key] = spec.string(key)
+        elif key == "hold_flexes":
+            if not isinstance(spec.data[key], bool):
+                raise InputError(f"{t.where}.hold_flexes = {spec.data[key]!r}: expected true or false")
+            kw[key] = spec.data[key]
         elif key in ("gain", "weight", "limit", "scale"):
             kw[key] = spec.number(key, positive=True)
         else:

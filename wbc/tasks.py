@@ -8,7 +8,7 @@ p-dot = J_rp^+ r-dot (eq. 12).
 
 | type (TOML)              | rows                                                                 |
 |--------------------------|----------------------------------------------------------------------|
-| stance_distances         | eq. 5: J_lr J_rtheta u = K_l (l_d - l), its level cut at rank_rtol    |
+| stance_distances         | eq. 5: J_lr J_rtheta u = K_l (l_d - l), cut at rank_rtol; flexes held |
 | image_points             | eq. 13: J_xr J_rtheta u = K_x (x_d - x), chosen cameras and points   |
 | fixed_feet               | r-dot in range(J_rp): Q^T J_rtheta u = K_f Q^T (r_hold - r)          |
 | joint_position_limits    | lo + margin <= theta + u dt <= hi - margin                           |
@@ -45,17 +45,23 @@ class TaskContext:
 
 @dataclass
 class Rows:
-    """A u = b (equalities, objective) and C u <= d (inequalities), u in R^nj."""
+    """A u = b (equalities, objective) and C u <= d (inequalities), u in R^nj.
+
+    A task that hands over a compressed, rank-safe form of its equations also gives the norm of
+    the part of its right-hand side that no u can reach (`unreachable`): the level reports add
+    it to the residual, so an inconsistent task is never reported as met.
+    """
 
     A: np.ndarray
     b: np.ndarray
     C: np.ndarray
     d: np.ndarray
+    unreachable: float = 0.0
 
     @staticmethod
-    def make(nj: int, A=None, b=None, C=None, d=None) -> "Rows":
+    def make(nj: int, A=None, b=None, C=None, d=None, unreachable: float = 0.0) -> "Rows":
         e = np.zeros((0, nj)), np.zeros(0)
-        return Rows(*(e if A is None else (A, b)), *(e if C is None else (C, d)))
+        return Rows(*(e if A is None else (A, b)), *(e if C is None else (C, d)), unreachable)
 
 
 @dataclass
@@ -69,7 +75,6 @@ class Task:
     is_constraint = False  # inequality rows only (limits, field of view, balance)
     is_objective = False   # a pure cost to minimise (regularization): never 'met', only minimised
     kind = ""
-    rank_rtol = None  # relative rank tolerance of the task's rows (None: the solver's default)
 
     def __post_init__(self):
         if not self.name:
@@ -118,19 +123,45 @@ class Task:
 class StanceDistances(Task):
     """Task 1, the stance servo (eq. 5): l-dot = J_lr J_rtheta u = K_l (l_d - l). gain = K_l (1/s).
 
-    Rank-safe: its level is solved with the relative rank tolerance rank_rtol (default 1e-3),
-    so that the out-of-plane flexes of coplanar feet (J_lr of rank 2n - 3, PAPER.md) and the
-    rounding noise along them are never inverted. With 6 feet the 15 rates are not all
-    reachable: the level is then met in the least-squares sense and its report says so.
+    Rank-safe: J_lr = U S V^T is cut at s_i > rank_rtol * s_max (default 1e-3), the same cut as
+    the closed form's, and the task solves U_r^T J_lr J_rtheta u = U_r^T K_l (l_d - l): the
+    out-of-plane flexes of coplanar feet (J_lr of rank 2n - 3, PAPER.md) and the rounding
+    noise along them are never inverted. With 6 feet the 15 rates are not all reachable: the
+    part of K_l (l_d - l) outside the kept row space is reported as unreachable, and the level
+    as met only in the least-squares sense.
+
+    The flexes change no distance, so the paper's law leaves them free; vision cannot see them
+    (J_xr = J_xp J_rp^+) and eq. 14's minimum norm sets them to zero. A lower level that gains
+    from them through an active bound or a CoM row would lift a foot or push it into the
+    ground. With hold_flexes (the default) the task also holds them: the cut directions of
+    J_lr, less their rigid-motion part, give n - 3 rows F^T J_rtheta u = K_l F^T (r_hold - r)
+    (r_hold: the footholds seen from the base). Without bounds this changes no solution (the
+    flexes are zero anyway); with bounds it keeps the feet on the ground.
     """
 
     gain: float = 5.0
     rank_rtol: float = 1e-3
+    hold_flexes: bool = True
     kind = "stance_distances"
 
     def rows(self, ctx):
         snap = ctx.snap
-        return Rows.make(snap.J_rtheta.shape[1], snap.J_lr @ snap.J_rtheta, self.gain * (ctx.l_d - snap.l))
+        A = snap.J_lr @ snap.J_rtheta
+        b = self.gain * (ctx.l_d - snap.l)
+        U, s, Vt = np.linalg.svd(snap.J_lr, full_matrices=True)
+        r = int(np.count_nonzero(s > self.rank_rtol * s[0]))
+        kept = U[:, :r].T @ b
+        rows_A, rows_b = [U[:, :r].T @ A], [kept]
+        if self.hold_flexes and Vt.shape[0] > r:
+            cut = Vt[r:].T
+            flex = cut - snap.J_rp @ (snap.J_rp_pinv @ cut)
+            Uf, sf, _ = np.linalg.svd(flex, full_matrices=False)
+            F = Uf[:, :int(np.count_nonzero(sf > 1e-3))]
+            r_hold = (ctx.footholds - snap.p) @ snap.R
+            rows_A.append(F.T @ snap.J_rtheta)
+            rows_b.append(self.gain * F.T @ (r_hold - snap.r).reshape(-1))
+        return Rows.make(A.shape[1], np.vstack(rows_A), np.concatenate(rows_b),
+                         unreachable=float(np.sqrt(max(b @ b - kept @ kept, 0.0))))
 
     def counts(self, robot, n_features):
         n = robot.n_feet

@@ -73,17 +73,17 @@ class ClosedFormLaw:
         return LawSolution(u, rdot, rank_l, rank_x, damped)
 
 
-def recursive_null_space(levels_rows, rtols, nj: int) -> np.ndarray:
+def recursive_null_space(levels_rows, rtol: float, nj: int) -> np.ndarray:
     """The classic recursive null-space solution for equality levels (Siciliano & Slotine 1991):
 
         u_k = u_{k-1} + (A_k P_{k-1})^+ (b_k - A_k u_{k-1}),   P_k = P_{k-1} - (A_k P_{k-1})^+ A_k P_{k-1},
 
-    u_0 = 0, P_0 = I, each pseudo-inverse cut at its level's relative rank tolerance times
-    the Frobenius norm of A_k (not of A_k P_{k-1}: see wbc.linalg.rank_pinv).
+    u_0 = 0, P_0 = I, each pseudo-inverse cut at the relative rank tolerance `rtol` times the
+    Frobenius norm of A_k (not of A_k P_{k-1}: see wbc.linalg.rank_pinv).
     """
     u = np.zeros(nj)
     P = np.eye(nj)
-    for rows, rtol in zip(levels_rows, rtols):
+    for rows in levels_rows:
         if not rows.b.size:
             continue
         AP = rows.A @ P
@@ -131,7 +131,7 @@ class ClosedForm:
             sol = law.solve(ctx.snap, ctx.x, ctx.x_d, ctx.l_d)
             u, damped = sol.u, sol.damped_legs
         else:
-            u = recursive_null_space(rows, [lvl.rank_rtol(self.rtol) for lvl in stack.levels], ctx.robot.n_joints)
+            u = recursive_null_space(rows, self.rtol, ctx.robot.n_joints)
         reports = [report(i, lvl, r, u, self.tol, "ignored" if r.d.size else "solved")
                    for i, (lvl, r) in enumerate(zip(stack.levels, rows))]
         return StackSolution(u, reports, damped)

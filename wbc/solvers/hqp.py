@@ -9,9 +9,10 @@ level is therefore always feasible (y = 0), and a level that cannot be met (inco
 e.g. a hexapod's 15 stance distances of rank 12; or inequalities that cannot all hold) is met
 in the least-squares sense, with its residual in the report; the solver never raises for it.
 
-Rank safety: a level's equality rows M = A_k Z are compressed by an SVD cut at the level's
-relative rank tolerance (wbc.stack.Level.rank_rtol) times the Frobenius norm of A_k, so a
-near-zero singular value is never inverted, by the QP as by the closed form.
+Rank safety: a level's equality rows M = A_k Z are compressed by an SVD cut at the relative
+rank tolerance `rtol` times the Frobenius norm of A_k, so a near-zero singular value is never
+inverted, by the QP as by the closed form (tasks with a geometric rank drop, the stance
+distances, compress their own rows first: wbc.tasks.StanceDistances).
 
 Each level is a QP in (y, w) solved by proxsuite's dense ProxQP (or, by name, any solver of
 qpsolvers: backend="qpsolvers:daqp"). Units: u in rad/s; rows in their tasks' units.
@@ -52,34 +53,54 @@ def compress(M: np.ndarray, c: np.ndarray, rtol: float, scale: float) -> Compres
     return CompressedRows(s[:r, None] * Vt[:r], U[:, :r].T @ c, Vt[r:].T)
 
 
+def polish(H, g, C, upper, z, active_tol: float = 1e-7) -> np.ndarray:
+    """Refine an iterative QP solution z to machine precision on its active set.
+
+    With A the rows of C within `active_tol` of their bound, solve the KKT system
+    [H A^T; A 0] [z; lam] = [-g; upper_A] exactly (least squares for redundant rows). The
+    refined point replaces z only if it is feasible and its multipliers are >= 0 (the active
+    set was right); otherwise z is returned as it was.
+    """
+    n = H.shape[0]
+    act = np.flatnonzero(C @ z >= upper - active_tol)
+    A = C[act]
+    K = np.block([[H, A.T], [A, np.zeros((act.size, act.size))]])
+    sol = np.linalg.lstsq(K, np.concatenate((-g, upper[act])), rcond=None)[0]
+    zp, lam = sol[:n], sol[n:]
+    if np.all(C @ zp <= upper + active_tol) and np.all(lam >= -1e-9):
+        return zp
+    return z
+
+
 class HierarchicalQP:
     """Solve a :class:`~wbc.stack.Stack` strictly by priority (see module doc).
 
     Args:
         rtol: default relative rank tolerance of a level's equality rows (ViSP's 1e-6).
         tol: a level is met when its residual and violation are below this.
-        eps_abs: proxsuite's absolute accuracy.
+        eps_abs, max_iter: proxsuite's absolute accuracy and iteration cap; its solution is then
+            polished on its active set (see polish), which gives machine precision.
         backend: "proxsuite" (its API directly) or "qpsolvers:NAME".
     """
 
-    def __init__(self, rtol: float = 1e-6, tol: float = 1e-6, eps_abs: float = 1e-11,
-                 backend: str = "proxsuite"):
+    def __init__(self, rtol: float = 1e-6, tol: float = 1e-6, eps_abs: float = 1e-9,
+                 max_iter: int = 1000, backend: str = "proxsuite"):
         if backend != "proxsuite" and not backend.startswith("qpsolvers:"):
             raise InputError(f"HQP backend '{backend}': expected 'proxsuite' or 'qpsolvers:NAME'")
-        self.rtol, self.tol, self.eps_abs, self.backend = rtol, tol, eps_abs, backend
+        self.rtol, self.tol, self.eps_abs, self.max_iter, self.backend = rtol, tol, eps_abs, max_iter, backend
 
     def solve(self, stack: Stack, ctx: TaskContext) -> StackSolution:
         nj = ctx.robot.n_joints
         u = np.zeros(nj)
         Z = np.eye(nj)
         kept_C, kept_d = [np.zeros((0, nj))], [np.zeros(0)]
-        reports = []
-        for i, level in enumerate(stack.levels):
+        solved = []
+        for level in stack.levels:
             rows = level.rows(ctx)
             k = Z.shape[1]
             status = "solved"
             if k and (rows.b.size or rows.d.size):
-                comp = compress(rows.A @ Z, rows.b - rows.A @ u, level.rank_rtol(self.rtol), np.linalg.norm(rows.A))
+                comp = compress(rows.A @ Z, rows.b - rows.A @ u, self.rtol, np.linalg.norm(rows.A))
                 y, status = self._level_qp(comp, *self._kept(np.vstack(kept_C), np.concatenate(kept_d), u, Z),
                                            rows.C @ Z, rows.d - rows.C @ u)
                 u = u + Z @ y
@@ -87,8 +108,9 @@ class HierarchicalQP:
             if rows.d.size:
                 kept_C.append(rows.C)
                 kept_d.append(np.maximum(rows.d, rows.C @ u))   # d + w*: the level's optimal slack
-            reports.append(report(i, level, rows, u, self.tol, status))
-        return StackSolution(u, reports)
+            solved.append((level, rows, status))
+        # every level is reported at the final u, which keeps each level's optimum
+        return StackSolution(u, [report(i, lvl, rows, u, self.tol, st) for i, (lvl, rows, st) in enumerate(solved)])
 
     @staticmethod
     def _kept(C: np.ndarray, d: np.ndarray, u: np.ndarray, Z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -131,7 +153,9 @@ class HierarchicalQP:
         z, status = self._qp(H, g, C, upper)
         if status != "solved" and np.all(C @ z <= upper + self.tol):
             status = "solved"   # stopped short of the accuracy asked, but feasible: keep it
-        return (z[:k], status) if status == "solved" else (np.zeros(k), status)
+        if status != "solved":
+            return np.zeros(k), status
+        return polish(H, g, C, upper, z)[:k], status
 
     def _qp(self, H, g, C, upper) -> tuple[np.ndarray, str]:
         n, m = H.shape[0], C.shape[0]
@@ -139,6 +163,7 @@ class HierarchicalQP:
             qp = proxsuite.proxqp.dense.QP(n, 0, m)
             qp.settings.eps_abs = self.eps_abs
             qp.settings.eps_rel = 0.0
+            qp.settings.max_iter = self.max_iter
             qp.settings.verbose = False
             qp.init(H, g, None, None, C, np.full(m, -INF), upper)
             qp.solve()
@@ -146,5 +171,7 @@ class HierarchicalQP:
             return np.array(qp.results.x, copy=True), ("solved" if ok else f"proxsuite: {qp.results.info.status.name}")
         import qpsolvers
 
-        x = qpsolvers.solve_qp(H, g, C, upper, solver=self.backend.split(":", 1)[1])
+        name = self.backend.split(":", 1)[1]
+        options = {"eps_abs": self.eps_abs, "eps_rel": 0.0} if name == "proxqp" else {}
+        x = qpsolvers.solve_qp(H, g, C, upper, solver=name, **options)
         return (np.zeros(n), f"{self.backend}: no solution") if x is None else (np.asarray(x), "solved")

@@ -11,7 +11,8 @@ from ..tasks import Rows
 
 @dataclass(frozen=True)
 class LevelReport:
-    """How one level fared: residual ||A u - b|| of its equalities (task units/s, weighted),
+    """How one level fared: residual ||A u - b|| of its equalities (task units/s, weighted; with
+    the part no u can reach, see wbc.tasks.Rows),
     violation ||max(0, C u - d)|| of its inequalities, the number of active inequalities
     (within `tol` of their bound), and whether it was met (both below `tol`)."""
 
@@ -48,7 +49,7 @@ def report(index: int, level, rows: Rows, u: np.ndarray, tol: float, status: str
     """The report of `level` (a wbc.stack.Level) whose rows are `rows`, at the solution u."""
     if level.is_objective and status == "solved":
         status = "minimised"
-    res = float(np.linalg.norm(rows.A @ u - rows.b)) if rows.b.size else 0.0
+    res = float(np.hypot(np.linalg.norm(rows.A @ u - rows.b), rows.unreachable))
     gap = rows.C @ u - rows.d if rows.d.size else np.zeros(0)
     violation = float(np.linalg.norm(np.maximum(gap, 0.0)))
     active = int(np.count_nonzero(gap > -tol))

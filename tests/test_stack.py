@@ -1,0 +1,78 @@
+"""Stacks: the math of tasks in Python, the same stack from TOML, printing and bad TOML."""
+
+import pytest
+
+from conftest import robot
+from wbc.config import Table
+from wbc.errors import InputError
+from wbc.scenario import load_scenario
+from wbc.stack import Level, Stack, stack_from_toml
+from wbc.tasks import ImagePoints, JointVelocityLimits, Regularization, StanceDistances
+
+
+def shape(stack):
+    return [[(type(t).__name__, t.name, t.gain, t.weight) for t in lvl.tasks] for lvl in stack.levels]
+
+
+def test_operators_build_levels_in_priority_order():
+    stance, vision, reg = StanceDistances(name="stance"), ImagePoints(name="vision"), Regularization(name="reg")
+    limits = JointVelocityLimits(name="vmax")
+    stack = (stance / (vision + 0.1 * reg)) << limits
+    assert isinstance(stack, Stack) and len(stack) == 3
+    assert shape(stack) == [[("JointVelocityLimits", "vmax", 1.0, 1.0)],
+                            [("StanceDistances", "stance", 5.0, 1.0)],
+                            [("ImagePoints", "vision", 10.0, 1.0), ("Regularization", "reg", 1.0, 0.1)]]
+    assert reg.weight == 1.0  # weighting returns a weighted copy
+    assert isinstance(vision + reg, Level)
+    assert shape(stance / vision / reg) == shape(Stack([stance, vision, reg]))
+
+
+def test_the_default_scenario_stack_is_the_papers_written_in_toml():
+    sc = load_scenario()
+    python = StanceDistances(name="stance", gain=5.0, rank_rtol=1e-3) / ImagePoints(name="vision", gain=10.0) \
+        / Regularization(name="smallest_feet_motion", space="feet")
+    assert shape(sc.stack) == shape(python)
+    assert sc.stack.levels[0].tasks[0].rank_rtol == 1e-3
+
+
+def test_printing_a_stack_shows_levels_tasks_and_row_counts():
+    text = load_scenario("sway_limits").stack.describe(robot("titan8"), 12)
+    assert "Stack of 4 level(s)" in text
+    assert "level 0: joint_limits (joint_position_limits) + velocity_limits (joint_velocity_limits)" in text
+    assert "stance: 6 equality rows, 0 inequality rows" in text
+    assert "field_of_view: 0 equality rows, 24 inequality rows" in text
+    assert "velocity_limits: 0 equality rows, 24 inequality rows" in text
+    assert "balance: 0 equality rows, 4 inequality rows" in text
+    hexa = load_scenario().stack.describe(robot("hexapod"), 12)
+    assert "stance: 15 equality rows" in hexa
+
+
+def _stack(levels, tasks, constraints=None):
+    data = {"levels": levels} | ({"constraints": constraints} if constraints is not None else {})
+    return stack_from_toml(Table(data, "t.stack", {"levels", "constraints"}), Table(tasks, "t.tasks", set(tasks)))
+
+
+def test_toml_weights_and_constraints():
+    st = _stack([["a", {"task": "b", "weight": 0.25}]],
+                {"a": {"type": "image_points"}, "b": {"type": "regularization", "space": "joints"},
+                 "v": {"type": "joint_velocity_limits", "limit": 0.3}}, ["v"])
+    assert shape(st) == [[("JointVelocityLimits", "v", 1.0, 1.0)],
+                         [("ImagePoints", "a", 10.0, 1.0), ("Regularization", "b", 1.0, 0.25)]]
+    assert st.levels[0].tasks[0].limit == 0.3
+
+
+@pytest.mark.parametrize("levels, tasks, message", [
+    ([["a"]], {"a": {"type": "image_point"}}, "unknown task type; did you mean 'image_points'?"),
+    ([["vison"]], {"vision": {"type": "image_points"}}, "no task named 'vison'; did you mean 'vision'?"),
+    ([], {}, "expected a non-empty array of levels"),
+    ([[]], {"a": {"type": "image_points"}}, "levels[0] is empty"),
+    ([["a"]], {"a": {"type": "image_points", "gian": 3.0}}, "unknown key 'gian'; did you mean 'gain'?"),
+    ([["a"]], {"a": {"type": "image_points", "gain": -3.0}}, "gain = -3.0: expected a number > 0"),
+    ([["a"]], {"a": {"type": "regularization", "space": "hands"}}, "space = 'hands', expected 'feet' or 'joints'"),
+    ([["a"]], {"a": {"type": "image_points", "points": ["one"]}}, "expected an array of point indices"),
+    ([["a"]], {"a": "image_points"}, "expected a table with a 'type'"),
+])
+def test_bad_toml_stacks_are_one_line_errors(levels, tasks, message):
+    with pytest.raises(InputError) as info:
+        _stack(levels, tasks)
+    assert message in str(info.value) and "\n" not in str(info.value)
