@@ -2,8 +2,13 @@
 
     wbc sway    [--robot NAME|URDF|RIG] [--rig FILE] [--scenario NAME|FILE] [--out DIR]
                 [--duration S] [--solver analytic|hqp] [--json] [--debug]
-    wbc compare [same robot/scenario/out/duration flags] [--json] [--debug]
+                [--view [--speed X] [--host H] [--port P] [--wait S]]
+    wbc compare [same robot/scenario/out/duration/view flags] [--json] [--debug]
+    wbc serve   [SCENARIO] [--robot ...] [--solver ...] [--host H] [--port P] [--speed X]
     wbc stack   [--scenario NAME|FILE] [--robot NAME]     print the scenario's task stack
+
+Ctrl-C and SIGTERM stop a run or a server cleanly (exit status 130 / 143): the view's server
+runs on a thread of this process, so no server outlives it.
 
 Exit status: 0 on success, 2 for usage and input errors, 1 for failures at run time. Errors
 are one line on stderr (`wbc: error: ...`); --debug shows the traceback instead.
@@ -13,6 +18,8 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
+import signal
 import sys
 from pathlib import Path
 
@@ -31,7 +38,12 @@ def _parser() -> argparse.ArgumentParser:
                           description="Run a scenario with both solvers in lockstep and free; print the "
                                       "differences; write compare.json.")
     show = sub.add_parser("stack", help="print a scenario's task stack with its row counts")
-    for p in (sway, comp, show):
+    serve = sub.add_parser("serve", help="serve a run in the browser, replayed in a loop until Ctrl-C",
+                           description="Compute a run, then replay it in the browser view at real time, "
+                                       "in a loop, until Ctrl-C or SIGTERM.")
+    serve.add_argument("scenario_pos", nargs="?", metavar="SCENARIO", help="scenario name or TOML file")
+    serve.add_argument("--solver", default="analytic", choices=["analytic", "hqp"])
+    for p in (sway, comp, show, serve):
         p.add_argument("--robot", help="shipped robot name, rig file (.toml) or URDF (default: the scenario's)")
         p.add_argument("--rig", help="rig file (TOML: feet, cameras, intrinsics) for a URDF given with --robot")
         p.add_argument("--scenario", help="shipped scenario name or TOML file (default: sway_horizontal)")
@@ -42,7 +54,42 @@ def _parser() -> argparse.ArgumentParser:
         p.add_argument("--json", action="store_true", help="print the result as JSON on stdout, nothing else")
     sway.add_argument("--solver", default="analytic", choices=["analytic", "hqp"],
                       help="analytic: eq. 14 (default); hqp: the strict hierarchical QP")
+    for p in (sway, comp):
+        p.add_argument("--view", action="store_true",
+                       help="stream the run into the browser view as it is computed (prints the URL)")
+        p.add_argument("--wait", type=float, default=30.0,
+                       help="with --view: seconds to wait for a browser before starting (default 30)")
+    for p in (sway, comp, serve):
+        p.add_argument("--speed", type=float, default=1.0, help="view playback speed, x real time (default 1)")
+        p.add_argument("--host", default="127.0.0.1", help="address the view listens on (default 127.0.0.1)")
+        p.add_argument("--port", type=int, default=7000, help="first port to try (default 7000; the next free one is used)")
     return ap
+
+
+class _Terminated(Exception):
+    """SIGTERM, raised in the main thread so that every `with` block cleans up."""
+
+
+def _on_sigterm(signum, frame):
+    raise _Terminated()
+
+
+def _view(args, robot, scenario, solver):
+    """A started ViewServer and LiveView for --view / serve, with the URL printed (stderr if --json)."""
+    from .server import ViewServer
+    from .view import LiveView
+
+    if not args.speed > 0 or not math.isfinite(args.speed):
+        raise InputError(f"--speed {args.speed!r}: expected a positive number")
+    server = ViewServer(args.host, args.port)
+    try:
+        view = LiveView(server, robot, scenario, solver, speed=args.speed)
+    except BaseException:
+        server.stop()
+        raise
+    out = sys.stderr if getattr(args, "json", False) else sys.stdout
+    print(f"view: {server.url}", file=out, flush=True)
+    return server, view
 
 
 def _load(args):
@@ -56,16 +103,24 @@ def _load(args):
 
 
 def _sway(args) -> int:
+    from .export import export_html
     from .log import summarize, write_run
     from .plots import fig4
     from .sim import run
 
     robot, scenario = _load(args)
-    result = run(robot, scenario, args.solver)
+    if args.view:
+        server, view = _view(args, robot, scenario, args.solver)
+        with server:
+            server.wait_for_browser(args.wait)
+            result = run(robot, scenario, args.solver, observe=view.observe)
+    else:
+        result = run(robot, scenario, args.solver)
     summary = summarize(result)
     out = Path(args.out)
     paths = write_run(result, summary, out)
     paths["fig4"] = fig4(result, out / "fig4.png")
+    paths["sway"] = export_html(result, out / "sway.html")
     summary_files = {k: str(v) for k, v in paths.items()}
     if args.json:
         print(json.dumps(summary, indent=2))
@@ -79,7 +134,13 @@ def _compare(args) -> int:
     from .log import atomic_write
 
     robot, scenario = _load(args)
-    result = compare(robot, scenario)
+    if args.view:
+        server, view = _view(args, robot, scenario, "analytic (lockstep with hqp)")
+        with server:
+            server.wait_for_browser(args.wait)
+            result = compare(robot, scenario, observe=view.observe)
+    else:
+        result = compare(robot, scenario)
     text = json.dumps(result, indent=2)
     path = Path(args.out) / "compare.json"
     atomic_write(path, lambda fh: fh.write((text + "\n").encode()))
@@ -110,6 +171,22 @@ def _compare(args) -> int:
     console.print(table)
     console.print(f"wrote {path}")
     return 0
+
+
+def _serve(args) -> int:
+    from .sim import run
+
+    if args.scenario_pos is not None:
+        if args.scenario is not None:
+            raise InputError("give the scenario once: as SCENARIO or as --scenario")
+        args.scenario = args.scenario_pos
+    robot, scenario = _load(args)
+    result = run(robot, scenario, args.solver)
+    server, view = _view(args, robot, scenario, args.solver)
+    with server:
+        print("replaying in a loop; Ctrl-C to stop", flush=True)
+        while True:
+            view.replay(result)
 
 
 def _stack(args) -> int:
@@ -156,8 +233,12 @@ def _print_summary(s: dict, files: dict) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
+    signal.signal(signal.SIGTERM, _on_sigterm)
     try:
-        return {"sway": _sway, "compare": _compare, "stack": _stack}[args.command](args)
+        return {"sway": _sway, "compare": _compare, "stack": _stack, "serve": _serve}[args.command](args)
+    except _Terminated:
+        print("wbc: stopped by SIGTERM", file=sys.stderr)
+        return 143
     except WbcError as exc:
         if args.debug:
             raise

@@ -20,7 +20,8 @@ from .solvers import HierarchicalQP
 from .tasks import FixedFeet
 
 
-def compare(robot: Robot, scenario: Scenario) -> dict:
+def compare(robot: Robot, scenario: Scenario, observe=None) -> dict:
+    """The comparison (module doc); `observe` also sees every lockstep step (e.g. a live view)."""
     stack = scenario.stack
     hqp = HierarchicalQP(rtol=scenario.rank_rtol)
     stance = stack.find("stance_distances")
@@ -33,6 +34,8 @@ def compare(robot: Robot, scenario: Scenario) -> dict:
         res_hqp.append([r.residual for r in other.levels])
         if fixed_stack is not None:
             du_fixed.append(np.abs(other.u - hqp.solve(fixed_stack, ctx).u).max())
+        if observe is not None:
+            observe(k, ctx, sol)
 
     lock = run(robot, scenario, "analytic", observe=observe)
     free_hqp = run(robot, scenario, "hqp")

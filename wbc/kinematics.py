@@ -67,6 +67,7 @@ class Snapshot:
     J_xr: np.ndarray         # (m, 3n) px/m
     J_rp_pinv: np.ndarray    # (6, 3n): the base twist p-dot that best explains r-dot (eq. 12)
     camera_world: tuple[pin.SE3, ...]  # each camera's pose in the ground frame
+    points: np.ndarray | None = None       # (p, 3) the target points the features are of, m
     com: np.ndarray | None = None          # (3,) centre of mass in the ground frame, m
     J_com: np.ndarray | None = None        # (3, nj) c-dot = J_com u through the closed chain, m/rad
 
@@ -171,4 +172,4 @@ class Kinematics:
             J_com = base @ J_rtheta + Jc[:, 6:]
         return Snapshot(q.copy(), R, p, r, feet_world, J_rtheta, l, J_lr, J_rp,
                         np.concatenate(xs), np.concatenate(zs), J_xp, J_xr, J_rp_pinv, tuple(cams),
-                        com, J_com)
+                        points_world, com, J_com)

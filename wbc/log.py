@@ -18,10 +18,21 @@ from . import __version__
 from .sim import RunResult
 
 
+def _umask() -> int:
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+FILE_MODE = 0o666 & ~_umask()
+
+
 def atomic_write(path: Path, write) -> None:
-    """Call write(file) on a temporary file beside `path`, then rename it onto `path`."""
+    """Call write(file) on a temporary file beside `path`, then rename it onto `path`
+    (with the permissions a plain open() would give), so a crash never leaves half a file."""
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+    os.fchmod(fd, FILE_MODE)
     try:
         with os.fdopen(fd, "wb") as fh:
             write(fh)

@@ -1,0 +1,227 @@
+"""The browser view: scene contents, the static export, the server, and a real browser.
+
+Browser tests drive Debian's chromium through Playwright (never a downloaded browser). They
+skip, saying why, on a machine without /usr/bin/chromium, and fail instead when CI is set.
+"""
+
+import json
+import os
+import re
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import time
+import urllib.request
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from conftest import robot
+from wbc.export import export_html
+from wbc.scenario import load_scenario
+from wbc.scene import RunScene
+from wbc.server import ViewServer
+from wbc.sim import run
+
+CHROMIUM = "/usr/bin/chromium"
+CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking", "--disable-component-update",
+                 "--disable-sync", "--no-first-run", "--disable-quic"]
+
+
+def needs_chromium():
+    if not Path(CHROMIUM).exists():
+        if os.environ.get("CI"):
+            pytest.fail(f"CI must run the browser tests, but {CHROMIUM} is missing (.ci/run installs it)")
+        pytest.skip(f"no {CHROMIUM} on this machine (apt-get install chromium); browser test skipped")
+
+
+@pytest.fixture(scope="module")
+def short_run():
+    sc = load_scenario().with_duration(2.0)
+    return run(robot("titan8"), sc)
+
+
+@pytest.fixture(scope="module")
+def browser():
+    needs_chromium()
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as p:
+        b = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
+        yield b
+        b.close()
+
+
+def test_scene_has_every_object(short_run):
+    scene = RunScene(short_run.robot, short_run.footholds, 3)
+    paths = {c["path"] for c in scene.setup_commands() if c["type"] == "set_object"}
+    for want in ["/meshcat/robot/visuals/base_link_0", "/meshcat/target/plate", "/meshcat/target/p2",
+                 "/meshcat/cameras/left", "/meshcat/cameras/right", "/meshcat/rays/left_0", "/meshcat/rays/right_2",
+                 "/meshcat/footholds/3", "/meshcat/support_polygon", "/meshcat/com"]:
+        assert want in paths
+    moving = {c["path"] for c in scene.state_commands(short_run.q[0], short_run.targets[0])}
+    assert {"/meshcat/robot/visuals/LF_foot_0", "/meshcat/rays/left_0", "/meshcat/com", "/meshcat/target/p0"} <= moving
+
+
+def test_rays_join_each_camera_to_each_point(short_run):
+    scene = RunScene(short_run.robot, short_run.footholds, 3)
+    mats = dict(scene.state_matrices(short_run.q[5], short_run.targets[5]))
+    cam = mats["cameras/right"]
+    ray = mats["rays/right_1"]
+    np.testing.assert_allclose(ray[:3, 3], cam[:3, 3], atol=1e-12)                          # starts at the camera
+    np.testing.assert_allclose(ray[:3, :3] @ [1, 0, 0] + ray[:3, 3], short_run.targets[5][1], atol=1e-12)  # ends at point 1
+
+
+def test_animation_covers_the_whole_run(short_run):
+    scene = RunScene(short_run.robot, short_run.footholds, 3)
+    anim = scene.animation(short_run.q, short_run.targets, short_run.scenario.dt)
+    clip = next(c for c in anim["animations"] if c["path"] == "/meshcat/robot/visuals/LF_foot_0")["clip"]
+    track = next(t for t in clip["tracks"] if t["name"] == ".position")
+    assert len(track["keys"]) == short_run.t.size
+    assert track["keys"][-1]["time"] == short_run.t.size - 1 and clip["fps"] == pytest.approx(1 / 0.033)
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_server_binds_localhost_and_moves_to_the_next_free_port():
+    port = free_port()
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", port))
+        taken.listen()
+        with ViewServer("127.0.0.1", port) as server:
+            assert server.port == port + 1 and server.url == f"http://127.0.0.1:{port + 1}/"
+            page = urllib.request.urlopen(server.url, timeout=10).read().decode()
+            assert "/static/main.min.js" in page and "/viz/wbc.js" in page
+            assert urllib.request.urlopen(server.url + "static/main.min.js", timeout=10).status == 200
+            assert urllib.request.urlopen(server.url + "viz/wbc.js", timeout=10).status == 200
+    with pytest.raises(OSError):   # stopped: nothing listens any more
+        urllib.request.urlopen(f"http://127.0.0.1:{port + 1}/", timeout=2)
+
+
+def _start_serve(*args):
+    proc = subprocess.Popen([sys.executable, "-m", "wbc.cli", "serve", *args],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 60
+    while time.time() < deadline:
+        line = proc.stdout.readline()
+        m = re.match(r"view: (http://\S+)", line)
+        if m:
+            return proc, m.group(1)
+        if proc.poll() is not None:
+            break
+    proc.kill()
+    raise AssertionError(f"wbc serve printed no URL: {proc.stderr.read()}")
+
+
+def _stop(proc):
+    proc.send_signal(signal.SIGTERM)
+    try:
+        rc = proc.wait(timeout=20)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    return rc
+
+
+def listeners(pid: int) -> list[str]:
+    """Local addresses of the TCP sockets `pid` listens on, from `ss -ltnp`."""
+    out = subprocess.run(["ss", "-ltnpH"], capture_output=True, text=True, check=True).stdout
+    return [line.split()[3] for line in out.splitlines() if f"pid={pid}," in line]
+
+
+@pytest.mark.skipif(shutil.which("ss") is None and not os.environ.get("CI"), reason="no `ss` (iproute2) here")
+def test_wbc_serve_listens_on_localhost_only_and_stops_on_sigterm():
+    proc, url = _start_serve("--port", str(free_port()))
+    try:
+        addrs = listeners(proc.pid)
+        assert addrs, "wbc serve listens on nothing"
+        assert all(a.startswith("127.0.0.1:") for a in addrs), addrs
+        port = int(url.rsplit(":", 1)[1].strip("/"))
+        assert f"127.0.0.1:{port}" in addrs
+    finally:
+        rc = _stop(proc)
+    assert rc == 143
+    assert listeners(proc.pid) == []
+
+
+def nonblank(png_a: bytes, png_b: bytes) -> int:
+    """Pixels that differ between two screenshots of the same size."""
+    import matplotlib.image as mpimg
+    import io
+
+    a = mpimg.imread(io.BytesIO(png_a), format="png")
+    b = mpimg.imread(io.BytesIO(png_b), format="png")
+    return int(np.count_nonzero(np.abs(a - b).sum(axis=2) > 0.05))
+
+
+WALK = """() => {
+  const names = [];
+  const walk = (node, path) => { for (const [k, child] of Object.entries(node.children)) {
+      names.push(path + '/' + k); walk(child, path + '/' + k); } };
+  walk(window.viewer.scene_tree, '');
+  return names;
+}"""
+
+
+def _scene_names(page):
+    return page.evaluate(WALK)
+
+
+def test_live_page_in_a_real_browser(browser, tmp_path):
+    proc, url = _start_serve("--port", str(free_port()), "--speed", "4")
+    try:
+        page = browser.new_page(viewport={"width": 1280, "height": 720})
+        page.goto(url)
+        page.wait_for_function("() => { const m = window.viewer && window.viewer.scene_tree.children.meshcat;"
+                               " return m && m.children.robot && m.children.robot.children.visuals &&"
+                               " Object.keys(m.children.robot.children.visuals.children).length >= 17; }",
+                               timeout=30000)
+        page.wait_for_function("() => window.wbc && window.wbc.steps.length > 20", timeout=30000)
+        names = _scene_names(page)
+        for want in ["/meshcat/robot/visuals/base_link_0", "/meshcat/target/plate", "/meshcat/cameras/left",
+                     "/meshcat/cameras/right", "/meshcat/rays/left_0", "/meshcat/support_polygon"]:
+            assert want in names
+        planes = page.query_selector_all("#images canvas")
+        assert [p.get_attribute("data-camera") for p in planes] == ["left", "right"]
+        assert page.evaluate("document.querySelector('#images canvas').width") == 256
+        shot = page.screenshot()
+        empty = browser.new_page(viewport={"width": 1280, "height": 720})
+        empty.goto(url + "static/index.html")     # meshcat's own page: no scene sent to it
+        empty.wait_for_timeout(1500)
+        base = empty.screenshot()
+        assert nonblank(shot, base) > 20000
+        (tmp_path / "live.png").write_bytes(shot)
+    finally:
+        assert _stop(proc) == 143
+
+
+def test_static_export_opens_offline_and_seeking_moves_a_foot(browser, short_run, tmp_path):
+    path = export_html(short_run, tmp_path / "sway.html")
+    page = browser.new_page(viewport={"width": 1000, "height": 700})
+    page.route("http*://**", lambda route: route.abort())   # offline: any network request fails
+    page.goto(path.as_uri())
+    page.wait_for_function("() => window.wbc_loaded === true", timeout=30000)
+    names = _scene_names(page)
+    assert "/meshcat/robot/visuals/LF_foot_0" in names and "/meshcat/target/p0" in names
+    duration = page.evaluate("window.viewer.animator.actions.map(a => a._clip.duration).reduce((a, b) => Math.max(a, b))")
+    assert duration == pytest.approx(short_run.t[-1], abs=1e-6)
+    where = """([t, name]) => { viewer.animator.seek(t);
+        const n = viewer.scene_tree.children.meshcat.children.robot.children.visuals.children[name];
+        n.object.updateMatrixWorld(true); return n.object.matrixWorld.elements; }"""
+    pose = lambda t, name: np.array(page.evaluate(where, [t, name])).reshape(4, 4).T
+    end = float(short_run.t[-1])
+    foot0, foot1 = pose(0.0, "LF_foot_0"), pose(end, "LF_foot_0")
+    body0, body1 = pose(0.0, "base_link_0"), pose(end, "base_link_0")
+    # seeking moves the robot: the body sways by centimetres, each foot turns with its shank
+    # (its orientation changes) while staying on its foothold (position within 1 mm)
+    assert np.linalg.norm(body1[:3, 3] - body0[:3, 3]) > 0.02
+    assert np.abs(foot1[:3, :3] - foot0[:3, :3]).max() > 1e-2
+    assert np.linalg.norm(foot1[:3, 3] - foot0[:3, 3]) < 1e-3
+    assert page.evaluate("document.title").startswith("wbc")
