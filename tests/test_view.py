@@ -225,3 +225,16 @@ def test_static_export_opens_offline_and_seeking_moves_a_foot(browser, short_run
     assert np.abs(foot1[:3, :3] - foot0[:3, :3]).max() > 1e-2
     assert np.linalg.norm(foot1[:3, 3] - foot0[:3, 3]) < 1e-3
     assert page.evaluate("document.title").startswith("wbc")
+
+
+def test_compare_view_streams_the_lockstep_run(short_run):
+    """wbc compare --view feeds the page through the same observer; here without a browser."""
+    from wbc.compare import compare
+    from wbc.view import LiveView
+
+    with ViewServer("127.0.0.1", free_port()) as server:
+        view = LiveView(server, short_run.robot, short_run.scenario, "analytic", speed=1000.0)
+        result = compare(short_run.robot, short_run.scenario, observe=view.observe)
+        steps = [json.loads(m) for m in server._data_snapshot()]
+    assert result["lockstep_u_diff_max_rad_s"] <= 1e-7
+    assert steps[0]["type"] == "meta" and sum(m["type"] == "step" for m in steps) == short_run.t.size

@@ -28,7 +28,7 @@ def compare(robot: Robot, scenario: Scenario, observe=None) -> dict:
     fixed_stack = stack.replace(stance, FixedFeet(name="fixed_feet", gain=stance.gain)) if stance else None
     du, du_fixed, res_hqp = [], [], []
 
-    def observe(k, ctx, sol):
+    def lockstep(k, ctx, sol):
         other = hqp.solve(stack, ctx)
         du.append(np.abs(sol.u - other.u).max())
         res_hqp.append([r.residual for r in other.levels])
@@ -37,7 +37,7 @@ def compare(robot: Robot, scenario: Scenario, observe=None) -> dict:
         if observe is not None:
             observe(k, ctx, sol)
 
-    lock = run(robot, scenario, "analytic", observe=observe)
+    lock = run(robot, scenario, "analytic", observe=lockstep)
     free_hqp = run(robot, scenario, "hqp")
     res_hqp = np.array(res_hqp)
     return {
