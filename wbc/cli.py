@@ -6,6 +6,7 @@
     wbc compare [same robot/scenario/out/duration/view flags] [--json] [--debug]
     wbc serve   [SCENARIO] [--robot ...] [--solver ...] [--host H] [--port P] [--speed X]
     wbc stack   [--scenario NAME|FILE] [--robot NAME]     print the scenario's task stack
+    wbc soak    [--steps N] [--robot ...] [--scenario ...] [--json]   memory and stance over N steps
 
 Ctrl-C and SIGTERM stop a run or a server cleanly (exit status 130 / 143): the view's server
 runs on a thread of this process, so no server outlives it.
@@ -25,6 +26,7 @@ from pathlib import Path
 
 from . import __version__
 from .errors import InputError, WbcError
+from .sim import RunStopped
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -43,7 +45,14 @@ def _parser() -> argparse.ArgumentParser:
                                        "in a loop, until Ctrl-C or SIGTERM.")
     serve.add_argument("scenario_pos", nargs="?", metavar="SCENARIO", help="scenario name or TOML file")
     serve.add_argument("--solver", default="analytic", choices=["analytic", "hqp"])
-    for p in (sway, comp, show, serve):
+    soak = sub.add_parser("soak", help="many control steps without a log: memory and stance over time",
+                          description="Run the scenario's motion, repeated, for --steps control steps "
+                                      "keeping no log; print the resident memory at the start and the end "
+                                      "and the largest stance error, foot slip and |u|.")
+    soak.add_argument("--steps", type=int, default=1_000_000, help="control steps (default 1000000)")
+    soak.add_argument("--solver", default="analytic", choices=["analytic", "hqp"])
+    soak.add_argument("--json", action="store_true", help="print the result as JSON on stdout, nothing else")
+    for p in (sway, comp, show, serve, soak):
         p.add_argument("--robot", help="shipped robot name, rig file (.toml) or URDF (default: the scenario's)")
         p.add_argument("--rig", help="rig file (TOML: feet, cameras, intrinsics) for a URDF given with --robot")
         p.add_argument("--scenario", help="shipped scenario name or TOML file (default: sway_horizontal)")
@@ -68,6 +77,15 @@ def _parser() -> argparse.ArgumentParser:
 
 class _Terminated(Exception):
     """SIGTERM, raised in the main thread so that every `with` block cleans up."""
+
+
+def _reason(exc: BaseException) -> str:
+    """Why a run stopped, for summary.json and run.npz."""
+    if isinstance(exc, KeyboardInterrupt):
+        return "interrupted (Ctrl-C)"
+    if isinstance(exc, _Terminated):
+        return "SIGTERM"
+    return f"error: {exc}"
 
 
 def _on_sigterm(signum, frame):
@@ -109,15 +127,21 @@ def _sway(args) -> int:
     from .sim import run
 
     robot, scenario = _load(args)
-    if args.view:
-        server, view = _view(args, robot, scenario, args.solver)
-        with server:
-            server.wait_for_browser(args.wait)
-            result = run(robot, scenario, args.solver, observe=view.observe)
-    else:
-        result = run(robot, scenario, args.solver)
-    summary = summarize(result)
     out = Path(args.out)
+    try:
+        if args.view:
+            server, view = _view(args, robot, scenario, args.solver)
+            with server:
+                server.wait_for_browser(args.wait)
+                result = run(robot, scenario, args.solver, observe=view.observe, stop_reason=_reason)
+        else:
+            result = run(robot, scenario, args.solver, stop_reason=_reason)
+    except RunStopped as stopped:
+        # nothing lost: every completed step is written before the stop is reported
+        paths = write_run(stopped.result, summarize(stopped.result), out)
+        print(f"wbc: {stopped} (wrote {paths['run']} and {paths['summary']})", file=sys.stderr)
+        raise stopped.cause from None
+    summary = summarize(result)
     paths = write_run(result, summary, out)
     paths["fig4"] = fig4(result, out / "fig4.png")
     paths["sway"] = export_html(result, out / "sway.html")
@@ -189,6 +213,24 @@ def _serve(args) -> int:
             view.replay(result)
 
 
+def _soak(args) -> int:
+    from .sim import soak
+
+    if args.steps < 1:
+        raise InputError(f"--steps {args.steps}: expected a positive number of control steps")
+    robot, scenario = _load(args)
+    progress = None if args.json else (lambda k, rss: print(f"  {k:>9} steps, RSS {rss:.1f} MiB", flush=True))
+    result = soak(robot, scenario, args.steps, args.solver, report=progress)
+    if args.json:
+        print(json.dumps(result, indent=2))
+    else:
+        print(f"{result['steps']} steps in {result['seconds']:.1f} s: RSS {result['rss_start_mib']:.1f} MiB "
+              f"at the start, {result['rss_end_mib']:.1f} MiB at the end (max {result['rss_max_mib']:.1f}); "
+              f"stance error max {result['stance_error_max_m'] * 1e3:.4f} mm, foot slip max "
+              f"{result['foot_slip_max_m'] * 1e3:.4f} mm, |u| max {result['u_max_rad_s']:.3f} rad/s")
+    return 0
+
+
 def _stack(args) -> int:
     robot, scenario = _load(args)
     n_features = 2 * len(robot.cameras) * scenario.target_points.shape[0]
@@ -235,7 +277,8 @@ def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     signal.signal(signal.SIGTERM, _on_sigterm)
     try:
-        return {"sway": _sway, "compare": _compare, "stack": _stack, "serve": _serve}[args.command](args)
+        return {"sway": _sway, "compare": _compare, "stack": _stack, "serve": _serve,
+                "soak": _soak}[args.command](args)
     except _Terminated:
         print("wbc: stopped by SIGTERM", file=sys.stderr)
         return 143
@@ -244,9 +287,20 @@ def main(argv: list[str] | None = None) -> int:
             raise
         print(f"wbc: error: {exc}", file=sys.stderr)
         return 2 if isinstance(exc, InputError) else 1
+    except OSError as exc:   # an output folder that cannot be written, a full disk
+        if args.debug:
+            raise
+        print(f"wbc: error: {exc.filename or ''}: {exc.strerror or exc}", file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
         print("wbc: interrupted", file=sys.stderr)
         return 130
+    except Exception as exc:   # a bug: still one line, the traceback with --debug
+        if args.debug:
+            raise
+        print(f"wbc: internal error: {exc.__class__.__name__}: {exc} (run with --debug for the traceback)",
+              file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":

@@ -20,3 +20,7 @@ class ModelError(InputError):
 
 class CameraError(InputError):
     """A camera cannot see a point (behind it, Z <= 0) or has invalid intrinsics."""
+
+
+class SolverError(WbcError):
+    """A solver failed at run time (a non-finite command, a backend that is not there)."""

@@ -54,6 +54,7 @@ def log_arrays(res: RunResult) -> dict[str, np.ndarray]:
         targets=res.targets, l=res.l, l_d=res.l_d, slip=res.slip, footholds=res.footholds,
         level_names=np.array(res.level_names), level_residual=res.level_residual,
         level_violation=res.level_violation, level_met=res.level_met, damped=res.damped,
+        at_limit=res.at_limit, valid=res.valid, stop_reason=np.array(res.stop_reason),
         step_seconds=res.step_seconds,
         camera_names=np.array([c.name for c in cams]),
         camera_in_base=np.array([c.placement.homogeneous for c in cams]),
@@ -70,37 +71,50 @@ def log_arrays(res: RunResult) -> dict[str, np.ndarray]:
     )
 
 
+def _max(a) -> float | None:
+    return float(np.max(a)) if np.size(a) else None
+
+
+def _rms(a) -> float | None:
+    return float(np.sqrt(np.mean(np.square(a)))) if np.size(a) else None
+
+
 def summarize(res: RunResult) -> dict:
-    """The figures `wbc sway` prints: error of point 1 in the first (left) camera, stance, slip, u."""
+    """The figures `wbc sway` prints: error of point 1 in the first (left) camera, stance, slip, u.
+    A run stopped early is summarised over its completed steps (None where there are none)."""
     e = np.linalg.norm(res.x_image[:, :2] - res.x_d[:2], axis=1)
     e_still = np.linalg.norm(res.x_still[:, :2] - res.x_d[:2], axis=1)
     limit = res.robot.velocity_limit
     finite = all(np.all(np.isfinite(a)) for a in (res.q, res.u, res.x_image, res.l, res.slip))
-    peak_still = float(e_still.max())
+    peak, peak_still = _max(e), _max(e_still)
     return {
         "robot": res.robot.name,
         "scenario": res.scenario.name,
         "solver": res.solver,
-        "steps": int(res.t.size - 1),
+        "stop_reason": res.stop_reason,
+        "steps": int(max(res.t.size - 1, 0)),
         "dt_s": res.scenario.dt,
-        "duration_s": float(res.t[-1]),
+        "duration_s": float(res.t[-1]) if res.t.size else 0.0,
         "latency_frames": res.scenario.latency_frames,
-        "error_peak_px": float(e.max()),
-        "error_rms_px": float(np.sqrt(np.mean(e ** 2))),
+        "error_peak_px": peak,
+        "error_rms_px": _rms(e),
         "still_error_peak_px": peak_still,
-        "still_error_rms_px": float(np.sqrt(np.mean(e_still ** 2))),
-        "peak_ratio": float(e.max() / peak_still) if peak_still > 0 else None,
-        "stance_error_max_m": float(np.abs(res.l - res.l_d).max()),
-        "foot_slip_max_m": float(np.linalg.norm(res.slip, axis=2).max()),
-        "u_max_rad_s": float(np.abs(res.u).max()),
-        "u_over_limit_max": float((np.abs(res.u) / limit).max()),
+        "still_error_rms_px": _rms(e_still),
+        "peak_ratio": peak / peak_still if peak is not None and peak_still else None,
+        "stance_error_max_m": _max(np.abs(res.l - res.l_d)),
+        "foot_slip_max_m": _max(np.linalg.norm(res.slip, axis=2)),
+        "u_max_rad_s": _max(np.abs(res.u)),
+        "u_over_limit_max": _max(np.abs(res.u) / limit),
         "damped_steps": int(res.damped.any(axis=1).sum()),
+        "joint_limit_steps": int(res.at_limit.any(axis=1).sum()),
+        "features_used_min": int(res.valid.min()) if res.valid.size else None,
+        "gate_rejections": res.gate_rejections,
         "levels": [{"level": name, "objective": res.scenario.stack.levels[i].is_objective,
-                    "residual_max": float(res.level_residual[:, i].max()),
-                    "violation_max": float(res.level_violation[:, i].max()),
+                    "residual_max": _max(res.level_residual[:, i]),
+                    "violation_max": _max(res.level_violation[:, i]),
                     "met_steps": int(res.level_met[:, i].sum())} for i, name in enumerate(res.level_names)],
         "all_finite": bool(finite),
-        "step_us_median": float(np.median(res.step_seconds) * 1e6),
+        "step_us_median": float(np.median(res.step_seconds) * 1e6) if res.step_seconds.size else None,
         "wbc_version": __version__,
         "pin_version": pin.__version__,
     }

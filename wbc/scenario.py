@@ -9,6 +9,8 @@ The schema (all lengths in m, times in s, gains in 1/s; see tasks/sway_horizonta
     [motion]   direction (ground frame), amplitude, segment, pattern = [+-1 ...]
     [stack]    levels = [[task names], ...], constraints = [task names]   (see wbc.stack)
     [tasks.NAME] type = "stance_distances" | "image_points" | ..., gain, weight, ...  (see wbc.tasks)
+    [sensing]  noise, rounding, dropouts, outliers and their gate, target loss  (see wbc.sensing)
+    [faults]   calibration errors of the law's model, feet sliding  (see wbc.faults)
 """
 
 from __future__ import annotations
@@ -21,9 +23,12 @@ import numpy as np
 from .config import Table, read_toml
 from .errors import InputError
 from .resources import shipped_dir
+from .faults import FAULT_KEYS, Faults, faults_from_table
+from .sensing import SENSING_KEYS, SensingModel, sensing_from_table
 from .stack import Stack, stack_from_toml
 
-TOP_KEYS = {"name", "description", "robot", "timing", "numerics", "target", "motion", "stack", "tasks"}
+TOP_KEYS = {"name", "description", "robot", "timing", "numerics", "target", "motion", "stack", "tasks",
+            "sensing", "faults"}
 TIMING_KEYS = {"dt", "duration", "latency_frames"}
 NUMERIC_KEYS = {"rank_rtol", "leg_singular_rtol"}
 STACK_KEYS = {"levels", "constraints"}
@@ -76,6 +81,8 @@ class Scenario:
     target_points: np.ndarray   # (p, 2): (right, up) on the plate, m
     motion: SwayMotion
     source: str
+    sensing: SensingModel = SensingModel()
+    faults: Faults = Faults()
 
     @property
     def steps(self) -> int:
@@ -91,6 +98,16 @@ class Scenario:
         if not np.isfinite(duration) or duration <= 0:
             raise InputError(f"--duration {duration!r}: expected a positive number of seconds")
         return replace(self, duration=float(duration))
+
+
+MAX_LATENCY = 3
+
+
+def _latency(timing: Table) -> int:
+    value = timing.integer("latency_frames", 1, minimum=0)
+    if value > MAX_LATENCY:
+        raise InputError(f"{timing.where}.latency_frames = {value}: expected 0 .. {MAX_LATENCY} frames")
+    return value
 
 
 def shipped_scenarios() -> list[str]:
@@ -138,7 +155,7 @@ def load_scenario(name_or_path: str | Path | None = None) -> Scenario:
         robot=cfg.string("robot", default="titan8"),
         dt=timing.number("dt", 0.033, positive=True),
         duration=timing.number("duration", sway.duration, positive=True),
-        latency_frames=timing.integer("latency_frames", 1, minimum=0),
+        latency_frames=_latency(timing),
         stack=stack,
         rank_rtol=num.number("rank_rtol", 1e-6, positive=True),
         leg_singular_rtol=num.number("leg_singular_rtol", 0.02, positive=True),
@@ -146,4 +163,6 @@ def load_scenario(name_or_path: str | Path | None = None) -> Scenario:
         target_points=target.matrix("points", 2, required=True),
         motion=sway,
         source=str(path),
+        sensing=sensing_from_table(cfg.table("sensing", SENSING_KEYS)),
+        faults=faults_from_table(cfg.table("faults", FAULT_KEYS)),
     )

@@ -13,16 +13,20 @@ the foot slip: what the legs' stance error forces the feet to do, free of integr
 
 from __future__ import annotations
 
+import os
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import pinocchio as pin
 
+from .errors import SolverError, WbcError
+from .faults import check_faults, law_model
 from .kinematics import Kinematics, with_base_pose
 from .robot import Robot
 from .scenario import Scenario
+from .sensing import Camera, Gate
 from .solvers import StackSolution, make_solver
 from .tasks import TaskContext
 
@@ -42,25 +46,47 @@ def kabsch(r: np.ndarray, f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 class ClosedChain:
-    """Integrates joint rates with the base refitted onto the footholds after every step."""
+    """Integrates joint rates with the base refitted onto the footholds after every step.
+
+    The joints stop at the model's position limits (theta is clipped there, and the step says
+    which joints hit them). A foot in `sliding` is free to slide: after every fit its foothold
+    moves to where the foot is (wbc.faults: a foot displaced mid-run). Slip is measured from
+    each foot's original foothold.
+    """
 
     def __init__(self, kin: Kinematics, footholds: np.ndarray):
         self.kin = kin
         self.footholds = np.array(footholds, dtype=float)
+        self.original = self.footholds.copy()
+        self.sliding: set[int] = set()
+        robot = kin.robot
+        self.lower, self.upper = robot.joint_lower, robot.joint_upper
 
     def fit_base(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """q with the base refitted onto the footholds, and the foot slip (n, 3) in m."""
         r = self.kin.foot_positions_base(q)
         R, p = kabsch(r, self.footholds)
-        slip = r @ R.T + p - self.footholds
-        return with_base_pose(q, R, p), slip
+        feet = r @ R.T + p
+        for i in self.sliding:
+            self.footholds[i] = feet[i]
+        return with_base_pose(q, R, p), feet - self.original
 
-    def step(self, q: np.ndarray, u: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
-        """theta += u dt, then the base fit; returns (q_next, slip)."""
+    def slide(self, foot: int, offset: np.ndarray) -> None:
+        """Foot `foot` slides by `offset` (m, ground frame) and stays free to slide."""
+        self.footholds[foot] += offset
+        self.sliding.add(foot)
+
+    def step(self, q: np.ndarray, u: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """theta += u dt (stopped at the joint limits), then the base fit; (q_next, slip, at_limit)."""
         model = self.kin.robot.model
         v = np.zeros(model.nv)
         v[6:] = u
-        return self.fit_base(pin.integrate(model, q, v * dt))
+        q_next = pin.integrate(model, q, v * dt)
+        theta = q_next[7:]
+        at_limit = (theta < self.lower) | (theta > self.upper)
+        q_next[7:] = np.clip(theta, self.lower, self.upper)
+        q_next, slip = self.fit_base(q_next)
+        return q_next, slip, at_limit
 
 
 def target_plate(robot: Robot, q: np.ndarray, scenario: Scenario) -> np.ndarray:
@@ -103,57 +129,163 @@ class RunResult:
     level_violation: np.ndarray  # (K, L) violation of each level's inequalities
     level_met: np.ndarray        # (K, L) bool
     damped: np.ndarray       # (K, n) bool: leg inverse damped near a singularity
+    at_limit: np.ndarray     # (K, nj) bool: joint stopped at a position limit on the step into t_k
+    valid: np.ndarray        # (K,) number of features the law used
     step_seconds: np.ndarray  # (K,) wall time of snapshot + tasks + solve, s
+    gate_rejections: int = 0  # measurements the outlier gate rejected
+    stop_reason: str = "completed"  # or "interrupted (Ctrl-C)", "SIGTERM", "error: ..."
+
+
+class RunStopped(WbcError):
+    """A run that stopped before its end; `result` holds every completed step."""
+
+    def __init__(self, result: RunResult, cause: BaseException):
+        super().__init__(f"run stopped at t = {result.t[-1] if result.t.size else 0:.3f} s: {result.stop_reason}")
+        self.result, self.cause = result, cause
 
 
 Observer = Callable[[int, TaskContext, StackSolution], None]
 
 
-def run(robot: Robot, scenario: Scenario, solver: str = "analytic", observe: Observer | None = None) -> RunResult:
+class Simulation:
+    """One run's state, advanced a control step at a time (see `run`, and `soak` for long runs).
+
+    The simulated truth images the target with the rig's cameras; the law works on its own
+    model (wbc.faults) with the measurements of wbc.sensing, delayed by the latency.
+    """
+
+    def __init__(self, robot: Robot, scenario: Scenario, solver: str = "analytic"):
+        check_faults(scenario.faults, robot)
+        self.robot, self.scenario, self.solver = robot, scenario, solver
+        self.truth = Kinematics(robot)
+        model_robot = law_model(robot, scenario.faults)
+        self.kin = self.truth if model_robot is robot else Kinematics(model_robot)
+        self.law = make_solver(solver, rtol=scenario.rank_rtol, **(
+            {"leg_singular_rtol": scenario.leg_singular_rtol} if solver == "analytic" else {}))
+        q = robot.q_neutral.copy()
+        self.chain = ClosedChain(self.truth, self.truth.feet_world(q))
+        self.q, self.slip = self.chain.fit_base(q)
+        self.q0 = self.q.copy()
+        self.at_limit = np.zeros(robot.n_joints, bool)
+        self.rest = target_plate(robot, self.q, scenario)
+        self.x_d = self.truth.project_points(self.q, self.target(0.0))
+        self.l_d = self.truth.distances(self.truth.foot_positions_base(self.q))[0]
+        self.camera = Camera(scenario.sensing, robot, scenario.target_points.shape[0])
+        self.gate = Gate(scenario.sensing, self.x_d.size)
+        self.slides = sorted(scenario.faults.foot_slides, key=lambda s: s.time)
+        self.measured: list[np.ndarray] = []   # the last latency + 1 measurements
+
+    def target(self, t: float) -> np.ndarray:
+        """The target points (p, 3) in the ground frame at time t."""
+        return self.rest + self.scenario.motion.offset(t)
+
+    def control(self, k: int):
+        """Sense and solve at step k: (ctx, solution, image, seconds) for the current state."""
+        sc = self.scenario
+        t = k * sc.dt
+        while self.slides and self.slides[0].time <= t:
+            self.chain.slide(self.slides[0].foot, self.slides[0].offset)
+            self.q, self.slip = self.chain.fit_base(self.q)
+            self.slides.pop(0)
+        targets = self.target(t)
+        tic = time.perf_counter()
+        snap = self.kin.snapshot(self.q, targets, with_com=sc.stack.needs_com)
+        image = snap.x if self.kin is self.truth else self.truth.project_points(self.q, targets)
+        self.measured.append(self.camera.measure(t, image))
+        del self.measured[:-(sc.latency_frames + 1)]
+        x_used = self.gate.accept(self.measured[0])
+        ctx = TaskContext(self.robot, snap, x_used, self.x_d, self.l_d, self.chain.footholds, sc.dt)
+        sol = self.law.solve(sc.stack, ctx)
+        seconds = time.perf_counter() - tic
+        if not np.all(np.isfinite(sol.u)):
+            raise SolverError(f"the {self.solver} solver returned a non-finite command at t = {t:.3f} s")
+        return ctx, sol, image, seconds
+
+    def advance(self, ctx: TaskContext, u: np.ndarray) -> None:
+        """Apply u over one period: the joints move, the base follows the closed chain."""
+        dt = self.scenario.dt
+        self.gate.predict(ctx.snap.J_xr @ (ctx.snap.J_rtheta @ u) * dt)
+        self.q, self.slip, self.at_limit = self.chain.step(self.q, u, dt)
+
+
+def run(robot: Robot, scenario: Scenario, solver: str = "analytic", observe: Observer | None = None,
+        stop_reason=lambda exc: f"error: {exc}") -> RunResult:
     """The scenario's experiment from the robot's neutral stance, driven by `solver`
     ('analytic': eq. 14 / recursive null space; 'hqp': the strict hierarchical QP).
 
     `observe(k, ctx, solution)`, if given, is called after every control step with the step's
-    task context (the same snapshot the solver used), e.g. to evaluate another solver in lockstep.
+    task context (the same snapshot the solver used), e.g. to evaluate another solver in lockstep
+    or to stream a live view. If anything stops the run (an error, Ctrl-C, SIGTERM), RunStopped
+    is raised carrying every completed step, with `stop_reason(exception)` as the reason.
     """
-    kin = Kinematics(robot)
+    sim = Simulation(robot, scenario, solver)
     stack = scenario.stack
-    law = make_solver(solver, rtol=scenario.rank_rtol, **(
-        {"leg_singular_rtol": scenario.leg_singular_rtol} if solver == "analytic" else {}))
-    q = robot.q_neutral.copy()
-    chain = ClosedChain(kin, kin.feet_world(q))
-    q, slip = chain.fit_base(q)
-    rest = target_plate(robot, q, scenario)
     K = scenario.steps + 1
     t = np.arange(K) * scenario.dt
-    targets = np.array([rest + scenario.motion.offset(tk) for tk in t])
-
-    first = kin.snapshot(q, targets[0])
-    x_d, l_d = first.x.copy(), first.l.copy()
-    n, nj, m, L = robot.n_feet, robot.n_joints, x_d.size, len(stack.levels)
+    n, nj, m, L = robot.n_feet, robot.n_joints, sim.x_d.size, len(stack.levels)
     log = dict(q=np.empty((K, robot.model.nq)), u=np.empty((K, nj)), x_image=np.empty((K, m)),
-               x_used=np.empty((K, m)), l=np.empty((K, l_d.size)), slip=np.empty((K, n, 3)),
-               level_residual=np.empty((K, L)), level_violation=np.empty((K, L)),
-               level_met=np.empty((K, L), bool), damped=np.zeros((K, n), bool), step_seconds=np.empty(K))
-    q0 = q.copy()
-    for k in range(K):
-        tic = time.perf_counter()
-        snap = kin.snapshot(q, targets[k], with_com=stack.needs_com)
-        log["x_image"][k] = snap.x
-        x_used = log["x_image"][max(k - scenario.latency_frames, 0)]
-        ctx = TaskContext(robot, snap, x_used, x_d, l_d, chain.footholds, scenario.dt)
-        sol = law.solve(stack, ctx)
-        log["step_seconds"][k] = time.perf_counter() - tic
-        log["x_used"][k] = x_used
-        log["q"][k], log["u"][k], log["l"][k], log["slip"][k] = q, sol.u, snap.l, slip
-        log["level_residual"][k] = [r.residual for r in sol.levels]
-        log["level_violation"][k] = [r.violation for r in sol.levels]
-        log["level_met"][k] = [r.met for r in sol.levels]
-        log["damped"][k, list(sol.damped_legs)] = True
-        if observe is not None:
-            observe(k, ctx, sol)
-        if k + 1 < K:
-            q, slip = chain.step(q, sol.u, scenario.dt)
-    x_still = np.array([kin.project_points(q0, tg) for tg in targets])
-    return RunResult(robot, scenario, solver, t, x_still=x_still, x_d=x_d, targets=targets, l_d=l_d,
-                     footholds=chain.footholds, level_names=[lvl.name() for lvl in stack.levels], **log)
+               x_used=np.empty((K, m)), l=np.empty((K, sim.l_d.size)), slip=np.empty((K, n, 3)),
+               targets=np.empty((K,) + sim.rest.shape), level_residual=np.empty((K, L)),
+               level_violation=np.empty((K, L)), level_met=np.empty((K, L), bool),
+               damped=np.zeros((K, n), bool), at_limit=np.zeros((K, nj), bool), valid=np.zeros(K, int),
+               step_seconds=np.empty(K))
+    done, reason, failure = 0, "completed", None
+    try:
+        for k in range(K):
+            q, slip, at_limit = sim.q, sim.slip, sim.at_limit
+            ctx, sol, image, seconds = sim.control(k)
+            log["step_seconds"][k] = seconds
+            log["x_image"][k], log["x_used"][k], log["valid"][k] = image, ctx.x, int(np.isfinite(ctx.x).sum())
+            log["q"][k], log["u"][k], log["l"][k], log["slip"][k] = q, sol.u, ctx.snap.l, slip
+            log["targets"][k], log["at_limit"][k] = ctx.snap.points, at_limit
+            log["level_residual"][k] = [r.residual for r in sol.levels]
+            log["level_violation"][k] = [r.violation for r in sol.levels]
+            log["level_met"][k] = [r.met for r in sol.levels]
+            log["damped"][k, list(sol.damped_legs)] = True
+            done = k + 1
+            if observe is not None:
+                observe(k, ctx, sol)
+            if k + 1 < K:
+                sim.advance(ctx, sol.u)
+    except BaseException as exc:   # noqa: BLE001 - every cause keeps the completed steps
+        reason, failure = stop_reason(exc), exc
+    log = {key: value[:done] for key, value in log.items()}
+    x_still = np.array([sim.truth.project_points(sim.q0, tg) for tg in log["targets"]]).reshape(done, m)
+    result = RunResult(robot, scenario, solver, t[:done], x_still=x_still, x_d=sim.x_d, l_d=sim.l_d,
+                       footholds=sim.chain.original, level_names=[lvl.name() for lvl in stack.levels],
+                       gate_rejections=sim.gate.rejected, stop_reason=reason, **log)
+    if failure is not None:
+        raise RunStopped(result, failure) from failure
+    return result
+
+
+def rss_mib() -> float:
+    """This process's resident memory (MiB), from /proc."""
+    with open("/proc/self/statm") as fh:
+        return int(fh.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2**20
+
+
+def soak(robot: Robot, scenario: Scenario, steps: int, solver: str = "analytic", report=None) -> dict:
+    """`steps` control steps of the scenario's motion repeated without end, keeping no log:
+    the largest stance error, slip and |u|, and the resident memory at the start and the end."""
+    motion = scenario.motion
+    cycles = int(np.ceil(steps * scenario.dt / motion.duration)) + 1
+    scenario = replace(scenario, motion=replace(motion, pattern=motion.pattern * cycles),
+                       duration=steps * scenario.dt)
+    sim = Simulation(robot, scenario, solver)
+    stance = slip = umax = 0.0
+    rss = [rss_mib()]
+    tic = time.perf_counter()
+    for k in range(steps):
+        ctx, sol, _, _ = sim.control(k)
+        stance = max(stance, float(np.abs(ctx.snap.l - sim.l_d).max()))
+        slip = max(slip, float(np.linalg.norm(sim.slip, axis=1).max()))
+        umax = max(umax, float(np.abs(sol.u).max()))
+        sim.advance(ctx, sol.u)
+        if report is not None and (k + 1) % max(steps // 10, 1) == 0:
+            rss.append(rss_mib())
+            report(k + 1, rss[-1])
+    rss.append(rss_mib())
+    return {"robot": robot.name, "scenario": scenario.name, "steps": steps,
+            "seconds": time.perf_counter() - tic, "rss_start_mib": rss[0], "rss_end_mib": rss[-1],
+            "rss_max_mib": max(rss), "stance_error_max_m": stance, "foot_slip_max_m": slip, "u_max_rad_s": umax}

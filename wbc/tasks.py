@@ -36,7 +36,7 @@ class TaskContext:
 
     robot: Robot
     snap: Snapshot
-    x: np.ndarray            # (m,) measured features the law uses, px
+    x: np.ndarray            # (m,) measured features the law uses, px (NaN: not measured)
     x_d: np.ndarray          # (m,) desired features, px
     l_d: np.ndarray          # (nC2,) desired foot distances, m
     footholds: np.ndarray    # (n, 3) footholds in the ground frame, m
@@ -188,7 +188,8 @@ def feature_indices(robot: Robot, n_points: int, cameras, points) -> np.ndarray:
 class ImagePoints(Task):
     """Task 2, image-based visual servoing through the closed loop (eq. 13):
     x-dot = J_xr r-dot = K_x (x_d - x) for the chosen cameras (names) and points (0-based);
-    None means all. gain = K_x (1/s)."""
+    None means all. gain = K_x (1/s). Features missing from the measurement (NaN: dropped,
+    out of the image, rejected by the gate, target lost) give no rows at that step."""
 
     gain: float = 10.0
     cameras: list[str] | None = None
@@ -198,6 +199,7 @@ class ImagePoints(Task):
     def rows(self, ctx):
         snap = ctx.snap
         idx = feature_indices(ctx.robot, snap.depth.size // len(ctx.robot.cameras), self.cameras, self.points)
+        idx = idx[np.isfinite(ctx.x[idx])]     # a feature not measured at this step (NaN) gives no row
         return Rows.make(snap.J_rtheta.shape[1], snap.J_xr[idx] @ snap.J_rtheta,
                          self.gain * (ctx.x_d[idx] - ctx.x[idx]))
 

@@ -50,9 +50,13 @@ class ClosedFormLaw:
         """r-dot of eq. 14 (the bracket), with the ranks of J_lr and J_xr N."""
         stance = rank_pinv(kin.J_lr, self.stance_rtol)
         rdot_stance = stance.pinv @ (self.K_l * (l_d - kin.l))
+        seen = np.isfinite(x)          # features not measured at this step (NaN) are left out
+        if not seen.any():
+            return rdot_stance, stance.rank, 0
         N = stance.null
-        vision = rank_pinv(kin.J_xr @ N, self.vision_rtol)
-        rdot = rdot_stance + N @ (vision.pinv @ (self.K_x * (x_d - x) - kin.J_xr @ rdot_stance))
+        J_xr = kin.J_xr[seen]
+        vision = rank_pinv(J_xr @ N, self.vision_rtol)
+        rdot = rdot_stance + N @ (vision.pinv @ (self.K_x * (x_d[seen] - x[seen]) - J_xr @ rdot_stance))
         return rdot, stance.rank, vision.rank
 
     def joint_rates(self, kin: Snapshot, rdot: np.ndarray) -> tuple[np.ndarray, tuple[int, ...]]:
