@@ -79,6 +79,11 @@ class _Terminated(Exception):
     """SIGTERM, raised in the main thread so that every `with` block cleans up."""
 
 
+def _one_line(text) -> str:
+    """The message with every unprintable character (newlines, NEL, ...) escaped: one line."""
+    return "".join(ch if ch.isprintable() else ch.encode("unicode_escape").decode("ascii") for ch in str(text))
+
+
 def _reason(exc: BaseException) -> str:
     """Why a run stopped, for summary.json and run.npz."""
     if isinstance(exc, KeyboardInterrupt):
@@ -137,10 +142,11 @@ def _sway(args) -> int:
         else:
             result = run(robot, scenario, args.solver, stop_reason=_reason)
     except RunStopped as stopped:
-        # nothing lost: every completed step is written before the stop is reported
+        # nothing lost: every completed step is written before the stop is reported (in main)
         paths = write_run(stopped.result, summarize(stopped.result), out)
-        print(f"wbc: {stopped} (wrote {paths['run']} and {paths['summary']})", file=sys.stderr)
-        raise stopped.cause from None
+        stopped.note = f"run stopped at t = {stopped.result.t[-1] if stopped.result.t.size else 0:.3f} s; " \
+                       f"wrote {paths['run']} and {paths['summary']}"
+        raise
     summary = summarize(result)
     paths = write_run(result, summary, out)
     paths["fig4"] = fig4(result, out / "fig4.png")
@@ -279,18 +285,34 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return {"sway": _sway, "compare": _compare, "stack": _stack, "serve": _serve,
                 "soak": _soak}[args.command](args)
+    except RunStopped as stopped:
+        cause, note = stopped.cause, getattr(stopped, "note", "")
+        if isinstance(cause, KeyboardInterrupt):
+            print(_one_line(f"wbc: interrupted (Ctrl-C): {note}"), file=sys.stderr)
+            return 130
+        if isinstance(cause, _Terminated):
+            print(_one_line(f"wbc: stopped by SIGTERM: {note}"), file=sys.stderr)
+            return 143
+        if args.debug:
+            raise cause
+        if isinstance(cause, WbcError):
+            print(_one_line(f"wbc: error: {cause} ({note})"), file=sys.stderr)
+            return 2 if isinstance(cause, InputError) else 1
+        print(_one_line(f"wbc: internal error: {cause.__class__.__name__}: {cause} ({note}; run with --debug "
+                        "for the traceback)"), file=sys.stderr)
+        return 1
     except _Terminated:
         print("wbc: stopped by SIGTERM", file=sys.stderr)
         return 143
     except WbcError as exc:
         if args.debug:
             raise
-        print(f"wbc: error: {exc}", file=sys.stderr)
+        print(_one_line(f"wbc: error: {exc}"), file=sys.stderr)
         return 2 if isinstance(exc, InputError) else 1
     except OSError as exc:   # an output folder that cannot be written, a full disk
         if args.debug:
             raise
-        print(f"wbc: error: {exc.filename or ''}: {exc.strerror or exc}", file=sys.stderr)
+        print(_one_line(f"wbc: error: {exc.filename or ''}: {exc.strerror or exc}"), file=sys.stderr)
         return 1
     except KeyboardInterrupt:
         print("wbc: interrupted", file=sys.stderr)
@@ -298,8 +320,8 @@ def main(argv: list[str] | None = None) -> int:
     except Exception as exc:   # a bug: still one line, the traceback with --debug
         if args.debug:
             raise
-        print(f"wbc: internal error: {exc.__class__.__name__}: {exc} (run with --debug for the traceback)",
-              file=sys.stderr)
+        print(_one_line(f"wbc: internal error: {exc.__class__.__name__}: {exc} (run with --debug for the "
+                        "traceback)"), file=sys.stderr)
         return 1
 
 

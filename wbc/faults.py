@@ -4,8 +4,10 @@
   focal_scale           the law's focal lengths are the true ones times this (e.g. 1.2: +20 %)
   camera_offset         m, added to every camera's position in the law's model (base frame)
   camera_rotation_deg   deg, a rotation vector applied to every camera's axes in the law's model
-  [[faults.foot_slides]] time (s), foot (index), offset (m, ground frame): at `time` the foot
-                        slides by `offset` on the ground and stays free to slide from then on (its
+  [[faults.foot_slides]] time (s), foot (index), offset (m, ground frame): at `time` a push
+                        displaces the foot by `offset`: its leg gives way (its joints move by
+                        J_leg^+ R^T offset, so the distances are off l_d by up to |offset|), its
+                        foothold moves with it, and from then on that foot is free to slide (its
                         foothold follows it after every step: wbc.sim.ClosedChain), so the stance
                         servo can bring the distances back to l_d. The other feet stay put.
 The simulated truth keeps the rig file's cameras; only the law's model is off.

@@ -158,7 +158,7 @@ def load_scenario(name_or_path: str | Path | None = None) -> Scenario:
         latency_frames=_latency(timing),
         stack=stack,
         rank_rtol=num.number("rank_rtol", 1e-6, positive=True),
-        leg_singular_rtol=num.number("leg_singular_rtol", 0.02, positive=True),
+        leg_singular_rtol=num.number("leg_singular_rtol", 0.1, positive=True),
         target_distance=target.number("distance", required=True, positive=True),
         target_points=target.matrix("points", 2, required=True),
         motion=sway,

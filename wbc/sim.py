@@ -142,6 +142,7 @@ class RunStopped(WbcError):
     def __init__(self, result: RunResult, cause: BaseException):
         super().__init__(f"run stopped at t = {result.t[-1] if result.t.size else 0:.3f} s: {result.stop_reason}")
         self.result, self.cause = result, cause
+        self.note = ""   # what the caller did about it (the CLI: the files it wrote)
 
 
 Observer = Callable[[int, TaskContext, StackSolution], None]
@@ -156,6 +157,9 @@ class Simulation:
 
     def __init__(self, robot: Robot, scenario: Scenario, solver: str = "analytic"):
         check_faults(scenario.faults, robot)
+        n_features = 2 * len(robot.cameras) * scenario.target_points.shape[0]
+        for task in scenario.stack.tasks:   # the stack fits this robot (cameras, points) before any step
+            task.counts(robot, n_features)
         self.robot, self.scenario, self.solver = robot, scenario, solver
         self.truth = Kinematics(robot)
         model_robot = law_model(robot, scenario.faults)
@@ -175,6 +179,17 @@ class Simulation:
         self.slides = sorted(scenario.faults.foot_slides, key=lambda s: s.time)
         self.measured: list[np.ndarray] = []   # the last latency + 1 measurements
 
+    def _slide(self, event) -> None:
+        """A push displaces one foot by event.offset (ground frame): its leg gives way (the
+        joints move by J_leg^+ R^T offset), its foothold moves with it, and from then on the
+        foot is free to slide, so that the stance servo can pull it back (wbc.faults)."""
+        R = pin.XYZQUATToSE3(self.q[:7]).rotation
+        cols = self.robot.leg_joints[event.foot]
+        J = self.truth.snapshot(self.q, self.rest).J_rtheta[3 * event.foot:3 * event.foot + 3, cols]
+        self.q[7 + cols] += np.linalg.pinv(J) @ (R.T @ event.offset)
+        self.chain.slide(event.foot, event.offset)
+        self.q, self.slip = self.chain.fit_base(self.q)
+
     def target(self, t: float) -> np.ndarray:
         """The target points (p, 3) in the ground frame at time t."""
         return self.rest + self.scenario.motion.offset(t)
@@ -184,9 +199,7 @@ class Simulation:
         sc = self.scenario
         t = k * sc.dt
         while self.slides and self.slides[0].time <= t:
-            self.chain.slide(self.slides[0].foot, self.slides[0].offset)
-            self.q, self.slip = self.chain.fit_base(self.q)
-            self.slides.pop(0)
+            self._slide(self.slides.pop(0))
         targets = self.target(t)
         tic = time.perf_counter()
         snap = self.kin.snapshot(self.q, targets, with_com=sc.stack.needs_com)

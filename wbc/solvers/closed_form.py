@@ -44,7 +44,7 @@ class ClosedFormLaw:
     K_x: float = 10.0
     stance_rtol: float = 1e-3
     vision_rtol: float = 1e-6
-    leg_singular_rtol: float = 0.02
+    leg_singular_rtol: float = 0.1
 
     def foot_velocities(self, kin: Snapshot, x: np.ndarray, x_d: np.ndarray, l_d: np.ndarray):
         """r-dot of eq. 14 (the bracket), with the ranks of J_lr and J_xr N."""
@@ -107,7 +107,7 @@ class ClosedForm:
     and any number of inequality-only levels.
     """
 
-    def __init__(self, rtol: float = 1e-6, tol: float = 1e-6, leg_singular_rtol: float = 0.02,
+    def __init__(self, rtol: float = 1e-6, tol: float = 1e-6, leg_singular_rtol: float = 0.1,
                  use_eq14: bool = True):
         self.rtol, self.tol, self.leg_singular_rtol, self.use_eq14 = rtol, tol, leg_singular_rtol, use_eq14
 

@@ -1,0 +1,221 @@
+"""Bad input anywhere a user gives it: one line naming the culprit, exit status 2, no traceback;
+and a fuzz test of scenario files: a run or a clean error, never a traceback."""
+
+import copy
+import io
+import os
+import subprocess
+import sys
+import tomllib
+from contextlib import redirect_stderr, redirect_stdout
+from pathlib import Path
+
+import pytest
+import tomli_w
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from wbc.cli import main
+from wbc.resources import shipped_dir
+
+ROOT = Path(__file__).parents[1]
+SCENARIO = tomllib.loads((shipped_dir("tasks") / "sway_horizontal.toml").read_text())
+RIG = (shipped_dir("robots") / "titan8.toml").read_text()
+
+
+def scenario_with(edit) -> dict:
+    data = copy.deepcopy(SCENARIO)
+    edit(data)
+    return data
+
+
+def setter(path, value):
+    def edit(data):
+        node = data
+        for key in path[:-1]:
+            node = node.setdefault(key, {})
+        node[path[-1]] = value
+    return edit
+
+
+def deleter(path):
+    def edit(data):
+        node = data
+        for key in path[:-1]:
+            node = node[key]
+        del node[path[-1]]
+    return edit
+
+
+# (name, how to make the input, extra CLI args, what the message must contain)
+SCENARIO_CASES = [
+    ("unknown top-level key", setter(["timeing"], {"dt": 0.03}), "unknown key 'timeing'; did you mean 'timing'?"),
+    ("unknown timing key", setter(["timing", "dtt"], 0.03), "unknown key 'dtt'; did you mean 'dt'?"),
+    ("dt zero", setter(["timing", "dt"], 0.0), "timing.dt = 0.0: expected a number > 0"),
+    ("dt negative", setter(["timing", "dt"], -0.033), "timing.dt = -0.033: expected a number > 0"),
+    ("dt a string", setter(["timing", "dt"], "fast"), "timing.dt = 'fast': expected a finite number"),
+    ("duration nan", setter(["timing", "duration"], float("nan")), "timing.duration = nan: expected a finite number"),
+    ("latency too long", setter(["timing", "latency_frames"], 5), "latency_frames = 5: expected 0 .. 3 frames"),
+    ("latency not whole", setter(["timing", "latency_frames"], 1.5), "latency_frames = 1.5: expected an integer"),
+    ("negative gain", setter(["tasks", "vision", "gain"], -10.0), "tasks.vision.gain = -10.0: expected a number > 0"),
+    ("zero gain", setter(["tasks", "stance", "gain"], 0), "tasks.stance.gain = 0: expected a number > 0"),
+    ("empty stack", setter(["stack", "levels"], []), "expected a non-empty array of levels"),
+    ("no stack", deleter(["stack"]), "missing key 'stack'"),
+    ("level names no task", setter(["stack", "levels"], [["stance"], ["vison"]]), "no task named 'vison'; did you mean 'vision'?"),
+    ("unknown task type", setter(["tasks", "vision", "type"], "image_point"), "did you mean 'image_points'?"),
+    ("target at distance 0", setter(["target", "distance"], 0.0), "target.distance = 0.0: expected a number > 0"),
+    ("target points wrong shape", setter(["target", "points"], [[0.0, 0.1, 0.2]]), "target.points"),
+    ("segment zero", setter(["motion", "segment"], 0.0), "motion.segment = 0.0: expected a number > 0"),
+    ("direction zero", setter(["motion", "direction"], [0.0, 0.0, 0.0]), "motion.direction = [0.0, 0.0, 0.0]: expected a non-zero vector"),
+    ("dropout above 1", setter(["sensing", "dropout"], 1.5), "sensing.dropout = 1.5: expected a probability in [0, 1]"),
+    ("negative noise", setter(["sensing", "noise_px"], -1.0), "sensing.noise_px = -1.0: expected a number >= 0"),
+    ("loss interval reversed", setter(["sensing", "target_lost"], [[5.0, 4.0]]), "expected [start, end] in s with start < end"),
+    ("focal scale zero", setter(["faults", "focal_scale"], 0.0), "faults.focal_scale = 0.0: expected a number > 0"),
+    ("sliding foot that does not exist", setter(["faults", "foot_slides"], [{"time": 1.0, "foot": 9, "offset": [0.003, 0, 0]}]),
+     "foot 9 does not exist on titan8"),
+    ("target behind the law's cameras", setter(["faults", "camera_rotation_deg"], [0.0, 180.0, 0.0]),
+     "behind the camera"),
+    ("inf in the motion", setter(["motion", "amplitude"], float("inf")), "motion.amplitude = inf: expected a finite number"),
+    ("camera not in the rig", setter(["tasks", "vision", "cameras"], ["middle"]), "camera 'middle' is not in the rig"),
+]
+
+
+def cli(*args):
+    """main() in-process: (exit status, stdout, stderr)."""
+    out, err = io.StringIO(), io.StringIO()
+    with redirect_stdout(out), redirect_stderr(err):
+        code = main(list(args))
+    return code, out.getvalue(), err.getvalue()
+
+
+def check_clean(code, err, want_code, message):
+    assert code == want_code, err
+    assert message in err, err
+    assert "Traceback" not in err
+    assert len(err.strip().splitlines()) == 1, err
+
+
+@pytest.mark.parametrize("name, edit, message", SCENARIO_CASES, ids=[c[0] for c in SCENARIO_CASES])
+def test_bad_scenario(tmp_path, name, edit, message):
+    path = tmp_path / "bad.toml"
+    path.write_text(tomli_w.dumps(scenario_with(edit)))
+    code, out, err = cli("sway", "--scenario", str(path), "--out", str(tmp_path / "out"), "--duration", "0.2")
+    check_clean(code, err, 2, message)
+    assert not (tmp_path / "out" / "run.npz").exists() or name == "target behind the law's cameras"
+
+
+def write_rig(tmp_path, text, urdf_text=None):
+    urdf = tmp_path / "bot.urdf"
+    urdf.write_text(urdf_text if urdf_text is not None else (shipped_dir("robots") / "titan8.urdf").read_text())
+    (tmp_path / "bot.toml").write_text(text.replace('"titan8.urdf"', '"bot.urdf"'))
+    return tmp_path / "bot.toml"
+
+
+RIG_CASES = [
+    ("foot frame missing", lambda t: t.replace('"LF_foot"', '"LF_paw"'), None, "foot frame 'LF_paw' is not in the model"),
+    ("no cameras", lambda t: t[:t.index("[[cameras]]")], None, "no [[cameras]]: expected at least one camera"),
+    ("urdf missing", lambda t: t.replace('urdf = "titan8.urdf"', 'urdf = "nowhere.urdf"'), None, "nowhere.urdf': no such file"),
+    ("urdf garbage", lambda t: t, "<robot name='x'><link", "not a URDF Pinocchio can read"),
+    ("neutral out of range", lambda t: t.replace("joints = [0.0, 0.5, -1.9,", "joints = [3.0, 0.5, -1.9,"), None,
+     "neutral joint 0 = 3 rad is outside the model's limits"),
+    ("nan focal length", lambda t: t.replace("fx = 280.0", "fx = nan"), None, "intrinsics.fx = nan: expected a finite number"),
+    ("camera axis zero", lambda t: t.replace("optical_axis = [1.0, 0.0, 0.0]", "optical_axis = [0.0, 0.0, 0.0]", 1), None,
+     "optical_axis = [0.0, 0.0, 0.0]: expected a non-zero vector"),
+    ("rig syntax error", lambda t: t.replace("[neutral]", "[neutral"), None, "not valid TOML"),
+]
+
+
+@pytest.mark.parametrize("name, edit, urdf, message", RIG_CASES, ids=[c[0] for c in RIG_CASES])
+def test_bad_rig(tmp_path, name, edit, urdf, message):
+    rig = write_rig(tmp_path, edit(RIG), urdf)
+    code, out, err = cli("sway", "--robot", str(rig), "--out", str(tmp_path / "out"), "--duration", "0.2")
+    check_clean(code, err, 2, message)
+
+
+CLI_CASES = [
+    (["sway", "--robot", "titan9"], "unknown robot 'titan9'"),
+    (["sway", "--robot", "lonely.urdf"], "a URDF needs a rig file"),
+    (["sway", "--scenario", "nope"], "unknown scenario 'nope'"),
+    (["sway", "--scenario", "missing.toml"], "missing.toml: no such file"),
+    (["sway", "--duration", "-1"], "--duration -1.0: expected a positive number"),
+    (["sway", "--duration", "nan"], "--duration nan: expected a positive number"),
+    (["soak", "--steps", "0"], "--steps 0: expected a positive number of control steps"),
+    (["sway", "--scenario", "."], "cannot read it"),
+]
+
+
+@pytest.mark.parametrize("args, message", CLI_CASES, ids=[" ".join(c[0]) for c in CLI_CASES])
+def test_bad_command_line(tmp_path, args, message):
+    (tmp_path / "lonely.urdf").write_text((shipped_dir("robots") / "titan8.urdf").read_text())
+    cwd = os.getcwd()
+    os.chdir(tmp_path)
+    try:
+        code, out, err = cli(*args, *(["--out", str(tmp_path / "out")] if args[0] == "sway" else []))
+    finally:
+        os.chdir(cwd)
+    check_clean(code, err, 2, message)
+
+
+@pytest.mark.parametrize("args, message", [
+    (["sway", "--solver", "magic"], "invalid choice: 'magic'"),
+    (["fly"], "invalid choice: 'fly'"),
+    (["sway", "--duration", "soon"], "invalid float value: 'soon'"),
+])
+def test_usage_errors_exit_2_through_the_console_script(args, message):
+    proc = subprocess.run([sys.executable, "-m", "wbc.cli", *args], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2 and message in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_there_are_at_least_thirty_distinct_bad_inputs():
+    assert len(SCENARIO_CASES) + len(RIG_CASES) + len(CLI_CASES) + 3 >= 30
+
+
+def test_configuration_is_parsed_never_evaluated(tmp_path):
+    """A value that looks like code stays a string and is refused as one."""
+    path = tmp_path / "evil.toml"
+    path.write_text(tomli_w.dumps(scenario_with(setter(["timing", "dt"], "__import__('os').system('touch pwned')"))))
+    code, out, err = cli("sway", "--scenario", str(path), "--out", str(tmp_path))
+    assert code == 2 and "expected a finite number" in err
+    assert not (tmp_path / "pwned").exists() and not Path("pwned").exists()
+
+
+# -- fuzz --------------------------------------------------------------------------------
+def _leaves(data, prefix=()):
+    for key, value in data.items():
+        if isinstance(value, dict):
+            yield from _leaves(value, prefix + (key,))
+        else:
+            yield prefix + (key,)
+
+
+LEAVES = list(_leaves(SCENARIO))
+VALUES = st.one_of(
+    st.integers(-5, 5), st.floats(allow_nan=True, allow_infinity=True), st.text(max_size=8), st.booleans(),
+    st.lists(st.floats(-2, 2), max_size=4), st.lists(st.lists(st.floats(-1, 1), min_size=2, max_size=2), max_size=3),
+    st.lists(st.text(max_size=6), max_size=3), st.dictionaries(st.text(max_size=5), st.integers(), max_size=2),
+)
+
+
+@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(edits=st.lists(st.tuples(st.sampled_from(LEAVES), VALUES), min_size=1, max_size=3),
+       extra=st.one_of(st.none(), st.tuples(st.text(min_size=1, max_size=6), VALUES)))
+def test_fuzzed_scenarios_run_or_fail_cleanly(tmp_path, edits, extra):
+    data = copy.deepcopy(SCENARIO)
+    for path, value in edits:
+        setter(list(path), value)(data)
+    if extra is not None:
+        data[extra[0]] = extra[1]
+    data.setdefault("timing", {})
+    if isinstance(data["timing"], dict):
+        data["timing"]["duration"] = 0.1   # a few steps: the point is the input, not the run
+    try:
+        text = tomli_w.dumps(data)
+    except (TypeError, ValueError):
+        return   # not representable in TOML (e.g. a NUL in a key): no such file can exist
+    path = tmp_path / "fuzz.toml"
+    path.write_text(text)
+    code, out, err = cli("sway", "--scenario", str(path), "--out", str(tmp_path / "out"))
+    assert code in (0, 1, 2), err
+    assert "Traceback" not in err and "internal error" not in err, err
+    if code:
+        assert len(err.strip().splitlines()) == 1, err
