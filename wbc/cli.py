@@ -7,6 +7,7 @@
     wbc serve   [SCENARIO] [--robot ...] [--solver ...] [--host H] [--port P] [--speed X]
     wbc stack   [--scenario NAME|FILE] [--robot NAME]     print the scenario's task stack
     wbc soak    [--steps N] [--robot ...] [--scenario ...] [--json]   memory and stance over N steps
+    wbc bench   [--calls N] [--rounds R] [--no-peers] [--out DIR] [--json]  step cost, peers, scaling
 
 Ctrl-C and SIGTERM stop a run or a server cleanly (exit status 130 / 143): the view's server
 runs on a thread of this process, so no server outlives it.
@@ -52,6 +53,17 @@ def _parser() -> argparse.ArgumentParser:
     soak.add_argument("--steps", type=int, default=1_000_000, help="control steps (default 1000000)")
     soak.add_argument("--solver", default="analytic", choices=["analytic", "hqp"])
     soak.add_argument("--json", action="store_true", help="print the result as JSON on stdout, nothing else")
+    bench = sub.add_parser("bench", help="time a control step against pink and placo, and its scaling",
+                           description="Time wbc's control step (closed form, HQP, HQP with bounds) and the "
+                                       "peers' (pink, placo, in environments of their own under .bench/) in "
+                                       "alternating rounds; time the scaling in legs and feature points. "
+                                       "Writes DIR/bench.json and DIR/scaling.png.")
+    bench.add_argument("--calls", type=int, default=250, help="calls per round and candidate (default 250)")
+    bench.add_argument("--rounds", type=int, default=8, help="alternating rounds (default 8)")
+    bench.add_argument("--no-peers", action="store_true", help="skip pink and placo")
+    bench.add_argument("--out", default="out", help="output folder (default: out)")
+    bench.add_argument("--json", action="store_true", help="print the result as JSON on stdout, nothing else")
+    bench.add_argument("--debug", action="store_true", help="show tracebacks")
     for p in (sway, comp, show, serve, soak):
         p.add_argument("--robot", help="shipped robot name, rig file (.toml) or URDF (default: the scenario's)")
         p.add_argument("--rig", help="rig file (TOML: feet, cameras, intrinsics) for a URDF given with --robot")
@@ -237,6 +249,48 @@ def _soak(args) -> int:
     return 0
 
 
+def _bench(args) -> int:
+    import tempfile
+
+    from . import bench
+    from .log import atomic_write
+
+    if args.calls < 1 or args.rounds < 1:
+        raise InputError(f"--calls {args.calls} --rounds {args.rounds}: expected positive numbers")
+    say = (lambda text: print(text, file=sys.stderr)) if args.json else print
+    result = {"machine": bench.machine(), "steps": bench.benchmark(args.calls, args.rounds, not args.no_peers,
+                                                                    say=say)}
+    with tempfile.TemporaryDirectory() as tmp:
+        result["scaling"] = bench.scaling(Path(tmp))
+    out = Path(args.out)
+    text = json.dumps(result, indent=2)
+    atomic_write(out / "bench.json", lambda fh: fh.write((text + "\n").encode()))
+    bench.plot_scaling(result["scaling"], out / "scaling.png")
+    if args.json:
+        print(text)
+        return 0
+    from rich.console import Console
+    from rich.table import Table
+
+    peers = [k for k in result["steps"] if not k.startswith("wbc")]
+    table = Table(title=f"wbc bench: medians over {args.rounds} alternating rounds of {args.calls} calls")
+    for col in ["candidate", "median µs", "p10–p90 µs", *[f"÷ {p.split()[0]}" for p in peers]]:
+        table.add_column(col, justify="left" if col == "candidate" else "right")
+    for label, r in result["steps"].items():
+        table.add_row(label, f"{r['median_us']:.1f}", f"{r['p10_us']:.1f}–{r['p90_us']:.1f}",
+                      *[f"{r[f'ratio_to {p}']:.2f}" for p in peers])
+    console = Console(width=None if sys.stdout.isatty() else 140)
+    console.print(table)
+    sc = result["scaling"]
+    console.print("closed-form step against legs: " + ", ".join(f"{k}: {v:.0f} µs" for k, v in sc["legs"]["median_us"].items())
+                  + f" (exponent {sc['legs']['exponent']:.2f})")
+    console.print("against feature points per camera: " + ", ".join(
+        f"{k}: {v:.0f} µs" for k, v in sc["points_per_camera"]["median_us"].items())
+        + f" (exponent {sc['points_per_camera']['exponent']:.2f})")
+    console.print(f"wrote {out / 'bench.json'} and {out / 'scaling.png'}")
+    return 0
+
+
 def _stack(args) -> int:
     robot, scenario = _load(args)
     n_features = 2 * len(robot.cameras) * scenario.target_points.shape[0]
@@ -284,7 +338,7 @@ def main(argv: list[str] | None = None) -> int:
     signal.signal(signal.SIGTERM, _on_sigterm)
     try:
         return {"sway": _sway, "compare": _compare, "stack": _stack, "serve": _serve,
-                "soak": _soak}[args.command](args)
+                "soak": _soak, "bench": _bench}[args.command](args)
     except RunStopped as stopped:
         cause, note = stopped.cause, getattr(stopped, "note", "")
         if isinstance(cause, KeyboardInterrupt):

@@ -30,7 +30,9 @@ def rank_pinv(A: np.ndarray, rtol: float, scale: float | None = None) -> RankPin
     projection: a level entirely covered by the levels above leaves A_k P at rounding level,
     and a tolerance relative to its own largest singular value would invert that noise.
     """
-    U, s, Vt = np.linalg.svd(A, full_matrices=True)
+    # the complete V (for the null space) needs full matrices only when A is wide; for a tall A
+    # the thin SVD has it already, and a full U would cost O(rows^2)
+    U, s, Vt = np.linalg.svd(A, full_matrices=A.shape[0] < A.shape[1])
     ref = (s[0] if s.size else 0.0) if scale is None else scale
     rank = int(np.count_nonzero(s > rtol * ref)) if s.size and ref > 0 else 0
     pinv = (Vt[:rank].T / s[:rank]) @ U[:, :rank].T

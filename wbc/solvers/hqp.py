@@ -48,7 +48,7 @@ def compress(M: np.ndarray, c: np.ndarray, rtol: float, scale: float) -> Compres
     k = M.shape[1]
     if M.shape[0] == 0:
         return CompressedRows(np.zeros((0, k)), np.zeros(0), np.eye(k))
-    U, s, Vt = np.linalg.svd(M, full_matrices=True)
+    U, s, Vt = np.linalg.svd(M, full_matrices=M.shape[0] < M.shape[1])   # complete V, thin U
     r = int(np.count_nonzero(s > rtol * scale)) if s.size and scale > 0 else 0
     return CompressedRows(s[:r, None] * Vt[:r], U[:, :r].T @ c, Vt[r:].T)
 

@@ -1,0 +1,29 @@
+"""`wbc bench` runs and reports (its figures are measured by hand, never asserted here)."""
+
+import json
+
+from wbc.bench import _grid, octopod_rig, stats
+from wbc.cli import main
+from wbc.robot import load_robot
+
+
+def test_bench_without_peers_writes_its_json_and_plot(tmp_path, capsys):
+    assert main(["bench", "--no-peers", "--calls", "20", "--rounds", "2", "--out", str(tmp_path), "--json"]) == 0
+    result = json.loads(capsys.readouterr().out)
+    assert json.loads((tmp_path / "bench.json").read_text()) == result
+    steps = result["steps"]
+    assert set(steps) == {"wbc closed form (eq. 14), titan8", "wbc HQP, titan8",
+                          "wbc HQP + velocity limits + field of view, titan8",
+                          "wbc closed-chain integration step, titan8"}
+    assert all(s["calls"] == 40 and s["p10_us"] <= s["median_us"] <= s["p90_us"] for s in steps.values())
+    assert set(result["scaling"]["legs"]["median_us"]) == {"4", "6", "8"}
+    assert set(result["scaling"]["points_per_camera"]["median_us"]) == {"3", "30", "300"}
+    assert (tmp_path / "scaling.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_synthetic_octopod_and_template_grid(tmp_path):
+    rob = load_robot(str(octopod_rig(tmp_path)))
+    assert rob.n_feet == 8 and rob.n_joints == 24
+    g = _grid(30)
+    assert g.shape == (30, 2) and len({tuple(p) for p in g}) == 30 and abs(g).max() <= 0.1 + 1e-12
+    assert stats([1.0, 2.0, 3.0])["median_us"] == 2.0

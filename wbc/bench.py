@@ -1,0 +1,255 @@
+"""`wbc bench`: the cost of one control step, wbc's and its peers', measured side by side.
+
+Candidates (each a full control step: the kinematics snapshot, every task's rows, the solve):
+  - closed form (eq. 14), titan8, the default sway stack (12 joints, 12 features);
+  - HQP on the same stack;
+  - HQP with joint-velocity limits and field-of-view rows added;
+  - the closed-chain integration step, timed on its own;
+  - peers on their closest problem (solo12, 4 feet fixed + a 6-DOF base task): pink's
+    solve_ik and placo's KinematicsSolver, each in a virtual environment of its own that this
+    harness creates under .bench/ (placo 0.10 pins pin 3.8; neither is a wbc dependency).
+Rounds alternate between the candidates (`rounds` rounds of `calls` calls each, after a
+warm-up), so that a slow moment of the machine hits all of them alike; the medians and the
+10th-90th percentiles are over every call. The result is printed and saved as JSON.
+
+Scaling: the closed-form step against the number of legs (4: titan8, 6: hexapod, 8: a
+synthetic octopod built here) and of feature points per camera (3, 30, 300), with the fitted
+exponent of a power law (the slope in log-log), as a table, in the JSON and as a PNG.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import subprocess
+import sys
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from .kinematics import Kinematics
+from .robot import load_robot
+from .scenario import load_scenario
+from .sim import ClosedChain, Simulation
+from .solvers import ClosedForm, HierarchicalQP
+from .tasks import FieldOfView, JointVelocityLimits, TaskContext
+
+PEERS = {
+    "pink solve_ik (solo12)": ("pink", ["pin-pink", "qpsolvers[proxqp]"], "pink_worker.py"),
+    "placo KinematicsSolver (solo12)": ("placo", ["placo"], "placo_worker.py"),
+}
+
+
+def _step(robot, scenario, solver, stack):
+    """A closure running one full control step at the scenario's first state."""
+    sim = Simulation(robot, scenario)
+    kin, q, points = sim.kin, sim.q.copy(), sim.target(0.1)
+    x = sim.truth.project_points(q, points)
+    footholds = sim.chain.footholds
+
+    def step():
+        snap = kin.snapshot(q, points, with_com=stack.needs_com)
+        return solver.solve(stack, TaskContext(robot, snap, x, sim.x_d, sim.l_d, footholds, scenario.dt))
+    return step
+
+
+def _integration(robot, scenario):
+    sim = Simulation(robot, scenario)
+    ctx, sol, _, _ = sim.control(3)
+    chain, q, u, dt = sim.chain, sim.q.copy(), sol.u, scenario.dt
+    return lambda: chain.step(q, u, dt)
+
+
+def _times(fn, calls: int) -> list[float]:
+    out = []
+    for _ in range(calls):
+        tic = time.perf_counter_ns()
+        fn()
+        out.append((time.perf_counter_ns() - tic) / 1e3)
+    return out
+
+
+# -- peers ----------------------------------------------------------------------------------
+def peer_python(name: str, packages: list[str], root: Path, say) -> Path:
+    """The peer's virtual environment under root (created with pip on first use)."""
+    venv = root / name
+    python = venv / "bin" / "python"
+    stamp = venv / ".installed"
+    if not stamp.exists():
+        say(f"creating the peer environment {venv} (pip install {' '.join(packages)}; not a wbc dependency)")
+        subprocess.run([sys.executable, "-m", "venv", str(venv)], check=True)
+        subprocess.run([str(python), "-m", "pip", "install", "--quiet", "example-robot-data-loaders", *packages],
+                       check=True)
+        stamp.touch()
+    return python
+
+
+def _solo12_setup() -> dict:
+    from example_robot_data.robots_loader import Solo12Loader
+
+    loader = Solo12Loader()
+    urdf = Path(loader.df_path).read_text().replace("package://example-robot-data/robots/", loader.model_path + "/")
+    rob = load_robot("solo12")
+    return {"urdf": urdf, "q": rob.q_neutral.tolist(), "feet": list(rob.foot_frames), "base": "base_link"}
+
+
+class PeerWorker:
+    def __init__(self, python: Path, script: str, setup: dict):
+        self.proc = subprocess.Popen([str(python), str(Path(__file__).parent / "peers" / script)],
+                                     stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
+                                     text=True)
+        self._send(setup)
+        ready = self.proc.stdout.readline()
+        if not ready.startswith("{"):
+            raise RuntimeError(f"peer {script} did not start")
+
+    def _send(self, msg):
+        self.proc.stdin.write(json.dumps(msg) + "\n")
+        self.proc.stdin.flush()
+
+    def times(self, calls: int) -> list[float]:
+        self._send({"calls": calls})
+        return json.loads(self.proc.stdout.readline())
+
+    def close(self):
+        if self.proc.poll() is None:
+            self._send({"quit": True})
+            self.proc.wait(timeout=10)
+
+
+# -- the benchmark --------------------------------------------------------------------------
+def stats(times) -> dict:
+    a = np.asarray(times)
+    return {"median_us": float(np.median(a)), "p10_us": float(np.percentile(a, 10)),
+            "p90_us": float(np.percentile(a, 90)), "calls": int(a.size)}
+
+
+def benchmark(calls: int = 250, rounds: int = 8, peers: bool = True, root: Path = Path(".bench"), say=print) -> dict:
+    """Medians over rounds * calls calls per candidate (>= 2000 with the defaults)."""
+    titan8, scenario = load_robot("titan8"), load_scenario()
+    stack = scenario.stack
+    bounded = stack << (JointVelocityLimits(name="velocity_limits") + FieldOfView(name="field_of_view", margin=5.0))
+    ours = {
+        "wbc closed form (eq. 14), titan8": _step(titan8, scenario, ClosedForm(rtol=scenario.rank_rtol), stack),
+        "wbc HQP, titan8": _step(titan8, scenario, HierarchicalQP(rtol=scenario.rank_rtol), stack),
+        "wbc HQP + velocity limits + field of view, titan8": _step(
+            titan8, scenario, HierarchicalQP(rtol=scenario.rank_rtol), bounded),
+        "wbc closed-chain integration step, titan8": _integration(titan8, scenario),
+    }
+    workers = {}
+    if peers:
+        setup = _solo12_setup()
+        for label, (name, packages, script) in PEERS.items():
+            workers[label] = PeerWorker(peer_python(name, packages, root, say), script, setup)
+    try:
+        samples = {label: [] for label in [*ours, *workers]}
+        for fn in ours.values():
+            _times(fn, 100)                      # warm-up
+        for w in workers.values():
+            w.times(100)
+        for _ in range(rounds):
+            for label, fn in ours.items():
+                samples[label] += _times(fn, calls)
+            for label, w in workers.items():
+                samples[label] += w.times(calls)
+    finally:
+        for w in workers.values():
+            w.close()
+    result = {label: stats(t) for label, t in samples.items()}
+    for label, r in result.items():
+        for peer in workers:
+            r[f"ratio_to {peer}"] = r["median_us"] / result[peer]["median_us"]
+    return result
+
+
+LEG = """  <link name="{n}_coxa"/><link name="{n}_thigh"/>
+  <link name="{n}_shank"><inertial><mass value="0.3"/><inertia ixx="1e-3" ixy="0" ixz="0" iyy="1e-3" iyz="0" izz="1e-3"/></inertial></link>
+  <link name="{n}_foot"/>
+  <joint name="{n}_hip_yaw" type="revolute"><parent link="base_link"/><child link="{n}_coxa"/>
+    <origin xyz="{x} {y} 0"/><axis xyz="0 0 1"/><limit lower="-0.8" upper="0.8" effort="20" velocity="2.0"/></joint>
+  <joint name="{n}_hip_pitch" type="revolute"><parent link="{n}_coxa"/><child link="{n}_thigh"/>
+    <origin xyz="0 {c} 0"/><axis xyz="{s} 0 0"/><limit lower="-1.2" upper="1.5" effort="20" velocity="2.0"/></joint>
+  <joint name="{n}_knee" type="revolute"><parent link="{n}_thigh"/><child link="{n}_shank"/>
+    <origin xyz="0 {t} 0"/><axis xyz="{s} 0 0"/><limit lower="-2.8" upper="0.0" effort="20" velocity="2.0"/></joint>
+  <joint name="{n}_foot_fixed" type="fixed"><parent link="{n}_shank"/><child link="{n}_foot"/><origin xyz="0 {f} 0"/></joint>
+"""
+
+
+def octopod_rig(tmp: Path) -> Path:
+    """A synthetic 8-legged robot for the scaling curve: titan8's legs (coxa 0.05, thigh 0.20,
+    shank 0.25 m), four per side on a 0.9 m body, titan8's cameras and neutral angles."""
+    legs, feet = [], []
+    for i, x in enumerate((0.375, 0.125, -0.125, -0.375)):
+        for side, sign in (("L", 1), ("R", -1)):
+            name = f"{side}{i}"
+            legs.append(LEG.format(n=name, x=x, y=0.15 * sign, c=0.05 * sign, t=0.20 * sign, f=0.25 * sign, s=sign))
+            feet.append(f"{name}_foot")
+    (tmp / "octopod.urdf").write_text(
+        '<?xml version="1.0"?>\n<robot name="octopod">\n  <link name="base_link"><inertial><mass value="20.0"/>'
+        '<inertia ixx="0.2" ixy="0" ixz="0" iyy="1.4" iyz="0" izz="1.5"/></inertial></link>\n'
+        + "".join(legs) + "</robot>\n")
+    rig = (Path(load_robot("titan8").source).parent / "titan8.toml").read_text()
+    rig = rig.replace('name = "titan8"', 'name = "octopod"').replace('"titan8.urdf"', '"octopod.urdf"')
+    rig = rig.replace('feet = ["LF_foot", "RF_foot", "LH_foot", "RH_foot"]', f"feet = {json.dumps(feet)}")
+    rig = rig.replace("joints = [0.0, 0.5, -1.9, 0.0, 0.5, -1.9, 0.0, 0.5, -1.9, 0.0, 0.5, -1.9]",
+                      f"joints = {[0.0, 0.5, -1.9] * 8}")
+    rig = rig.replace("position = [0.25,", "position = [0.45,")
+    (tmp / "octopod.toml").write_text(rig)
+    return tmp / "octopod.toml"
+
+
+def _grid(n: int) -> np.ndarray:
+    """n template positions (right, up) on a 0.2 m square plate."""
+    side = int(np.ceil(np.sqrt(n)))
+    g = np.array([(i, j) for i in range(side) for j in range(side)][:n], dtype=float)
+    return (g / max(side - 1, 1) - 0.5) * 0.2
+
+
+def scaling(tmp: Path, calls: int = 300) -> dict:
+    scenario = load_scenario()
+    law = ClosedForm(rtol=scenario.rank_rtol)
+    legs = {}
+    for n, rob in ((4, load_robot("titan8")), (6, load_robot("hexapod")), (8, load_robot(str(octopod_rig(tmp))))):
+        fn = _step(rob, scenario, law, scenario.stack)
+        _times(fn, 50)
+        legs[n] = float(np.median(_times(fn, calls)))
+    points = {}
+    rob = load_robot("titan8")
+    for p in (3, 30, 300):
+        fn = _step(rob, replace(scenario, target_points=_grid(p)), law, scenario.stack)
+        _times(fn, 50)
+        points[p] = float(np.median(_times(fn, calls)))
+    slope = lambda d: float(np.polyfit(np.log(list(d)), np.log(list(d.values())), 1)[0])
+    return {"legs": {"median_us": legs, "exponent": slope(legs)},
+            "points_per_camera": {"median_us": points, "exponent": slope(points)}}
+
+
+def plot_scaling(result: dict, path: Path) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from .log import atomic_write
+
+    fig, axes = plt.subplots(1, 2, figsize=(9, 3.6), dpi=120)
+    for ax, key, label in ((axes[0], "legs", "legs"), (axes[1], "points_per_camera", "feature points per camera")):
+        d = result[key]["median_us"]
+        x, y = np.array([float(k) for k in d]), np.array(list(d.values()))
+        ax.loglog(x, y, "o-", color="tab:blue")
+        ax.set_xlabel(label)
+        ax.set_ylabel("closed-form step, median [µs]")
+        ax.set_title(f"exponent {result[key]['exponent']:.2f}")
+        ax.grid(alpha=0.3, which="both")
+    fig.tight_layout()
+    atomic_write(path, lambda fh: fig.savefig(fh, format="png"))
+    plt.close(fig)
+    return path
+
+
+def machine() -> dict:
+    return {"python": platform.python_version(), "machine": platform.machine(), "cpus": os.cpu_count(),
+            "time": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
