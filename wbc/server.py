@@ -38,30 +38,45 @@ PORT_ATTEMPTS = 100
 logging.getLogger("tornado.access").setLevel(logging.ERROR)   # no line per request on stderr
 
 
-class _MeshcatSocket(tornado.websocket.WebSocketHandler):
+class _Socket(tornado.websocket.WebSocketHandler):
+    """A browser's websocket: on opening it gets what was published so far, then every update."""
+
+    binary = False
+
     def initialize(self, server: "ViewServer"):
         self.server = server
 
-    def open(self):
-        self.server._meshcat_clients.add(self)
-        for message in self.server._scene_snapshot():
-            _send(self, message, True)
+    def clients(self) -> set:
+        raise NotImplementedError
 
-    def on_close(self):
-        self.server._meshcat_clients.discard(self)
-
-
-class _DataSocket(tornado.websocket.WebSocketHandler):
-    def initialize(self, server: "ViewServer"):
-        self.server = server
+    def backlog(self) -> list:
+        raise NotImplementedError
 
     def open(self):
-        self.server._data_clients.add(self)
-        for message in self.server._data_snapshot():
-            _send(self, message, False)
+        self.clients().add(self)
+        for message in self.backlog():
+            _send(self, message, self.binary)
 
     def on_close(self):
-        self.server._data_clients.discard(self)
+        self.clients().discard(self)
+
+
+class _MeshcatSocket(_Socket):
+    binary = True
+
+    def clients(self):
+        return self.server._meshcat_clients
+
+    def backlog(self):
+        return self.server._scene_snapshot()
+
+
+class _DataSocket(_Socket):
+    def clients(self):
+        return self.server._data_clients
+
+    def backlog(self):
+        return self.server._data_snapshot()
 
 
 class _Page(tornado.web.RequestHandler):
