@@ -70,6 +70,14 @@ class Snapshot:
     points: np.ndarray | None = None       # (p, 3) the target points the features are of, m
     com: np.ndarray | None = None          # (3,) centre of mass in the ground frame, m
     J_com: np.ndarray | None = None        # (3, nj) c-dot = J_com u through the closed chain, m/rad
+    _lr_svd: tuple | None = None
+
+    def lr_svd(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The SVD (U, s, Vt, complete V) of J_lr, computed once per snapshot and shared by the
+        stance task and the closed form."""
+        if self._lr_svd is None:
+            self._lr_svd = np.linalg.svd(self.J_lr, full_matrices=True)
+        return self._lr_svd
 
 
 class Kinematics:
@@ -162,7 +170,9 @@ class Kinematics:
             zs.append(P[:, 2])
             cams.append(pin.SE3(Rc, pc))
         J_xp = np.vstack(jx)
-        J_rp_pinv = np.linalg.pinv(J_rp)
+        # J_rp has full column rank (n >= 3 feet, not on one line): its pseudo-inverse is
+        # (J_rp^T J_rp)^-1 J_rp^T, one 6 x 6 solve instead of an SVD
+        J_rp_pinv = np.linalg.solve(J_rp.T @ J_rp, J_rp.T)
         J_xr = J_xp @ J_rp_pinv
         com = J_com = None
         if with_com:

@@ -148,7 +148,7 @@ class StanceDistances(Task):
         snap = ctx.snap
         A = snap.J_lr @ snap.J_rtheta
         b = self.gain * (ctx.l_d - snap.l)
-        U, s, Vt = np.linalg.svd(snap.J_lr, full_matrices=True)
+        U, s, Vt = snap.lr_svd()
         r = int(np.count_nonzero(s > self.rank_rtol * s[0]))
         kept = U[:, :r].T @ b
         rows_A, rows_b = [U[:, :r].T @ A], [kept]

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..kinematics import Snapshot
-from ..linalg import damped_leg_inverse, rank_pinv
+from ..linalg import damped_leg_inverse, damped_leg_inverses, rank_pinv
 from ..robot import Robot
 
 
@@ -48,7 +48,7 @@ class ClosedFormLaw:
 
     def foot_velocities(self, kin: Snapshot, x: np.ndarray, x_d: np.ndarray, l_d: np.ndarray):
         """r-dot of eq. 14 (the bracket), with the ranks of J_lr and J_xr N."""
-        stance = rank_pinv(kin.J_lr, self.stance_rtol)
+        stance = rank_pinv(kin.J_lr, self.stance_rtol, svd=kin.lr_svd())
         rdot_stance = stance.pinv @ (self.K_l * (l_d - kin.l))
         seen = np.isfinite(x)          # features not measured at this step (NaN) are left out
         if not seen.any():
@@ -62,10 +62,17 @@ class ClosedFormLaw:
     def joint_rates(self, kin: Snapshot, rdot: np.ndarray) -> tuple[np.ndarray, tuple[int, ...]]:
         """u = J_rtheta^-1 r-dot, leg by leg; returns u and the legs that were damped."""
         u = np.zeros(self.robot.n_joints)
+        legs = self.robot.leg_joints
+        rdot = rdot.reshape(-1, 3)
+        if len({cols.size for cols in legs}) == 1:      # legs of one size: one batched SVD
+            blocks = np.stack([kin.J_rtheta[3 * i:3 * i + 3, cols] for i, cols in enumerate(legs)])
+            inv, damped = damped_leg_inverses(blocks, self.leg_singular_rtol)
+            u[np.concatenate(legs)] = np.einsum("nkj,nj->nk", inv, rdot).reshape(-1)
+            return u, tuple(np.flatnonzero(damped).tolist())
         damped = []
-        for i, cols in enumerate(self.robot.leg_joints):
+        for i, cols in enumerate(legs):
             inv, was_damped = damped_leg_inverse(kin.J_rtheta[3 * i:3 * i + 3, cols], self.leg_singular_rtol)
-            u[cols] = inv @ rdot[3 * i:3 * i + 3]
+            u[cols] = inv @ rdot[i]
             if was_damped:
                 damped.append(i)
         return u, tuple(damped)
