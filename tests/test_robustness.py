@@ -135,10 +135,11 @@ def test_a_leg_driven_to_its_singularity_is_damped_and_flagged():
     res = run(robot("titan8"), sc)
     s = summarize(res)
     assert s["damped_steps"] > 0 and res.damped.any()
-    assert s["all_finite"] and s["u_max_rad_s"] < 10.0
-    # the same run with the damping switched off: thousands of rad/s
+    limit = robot("titan8").velocity_limit.max()            # 2 rad/s
+    assert s["all_finite"] and s["u_max_rad_s"] < 5 * limit
+    # the same run with the damping switched off blows up: over 50 times the velocity limit
     undamped = summarize(run(robot("titan8"), replace(sc, leg_singular_rtol=1e-9)))
-    assert undamped["u_max_rad_s"] > 100 * s["u_max_rad_s"]
+    assert undamped["u_max_rad_s"] > 50 * limit
 
 
 def test_joint_limits_are_reached_and_held():

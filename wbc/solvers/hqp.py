@@ -31,7 +31,6 @@ from ..tasks import TaskContext
 from .report import StackSolution, report
 
 INF = 1e20
-NULL_WEIGHT = 1e-4   # curvature given to a level's null space, relative to its largest (see _level_qp)
 
 
 @dataclass
@@ -141,15 +140,10 @@ class HierarchicalQP:
         C[Ca.shape[0]:, :k] = Cl
         C[Ca.shape[0]:, k:] = -np.eye(s)
         upper = np.concatenate((da, dl))
-        # scale the objective to unit curvature (the optimum does not change); then, along the
-        # null space N of this level's rows, which its objective cannot see, prefer the smallest
-        # motion: + NULL_WEIGHT ||N^T y||^2 picks the minimum-norm optimum (as the closed form
-        # does) instead of whatever an iterative solver leaves there, which active bounds of
-        # the levels above could then lock in for every level below
+        # scale the objective to unit curvature (the optimum does not change)
         alpha = max(1.0, float(np.abs(H).max()))
         H /= alpha
         g /= alpha
-        H[:k, :k] += NULL_WEIGHT * (comp.null @ comp.null.T)
         z, status = self._qp(H, g, C, upper)
         if status != "solved" and np.all(C @ z <= upper + self.tol):
             status = "solved"   # stopped short of the accuracy asked, but feasible: keep it
