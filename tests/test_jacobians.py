@@ -10,7 +10,7 @@ import pinocchio as pin
 import pytest
 
 from conftest import random_state
-from wbc.kinematics import Kinematics, base_pose, with_base_pose
+from wbc.kinematics import Kinematics, base_pose, local_from_world, with_base_pose
 from wbc.sim import kabsch
 
 SEEDS = range(50)
@@ -104,3 +104,20 @@ def test_J_rp_spans_the_null_space_of_J_lr(two_robots):
         q, pts = random_state(two_robots, seed)
         snap = Kinematics(two_robots).snapshot(q, pts)
         assert np.abs(snap.J_lr @ snap.J_rp).max() < 1e-12
+
+
+@pytest.mark.parametrize("seed", range(10))
+def test_ground_frame_twist_to_pinocchio_velocity(two_robots, seed):
+    """The one conversion: integrating Pinocchio's v = local_from_world(R) [p-dot; omega] moves
+    the base as the ground-frame twist does (p' = p + h p-dot, R' = exp(h omega) R)."""
+    q, _ = random_state(two_robots, seed)
+    twist = np.random.default_rng(seed).normal(size=6)
+    R, _ = base_pose(q)
+    v = np.zeros(two_robots.model.nv)
+    v[:6] = local_from_world(R) @ twist
+    h = 1e-6
+    got = (pin.integrate(two_robots.model, q, v * h), pin.integrate(two_robots.model, q, -v * h))
+    want = (moved(q, h * twist), moved(q, -h * twist))
+    d_got = pin.difference(two_robots.model, got[1], got[0]) / (2 * h)
+    d_want = pin.difference(two_robots.model, want[1], want[0]) / (2 * h)
+    np.testing.assert_allclose(d_got, d_want, atol=1e-6)

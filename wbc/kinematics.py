@@ -4,7 +4,7 @@ Notation (PAPER.md): n feet, r = [r_1 .. r_n] in R^3n the feet in the base frame
 (function of the joint angles theta only), l in R^(nC2) the pairwise foot distances, x in R^m
 the image features (camera, then point, then (u, v), in px). p-dot = [p-dot_R; omega_R] is
 the base twist *in the ground frame* (linear m/s, angular rad/s); Pinocchio's free-flyer
-velocity is in the base frame, and :func:`world_twist_to_local` is the one conversion.
+velocity is in the base frame, and :func:`local_from_world` is the one conversion.
 
     r-dot = J_rtheta theta-dot      (eq. 2)   J_rtheta = dr/dtheta, 3n x nj, block diagonal per leg
     l-dot = J_lr r-dot              (eq. 4)   row (i, j): (r_i - r_j)^T / l_ij at r_i, its negative at r_j
@@ -43,9 +43,12 @@ def with_base_pose(q: np.ndarray, R: np.ndarray, p: np.ndarray) -> np.ndarray:
     return out
 
 
-def world_twist_to_local(R: np.ndarray, pdot: np.ndarray) -> np.ndarray:
-    """Paper's base twist [p-dot_R; omega_R] (ground frame) -> Pinocchio's [v; omega] (base frame)."""
-    return np.concatenate((R.T @ pdot[:3], R.T @ pdot[3:]))
+def local_from_world(R: np.ndarray) -> np.ndarray:
+    """The 6 x 6 map of the paper's base twist [p-dot_R; omega_R] (ground frame) to Pinocchio's
+    free-flyer velocity [v; omega] (base frame): blockdiag(R^T, R^T)."""
+    T = np.zeros((6, 6))
+    T[:3, :3] = T[3:, 3:] = R.T
+    return T
 
 
 @dataclass
@@ -178,7 +181,7 @@ class Kinematics:
         if with_com:
             Jc = pin.jacobianCenterOfMass(model, data, False)
             com = data.com[0].copy()
-            base = np.hstack((Jc[:, :3] @ R.T, Jc[:, 3:6] @ R.T)) @ J_rp_pinv
+            base = Jc[:, :6] @ local_from_world(R) @ J_rp_pinv
             J_com = base @ J_rtheta + Jc[:, 6:]
         return Snapshot(q.copy(), R, p, r, feet_world, J_rtheta, l, J_lr, J_rp,
                         np.concatenate(xs), np.concatenate(zs), J_xp, J_xr, J_rp_pinv, tuple(cams),
