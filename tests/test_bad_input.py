@@ -141,6 +141,9 @@ CLI_CASES = [
     (["sway", "--duration", "nan"], "--duration nan: expected a positive number"),
     (["soak", "--steps", "0"], "--steps 0: expected a positive number of control steps"),
     (["sway", "--scenario", "."], "cannot read it"),
+    (["serve", "--speed", "0"], "--speed 0.0: expected a positive number"),
+    (["serve", "--port", "-5"], "--port -5: expected a port number in 1 .. 65535"),
+    (["sway", "--view", "--host", "192.0.2.1", "--wait", "0"], "--host '192.0.2.1': not an address of this machine"),
 ]
 
 

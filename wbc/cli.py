@@ -109,13 +109,19 @@ def _on_sigterm(signum, frame):
     raise _Terminated()
 
 
+def _check_view_flags(args) -> None:
+    """--speed and --port, checked before any run is computed."""
+    if not args.speed > 0 or not math.isfinite(args.speed):
+        raise InputError(f"--speed {args.speed!r}: expected a positive number")
+    if not 1 <= args.port <= 65535:
+        raise InputError(f"--port {args.port}: expected a port number in 1 .. 65535")
+
+
 def _view(args, robot, scenario, solver):
     """A started ViewServer and LiveView for --view / serve, with the URL printed (stderr if --json)."""
     from .server import ViewServer
     from .view import LiveView
 
-    if not args.speed > 0 or not math.isfinite(args.speed):
-        raise InputError(f"--speed {args.speed!r}: expected a positive number")
     server = ViewServer(args.host, args.port)
     try:
         view = LiveView(server, robot, scenario, solver, speed=args.speed)
@@ -143,6 +149,8 @@ def _sway(args) -> int:
     from .plots import fig4
     from .sim import run
 
+    if args.view:
+        _check_view_flags(args)
     robot, scenario = _load(args)
     out = Path(args.out)
     try:
@@ -175,6 +183,8 @@ def _compare(args) -> int:
     from .compare import compare
     from .log import atomic_write
 
+    if args.view:
+        _check_view_flags(args)
     robot, scenario = _load(args)
     if args.view:
         server, view = _view(args, robot, scenario, "analytic (lockstep with hqp)")
@@ -222,6 +232,7 @@ def _serve(args) -> int:
         if args.scenario is not None:
             raise InputError("give the scenario once: as SCENARIO or as --scenario")
         args.scenario = args.scenario_pos
+    _check_view_flags(args)
     robot, scenario = _load(args)
     result = run(robot, scenario, args.solver)
     server, view = _view(args, robot, scenario, args.solver)
