@@ -126,9 +126,11 @@ class RunScene:
         v["support_polygon"].set_object(g.Line(g.PointsGeometry(pts.astype(np.float32)),
                                                g.LineBasicMaterial(color=COLOURS["polygon"], linewidth=3)))
         v["com"].set_object(g.Cylinder(0.004, 0.025), g.MeshLambertMaterial(color=COLOURS["com"]))
-        # look at the robot from the front right, above; the camera's position is given in
-        # meshcat's y-up frame: (x, height, -y)
-        v["/Cameras/default/rotated/<object>"].set_property("position", [1.3, 0.8, 1.2])
+        # look at the robot and the target from the robot's left, above; the camera's position
+        # is given in meshcat's y-up frame: (x, height, -y). meshcat's grid is hidden: the
+        # footholds and the support polygon mark the ground.
+        v["/Grid"].set_property("visible", False)
+        v["/Cameras/default/rotated/<object>"].set_property("position", [0.9, 1.1, -2.3])
         return [c.lower() for c in self._window.take()]
 
     @staticmethod
