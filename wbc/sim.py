@@ -23,7 +23,7 @@ import pinocchio as pin
 
 from .errors import SolverError, WbcError
 from .faults import check_faults, law_model
-from .kinematics import Kinematics, with_base_pose
+from .kinematics import Kinematics, base_pose, with_base_pose
 from .robot import Robot
 from .scenario import Scenario
 from .sensing import Camera, Gate
@@ -95,8 +95,7 @@ def target_plate(robot: Robot, q: np.ndarray, scenario: Scenario) -> np.ndarray:
     The plate centre is `distance` ahead of the cameras' mean optical centre along their mean
     optical axis, with the plate's 'right' and 'up' axes along the cameras' mean x and -y axes.
     """
-    R = pin.XYZQUATToSE3(q[:7]).rotation
-    p = q[:3]
+    R, p = base_pose(q)
     centre = np.mean([p + R @ c.position for c in robot.cameras], axis=0)
     axes = np.mean([R @ c.rotation for c in robot.cameras], axis=0)
     right, down, ahead = (axes[:, i] / np.linalg.norm(axes[:, i]) for i in range(3))
@@ -183,10 +182,10 @@ class Simulation:
         """A push displaces one foot by event.offset (ground frame): its leg gives way (the
         joints move by J_leg^+ R^T offset), its foothold moves with it, and from then on the
         foot is free to slide, so that the stance servo can pull it back (wbc.faults)."""
-        R = pin.XYZQUATToSE3(self.q[:7]).rotation
         cols = self.robot.leg_joints[event.foot]
-        J = self.truth.snapshot(self.q, self.rest).J_rtheta[3 * event.foot:3 * event.foot + 3, cols]
-        self.q[7 + cols] += np.linalg.pinv(J) @ (R.T @ event.offset)
+        snap = self.truth.snapshot(self.q, self.rest)
+        J = snap.J_rtheta[3 * event.foot:3 * event.foot + 3, cols]
+        self.q[7 + cols] += np.linalg.pinv(J) @ (snap.R.T @ event.offset)
         self.chain.slide(event.foot, event.offset)
         self.q, self.slip = self.chain.fit_base(self.q)
 

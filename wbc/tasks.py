@@ -42,6 +42,11 @@ class TaskContext:
     footholds: np.ndarray    # (n, 3) footholds in the ground frame, m
     dt: float                # control period, s
 
+    @property
+    def footholds_in_base(self) -> np.ndarray:
+        """r_hold (n, 3): the footholds seen from the base, r_hold_i = R^T (f_i - p), m."""
+        return (self.footholds - self.snap.p) @ self.snap.R
+
 
 @dataclass
 class Rows:
@@ -157,9 +162,8 @@ class StanceDistances(Task):
             flex = cut - snap.J_rp @ (snap.J_rp_pinv @ cut)
             Uf, sf, _ = np.linalg.svd(flex, full_matrices=False)
             F = Uf[:, :int(np.count_nonzero(sf > 1e-3))]
-            r_hold = (ctx.footholds - snap.p) @ snap.R
             rows_A.append(F.T @ snap.J_rtheta)
-            rows_b.append(self.gain * F.T @ (r_hold - snap.r).reshape(-1))
+            rows_b.append(self.gain * F.T @ (ctx.footholds_in_base - snap.r).reshape(-1))
         return Rows.make(A.shape[1], np.vstack(rows_A), np.concatenate(rows_b),
                          unreachable=float(np.sqrt(max(b @ b - kept @ kept, 0.0))))
 
@@ -224,9 +228,8 @@ class FixedFeet(Task):
     def rows(self, ctx):
         snap = ctx.snap
         Q = np.linalg.qr(snap.J_rp, mode="complete")[0][:, 6:]
-        r_hold = (ctx.footholds - snap.p) @ snap.R
         return Rows.make(snap.J_rtheta.shape[1], Q.T @ snap.J_rtheta,
-                         self.gain * Q.T @ (r_hold - snap.r).reshape(-1))
+                         self.gain * Q.T @ (ctx.footholds_in_base - snap.r).reshape(-1))
 
     def counts(self, robot, n_features):
         return 3 * robot.n_feet - 6, 0

@@ -40,10 +40,6 @@ class StackSolution:
     levels: list[LevelReport]
     damped_legs: tuple[int, ...] = ()   # legs whose inverse was damped (closed form, eq. 14)
 
-    def level(self, name_part: str) -> LevelReport:
-        """The first level whose name contains `name_part`."""
-        return next(r for r in self.levels if name_part in r.name)
-
 
 def report(index: int, level, rows: Rows, u: np.ndarray, tol: float, status: str = "solved") -> LevelReport:
     """The report of `level` (a wbc.stack.Level) whose rows are `rows`, at the solution u."""
