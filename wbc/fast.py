@@ -1,0 +1,173 @@
+"""The compiled control step: the same law, tasks and solvers as the Python reference, in C++.
+
+A step of eq. 14 written in numpy costs ~470 µs here, nearly all of it the per-call cost of
+small numpy and Pinocchio calls (35-80 µs per small linear-algebra call). wbc._kernel
+(wbc/kernel/src, C++ over Pinocchio's, Eigen's and proxsuite's C++ APIs, bound with nanobind)
+does the whole step in one call: the kinematic snapshot (wbc.kinematics), every task's rows
+(wbc.tasks), and the solve: eq. 14, the recursive null space or the strict HQP cascade
+(wbc.solvers). Its buffers are allocated once; the outputs are numpy views of them, overwritten
+by the next step (copy what you keep).
+
+The Python modules stay the readable reference: tests/test_kernel.py checks the kernel against
+them on random states (to 1e-10), and the solvers fall back to them for what the kernel does not
+do. What it does not do, with the reason `compile_controller` gives:
+  - robots with joints other than one-DOF revolute ones (RX, RY, RZ, unaligned) on a free flyer;
+  - the static_balance task (the CoM Jacobian through the closed chain);
+  - the HQP through qpsolvers (backend="qpsolvers:NAME"): the kernel calls proxsuite itself.
+
+    ctl = compile_controller(robot, stack, HierarchicalQP(), n_points=3)
+    ctl.sense(q, points)                     # snapshot at q, features in ctl.x_model
+    ctl.solve(x, x_d, l_d, footholds, dt)    # u in ctl.u (rad/s), reports in ctl.residual ...
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import _kernel
+from .errors import CameraError
+from .robot import Robot
+from .solvers import ClosedForm, HierarchicalQP, LevelReport, StackSolution
+from .stack import Stack
+from .tasks import feature_indices
+
+JOINT_KINDS = {"JointModelFreeFlyer": 0, "JointModelRX": 1, "JointModelRY": 2, "JointModelRZ": 3,
+               "JointModelRevoluteUnaligned": 4}
+TASK_KINDS = {"stance_distances": 0, "image_points": 1, "fixed_feet": 2, "joint_position_limits": 3,
+              "joint_velocity_limits": 4, "field_of_view": 5}
+STATUS = {0: "solved", 1: "ignored", 2: "minimised"}
+
+
+class Unsupported(Exception):
+    """The kernel cannot run this robot, stack or solver (the message says why)."""
+
+
+def kernel_robot(robot: Robot) -> _kernel.Robot:
+    """The kernel's copy of `robot` (built once per Robot object): the same Pinocchio model
+    (joint by joint, in order), feet, legs, cameras and joint limits."""
+    cached = robot.__dict__.get("_kernel_robot")
+    if cached is not None:
+        return cached
+    model = robot.model
+    joints = []
+    for i in range(1, model.njoints):
+        name = model.joints[i].shortname()
+        if name not in JOINT_KINDS or (i == 1) != (name == "JointModelFreeFlyer"):
+            raise Unsupported(f"joint {model.names[i]} is a {name}: the kernel takes one-DOF revolute joints "
+                              "on a free-flyer base")
+        axis = np.asarray(model.joints[i].extract().axis, float) if name == "JointModelRevoluteUnaligned" else np.zeros(3)
+        M = model.jointPlacements[i]
+        joints.append((int(model.parents[i]), JOINT_KINDS[name], axis, M.rotation, M.translation))
+    feet = [(int(model.frames[f].parentJoint), model.frames[f].placement.rotation, model.frames[f].placement.translation)
+            for f in robot.foot_ids]
+    cams = [(c.rotation, c.position, c.intrinsics.fx, c.intrinsics.fy, c.intrinsics.cx, c.intrinsics.cy,
+             float(c.intrinsics.width), float(c.intrinsics.height)) for c in robot.cameras]
+    kr = _kernel.make_robot(joints, feet, [list(map(int, cols)) for cols in robot.leg_joints], cams,
+                            robot.joint_lower, robot.joint_upper)
+    robot.__dict__["_kernel_robot"] = kr
+    return kr
+
+
+def _task_spec(task, robot: Robot, n_points: int):
+    kind = task.kind
+    features, bound, param, hold = [], np.zeros(0), 0.0, True
+    if kind == "regularization":
+        code = 6 if task.space == "feet" else 7
+    elif kind in TASK_KINDS:
+        code = TASK_KINDS[kind]
+    else:
+        raise Unsupported(f"task '{task.name}' ({kind}) has no compiled rows")
+    if kind == "stance_distances":
+        param, hold = task.rank_rtol, task.hold_flexes
+    elif kind == "image_points":
+        features = feature_indices(robot, n_points, task.cameras, task.points).tolist()
+    elif kind == "joint_velocity_limits":
+        bound = np.asarray(task.bound(robot), float)
+    elif kind in ("joint_position_limits", "field_of_view"):
+        param = task.margin
+    return _kernel.make_task(code, float(task.gain), float(task.weight), float(param), bool(hold), features, bound)
+
+
+class Controller:
+    """One stack compiled for one robot and one solver; see the module doc."""
+
+    def __init__(self, robot: Robot, stack: Stack, solver, n_points: int):
+        kr = kernel_robot(robot)
+        levels = [[_task_spec(t, robot, n_points) for t in lvl.tasks] for lvl in stack.levels]
+        if isinstance(solver, HierarchicalQP):
+            if solver.backend != "proxsuite":
+                raise Unsupported(f"HQP backend '{solver.backend}': the kernel calls proxsuite itself")
+            kind, law = 2, []
+            rtol, tol, eps, iters = solver.rtol, solver.tol, solver.eps_abs, solver.max_iter
+        elif isinstance(solver, ClosedForm):
+            paper = solver.paper_law(stack, robot) if solver.use_eq14 else None
+            kind = 1 if paper is None else 0
+            law = [] if paper is None else [paper.K_l, paper.K_x, paper.stance_rtol, paper.vision_rtol,
+                                            paper.leg_singular_rtol]
+            rtol, tol, eps, iters = solver.rtol, solver.tol, 1e-9, 1000
+        else:
+            raise Unsupported(f"solver {type(solver).__name__} has no compiled form")
+        self.robot, self.stack, self.solver = robot, stack, solver
+        self._c = c = _kernel.Controller(kr, kind, levels, law, rtol, tol, eps, iters, n_points)
+        self._names = [lvl.name() for lvl in stack.levels]
+        self._objective = [lvl.is_objective for lvl in stack.levels]
+        # views of the kernel's output buffers (valid as long as this object lives)
+        self.u, self.xdot, self.l, self.x_model = c.u, c.xdot, c.l, c.x_model
+        self.residual, self.violation, self.active, self.met = c.residual, c.violation, c.active, c.met
+        self.status, self.damped = c.status, c.damped
+        self.equalities, self.inequalities = c.equalities, c.inequalities
+
+    def sense(self, q: np.ndarray, points: np.ndarray) -> None:
+        """The snapshot at q (nq) with target points (p, 3) m; features in x_model, distances in l."""
+        try:
+            self._c.sense(q, points)
+        except _kernel.CameraDepthError as exc:
+            raise CameraError(str(exc)) from None
+
+    def solve(self, x, x_d, l_d, footholds, dt: float) -> np.ndarray:
+        """u (rad/s, a view) for features x (px, NaN: not measured), x_d (px), l_d (m),
+        footholds (n, 3) m and the period dt (s), at the state of the last `sense`."""
+        self._c.solve(x, x_d, l_d, footholds, dt)
+        return self.u
+
+    def solution(self) -> StackSolution:
+        """The last step as a StackSolution (copies, with a LevelReport per level)."""
+        reports = []
+        for i, name in enumerate(self._names):
+            code = int(self.status[i])
+            status = STATUS.get(code) or self._c.message(i)
+            reports.append(LevelReport(i, name, int(self.equalities[i]), int(self.inequalities[i]),
+                                       float(self.residual[i]), float(self.violation[i]), int(self.active[i]),
+                                       bool(self.met[i]), status))
+        return StackSolution(self.u.copy(), reports, tuple(np.flatnonzero(self.damped).tolist()))
+
+    def rows(self, level: int):
+        """(A, b, C, d, unreachable) of a level at the last step (copies; for tests)."""
+        return self._c.rows(level)
+
+    def snapshot(self) -> dict:
+        """The last snapshot's arrays (copies; for tests)."""
+        return self._c.snapshot()
+
+    @property
+    def ranks(self) -> tuple[int, int]:
+        """(rank of J_lr, rank of J_xr N) of the last eq. 14 step; (-1, -1) for other solvers."""
+        return self._c.ranks
+
+
+def compile_controller(robot: Robot, stack: Stack, solver, n_points: int) -> Controller:
+    """The compiled step of `solver` (ClosedForm or HierarchicalQP) on `stack`; raises
+    Unsupported with the reason where the kernel cannot run it."""
+    return Controller(robot, stack, solver, n_points)
+
+
+class Chain:
+    """The closed-chain step of wbc.sim.ClosedChain in the kernel: theta += u dt stopped at the
+    joint limits, then the Kabsch fit of the base onto the footholds. Outputs are views."""
+
+    def __init__(self, robot: Robot):
+        self._c = c = _kernel.Chain(kernel_robot(robot))
+        self.q, self.feet, self.at_limit = c.q, c.feet, c.at_limit
+
+    def step(self, q: np.ndarray, u: np.ndarray, dt: float, footholds: np.ndarray) -> None:
+        self._c.step(q, u, dt, footholds)

@@ -1,0 +1,26 @@
+# wbc._kernel: the compiled control step (src/), built by scikit-build-core on `pip install`.
+# Pinocchio, Boost, Eigen and proxsuite are used as header-only C++ libraries; their headers come
+# from the wheels listed in pyproject.toml's [build-system] requires (cmeel prefixes).
+cmake_minimum_required(VERSION 3.18...3.31)
+project(wbc_kernel LANGUAGES CXX)
+
+find_package(Python 3.11 REQUIRED COMPONENTS Interpreter Development.Module)
+execute_process(COMMAND "${Python_EXECUTABLE}" -m nanobind --cmake_dir
+                OUTPUT_STRIP_TRAILING_WHITESPACE OUTPUT_VARIABLE nanobind_ROOT)
+find_package(nanobind CONFIG REQUIRED)
+
+execute_process(COMMAND "${Python_EXECUTABLE}" "${CMAKE_CURRENT_SOURCE_DIR}/headers.py"
+                OUTPUT_STRIP_TRAILING_WHITESPACE OUTPUT_VARIABLE WBC_HEADER_DIRS
+                RESULT_VARIABLE WBC_HEADERS_FOUND)
+if(NOT WBC_HEADERS_FOUND EQUAL 0)
+  message(FATAL_ERROR "wbc kernel: the C++ headers of Eigen, Pinocchio, Boost or proxsuite were not found")
+endif()
+message(STATUS "wbc kernel headers: ${WBC_HEADER_DIRS}")
+
+nanobind_add_module(_kernel NOMINSIZE src/module.cpp)
+target_compile_features(_kernel PRIVATE cxx_std_17)
+target_include_directories(_kernel SYSTEM PRIVATE ${WBC_HEADER_DIRS})
+# what Pinocchio's CMake package asks of its users (its joint variant has more than 20 types)
+target_compile_definitions(_kernel PRIVATE BOOST_MPL_LIMIT_LIST_SIZE=30 BOOST_MPL_LIMIT_VECTOR_SIZE=30
+                           BOOST_MPL_CFG_NO_PREPROCESSED_HEADERS BOOST_FUSION_INVOKE_MAX_ARITY=12)
+install(TARGETS _kernel LIBRARY DESTINATION wbc)

@@ -1,0 +1,31 @@
+"""Print the include folders of Eigen, Pinocchio, Boost and proxsuite, ';'-separated, for CMake.
+
+They ship in cmeel wheels (cmeel-eigen, libpinocchio, cmeel-boost, proxsuite), each under
+<site-packages>/cmeel.prefix/include; the build environment may spread them over several
+site-packages folders. Exit status 1 if one is missing.
+"""
+
+import sys
+from pathlib import Path
+
+WANTED = {"eigen3": "eigen3/Eigen/Core", "pinocchio": "pinocchio/config.hpp",
+          "boost": "boost/version.hpp", "proxsuite": "proxsuite/proxqp/dense/dense.hpp"}
+
+
+def main() -> int:
+    found: dict[str, Path] = {}
+    for entry in sys.path:
+        include = Path(entry or ".") / "cmeel.prefix" / "include"
+        for name, probe in WANTED.items():
+            if name not in found and (include / probe).is_file():
+                found[name] = include / "eigen3" if name == "eigen3" else include
+    missing = sorted(set(WANTED) - set(found))
+    if missing:
+        print(f"missing C++ headers: {missing}", file=sys.stderr)
+        return 1
+    print(";".join(dict.fromkeys(str(p) for p in found.values())))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

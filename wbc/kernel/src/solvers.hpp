@@ -1,0 +1,295 @@
+// The stack solvers of wbc.solvers in C++: eq. 14 (closed form), the recursive null-space form,
+// and the strict hierarchical QP (a cascade of proxsuite dense QPs). Each function mirrors its
+// Python reference (wbc/solvers/closed_form.py, hqp.py); the docstrings there state the math.
+#pragma once
+
+#include "tasks.hpp"
+
+#include <proxsuite/proxqp/dense/dense.hpp>
+
+#include <algorithm>
+#include <string>
+
+namespace wbc {
+
+/// A^+ keeping singular values s > rtol * scale (scale < 0: s_max), and its rank
+/// (wbc.linalg.rank_pinv).
+inline int rank_pinv(const Mat& A, double rtol, double scale, Mat& pinv) {
+  pinv.setZero(A.cols(), A.rows());
+  if (A.rows() == 0 || A.cols() == 0) return 0;
+  Eigen::JacobiSVD<Mat> svd(A, Eigen::ComputeThinU | Eigen::ComputeThinV);
+  const Vec& s = svd.singularValues();
+  const double ref = scale < 0 ? s[0] : scale;
+  int r = 0;
+  if (ref > 0)
+    while (r < s.size() && s[r] > rtol * ref) ++r;
+  pinv.noalias() = svd.matrixV().leftCols(r) * s.head(r).cwiseInverse().asDiagonal() *
+                   svd.matrixU().leftCols(r).transpose();
+  return r;
+}
+
+/// The per-level outcome (wbc.solvers.report.LevelReport, in numbers).
+enum LevelStatus { Solved = 0, Ignored = 1, Minimised = 2, Failed = 3 };
+
+struct LevelOutcome {
+  double residual = 0.0, violation = 0.0;
+  int equalities = 0, inequalities = 0, active = 0;
+  bool met = false;
+  int status = Solved;
+  std::string message;   // the QP's failure, if any
+};
+
+inline void report(const LevelSpec& level, const Rows& rows, const Vec& u, double tol, LevelOutcome& out) {
+  if (level.is_objective() && out.status == Solved) out.status = Minimised;
+  out.equalities = static_cast<int>(rows.b.size());
+  out.inequalities = static_cast<int>(rows.d.size());
+  out.residual = std::hypot((rows.A * u - rows.b).norm(), rows.unreachable);
+  double v2 = 0.0;
+  int active = 0;
+  if (rows.d.size()) {
+    const Vec gap = rows.C * u - rows.d;
+    for (Eigen::Index i = 0; i < gap.size(); ++i) {
+      if (gap[i] > 0) v2 += gap[i] * gap[i];
+      if (gap[i] > -tol) ++active;
+    }
+  }
+  out.violation = std::sqrt(v2);
+  out.active = active;
+  out.met = out.status == Minimised || (out.residual <= tol && out.violation <= tol && out.status == Solved);
+}
+
+/// Eq. 14's gains and tolerances (wbc.solvers.closed_form.ClosedFormLaw).
+struct Eq14 {
+  double K_l, K_x, stance_rtol, vision_rtol, leg_singular_rtol;
+};
+
+struct LawOutcome {
+  int stance_rank = 0, vision_rank = 0;
+};
+
+/// Eq. 14: r-dot from the stance and vision terms, then u = J_rtheta^-1 r-dot leg by leg, damped
+/// near a leg singularity. Writes u and the damped flags (one per leg).
+inline LawOutcome eq14(const Robot& rob, const Eq14& law, Context& ctx, Vec& u, std::vector<char>& damped) {
+  Snapshot& s = *ctx.snap;
+  LawOutcome out;
+  const auto& svd = s.lr();
+  const Vec& sv = svd.singularValues();
+  int r = 0;
+  while (r < sv.size() && sv[r] > law.stance_rtol * sv[0]) ++r;
+  out.stance_rank = r;
+  const int nl = static_cast<int>(s.l.size()), n3 = static_cast<int>(s.J_lr.cols());
+  Vec e(nl);
+  for (int i = 0; i < nl; ++i) e[i] = law.K_l * (ctx.l_d[i] - s.l[i]);
+  Vec rdot = svd.matrixV().leftCols(r) * (sv.head(r).cwiseInverse().asDiagonal() * (svd.matrixU().leftCols(r).transpose() * e));
+  std::vector<int> seen;
+  const int m = static_cast<int>(s.x.size());
+  for (int i = 0; i < m; ++i)
+    if (std::isfinite(ctx.x[i])) seen.push_back(i);
+  if (!seen.empty()) {
+    const auto N = svd.matrixV().rightCols(n3 - r);
+    Mat J(seen.size(), n3);
+    Vec err(seen.size());
+    for (std::size_t k = 0; k < seen.size(); ++k) {
+      J.row(k) = s.J_xr.row(seen[k]);
+      err[k] = law.K_x * (ctx.x_d[seen[k]] - ctx.x[seen[k]]);
+    }
+    err.noalias() -= J * rdot;
+    Mat Vp;
+    out.vision_rank = rank_pinv(J * N, law.vision_rtol, -1.0, Vp);
+    rdot.noalias() += N * (Vp * err);
+  }
+  u.setZero(rob.nj);
+  damped.assign(rob.legs.size(), 0);
+  for (std::size_t i = 0; i < rob.legs.size(); ++i) {
+    const auto& cols = rob.legs[i];
+    Mat B(3, cols.size());
+    for (std::size_t c = 0; c < cols.size(); ++c) B.col(c) = s.J_rtheta.block(3 * i, cols[c], 3, 1);
+    Eigen::JacobiSVD<Mat> bs(B, Eigen::ComputeThinU | Eigen::ComputeThinV);
+    const Vec& bv = bs.singularValues();
+    const bool is_damped = bv[bv.size() - 1] < law.leg_singular_rtol * bv[0];
+    const double lam2 = is_damped ? std::pow(law.leg_singular_rtol * bv[0], 2) : 0.0;
+    const Vec gain = bv.cwiseQuotient((bv.cwiseAbs2().array() + lam2).matrix());
+    const Vec ui = bs.matrixV() * (gain.asDiagonal() * (bs.matrixU().transpose() * rdot.segment<3>(3 * i)));
+    for (std::size_t c = 0; c < cols.size(); ++c) u[cols[c]] = ui[c];
+    damped[i] = is_damped;
+  }
+  return out;
+}
+
+/// The recursive null-space solution of equality levels (Siciliano & Slotine 1991).
+inline void recursive_null_space(const std::vector<Rows>& rows, double rtol, Vec& u) {
+  const int nj = static_cast<int>(u.size());
+  u.setZero();
+  Mat P = Mat::Identity(nj, nj), pinv;
+  for (const Rows& r : rows) {
+    if (!r.b.size()) continue;
+    const Mat AP = r.A * P;
+    rank_pinv(AP, rtol, r.A.norm(), pinv);
+    u += pinv * (r.b - r.A * u);
+    P -= pinv * AP;
+  }
+}
+
+constexpr double kInf = 1e20;
+
+/// proxsuite's status by its name, as the Python bindings print it.
+inline const char* status_name(proxsuite::proxqp::QPSolverOutput s) {
+  using O = proxsuite::proxqp::QPSolverOutput;
+  switch (s) {
+    case O::PROXQP_SOLVED: return "PROXQP_SOLVED";
+    case O::PROXQP_MAX_ITER_REACHED: return "PROXQP_MAX_ITER_REACHED";
+    case O::PROXQP_PRIMAL_INFEASIBLE: return "PROXQP_PRIMAL_INFEASIBLE";
+    case O::PROXQP_SOLVED_CLOSEST_PRIMAL_FEASIBLE: return "PROXQP_SOLVED_CLOSEST_PRIMAL_FEASIBLE";
+    case O::PROXQP_DUAL_INFEASIBLE: return "PROXQP_DUAL_INFEASIBLE";
+    default: return "PROXQP_NOT_RUN";
+  }
+}
+
+/// Refine an iterative QP solution z on its active set (wbc.solvers.hqp.polish).
+inline Vec polish(const Mat& H, const Vec& g, const Mat& C, const Vec& upper, const Vec& z,
+                  double active_tol = 1e-7) {
+  const Eigen::Index n = H.rows();
+  const Vec Cz = C * z;
+  std::vector<Eigen::Index> act;
+  for (Eigen::Index i = 0; i < C.rows(); ++i)
+    if (Cz[i] >= upper[i] - active_tol) act.push_back(i);
+  const Eigen::Index a = static_cast<Eigen::Index>(act.size());
+  Mat K = Mat::Zero(n + a, n + a);
+  Vec rhs(n + a);
+  K.topLeftCorner(n, n) = H;
+  rhs.head(n) = -g;
+  for (Eigen::Index k = 0; k < a; ++k) {
+    K.block(n + k, 0, 1, n) = C.row(act[k]);
+    K.block(0, n + k, n, 1) = C.row(act[k]).transpose();
+    rhs[n + k] = upper[act[k]];
+  }
+  const Vec sol = K.completeOrthogonalDecomposition().solve(rhs);   // min-norm least squares
+  const Vec zp = sol.head(n);
+  if (((C * zp).array() <= (upper.array() + active_tol)).all() && (sol.tail(a).array() >= -1e-9).all())
+    return zp;
+  return z;
+}
+
+/// Settings of the strict hierarchical QP (wbc.solvers.hqp.HierarchicalQP).
+struct HqpSettings {
+  double rtol = 1e-6, tol = 1e-6, eps_abs = 1e-9;
+  int max_iter = 1000;
+};
+
+/// min 1/2 ||SVt y - Utc||^2 + 1/2 ||w||^2 s.t. Ca y <= da, Cl y - w <= dl (one level's QP in y).
+/// Returns the status (Solved or Failed, with the message).
+inline int level_qp(const HqpSettings& set, const Mat& SVt, const Vec& Utc, const Vec& sv, const Mat& Vr,
+                    const Mat& Ca, const Vec& da, const Mat& Cl, const Vec& dl, Vec& y, std::string& message) {
+  const Eigen::Index k = SVt.cols(), s = Cl.rows(), na = Ca.rows();
+  // the least-squares optimum, min-norm: SVt = S_r V_r^T, so y = V_r S_r^-1 Utc
+  y = Vr * Utc.cwiseQuotient(sv);
+  if (na == 0 && s == 0) return Solved;
+  // if it meets every inequality with margin, no QP is needed (w = 0 and the objective is at
+  // its unconstrained minimum); the QP and its polish would return the same point
+  const double margin = 1e-7;
+  if ((na == 0 || ((Ca * y).array() < (da.array() - margin)).all()) &&
+      (s == 0 || ((Cl * y).array() < (dl.array() - margin)).all()))
+    return Solved;
+  const Eigen::Index n = k + s, m = na + s;
+  Mat H = Mat::Zero(n, n);
+  H.topLeftCorner(k, k).noalias() = SVt.transpose() * SVt;
+  H.bottomRightCorner(s, s).setIdentity();
+  Vec g = Vec::Zero(n);
+  g.head(k).noalias() = -SVt.transpose() * Utc;
+  Mat C = Mat::Zero(m, n);
+  C.topLeftCorner(na, k) = Ca;
+  C.bottomLeftCorner(s, k) = Cl;
+  C.bottomRightCorner(s, s) = -Mat::Identity(s, s);
+  Vec upper(m);
+  upper << da, dl;
+  const double alpha = std::max(1.0, H.cwiseAbs().maxCoeff());
+  H /= alpha;
+  g /= alpha;
+  proxsuite::proxqp::dense::QP<double> qp(n, 0, m);
+  qp.settings.eps_abs = set.eps_abs;
+  qp.settings.eps_rel = 0.0;
+  qp.settings.max_iter = set.max_iter;
+  qp.settings.verbose = false;
+  const Vec lower = Vec::Constant(m, -kInf);
+  qp.init(H, g, proxsuite::nullopt, proxsuite::nullopt, C, lower, upper);
+  qp.solve();
+  const Vec z = qp.results.x;
+  bool ok = qp.results.info.status == proxsuite::proxqp::QPSolverOutput::PROXQP_SOLVED;
+  if (!ok && ((C * z).array() <= (upper.array() + set.tol)).all()) ok = true;   // short of accuracy, feasible
+  if (!ok) {
+    y.setZero(k);
+    message = std::string("proxsuite: ") + status_name(qp.results.info.status);
+    return Failed;
+  }
+  y = polish(H, g, C, upper, z).head(k);
+  return Solved;
+}
+
+/// The lexicographic cascade (wbc.solvers.hqp.HierarchicalQP.solve); u and one outcome per level.
+inline void hqp(const HqpSettings& set, const std::vector<LevelSpec>& levels, const std::vector<Rows>& rows,
+                int nj, Vec& u, std::vector<LevelOutcome>& outcomes) {
+  u.setZero(nj);
+  Mat Z = Mat::Identity(nj, nj);
+  Mat keptC(0, nj);
+  Vec keptd(0);
+  for (std::size_t li = 0; li < levels.size(); ++li) {
+    const Rows& r = rows[li];
+    LevelOutcome& o = outcomes[li];
+    o.status = Solved;
+    o.message.clear();
+    const Eigen::Index k = Z.cols();
+    if (k && (r.b.size() || r.d.size())) {
+      // compress M = A Z at rtol * ||A||_F: SVt (r x k), Utc, and the null basis of M
+      const Mat M = r.A * Z;
+      const Vec c = r.b - r.A * u;
+      const double scale = r.A.norm();
+      Mat SVt(0, k), Vr(k, 0), null = Mat::Identity(k, k);
+      Vec Utc(0), sv(0);
+      if (M.rows()) {
+        Eigen::JacobiSVD<Mat> svd(M, Eigen::ComputeThinU | Eigen::ComputeFullV);
+        const Vec& s = svd.singularValues();
+        int rk = 0;
+        if (scale > 0)
+          while (rk < s.size() && s[rk] > set.rtol * scale) ++rk;
+        sv = s.head(rk);
+        Vr = svd.matrixV().leftCols(rk);
+        SVt = sv.asDiagonal() * Vr.transpose();
+        Utc = svd.matrixU().leftCols(rk).transpose() * c;
+        null = svd.matrixV().rightCols(k - rk);
+      }
+      // the levels above's inequalities in y, rows this level cannot move dropped, floored at 0
+      Mat Ca;
+      Vec da;
+      if (keptC.rows()) {
+        const Mat CZ = keptC * Z;
+        std::vector<Eigen::Index> keep;
+        for (Eigen::Index i = 0; i < CZ.rows(); ++i)
+          if (CZ.row(i).norm() > 1e-9 * std::max(keptC.row(i).norm(), 1e-300)) keep.push_back(i);
+        Ca.resize(keep.size(), k);
+        da.resize(keep.size());
+        for (std::size_t j = 0; j < keep.size(); ++j) {
+          Ca.row(j) = CZ.row(keep[j]);
+          da[j] = std::max(keptd[keep[j]] - keptC.row(keep[j]).dot(u), 0.0);
+        }
+      } else {
+        Ca.resize(0, k);
+        da.resize(0);
+      }
+      const Mat Cl = r.C * Z;
+      const Vec dl = r.d - r.C * u;
+      Vec y;
+      o.status = level_qp(set, SVt, Utc, sv, Vr, Ca, da, Cl, dl, y, o.message);
+      u += Z * y;
+      Z = Z * null;
+    }
+    if (r.d.size()) {
+      const Eigen::Index c0 = keptC.rows();
+      keptC.conservativeResize(c0 + r.C.rows(), nj);
+      keptd.conservativeResize(c0 + r.d.size());
+      keptC.bottomRows(r.C.rows()) = r.C;
+      keptd.tail(r.d.size()) = r.d.cwiseMax(r.C * u);
+    }
+  }
+}
+
+}  // namespace wbc
