@@ -6,10 +6,18 @@ STAMP := $(VENV)/.installed
 
 .PHONY: sway test clean
 
-$(STAMP): pyproject.toml
+# The compiled kernel is built by the set-up; editing its sources rebuilds it. The build runs in
+# .venv itself (no isolated build environment), with pyproject.toml's build requirements
+# installed first: the CMake cache in build/ then stays valid from one rebuild to the next.
+export BUILD_REQUIRES := import tomllib; print(*tomllib.load(open("pyproject.toml", "rb"))["build-system"]["requires"])
+KERNEL := $(wildcard wbc/kernel/src/*.hpp wbc/kernel/src/*.cpp) wbc/kernel/CMakeLists.txt wbc/kernel/headers.py
+
+$(STAMP): pyproject.toml $(KERNEL)
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
-	@echo "setting up $(VENV) from pyproject.toml (first use; log in $(VENV)/install.log)"
-	@$(BIN)/python -m pip install -e '.[test]' > $(VENV)/install.log 2>&1 || { cat $(VENV)/install.log; exit 1; }
+	@echo "setting up $(VENV) from pyproject.toml, compiling wbc's C++ kernel (about 3 min; log in $(VENV)/install.log)"
+	@{ $(BIN)/python -m pip install $$($(BIN)/python -c "$$BUILD_REQUIRES") \
+	  && $(BIN)/python -m pip install --no-build-isolation -e '.[test]'; } > $(VENV)/install.log 2>&1 \
+	  || { cat $(VENV)/install.log; exit 1; }
 	touch $(STAMP)
 
 sway: $(STAMP)
@@ -19,4 +27,4 @@ test: $(STAMP)
 	$(BIN)/python -m pytest -q
 
 clean:
-	rm -rf $(VENV) out build *.egg-info
+	rm -rf $(VENV) out build

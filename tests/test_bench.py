@@ -14,10 +14,14 @@ def test_bench_without_peers_writes_its_json_and_plot(tmp_path, capsys):
     steps = result["steps"]
     assert set(steps) == {"wbc closed form (eq. 14), titan8", "wbc HQP, titan8",
                           "wbc HQP + velocity limits + field of view, titan8",
-                          "wbc closed-chain integration step, titan8"}
+                          "wbc HQP + velocity limits (binding) + field of view, titan8",
+                          "wbc closed-chain integration step, titan8",
+                          "wbc numpy reference: closed form, titan8", "wbc numpy reference: HQP, titan8"}
     assert all(s["calls"] == 40 and s["p10_us"] <= s["median_us"] <= s["p90_us"] for s in steps.values())
-    assert set(result["scaling"]["legs"]["median_us"]) == {"4", "6", "8"}
-    assert set(result["scaling"]["points_per_camera"]["median_us"]) == {"3", "30", "300"}
+    for axis, counts in (("legs", {"4", "6", "8"}), ("points_per_camera", {"3", "30", "300"})):
+        assert set(result["scaling"][axis]) == {"closed form", "HQP"}
+        assert all(set(d["median_us"]) == counts for d in result["scaling"][axis].values())
+    assert {r["steps"] for r in result["runs"].values()} == {425, 14000}
     assert (tmp_path / "scaling.png").read_bytes()[:4] == b"\x89PNG"
 
 

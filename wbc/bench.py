@@ -1,10 +1,13 @@
 """`wbc bench`: the cost of one control step, wbc's and its peers', measured side by side.
 
-Candidates (each a full control step: the kinematics snapshot, every task's rows, the solve):
+Candidates (each a full control step: the kinematics snapshot, every task's rows, the solve,
+the level reports), all on the compiled kernel (wbc.fast) unless named "numpy reference":
   - closed form (eq. 14), titan8, the default sway stack (12 joints, 12 features);
   - HQP on the same stack;
-  - HQP with joint-velocity limits and field-of-view rows added;
+  - HQP with joint-velocity limits and field-of-view rows added (as in the sway: inactive), and
+    with the velocity bound at half the joint rate eq. 14 asks (binding: the levels' QPs run);
   - the closed-chain integration step, timed on its own;
+  - the closed form and the HQP on the Python reference, for the record;
   - peers on their closest problem (solo12, 4 feet fixed + a 6-DOF base task): pink's
     solve_ik and placo's KinematicsSolver, each in a virtual environment of its own that this
     harness creates under .bench/ (placo 0.10 pins pin 3.8; neither is a wbc dependency).
@@ -12,9 +15,10 @@ Rounds alternate between the candidates (`rounds` rounds of `calls` calls each, 
 warm-up), so that a slow moment of the machine hits all of them alike; the medians and the
 10th-90th percentiles are over every call. The result is printed and saved as JSON.
 
-Scaling: the closed-form step against the number of legs (4: titan8, 6: hexapod, 8: a
+Scaling: the closed-form and HQP steps against the number of legs (4: titan8, 6: hexapod, 8: a
 synthetic octopod built here) and of feature points per camera (3, 30, 300), with the fitted
 exponent of a power law (the slope in log-log), as a table, in the JSON and as a PNG.
+Runs: the wall time of whole default sway runs (wbc.sim.run) at 33 ms and at 1 kHz.
 """
 
 from __future__ import annotations
@@ -33,7 +37,8 @@ import numpy as np
 from .kinematics import Kinematics
 from .robot import load_robot
 from .scenario import load_scenario
-from .sim import ClosedChain, Simulation
+from .fast import compile_controller
+from .sim import Simulation, run
 from .solvers import ClosedForm, HierarchicalQP
 from .tasks import FieldOfView, JointVelocityLimits, TaskContext
 
@@ -43,12 +48,28 @@ PEERS = {
 }
 
 
-def _step(robot, scenario, solver, stack):
-    """A closure running one full control step at the scenario's first state."""
+def _state(robot, scenario):
+    """The scenario's state 0.1 s in (the target has started to move) and what the law sees."""
     sim = Simulation(robot, scenario)
-    kin, q, points = sim.kin, sim.q.copy(), sim.target(0.1)
-    x = sim.truth.project_points(q, points)
-    footholds = sim.chain.footholds
+    points = sim.target(0.1)
+    return sim, sim.q.copy(), points, sim.truth.project_points(sim.q, points)
+
+
+def _step(robot, scenario, solver, stack):
+    """One full control step in the kernel (wbc.fast): snapshot, every task's rows, the solve."""
+    sim, q, points, x = _state(robot, scenario)
+    ctl = compile_controller(robot, stack, solver, points.shape[0])
+    footholds, x_d, l_d, dt = sim.chain.footholds, sim.x_d, sim.l_d, scenario.dt
+
+    def step():
+        return ctl.step(q, points, x, x_d, l_d, footholds, dt)
+    return step
+
+
+def _reference_step(robot, scenario, solver, stack):
+    """The same step on the Python reference (wbc.kinematics, wbc.tasks, wbc.solvers)."""
+    sim, q, points, x = _state(robot, scenario)
+    kin, footholds = sim.kin, sim.chain.footholds
 
     def step():
         snap = kin.snapshot(q, points, with_com=stack.needs_com)
@@ -58,9 +79,14 @@ def _step(robot, scenario, solver, stack):
 
 def _integration(robot, scenario):
     sim = Simulation(robot, scenario)
-    ctx, sol, _, _ = sim.control(3)
-    chain, q, u, dt = sim.chain, sim.q.copy(), sol.u, scenario.dt
+    st = sim.step(3)
+    chain, q, u, dt = sim.chain, sim.q.copy(), st.u, scenario.dt
     return lambda: chain.step(q, u, dt)
+
+
+def _active_limit(robot, scenario, stack) -> float:
+    """Half the largest joint rate eq. 14 asks at the bench state: a velocity bound that binds."""
+    return 0.5 * float(np.abs(_step(robot, scenario, ClosedForm(rtol=scenario.rank_rtol), stack)()).max())
 
 
 def _times(fn, calls: int) -> list[float]:
@@ -131,13 +157,18 @@ def benchmark(calls: int = 250, rounds: int = 8, peers: bool = True, root: Path 
     """Medians over rounds * calls calls per candidate (>= 2000 with the defaults)."""
     titan8, scenario = load_robot("titan8"), load_scenario()
     stack = scenario.stack
+    cf, hqp = ClosedForm(rtol=scenario.rank_rtol), HierarchicalQP(rtol=scenario.rank_rtol)
     bounded = stack << (JointVelocityLimits(name="velocity_limits") + FieldOfView(name="field_of_view", margin=5.0))
+    binding = stack << (JointVelocityLimits(name="velocity_limits", limit=_active_limit(titan8, scenario, stack))
+                        + FieldOfView(name="field_of_view", margin=5.0))
     ours = {
-        "wbc closed form (eq. 14), titan8": _step(titan8, scenario, ClosedForm(rtol=scenario.rank_rtol), stack),
-        "wbc HQP, titan8": _step(titan8, scenario, HierarchicalQP(rtol=scenario.rank_rtol), stack),
-        "wbc HQP + velocity limits + field of view, titan8": _step(
-            titan8, scenario, HierarchicalQP(rtol=scenario.rank_rtol), bounded),
+        "wbc closed form (eq. 14), titan8": _step(titan8, scenario, cf, stack),
+        "wbc HQP, titan8": _step(titan8, scenario, hqp, stack),
+        "wbc HQP + velocity limits + field of view, titan8": _step(titan8, scenario, hqp, bounded),
+        "wbc HQP + velocity limits (binding) + field of view, titan8": _step(titan8, scenario, hqp, binding),
         "wbc closed-chain integration step, titan8": _integration(titan8, scenario),
+        "wbc numpy reference: closed form, titan8": _reference_step(titan8, scenario, cf, stack),
+        "wbc numpy reference: HQP, titan8": _reference_step(titan8, scenario, hqp, stack),
     }
     workers = {}
     if peers:
@@ -209,22 +240,43 @@ def _grid(n: int) -> np.ndarray:
 
 
 def scaling(tmp: Path, calls: int = 300) -> dict:
+    """Kernel step cost (closed form and HQP, default stack) against legs and feature points."""
     scenario = load_scenario()
-    law = ClosedForm(rtol=scenario.rank_rtol)
-    legs = {}
-    for n, rob in ((4, load_robot("titan8")), (6, load_robot("hexapod")), (8, load_robot(str(octopod_rig(tmp))))):
-        fn = _step(rob, scenario, law, scenario.stack)
-        _times(fn, 50)
-        legs[n] = float(np.median(_times(fn, calls)))
-    points = {}
-    rob = load_robot("titan8")
-    for p in (3, 30, 300):
-        fn = _step(rob, replace(scenario, target_points=_grid(p)), law, scenario.stack)
-        _times(fn, 50)
-        points[p] = float(np.median(_times(fn, calls)))
+    solvers = {"closed form": ClosedForm(rtol=scenario.rank_rtol), "HQP": HierarchicalQP(rtol=scenario.rank_rtol)}
+    cases = {"legs": [(n, rob, scenario) for n, rob in
+                      ((4, load_robot("titan8")), (6, load_robot("hexapod")), (8, load_robot(str(octopod_rig(tmp)))))],
+             "points_per_camera": [(p, load_robot("titan8"), replace(scenario, target_points=_grid(p)))
+                                   for p in (3, 30, 300)]}
     slope = lambda d: float(np.polyfit(np.log(list(d)), np.log(list(d.values())), 1)[0])
-    return {"legs": {"median_us": legs, "exponent": slope(legs)},
-            "points_per_camera": {"median_us": points, "exponent": slope(points)}}
+    out = {}
+    for axis, rows in cases.items():
+        out[axis] = {}
+        for label, solver in solvers.items():
+            medians = {}
+            for n, rob, sc in rows:
+                fn = _step(rob, sc, solver, sc.stack)
+                _times(fn, 50)
+                medians[n] = float(np.median(_times(fn, calls)))
+            out[axis][label] = {"median_us": medians, "exponent": slope(medians)}
+    return out
+
+
+def runs(repeats: int = 10) -> dict:
+    """Wall time of whole runs of the default sway (wbc.sim.run, titan8): at the paper's 33 ms
+    (425 steps) and at 1 kHz (14 000 steps), medians over `repeats` (1 kHz: a third of them)."""
+    titan8, scenario = load_robot("titan8"), load_scenario()
+    out = {}
+    for label, sc, n in (("sway run, 33 ms (paper)", scenario, repeats),
+                         ("sway run, 1 kHz", replace(scenario, dt=0.001), max(repeats // 3, 1))):
+        run(titan8, sc)                        # warm-up
+        seconds = []
+        for _ in range(n):
+            tic = time.perf_counter()
+            run(titan8, sc)
+            seconds.append(time.perf_counter() - tic)
+        out[label] = {"steps": sc.steps, "median_ms": 1e3 * float(np.median(seconds)),
+                      "min_ms": 1e3 * float(np.min(seconds)), "runs": n}
+    return out
 
 
 def plot_scaling(result: dict, path: Path) -> Path:
@@ -237,12 +289,13 @@ def plot_scaling(result: dict, path: Path) -> Path:
 
     fig, axes = plt.subplots(1, 2, figsize=(9, 3.6), dpi=120)
     for ax, key, label in ((axes[0], "legs", "legs"), (axes[1], "points_per_camera", "feature points per camera")):
-        d = result[key]["median_us"]
-        x, y = np.array([float(k) for k in d]), np.array(list(d.values()))
-        ax.loglog(x, y, "o-", color="tab:blue")
+        for (solver, d), color in zip(result[key].items(), ("tab:blue", "tab:orange")):
+            x = np.array([float(k) for k in d["median_us"]])
+            ax.loglog(x, list(d["median_us"].values()), "o-", color=color,
+                      label=f"{solver} (exponent {d['exponent']:.2f})")
         ax.set_xlabel(label)
-        ax.set_ylabel("closed-form step, median [µs]")
-        ax.set_title(f"exponent {result[key]['exponent']:.2f}")
+        ax.set_ylabel("control step, median [µs]")
+        ax.legend()
         ax.grid(alpha=0.3, which="both")
     fig.tight_layout()
     atomic_write(path, lambda fh: fig.savefig(fh, format="png"))

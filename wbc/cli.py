@@ -273,6 +273,7 @@ def _bench(args) -> int:
                                                                     say=say)}
     with tempfile.TemporaryDirectory() as tmp:
         result["scaling"] = bench.scaling(Path(tmp))
+    result["runs"] = bench.runs()
     out = Path(args.out)
     text = json.dumps(result, indent=2)
     atomic_write(out / "bench.json", lambda fh: fh.write((text + "\n").encode()))
@@ -292,12 +293,12 @@ def _bench(args) -> int:
                       *[f"{r[f'ratio_to {p}']:.2f}" for p in peers])
     console = Console(width=None if sys.stdout.isatty() else 140)
     console.print(table)
-    sc = result["scaling"]
-    console.print("closed-form step against legs: " + ", ".join(f"{k}: {v:.0f} µs" for k, v in sc["legs"]["median_us"].items())
-                  + f" (exponent {sc['legs']['exponent']:.2f})")
-    console.print("against feature points per camera: " + ", ".join(
-        f"{k}: {v:.0f} µs" for k, v in sc["points_per_camera"]["median_us"].items())
-        + f" (exponent {sc['points_per_camera']['exponent']:.2f})")
+    for axis, label in (("legs", "legs"), ("points_per_camera", "feature points per camera")):
+        for solver, d in result["scaling"][axis].items():
+            console.print(f"{solver} step against {label}: " + ", ".join(
+                f"{k}: {v:.1f} µs" for k, v in d["median_us"].items()) + f" (exponent {d['exponent']:.2f})")
+    for label, r in result["runs"].items():
+        console.print(f"{label} ({r['steps']} steps): median {r['median_ms']:.1f} ms over {r['runs']} runs")
     console.print(f"wrote {out / 'bench.json'} and {out / 'scaling.png'}")
     return 0
 

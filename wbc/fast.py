@@ -130,6 +130,14 @@ class Controller:
         self._c.solve(x, x_d, l_d, footholds, dt)
         return self.u
 
+    def step(self, q, points, x, x_d, l_d, footholds, dt: float) -> np.ndarray:
+        """`sense` then `solve` in one call, for features x measured at q: u (rad/s, a view)."""
+        try:
+            self._c.step(q, points, x, x_d, l_d, footholds, dt)
+        except _kernel.CameraDepthError as exc:
+            raise CameraError(str(exc)) from None
+        return self.u
+
     def solution(self) -> StackSolution:
         """The last step as a StackSolution (copies, with a LevelReport per level)."""
         reports = []

@@ -21,6 +21,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 import pinocchio as pin
 
+from . import fast as kernel
 from .errors import SolverError, WbcError
 from .faults import check_faults, law_model
 from .kinematics import Kinematics, base_pose, with_base_pose
@@ -54,13 +55,19 @@ class ClosedChain:
     each foot's original foothold.
     """
 
-    def __init__(self, kin: Kinematics, footholds: np.ndarray):
+    def __init__(self, kin: Kinematics, footholds: np.ndarray, fast: bool = True):
         self.kin = kin
         self.footholds = np.array(footholds, dtype=float)
         self.original = self.footholds.copy()
         self.sliding: set[int] = set()
         robot = kin.robot
         self.lower, self.upper = robot.joint_lower, robot.joint_upper
+        self.kernel = None   # the compiled step (wbc.fast.Chain), where the robot allows it
+        if fast:
+            try:
+                self.kernel = kernel.Chain(robot)
+            except kernel.Unsupported:
+                pass
 
     def fit_base(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """q with the base refitted onto the footholds, and the foot slip (n, 3) in m."""
@@ -77,7 +84,19 @@ class ClosedChain:
         self.sliding.add(foot)
 
     def step(self, q: np.ndarray, u: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """theta += u dt (stopped at the joint limits), then the base fit; (q_next, slip, at_limit)."""
+        """theta += u dt (stopped at the joint limits), then the base fit; (q_next, slip, at_limit).
+        In the kernel where it can run this robot, else `step_reference`."""
+        k = self.kernel
+        if k is None:
+            return self.step_reference(q, u, dt)
+        k.step(q, u, dt, self.footholds)
+        feet = k.feet
+        for i in self.sliding:
+            self.footholds[i] = feet[i]
+        return k.q.copy(), feet - self.original, k.at_limit.copy()
+
+    def step_reference(self, q: np.ndarray, u: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """`step` in numpy and Pinocchio's Python API (the reference the kernel is tested against)."""
         model = self.kin.robot.model
         v = np.zeros(model.nv)
         v[6:] = u
@@ -147,16 +166,38 @@ class RunStopped(WbcError):
 Observer = Callable[[int, TaskContext, StackSolution], None]
 
 
+@dataclass(slots=True)
+class StepRecord:
+    """One control step, from the compiled path or the reference (arrays are the step's own)."""
+
+    u: np.ndarray            # (nj,) rad/s
+    image: np.ndarray        # (m,) px, the image taken at this step
+    x_used: np.ndarray       # (m,) px, the features the law used (NaN: not measured)
+    l: np.ndarray            # (nC2,) m
+    points: np.ndarray       # (p, 3) m, target points
+    residual: np.ndarray     # (L,) each level's residual
+    violation: np.ndarray    # (L,)
+    met: np.ndarray          # (L,) bool
+    damped: np.ndarray       # (n,) bool
+    xdot: np.ndarray         # (m,) px/s, the feature rates J_xr J_rtheta u the law predicts
+    seconds: float           # wall time of snapshot + sensing + tasks + solve
+    ctx: TaskContext | None = None          # reference path only
+    solution: StackSolution | None = None   # reference path only
+
+
 class Simulation:
     """One run's state, advanced a control step at a time (see `run`, and `soak` for long runs).
 
     The simulated truth images the target with the rig's cameras; the law works on its own
-    model (wbc.faults) with the measurements of wbc.sensing, delayed by the latency.
+    model (wbc.faults) with the measurements of wbc.sensing, delayed by the latency. With `fast`
+    (the default), the control step and the closed-chain step run in the compiled kernel
+    (wbc.fast) where it supports the robot, stack and solver; `fast_reason` says why not.
     """
 
-    def __init__(self, robot: Robot, scenario: Scenario, solver: str = "analytic"):
+    def __init__(self, robot: Robot, scenario: Scenario, solver: str = "analytic", fast: bool = True):
         check_faults(scenario.faults, robot)
-        n_features = 2 * len(robot.cameras) * scenario.target_points.shape[0]
+        n_points = scenario.target_points.shape[0]
+        n_features = 2 * len(robot.cameras) * n_points
         for task in scenario.stack.tasks:   # the stack fits this robot (cameras, points) before any step
             task.counts(robot, n_features)
         self.robot, self.scenario, self.solver = robot, scenario, solver
@@ -165,15 +206,22 @@ class Simulation:
         self.kin = self.truth if model_robot is robot else Kinematics(model_robot)
         self.law = make_solver(solver, rtol=scenario.rank_rtol, **(
             {"leg_singular_rtol": scenario.leg_singular_rtol} if solver == "analytic" else {}))
+        self.fast, self.fast_reason = None, "the reference path was asked for"
+        if fast:
+            try:
+                self.fast = kernel.compile_controller(model_robot, scenario.stack, self.law, n_points)
+                self.fast_reason = ""
+            except kernel.Unsupported as exc:
+                self.fast_reason = str(exc)
         q = robot.q_neutral.copy()
-        self.chain = ClosedChain(self.truth, self.truth.feet_world(q))
+        self.chain = ClosedChain(self.truth, self.truth.feet_world(q), fast=fast)
         self.q, self.slip = self.chain.fit_base(q)
         self.q0 = self.q.copy()
         self.at_limit = np.zeros(robot.n_joints, bool)
         self.rest = target_plate(robot, self.q, scenario)
         self.x_d = self.truth.project_points(self.q, self.target(0.0))
         self.l_d = self.truth.distances(self.truth.foot_positions_base(self.q))[0]
-        self.camera = Camera(scenario.sensing, robot, scenario.target_points.shape[0])
+        self.camera = Camera(scenario.sensing, robot, n_points)
         self.gate = Gate(scenario.sensing, self.x_d.size)
         self.slides = sorted(scenario.faults.foot_slides, key=lambda s: s.time)
         self.measured: list[np.ndarray] = []   # the last latency + 1 measurements
@@ -193,44 +241,79 @@ class Simulation:
         """The target points (p, 3) in the ground frame at time t."""
         return self.rest + self.scenario.motion.offset(t)
 
-    def control(self, k: int):
-        """Sense and solve at step k: (ctx, solution, image, seconds) for the current state."""
-        sc = self.scenario
-        t = k * sc.dt
+    def _sense(self, t: float, image: np.ndarray) -> np.ndarray:
+        """The measurement of `image` at t, delayed by the latency and gated: what the law uses."""
+        self.measured.append(self.camera.measure(t, image))
+        del self.measured[:-(self.scenario.latency_frames + 1)]
+        return self.gate.accept(self.measured[0])
+
+    def _targets(self, k: int) -> tuple[float, np.ndarray]:
+        t = k * self.scenario.dt
         while self.slides and self.slides[0].time <= t:
             self._slide(self.slides.pop(0))
-        targets = self.target(t)
+        return t, self.target(t)
+
+    def control(self, k: int):
+        """Sense and solve at step k on the reference path (Python): (ctx, solution, image, seconds)."""
+        sc = self.scenario
+        t, targets = self._targets(k)
         tic = time.perf_counter()
         snap = self.kin.snapshot(self.q, targets, with_com=sc.stack.needs_com)
         image = snap.x if self.kin is self.truth else self.truth.project_points(self.q, targets)
-        self.measured.append(self.camera.measure(t, image))
-        del self.measured[:-(sc.latency_frames + 1)]
-        x_used = self.gate.accept(self.measured[0])
+        x_used = self._sense(t, image)
         ctx = TaskContext(self.robot, snap, x_used, self.x_d, self.l_d, self.chain.footholds, sc.dt)
         sol = self.law.solve(sc.stack, ctx)
         seconds = time.perf_counter() - tic
-        if not np.all(np.isfinite(sol.u)):
-            raise SolverError(f"the {self.solver} solver returned a non-finite command at t = {t:.3f} s")
+        self._check(sol.u, t)
         return ctx, sol, image, seconds
 
-    def advance(self, ctx: TaskContext, u: np.ndarray) -> None:
-        """Apply u over one period: the joints move, the base follows the closed chain."""
+    def _check(self, u: np.ndarray, t: float) -> None:
+        if not np.all(np.isfinite(u)):
+            raise SolverError(f"the {self.solver} solver returned a non-finite command at t = {t:.3f} s")
+
+    def step(self, k: int) -> StepRecord:
+        """Sense and solve at step k: in the kernel where it runs, else on the reference path."""
+        fast = self.fast
+        if fast is None:
+            ctx, sol, image, seconds = self.control(k)
+            snap = ctx.snap
+            damped = np.zeros(self.robot.n_feet, bool)
+            damped[list(sol.damped_legs)] = True
+            return StepRecord(sol.u, image, ctx.x, snap.l, snap.points,
+                              np.array([r.residual for r in sol.levels]), np.array([r.violation for r in sol.levels]),
+                              np.array([r.met for r in sol.levels]), damped, snap.J_xr @ (snap.J_rtheta @ sol.u),
+                              seconds, ctx, sol)
+        t, targets = self._targets(k)
+        tic = time.perf_counter()
+        fast.sense(self.q, targets)
+        image = fast.x_model.copy() if self.kin is self.truth else self.truth.project_points(self.q, targets)
+        x_used = self._sense(t, image)
+        u = fast.solve(x_used, self.x_d, self.l_d, self.chain.footholds, self.scenario.dt).copy()
+        seconds = time.perf_counter() - tic
+        self._check(u, t)
+        return StepRecord(u, image, x_used, fast.l.copy(), targets, fast.residual.copy(), fast.violation.copy(),
+                          fast.met.copy(), fast.damped.copy(), fast.xdot.copy(), seconds)
+
+    def advance(self, step: StepRecord) -> None:
+        """Apply the step's u over one period: the joints move, the base follows the closed chain."""
         dt = self.scenario.dt
-        self.gate.predict(ctx.snap.J_xr @ (ctx.snap.J_rtheta @ u) * dt)
-        self.q, self.slip, self.at_limit = self.chain.step(self.q, u, dt)
+        self.gate.predict(step.xdot * dt)
+        self.q, self.slip, self.at_limit = self.chain.step(self.q, step.u, dt)
 
 
 def run(robot: Robot, scenario: Scenario, solver: str = "analytic", observe: Observer | None = None,
-        stop_reason=lambda exc: f"error: {exc}") -> RunResult:
+        stop_reason=lambda exc: f"error: {exc}", fast: bool = True) -> RunResult:
     """The scenario's experiment from the robot's neutral stance, driven by `solver`
     ('analytic': eq. 14 / recursive null space; 'hqp': the strict hierarchical QP).
 
     `observe(k, ctx, solution)`, if given, is called after every control step with the step's
     task context (the same snapshot the solver used), e.g. to evaluate another solver in lockstep
-    or to stream a live view. If anything stops the run (an error, Ctrl-C, SIGTERM), RunStopped
-    is raised carrying every completed step, with `stop_reason(exception)` as the reason.
+    or to stream a live view; such a run takes the reference path, which has a context to give.
+    Otherwise the steps run in the compiled kernel (wbc.fast) unless `fast` is False. If anything
+    stops the run (an error, Ctrl-C, SIGTERM), RunStopped is raised carrying every completed
+    step, with `stop_reason(exception)` as the reason.
     """
-    sim = Simulation(robot, scenario, solver)
+    sim = Simulation(robot, scenario, solver, fast=fast and observe is None)
     stack = scenario.stack
     K = scenario.steps + 1
     t = np.arange(K) * scenario.dt
@@ -245,24 +328,22 @@ def run(robot: Robot, scenario: Scenario, solver: str = "analytic", observe: Obs
     try:
         for k in range(K):
             q, slip, at_limit = sim.q, sim.slip, sim.at_limit
-            ctx, sol, image, seconds = sim.control(k)
-            log["step_seconds"][k] = seconds
-            log["x_image"][k], log["x_used"][k], log["valid"][k] = image, ctx.x, int(np.isfinite(ctx.x).sum())
-            log["q"][k], log["u"][k], log["l"][k], log["slip"][k] = q, sol.u, ctx.snap.l, slip
-            log["targets"][k], log["at_limit"][k] = ctx.snap.points, at_limit
-            log["level_residual"][k] = [r.residual for r in sol.levels]
-            log["level_violation"][k] = [r.violation for r in sol.levels]
-            log["level_met"][k] = [r.met for r in sol.levels]
-            log["damped"][k, list(sol.damped_legs)] = True
+            st = sim.step(k)
+            log["step_seconds"][k] = st.seconds
+            log["x_image"][k], log["x_used"][k], log["valid"][k] = st.image, st.x_used, np.isfinite(st.x_used).sum()
+            log["q"][k], log["u"][k], log["l"][k], log["slip"][k] = q, st.u, st.l, slip
+            log["targets"][k], log["at_limit"][k] = st.points, at_limit
+            log["level_residual"][k], log["level_violation"][k], log["level_met"][k] = st.residual, st.violation, st.met
+            log["damped"][k] = st.damped
             done = k + 1
             if observe is not None:
-                observe(k, ctx, sol)
+                observe(k, st.ctx, st.solution)
             if k + 1 < K:
-                sim.advance(ctx, sol.u)
+                sim.advance(st)
     except BaseException as exc:   # noqa: BLE001 - every cause keeps the completed steps
         reason, failure = stop_reason(exc), exc
     log = {key: value[:done] for key, value in log.items()}
-    x_still = np.array([sim.truth.project_points(sim.q0, tg) for tg in log["targets"]]).reshape(done, m)
+    x_still = sim.truth.project_points_many(sim.q0, log["targets"])
     result = RunResult(robot, scenario, solver, t[:done], x_still=x_still, x_d=sim.x_d, l_d=sim.l_d,
                        footholds=sim.chain.original, level_names=[lvl.name() for lvl in stack.levels],
                        gate_rejections=sim.gate.rejected, stop_reason=reason, **log)
@@ -289,11 +370,11 @@ def soak(robot: Robot, scenario: Scenario, steps: int, solver: str = "analytic",
     rss = [rss_mib()]
     tic = time.perf_counter()
     for k in range(steps):
-        ctx, sol, _, _ = sim.control(k)
-        stance = max(stance, float(np.abs(ctx.snap.l - sim.l_d).max()))
+        st = sim.step(k)
+        stance = max(stance, float(np.abs(st.l - sim.l_d).max()))
         slip = max(slip, float(np.linalg.norm(sim.slip, axis=1).max()))
-        umax = max(umax, float(np.abs(sol.u).max()))
-        sim.advance(ctx, sol.u)
+        umax = max(umax, float(np.abs(st.u).max()))
+        sim.advance(st)
         if report is not None and (k + 1) % max(steps // 10, 1) == 0:
             rss.append(rss_mib())
             report(k + 1, rss[-1])

@@ -17,10 +17,14 @@ if(NOT WBC_HEADERS_FOUND EQUAL 0)
 endif()
 message(STATUS "wbc kernel headers: ${WBC_HEADER_DIRS}")
 
-nanobind_add_module(_kernel NOMINSIZE src/module.cpp)
+nanobind_add_module(_kernel NOMINSIZE NOSTRIP src/module.cpp)   # symbols for profilers (install strips)
+
 target_compile_features(_kernel PRIVATE cxx_std_17)
 target_include_directories(_kernel SYSTEM PRIVATE ${WBC_HEADER_DIRS})
 # what Pinocchio's CMake package asks of its users (its joint variant has more than 20 types)
 target_compile_definitions(_kernel PRIVATE BOOST_MPL_LIMIT_LIST_SIZE=30 BOOST_MPL_LIMIT_VECTOR_SIZE=30
-                           BOOST_MPL_CFG_NO_PREPROCESSED_HEADERS BOOST_FUSION_INVOKE_MAX_ARITY=12)
+                           BOOST_MPL_CFG_NO_PREPROCESSED_HEADERS BOOST_FUSION_INVOKE_MAX_ARITY=12
+                           # products of matrices this small are faster coefficient by coefficient
+                           # than through Eigen's blocked GEMM (measured: 25 % of a step)
+                           EIGEN_GEMM_TO_COEFFBASED_THRESHOLD=64)
 install(TARGETS _kernel LIBRARY DESTINATION wbc)

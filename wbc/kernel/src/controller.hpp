@@ -39,6 +39,7 @@ class Controller {
     damped.setZero(rob_->legs.size());
     rows_.resize(L);
     outcomes_.resize(L);
+    factors_.resize(L);
     set_.rtol = spec_.rtol;
     set_.tol = spec_.tol;
     set_.eps_abs = spec_.eps_abs;
@@ -54,6 +55,13 @@ class Controller {
     x_model = s.x;
   }
 
+  /// sense, then solve: one full control step for features x measured at q.
+  void step(const Eigen::Ref<const Vec>& q, const Eigen::Ref<const RowPoints>& points, const double* x,
+            const double* x_d, const double* l_d, const double* holds, double dt) {
+    sense(q, points);
+    solve(x, x_d, l_d, holds, dt);
+  }
+
   /// Every task's rows and the solve at the sensed state: x the features the law uses (px,
   /// NaN: not measured), x_d desired (px), l_d desired distances (m), holds the footholds
   /// (n x 3 row-major, ground frame, m), dt the period (s).
@@ -65,7 +73,7 @@ class Controller {
     stance_rank = vision_rank = -1;
     switch (spec_.solver) {
       case SolverKind::Eq14: {
-        const LawOutcome o = eq14(*rob_, spec_.law, ctx, u, damped_);
+        const LawOutcome o = eq14(*rob_, spec_.law, ctx, vision_, u, damped_);
         stance_rank = o.stance_rank;
         vision_rank = o.vision_rank;
         break;
@@ -74,7 +82,7 @@ class Controller {
         recursive_null_space(rows_, spec_.rtol, u);
         break;
       case SolverKind::Hqp:
-        hqp(set_, spec_.levels, rows_, rob_->nj, u, outcomes_);
+        hqp(set_, spec_.levels, rows_, rob_->nj, factors_, u, outcomes_);
         break;
     }
     const bool closed_form = spec_.solver != SolverKind::Hqp;
@@ -112,6 +120,8 @@ class Controller {
   std::vector<Rows> rows_;
   Rows work_;
   std::vector<LevelOutcome> outcomes_;
+  std::vector<RankRevealing> factors_;   // one per level (HQP), reused step to step
+  RankRevealing vision_;                 // eq. 14's vision term
   std::vector<char> damped_;
   Vec q_;
 };

@@ -13,7 +13,7 @@
 #include <pinocchio/algorithm/jacobian.hpp>
 #include <pinocchio/algorithm/kinematics.hpp>
 
-#include <Eigen/Dense>
+#include "linalg.hpp"
 
 #include <cmath>
 #include <sstream>
@@ -23,13 +23,6 @@
 #include <vector>
 
 namespace wbc {
-
-using Mat = Eigen::MatrixXd;
-using Vec = Eigen::VectorXd;
-using Mat3 = Eigen::Matrix3d;
-using Vec3 = Eigen::Vector3d;
-using Mat6 = Eigen::Matrix<double, 6, 6>;
-using RowPoints = Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor>;
 
 /// [a x]: the 3 x 3 matrix with [a x] b = a x b.
 inline Mat3 skew(const Vec3& a) {
@@ -88,16 +81,28 @@ struct Snapshot {
   Mat J_xr;       // m x 3n
   Mat J_x;        // m x nj: J_xr J_rtheta, the features' rates per joint rate
   Mat J_l;        // nC2 x nj: J_lr J_rtheta
-  // the SVD of J_lr, computed at most once per snapshot
-  Eigen::JacobiSVD<Mat> lr_svd;
-  bool lr_svd_done = false;
+  // factorisations shared by the tasks and the solvers, computed at most once per snapshot
+  bool lr_done = false, rigid_done = false;
+  RankRevealing lr_rr;
+  Mat rigid_Q;    // 3n x 3n: an orthonormal basis of range(J_rp) (6 columns), then of its complement
 
-  const Eigen::JacobiSVD<Mat>& lr() {
-    if (!lr_svd_done) {
-      lr_svd.compute(J_lr, Eigen::ComputeFullU | Eigen::ComputeFullV);
-      lr_svd_done = true;
+  /// J_lr factorised at the cut rtol (recomputed if another cut is asked at the same state).
+  /// No null basis: the kernel works with the rigid motions instead (wbc/kernel/README.md).
+  RankRevealing& lr(double rtol) {
+    if (!lr_done || lr_rr.rtol() != rtol) {
+      lr_rr.compute(J_lr, rtol, -1.0, false);
+      lr_done = true;
     }
-    return lr_svd;
+    return lr_rr;
+  }
+
+  /// [Q_rigid, Q_perp]: J_rp = Q_rigid T (QR); the rigid motions of the feet, and the rest.
+  const Mat& rigid() {
+    if (!rigid_done) {
+      rigid_Q = Eigen::HouseholderQR<Mat>(J_rp).householderQ();
+      rigid_done = true;
+    }
+    return rigid_Q;
   }
 };
 
@@ -120,8 +125,6 @@ class Kinematics {
     s.J_xr.resize(m, 3 * n);
     s.J_x.resize(m, rob_.nj);
     s.J_l.resize(rob_.pairs.size(), rob_.nj);
-    s.lr_svd = Eigen::JacobiSVD<Mat>(static_cast<int>(rob_.pairs.size()), 3 * n,
-                                     Eigen::ComputeFullU | Eigen::ComputeFullV);
   }
 
   int n_points() const { return n_points_; }
@@ -133,9 +136,9 @@ class Kinematics {
   Snapshot& compute(const Eigen::Ref<const Vec>& q, const Eigen::Ref<const RowPoints>& points) {
     const pinocchio::Model& model = rob_.model;
     Snapshot& s = snap_;
-    s.lr_svd_done = false;
+    s.lr_done = s.rigid_done = false;
     pinocchio::computeJointJacobians(model, data_, q);
-    pinocchio::updateFramePlacements(model, data_);
+    for (const auto f : rob_.feet) pinocchio::updateFramePlacement(model, data_, f);   // the feet only
     s.R = data_.oMi[1].rotation();
     s.p = data_.oMi[1].translation();
     const Mat3 Rt = s.R.transpose();
@@ -209,8 +212,9 @@ class Kinematics {
   void feet_in_base(const Eigen::Ref<const Vec>& theta, Mat& r) {
     if (q0_.size() != rob_.model.nq) q0_ = pinocchio::neutral(rob_.model);   // base at the origin
     q0_.tail(rob_.nj) = theta;
-    pinocchio::framesForwardKinematics(rob_.model, data_, q0_);
-    for (int k = 0; k < rob_.n_feet(); ++k) r.row(k) = data_.oMf[rob_.feet[k]].translation().transpose();
+    pinocchio::forwardKinematics(rob_.model, data_, q0_);
+    for (int k = 0; k < rob_.n_feet(); ++k)
+      r.row(k) = pinocchio::updateFramePlacement(rob_.model, data_, rob_.feet[k]).translation().transpose();
   }
 
   const Snapshot& snapshot() const { return snap_; }

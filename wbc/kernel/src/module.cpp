@@ -144,6 +144,20 @@ NB_MODULE(_kernel, m) {
              check(holds.shape(0), k.robot().n_feet(), "footholds");
              c.solve(x.data(), x_d.data(), l_d.data(), points(holds, "footholds").data(), dt);
            })
+      .def("step",
+           [](Controller& c, const In1& q, const In2& pts, const In1& x, const In1& x_d, const In1& l_d,
+              const In2& holds, double dt) {
+             auto& k = c.kinematics();
+             const Robot& rob = k.robot();
+             check(q.shape(0), rob.model.nq, "q");
+             check(pts.shape(0), k.n_points(), "points");
+             check(x.shape(0), k.n_features(), "x");
+             check(x_d.shape(0), k.n_features(), "x_d");
+             check(l_d.shape(0), rob.pairs.size(), "l_d");
+             check(holds.shape(0), rob.n_feet(), "footholds");
+             c.step(vec(q), points(pts, "points"), x.data(), x_d.data(), l_d.data(),
+                    points(holds, "footholds").data(), dt);
+           })
       .def("message", &Controller::message)
       .def("rows",
            [](const Controller& c, int level) {

@@ -67,50 +67,88 @@ struct LawOutcome {
   int stance_rank = 0, vision_rank = 0;
 };
 
+/// One leg's joint rates for its foot velocity r-dot (m/s) through its 3 x k block B, damped near
+/// a singularity (wbc.linalg.damped_leg_inverses): s_max, s_min from the eigenvalues of the Gram
+/// matrix (closed form for 3 x 3); damped where s_min < rtol s_max, with lambda = rtol s_max; then
+/// B^T (B B^T + lambda^2 I)^-1 r-dot (k >= 3) or (B^T B + lambda^2 I)^-1 B^T r-dot (k < 3), the
+/// reference's V diag(s / (s^2 + lambda^2)) U^T r-dot.
+template <typename Block>
+Eigen::Matrix<double, Block::ColsAtCompileTime, 1> leg_inverse(const Block& B, double rtol, const Vec3& rdot,
+                                                               bool& is_damped) {
+  const Eigen::Index k = B.cols();
+  double smax, smin;
+  if (k >= 3) {
+    Eigen::SelfAdjointEigenSolver<Mat3> es;
+    es.computeDirect(Mat3(B * B.transpose()), Eigen::EigenvaluesOnly);
+    smax = std::sqrt(std::max(es.eigenvalues()[2], 0.0));
+    smin = std::sqrt(std::max(es.eigenvalues()[0], 0.0));
+  } else {
+    Eigen::SelfAdjointEigenSolver<Mat> es(B.transpose() * B, Eigen::EigenvaluesOnly);
+    smax = std::sqrt(std::max(es.eigenvalues()[k - 1], 0.0));
+    smin = std::sqrt(std::max(es.eigenvalues()[0], 0.0));
+  }
+  is_damped = smin < rtol * smax;
+  const double lam2 = is_damped ? (rtol * smax) * (rtol * smax) : 0.0;
+  if (k >= 3) {
+    const Mat3 G = B * B.transpose() + lam2 * Mat3::Identity();
+    return B.transpose() * G.llt().solve(rdot);
+  }
+  const Mat G = B.transpose() * B + lam2 * Mat::Identity(k, k);
+  return G.llt().solve(B.transpose() * rdot);
+}
+
 /// Eq. 14: r-dot from the stance and vision terms, then u = J_rtheta^-1 r-dot leg by leg, damped
 /// near a leg singularity. Writes u and the damped flags (one per leg).
-inline LawOutcome eq14(const Robot& rob, const Eq14& law, Context& ctx, Vec& u, std::vector<char>& damped) {
+///
+/// The vision term N (J_xr N)^+ e, N a basis of J_lr's null space, is computed as
+/// Q (J_xr Q)^+ e with Q an orthonormal basis of the rigid motions range(J_rp): the null space
+/// is the rigid motions plus the flexes F orthogonal to them, and J_xr F = J_xp J_rp^+ F = 0, so
+/// J_xr N = [J_xr Q, 0] in that basis and both give the same r-dot and the same rank.
+inline LawOutcome eq14(const Robot& rob, const Eq14& law, Context& ctx, RankRevealing& vision, Vec& u,
+                       std::vector<char>& damped) {
   Snapshot& s = *ctx.snap;
   LawOutcome out;
-  const auto& svd = s.lr();
-  const Vec& sv = svd.singularValues();
-  int r = 0;
-  while (r < sv.size() && sv[r] > law.stance_rtol * sv[0]) ++r;
-  out.stance_rank = r;
-  const int nl = static_cast<int>(s.l.size()), n3 = static_cast<int>(s.J_lr.cols());
+  RankRevealing& lr = s.lr(law.stance_rtol);
+  out.stance_rank = lr.rank;
+  const int nl = static_cast<int>(s.l.size());
   Vec e(nl);
   for (int i = 0; i < nl; ++i) e[i] = law.K_l * (ctx.l_d[i] - s.l[i]);
-  Vec rdot = svd.matrixV().leftCols(r) * (sv.head(r).cwiseInverse().asDiagonal() * (svd.matrixU().leftCols(r).transpose() * e));
+  Vec rdot = lr.solve(e);
   std::vector<int> seen;
   const int m = static_cast<int>(s.x.size());
   for (int i = 0; i < m; ++i)
     if (std::isfinite(ctx.x[i])) seen.push_back(i);
   if (!seen.empty()) {
-    const auto N = svd.matrixV().rightCols(n3 - r);
-    Mat J(seen.size(), n3);
+    const auto Q = s.rigid().leftCols(6);
+    Mat J(seen.size(), s.J_xr.cols());
     Vec err(seen.size());
     for (std::size_t k = 0; k < seen.size(); ++k) {
       J.row(k) = s.J_xr.row(seen[k]);
       err[k] = law.K_x * (ctx.x_d[seen[k]] - ctx.x[seen[k]]);
     }
     err.noalias() -= J * rdot;
-    Mat Vp;
-    out.vision_rank = rank_pinv(J * N, law.vision_rtol, -1.0, Vp);
-    rdot.noalias() += N * (Vp * err);
+    vision.compute(J * Q, law.vision_rtol, -1.0, false);
+    out.vision_rank = vision.rank;
+    rdot.noalias() += Q * vision.solve(err);
   }
   u.setZero(rob.nj);
   damped.assign(rob.legs.size(), 0);
   for (std::size_t i = 0; i < rob.legs.size(); ++i) {
     const auto& cols = rob.legs[i];
-    Mat B(3, cols.size());
-    for (std::size_t c = 0; c < cols.size(); ++c) B.col(c) = s.J_rtheta.block(3 * i, cols[c], 3, 1);
-    Eigen::JacobiSVD<Mat> bs(B, Eigen::ComputeThinU | Eigen::ComputeThinV);
-    const Vec& bv = bs.singularValues();
-    const bool is_damped = bv[bv.size() - 1] < law.leg_singular_rtol * bv[0];
-    const double lam2 = is_damped ? std::pow(law.leg_singular_rtol * bv[0], 2) : 0.0;
-    const Vec gain = bv.cwiseQuotient((bv.cwiseAbs2().array() + lam2).matrix());
-    const Vec ui = bs.matrixV() * (gain.asDiagonal() * (bs.matrixU().transpose() * rdot.segment<3>(3 * i)));
-    for (std::size_t c = 0; c < cols.size(); ++c) u[cols[c]] = ui[c];
+    const Eigen::Index k = static_cast<Eigen::Index>(cols.size());
+    const Vec3 ri = rdot.segment<3>(3 * i);
+    bool is_damped;
+    if (k == 3) {   // a square leg block: fixed-size 3 x 3 algebra
+      Mat3 B;
+      for (int c = 0; c < 3; ++c) B.col(c) = s.J_rtheta.block<3, 1>(3 * i, cols[c]);
+      const Vec3 ui = leg_inverse(B, law.leg_singular_rtol, ri, is_damped);
+      for (int c = 0; c < 3; ++c) u[cols[c]] = ui[c];
+    } else {
+      Mat B(3, k);
+      for (Eigen::Index c = 0; c < k; ++c) B.col(c) = s.J_rtheta.block(3 * i, cols[c], 3, 1);
+      const Vec ui = leg_inverse(B, law.leg_singular_rtol, ri, is_damped);
+      for (Eigen::Index c = 0; c < k; ++c) u[cols[c]] = ui[c];
+    }
     damped[i] = is_damped;
   }
   return out;
@@ -176,13 +214,12 @@ struct HqpSettings {
   int max_iter = 1000;
 };
 
-/// min 1/2 ||SVt y - Utc||^2 + 1/2 ||w||^2 s.t. Ca y <= da, Cl y - w <= dl (one level's QP in y).
-/// Returns the status (Solved or Failed, with the message).
-inline int level_qp(const HqpSettings& set, const Mat& SVt, const Vec& Utc, const Vec& sv, const Mat& Vr,
-                    const Mat& Ca, const Vec& da, const Mat& Cl, const Vec& dl, Vec& y, std::string& message) {
-  const Eigen::Index k = SVt.cols(), s = Cl.rows(), na = Ca.rows();
-  // the least-squares optimum, min-norm: SVt = S_r V_r^T, so y = V_r S_r^-1 Utc
-  y = Vr * Utc.cwiseQuotient(sv);
+/// min 1/2 ||M y - c||^2 (within M's rank) + 1/2 ||w||^2 s.t. Ca y <= da, Cl y - w <= dl: one
+/// level's QP in y, M factorised in `rr`. Returns the status (Solved or Failed, with the message).
+inline int level_qp(const HqpSettings& set, const RankRevealing& rr, const Vec& c, const Mat& Ca, const Vec& da,
+                    const Mat& Cl, const Vec& dl, Vec& y, std::string& message) {
+  const Eigen::Index k = Ca.cols(), s = Cl.rows(), na = Ca.rows();
+  y = rr.solve(c);   // the least-squares optimum, min-norm
   if (na == 0 && s == 0) return Solved;
   // if it meets every inequality with margin, no QP is needed (w = 0 and the objective is at
   // its unconstrained minimum); the QP and its polish would return the same point
@@ -191,11 +228,14 @@ inline int level_qp(const HqpSettings& set, const Mat& SVt, const Vec& Utc, cons
       (s == 0 || ((Cl * y).array() < (dl.array() - margin)).all()))
     return Solved;
   const Eigen::Index n = k + s, m = na + s;
+  Mat Hy;
+  Vec gy;
+  rr.objective(c, Hy, gy);
   Mat H = Mat::Zero(n, n);
-  H.topLeftCorner(k, k).noalias() = SVt.transpose() * SVt;
+  H.topLeftCorner(k, k) = Hy;
   H.bottomRightCorner(s, s).setIdentity();
   Vec g = Vec::Zero(n);
-  g.head(k).noalias() = -SVt.transpose() * Utc;
+  g.head(k) = gy;
   Mat C = Mat::Zero(m, n);
   C.topLeftCorner(na, k) = Ca;
   C.bottomLeftCorner(s, k) = Cl;
@@ -227,7 +267,7 @@ inline int level_qp(const HqpSettings& set, const Mat& SVt, const Vec& Utc, cons
 
 /// The lexicographic cascade (wbc.solvers.hqp.HierarchicalQP.solve); u and one outcome per level.
 inline void hqp(const HqpSettings& set, const std::vector<LevelSpec>& levels, const std::vector<Rows>& rows,
-                int nj, Vec& u, std::vector<LevelOutcome>& outcomes) {
+                int nj, std::vector<RankRevealing>& work, Vec& u, std::vector<LevelOutcome>& outcomes) {
   u.setZero(nj);
   Mat Z = Mat::Identity(nj, nj);
   Mat keptC(0, nj);
@@ -239,24 +279,11 @@ inline void hqp(const HqpSettings& set, const std::vector<LevelSpec>& levels, co
     o.message.clear();
     const Eigen::Index k = Z.cols();
     if (k && (r.b.size() || r.d.size())) {
-      // compress M = A Z at rtol * ||A||_F: SVt (r x k), Utc, and the null basis of M
+      // compress M = A Z at rtol * ||A||_F: its rank, least-squares optimum and null basis
       const Mat M = r.A * Z;
       const Vec c = r.b - r.A * u;
-      const double scale = r.A.norm();
-      Mat SVt(0, k), Vr(k, 0), null = Mat::Identity(k, k);
-      Vec Utc(0), sv(0);
-      if (M.rows()) {
-        Eigen::JacobiSVD<Mat> svd(M, Eigen::ComputeThinU | Eigen::ComputeFullV);
-        const Vec& s = svd.singularValues();
-        int rk = 0;
-        if (scale > 0)
-          while (rk < s.size() && s[rk] > set.rtol * scale) ++rk;
-        sv = s.head(rk);
-        Vr = svd.matrixV().leftCols(rk);
-        SVt = sv.asDiagonal() * Vr.transpose();
-        Utc = svd.matrixU().leftCols(rk).transpose() * c;
-        null = svd.matrixV().rightCols(k - rk);
-      }
+      RankRevealing& rr = work[li];
+      rr.compute(M, set.rtol, r.A.norm(), true);
       // the levels above's inequalities in y, rows this level cannot move dropped, floored at 0
       Mat Ca;
       Vec da;
@@ -278,9 +305,9 @@ inline void hqp(const HqpSettings& set, const std::vector<LevelSpec>& levels, co
       const Mat Cl = r.C * Z;
       const Vec dl = r.d - r.C * u;
       Vec y;
-      o.status = level_qp(set, SVt, Utc, sv, Vr, Ca, da, Cl, dl, y, o.message);
+      o.status = level_qp(set, rr, c, Ca, da, Cl, dl, y, o.message);
       u += Z * y;
-      Z = Z * null;
+      Z = Z * rr.null;
     }
     if (r.d.size()) {
       const Eigen::Index c0 = keptC.rows();

@@ -96,23 +96,27 @@ inline void task_rows(const Robot& rob, const TaskSpec& t, Context& ctx, Rows& o
       const int nl = static_cast<int>(s.l.size());
       Vec b(nl);
       for (int i = 0; i < nl; ++i) b[i] = t.gain * (ctx.l_d[i] - s.l[i]);
-      const auto& svd = s.lr();
-      const Vec& sv = svd.singularValues();
-      int r = 0;
-      while (r < sv.size() && sv[r] > t.param * sv[0]) ++r;
-      const auto Ur = svd.matrixU().leftCols(r);
+      RankRevealing& lr = s.lr(t.param);
+      const int r = lr.rank;
+      const Mat Ur = lr.left();   // the kept row space of J_lr (its left singular subspace)
       const Vec kept = Ur.transpose() * b;
-      out.A = Ur.transpose() * s.J_l;
-      out.b = kept;
       const int cols = static_cast<int>(s.J_lr.cols());
-      if (t.hold_flexes && cols > r) {
-        const Mat cut = svd.matrixV().rightCols(cols - r);
-        const Mat flex = cut - s.J_rp * (s.J_rp_pinv * cut);
-        Eigen::JacobiSVD<Mat> fs(flex, Eigen::ComputeThinU);
-        int rf = 0;
-        while (rf < fs.singularValues().size() && fs.singularValues()[rf] > 1e-3) ++rf;
-        const Mat F = fs.matrixU().leftCols(rf);
-        append_rows(out, F.transpose() * s.J_rtheta, t.gain * (F.transpose() * hold_error(rob, ctx)));
+      const int nf = t.hold_flexes ? std::max(cols - r - 6, 0) : 0;
+      out.A.resize(r + nf, nj);
+      out.b.resize(r + nf);
+      out.A.topRows(r).noalias() = Ur.transpose() * s.J_l;
+      out.b.head(r) = kept;
+      if (nf) {
+        // the flexes: the directions that are neither in J_lr's kept row space nor rigid motions
+        // (which change no distance: J_lr J_rp = 0), i.e. the reference's cut directions less
+        // their rigid-motion part. Within the complement Q_perp of the rigid motions, they are
+        // the complement of Q_perp^T V_r.
+        const auto Qp = s.rigid().rightCols(cols - 6);
+        const Mat C = Qp.transpose() * lr.V;
+        const Mat Qc = Eigen::HouseholderQR<Mat>(C).householderQ();
+        const Mat F = Qp * Qc.rightCols(nf);
+        out.A.bottomRows(nf).noalias() = F.transpose() * s.J_rtheta;
+        out.b.tail(nf) = t.gain * (F.transpose() * hold_error(rob, ctx));
       }
       out.unreachable = std::sqrt(std::max(b.squaredNorm() - kept.squaredNorm(), 0.0));
       break;
@@ -131,8 +135,7 @@ inline void task_rows(const Robot& rob, const TaskSpec& t, Context& ctx, Rows& o
       break;
     }
     case TaskKind::FixedFeet: {
-      const Eigen::HouseholderQR<Mat> qr(s.J_rp);
-      const Mat Q = Mat(qr.householderQ()).rightCols(s.J_rp.rows() - 6);
+      const auto Q = s.rigid().rightCols(s.J_rp.rows() - 6);
       out.A = Q.transpose() * s.J_rtheta;
       out.b = t.gain * (Q.transpose() * hold_error(rob, ctx));
       break;

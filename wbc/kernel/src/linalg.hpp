@@ -1,0 +1,156 @@
+// Rank-revealing factorisations for small matrices, without an SVD (wbc.linalg's reference
+// uses numpy's SVD; Eigen's JacobiSVD costs 5-9 us for a 6 x 12 matrix, a Householder QR 0.8 us,
+// an eigen-decomposition of a 6 x 6 Gram matrix 1.8 us).
+//
+// Ranks: the singular values of A are the square roots of the eigenvalues of the smaller Gram
+// matrix (A A^T or A^T A, through a QR factor so that it is formed from a triangle). Squaring
+// costs accuracy only in the small singular values: an eigenvalue carries an absolute error of
+// ~k eps s_max^2, so a singular value is resolved down to ~1e-7 s_max, below every tolerance
+// wbc uses (1e-6 and up). Solutions: where A has full rank they come from the QR factor itself
+// (backward stable, error ~eps cond(A)); only a rank-deficient A is solved through the
+// eigenvectors, whose kept singular values are then above the tolerance.
+#pragma once
+
+#include <Eigen/Dense>
+
+#include <algorithm>
+#include <cmath>
+
+namespace wbc {
+
+using Mat = Eigen::MatrixXd;
+using Vec = Eigen::VectorXd;
+using Mat3 = Eigen::Matrix3d;
+using Vec3 = Eigen::Vector3d;
+using Mat6 = Eigen::Matrix<double, 6, 6>;
+using RowPoints = Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor>;
+
+
+/// The rank-r part of A (rows x cols) at a cut s_i > rtol * scale (scale < 0: s_max), with the
+/// min-norm least-squares solution of A y ~ c (`solve`), orthonormal bases of the kept right
+/// and left singular subspaces (`V`, `left`) and of A's numerical null space (`null`).
+///
+/// A = Q R (or A^T = Q R when A is wide), R k x k. Full rank is decided first without any
+/// eigen-decomposition: s_min >= 1 / ||R^-1||_F and s_max <= ||R||_F, so
+/// 1 / ||R^-1||_F > rtol * (scale, or ||R||_F) proves s_min > rtol * (scale, or s_max), the exact
+/// rule. Then the QR factor gives everything (`full`). Otherwise the Gram matrix of R is
+/// eigen-decomposed and the cut is made on its singular values, as by the reference.
+struct RankRevealing {
+  int rank = 0;
+  bool full = false;   // full rank, proven by the bound (s is then not computed)
+  Vec s;               // singular values, largest first (eigen path only)
+  Mat V;               // cols x rank: kept right singular subspace (singular vectors on the eigen path)
+  Mat null;            // cols x (cols - rank), if asked for
+
+  void compute(const Mat& A, double rtol, double scale, bool want_null) {
+    const Eigen::Index rows = A.rows(), cols = A.cols(), k = std::min(rows, cols);
+    A_ = A;
+    rtol_ = rtol;
+    scale_ = scale;
+    s.resize(0);
+    if (k == 0) {
+      rank = 0;
+      full = false;
+      V.resize(cols, 0);
+      null = Mat::Identity(cols, cols);
+      tall_ = true;
+      return;
+    }
+    tall_ = rows >= cols;
+    if (tall_) {
+      qr_.compute(A);                       // A = Q R
+      R_ = qr_.matrixQR().topRows(cols).triangularView<Eigen::Upper>();
+    } else {
+      qr_.compute(A.transpose());           // A^T = Q R, so A = R^T Q_1^T
+      R_ = qr_.matrixQR().topRows(rows).triangularView<Eigen::Upper>();
+    }
+    full = false;
+    if ((R_.diagonal().array() != 0.0).all()) {
+      Rinv_ = R_.triangularView<Eigen::Upper>().solve(Mat::Identity(k, k));
+      const double ref = scale < 0 ? R_.norm() : scale;
+      full = 1.0 / Rinv_.norm() > rtol * ref;
+    }
+    if (!tall_) Q1_ = qr_.householderQ() * Mat::Identity(cols, rows);
+    if (full) {
+      rank = static_cast<int>(k);
+      if (tall_) V = Mat::Identity(cols, cols);
+      else V = Q1_;
+    } else {
+      G_.noalias() = tall_ ? Mat(R_.transpose() * R_) : Mat(R_ * R_.transpose());
+      eig_.compute(G_);   // tall: eigenvectors of A^T A; wide: of A^T A in Q_1's coordinates
+      const Vec& lam = eig_.eigenvalues();    // ascending
+      s.resize(k);
+      W_.resize(k, k);
+      for (Eigen::Index i = 0; i < k; ++i) {
+        s[i] = std::sqrt(std::max(lam[k - 1 - i], 0.0));
+        W_.col(i) = eig_.eigenvectors().col(k - 1 - i);
+      }
+      if (tall_) Vall_ = W_;
+      else Vall_.noalias() = Q1_ * W_;
+      set_rank(rtol, scale);
+    }
+    if (want_null) {
+      null.resize(cols, cols - rank);
+      if (!full) null.leftCols(k - rank) = Vall_.rightCols(k - rank);
+      if (!tall_ && cols > rows) null.rightCols(cols - rows) = (qr_.householderQ() * Mat::Identity(cols, cols)).rightCols(cols - rows);
+    } else {
+      null.resize(0, 0);
+    }
+  }
+
+  /// Re-cut at another tolerance (the null basis is not recomputed): the eigen path only.
+  int set_rank(double rtol, double scale = -1.0) {
+    const double ref = scale < 0 ? (s.size() ? s[0] : 0.0) : scale;
+    rank = 0;
+    if (ref > 0)
+      while (rank < s.size() && s[rank] > rtol * ref) ++rank;
+    V = Vall_.leftCols(rank);
+    return rank;
+  }
+
+  /// The tolerance and scale of the last compute().
+  double rtol() const { return rtol_; }
+  double scale() const { return scale_; }
+
+  /// y = min-norm least-squares solution of A y ~ c within the rank: from the QR factor at full
+  /// rank, else V_r S_r^-2 V_r^T A^T c.
+  Vec solve(const Vec& c) const {
+    const Eigen::Index cols = A_.cols(), k = std::min(A_.rows(), cols);
+    if (k == 0) return Vec::Zero(cols);
+    if (full) {
+      if (tall_) return Rinv_ * (qr_.householderQ().transpose() * c).head(cols);
+      return Q1_ * (Rinv_.transpose() * c);   // A = R^T Q_1^T: y = Q_1 R^-T c
+    }
+    return V * (s.head(rank).cwiseAbs2().cwiseInverse().asDiagonal() * (V.transpose() * (A_.transpose() * c)));
+  }
+
+  /// An orthonormal basis (rows x rank) of the kept left singular subspace: U_r = A V_r S_r^-1.
+  Mat left() const {
+    if (full) return tall_ ? Q1left() : Mat(Mat::Identity(A_.rows(), A_.rows()));
+    return A_ * V * s.head(rank).cwiseInverse().asDiagonal();
+  }
+
+  /// The QP data of min 1/2 ||A y - c||^2 within the rank: H = V_r S_r^2 V_r^T = A^T A and
+  /// g = -V_r V_r^T A^T c (wbc.solvers.hqp: SVt^T SVt and -SVt^T Utc).
+  void objective(const Vec& c, Mat& H, Vec& g) const {
+    if (full) {
+      H.noalias() = A_.transpose() * A_;
+      g.noalias() = -(A_.transpose() * c);
+      return;
+    }
+    H.noalias() = V * s.head(rank).cwiseAbs2().asDiagonal() * V.transpose();
+    g.noalias() = -(V * (V.transpose() * (A_.transpose() * c)));
+  }
+
+ private:
+  Mat Q1left() const { return qr_.householderQ() * Mat::Identity(A_.rows(), A_.cols()); }
+
+  Mat A_;   // a copy of the factorised matrix
+  double rtol_ = 0.0, scale_ = -1.0;
+  bool tall_ = true;
+  Eigen::HouseholderQR<Mat> qr_;
+  Mat R_, Rinv_, G_, W_, Q1_, Vall_;
+  Eigen::SelfAdjointEigenSolver<Mat> eig_;
+};
+
+}  // namespace wbc
