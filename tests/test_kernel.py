@@ -65,21 +65,51 @@ def away_from_damping_switch(ctx, rtol=0.1):
 
 def kernel_step(ctx, stack, solver):
     ctl = compile_controller(ctx.robot, stack, solver, ctx.snap.points.shape[0])
+    ctl.set_references(ctx.x_d, ctx.l_d, ctx.footholds, ctx.dt)
     ctl.sense(ctx.snap.q, ctx.snap.points)
-    ctl.solve(ctx.x, ctx.x_d, ctx.l_d, ctx.footholds, ctx.dt)
+    ctl.solve(ctx.x)
     return ctl
 
 
 def assert_same_solution(ref, ctl):
+    """u to 1e-10 rad/s (relative to ||u||, for the random states whose commands exceed 1 rad/s:
+    up to 1000 rad/s with three features seen, where 1e-10 absolute is below either side's own
+    rounding), the same level statuses, residuals and active counts."""
     got = ctl.solution()
-    assert np.abs(got.u - ref.u).max() <= TOL, np.abs(got.u - ref.u).max()
+    scale = max(1.0, np.abs(ref.u).max())
+    assert np.abs(got.u - ref.u).max() <= TOL * scale, (np.abs(got.u - ref.u).max(), scale)
     assert got.damped_legs == ref.damped_legs
     for a, b in zip(got.levels, ref.levels, strict=True):
         assert (a.name, a.equalities, a.inequalities, a.status, a.met) == (b.name, b.equalities, b.inequalities,
                                                                           b.status, b.met)
-        assert a.residual == pytest.approx(b.residual, abs=TOL)
-        assert a.violation == pytest.approx(b.violation, abs=TOL)
+        assert a.residual == pytest.approx(b.residual, rel=TOL, abs=TOL)
+        assert a.violation == pytest.approx(b.violation, rel=TOL, abs=TOL)
         assert a.active == b.active
+
+
+def assert_same_optimum(ref, ctl, stack, ctx):
+    """With inequality rows, the levels are QPs solved to proxsuite's accuracy, polished to
+    machine precision only where their active set can be certified (the reference's QP can also
+    stop short of a bound it should touch); at a degenerate optimum
+    (active rows with zero multipliers, more active rows than dimensions) the cascade's u is not
+    unique and depends on the optimal point each level picks. What must hold: the same statuses,
+    every bound of the kernel's u respected (to 1e-9), and a kernel solution lexicographically no
+    worse than the reference's: at the first level whose residuals differ beyond 1e-3 relative
+    (1e-6 absolute), the kernel's is the smaller. 1e-3 is proxsuite's accuracy where a polish
+    fails: eps_abs = 1e-9 holds on the level's problem scaled by alpha = max |H| (up to ~1e7 for
+    rows in px), not on the residual itself."""
+    got = ctl.solution()
+    for a, b in zip(got.levels, ref.levels, strict=True):
+        assert (a.name, a.status) == (b.name, b.status)
+        assert a.violation <= b.violation + 1e-9
+    for a, b in zip(got.levels, ref.levels):
+        if a.residual != pytest.approx(b.residual, rel=1e-3, abs=1e-6):
+            assert a.residual < b.residual, (a.name, a.residual, b.residual)
+            break
+    for level in stack.levels:
+        rows = level.rows(ctx)
+        if rows.d.size:
+            assert np.all(rows.C @ got.u <= np.maximum(rows.d, rows.C @ ref.u) + 1e-9)
 
 
 @pytest.mark.parametrize("name", ROBOTS)
@@ -132,7 +162,11 @@ def test_hqp_equals_the_reference(name, stack_name, seed):
     solver = HierarchicalQP()
     ref = solver.solve(stack, ctx)
     assume(all(r.status == "solved" or r.status == "minimised" for r in ref.levels))
-    assert_same_solution(ref, kernel_step(ctx, stack, solver))
+    ctl = kernel_step(ctx, stack, solver)
+    if any(t.is_constraint for t in stack.tasks):
+        assert_same_optimum(ref, ctl, stack, ctx)
+    else:
+        assert_same_solution(ref, ctl)
 
 
 @pytest.mark.parametrize("name", ROBOTS)
@@ -156,7 +190,7 @@ def test_active_bounds_go_through_proxsuite_in_the_kernel_too():
     assert ref.levels[0].active > 0
     ctl = kernel_step(ctx, stack, solver)
     assert np.abs(ctl.u).max() <= 0.02 + 1e-9
-    assert_same_solution(ref, ctl)
+    assert_same_optimum(ref, ctl, stack, ctx)
 
 
 @pytest.mark.parametrize("name", ROBOTS)
@@ -213,8 +247,7 @@ def test_outputs_are_views_that_the_next_step_overwrites_and_solution_copies():
     ctl = kernel_step(ctx_a, PAPER, ClosedForm())
     u_view, kept = ctl.u, ctl.solution()
     first = u_view.copy()
-    ctl.sense(ctx_b.snap.q, ctx_b.snap.points)
-    ctl.solve(ctx_b.x, ctx_b.x_d, ctx_b.l_d, ctx_b.footholds, ctx_b.dt)
+    ctl.step(ctx_b.snap.q, ctx_b.snap.points, ctx_b.x)
     assert not np.allclose(u_view, first)          # the same buffer, new values
     assert np.array_equal(kept.u, first)           # the copy kept the old step
 
@@ -227,7 +260,12 @@ def test_bad_sizes_and_a_point_behind_the_camera_are_clear_errors():
     with pytest.raises(ValueError, match="points has 2 values, expected 3"):
         ctl.sense(ctx.snap.q, ctx.snap.points[:2])
     with pytest.raises(ValueError, match="x has 11 values, expected 12"):
-        ctl.solve(ctx.x[:-1], ctx.x_d, ctx.l_d, ctx.footholds, ctx.dt)
+        ctl.solve(ctx.x[:-1])
+    with pytest.raises(ValueError, match="dt = -0.1.* expected a positive period"):
+        ctl.set_references(ctx.x_d, ctx.l_d, ctx.footholds, -0.1)
+    fresh = compile_controller(ctx.robot, PAPER, ClosedForm(), 3)
+    with pytest.raises(ValueError, match="call set_references"):
+        fresh.step(ctx.snap.q, ctx.snap.points, ctx.x)
     cam = ctx.snap.camera_world[0]
     behind = np.repeat((cam.translation - 0.5 * cam.rotation[:, 2])[None], 3, axis=0)
     with pytest.raises(CameraError, match="behind the camera"):

@@ -59,10 +59,11 @@ def _step(robot, scenario, solver, stack):
     """One full control step in the kernel (wbc.fast): snapshot, every task's rows, the solve."""
     sim, q, points, x = _state(robot, scenario)
     ctl = compile_controller(robot, stack, solver, points.shape[0])
-    footholds, x_d, l_d, dt = sim.chain.footholds, sim.x_d, sim.l_d, scenario.dt
+    ctl.set_references(sim.x_d, sim.l_d, sim.chain.footholds, scenario.dt)
 
     def step():
-        return ctl.step(q, points, x, x_d, l_d, footholds, dt)
+        ctl.step(q, points, x)
+        return ctl.u
     return step
 
 

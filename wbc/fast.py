@@ -16,8 +16,10 @@ do. What it does not do, with the reason `compile_controller` gives:
   - the HQP through qpsolvers (backend="qpsolvers:NAME"): the kernel calls proxsuite itself.
 
     ctl = compile_controller(robot, stack, HierarchicalQP(), n_points=3)
-    ctl.sense(q, points)                     # snapshot at q, features in ctl.x_model
-    ctl.solve(x, x_d, l_d, footholds, dt)    # u in ctl.u (rad/s), reports in ctl.residual ...
+    ctl.set_references(x_d, l_d, footholds, dt)   # kept until changed
+    ctl.sense(q, points)                          # snapshot at q, features in ctl.x_model
+    ctl.solve(x)                                  # u in ctl.u (rad/s), reports in ctl.residual ...
+    ctl.step(q, points, x)                        # both in one call
 """
 
 from __future__ import annotations
@@ -25,7 +27,6 @@ from __future__ import annotations
 import numpy as np
 
 from . import _kernel
-from .errors import CameraError
 from .robot import Robot
 from .solvers import ClosedForm, HierarchicalQP, LevelReport, StackSolution
 from .stack import Stack
@@ -111,32 +112,19 @@ class Controller:
         self._c = c = _kernel.Controller(kr, kind, levels, law, rtol, tol, eps, iters, n_points)
         self._names = [lvl.name() for lvl in stack.levels]
         self._objective = [lvl.is_objective for lvl in stack.levels]
+        # the compiled calls themselves (no Python frame in between; a point behind a camera
+        # raises CameraError, a wrong size ValueError):
+        #   set_references(x_d (m) px, l_d (nC2) m, footholds (n, 3) m, dt s): kept until changed
+        #   sense(q (nq), points (p, 3) m): the snapshot; features in x_model, distances in l
+        #   solve(x (m) px, NaN: not measured): the tasks and the solve at the sensed state
+        #   step(q, points, x): sense then solve
+        # solve and step return None: the command is in the view u (rad/s).
+        self.set_references, self.sense, self.solve, self.step = c.set_references, c.sense, c.solve, c.step
         # views of the kernel's output buffers (valid as long as this object lives)
         self.u, self.xdot, self.l, self.x_model = c.u, c.xdot, c.l, c.x_model
         self.residual, self.violation, self.active, self.met = c.residual, c.violation, c.active, c.met
         self.status, self.damped = c.status, c.damped
         self.equalities, self.inequalities = c.equalities, c.inequalities
-
-    def sense(self, q: np.ndarray, points: np.ndarray) -> None:
-        """The snapshot at q (nq) with target points (p, 3) m; features in x_model, distances in l."""
-        try:
-            self._c.sense(q, points)
-        except _kernel.CameraDepthError as exc:
-            raise CameraError(str(exc)) from None
-
-    def solve(self, x, x_d, l_d, footholds, dt: float) -> np.ndarray:
-        """u (rad/s, a view) for features x (px, NaN: not measured), x_d (px), l_d (m),
-        footholds (n, 3) m and the period dt (s), at the state of the last `sense`."""
-        self._c.solve(x, x_d, l_d, footholds, dt)
-        return self.u
-
-    def step(self, q, points, x, x_d, l_d, footholds, dt: float) -> np.ndarray:
-        """`sense` then `solve` in one call, for features x measured at q: u (rad/s, a view)."""
-        try:
-            self._c.step(q, points, x, x_d, l_d, footholds, dt)
-        except _kernel.CameraDepthError as exc:
-            raise CameraError(str(exc)) from None
-        return self.u
 
     def solution(self) -> StackSolution:
         """The last step as a StackSolution (copies, with a LevelReport per level)."""
@@ -148,10 +136,6 @@ class Controller:
                                        float(self.residual[i]), float(self.violation[i]), int(self.active[i]),
                                        bool(self.met[i]), status))
         return StackSolution(self.u.copy(), reports, tuple(np.flatnonzero(self.damped).tolist()))
-
-    def rows(self, level: int):
-        """(A, b, C, d, unreachable) of a level at the last step (copies; for tests)."""
-        return self._c.rows(level)
 
     def snapshot(self) -> dict:
         """The last snapshot's arrays (copies; for tests)."""

@@ -225,6 +225,8 @@ class Simulation:
         self.gate = Gate(scenario.sensing, self.x_d.size)
         self.slides = sorted(scenario.faults.foot_slides, key=lambda s: s.time)
         self.measured: list[np.ndarray] = []   # the last latency + 1 measurements
+        if self.fast is not None:
+            self.fast.set_references(self.x_d, self.l_d, self.chain.footholds, scenario.dt)
 
     def _slide(self, event) -> None:
         """A push displaces one foot by event.offset (ground frame): its leg gives way (the
@@ -288,7 +290,10 @@ class Simulation:
         fast.sense(self.q, targets)
         image = fast.x_model.copy() if self.kin is self.truth else self.truth.project_points(self.q, targets)
         x_used = self._sense(t, image)
-        u = fast.solve(x_used, self.x_d, self.l_d, self.chain.footholds, self.scenario.dt).copy()
+        if self.chain.sliding:   # a foot free to slide moves its foothold every step
+            fast.set_references(self.x_d, self.l_d, self.chain.footholds, self.scenario.dt)
+        fast.solve(x_used)
+        u = fast.u.copy()
         seconds = time.perf_counter() - tic
         self._check(u, t)
         return StepRecord(u, image, x_used, fast.l.copy(), targets, fast.residual.copy(), fast.violation.copy(),

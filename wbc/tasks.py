@@ -164,8 +164,10 @@ class StanceDistances(Task):
             F = Uf[:, :int(np.count_nonzero(sf > 1e-3))]
             rows_A.append(F.T @ snap.J_rtheta)
             rows_b.append(self.gain * F.T @ (ctx.footholds_in_base - snap.r).reshape(-1))
+        # the part of b outside the kept row space, as a projection residual: sqrt(b.b - kept.kept)
+        # would cancel to ~sqrt(eps) |b| where J_lr has full row rank
         return Rows.make(A.shape[1], np.vstack(rows_A), np.concatenate(rows_b),
-                         unreachable=float(np.sqrt(max(b @ b - kept @ kept, 0.0))))
+                         unreachable=float(np.linalg.norm(b - U[:, :r] @ kept)))
 
     def counts(self, robot, n_features):
         n = robot.n_feet

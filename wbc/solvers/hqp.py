@@ -24,6 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import proxsuite
+import scipy.optimize
 
 from ..errors import InputError
 from ..stack import Stack
@@ -52,22 +53,65 @@ def compress(M: np.ndarray, c: np.ndarray, rtol: float, scale: float) -> Compres
     return CompressedRows(s[:r, None] * Vt[:r], U[:, :r].T @ c, Vt[r:].T)
 
 
-def polish(H, g, C, upper, z, active_tol: float = 1e-7) -> np.ndarray:
-    """Refine an iterative QP solution z to machine precision on its active set.
+def independent_active_rows(C: np.ndarray, gap: np.ndarray, active_tol: float, dual=None) -> list[int]:
+    """The rows of C active at the iterate, most active first, each kept only if linearly
+    independent of those kept before (at a degenerate vertex the KKT system stays nonsingular).
 
-    With A the rows of C within `active_tol` of their bound, solve the KKT system
-    [H A^T; A 0] [z; lam] = [-g; upper_A] exactly (least squares for redundant rows). The
-    refined point replaces z only if it is feasible and its multipliers are >= 0 (the active
-    set was right); otherwise z is returned as it was.
+    Active: within `active_tol` of the bound (gap = C z - upper >= -active_tol) and, where the
+    solver gives its multipliers `dual`, with a positive one (> 1e-9): near a bound that passes
+    through the iterate, proximity alone would call every such row active."""
+    kept, basis = [], []
+    for i in np.argsort(-gap, kind="stable"):
+        if gap[i] < -active_tol:
+            break
+        if dual is not None and not dual[i] > 1e-9:
+            continue
+        row = C[i] - sum((b @ C[i]) * b for b in basis) if basis else C[i].copy()
+        norm = np.linalg.norm(row)
+        if norm > 1e-9 * max(np.linalg.norm(C[i]), 1e-300):
+            kept.append(int(i))
+            basis.append(row / norm)
+    return kept
+
+
+def kkt_point(H, g, A, b) -> tuple[np.ndarray, np.ndarray]:
+    """(z, lam) of min 1/2 z^T H z + g^T z s.t. A z = b: [H A^T; A 0] [z; lam] = [-g; b], in least
+    squares where H is singular on the null space of A."""
+    n, a = H.shape[0], A.shape[0]
+    K = np.block([[H, A.T], [A, np.zeros((a, a))]])
+    sol = np.linalg.lstsq(K, np.concatenate((-g, b)), rcond=None)[0]
+    return sol[:n], sol[n:]
+
+
+def kkt_certified(H, g, C, upper, z, active_tol: float) -> bool:
+    """Whether z is optimal: the gradient H z + g is minus a nonnegative combination of the rows
+    active at z (nonnegative least squares, Lawson & Hanson), to 1e-9 of its norm."""
+    grad = H @ z + g
+    near = np.flatnonzero(C @ z - upper >= -active_tol)
+    residual = np.linalg.norm(grad) if near.size == 0 else scipy.optimize.nnls(C[near].T, -grad)[1]
+    return residual <= 1e-9 * max(1.0, np.linalg.norm(grad))
+
+
+def polish(H, g, C, upper, z, dual=None, active_tol: float = 1e-7) -> np.ndarray:
+    """Refine an iterative QP solution z (with its inequality multipliers `dual`, if known) to
+    machine precision on its active set.
+
+    With A the active rows (see independent_active_rows), the equality-constrained optimum on A
+    (kkt_point) replaces z if it is feasible and certified optimal: by its own multipliers >= 0,
+    or, at a degenerate vertex (more active rows than dimensions, where an independent subset's
+    multipliers can be negative at the optimum), by kkt_certified. Otherwise the row with the
+    most negative multiplier is not active at the optimum: it is dropped and the point solved
+    again. If no certified point is found, z is returned as it was.
     """
-    n = H.shape[0]
-    act = np.flatnonzero(C @ z >= upper - active_tol)
-    A = C[act]
-    K = np.block([[H, A.T], [A, np.zeros((act.size, act.size))]])
-    sol = np.linalg.lstsq(K, np.concatenate((-g, upper[act])), rcond=None)[0]
-    zp, lam = sol[:n], sol[n:]
-    if np.all(C @ zp <= upper + active_tol) and np.all(lam >= -1e-9):
-        return zp
+    act = independent_active_rows(C, C @ z - upper, active_tol, dual)
+    for _ in range(len(act) + 1):
+        zp, lam = kkt_point(H, g, C[act], upper[act])
+        if np.all(C @ zp <= upper + active_tol) and (np.all(lam >= -1e-9)
+                                                     or kkt_certified(H, g, C, upper, zp, active_tol)):
+            return zp
+        if not lam.size or lam.min() >= -1e-9:
+            return z
+        del act[int(np.argmin(lam))]
     return z
 
 
@@ -144,14 +188,15 @@ class HierarchicalQP:
         alpha = max(1.0, float(np.abs(H).max()))
         H /= alpha
         g /= alpha
-        z, status = self._qp(H, g, C, upper)
+        z, dual, status = self._qp(H, g, C, upper)
         if status != "solved" and np.all(C @ z <= upper + self.tol):
             status = "solved"   # stopped short of the accuracy asked, but feasible: keep it
         if status != "solved":
             return np.zeros(k), status
-        return polish(H, g, C, upper, z)[:k], status
+        return polish(H, g, C, upper, z, dual)[:k], status
 
-    def _qp(self, H, g, C, upper) -> tuple[np.ndarray, str]:
+    def _qp(self, H, g, C, upper) -> tuple[np.ndarray, np.ndarray | None, str]:
+        """(z, the inequalities' multipliers or None, status) of min 1/2 z^T H z + g^T z, C z <= upper."""
         n, m = H.shape[0], C.shape[0]
         if self.backend == "proxsuite":
             qp = proxsuite.proxqp.dense.QP(n, 0, m)
@@ -159,13 +204,18 @@ class HierarchicalQP:
             qp.settings.eps_rel = 0.0
             qp.settings.max_iter = self.max_iter
             qp.settings.verbose = False
+            # every level's QP is feasible (y = 0, w = 0) and bounded below (a sum of squares):
+            # proxsuite's infeasibility tests can only misfire, on the degenerate vertices where
+            # many kept bounds pass through y = 0
+            qp.settings.eps_primal_inf = qp.settings.eps_dual_inf = 1e-14
             qp.init(H, g, None, None, C, np.full(m, -INF), upper)
             qp.solve()
             ok = qp.results.info.status == proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED
-            return np.array(qp.results.x, copy=True), ("solved" if ok else f"proxsuite: {qp.results.info.status.name}")
+            return (np.array(qp.results.x, copy=True), np.array(qp.results.z, copy=True),
+                    "solved" if ok else f"proxsuite: {qp.results.info.status.name}")
         import qpsolvers
 
         name = self.backend.split(":", 1)[1]
         options = {"eps_abs": self.eps_abs, "eps_rel": 0.0} if name == "proxqp" else {}
         x = qpsolvers.solve_qp(H, g, C, upper, solver=name, **options)
-        return (np.zeros(n), f"{self.backend}: no solution") if x is None else (np.asarray(x), "solved")
+        return (np.zeros(n), None, f"{self.backend}: no solution") if x is None else (np.asarray(x), None, "solved")

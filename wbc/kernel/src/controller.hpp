@@ -40,6 +40,7 @@ class Controller {
     rows_.resize(L);
     outcomes_.resize(L);
     factors_.resize(L);
+    built_.assign(L, 1);
     set_.rtol = spec_.rtol;
     set_.tol = spec_.tol;
     set_.eps_abs = spec_.eps_abs;
@@ -55,20 +56,34 @@ class Controller {
     x_model = s.x;
   }
 
-  /// sense, then solve: one full control step for features x measured at q.
-  void step(const Eigen::Ref<const Vec>& q, const Eigen::Ref<const RowPoints>& points, const double* x,
-            const double* x_d, const double* l_d, const double* holds, double dt) {
-    sense(q, points);
-    solve(x, x_d, l_d, holds, dt);
+  /// What the law servoes to, kept until changed: x_d desired features (px), l_d desired
+  /// distances (m), holds the footholds (n x 3 row-major, ground frame, m), dt the period (s).
+  void set_references(const double* x_d, const double* l_d, const double* holds, double dt) {
+    x_d_ = Eigen::Map<const Vec>(x_d, x_model.size());
+    l_d_ = Eigen::Map<const Vec>(l_d, l.size());
+    holds_ = Eigen::Map<const Vec>(holds, 3 * rob_->n_feet());
+    dt_ = dt;
   }
 
-  /// Every task's rows and the solve at the sensed state: x the features the law uses (px,
-  /// NaN: not measured), x_d desired (px), l_d desired distances (m), holds the footholds
-  /// (n x 3 row-major, ground frame, m), dt the period (s).
-  void solve(const double* x, const double* x_d, const double* l_d, const double* holds, double dt) {
+  bool has_references() const { return dt_ > 0; }
+
+  /// sense, then solve: one full control step for features x measured at q.
+  void step(const Eigen::Ref<const Vec>& q, const Eigen::Ref<const RowPoints>& points, const double* x) {
+    sense(q, points);
+    solve(x);
+  }
+
+  /// Every task's rows and the solve at the sensed state, for the features x the law uses (px,
+  /// NaN: not measured) and the references of set_references.
+  void solve(const double* x) {
     Snapshot& s = const_cast<Snapshot&>(kin_.snapshot());
-    Context ctx{&s, x, x_d, l_d, holds, q_.data(), dt};
-    for (std::size_t i = 0; i < spec_.levels.size(); ++i) level_rows(*rob_, spec_.levels[i], ctx, rows_[i], work_);
+    Context ctx{&s, x, x_d_.data(), l_d_.data(), holds_.data(), q_.data(), dt_};
+    const bool eq = spec_.solver == SolverKind::Eq14;
+    // eq. 14 works on the snapshot directly: only the levels it ignores (inequalities) need rows
+    for (std::size_t i = 0; i < spec_.levels.size(); ++i) {
+      built_[i] = !eq || has_inequalities(spec_.levels[i]);
+      if (built_[i]) level_rows(*rob_, spec_.levels[i], ctx, rows_[i], work_);
+    }
     damped_.assign(rob_->legs.size(), 0);
     stance_rank = vision_rank = -1;
     switch (spec_.solver) {
@@ -85,11 +100,17 @@ class Controller {
         hqp(set_, spec_.levels, rows_, rob_->nj, factors_, u, outcomes_);
         break;
     }
-    const bool closed_form = spec_.solver != SolverKind::Hqp;
+    rdot_.noalias() = s.J_rtheta * u;
     for (std::size_t i = 0; i < spec_.levels.size(); ++i) {
       LevelOutcome& oc = outcomes_[i];
-      if (closed_form) oc.status = rows_[i].d.size() ? Ignored : Solved;
-      report(spec_.levels[i], rows_[i], u, spec_.tol, oc);
+      if (!built_[i] && !eq14_report(*rob_, spec_.levels[i], ctx, u, rdot_, spec_.tol, oc)) {
+        level_rows(*rob_, spec_.levels[i], ctx, rows_[i], work_);
+        built_[i] = true;
+      }
+      if (built_[i]) {
+        if (spec_.solver != SolverKind::Hqp) oc.status = rows_[i].d.size() ? Ignored : Solved;
+        report(spec_.levels[i], rows_[i], u, spec_.tol, oc);
+      }
       residual[i] = oc.residual;
       violation[i] = oc.violation;
       active[i] = oc.active;
@@ -99,11 +120,10 @@ class Controller {
       inequalities[i] = oc.inequalities;
     }
     for (std::size_t i = 0; i < damped_.size(); ++i) damped[i] = damped_[i];
-    xdot.noalias() = s.J_x * u;
+    xdot.noalias() = s.J_xr * rdot_;
   }
 
   const std::string& message(int level) const { return outcomes_.at(level).message; }
-  const Rows& rows(int level) const { return rows_.at(level); }
   Kinematics& kinematics() { return kin_; }
 
   // outputs of the last step
@@ -122,8 +142,11 @@ class Controller {
   std::vector<LevelOutcome> outcomes_;
   std::vector<RankRevealing> factors_;   // one per level (HQP), reused step to step
   RankRevealing vision_;                 // eq. 14's vision term
+  std::vector<char> built_;              // which levels' rows this step built
+  Vec rdot_;                             // J_rtheta u
   std::vector<char> damped_;
-  Vec q_;
+  Vec q_, x_d_, l_d_, holds_;
+  double dt_ = 0.0;
 };
 
 /// The closed-chain step of wbc.sim.ClosedChain: theta += u dt (stopped at the joint limits),

@@ -79,21 +79,99 @@ struct Snapshot {
   Vec x, depth;   // m, m/2
   Mat J_xp;       // m x 6
   Mat J_xr;       // m x 3n
-  Mat J_x;        // m x nj: J_xr J_rtheta, the features' rates per joint rate
-  Mat J_l;        // nC2 x nj: J_lr J_rtheta
+  Mat J_x_;       // m x nj: J_xr J_rtheta (see Jx())
+  Mat J_l_;       // nC2 x nj: J_lr J_rtheta (see Jl())
+  Mat rigid_basis_;  // 3n x 6 (see rigid_basis())
   // factorisations shared by the tasks and the solvers, computed at most once per snapshot
-  bool lr_done = false, rigid_done = false;
+  bool lr_done = false, rigid_done = false, Jx_done = false, Jl_done = false, basis_done = false;
   RankRevealing lr_rr;
+  bool lr_perp = false;   // lr_rr factorises J_lr Q_perp (see lr())
+  Mat Jlr_perp_;
   Mat rigid_Q;    // 3n x 3n: an orthonormal basis of range(J_rp) (6 columns), then of its complement
 
   /// J_lr factorised at the cut rtol (recomputed if another cut is asked at the same state).
   /// No null basis: the kernel works with the rigid motions instead (wbc/kernel/README.md).
+  /// With more distances than the 3n - 6 non-rigid directions (6 feet and more), J_lr is
+  /// factorised in the complement Q_perp of the rigid motions, J_lr Q_perp (exact: J_lr J_rp = 0),
+  /// a smaller problem; lr_V() and lr_solve() return full coordinates either way.
   RankRevealing& lr(double rtol) {
     if (!lr_done || lr_rr.rtol() != rtol) {
-      lr_rr.compute(J_lr, rtol, -1.0, false);
+      const Eigen::Index n3 = J_lr.cols();
+      lr_perp = J_lr.rows() > n3 - 6;
+      if (lr_perp) {
+        Jlr_perp_.noalias() = J_lr * rigid().rightCols(n3 - 6);
+        lr_rr.compute(Jlr_perp_, rtol, -1.0, false);
+      } else {
+        lr_rr.compute(J_lr, rtol, -1.0, false);
+      }
       lr_done = true;
     }
     return lr_rr;
+  }
+
+  /// J_lr's kept right singular subspace (3n x rank) in full coordinates, after lr(rtol).
+  Mat lr_V() {
+    return lr_perp ? Mat(rigid().rightCols(J_lr.cols() - 6) * lr_rr.V) : lr_rr.V;
+  }
+
+  /// The min-norm least-squares solution (3n) of J_lr r-dot ~ e within the rank, after lr(rtol).
+  Vec lr_solve(const Vec& e) {
+    return lr_perp ? Vec(rigid().rightCols(J_lr.cols() - 6) * lr_rr.solve(e)) : lr_rr.solve(e);
+  }
+
+  /// An orthonormal basis (3n x nf) of the flexes: the directions neither in J_lr's kept row
+  /// space nor rigid motions, after lr(rtol); nf = 3n - 6 - rank > 0.
+  Mat flex_basis() {
+    const Eigen::Index n3 = J_lr.cols(), nf = n3 - 6 - lr_rr.rank;
+    const auto Qp = rigid().rightCols(n3 - 6);
+    // the kept row space in Q_perp's coordinates, and its complement there
+    const Mat Vc = lr_perp ? lr_rr.V : Mat(Qp.transpose() * lr_rr.V);
+    const Mat Qc = Eigen::HouseholderQR<Mat>(Vc).householderQ();
+    return Qp * Qc.rightCols(nf);
+  }
+
+  /// The features' rates per joint rate, J_xr J_rtheta (m x nj), computed on first use.
+  const Mat& Jx() {
+    if (!Jx_done) {
+      J_x_.noalias() = J_xr * J_rtheta;
+      Jx_done = true;
+    }
+    return J_x_;
+  }
+
+  /// The distances' rates per joint rate, J_lr J_rtheta (nC2 x nj), computed on first use.
+  const Mat& Jl() {
+    if (!Jl_done) {
+      J_l_.noalias() = J_lr * J_rtheta;
+      Jl_done = true;
+    }
+    return J_l_;
+  }
+
+  /// An orthonormal basis (3n x 6) of the rigid motions of the feet, range(J_rp), in closed
+  /// form: in the base frame a rigid motion moves foot k by -v + w x r_k, so the basis is the
+  /// three translations (e_i at every foot) / sqrt(n) and the three rotations about the feet's
+  /// centroid c, (e_j x (r_k - c))_k, orthogonal to the translations and orthonormalised by the
+  /// Cholesky factor of their Gram matrix sum_k (|d_k|^2 I - d_k d_k^T), d_k = r_k - c.
+  const Mat& rigid_basis() {
+    if (!basis_done) {
+      const Eigen::Index n = r.rows();
+      const Eigen::RowVector3d c = r.colwise().mean();
+      Mat W(3 * n, 3);
+      Mat3 G = Mat3::Zero();
+      rigid_basis_.setZero(3 * n, 6);
+      for (Eigen::Index k = 0; k < n; ++k) {
+        const Vec3 d = (r.row(k) - c).transpose();
+        rigid_basis_.block<3, 3>(3 * k, 0).setIdentity();
+        W.block<3, 3>(3 * k, 0) = -skew(d);   // column j: e_j x d
+        G += d.squaredNorm() * Mat3::Identity() - d * d.transpose();
+      }
+      rigid_basis_.leftCols(3) /= std::sqrt(static_cast<double>(n));
+      const Eigen::LLT<Mat3> L(G);
+      rigid_basis_.rightCols(3) = L.matrixU().solve<Eigen::OnTheRight>(W);   // W L^-T
+      basis_done = true;
+    }
+    return rigid_basis_;
   }
 
   /// [Q_rigid, Q_perp]: J_rp = Q_rigid T (QR); the rigid motions of the feet, and the rest.
@@ -123,8 +201,8 @@ class Kinematics {
     s.depth.resize(m / 2);
     s.J_xp.resize(m, 6);
     s.J_xr.resize(m, 3 * n);
-    s.J_x.resize(m, rob_.nj);
-    s.J_l.resize(rob_.pairs.size(), rob_.nj);
+    s.J_x_.resize(m, rob_.nj);
+    s.J_l_.resize(rob_.pairs.size(), rob_.nj);
   }
 
   int n_points() const { return n_points_; }
@@ -136,7 +214,7 @@ class Kinematics {
   Snapshot& compute(const Eigen::Ref<const Vec>& q, const Eigen::Ref<const RowPoints>& points) {
     const pinocchio::Model& model = rob_.model;
     Snapshot& s = snap_;
-    s.lr_done = s.rigid_done = false;
+    s.lr_done = s.rigid_done = s.Jx_done = s.Jl_done = s.basis_done = false;
     pinocchio::computeJointJacobians(model, data_, q);
     for (const auto f : rob_.feet) pinocchio::updateFramePlacement(model, data_, f);   // the feet only
     s.R = data_.oMi[1].rotation();
@@ -191,8 +269,6 @@ class Kinematics {
       }
     }
     s.J_xr.noalias() = s.J_xp * s.J_rp_pinv;
-    s.J_x.noalias() = s.J_xr * s.J_rtheta;
-    s.J_l.noalias() = s.J_lr * s.J_rtheta;
     return s;
   }
 

@@ -34,11 +34,13 @@ using RowPoints = Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor>;
 /// eigen-decomposition: s_min >= 1 / ||R^-1||_F and s_max <= ||R||_F, so
 /// 1 / ||R^-1||_F > rtol * (scale, or ||R||_F) proves s_min > rtol * (scale, or s_max), the exact
 /// rule. Then the QR factor gives everything (`full`). Otherwise the Gram matrix of R is
-/// eigen-decomposed and the cut is made on its singular values, as by the reference.
+/// eigen-decomposed and the cut is made on its singular values, as by the reference; the kept
+/// subspace V_r comes from its eigenvectors, refined by one two-sided step, and the solves from
+/// a QR of A V_r.
 struct RankRevealing {
   int rank = 0;
-  bool full = false;   // full rank, proven by the bound (s is then not computed)
-  Vec s;               // singular values, largest first (eigen path only)
+  bool full = false;   // full rank (proven by the bound, or every singular value kept)
+  Vec s;               // singular values, largest first (eigen path only: not proven by the bound)
   Mat V;               // cols x rank: kept right singular subspace (singular vectors on the eigen path)
   Mat null;            // cols x (cols - rank), if asked for
 
@@ -65,6 +67,7 @@ struct RankRevealing {
       R_ = qr_.matrixQR().topRows(rows).triangularView<Eigen::Upper>();
     }
     full = false;
+    refined_ = false;
     if ((R_.diagonal().array() != 0.0).all()) {
       Rinv_ = R_.triangularView<Eigen::Upper>().solve(Mat::Identity(k, k));
       const double ref = scale < 0 ? R_.norm() : scale;
@@ -87,25 +90,52 @@ struct RankRevealing {
       }
       if (tall_) Vall_ = W_;
       else Vall_.noalias() = Q1_ * W_;
-      set_rank(rtol, scale);
+      const double ref = scale < 0 ? s[0] : scale;
+      rank = 0;
+      if (ref > 0)
+        while (rank < k && s[rank] > rtol * ref) ++rank;
+      if (rank == k) {   // every singular value kept: the triangle solves it (R is invertible)
+        full = true;
+        if (tall_) V = Mat::Identity(cols, cols);
+        else V = Q1_;
+      } else if (rank > 0 && s[rank - 1] >= kRefineBelow * s[0]) {
+        // well-conditioned kept part: the eigenvectors are accurate to ~k eps (s_1 / s_r)^2 < 1e-11
+        refined_ = false;
+        V = Vall_.leftCols(rank);
+      } else if (rank > 0) {
+        // A = Q_a B (tall, B = R) or A = B Q_1^T (wide, B = R^T), B k x k. The eigenvectors give
+        // the kept subspace W_r of B to an angle ~eps (s_1 / s_r)^2; one two-sided step
+        // U = orth(B W_r), W_r = orth(B^T U) brings it to ~eps s_1 / s_r, like an SVD, where
+        // the cut singular values are well below the kept ones. Solves then go through the QR
+        // of B W_r (condition s_1 / s_r), never through S_r^-2.
+        refined_ = true;
+        const Mat B = tall_ ? R_ : Mat(R_.transpose());
+        Mat Wr = W_.leftCols(rank);
+        qr_kept_.compute(B * Wr);
+        const Mat U = qr_kept_.householderQ() * Mat::Identity(k, rank);
+        qr_kept_.compute(B.transpose() * U);
+        Wr = qr_kept_.householderQ() * Mat::Identity(k, rank);
+        qr_kept_.compute(B * Wr);
+        Rk_ = qr_kept_.matrixQR().topRows(rank).triangularView<Eigen::Upper>();
+        V = tall_ ? Wr : Mat(Q1_ * Wr);
+        // the null space: the complement of W_r (refined) in B's coordinates
+        if (want_null) {
+          Eigen::HouseholderQR<Mat> comp(Wr);
+          const Mat full_basis = comp.householderQ() * Mat::Identity(k, k);
+          if (tall_) Vall_ = full_basis;
+          else Vall_.noalias() = Q1_ * full_basis;
+        }
+      } else {
+        V.resize(cols, 0);
+      }
     }
     if (want_null) {
       null.resize(cols, cols - rank);
-      if (!full) null.leftCols(k - rank) = Vall_.rightCols(k - rank);
+      if (!full) null.leftCols(k - rank) = Vall_.rightCols(k - rank);   // rank 0: all of Vall_
       if (!tall_ && cols > rows) null.rightCols(cols - rows) = (qr_.householderQ() * Mat::Identity(cols, cols)).rightCols(cols - rows);
     } else {
       null.resize(0, 0);
     }
-  }
-
-  /// Re-cut at another tolerance (the null basis is not recomputed): the eigen path only.
-  int set_rank(double rtol, double scale = -1.0) {
-    const double ref = scale < 0 ? (s.size() ? s[0] : 0.0) : scale;
-    rank = 0;
-    if (ref > 0)
-      while (rank < s.size() && s[rank] > rtol * ref) ++rank;
-    V = Vall_.leftCols(rank);
-    return rank;
   }
 
   /// The tolerance and scale of the last compute().
@@ -113,24 +143,36 @@ struct RankRevealing {
   double scale() const { return scale_; }
 
   /// y = min-norm least-squares solution of A y ~ c within the rank: from the QR factor at full
-  /// rank, else V_r S_r^-2 V_r^T A^T c.
+  /// rank, else V_r (A V_r)^+ c through the QR of B W_r.
   Vec solve(const Vec& c) const {
     const Eigen::Index cols = A_.cols(), k = std::min(A_.rows(), cols);
-    if (k == 0) return Vec::Zero(cols);
+    if (k == 0 || rank == 0) return Vec::Zero(cols);
     if (full) {
       if (tall_) return Rinv_ * (qr_.householderQ().transpose() * c).head(cols);
       return Q1_ * (Rinv_.transpose() * c);   // A = R^T Q_1^T: y = Q_1 R^-T c
     }
-    return V * (s.head(rank).cwiseAbs2().cwiseInverse().asDiagonal() * (V.transpose() * (A_.transpose() * c)));
+    if (!refined_)
+      return V * (s.head(rank).cwiseAbs2().cwiseInverse().asDiagonal() * (V.transpose() * (A_.transpose() * c)));
+    // A V_r = Q_a (B W_r) (tall) or B W_r (wide), B W_r = Q_k R_k
+    const Vec ck = tall_ ? Vec((qr_.householderQ().transpose() * c).head(k)) : c;
+    const Vec z = Rk_.triangularView<Eigen::Upper>().solve((qr_kept_.householderQ().transpose() * ck).head(rank));
+    return V * z;
   }
 
-  /// An orthonormal basis (rows x rank) of the kept left singular subspace: U_r = A V_r S_r^-1.
+  /// An orthonormal basis (rows x rank) of the kept left singular subspace, range(A V_r).
   Mat left() const {
-    if (full) return tall_ ? Q1left() : Mat(Mat::Identity(A_.rows(), A_.rows()));
-    return A_ * V * s.head(rank).cwiseInverse().asDiagonal();
+    const Eigen::Index rows = A_.rows(), k = std::min(rows, A_.cols());
+    if (full) return tall_ ? Mat(qr_.householderQ() * Mat::Identity(rows, k)) : Mat(Mat::Identity(rows, rows));
+    if (rank == 0) return Mat(rows, 0);
+    if (!refined_) return A_ * V * s.head(rank).cwiseInverse().asDiagonal();
+    const Mat Uk = qr_kept_.householderQ() * Mat::Identity(k, rank);
+    if (!tall_) return Uk;
+    Mat padded = Mat::Zero(rows, rank);
+    padded.topRows(k) = Uk;
+    return qr_.householderQ() * padded;
   }
 
-  /// The QP data of min 1/2 ||A y - c||^2 within the rank: H = V_r S_r^2 V_r^T = A^T A and
+  /// The QP data of min 1/2 ||A y - c||^2 within the rank: H = V_r V_r^T A^T A V_r V_r^T and
   /// g = -V_r V_r^T A^T c (wbc.solvers.hqp: SVt^T SVt and -SVt^T Utc).
   void objective(const Vec& c, Mat& H, Vec& g) const {
     if (full) {
@@ -138,18 +180,19 @@ struct RankRevealing {
       g.noalias() = -(A_.transpose() * c);
       return;
     }
-    H.noalias() = V * s.head(rank).cwiseAbs2().asDiagonal() * V.transpose();
-    g.noalias() = -(V * (V.transpose() * (A_.transpose() * c)));
+    const Mat VAt = V * (A_ * V).transpose();   // V_r (A V_r)^T
+    H.noalias() = VAt * VAt.transpose();
+    g.noalias() = -(VAt * c);
   }
 
  private:
-  Mat Q1left() const { return qr_.householderQ() * Mat::Identity(A_.rows(), A_.cols()); }
-
   Mat A_;   // a copy of the factorised matrix
   double rtol_ = 0.0, scale_ = -1.0;
-  bool tall_ = true;
-  Eigen::HouseholderQR<Mat> qr_;
-  Mat R_, Rinv_, G_, W_, Q1_, Vall_;
+  bool tall_ = true, refined_ = false;
+  // below this s_r / s_1 the kept subspace is refined and solved through a QR (see compute)
+  static constexpr double kRefineBelow = 1e-2;
+  Eigen::HouseholderQR<Mat> qr_, qr_kept_;
+  Mat R_, Rinv_, G_, W_, Q1_, Vall_, Rk_;
   Eigen::SelfAdjointEigenSolver<Mat> eig_;
 };
 

@@ -23,6 +23,11 @@ void check(std::size_t got, std::size_t want, const char* what) {
                                 std::to_string(want));
 }
 
+void needs_references(const Controller& c) {
+  if (!c.has_references())
+    throw std::invalid_argument("no references: call set_references(x_d, l_d, footholds, dt) before solve or step");
+}
+
 Eigen::Map<const Vec> vec(const In1& a) { return {a.data(), static_cast<Eigen::Index>(a.shape(0))}; }
 
 Eigen::Map<const RowPoints> points(const In2& a, const char* what) {
@@ -98,7 +103,15 @@ TaskSpec make_task(int kind, double gain, double weight, double param, bool hold
 
 NB_MODULE(_kernel, m) {
   m.doc() = "wbc's compiled control step (see wbc/fast.py)";
-  nb::exception<CameraDepthError>(m, "CameraDepthError", PyExc_ValueError);
+  // a point behind a camera raises wbc's own CameraError, as the Python reference does
+  static nb::object camera_error = nb::module_::import_("wbc.errors").attr("CameraError");
+  nb::register_exception_translator([](const std::exception_ptr& p, void*) {
+    try {
+      std::rethrow_exception(p);
+    } catch (const CameraDepthError& e) {
+      PyErr_SetString(camera_error.ptr(), e.what());
+    }
+  });
 
   nb::class_<Robot>(m, "Robot")
       .def_prop_ro("n_joints", [](const Robot& r) { return r.nj; })
@@ -135,35 +148,31 @@ NB_MODULE(_kernel, m) {
              check(pts.shape(0), k.n_points(), "points");
              c.sense(vec(q), points(pts, "points"));
            })
-      .def("solve",
-           [](Controller& c, const In1& x, const In1& x_d, const In1& l_d, const In2& holds, double dt) {
+      .def("set_references",
+           [](Controller& c, const In1& x_d, const In1& l_d, const In2& holds, double dt) {
              auto& k = c.kinematics();
-             check(x.shape(0), k.n_features(), "x");
              check(x_d.shape(0), k.n_features(), "x_d");
              check(l_d.shape(0), k.robot().pairs.size(), "l_d");
              check(holds.shape(0), k.robot().n_feet(), "footholds");
-             c.solve(x.data(), x_d.data(), l_d.data(), points(holds, "footholds").data(), dt);
+             if (!(dt > 0)) throw std::invalid_argument("dt = " + std::to_string(dt) + " s, expected a positive period");
+             c.set_references(x_d.data(), l_d.data(), points(holds, "footholds").data(), dt);
+           })
+      .def("solve",
+           [](Controller& c, const In1& x) {
+             needs_references(c);
+             check(x.shape(0), c.kinematics().n_features(), "x");
+             c.solve(x.data());
            })
       .def("step",
-           [](Controller& c, const In1& q, const In2& pts, const In1& x, const In1& x_d, const In1& l_d,
-              const In2& holds, double dt) {
+           [](Controller& c, const In1& q, const In2& pts, const In1& x) {
              auto& k = c.kinematics();
-             const Robot& rob = k.robot();
-             check(q.shape(0), rob.model.nq, "q");
+             check(q.shape(0), k.robot().model.nq, "q");
              check(pts.shape(0), k.n_points(), "points");
              check(x.shape(0), k.n_features(), "x");
-             check(x_d.shape(0), k.n_features(), "x_d");
-             check(l_d.shape(0), rob.pairs.size(), "l_d");
-             check(holds.shape(0), rob.n_feet(), "footholds");
-             c.step(vec(q), points(pts, "points"), x.data(), x_d.data(), l_d.data(),
-                    points(holds, "footholds").data(), dt);
+             needs_references(c);
+             c.step(vec(q), points(pts, "points"), x.data());
            })
       .def("message", &Controller::message)
-      .def("rows",
-           [](const Controller& c, int level) {
-             const Rows& r = c.rows(level);
-             return std::make_tuple(Mat(r.A), Vec(r.b), Mat(r.C), Vec(r.d), r.unreachable);
-           })
       .def("snapshot",
            [](Controller& c) {
              const Snapshot& s = c.kinematics().snapshot();

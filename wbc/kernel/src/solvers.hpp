@@ -113,13 +113,13 @@ inline LawOutcome eq14(const Robot& rob, const Eq14& law, Context& ctx, RankReve
   const int nl = static_cast<int>(s.l.size());
   Vec e(nl);
   for (int i = 0; i < nl; ++i) e[i] = law.K_l * (ctx.l_d[i] - s.l[i]);
-  Vec rdot = lr.solve(e);
+  Vec rdot = s.lr_solve(e);
   std::vector<int> seen;
   const int m = static_cast<int>(s.x.size());
   for (int i = 0; i < m; ++i)
     if (std::isfinite(ctx.x[i])) seen.push_back(i);
   if (!seen.empty()) {
-    const auto Q = s.rigid().leftCols(6);
+    const Mat& Q = s.rigid_basis();
     Mat J(seen.size(), s.J_xr.cols());
     Vec err(seen.size());
     for (std::size_t k = 0; k < seen.size(); ++k) {
@@ -154,6 +154,83 @@ inline LawOutcome eq14(const Robot& rob, const Eq14& law, Context& ctx, RankReve
   return out;
 }
 
+/// The report of one equality level of eq. 14's stack, without building its rows (the paper's
+/// stack: stance distances / image points / regularization, one task of weight 1 per level):
+/// the residual of the level's rows (task_rows) at u, by the same projections. rdot = J_rtheta u.
+/// Returns false for a level it does not know (the caller then builds the rows).
+inline bool eq14_report(const Robot& rob, const LevelSpec& level, Context& ctx, const Vec& u, const Vec& rdot,
+                        double tol, LevelOutcome& out) {
+  if (level.tasks.size() != 1 || level.tasks[0].weight != 1.0) return false;
+  const TaskSpec& t = level.tasks[0];
+  Snapshot& s = *ctx.snap;
+  double residual = 0.0;
+  int rows = 0;
+  switch (t.kind) {
+    case TaskKind::StanceDistances: {
+      const int nl = static_cast<int>(s.l.size()), cols = static_cast<int>(s.J_lr.cols());
+      Vec b(nl);
+      for (int i = 0; i < nl; ++i) b[i] = t.gain * (ctx.l_d[i] - s.l[i]);
+      RankRevealing& lr = s.lr(t.param);
+      const Mat Ur = lr.left();
+      const Vec kept = Ur.transpose() * b;
+      // rows U_r^T J_lr J_rtheta u = U_r^T b, then the flexes F^T (J_rtheta u) = K_l F^T (r_hold - r),
+      // F an orthonormal basis of the complement of J_lr's kept row space and the rigid motions
+      const double kept_res = (Ur.transpose() * (s.J_lr * rdot) - kept).norm();
+      const int nf = t.hold_flexes ? std::max(cols - lr.rank - 6, 0) : 0;
+      double flex_res = 0.0;
+      if (nf) {   // ||F^T w||, F an orthonormal basis of the complement of [V_r, Q_rigid]
+        const Mat& Q = s.rigid_basis();
+        const Mat Vr = s.lr_V();
+        Vec w = rdot - t.gain * hold_error(rob, ctx);
+        w -= Vr * (Vr.transpose() * w);
+        w -= Q * (Q.transpose() * w);
+        flex_res = w.norm();
+      }
+      rows = lr.rank + nf;
+      residual = std::hypot(std::hypot(kept_res, flex_res), (b - Ur * kept).norm());
+      break;
+    }
+    case TaskKind::ImagePoints: {
+      double r2 = 0.0;
+      for (int i : t.features)
+        if (std::isfinite(ctx.x[i])) {
+          const double e = s.J_xr.row(i).dot(rdot) - t.gain * (ctx.x_d[i] - ctx.x[i]);
+          r2 += e * e;
+          ++rows;
+        }
+      residual = std::sqrt(r2);
+      break;
+    }
+    case TaskKind::RegularizationFeet:
+      residual = rdot.norm();
+      rows = static_cast<int>(rdot.size());
+      break;
+    case TaskKind::RegularizationJoints:
+      residual = u.norm();
+      rows = static_cast<int>(u.size());
+      break;
+    default:
+      return false;
+  }
+  out.status = level.is_objective() ? Minimised : Solved;
+  out.equalities = rows;
+  out.inequalities = 0;
+  out.residual = residual;
+  out.violation = 0.0;
+  out.active = 0;
+  out.met = out.status == Minimised || residual <= tol;
+  return true;
+}
+
+/// Whether a level has inequality rows (limits, field of view).
+inline bool has_inequalities(const LevelSpec& level) {
+  for (const auto& t : level.tasks)
+    if (t.kind == TaskKind::JointPositionLimits || t.kind == TaskKind::JointVelocityLimits ||
+        t.kind == TaskKind::FieldOfView)
+      return true;
+  return false;
+}
+
 /// The recursive null-space solution of equality levels (Siciliano & Slotine 1991).
 inline void recursive_null_space(const std::vector<Rows>& rows, double rtol, Vec& u) {
   const int nj = static_cast<int>(u.size());
@@ -183,15 +260,72 @@ inline const char* status_name(proxsuite::proxqp::QPSolverOutput s) {
   }
 }
 
-/// Refine an iterative QP solution z on its active set (wbc.solvers.hqp.polish).
-inline Vec polish(const Mat& H, const Vec& g, const Mat& C, const Vec& upper, const Vec& z,
-                  double active_tol = 1e-7) {
-  const Eigen::Index n = H.rows();
-  const Vec Cz = C * z;
-  std::vector<Eigen::Index> act;
-  for (Eigen::Index i = 0; i < C.rows(); ++i)
-    if (Cz[i] >= upper[i] - active_tol) act.push_back(i);
-  const Eigen::Index a = static_cast<Eigen::Index>(act.size());
+/// The rows of C active at the iterate (within active_tol of their bound, with a positive
+/// multiplier), most active first, each kept only if linearly independent of those kept before
+/// (wbc.solvers.hqp.independent_active_rows).
+inline std::vector<Eigen::Index> independent_active_rows(const Mat& C, const Vec& gap, const Vec& dual,
+                                                         double active_tol) {
+  std::vector<Eigen::Index> order(gap.size());
+  for (Eigen::Index i = 0; i < gap.size(); ++i) order[i] = i;
+  std::stable_sort(order.begin(), order.end(), [&](Eigen::Index a, Eigen::Index b) { return gap[a] > gap[b]; });
+  std::vector<Eigen::Index> kept;
+  std::vector<Vec> basis;
+  for (const Eigen::Index i : order) {
+    if (gap[i] < -active_tol) break;
+    if (!(dual[i] > 1e-9)) continue;
+    Vec row = C.row(i).transpose();
+    for (const Vec& b : basis) row -= b.dot(C.row(i).transpose()) * b;
+    const double norm = row.norm();
+    if (norm > 1e-9 * std::max(C.row(i).norm(), 1e-300)) {
+      kept.push_back(i);
+      basis.push_back(row / norm);
+    }
+  }
+  return kept;
+}
+
+/// min ||A x - b|| over x >= 0 (Lawson & Hanson's active-set NNLS, as scipy.optimize.nnls);
+/// returns the residual norm.
+inline double nnls_residual(const Mat& A, const Vec& b) {
+  const Eigen::Index n = A.cols();
+  Vec x = Vec::Zero(n);
+  std::vector<char> passive(n, 0);
+  for (int outer = 0; outer < 3 * static_cast<int>(n) + 3; ++outer) {
+    const Vec w = A.transpose() * (b - A * x);
+    Eigen::Index j = -1;
+    double best = 1e-14 * std::max(1.0, b.norm());
+    for (Eigen::Index i = 0; i < n; ++i)
+      if (!passive[i] && w[i] > best) { best = w[i]; j = i; }
+    if (j < 0) break;
+    passive[j] = 1;
+    for (int inner = 0; inner < 3 * static_cast<int>(n) + 3; ++inner) {
+      std::vector<Eigen::Index> idx;
+      for (Eigen::Index i = 0; i < n; ++i)
+        if (passive[i]) idx.push_back(i);
+      Mat AP(A.rows(), idx.size());
+      for (std::size_t c = 0; c < idx.size(); ++c) AP.col(c) = A.col(idx[c]);
+      const Vec zp = AP.completeOrthogonalDecomposition().solve(b);
+      if ((zp.array() > 0).all()) {
+        x.setZero();
+        for (std::size_t c = 0; c < idx.size(); ++c) x[idx[c]] = zp[c];
+        break;
+      }
+      double alpha = 1.0;   // step towards zp until a passive variable reaches 0
+      for (std::size_t c = 0; c < idx.size(); ++c)
+        if (zp[c] <= 0) alpha = std::min(alpha, x[idx[c]] / (x[idx[c]] - zp[c]));
+      for (std::size_t c = 0; c < idx.size(); ++c) {
+        x[idx[c]] += alpha * (zp[c] - x[idx[c]]);
+        if (x[idx[c]] <= 1e-15) { x[idx[c]] = 0.0; passive[idx[c]] = 0; }
+      }
+    }
+  }
+  return (A * x - b).norm();
+}
+
+/// (z, lam) of min 1/2 z^T H z + g^T z s.t. A z = b (wbc.solvers.hqp.kkt_point), A the rows `act`.
+inline Vec kkt_point(const Mat& H, const Vec& g, const Mat& C, const Vec& upper,
+                     const std::vector<Eigen::Index>& act) {
+  const Eigen::Index n = H.rows(), a = static_cast<Eigen::Index>(act.size());
   Mat K = Mat::Zero(n + a, n + a);
   Vec rhs(n + a);
   K.topLeftCorner(n, n) = H;
@@ -201,10 +335,46 @@ inline Vec polish(const Mat& H, const Vec& g, const Mat& C, const Vec& upper, co
     K.block(0, n + k, n, 1) = C.row(act[k]).transpose();
     rhs[n + k] = upper[act[k]];
   }
-  const Vec sol = K.completeOrthogonalDecomposition().solve(rhs);   // min-norm least squares
-  const Vec zp = sol.head(n);
-  if (((C * zp).array() <= (upper.array() + active_tol)).all() && (sol.tail(a).array() >= -1e-9).all())
-    return zp;
+  return K.completeOrthogonalDecomposition().solve(rhs);   // min-norm least squares
+}
+
+/// Whether z is optimal: H z + g is minus a nonnegative combination of the rows active at z, to
+/// 1e-9 of its norm (wbc.solvers.hqp.kkt_certified).
+inline bool kkt_certified(const Mat& H, const Vec& g, const Mat& C, const Vec& upper, const Vec& z,
+                          double active_tol) {
+  const Vec grad = H * z + g;
+  const Vec gap = C * z - upper;
+  std::vector<Eigen::Index> near;
+  for (Eigen::Index i = 0; i < gap.size(); ++i)
+    if (gap[i] >= -active_tol) near.push_back(i);
+  double residual = grad.norm();
+  if (!near.empty()) {
+    Mat At(z.size(), near.size());
+    for (std::size_t c = 0; c < near.size(); ++c) At.col(c) = C.row(near[c]).transpose();
+    residual = nnls_residual(At, -grad);
+  }
+  return residual <= 1e-9 * std::max(1.0, grad.norm());
+}
+
+/// Refine an iterative QP solution z (multipliers `dual`) on its active set, certified optimal
+/// (wbc.solvers.hqp.polish).
+inline Vec polish(const Mat& H, const Vec& g, const Mat& C, const Vec& upper, const Vec& z, const Vec& dual,
+                  double active_tol = 1e-7) {
+  const Eigen::Index n = H.rows();
+  std::vector<Eigen::Index> act = independent_active_rows(C, C * z - upper, dual, active_tol);
+  const std::size_t tries = act.size() + 1;
+  for (std::size_t t = 0; t < tries; ++t) {
+    const Vec sol = kkt_point(H, g, C, upper, act);
+    const Vec zp = sol.head(n);
+    const Eigen::Index a = static_cast<Eigen::Index>(act.size());
+    Eigen::Index worst = 0;
+    const double lam_min = a ? sol.tail(a).minCoeff(&worst) : 0.0;
+    if (((C * zp).array() <= (upper.array() + active_tol)).all() &&
+        (lam_min >= -1e-9 || kkt_certified(H, g, C, upper, zp, active_tol)))
+      return zp;
+    if (lam_min >= -1e-9) return z;
+    act.erase(act.begin() + worst);
+  }
   return z;
 }
 
@@ -250,6 +420,9 @@ inline int level_qp(const HqpSettings& set, const RankRevealing& rr, const Vec& 
   qp.settings.eps_rel = 0.0;
   qp.settings.max_iter = set.max_iter;
   qp.settings.verbose = false;
+  // feasible (y = 0, w = 0) and bounded below by construction: infeasibility tests can only
+  // misfire (wbc.solvers.hqp)
+  qp.settings.eps_primal_inf = qp.settings.eps_dual_inf = 1e-14;
   const Vec lower = Vec::Constant(m, -kInf);
   qp.init(H, g, proxsuite::nullopt, proxsuite::nullopt, C, lower, upper);
   qp.solve();
@@ -261,7 +434,7 @@ inline int level_qp(const HqpSettings& set, const RankRevealing& rr, const Vec& 
     message = std::string("proxsuite: ") + status_name(qp.results.info.status);
     return Failed;
   }
-  y = polish(H, g, C, upper, z).head(k);
+  y = polish(H, g, C, upper, z, qp.results.z).head(k);
   return Solved;
 }
 

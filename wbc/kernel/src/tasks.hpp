@@ -104,21 +104,17 @@ inline void task_rows(const Robot& rob, const TaskSpec& t, Context& ctx, Rows& o
       const int nf = t.hold_flexes ? std::max(cols - r - 6, 0) : 0;
       out.A.resize(r + nf, nj);
       out.b.resize(r + nf);
-      out.A.topRows(r).noalias() = Ur.transpose() * s.J_l;
+      out.A.topRows(r).noalias() = Ur.transpose() * s.Jl();
       out.b.head(r) = kept;
       if (nf) {
         // the flexes: the directions that are neither in J_lr's kept row space nor rigid motions
         // (which change no distance: J_lr J_rp = 0), i.e. the reference's cut directions less
-        // their rigid-motion part. Within the complement Q_perp of the rigid motions, they are
-        // the complement of Q_perp^T V_r.
-        const auto Qp = s.rigid().rightCols(cols - 6);
-        const Mat C = Qp.transpose() * lr.V;
-        const Mat Qc = Eigen::HouseholderQR<Mat>(C).householderQ();
-        const Mat F = Qp * Qc.rightCols(nf);
+        // their rigid-motion part
+        const Mat F = s.flex_basis();
         out.A.bottomRows(nf).noalias() = F.transpose() * s.J_rtheta;
         out.b.tail(nf) = t.gain * (F.transpose() * hold_error(rob, ctx));
       }
-      out.unreachable = std::sqrt(std::max(b.squaredNorm() - kept.squaredNorm(), 0.0));
+      out.unreachable = (b - Ur * kept).norm();   // the part of b outside the kept row space
       break;
     }
     case TaskKind::ImagePoints: {
@@ -128,8 +124,9 @@ inline void task_rows(const Robot& rob, const TaskSpec& t, Context& ctx, Rows& o
         if (std::isfinite(ctx.x[i])) seen.push_back(i);
       out.A.resize(seen.size(), nj);
       out.b.resize(seen.size());
+      const Mat& Jx = s.Jx();
       for (std::size_t k = 0; k < seen.size(); ++k) {
-        out.A.row(k) = s.J_x.row(seen[k]);
+        out.A.row(k) = Jx.row(seen[k]);
         out.b[k] = t.gain * (ctx.x_d[seen[k]] - ctx.x[seen[k]]);
       }
       break;
@@ -164,7 +161,7 @@ inline void task_rows(const Robot& rob, const TaskSpec& t, Context& ctx, Rows& o
       const int m = static_cast<int>(s.x.size());
       const int p = m / (2 * static_cast<int>(rob.cameras.size()));
       out.C.resize(2 * m, nj);
-      out.C.topRows(m) = s.J_x * ctx.dt;
+      out.C.topRows(m) = s.Jx() * ctx.dt;
       out.C.bottomRows(m) = -out.C.topRows(m);
       out.d.resize(2 * m);
       for (int i = 0; i < m; ++i) {
