@@ -156,7 +156,8 @@ def test_joint_limits_are_reached_and_held():
 
 
 def _sway_process(tmp_path, *extra):
-    return subprocess.Popen([sys.executable, "-m", "wbc.cli", "sway", "--duration", "3000", "--out", str(tmp_path),
+    # 12 000 s of the paper's motion: 363 636 steps, some 20 s on the compiled kernel
+    return subprocess.Popen([sys.executable, "-m", "wbc.cli", "sway", "--duration", "12000", "--out", str(tmp_path),
                              *extra], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
@@ -176,7 +177,7 @@ def test_a_signal_mid_run_leaves_every_completed_step(tmp_path, sig, status, rea
     assert "Traceback" not in err and len(err.strip().splitlines()) == 1
     with np.load(tmp_path / "run.npz", allow_pickle=False) as log:
         t, q = log["t"], log["q"]
-        assert 10 < t.size < 90910                         # stopped mid-run
+        assert 10 < t.size < 363637                        # stopped mid-run
         np.testing.assert_allclose(t, np.arange(t.size) * 0.033)
         assert q.shape[0] == t.size and np.all(np.isfinite(q)) and np.all(np.isfinite(log["u"]))
         assert str(log["stop_reason"]) == reason

@@ -126,13 +126,13 @@ class Kinematics:
         """Features (K, m) of K sets of world points (K, p, 3) seen from one configuration q:
         `project_points` for every set at once."""
         R, p = base_pose(q)
-        pts = np.asarray(points_world, dtype=float).reshape(len(points_world), -1, 3)
+        pts = np.asarray(points_world, dtype=float)      # (K, p, 3); K may be 0
         out = []
         for cam in self.robot.cameras:
             Rc, pc = R @ cam.rotation, p + R @ cam.position
             P = (pts - pc) @ Rc                          # (K, p, 3), camera frame
-            out.append(project(P.reshape(-1, 3), cam.intrinsics).reshape(len(pts), -1))
-        return np.concatenate(out, axis=1) if out else np.zeros((len(pts), 0))
+            out.append(project(P.reshape(-1, 3), cam.intrinsics).reshape(pts.shape[0], 2 * pts.shape[1]))
+        return np.concatenate(out, axis=1)
 
     @staticmethod
     def _camera_points(R, p, cam, points_world):
