@@ -189,8 +189,6 @@ class Chain {
     feet = (r_ * R.transpose()).rowwise() + p.transpose();
   }
 
-  void set_q(const Eigen::Ref<const Vec>& q_in) { q = q_in; }
-
   Vec q;
   RowPoints feet;
   Eigen::Array<bool, Eigen::Dynamic, 1> at_limit;

@@ -48,7 +48,6 @@ struct RankRevealing {
     const Eigen::Index rows = A.rows(), cols = A.cols(), k = std::min(rows, cols);
     A_ = A;
     rtol_ = rtol;
-    scale_ = scale;
     s.resize(0);
     if (k == 0) {
       rank = 0;
@@ -138,9 +137,8 @@ struct RankRevealing {
     }
   }
 
-  /// The tolerance and scale of the last compute().
+  /// The tolerance of the last compute().
   double rtol() const { return rtol_; }
-  double scale() const { return scale_; }
 
   /// y = min-norm least-squares solution of A y ~ c within the rank: from the QR factor at full
   /// rank, else V_r (A V_r)^+ c through the QR of B W_r.
@@ -187,7 +185,7 @@ struct RankRevealing {
 
  private:
   Mat A_;   // a copy of the factorised matrix
-  double rtol_ = 0.0, scale_ = -1.0;
+  double rtol_ = 0.0;
   bool tall_ = true, refined_ = false;
   // below this s_r / s_1 the kept subspace is refined and solved through a QR (see compute)
   static constexpr double kRefineBelow = 1e-2;

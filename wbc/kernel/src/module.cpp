@@ -214,13 +214,6 @@ NB_MODULE(_kernel, m) {
              check(holds.shape(0), ch.feet.rows(), "footholds");
              ch.step(vec(q), vec(u), dt, points(holds, "footholds"));
            })
-      .def("fit",
-           [](Chain& ch, const In1& q, const In2& holds) {
-             check(q.shape(0), ch.q.size(), "q");
-             check(holds.shape(0), ch.feet.rows(), "footholds");
-             ch.set_q(vec(q));
-             ch.fit(points(holds, "footholds"));
-           })
       .def_prop_ro("q", [](Chain& c) { return view<double>(c.q); }, nb::rv_policy::reference_internal)
       .def_prop_ro("feet", [](Chain& c) { return view2<double>(c.feet); }, nb::rv_policy::reference_internal)
       .def_prop_ro("at_limit", [](Chain& c) { return view<bool>(c.at_limit); }, nb::rv_policy::reference_internal);
