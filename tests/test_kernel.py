@@ -209,7 +209,11 @@ def test_closed_chain_step_equals_the_reference(name, seed):
     rng = np.random.default_rng(seed)
     kin = Kinematics(rob)
     holds = kin.feet_world(q) + rng.normal(scale=0.002, size=(rob.n_feet, 3))
-    u = rng.normal(scale=2.0, size=rob.n_joints)   # large enough to reach a joint limit now and then
+    u = rng.normal(scale=2.0, size=rob.n_joints)
+    # the first joint of every leg starts 0.01 rad below its upper limit and is pushed past it
+    pushed = [int(cols[0]) for cols in rob.leg_joints]
+    q[7 + np.array(pushed)] = rob.joint_upper[pushed] - 0.01
+    u[pushed] = 2.0
     ref = ClosedChain(kin, holds, fast=False)
     fast = ClosedChain(kin, holds)
     assert fast.kernel is not None and ref.kernel is None
@@ -220,7 +224,7 @@ def test_closed_chain_step_equals_the_reference(name, seed):
     assert np.abs(sign * q_fast[3:7] - q_ref[3:7]).max() <= 1e-12
     assert np.abs(q_fast[7:] - q_ref[7:]).max() <= 1e-15
     assert np.abs(slip_fast - slip_ref).max() <= 1e-12
-    assert np.array_equal(lim_fast, lim_ref)
+    assert lim_ref[pushed].all() and np.array_equal(lim_fast, lim_ref)
 
 
 @pytest.mark.parametrize("scenario,solver", [("sway_horizontal", "analytic"), ("sway_horizontal", "hqp"),
