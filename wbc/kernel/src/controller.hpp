@@ -76,7 +76,7 @@ class Controller {
   /// Every task's rows and the solve at the sensed state, for the features x the law uses (px,
   /// NaN: not measured) and the references of set_references.
   void solve(const double* x) {
-    Snapshot& s = const_cast<Snapshot&>(kin_.snapshot());
+    Snapshot& s = kin_.snapshot();
     Context ctx{&s, x, x_d_.data(), l_d_.data(), holds_.data(), q_.data(), dt_};
     const bool eq = spec_.solver == SolverKind::Eq14;
     // eq. 14 works on the snapshot directly: only the levels it ignores (inequalities) need rows

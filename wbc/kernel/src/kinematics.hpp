@@ -293,7 +293,8 @@ class Kinematics {
       r.row(k) = pinocchio::updateFramePlacement(rob_.model, data_, rob_.feet[k]).translation().transpose();
   }
 
-  const Snapshot& snapshot() const { return snap_; }
+  /// The last computed snapshot (its factorisations are filled in on use).
+  Snapshot& snapshot() { return snap_; }
 
  private:
   const Robot& rob_;

@@ -82,6 +82,15 @@ inline Vec hold_error(const Robot& rob, const Context& ctx) {
   return e;
 }
 
+/// C = [I; -I] (2 nj x nj), with d sized to match: the rows of a bound on every joint, u <= d_hi
+/// and -u <= d_lo (the joint position and velocity limits).
+inline void box_rows(int nj, Rows& out) {
+  out.C.resize(2 * nj, nj);
+  out.C.topRows(nj).setIdentity();
+  out.C.bottomRows(nj) = -Mat::Identity(nj, nj);
+  out.d.resize(2 * nj);
+}
+
 /// The rows of one task (see wbc/tasks.py for each formula).
 inline void task_rows(const Robot& rob, const TaskSpec& t, Context& ctx, Rows& out) {
   Snapshot& s = *ctx.snap;
@@ -138,10 +147,7 @@ inline void task_rows(const Robot& rob, const TaskSpec& t, Context& ctx, Rows& o
       break;
     }
     case TaskKind::JointPositionLimits: {
-      out.C.setZero(2 * nj, nj);
-      out.C.topRows(nj).setIdentity();
-      out.C.bottomRows(nj) = -Mat::Identity(nj, nj);
-      out.d.resize(2 * nj);
+      box_rows(nj, out);
       for (int j = 0; j < nj; ++j) {
         const double theta = ctx.q[7 + j];
         out.d[j] = ((rob.upper[j] - t.param) - theta) / ctx.dt;
@@ -150,10 +156,7 @@ inline void task_rows(const Robot& rob, const TaskSpec& t, Context& ctx, Rows& o
       break;
     }
     case TaskKind::JointVelocityLimits: {
-      out.C.setZero(2 * nj, nj);
-      out.C.topRows(nj).setIdentity();
-      out.C.bottomRows(nj) = -Mat::Identity(nj, nj);
-      out.d.resize(2 * nj);
+      box_rows(nj, out);
       out.d << t.bound, t.bound;
       break;
     }
