@@ -243,6 +243,11 @@ class Simulation:
         """The target points (p, 3) in the ground frame at time t."""
         return self.rest + self.scenario.motion.offset(t)
 
+    def _image(self, x_model: np.ndarray, targets: np.ndarray) -> np.ndarray:
+        """The true image at the current state: the law's own predicted features x_model (copied)
+        when its model is the truth, else the truth's projection of the targets."""
+        return x_model.copy() if self.kin is self.truth else self.truth.project_points(self.q, targets)
+
     def _sense(self, t: float, image: np.ndarray) -> np.ndarray:
         """The measurement of `image` at t, delayed by the latency and gated: what the law uses."""
         self.measured.append(self.camera.measure(t, image))
@@ -261,7 +266,7 @@ class Simulation:
         t, targets = self._targets(k)
         tic = time.perf_counter()
         snap = self.kin.snapshot(self.q, targets, with_com=sc.stack.needs_com)
-        image = snap.x if self.kin is self.truth else self.truth.project_points(self.q, targets)
+        image = self._image(snap.x, targets)
         x_used = self._sense(t, image)
         ctx = TaskContext(self.robot, snap, x_used, self.x_d, self.l_d, self.chain.footholds, sc.dt)
         sol = self.law.solve(sc.stack, ctx)
@@ -288,7 +293,7 @@ class Simulation:
         t, targets = self._targets(k)
         tic = time.perf_counter()
         fast.sense(self.q, targets)
-        image = fast.x_model.copy() if self.kin is self.truth else self.truth.project_points(self.q, targets)
+        image = self._image(fast.x_model, targets)
         x_used = self._sense(t, image)
         if self.chain.sliding:   # a foot free to slide moves its foothold every step
             fast.set_references(self.x_d, self.l_d, self.chain.footholds, self.scenario.dt)
