@@ -1,15 +1,35 @@
-"""Shared fixtures: robots are loaded once per session; random states are seeded."""
+"""Shared fixtures: robots are loaded once per session; random states are seeded.
+
+Hypothesis runs under one of two profiles: "ci" (chosen when CI is set) is derandomized, so
+a CI run draws the same examples every time and random exploration never decides whether a
+submission lands; "explore" (otherwise) draws new examples each run, as exploration should.
+Every failure exploration has found stays in the tests as an explicit @example.
+"""
 
 from __future__ import annotations
 
 import functools
+import os
 
 import numpy as np
 import pinocchio as pin
 import pytest
+from hypothesis import settings
 
 import wbc
 from wbc.kinematics import Kinematics, with_base_pose
+
+settings.register_profile("ci", derandomize=True, database=None, print_blob=True)
+settings.register_profile("explore", print_blob=True)
+settings.load_profile("ci" if os.environ.get("CI") else "explore")
+
+
+def within(a, b, rtol: float, scale_floor: float = 1.0) -> bool:
+    """max |a - b| <= rtol * max(max |a|, max |b|, scale_floor): a tolerance relative to the
+    scale of what is compared (scale_floor, in the quantity's unit, for values near zero)."""
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    scale = max(float(np.abs(a).max(initial=0.0)), float(np.abs(b).max(initial=0.0)), scale_floor)
+    return float(np.abs(a - b).max(initial=0.0)) <= rtol * scale
 
 
 @functools.cache

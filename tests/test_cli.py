@@ -33,7 +33,7 @@ def test_sway_prints_the_summary_and_writes_its_files(sway_run):
     for label in ("peak ratio", "stance-distance error", "foot slip", "largest |u|", "per control step"):
         assert label in proc.stdout
     summary = json.loads((out / "summary.json").read_text())
-    assert summary["robot"] == "titan8" and summary["steps"] == 425
+    assert summary["robot"] == "titan8" and summary["steps"] == 426
     assert summary["peak_ratio"] <= 0.15
     assert (out / "fig4.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     with np.load(out / "run.npz", allow_pickle=False) as log:

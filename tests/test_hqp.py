@@ -4,10 +4,10 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-from hypothesis import assume, given, settings
+from hypothesis import assume, example, given, settings
 from hypothesis import strategies as st
 
-from conftest import random_state, robot
+from conftest import random_state, robot, within
 from wbc.compare import compare
 from wbc.kinematics import Kinematics
 from wbc.scenario import load_scenario, shipped_scenarios
@@ -49,17 +49,18 @@ def well_conditioned_legs(ctx, ratio=0.1):
 @settings(max_examples=200, deadline=None)
 @given(seed=st.integers(0, 2**31))
 def test_hqp_equals_eq14_on_random_states(name, seed):
-    """No inequality: u_hqp = u_analytic to 1e-7 rad/s (absolute), 200 states per robot."""
+    """No inequality: u_hqp = u_analytic to 1e-8 of max |u| (at least 1 rad/s), 200 states per robot."""
     ctx = context(name, seed)
     assume(well_conditioned_legs(ctx))
     ua = ClosedForm().solve(PAPER, ctx).u
     uh = HierarchicalQP().solve(PAPER, ctx).u
-    assert np.abs(ua - uh).max() <= 1e-7
+    assert within(ua, uh, 1e-8)
 
 
 @pytest.mark.parametrize("name", ROBOTS)
 @settings(max_examples=50, deadline=None)
 @given(seed=st.integers(0, 2**31))
+@example(seed=1321)   # |u| ~ 330 rad/s on solo12: failed an absolute 1e-7 (|du| = 2e-7, 6e-10 relative)
 def test_hqp_with_inactive_bounds_goes_through_proxsuite_and_still_equals_eq14(name, seed):
     ctx = context(name, seed)
     assume(well_conditioned_legs(ctx))
@@ -68,7 +69,7 @@ def test_hqp_with_inactive_bounds_goes_through_proxsuite_and_still_equals_eq14(n
     # the property is about bounds that eq. 14's own solution leaves inactive
     assume(all(r.active == 0 and r.violation == 0 for r in cf.levels))
     sol = HierarchicalQP().solve(PAPER << bounds, ctx)
-    assert np.abs(cf.u - sol.u).max() <= 1e-7
+    assert within(cf.u, sol.u, 1e-8)
 
 
 @pytest.mark.parametrize("name", ROBOTS)

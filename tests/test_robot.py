@@ -1,5 +1,6 @@
 """Robots and rig files: shipped ones, a user's URDF + rig, and clear errors on bad rigs."""
 
+import re
 import shutil
 
 import numpy as np
@@ -55,7 +56,7 @@ def test_user_urdf_with_rig_loads_like_a_shipped_robot(tmp_path):
     (lambda t: t.replace('"LF_foot"', '"LF_toe"'), ModelError, "foot frame 'LF_toe' is not in the model"),
     (lambda t: t.replace('feet = ["LF_foot", "RF_foot", "LH_foot", "RH_foot"]', 'feet = ["LF_foot", "RF_foot"]'),
      ModelError, "expected at least 3 foot frames"),
-    (lambda t: t.replace("fx = 280.0", "fx = -280.0"), InputError, "fx = -280.0: expected a number > 0"),
+    (lambda t: t.replace("fx = 280.0", "fx = -280.0"), InputError, "fx = -280.0: expected a number in (0, 1e+06] px"),
     (lambda t: t.replace("optical_axis", "optical_axes", 1), InputError, "did you mean 'optical_axis'"),
     (lambda t: t.replace("[neutral]", "[neutral]\nreference = 'standing'"), InputError, "neutral.reference"),
     (lambda t: t.replace("-1.9, 0.0, 0.5, -1.9]", "-1.9]"), InputError, "neutral.joints has 9 values"),
@@ -65,7 +66,7 @@ def test_user_urdf_with_rig_loads_like_a_shipped_robot(tmp_path):
 def test_bad_rig_files_give_one_line_errors(tmp_path, edit, error, message):
     text = (shipped_dir("robots") / "titan8.toml").read_text()
     urdf = _user_robot(tmp_path, edit(text))
-    with pytest.raises(error, match=message.replace("(", r"\(").replace("[", r"\[")) as info:
+    with pytest.raises(error, match=re.escape(message)) as info:
         wbc.load_robot(str(urdf))
     assert "\n" not in str(info.value)
 

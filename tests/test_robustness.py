@@ -130,8 +130,10 @@ def test_a_foot_slides_and_the_stance_servo_brings_the_distances_back():
 
 def test_a_leg_driven_to_its_singularity_is_damped_and_flagged():
     """A sway of 0.25 m stretches the right legs to full reach: the law damps them, the log and
-    the summary say so, and nothing blows up."""
-    sc = replace(BASE, motion=replace(BASE.motion, amplitude=0.25, pattern=(-1.0,)), duration=3.5)
+    the summary say so, and nothing blows up. The law's own commands are the point here: the
+    joints are not saturated (with saturation the plant lags and the law asks for more)."""
+    sc = replace(BASE, motion=replace(BASE.motion, amplitude=0.25, pattern=(-1.0,)), duration=3.5,
+                 velocity_saturation=False)
     res = run(robot("titan8"), sc)
     s = summarize(res)
     assert s["damped_steps"] > 0 and res.damped.any()
@@ -182,7 +184,7 @@ def test_a_signal_mid_run_leaves_every_completed_step(tmp_path, sig, status, rea
         assert q.shape[0] == t.size and np.all(np.isfinite(q)) and np.all(np.isfinite(log["u"]))
         assert str(log["stop_reason"]) == reason
     summary = json.loads((tmp_path / "summary.json").read_text())
-    assert summary["stop_reason"] == reason and summary["steps"] == t.size - 1
+    assert summary["stop_reason"] == reason and summary["steps"] == t.size
     assert not list(tmp_path.glob(".*"))                   # no half-written temporary file left
 
 

@@ -286,7 +286,7 @@ def plot_scaling(result: dict, path: Path) -> Path:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from .log import atomic_write
+    from .files import atomic_write
 
     fig, axes = plt.subplots(1, 2, figsize=(9, 3.6), dpi=120)
     for ax, key, label in ((axes[0], "legs", "legs"), (axes[1], "points_per_camera", "feature points per camera")):

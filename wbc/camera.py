@@ -63,12 +63,16 @@ def _check_depth(Z: np.ndarray) -> None:
         )
 
 
-def project(points_cam: np.ndarray, K: Intrinsics) -> np.ndarray:
+def project(points_cam: np.ndarray, K: Intrinsics, behind: str = "raise") -> np.ndarray:
     """Project points given in the camera frame, shape (p, 3) in m, to pixels, shape (p, 2).
 
-    Raises :class:`CameraError` for a point with Z <= 0.
+    A point with Z <= 0 raises :class:`CameraError`, or with behind="nan" projects to NaN
+    (no image: for a record of what a camera would have seen, where no law depends on it).
     """
     P = np.asarray(points_cam, dtype=float).reshape(-1, 3)
+    if behind == "nan":
+        Z = np.where(P[:, 2] > 0, P[:, 2], np.nan)
+        return np.column_stack((K.fx * P[:, 0] / Z + K.cx, K.fy * P[:, 1] / Z + K.cy))
     _check_depth(P[:, 2])
     return np.column_stack((K.fx * P[:, 0] / P[:, 2] + K.cx, K.fy * P[:, 1] / P[:, 2] + K.cy))
 

@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import signal
 import sys
 from pathlib import Path
@@ -28,6 +27,7 @@ from pathlib import Path
 from . import __version__
 from .errors import InputError, WbcError
 from .sim import RunStopped
+from .text import one_line as _one_line
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -50,7 +50,7 @@ def _parser() -> argparse.ArgumentParser:
                           description="Run the scenario's motion, repeated, for --steps control steps "
                                       "keeping no log; print the resident memory at the start and the end "
                                       "and the largest stance error, foot slip and |u|.")
-    soak.add_argument("--steps", type=int, default=1_000_000, help="control steps (default 1000000)")
+    soak.add_argument("--steps", type=int, default=1_000_000, help="control steps (default 1000000, at most 10^9)")
     soak.add_argument("--solver", default="analytic", choices=["analytic", "hqp"])
     soak.add_argument("--json", action="store_true", help="print the result as JSON on stdout, nothing else")
     bench = sub.add_parser("bench", help="time a control step against pink and placo, and its scaling",
@@ -58,8 +58,9 @@ def _parser() -> argparse.ArgumentParser:
                                        "peers' (pink, placo, in environments of their own under .bench/) in "
                                        "alternating rounds; time the scaling in legs and feature points. "
                                        "Writes DIR/bench.json and DIR/scaling.png.")
-    bench.add_argument("--calls", type=int, default=250, help="calls per round and candidate (default 250)")
-    bench.add_argument("--rounds", type=int, default=8, help="alternating rounds (default 8)")
+    bench.add_argument("--calls", type=int, default=250, help="calls per round and candidate (default 250, "
+                                                              f"at most {MAX_CALLS})")
+    bench.add_argument("--rounds", type=int, default=8, help=f"alternating rounds (default 8, at most {MAX_ROUNDS})")
     bench.add_argument("--no-peers", action="store_true", help="skip pink and placo")
     bench.add_argument("--out", default="out", help="output folder (default: out)")
     bench.add_argument("--json", action="store_true", help="print the result as JSON on stdout, nothing else")
@@ -75,25 +76,25 @@ def _parser() -> argparse.ArgumentParser:
         p.add_argument("--json", action="store_true", help="print the result as JSON on stdout, nothing else")
     sway.add_argument("--solver", default="analytic", choices=["analytic", "hqp"],
                       help="analytic: eq. 14 (default); hqp: the strict hierarchical QP")
+    sway.add_argument("--check", action="store_true",
+                      help="exit 1 if the run fails its verdict (the scenario's [expect] bounds)")
     for p in (sway, comp):
         p.add_argument("--view", action="store_true",
                        help="stream the run into the browser view as it is computed (prints the URL)")
         p.add_argument("--wait", type=float, default=30.0,
-                       help="with --view: seconds to wait for a browser before starting (default 30)")
+                       help=f"with --view: seconds to wait for a browser before starting (default 30, "
+                            f"at most {MAX_WAIT:g})")
     for p in (sway, comp, serve):
-        p.add_argument("--speed", type=float, default=1.0, help="view playback speed, x real time (default 1)")
-        p.add_argument("--host", default="127.0.0.1", help="address the view listens on (default 127.0.0.1)")
+        p.add_argument("--speed", type=float, default=1.0,
+                       help=f"view playback speed, x real time (default 1, {SPEED_RANGE[0]:g} .. {SPEED_RANGE[1]:g})")
+        p.add_argument("--host", default="127.0.0.1",
+                       help="address the view listens on (default 127.0.0.1; another one is warned about)")
         p.add_argument("--port", type=int, default=7000, help="first port to try (default 7000; the next free one is used)")
     return ap
 
 
 class _Terminated(Exception):
     """SIGTERM, raised in the main thread so that every `with` block cleans up."""
-
-
-def _one_line(text) -> str:
-    """The message with every unprintable character (newlines, NEL, ...) escaped: one line."""
-    return "".join(ch if ch.isprintable() else ch.encode("unicode_escape").decode("ascii") for ch in str(text))
 
 
 def _reason(exc: BaseException) -> str:
@@ -109,12 +110,75 @@ def _on_sigterm(signum, frame):
     raise _Terminated()
 
 
+MAX_WAIT = 3600.0            # s, --wait
+SPEED_RANGE = (1e-3, 1e3)   # x real time, --speed
+MAX_CALLS, MAX_ROUNDS = 10**6, 1000
+
+
 def _check_view_flags(args) -> None:
-    """--speed and --port, checked before any run is computed."""
-    if not args.speed > 0 or not math.isfinite(args.speed):
-        raise InputError(f"--speed {args.speed!r}: expected a positive number")
+    """--speed, --port, --host and --wait, checked before any run is computed."""
+    lo, hi = SPEED_RANGE
+    if not lo <= args.speed <= hi:   # NaN fails too
+        raise InputError(f"--speed {args.speed!r}: expected a positive number in {lo:g} .. {hi:g} (x real time)")
     if not 1 <= args.port <= 65535:
         raise InputError(f"--port {args.port}: expected a port number in 1 .. 65535")
+    if not args.host.strip():
+        raise InputError(f"--host {args.host!r}: expected an address (127.0.0.1, localhost, ::1 or another "
+                         "of this machine's)")
+    wait = getattr(args, "wait", None)
+    if wait is not None and not 0 <= wait <= MAX_WAIT:
+        raise InputError(f"--wait {wait!r}: expected a number of seconds in 0 .. {MAX_WAIT:g}")
+
+
+class _DeferredSignals:
+    """While writing a run's files, SIGINT and SIGTERM wait: the write finishes, then the
+    first signal that came is raised (a second one changes nothing)."""
+
+    def __enter__(self):
+        self.pending = None
+        self.saved = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
+        for sig in self.saved:
+            signal.signal(sig, self._note)
+        return self
+
+    def _note(self, signum, frame):
+        if self.pending is None:
+            self.pending = signum
+
+    def __exit__(self, *exc):
+        for sig, handler in self.saved.items():
+            signal.signal(sig, handler)
+        if self.pending is not None and exc[0] is None:
+            raise KeyboardInterrupt() if self.pending == signal.SIGINT else _Terminated()
+        return False
+
+
+def _write_outputs(result, out: Path, figures: bool) -> tuple[dict, dict]:
+    """The run's summary, and its files written as a set (run.npz, summary.json and, with
+    `figures`, fig4.png and sway.html) with the signals deferred; (summary, paths)."""
+    from .export import write_html
+    from .files import write_set
+    from .log import run_writers, summarize
+    from .plots import write_fig4
+
+    summary = summarize(result)
+    writers = run_writers(result, summary)
+    if figures:
+        writers["fig4.png"] = lambda fh: write_fig4(result, fh)
+        writers["sway.html"] = lambda fh: write_html(result, fh)
+    with _DeferredSignals():
+        paths = write_set(out, writers)
+    return summary, paths
+
+
+def _ignored_constraints_note(scenario, solver: str) -> None:
+    """The closed form cannot honour inequality tasks: say so in one line (stderr)."""
+    if solver != "analytic":
+        return
+    ignored = [t.name for t in scenario.stack.tasks if t.is_constraint]
+    if ignored:
+        print(_one_line(f"wbc: note: the closed form ignores the inequality tasks {', '.join(ignored)} "
+                        "(their violation is reported; --solver hqp honours them)"), file=sys.stderr)
 
 
 def _view(args, robot, scenario, solver):
@@ -122,7 +186,12 @@ def _view(args, robot, scenario, solver):
     from .server import ViewServer
     from .view import LiveView
 
+    from .server import is_loopback
+
     server = ViewServer(args.host, args.port)
+    if not is_loopback(args.host):
+        print(_one_line(f"wbc: warning: --host {args.host} listens beyond this machine's loopback: anyone who "
+                        f"can reach port {server.port} there can watch the run"), file=sys.stderr, flush=True)
     try:
         view = LiveView(server, robot, scenario, solver, speed=args.speed)
     except BaseException:
@@ -144,15 +213,16 @@ def _load(args):
 
 
 def _sway(args) -> int:
-    from .export import export_html
-    from .log import summarize, write_run
-    from .plots import fig4
-    from .sim import run
+    from .files import check_output_folder
+    from .jsonio import strict_json
+    from .sim import check_log_size, run
 
-    if args.view:
-        _check_view_flags(args)
-    robot, scenario = _load(args)
+    _check_view_flags(args)
     out = Path(args.out)
+    check_output_folder(out)
+    robot, scenario = _load(args)
+    check_log_size(robot, scenario)
+    _ignored_constraints_note(scenario, args.solver)
     try:
         if args.view:
             server, view = _view(args, robot, scenario, args.solver)
@@ -163,29 +233,30 @@ def _sway(args) -> int:
             result = run(robot, scenario, args.solver, stop_reason=_reason)
     except RunStopped as stopped:
         # nothing lost: every completed step is written before the stop is reported (in main)
-        paths = write_run(stopped.result, summarize(stopped.result), out)
+        _, paths = _write_outputs(stopped.result, out, figures=False)
         stopped.note = f"run stopped at t = {stopped.result.t[-1] if stopped.result.t.size else 0:.3f} s; " \
-                       f"wrote {paths['run']} and {paths['summary']}"
+                       f"wrote {paths['run.npz']} and {paths['summary.json']}"
         raise
-    summary = summarize(result)
-    paths = write_run(result, summary, out)
-    paths["fig4"] = fig4(result, out / "fig4.png")
-    paths["sway"] = export_html(result, out / "sway.html")
-    summary_files = {k: str(v) for k, v in paths.items()}
+    summary, paths = _write_outputs(result, out, figures=True)
     if args.json:
-        print(json.dumps(summary, indent=2))
+        print(strict_json(summary))
     else:
-        _print_summary(summary, summary_files)
-    return 0
+        _print_summary(summary, paths)
+    return 1 if args.check and not summary["verdict"]["passed"] else 0
 
 
 def _compare(args) -> int:
     from .compare import compare
-    from .log import atomic_write
+    from .files import atomic_write
 
-    if args.view:
-        _check_view_flags(args)
+    from .files import check_output_folder
+    from .jsonio import strict_json
+    from .sim import check_log_size
+
+    _check_view_flags(args)
+    check_output_folder(Path(args.out))
     robot, scenario = _load(args)
+    check_log_size(robot, scenario)
     if args.view:
         server, view = _view(args, robot, scenario, "analytic (lockstep with hqp)")
         with server:
@@ -193,9 +264,10 @@ def _compare(args) -> int:
             result = compare(robot, scenario, observe=view.observe)
     else:
         result = compare(robot, scenario)
-    text = json.dumps(result, indent=2)
+    text = strict_json(result)
     path = Path(args.out) / "compare.json"
-    atomic_write(path, lambda fh: fh.write((text + "\n").encode()))
+    with _DeferredSignals():
+        atomic_write(path, lambda fh: fh.write((text + "\n").encode()))
     if args.json:
         print(text)
         return 0
@@ -232,8 +304,11 @@ def _serve(args) -> int:
         if args.scenario is not None:
             raise InputError("give the scenario once: as SCENARIO or as --scenario")
         args.scenario = args.scenario_pos
+    from .sim import check_log_size
+
     _check_view_flags(args)
     robot, scenario = _load(args)
+    check_log_size(robot, scenario)
     result = run(robot, scenario, args.solver)
     server, view = _view(args, robot, scenario, args.solver)
     with server:
@@ -245,8 +320,11 @@ def _serve(args) -> int:
 def _soak(args) -> int:
     from .sim import soak
 
-    if args.steps < 1:
-        raise InputError(f"--steps {args.steps}: expected a positive number of control steps")
+    from .sim import MAX_SOAK_STEPS
+
+    if not 1 <= args.steps <= MAX_SOAK_STEPS:
+        raise InputError(f"--steps {args.steps}: expected a positive number of control steps, at most "
+                         f"{MAX_SOAK_STEPS}")
     robot, scenario = _load(args)
     progress = None if args.json else (lambda k, rss: print(f"  {k:>9} steps, RSS {rss:.1f} MiB", flush=True))
     result = soak(robot, scenario, args.steps, args.solver, report=progress)
@@ -264,10 +342,14 @@ def _bench(args) -> int:
     import tempfile
 
     from . import bench
-    from .log import atomic_write
+    from .files import atomic_write
 
-    if args.calls < 1 or args.rounds < 1:
-        raise InputError(f"--calls {args.calls} --rounds {args.rounds}: expected positive numbers")
+    if not (1 <= args.calls <= MAX_CALLS and 1 <= args.rounds <= MAX_ROUNDS):
+        raise InputError(f"--calls {args.calls} --rounds {args.rounds}: expected 1 .. {MAX_CALLS} calls and "
+                         f"1 .. {MAX_ROUNDS} rounds")
+    from .files import check_output_folder
+
+    check_output_folder(Path(args.out))
     say = (lambda text: print(text, file=sys.stderr)) if args.json else print
     result = {"machine": bench.machine(), "steps": bench.benchmark(args.calls, args.rounds, not args.no_peers,
                                                                     say=say)}
@@ -311,38 +393,67 @@ def _stack(args) -> int:
     return 0
 
 
+def _text(value) -> str:
+    """A name from a user's file, safe to print in a rich table: one line, no markup."""
+    from rich.markup import escape
+
+    return escape(_one_line(value))
+
+
+def _level_row(lv: dict, steps: int) -> str:
+    if lv["objective"]:
+        return f"minimised, max {lv['residual_max']:.2g}"
+    if lv["ignored"]:
+        return f"[bold red]ignored by the closed form[/]: max violation {lv['violation_max']:.2g}" \
+            if lv["violation_max"] else "ignored by the closed form, never violated"
+    text = f"met {lv['met_steps']}/{steps} steps, max residual {lv['residual_max']:.2g}"
+    return text + (f", max violation {lv['violation_max']:.2g}" if lv["violation_max"] else "")
+
+
+def _figure(value, fmt: str, scale: float = 1.0) -> str:
+    return "n/a" if value is None else format(value * scale, fmt)
+
+
 def _print_summary(s: dict, files: dict) -> None:
     from rich.console import Console
     from rich.table import Table
 
-    table = Table(title=f"wbc sway: {s['robot']}, {s['scenario']}, {s['solver']} ({s['duration_s']:.2f} s, "
-                        f"{s['steps']} steps of {s['dt_s'] * 1e3:.0f} ms, latency {s['latency_frames']} frame)")
+    table = Table(title=f"wbc sway: {_text(s['robot'])}, {_text(s['scenario'])}, {s['solver']} "
+                        f"({s['steps']} control steps of {s['dt_s'] * 1e3:.3g} ms, t = 0 .. {s['duration_s']:.3f} s, "
+                        f"latency {s['latency_frames']} frame)")
     table.add_column("figure")
     table.add_column("value", justify="right")
     rows = [
-        ("point 1, left image: peak |x - x_d|, controlled", f"{s['error_peak_px']:.3f} px"),
-        ("point 1, left image: RMS |x - x_d|, controlled", f"{s['error_rms_px']:.3f} px"),
-        ("point 1, left image: peak |x - x_d|, robot not moving", f"{s['still_error_peak_px']:.3f} px"),
-        ("point 1, left image: RMS |x - x_d|, robot not moving", f"{s['still_error_rms_px']:.3f} px"),
-        ("peak ratio controlled / not moving", f"{s['peak_ratio']:.4f}" if s["peak_ratio"] is not None else "n/a"),
-        ("largest stance-distance error |l - l_d|", f"{s['stance_error_max_m'] * 1e3:.4f} mm"),
-        ("largest foot slip", f"{s['foot_slip_max_m'] * 1e3:.4f} mm"),
-        ("largest |u|", f"{s['u_max_rad_s']:.4f} rad/s ({s['u_over_limit_max'] * 100:.1f} % of limit)"),
+        ("point 1, left image: peak |x - x_d|, controlled", _figure(s["error_peak_px"], ".3f") + " px"),
+        ("point 1, left image: RMS |x - x_d|, controlled", _figure(s["error_rms_px"], ".3f") + " px"),
+        ("point 1, left image: peak |x - x_d|, robot not moving", _figure(s["still_error_peak_px"], ".3f") + " px"),
+        ("point 1, left image: RMS |x - x_d|, robot not moving", _figure(s["still_error_rms_px"], ".3f") + " px"),
+        ("peak ratio controlled / not moving", _figure(s["peak_ratio"], ".4f")),
+        ("largest stance-distance error |l - l_d|", _figure(s["stance_error_max_m"], ".4f", 1e3) + " mm"),
+        ("largest foot slip", _figure(s["foot_slip_max_m"], ".4f", 1e3) + " mm"),
+        ("largest |u| commanded", f"{_figure(s['u_max_rad_s'], '.4f')} rad/s "
+                                  f"({_figure(s['u_over_limit_max'], '.1f', 100)} % of the model's limit)"),
+        ("steps with a joint at its velocity limit (applied rate clipped)",
+         str(s["saturated_steps"]) if s["velocity_saturation"] else "saturation off"),
+        ("steps with a joint stopped at its position limit", str(s["joint_limit_steps"])),
         ("steps with a damped (near-singular) leg", str(s["damped_steps"])),
-        ("all values finite", "yes" if s["all_finite"] else "NO"),
-        ("median time per control step", f"{s['step_us_median']:.1f} us"),
+        ("all values finite", "yes" if s["all_finite"] else "[bold red]NO[/]"),
+        ("median time per control step", _figure(s["step_us_median"], ".1f") + " us"),
     ]
-    rows += [(f"level {i}: {lv['level']}",
-              f"minimised, max {lv['residual_max']:.2g}" if lv["objective"] else
-              f"met {lv['met_steps']}/{s['steps'] + 1} steps, max residual {lv['residual_max']:.2g}"
-              + (f", max violation {lv['violation_max']:.2g}" if lv["violation_max"] > 0 else ""))
-             for i, lv in enumerate(s["levels"])]
+    rows += [(f"level {i}: {_text(lv['level'])}", _level_row(lv, s["steps"])) for i, lv in enumerate(s["levels"])]
     for row in rows:
         table.add_row(*row)
     console = Console(width=None if sys.stdout.isatty() else 120)
     console.print(table)
-    for kind, path in files.items():
-        console.print(f"wrote {path}")
+    failed = [c for c in s["verdict"]["checks"] if not c["passed"]]
+    if failed:
+        console.print("[bold red]verdict: FAILED[/] " + "; ".join(
+            _text(f"{c['figure']} = {c['value']:.4g} > {c['bound']:g}" if isinstance(c["value"], float)
+                  else f"{c['figure']}: {c['value']}") for c in failed))
+    else:
+        console.print(f"verdict: passed ({len(s['verdict']['checks'])} checks of the scenario's bounds)")
+    for path in files.values():
+        console.print(f"wrote {_text(path)}")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -361,9 +472,9 @@ def main(argv: list[str] | None = None) -> int:
             return 143
         if args.debug:
             raise cause
-        if isinstance(cause, WbcError):
+        if isinstance(cause, WbcError):   # found at run time: exit 1, whatever its kind
             print(_one_line(f"wbc: error: {cause} ({note})"), file=sys.stderr)
-            return 2 if isinstance(cause, InputError) else 1
+            return 1
         print(_one_line(f"wbc: internal error: {cause.__class__.__name__}: {cause} ({note}; run with --debug "
                         "for the traceback)"), file=sys.stderr)
         return 1

@@ -6,13 +6,15 @@ scrubber are in the viewer's "Animations" menu; the animation starts paused at t
 from __future__ import annotations
 
 import base64
+import html
 import json
 from pathlib import Path
 
+import numpy as np
 import umsgpack
 from meshcat.servers.zmqserver import VIEWER_ROOT
 
-from .log import atomic_write
+from .files import atomic_write
 from .scene import RunScene
 from .sim import RunResult
 
@@ -47,17 +49,39 @@ window.wbc_loaded = false;
 """
 
 
-def export_html(result: RunResult, path: Path) -> Path:
-    """Write the recording of `result` to `path` (atomically)."""
+MAX_FRAMES = 3000   # frames of the recording's animation: longer runs are sampled evenly
+
+
+def frames(n: int, limit: int = MAX_FRAMES) -> np.ndarray:
+    """Indices of the samples the recording animates: all of n, or `limit` spread evenly
+    (first and last included) when there are more."""
+    return np.arange(n) if n <= limit else np.unique(np.linspace(0, n - 1, limit).round().astype(int))
+
+
+def render_html(result: RunResult) -> str:
+    """The recording of `result` (module doc). Every text taken from the run (robot, scenario
+    and solver names) is HTML-escaped: a name is never markup or script."""
     scene = RunScene(result.robot, result.footholds, result.targets.shape[1])
     commands = scene.setup_commands()
     commands += scene.state_commands(result.q[0], result.targets[0])
-    commands.append(scene.animation(result.q, result.targets, result.scenario.dt))
+    keep = frames(result.t.size)
+    step = result.scenario.dt * (result.t.size - 1) / max(keep.size - 1, 1) if keep.size > 1 else result.scenario.dt
+    commands.append(scene.animation(result.q[keep], result.targets[keep], step))
     encoded = [base64.b64encode(umsgpack.packb(c)).decode("ascii") for c in commands]
+    sampled = "" if keep.size == result.t.size else f", {keep.size} of {result.t.size} steps shown"
     caption = (f"wbc: {result.robot.name}, {result.scenario.name}, {result.solver}, "
-               f"{result.t[-1]:.2f} s — Animations menu: play / pause / time")
-    html = TEMPLATE.format(title=f"wbc — {result.robot.name}, {result.scenario.name}", caption=caption,
+               f"{result.t[-1]:.2f} s{sampled} — Animations menu: play / pause / time")
+    return TEMPLATE.format(title=html.escape(f"wbc — {result.robot.name}, {result.scenario.name}"),
+                           caption=html.escape(caption),
                            mainjs=(Path(VIEWER_ROOT) / "main.min.js").read_text(encoding="utf-8"),
                            commands=json.dumps(encoded))
-    atomic_write(path, lambda fh: fh.write(html.encode("utf-8")))
+
+
+def write_html(result: RunResult, fh) -> None:
+    fh.write(render_html(result).encode("utf-8"))
+
+
+def export_html(result: RunResult, path: Path) -> Path:
+    """Write the recording of `result` to `path` (atomically)."""
+    atomic_write(path, lambda fh: write_html(result, fh))
     return path

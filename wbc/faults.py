@@ -50,11 +50,11 @@ class Faults:
 
 def faults_from_table(t: Table) -> Faults:
     slides = tuple(FootSlide(s.number("time", required=True, nonnegative=True), s.integer("foot", required=True, minimum=0),
-                             s.vector("offset", 3, required=True)) for s in t.tables("foot_slides", SLIDE_KEYS))
+                             s.vector("offset", 3, required=True, bound=1.0, unit="m")) for s in t.tables("foot_slides", SLIDE_KEYS))
     return Faults(
-        focal_scale=t.number("focal_scale", 1.0, positive=True),
-        camera_offset=tuple(t.vector("camera_offset", 3, default=[0.0, 0.0, 0.0])),
-        camera_rotation_deg=tuple(t.vector("camera_rotation_deg", 3, default=[0.0, 0.0, 0.0])),
+        focal_scale=t.number("focal_scale", 1.0, positive=True, within=(0.0, 100.0)),
+        camera_offset=tuple(t.vector("camera_offset", 3, default=[0.0, 0.0, 0.0], bound=10.0, unit="m")),
+        camera_rotation_deg=tuple(t.vector("camera_rotation_deg", 3, default=[0.0, 0.0, 0.0], bound=360.0, unit="deg")),
         foot_slides=slides,
     )
 

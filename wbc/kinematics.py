@@ -124,14 +124,15 @@ class Kinematics:
 
     def project_points_many(self, q: np.ndarray, points_world: np.ndarray) -> np.ndarray:
         """Features (K, m) of K sets of world points (K, p, 3) seen from one configuration q:
-        `project_points` for every set at once."""
+        `project_points` for every set at once; a point behind a camera gives NaN (this is a
+        record, e.g. of what a robot that does not move would see, and must not fail)."""
         R, p = base_pose(q)
         pts = np.asarray(points_world, dtype=float)      # (K, p, 3); K may be 0
         out = []
         for cam in self.robot.cameras:
             Rc, pc = R @ cam.rotation, p + R @ cam.position
             P = (pts - pc) @ Rc                          # (K, p, 3), camera frame
-            out.append(project(P.reshape(-1, 3), cam.intrinsics).reshape(pts.shape[0], 2 * pts.shape[1]))
+            out.append(project(P.reshape(-1, 3), cam.intrinsics, behind="nan").reshape(pts.shape[0], 2 * pts.shape[1]))
         return np.concatenate(out, axis=1)
 
     @staticmethod

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import contextlib
 import io
+import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -21,7 +22,7 @@ import numpy as np
 import pinocchio as pin
 
 from .camera import Intrinsics
-from .config import Table, read_toml
+from .config import Table, read_regular_file, read_toml
 from .errors import InputError, ModelError
 from .resources import shipped_dir
 
@@ -131,6 +132,7 @@ def _from_rig(rig_path: Path, urdf_override: Path | None = None) -> Robot:
     cfg = Table(read_toml(rig_path), str(rig_path), RIG_KEYS)
     name = cfg.string("name", default=rig_path.stem)
     model, visual, references, source = _load_model(cfg, rig_path, urdf_override)
+    _check_joints(model, source)
 
     feet = cfg.strings("feet", required=True)
     if len(feet) < 3:
@@ -148,7 +150,7 @@ def _from_rig(rig_path: Path, urdf_override: Path | None = None) -> Robot:
         cams.append(CameraMount(
             name=cam.string("name", required=True),
             rotation=_camera_rotation(cam),
-            position=cam.vector("position", 3, required=True),
+            position=cam.vector("position", 3, required=True, bound=10.0, unit="m"),
             intrinsics=_intrinsics(cam.table("intrinsics", INTRINSICS_KEYS), default_k),
         ))
     if not cams:
@@ -184,15 +186,60 @@ def _load_model(cfg: Table, rig_path: Path, urdf_override: Path | None):
         refs = {e.key(): np.array(e.data()) for e in model.referenceConfigurations}
         return model, wrapper.visual_model, refs, f"example-robot-data:{erd_name}"
     path = Path(urdf) if urdf_override is not None else (rig_path.parent / urdf)
-    if not path.is_file():
+    if not path.exists():
         raise InputError(f"{rig_path}: urdf = '{urdf}': no such file {path}")
-    try:
-        model = pin.buildModelFromUrdf(str(path), pin.JointModelFreeFlyer())
-        visual = pin.buildGeomFromUrdf(model, str(path), pin.GeometryType.VISUAL, None, [str(path.parent)])
-    except (RuntimeError, ValueError) as exc:
-        first = str(exc).strip().splitlines()[0] if str(exc).strip() else exc.__class__.__name__
-        raise ModelError(f"{path}: not a URDF Pinocchio can read ({first})") from None
+    read_regular_file(path, MAX_URDF_BYTES, "URDF file")   # a regular file of a sane size, before the parser
+    with _native_stderr() as said:
+        try:
+            model = pin.buildModelFromUrdf(str(path), pin.JointModelFreeFlyer())
+            visual = pin.buildGeomFromUrdf(model, str(path), pin.GeometryType.VISUAL, None, [str(path.parent)])
+        except (RuntimeError, ValueError) as exc:
+            failure = exc
+        else:
+            failure = None
+    if failure is not None:
+        why = [line.strip() for line in (str(failure) + "\n" + said()).splitlines() if line.strip()]
+        raise ModelError(f"{path}: not a URDF Pinocchio can read ({'; '.join(why[:2]) or 'no reason given'})")
     return model, visual, {}, str(path)
+
+
+MAX_URDF_BYTES = 64 << 20   # 64 MiB
+
+
+@contextlib.contextmanager
+def _native_stderr():
+    """Capture what native code (urdfdom's parser) writes to file descriptor 2, so that its
+    own 'Error: ...' lines become part of wbc's one-line message instead of preceding it.
+    Yields a function returning the captured text."""
+    import sys
+    import tempfile
+
+    sys.stderr.flush()
+    saved = os.dup(2)
+    with tempfile.TemporaryFile() as tmp:
+        os.dup2(tmp.fileno(), 2)
+        text = []
+        try:
+            yield lambda: "".join(text)
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+            tmp.seek(0)
+            text.append(tmp.read().decode("utf-8", "replace"))
+
+
+def _check_joints(model: pin.Model, source: str) -> None:
+    """wbc's joints are one-DOF (revolute or prismatic, nq = nv = 1) with a positive velocity limit."""
+    for j in range(2, model.njoints):
+        jm = model.joints[j]
+        if jm.nq != 1 or jm.nv != 1:
+            raise ModelError(f"{source}: joint '{model.names[j]}' is a {jm.shortname()} (nq = {jm.nq}, "
+                             f"nv = {jm.nv}): expected one-DOF revolute or prismatic joints (a continuous "
+                             "joint needs limits: make it revolute)")
+        limit = float(model.velocityLimit[jm.idx_v])
+        if not (np.isfinite(limit) and limit > 0):
+            raise ModelError(f"{source}: joint '{model.names[j]}' has velocity limit {limit:g} rad/s: "
+                             "expected a positive number (set <limit velocity=...> in the URDF)")
 
 
 def _leg_joints(model: pin.Model, foot_ids: list[int], feet: list[str], rig_path: Path):
@@ -215,14 +262,22 @@ def _leg_joints(model: pin.Model, foot_ids: list[int], feet: list[str], rig_path
     return tuple(legs)
 
 
+MAX_IMAGE_SIDE = 100_000   # px
+MAX_FOCAL = 1e6            # px
+
+
 def _intrinsics(t: Table, default: Intrinsics) -> Intrinsics:
+    """Intrinsics in their physical ranges: sides 1 .. MAX_IMAGE_SIDE px, focal lengths
+    (0, MAX_FOCAL] px, the principal point inside the image."""
+    width = t.integer("width", default.width, minimum=1, maximum=MAX_IMAGE_SIDE)
+    height = t.integer("height", default.height, minimum=1, maximum=MAX_IMAGE_SIDE)
     return Intrinsics(
-        width=t.integer("width", default.width, minimum=1),
-        height=t.integer("height", default.height, minimum=1),
-        fx=t.number("fx", default.fx, positive=True),
-        fy=t.number("fy", default.fy, positive=True),
-        cx=t.number("cx", default.cx if "width" not in t else None),
-        cy=t.number("cy", default.cy if "height" not in t else None),
+        width=width,
+        height=height,
+        fx=t.number("fx", default.fx, positive=True, within=(0.0, MAX_FOCAL), unit="px"),
+        fy=t.number("fy", default.fy, positive=True, within=(0.0, MAX_FOCAL), unit="px"),
+        cx=t.number("cx", default.cx if "width" not in t else None, within=(0.0, float(width)), unit="px"),
+        cy=t.number("cy", default.cy if "height" not in t else None, within=(0.0, float(height)), unit="px"),
     )
 
 

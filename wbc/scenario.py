@@ -11,6 +11,9 @@ The schema (all lengths in m, times in s, gains in 1/s; see tasks/sway_horizonta
     [tasks.NAME] type = "stance_distances" | "image_points" | ..., gain, weight, ...  (see wbc.tasks)
     [sensing]  noise, rounding, dropouts, outliers and their gate, target loss  (see wbc.sensing)
     [faults]   calibration errors of the law's model, feet sliding  (see wbc.faults)
+    [plant]    velocity_saturation (true: a joint runs at most at its model's velocity limit)
+    [expect]   the bounds of the run's verdict (wbc.verdict): stance_error_max_m, foot_slip_max_m,
+               u_over_limit_max, peak_ratio_max, error_peak_px_max
 """
 
 from __future__ import annotations
@@ -26,9 +29,11 @@ from .resources import shipped_dir
 from .faults import FAULT_KEYS, Faults, faults_from_table
 from .sensing import SENSING_KEYS, SensingModel, sensing_from_table
 from .stack import Stack, stack_from_toml
+from .verdict import EXPECT_KEYS, Expect, expect_from_table
 
 TOP_KEYS = {"name", "description", "robot", "timing", "numerics", "target", "motion", "stack", "tasks",
-            "sensing", "faults"}
+            "sensing", "faults", "plant", "expect"}
+PLANT_KEYS = {"velocity_saturation"}
 TIMING_KEYS = {"dt", "duration", "latency_frames"}
 NUMERIC_KEYS = {"rank_rtol", "leg_singular_rtol"}
 STACK_KEYS = {"levels", "constraints"}
@@ -51,6 +56,7 @@ class SwayMotion:
     amplitude: float
     segment: float
     pattern: tuple[float, ...]
+    periodic: bool = False   # repeat the pattern without end (wbc soak)
 
     @property
     def duration(self) -> float:
@@ -58,6 +64,8 @@ class SwayMotion:
 
     def offset(self, t: float) -> np.ndarray:
         """Displacement of the target from its start at time t (s), ground frame, m."""
+        if self.periodic and t >= 0:
+            t = t % self.duration
         k = int(np.floor(t / self.segment))
         if t < 0 or k >= len(self.pattern):
             return np.zeros(3)
@@ -83,6 +91,8 @@ class Scenario:
     source: str
     sensing: SensingModel = SensingModel()
     faults: Faults = Faults()
+    velocity_saturation: bool = True
+    expect: Expect = Expect()
 
     @property
     def steps(self) -> int:
@@ -95,12 +105,22 @@ class Scenario:
         return None if task is None else task.gain
 
     def with_duration(self, duration: float) -> "Scenario":
-        if not np.isfinite(duration) or duration <= 0:
-            raise InputError(f"--duration {duration!r}: expected a positive number of seconds")
+        if not (np.isfinite(duration) and 0 < duration <= MAX_DURATION):
+            raise InputError(f"--duration {duration!r}: expected a positive number of seconds, at most "
+                             f"{MAX_DURATION:g}")
         return replace(self, duration=float(duration))
 
 
-MAX_LATENCY = 3
+# The physical range of every number of a scenario (README, "Faults and bad input"). A run's
+# length is bounded again by the memory of its log (wbc.sim.MAX_LOG_BYTES).
+MAX_LATENCY = 3                 # frames
+DT_RANGE = (1e-5, 1.0)          # s: 100 kHz .. 1 Hz control
+MAX_DURATION = 1e6              # s (11.6 days)
+MAX_AMPLITUDE = 10.0            # m
+MAX_PATTERN = 100.0             # multiples of the amplitude
+MAX_TARGET_DISTANCE = 100.0     # m
+MAX_PLATE = 10.0                # m, template offsets on the plate
+MAX_RTOL = 0.5                  # a relative rank cut at or above 1/2 keeps at most the strongest direction
 
 
 def _latency(timing: Table) -> int:
@@ -140,29 +160,35 @@ def load_scenario(name_or_path: str | Path | None = None) -> Scenario:
     motion = cfg.table("motion", MOTION_KEYS, required=True)
 
     direction = motion.vector("direction", 3, default=[0.0, 1.0, 0.0])
-    if np.linalg.norm(direction) < 1e-12:
+    if not np.abs(direction).max() > 0:
         raise InputError(f"{motion.where}.direction = {direction.tolist()}: expected a non-zero vector")
-    pattern = motion.vector("pattern", default=[1.0, -1.0, 1.0, -1.0])
+    direction = direction / np.abs(direction).max()   # scaled first: no overflow in the norm
+    pattern = motion.vector("pattern", default=[1.0, -1.0, 1.0, -1.0], bound=MAX_PATTERN)
     if pattern.size == 0:
         raise InputError(f"{motion.where}.pattern = []: expected at least one segment")
     sway = SwayMotion(direction / np.linalg.norm(direction),
-                      motion.number("amplitude", required=True, nonnegative=True),
-                      motion.number("segment", required=True, positive=True),
+                      motion.number("amplitude", required=True, within=(0.0, MAX_AMPLITUDE), unit="m"),
+                      motion.number("segment", required=True, positive=True, within=(0.0, MAX_DURATION),
+                                    unit="s"),
                       tuple(float(v) for v in pattern))
     return Scenario(
         name=cfg.string("name", default=path.stem),
         description=cfg.string("description", default=""),
         robot=cfg.string("robot", default="titan8"),
-        dt=timing.number("dt", 0.033, positive=True),
-        duration=timing.number("duration", sway.duration, positive=True),
+        dt=timing.number("dt", 0.033, within=DT_RANGE, unit="s"),
+        duration=timing.number("duration", min(sway.duration, MAX_DURATION), positive=True,
+                               within=(0.0, MAX_DURATION), unit="s"),
         latency_frames=_latency(timing),
         stack=stack,
-        rank_rtol=num.number("rank_rtol", 1e-6, positive=True),
-        leg_singular_rtol=num.number("leg_singular_rtol", 0.1, positive=True),
-        target_distance=target.number("distance", required=True, positive=True),
-        target_points=target.matrix("points", 2, required=True),
+        rank_rtol=num.number("rank_rtol", 1e-6, positive=True, within=(0.0, MAX_RTOL)),
+        leg_singular_rtol=num.number("leg_singular_rtol", 0.1, positive=True, within=(0.0, 1.0)),
+        target_distance=target.number("distance", required=True, positive=True, within=(0.0, MAX_TARGET_DISTANCE),
+                                      unit="m"),
+        target_points=target.matrix("points", 2, required=True, bound=MAX_PLATE, unit="m"),
         motion=sway,
         source=str(path),
         sensing=sensing_from_table(cfg.table("sensing", SENSING_KEYS)),
         faults=faults_from_table(cfg.table("faults", FAULT_KEYS)),
+        velocity_saturation=cfg.table("plant", PLANT_KEYS).boolean("velocity_saturation", True),
+        expect=expect_from_table(cfg.table("expect", EXPECT_KEYS)),
     )

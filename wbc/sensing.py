@@ -86,14 +86,14 @@ def sensing_from_table(t: Table) -> SensingModel:
     if not isinstance(rounding, bool):
         raise InputError(f"{t.where}.round_pixels = {rounding!r}: expected true or false")
     model = SensingModel(
-        noise_px=t.number("noise_px", 0.0, nonnegative=True),
+        noise_px=t.number("noise_px", 0.0, within=(0.0, 1e3), unit="px"),
         round_pixels=rounding,
         dropout=t.number("dropout", 0.0, nonnegative=True),
         outlier_rate=t.number("outlier_rate", 0.0, nonnegative=True),
-        outlier_px=t.number("outlier_px", 40.0, nonnegative=True),
-        gate_px=t.number("gate_px", None, positive=True),
-        gate_reacquire=t.integer("gate_reacquire", 5, minimum=1),
-        seed=t.integer("seed", 0, minimum=0),
+        outlier_px=t.number("outlier_px", 40.0, within=(0.0, 1e5), unit="px"),
+        gate_px=t.number("gate_px", None, positive=True, within=(0.0, 1e5), unit="px"),
+        gate_reacquire=t.integer("gate_reacquire", 5, minimum=1, maximum=10**6),
+        seed=t.integer("seed", 0, minimum=0, maximum=2**63 - 1),
         target_lost=tuple(_interval(v, f"{t.where}.target_lost[{i}]") for i, v in enumerate(lost)),
         dropouts=tuple(drops),
     )

@@ -4,22 +4,33 @@ wbc does not start meshcat's own server (it listens on every address and outlive
 when that dies by SIGTERM). This one is a tornado application on a thread of the calling
 process, so it stops with it: nothing is left holding a port.
 
-    GET  /              the page viz/index.html: meshcat viewer + image planes + error curve
-    GET  /viz/...       the page's assets (viz/)
-    GET  /static/...    meshcat's viewer files, from its wheel (main.min.js, index.html)
-    WS   /ws/meshcat    meshcat commands (msgpack), the scene replayed to every new browser
-    WS   /ws/data       JSON messages for the image planes and the curve (see wbc.view)
+    GET  /                   the page viz/index.html: meshcat viewer + image planes + error curve
+    GET  /viz/wbc.js, .css   the page's assets (nothing else of viz/ is served)
+    GET  /static/main.min.js meshcat's viewer, from its wheel
+    WS   /ws/meshcat         meshcat commands (msgpack), the scene replayed to every new browser
+    WS   /ws/data            JSON messages for the image planes and the curve (see wbc.view)
 
 It binds `host` (127.0.0.1 unless the user asks otherwise) and, if `port` is taken, the next
 free one; `url` is the address actually served.
+
+What a hostile page or client cannot do: a request whose Host header names neither an IP
+address, nor localhost, nor the `host` given is refused (403: a page of another site that
+resolves its name to 127.0.0.1 cannot read the view); at most MAX_CLIENTS browsers per socket;
+a browser that falls more than its backlog + MAX_PENDING_BYTES behind is dropped (one that
+never reads cannot grow the server); messages from browsers are ignored with one line on
+stderr; `stop` returns within about STOP_SECONDS whatever the clients do. Everything logged
+is escaped to one printable line (a request path cannot write to the terminal).
 """
 
 from __future__ import annotations
 
 import asyncio
+import ipaddress
 import json
 import logging
+import os
 import socket
+import sys
 import threading
 from collections import OrderedDict
 from pathlib import Path
@@ -32,16 +43,73 @@ import umsgpack
 from meshcat.servers.zmqserver import VIEWER_ROOT
 
 from .errors import InputError
+from .jsonio import finite_or_null
 from .resources import shipped_dir
+from .text import one_line
 
 PORT_ATTEMPTS = 100
+MAX_CLIENTS = 16                  # browsers per websocket endpoint
+MAX_PENDING_BYTES = 16 << 20      # what a browser may lag behind, beyond the scene sent on opening
+STOP_SECONDS = 1.0                # how long `stop` waits for connections to close before cutting them
+VIEWER_FILES = {"wbc.js", "wbc.css"}   # of viz/, the only files the page needs
+MESHCAT_FILES = {"main.min.js"}        # of meshcat's viewer folder
 logging.getLogger("tornado.access").setLevel(logging.ERROR)   # no line per request on stderr
 
 
-class _Socket(tornado.websocket.WebSocketHandler):
+class _OneLine(logging.Filter):
+    """Every tornado log record as one escaped, printable line (no terminal control from a URL)."""
+
+    def filter(self, record):
+        record.msg, record.args = one_line(record.getMessage()), ()
+        record.exc_info = record.exc_text = None
+        return True
+
+
+for _name in ("tornado.access", "tornado.application", "tornado.general"):
+    logging.getLogger(_name).addFilter(_OneLine())
+
+
+def is_loopback(host: str) -> bool:
+    """Whether `host` (a name or an address) is this machine's loopback."""
+    if host.lower() == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host.strip("[]")).is_loopback
+    except ValueError:
+        return False
+
+
+def host_allowed(header: str, bound: str) -> bool:
+    """Whether a request's Host header may reach the view: an IP address (a DNS name of another
+    site cannot be rebound to it), localhost, or the name the server was bound with."""
+    name = header.rsplit(":", 1)[0] if header.count(":") == 1 or header.startswith("[") and "]:" in header \
+        else header
+    name = name.strip("[]").lower()
+    if not name:
+        return False
+    if name in ("localhost", bound.strip("[]").lower()):
+        return True
+    try:
+        ipaddress.ip_address(name)
+        return True
+    except ValueError:
+        return False
+
+
+class _Guarded:
+    """Refuse requests whose Host header is not the view's (DNS rebinding)."""
+
+    def prepare(self):
+        if not host_allowed(self.request.host, self.server.host):
+            raise tornado.web.HTTPError(403, "Host not allowed")
+
+
+class _Socket(_Guarded, tornado.websocket.WebSocketHandler):
     """A browser's websocket: on opening it gets what was published so far, then every update."""
 
     binary = False
+    pending = 0        # bytes written to this browser and not yet flushed to its socket
+    allowance = 0
 
     def initialize(self, server: "ViewServer"):
         self.server = server
@@ -52,10 +120,23 @@ class _Socket(tornado.websocket.WebSocketHandler):
     def backlog(self) -> list:
         raise NotImplementedError
 
+    def check_origin(self, origin):
+        return super().check_origin(origin)   # same origin only (tornado's default), explicit
+
     def open(self):
+        if len(self.clients()) >= MAX_CLIENTS:
+            self.close(1013, f"at most {MAX_CLIENTS} browsers")
+            return
+        backlog = self.backlog()
+        self.allowance = sum(len(m) for m in backlog) + MAX_PENDING_BYTES
         self.clients().add(self)
-        for message in self.backlog():
+        for message in backlog:
             _send(self, message, self.binary)
+
+    def on_message(self, message):
+        size = len(message)
+        print(one_line(f"wbc view: ignored a {size}-byte message from {self.request.remote_ip} on "
+                       f"{self.request.path} (the view only sends)"), file=sys.stderr, flush=True)
 
     def on_close(self):
         self.clients().discard(self)
@@ -79,9 +160,9 @@ class _DataSocket(_Socket):
         return self.server._data_snapshot()
 
 
-class _Page(tornado.web.RequestHandler):
-    def initialize(self, path: Path):
-        self.path = path
+class _Page(_Guarded, tornado.web.RequestHandler):
+    def initialize(self, server: "ViewServer", path: Path):
+        self.server, self.path = server, path
 
     def get(self):
         self.set_header("Content-Type", "text/html; charset=utf-8")
@@ -89,18 +170,44 @@ class _Page(tornado.web.RequestHandler):
         self.write(self.path.read_bytes())
 
 
+class _Files(_Guarded, tornado.web.StaticFileHandler):
+    """Static files of one folder, only those named in `allowed`."""
+
+    def initialize(self, server: "ViewServer", path: str, allowed: set[str]):
+        super().initialize(path)
+        self.server, self.allowed = server, allowed
+
+    def validate_absolute_path(self, root, absolute_path):
+        if Path(absolute_path).name not in self.allowed or os.path.dirname(absolute_path) != os.path.abspath(root):
+            raise tornado.web.HTTPError(404)
+        return super().validate_absolute_path(root, absolute_path)
+
+
 def _send(client, message, binary: bool) -> bool:
-    """Write to a websocket; False if it has closed (a browser tab went away)."""
+    """Write to a websocket; False if it has closed (a browser tab went away) or has fallen
+    too far behind (more than its allowance unflushed), in which case it is cut off."""
+    if client.pending + len(message) > client.allowance:
+        client.ws_connection and client.ws_connection._abort()
+        return False
     try:
         future = client.write_message(message, binary=binary)
     except tornado.websocket.WebSocketClosedError:
         return False
-    future.add_done_callback(lambda f: f.exception())   # a close mid-write is not an error
+    client.pending += len(message)
+
+    def flushed(f, size=len(message)):
+        client.pending -= size
+        f.exception()   # a close mid-write is not an error
+
+    future.add_done_callback(flushed)
     return True
 
 
 def _bind(host: str, port: int) -> tuple[list[socket.socket], int]:
     """Sockets bound to (host, port), or to the next free port after it."""
+    if not host.strip():
+        raise InputError(f"--host {host!r}: expected an address (127.0.0.1, localhost, ::1 or another of "
+                         "this machine's)")
     for candidate in range(port, port + PORT_ATTEMPTS):
         try:
             return tornado.netutil.bind_sockets(candidate, address=host), candidate
@@ -138,12 +245,12 @@ class ViewServer:
         asyncio.set_event_loop(self._loop)
         viz = shipped_dir("viz")
         app = tornado.web.Application([
-            (r"/", _Page, {"path": viz / "index.html"}),
-            (r"/viz/(.*)", tornado.web.StaticFileHandler, {"path": str(viz)}),
-            (r"/static/(.*)", tornado.web.StaticFileHandler, {"path": VIEWER_ROOT, "default_filename": "index.html"}),
+            (r"/", _Page, {"server": self, "path": viz / "index.html"}),
+            (r"/viz/(.*)", _Files, {"server": self, "path": str(viz), "allowed": VIEWER_FILES}),
+            (r"/static/(.*)", _Files, {"server": self, "path": VIEWER_ROOT, "allowed": MESHCAT_FILES}),
             (r"/ws/meshcat", _MeshcatSocket, {"server": self}),
             (r"/ws/data", _DataSocket, {"server": self}),
-        ], websocket_ping_interval=10)
+        ], websocket_ping_interval=10, log_function=lambda handler: None)
         self._http = tornado.httpserver.HTTPServer(app)
         self._http.add_sockets(sockets)
         self._loop.call_soon(self._ready.set)
@@ -158,12 +265,19 @@ class ViewServer:
         async def shutdown():
             self._http.stop()
             for client in list(self._meshcat_clients) + list(self._data_clients):
-                client.close()
-            await self._http.close_all_connections()
+                client.ws_connection and client.ws_connection._abort()   # no handshake with a client that may not read
+            try:
+                await asyncio.wait_for(self._http.close_all_connections(), STOP_SECONDS)
+            except asyncio.TimeoutError:
+                pass
+            others = [t for t in asyncio.all_tasks() if t is not asyncio.current_task()]
+            for task in others:
+                task.cancel()
+            await asyncio.gather(*others, return_exceptions=True)
             self._loop.stop()
 
         asyncio.run_coroutine_threadsafe(shutdown(), self._loop)
-        self._thread.join(timeout=5)
+        self._thread.join(timeout=2 * STOP_SECONDS)
 
     def __enter__(self):
         return self
@@ -191,7 +305,7 @@ class ViewServer:
 
     def publish_data(self, message: dict, reset: bool = False) -> None:
         """Send a JSON message to the page; `reset` starts a new history (a new run)."""
-        text = json.dumps(message)
+        text = json.dumps(finite_or_null(message), allow_nan=False)
         with self._lock:
             if reset:
                 self._data = []

@@ -9,6 +9,11 @@ rigid fit of the feet (from the joint angles, r_i in the base frame) onto the fo
 solved in closed form by an SVD of the 3 x 3 covariance. The residual p_R + R_R r_i - f_i is
 the foot slip: what the legs' stance error forces the feet to do, free of integration drift
 (integrating a least-squares base twist instead drifts by ~2.4 mm over the paper's run).
+
+The joints are velocity controlled: a joint runs at most at its model's velocity limit, so the
+applied rate is clip(u, -limit, limit) (`velocity_saturation`, on by default; the log's
+`saturated` flags the joints it clipped). A run's log is kept in memory: a run whose log would
+exceed MAX_LOG_BYTES is refused before it starts (`wbc soak` keeps no log).
 """
 
 from __future__ import annotations
@@ -22,7 +27,7 @@ import numpy as np
 import pinocchio as pin
 
 from . import fast as kernel
-from .errors import SolverError, WbcError
+from .errors import InputError, SolverError, WbcError
 from .faults import check_faults, law_model
 from .kinematics import Kinematics, base_pose, with_base_pose
 from .robot import Robot
@@ -117,7 +122,12 @@ def target_plate(robot: Robot, q: np.ndarray, scenario: Scenario) -> np.ndarray:
     R, p = base_pose(q)
     centre = np.mean([p + R @ c.position for c in robot.cameras], axis=0)
     axes = np.mean([R @ c.rotation for c in robot.cameras], axis=0)
-    right, down, ahead = (axes[:, i] / np.linalg.norm(axes[:, i]) for i in range(3))
+    lengths = np.linalg.norm(axes, axis=0)
+    if lengths.min() < 0.5:   # cameras' axes more than 120 deg apart: no common 'ahead' for the plate
+        raise InputError(f"robot '{robot.name}': its cameras look in directions too far apart (their mean "
+                         f"{('right', 'down', 'optical')[int(lengths.argmin())]} axis has length "
+                         f"{lengths.min():.2g}): expected cameras that look the same way, where the target is")
+    right, down, ahead = (axes[:, i] / lengths[i] for i in range(3))
     plate = centre + scenario.target_distance * ahead
     pts = scenario.target_points
     return plate + pts[:, :1] * right - pts[:, 1:2] * down
@@ -148,6 +158,7 @@ class RunResult:
     level_met: np.ndarray        # (K, L) bool
     damped: np.ndarray       # (K, n) bool: leg inverse damped near a singularity
     at_limit: np.ndarray     # (K, nj) bool: joint stopped at a position limit on the step into t_k
+    saturated: np.ndarray    # (K, nj) bool: u[k] clipped to the joint's velocity limit when applied
     valid: np.ndarray        # (K,) number of features the law used
     step_seconds: np.ndarray  # (K,) wall time of snapshot + tasks + solve, s
     gate_rejections: int = 0  # measurements the outlier gate rejected
@@ -218,8 +229,11 @@ class Simulation:
         self.q, self.slip = self.chain.fit_base(q)
         self.q0 = self.q.copy()
         self.at_limit = np.zeros(robot.n_joints, bool)
+        self.vlimit = robot.velocity_limit if scenario.velocity_saturation else None
         self.rest = target_plate(robot, self.q, scenario)
         self.x_d = self.truth.project_points(self.q, self.target(0.0))
+        if self.kin is not self.truth:   # the law's model sees the target too, before any step
+            self.kin.project_points(self.q, self.target(0.0))
         self.l_d = self.truth.distances(self.truth.foot_positions_base(self.q))[0]
         self.camera = Camera(scenario.sensing, robot, n_points)
         self.gate = Gate(scenario.sensing, self.x_d.size)
@@ -304,11 +318,17 @@ class Simulation:
         return StepRecord(u, image, x_used, fast.l.copy(), targets, fast.residual.copy(), fast.violation.copy(),
                           fast.met.copy(), fast.damped.copy(), fast.xdot.copy(), seconds)
 
+    def saturated(self, u: np.ndarray) -> np.ndarray:
+        """The joints whose |u| exceeds the velocity limit (none without velocity_saturation)."""
+        return np.zeros(u.size, bool) if self.vlimit is None else np.abs(u) > self.vlimit
+
     def advance(self, step: StepRecord) -> None:
-        """Apply the step's u over one period: the joints move, the base follows the closed chain."""
+        """Apply the step's u over one period, clipped to the velocity limits: the joints move,
+        the base follows the closed chain. The gate predicts the motion the law commanded."""
         dt = self.scenario.dt
         self.gate.predict(step.xdot * dt)
-        self.q, self.slip, self.at_limit = self.chain.step(self.q, step.u, dt)
+        u = step.u if self.vlimit is None else np.clip(step.u, -self.vlimit, self.vlimit)
+        self.q, self.slip, self.at_limit = self.chain.step(self.q, u, dt)
 
 
 def run(robot: Robot, scenario: Scenario, solver: str = "analytic", observe: Observer | None = None,
@@ -323,17 +343,12 @@ def run(robot: Robot, scenario: Scenario, solver: str = "analytic", observe: Obs
     stops the run (an error, Ctrl-C, SIGTERM), RunStopped is raised carrying every completed
     step, with `stop_reason(exception)` as the reason.
     """
+    K = scenario.steps + 1
+    check_log_size(robot, scenario)
     sim = Simulation(robot, scenario, solver, fast=fast and observe is None)
     stack = scenario.stack
-    K = scenario.steps + 1
     t = np.arange(K) * scenario.dt
-    n, nj, m, L = robot.n_feet, robot.n_joints, sim.x_d.size, len(stack.levels)
-    log = dict(q=np.empty((K, robot.model.nq)), u=np.empty((K, nj)), x_image=np.empty((K, m)),
-               x_used=np.empty((K, m)), l=np.empty((K, sim.l_d.size)), slip=np.empty((K, n, 3)),
-               targets=np.empty((K,) + sim.rest.shape), level_residual=np.empty((K, L)),
-               level_violation=np.empty((K, L)), level_met=np.empty((K, L), bool),
-               damped=np.zeros((K, n), bool), at_limit=np.zeros((K, nj), bool), valid=np.zeros(K, int),
-               step_seconds=np.empty(K))
+    log = {key: np.zeros((K, *shape), dtype) for key, (shape, dtype) in log_layout(robot, scenario).items()}
     done, reason, failure = 0, "completed", None
     try:
         for k in range(K):
@@ -344,7 +359,7 @@ def run(robot: Robot, scenario: Scenario, solver: str = "analytic", observe: Obs
             log["q"][k], log["u"][k], log["l"][k], log["slip"][k] = q, st.u, st.l, slip
             log["targets"][k], log["at_limit"][k] = st.points, at_limit
             log["level_residual"][k], log["level_violation"][k], log["level_met"][k] = st.residual, st.violation, st.met
-            log["damped"][k] = st.damped
+            log["damped"][k], log["saturated"][k] = st.damped, sim.saturated(st.u)
             done = k + 1
             if observe is not None:
                 observe(k, st.ctx, st.solution)
@@ -362,6 +377,38 @@ def run(robot: Robot, scenario: Scenario, solver: str = "analytic", observe: Obs
     return result
 
 
+MAX_LOG_BYTES = 2 << 30   # 2 GiB of log in memory: ~2.5 million steps of the default run
+
+
+def log_layout(robot: Robot, scenario: Scenario) -> dict[str, tuple[tuple[int, ...], type]]:
+    """Per-step shape and dtype of every logged array (RunResult's arrays of K samples)."""
+    n, nj, L = robot.n_feet, robot.n_joints, len(scenario.stack.levels)
+    p = scenario.target_points.shape[0]
+    m = 2 * len(robot.cameras) * p
+    return dict(q=((robot.model.nq,), float), u=((nj,), float), x_image=((m,), float), x_used=((m,), float),
+                l=((n * (n - 1) // 2,), float), slip=((n, 3), float), targets=((p, 3), float),
+                level_residual=((L,), float), level_violation=((L,), float), level_met=((L,), bool),
+                damped=((n,), bool), at_limit=((nj,), bool), saturated=((nj,), bool), valid=((), int),
+                step_seconds=((), float))
+
+
+def check_log_size(robot: Robot, scenario: Scenario) -> int:
+    """The bytes a run's log takes (its samples and the still-robot projection); an InputError
+    naming the bound if that exceeds MAX_LOG_BYTES."""
+    per_step = sum(int(np.prod(shape, dtype=np.int64)) * np.dtype(dtype).itemsize
+                   for shape, dtype in log_layout(robot, scenario).values())
+    per_step += 8 * 2 * len(robot.cameras) * scenario.target_points.shape[0]   # x_still
+    samples = scenario.steps + 1
+    if samples * per_step > MAX_LOG_BYTES:
+        raise InputError(f"duration {scenario.duration:g} s at dt = {scenario.dt:g} s is {samples} steps, whose "
+                         f"log would take {samples * per_step / 2**30:.3g} GiB: expected at most "
+                         f"{MAX_LOG_BYTES // per_step} steps ({MAX_LOG_BYTES / 2**30:g} GiB; `wbc soak` keeps no log)")
+    return samples * per_step
+
+
+MAX_SOAK_STEPS = 10**9
+
+
 def rss_mib() -> float:
     """This process's resident memory (MiB), from /proc."""
     with open("/proc/self/statm") as fh:
@@ -371,10 +418,9 @@ def rss_mib() -> float:
 def soak(robot: Robot, scenario: Scenario, steps: int, solver: str = "analytic", report=None) -> dict:
     """`steps` control steps of the scenario's motion repeated without end, keeping no log:
     the largest stance error, slip and |u|, and the resident memory at the start and the end."""
-    motion = scenario.motion
-    cycles = int(np.ceil(steps * scenario.dt / motion.duration)) + 1
-    scenario = replace(scenario, motion=replace(motion, pattern=motion.pattern * cycles),
-                       duration=steps * scenario.dt)
+    if not 1 <= steps <= MAX_SOAK_STEPS:
+        raise InputError(f"--steps {steps}: expected a number of control steps in 1 .. {MAX_SOAK_STEPS}")
+    scenario = replace(scenario, motion=replace(scenario.motion, periodic=True), duration=steps * scenario.dt)
     sim = Simulation(robot, scenario, solver)
     stance = slip = umax = 0.0
     rss = [rss_mib()]

@@ -153,6 +153,19 @@ TASK_KEYS = {
 }
 
 
+# The physical range of every number of a task table: (lo, hi, unit, lower end open).
+TASK_RANGES = {
+    "gain": (0.0, 1e4, "1/s", True),
+    "weight": (0.0, 1e6, "", True),
+    "rank_rtol": (0.0, 0.5, "", True),
+    "limit": (0.0, 1e4, "rad/s", True),
+    "scale": (0.0, 1e3, "", True),
+    ("field_of_view", "margin"): (0.0, 1e4, "px", False),
+    ("static_balance", "margin"): (0.0, 10.0, "m", False),
+    ("joint_position_limits", "margin"): (0.0, np.pi, "rad", False),
+}
+
+
 def task_from_table(name: str, data, where: str) -> Task:
     """Build one task from its [tasks.NAME] table."""
     if not isinstance(data, dict):
@@ -170,10 +183,17 @@ def task_from_table(name: str, data, where: str) -> Task:
             continue
         if key in ("cameras",):
             kw[key] = spec.strings(key)
+            if not kw[key]:
+                raise InputError(f"{t.where}.cameras = []: expected at least one camera name (or no key: "
+                                 "every camera)")
         elif key == "points":
             pts = spec.data[key]
-            if not isinstance(pts, list) or not all(isinstance(p, int) and not isinstance(p, bool) for p in pts):
-                raise InputError(f"{t.where}.points = {pts!r}: expected an array of point indices")
+            if not isinstance(pts, list) or not all(isinstance(p, int) and not isinstance(p, bool) and p >= 0
+                                                    for p in pts):
+                raise InputError(f"{t.where}.points = {pts!r}: expected an array of point indices (>= 0)")
+            if not pts:
+                raise InputError(f"{t.where}.points = []: expected at least one point index (or no key: "
+                                 "every point)")
             kw[key] = pts
         elif key == "space":
             kw[key] = spec.string(key)
@@ -181,10 +201,9 @@ def task_from_table(name: str, data, where: str) -> Task:
             if not isinstance(spec.data[key], bool):
                 raise InputError(f"{t.where}.hold_flexes = {spec.data[key]!r}: expected true or false")
             kw[key] = spec.data[key]
-        elif key in ("gain", "weight", "limit", "scale"):
-            kw[key] = spec.number(key, positive=True)
         else:
-            kw[key] = spec.number(key, nonnegative=True)
+            lo, hi, unit, open_low = TASK_RANGES.get((kind, key)) or TASK_RANGES[key]
+            kw[key] = spec.number(key, positive=open_low, within=(lo, hi), unit=unit)
     try:
         return TASK_TYPES[kind](name=name, **kw)
     except InputError as exc:

@@ -304,8 +304,10 @@ class FieldOfView(Task):
 
 def support_polygon(feet_xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Convex hull of the feet (ground-plane xy) as inward unit normals N (e, 2) and offsets h:
-    a point c is inside iff N c >= h. Gift wrapping (n is small)."""
+    a point c is inside iff N c >= h. Gift wrapping (n is small); of feet on one line (a
+    hexapod's side) only the two ends are vertices, so no two edges are parallel."""
     pts = np.asarray(feet_xy, dtype=float)
+    eps = 1e-12 * max(float(np.ptp(pts, axis=0).max()), 1e-9) ** 2   # collinearity, relative to the spread
     start = int(np.lexsort((pts[:, 1], pts[:, 0]))[0])
     hull, cur = [], start
     while True:
@@ -313,7 +315,9 @@ def support_polygon(feet_xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         cand = (cur + 1) % len(pts)
         for k in range(len(pts)):
             a, b = pts[cand] - pts[cur], pts[k] - pts[cur]
-            if a[0] * b[1] - a[1] * b[0] < -1e-12:  # k is to the right of cur -> cand: wrap tighter
+            cross = a[0] * b[1] - a[1] * b[0]
+            # k right of cur -> cand wraps tighter; on the same line, the farther one is the vertex
+            if cross < -eps or (abs(cross) <= eps and b @ b > a @ a):
                 cand = k
         cur = cand
         if cur == start or len(hull) > len(pts):

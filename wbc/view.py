@@ -49,7 +49,7 @@ class LiveView:
         if delay > 0:
             time.sleep(delay)
         self.server.publish(self.scene.state_commands(q, targets))
-        x_still = self.kin.project_points(self.q0, targets)
+        x_still = self.kin.project_points_many(self.q0, targets[None])[0]   # NaN: behind a camera
         self.server.publish_data({
             "type": "step", "k": k, "t": k * self.scenario.dt, "x": x_image.tolist(),
             "e": float(np.linalg.norm(x_image[:2] - self.x_d[:2])),
