@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 import tomli_w
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from wbc.cli import main
@@ -77,6 +77,20 @@ SCENARIO_CASES = [
      "behind the camera"),
     ("inf in the motion", setter(["motion", "amplitude"], float("inf")), "motion.amplitude = inf: expected a finite number"),
     ("camera not in the rig", setter(["tasks", "vision", "cameras"], ["middle"]), "camera 'middle' is not in the rig"),
+    # issue 10: sizes and numbers past any physical range
+    ("dt 1e-300", setter(["timing", "dt"], 1e-300), "timing.dt = 1e-300: expected a number in [1e-05, 1] s"),
+    ("dt from the fuzzer", setter(["timing", "dt"], 5.6e-142), "timing.dt = 5.6e-142: expected a number in [1e-05, 1] s"),
+    ("duration 1e300", setter(["timing", "duration"], 1e300), "timing.duration = 1e+300: expected a number in (0, 1e+06] s"),
+    ("latency one too many", setter(["timing", "latency_frames"], 4), "latency_frames = 4: expected 0 .. 3 frames"),
+    ("amplitude 1e300", setter(["motion", "amplitude"], 1e300), "motion.amplitude = 1e+300: expected a number in [0, 10] m"),
+    ("pattern 1e300", setter(["motion", "pattern"], [1.0, 1e300]), "motion.pattern = [1.0, 1e+300]: expected numbers in [-100, 100]"),
+    ("gain 1e300", setter(["tasks", "vision", "gain"], 1e300), "tasks.vision.gain = 1e+300: expected a number in (0, 10000] 1/s"),
+    ("noise 1e300", setter(["sensing", "noise_px"], 1e300), "sensing.noise_px = 1e+300: expected a number in [0, 1000] px"),
+    ("image task without cameras", setter(["tasks", "vision", "cameras"], []), "tasks.vision.cameras = []: expected at least one camera"),
+    ("image task without points", setter(["tasks", "vision", "points"], []), "tasks.vision.points = []: expected at least one point"),
+    ("rank_rtol 2", setter(["numerics", "rank_rtol"], 2.0), "numerics.rank_rtol = 2.0: expected a number in (0, 0.5]"),
+    ("unknown expect key", setter(["expect", "stance"], 1.0), "expect: unknown key 'stance'"),
+    ("plant switch not a bool", setter(["plant", "velocity_saturation"], 1), "plant.velocity_saturation = 1: expected true or false"),
 ]
 
 
@@ -104,9 +118,17 @@ def test_bad_scenario(tmp_path, name, edit, message):
     assert not (tmp_path / "out" / "run.npz").exists() or name == "target behind the law's cameras"
 
 
+TITAN8_URDF = (shipped_dir("robots") / "titan8.urdf").read_text()
+URDF_EDITS = {   # named edits of titan8's URDF (its first joint)
+    "continuous": TITAN8_URDF.replace('type="revolute"', 'type="continuous"', 1),
+    "velocity0": TITAN8_URDF.replace('velocity="2.0"', 'velocity="0"', 1),
+}
+
+
 def write_rig(tmp_path, text, urdf_text=None):
     urdf = tmp_path / "bot.urdf"
-    urdf.write_text(urdf_text if urdf_text is not None else (shipped_dir("robots") / "titan8.urdf").read_text())
+    urdf_text = URDF_EDITS.get(urdf_text, urdf_text)
+    urdf.write_text(urdf_text if urdf_text is not None else TITAN8_URDF)
     (tmp_path / "bot.toml").write_text(text.replace('"titan8.urdf"', '"bot.urdf"'))
     return tmp_path / "bot.toml"
 
@@ -122,6 +144,13 @@ RIG_CASES = [
     ("camera axis zero", lambda t: t.replace("optical_axis = [1.0, 0.0, 0.0]", "optical_axis = [0.0, 0.0, 0.0]", 1), None,
      "optical_axis = [0.0, 0.0, 0.0]: expected a non-zero vector"),
     ("rig syntax error", lambda t: t.replace("[neutral]", "[neutral"), None, "not valid TOML"),
+    ("focal length 1e300", lambda t: t.replace("fx = 280.0", "fx = 1e300"), None, "intrinsics.fx = 1e+300: expected a number in (0, 1e+06] px"),
+    ("principal point outside", lambda t: t.replace("fx = 280.0", "fx = 280.0\ncx = -5000.0"), None,
+     "intrinsics.cx = -5000.0: expected a number in [0, 256] px"),
+    ("cameras facing away", lambda t: t.replace("optical_axis = [1.0, 0.0, 0.0]", "optical_axis = [-1.0, 0.0, 0.0]", 1), None,
+     "its cameras look in directions too far apart"),
+    ("continuous joint", lambda t: t, "continuous", "joint 'LF_hip_yaw' is a JointModelRUBZ (nq = 2, nv = 1): expected one-DOF"),
+    ("zero velocity limit", lambda t: t, "velocity0", "joint 'LF_hip_yaw' has velocity limit 0 rad/s: expected a positive number"),
 ]
 
 
@@ -144,12 +173,30 @@ CLI_CASES = [
     (["serve", "--speed", "0"], "--speed 0.0: expected a positive number"),
     (["serve", "--port", "-5"], "--port -5: expected a port number in 1 .. 65535"),
     (["sway", "--view", "--host", "192.0.2.1", "--wait", "0"], "--host '192.0.2.1': not an address of this machine"),
+    # issue 10: counts and times with a stated bound, checked before the run
+    (["sway", "--duration", "1e9"], "--duration 1000000000.0: expected a positive number of seconds, at most 1e+06"),
+    (["sway", "--duration", "1e300"], "--duration 1e+300: expected a positive number of seconds, at most 1e+06"),
+    (["sway", "--duration", "1e6"], "is 30303032 steps, whose log would take 23.9 GiB: expected at most"),
+    (["compare", "--duration", "1e6"], "is 30303032 steps, whose log would take"),
+    (["serve", "--speed", "1e-300"], "--speed 1e-300: expected a positive number in 0.001 .. 1000"),
+    (["sway", "--view", "--wait", "-5"], "--wait -5.0: expected a number of seconds in 0 .. 3600"),
+    (["sway", "--view", "--wait", "nan"], "--wait nan: expected a number of seconds in 0 .. 3600"),
+    (["sway", "--view", "--host", ""], "--host '': expected an address"),
+    (["soak", "--steps", "100000000000000000000"], "--steps 100000000000000000000: expected a positive number of control steps, at most 1000000000"),
+    (["bench", "--calls", "10000000000"], "expected 1 .. 1000000 calls"),
+    (["sway", "--scenario", "/dev/zero"], "/dev/zero: not a regular file: expected a TOML file"),
+    (["sway", "--scenario", "deep.toml"], "deep.toml: nested too deep: expected at most 16 levels"),
+    (["sway", "--scenario", "huge.toml"], "huge.toml: 2000000 bytes: expected a TOML file of at most 1048576 bytes"),
+    (["sway", "--scenario", "fifo.toml"], "fifo.toml: not a regular file: expected a TOML file"),
 ]
 
 
 @pytest.mark.parametrize("args, message", CLI_CASES, ids=[" ".join(c[0]) for c in CLI_CASES])
 def test_bad_command_line(tmp_path, args, message):
     (tmp_path / "lonely.urdf").write_text((shipped_dir("robots") / "titan8.urdf").read_text())
+    (tmp_path / "deep.toml").write_text("a = " + "[" * 5000 + "]" * 5000 + "\n")
+    (tmp_path / "huge.toml").write_text("#" * 1_999_999 + "\n")
+    os.mkfifo(tmp_path / "fifo.toml")     # opened for reading, a FIFO would block: it is refused unopened
     cwd = os.getcwd()
     os.chdir(tmp_path)
     try:
@@ -167,6 +214,16 @@ def test_bad_command_line(tmp_path, args, message):
 def test_usage_errors_exit_2_through_the_console_script(args, message):
     proc = subprocess.run([sys.executable, "-m", "wbc.cli", *args], capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2 and message in proc.stderr and "Traceback" not in proc.stderr
+
+
+@pytest.mark.parametrize("urdf", ["<robot name='x'><link", ""], ids=["truncated", "empty"])
+def test_a_broken_urdf_is_one_line_even_from_the_native_parser(tmp_path, urdf):
+    """urdfdom writes its own 'Error:' lines to file descriptor 2: they join our one line."""
+    rig = write_rig(tmp_path, RIG, urdf)
+    proc = subprocess.run([sys.executable, "-m", "wbc.cli", "sway", "--robot", str(rig), "--out", str(tmp_path / "o")],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2 and proc.stderr.startswith("wbc: error: ") and "not a URDF Pinocchio can read" in proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
 
 
 def test_there_are_at_least_thirty_distinct_bad_inputs():
@@ -202,6 +259,7 @@ VALUES = st.one_of(
 @settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(edits=st.lists(st.tuples(st.sampled_from(LEAVES), VALUES), min_size=1, max_size=3),
        extra=st.one_of(st.none(), st.tuples(st.text(min_size=1, max_size=6), VALUES)))
+@example(edits=[(("timing", "dt"), 5.6e-142)], extra=None)   # found by the fuzzer: "Maximum allowed size exceeded"
 def test_fuzzed_scenarios_run_or_fail_cleanly(tmp_path, edits, extra):
     data = copy.deepcopy(SCENARIO)
     for path, value in edits:

@@ -227,6 +227,28 @@ def test_static_export_opens_offline_and_seeking_moves_a_foot(browser, short_run
     assert page.evaluate("document.title").startswith("wbc")
 
 
+INJECTED = "</script><script>alert(1)</script><b onmouseover=alert(2)>"
+
+
+def test_names_in_the_export_are_text_not_markup(browser, short_run, tmp_path):
+    """A scenario name carrying script: escaped in the HTML, no dialog fires in Chromium."""
+    from dataclasses import replace
+
+    res = replace(short_run, scenario=replace(short_run.scenario, name=INJECTED),
+                  robot=replace(short_run.robot, name=INJECTED))
+    path = export_html(res, tmp_path / "sway.html")
+    assert INJECTED not in path.read_text()
+    page = browser.new_page()
+    dialogs = []
+    page.on("dialog", lambda d: (dialogs.append(d.message), d.dismiss()))
+    page.route("http*://**", lambda route: route.abort())
+    page.goto(path.as_uri())
+    page.wait_for_function("() => window.wbc_loaded === true", timeout=30000)
+    assert dialogs == []
+    assert INJECTED in page.evaluate("document.getElementById('caption').textContent")
+    assert INJECTED in page.evaluate("document.title")
+
+
 def test_compare_view_streams_the_lockstep_run(short_run):
     """wbc compare --view feeds the page through the same observer; here without a browser."""
     from wbc.compare import compare

@@ -42,10 +42,13 @@ from .sim import Simulation, run
 from .solvers import ClosedForm, HierarchicalQP
 from .tasks import FieldOfView, JointVelocityLimits, TaskContext
 
+# The peers, pinned: the versions timed are the versions named in the table (`versions`).
+PEER_COMMON = ["example-robot-data-loaders==5.0.0"]
 PEERS = {
-    "pink solve_ik (solo12)": ("pink", ["pin-pink", "qpsolvers[proxqp]"], "pink_worker.py"),
-    "placo KinematicsSolver (solo12)": ("placo", ["placo"], "placo_worker.py"),
+    "pink solve_ik (solo12)": ("pink", ["pin-pink==4.4.0", "qpsolvers[proxqp]==4.13.0"], "pink_worker.py"),
+    "placo KinematicsSolver (solo12)": ("placo", ["placo==0.10.2"], "placo_worker.py"),
 }
+PEER_DISTRIBUTIONS = ("pin-pink", "placo", "qpsolvers", "proxsuite", "pin")
 
 
 def _state(robot, scenario):
@@ -105,13 +108,20 @@ def peer_python(name: str, packages: list[str], root: Path, say) -> Path:
     venv = root / name
     python = venv / "bin" / "python"
     stamp = venv / ".installed"
-    if not stamp.exists():
+    wanted = "\n".join([*PEER_COMMON, *packages])
+    if not stamp.exists() or stamp.read_text() != wanted:   # a new pin re-installs
         say(f"creating the peer environment {venv} (pip install {' '.join(packages)}; not a wbc dependency)")
         subprocess.run([sys.executable, "-m", "venv", str(venv)], check=True)
-        subprocess.run([str(python), "-m", "pip", "install", "--quiet", "example-robot-data-loaders", *packages],
-                       check=True)
-        stamp.touch()
+        subprocess.run([str(python), "-m", "pip", "install", "--quiet", *PEER_COMMON, *packages], check=True)
+        stamp.write_text(wanted)
     return python
+
+
+def peer_versions(python: Path) -> dict[str, str]:
+    """The installed versions of the peer's distributions (those of PEER_DISTRIBUTIONS it has)."""
+    code = ("import importlib.metadata as m, json\nout = {}\nfor d in %r:\n    try: out[d] = m.version(d)\n"
+            "    except m.PackageNotFoundError: pass\nprint(json.dumps(out))" % (PEER_DISTRIBUTIONS,))
+    return json.loads(subprocess.run([str(python), "-c", code], capture_output=True, text=True, check=True).stdout)
 
 
 def _solo12_setup() -> dict:
@@ -171,11 +181,13 @@ def benchmark(calls: int = 250, rounds: int = 8, peers: bool = True, root: Path 
         "wbc numpy reference: closed form, titan8": _reference_step(titan8, scenario, cf, stack),
         "wbc numpy reference: HQP, titan8": _reference_step(titan8, scenario, hqp, stack),
     }
-    workers = {}
+    workers, versions = {}, {}
     if peers:
         setup = _solo12_setup()
         for label, (name, packages, script) in PEERS.items():
-            workers[label] = PeerWorker(peer_python(name, packages, root, say), script, setup)
+            python = peer_python(name, packages, root, say)
+            versions[label] = peer_versions(python)
+            workers[label] = PeerWorker(python, script, setup)
     try:
         samples = {label: [] for label in [*ours, *workers]}
         for fn in ours.values():
@@ -194,6 +206,8 @@ def benchmark(calls: int = 250, rounds: int = 8, peers: bool = True, root: Path 
     for label, r in result.items():
         for peer in workers:
             r[f"ratio_to {peer}"] = r["median_us"] / result[peer]["median_us"]
+    for label, v in versions.items():
+        result[label]["versions"] = v
     return result
 
 

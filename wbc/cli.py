@@ -381,6 +381,8 @@ def _bench(args) -> int:
                 f"{k}: {v:.1f} µs" for k, v in d["median_us"].items()) + f" (exponent {d['exponent']:.2f})")
     for label, r in result["runs"].items():
         console.print(f"{label} ({r['steps']} steps): median {r['median_ms']:.1f} ms over {r['runs']} runs")
+    for label in peers:
+        console.print(f"{label}: " + ", ".join(f"{d} {v}" for d, v in result["steps"][label]["versions"].items()))
     console.print(f"wrote {out / 'bench.json'} and {out / 'scaling.png'}")
     return 0
 

@@ -198,7 +198,7 @@ def _load_model(cfg: Table, rig_path: Path, urdf_override: Path | None):
         else:
             failure = None
     if failure is not None:
-        why = [line.strip() for line in (str(failure) + "\n" + said()).splitlines() if line.strip()]
+        why = [" ".join(line.split()) for line in (str(failure) + "\n" + said()).splitlines() if line.strip()]
         raise ModelError(f"{path}: not a URDF Pinocchio can read ({'; '.join(why[:2]) or 'no reason given'})")
     return model, visual, {}, str(path)
 

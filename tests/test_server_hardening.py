@@ -1,0 +1,170 @@
+"""The view's server against hostile pages and clients (issue 10, section 5): Host header,
+served files, client cap, clients that never read, messages from browsers, stopping, escaping."""
+
+import base64
+import logging
+import os
+import socket
+import subprocess
+import sys
+import time
+import urllib.error
+import urllib.request
+
+import pytest
+
+from wbc.server import MAX_CLIENTS, MAX_PENDING_BYTES, ViewServer, _OneLine, host_allowed, is_loopback
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def get(url: str, host: str | None = None) -> int:
+    """HTTP status of GET url, with the Host header `host` if given."""
+    req = urllib.request.Request(url, headers={"Host": host} if host else {})
+    try:
+        return urllib.request.urlopen(req, timeout=10).status
+    except urllib.error.HTTPError as exc:
+        return exc.code
+
+
+def ws_handshake(port: int, path: str = "/ws/data", host: str | None = None) -> tuple[socket.socket, bytes]:
+    """A raw websocket client that sends the opening handshake and then never reads."""
+    sock = socket.create_connection(("127.0.0.1", port), timeout=10)
+    key = base64.b64encode(os.urandom(16)).decode()
+    sock.sendall((f"GET {path} HTTP/1.1\r\nHost: {host or f'127.0.0.1:{port}'}\r\nUpgrade: websocket\r\n"
+                  f"Connection: Upgrade\r\nSec-WebSocket-Key: {key}\r\nSec-WebSocket-Version: 13\r\n\r\n").encode())
+    head = b""
+    while b"\r\n\r\n" not in head:
+        chunk = sock.recv(1)
+        if not chunk:
+            break
+        head += chunk
+    return sock, head
+
+
+def ws_frame(text: str) -> bytes:
+    """A masked client text frame (RFC 6455), payload < 126 bytes."""
+    data, mask = text.encode(), os.urandom(4)
+    return bytes([0x81, 0x80 | len(data)]) + mask + bytes(b ^ mask[i % 4] for i, b in enumerate(data))
+
+
+@pytest.fixture
+def server():
+    with ViewServer("127.0.0.1", free_port()) as s:
+        yield s
+
+
+def test_a_host_header_of_another_site_is_refused(server):
+    """DNS rebinding: a page of evil.test resolving to 127.0.0.1 sends Host: evil.test:PORT."""
+    for path in ("", "viz/wbc.js", "static/main.min.js"):
+        assert get(server.url + path) == 200
+        assert get(server.url + path, host=f"localhost:{server.port}") == 200
+        assert get(server.url + path, host=f"evil.test:{server.port}") == 403
+    sock, head = ws_handshake(server.port, host=f"evil.test:{server.port}")
+    sock.close()
+    assert head.startswith(b"HTTP/1.1 403"), head
+    sock, head = ws_handshake(server.port)
+    sock.close()
+    assert head.startswith(b"HTTP/1.1 101"), head
+
+
+def test_host_rules():
+    assert host_allowed("127.0.0.1:7000", "127.0.0.1") and host_allowed("[::1]:7000", "127.0.0.1")
+    assert host_allowed("localhost:7000", "127.0.0.1") and host_allowed("192.168.1.5:7000", "0.0.0.0")
+    assert host_allowed("mybox:7000", "mybox")
+    assert not host_allowed("evil.test:7000", "127.0.0.1") and not host_allowed("", "127.0.0.1")
+    assert not host_allowed("localhost.evil.test", "127.0.0.1")
+    assert is_loopback("127.0.0.1") and is_loopback("::1") and is_loopback("localhost") and is_loopback("127.3.0.1")
+    assert not is_loopback("0.0.0.0") and not is_loopback("::") and not is_loopback("192.0.2.1")
+
+
+def test_only_the_viewers_files_are_served(server):
+    assert get(server.url + "viz/wbc.js") == 200 and get(server.url + "viz/wbc.css") == 200
+    for path in ("viz/screenshot.py", "viz/live-view.png", "viz/index.html", "viz/../wbc/server.py",
+                 "viz/%2e%2e/pyproject.toml", "static/index.html", "static/main.js", "static/../__init__.py"):
+        assert get(server.url + path) in (403, 404), path
+
+
+def test_clients_beyond_the_cap_are_turned_away(server):
+    socks = [ws_handshake(server.port) for _ in range(MAX_CLIENTS + 1)]
+    try:
+        deadline = time.time() + 10
+        while len(server._data_clients) < MAX_CLIENTS and time.time() < deadline:
+            time.sleep(0.05)
+        time.sleep(0.2)
+        assert len(server._data_clients) == MAX_CLIENTS
+    finally:
+        for sock, _ in socks:
+            sock.close()
+
+
+def test_a_client_that_never_reads_is_dropped_and_cannot_grow_the_server(server):
+    sock, head = ws_handshake(server.port)
+    sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)
+    try:
+        assert head.startswith(b"HTTP/1.1 101")
+        deadline = time.time() + 10
+        while not server._data_clients and time.time() < deadline:
+            time.sleep(0.05)
+        assert len(server._data_clients) == 1
+        message = {"type": "step", "x": [0.123456789] * 20000}          # ~240 kB a message
+        sent = 0
+        while sent < 4 * MAX_PENDING_BYTES and server._data_clients:
+            server.publish_data(message)
+            sent += 240_000
+            time.sleep(0.002)
+        deadline = time.time() + 10
+        while server._data_clients and time.time() < deadline:
+            time.sleep(0.05)
+        assert not server._data_clients, "a client that never reads was kept"
+        assert get(server.url) == 200                                   # the server still answers
+    finally:
+        sock.close()
+
+
+def test_stop_returns_promptly_whatever_the_clients_do():
+    server = ViewServer("127.0.0.1", free_port())
+    socks = [ws_handshake(server.port, path) for path in ("/ws/data", "/ws/meshcat") for _ in range(4)]
+    try:
+        for _ in range(50):
+            server.publish_data({"type": "step", "x": [1.0] * 5000})
+        tic = time.monotonic()
+        server.stop()
+        assert time.monotonic() - tic < 2.0
+        assert not server._thread.is_alive()
+    finally:
+        for sock, _ in socks:
+            sock.close()
+
+
+def test_a_message_from_a_browser_is_one_line_on_stderr(tmp_path):
+    """Run in a child process so that its stderr is the server's own."""
+    code = (
+        "import socket, sys, time\n"
+        "sys.path.insert(0, %r)\n"
+        "from test_server_hardening import ws_handshake, ws_frame, free_port\n"
+        "from wbc.server import ViewServer\n"
+        "s = ViewServer('127.0.0.1', free_port())\n"
+        "sock, head = ws_handshake(s.port)\n"
+        "sock.sendall(ws_frame('hello'))\n"
+        "sock.sendall(ws_frame('\\x1b[2Jagain'))\n"
+        "time.sleep(1.0)\n"
+        "s.stop()\n"
+        "sock.close()\n" % os.path.dirname(__file__))
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 0, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 2 and all("ignored a" in line and "message from 127.0.0.1" in line for line in lines), lines
+    assert "Traceback" not in proc.stderr and "NotImplementedError" not in proc.stderr
+    assert "Task was destroyed" not in proc.stderr and "\x1b" not in proc.stderr
+
+
+def test_log_records_are_one_escaped_line():
+    record = logging.LogRecord("tornado.general", logging.WARNING, __file__, 1, "bad path %s",
+                               ("/\x1b[31mred\nsecond",), None)
+    assert _OneLine().filter(record)
+    assert record.getMessage() == "bad path /\\x1b[31mred\\nsecond"
