@@ -13,7 +13,7 @@ import urllib.request
 
 import pytest
 
-from wbc.server import MAX_CLIENTS, MAX_PENDING_BYTES, ViewServer, _OneLine, host_allowed, is_loopback
+from wbc.server import BEHIND_BYTES, MAX_CLIENTS, ViewServer, _OneLine, host_allowed, is_loopback
 
 
 def free_port() -> int:
@@ -102,7 +102,12 @@ def test_clients_beyond_the_cap_are_turned_away(server):
             sock.close()
 
 
-def test_a_client_that_never_reads_is_dropped_and_cannot_grow_the_server(server):
+def test_a_client_that_never_reads_cannot_grow_the_server_and_is_cut_off(server, monkeypatch):
+    """Its frames are dropped once it is BEHIND_BYTES behind (what the server holds for it stays
+    bounded), and it is cut off once it has been behind for STALL_SECONDS."""
+    import wbc.server
+
+    monkeypatch.setattr(wbc.server, "STALL_SECONDS", 2.0)
     sock, head = ws_handshake(server.port)
     sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)
     try:
@@ -110,16 +115,15 @@ def test_a_client_that_never_reads_is_dropped_and_cannot_grow_the_server(server)
         deadline = time.time() + 10
         while not server._data_clients and time.time() < deadline:
             time.sleep(0.05)
-        assert len(server._data_clients) == 1
+        (client,) = server._data_clients
         message = {"type": "step", "x": [0.123456789] * 20000}          # ~240 kB a message
-        sent = 0
-        while sent < 4 * MAX_PENDING_BYTES and server._data_clients:
+        held = []
+        tic = time.time()
+        while server._data_clients and time.time() - tic < 15:
             server.publish_data(message)
-            sent += 240_000
-            time.sleep(0.002)
-        deadline = time.time() + 10
-        while server._data_clients and time.time() < deadline:
-            time.sleep(0.05)
+            held.append(client.pending)
+            time.sleep(0.01)
+        assert max(held) <= BEHIND_BYTES + 4 * 240_000, max(held)      # a batch or two past the mark
         assert not server._data_clients, "a client that never reads was kept"
         assert get(server.url) == 200                                   # the server still answers
     finally:
@@ -168,3 +172,40 @@ def test_log_records_are_one_escaped_line():
                                ("/\x1b[31mred\nsecond",), None)
     assert _OneLine().filter(record)
     assert record.getMessage() == "bad path /\\x1b[31mred\\nsecond"
+
+
+def rss_mib(pid: int) -> float:
+    with open(f"/proc/{pid}/statm") as fh:
+        return int(fh.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2**20
+
+
+def test_wbc_serve_survives_forty_clients_that_never_read_and_stops_on_sigterm(tmp_path):
+    """The attack of issue 10: 40 websocket clients that never read. The server stays small and
+    answers, a hostile URL reaches no terminal, and SIGTERM stops it within 2 s."""
+    from test_view import _start_serve
+
+    proc, url = _start_serve("--port", str(free_port()), "--speed", "20")
+    port = int(url.rsplit(":", 1)[1].strip("/"))
+    socks = []
+    try:
+        start = rss_mib(proc.pid)
+        for i in range(40):
+            sock, _ = ws_handshake(port, "/ws/meshcat" if i % 2 else "/ws/data")
+            sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)
+            socks.append(sock)
+        time.sleep(8.0)                                             # the replay streams meanwhile
+        assert rss_mib(proc.pid) - start < 50, "clients that never read grew the server"   # measured: 2 MiB in 60 s
+        assert get(url) == 200
+        assert get(url + "%1b[2J%1b]0;owned%07") == 404
+        proc.send_signal(15)
+        tic = time.monotonic()
+        rc = proc.wait(timeout=20)
+        assert time.monotonic() - tic < 2.0 and rc == 143
+    finally:
+        for sock in socks:
+            sock.close()
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    err = proc.stderr.read()
+    assert "\x1b" not in err and "Traceback" not in err and "Task was destroyed" not in err, err

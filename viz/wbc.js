@@ -1,7 +1,9 @@
 // wbc live view: the meshcat viewer (left) and the image planes and error curve (right).
 // Served by wbc.server; everything is local (no CDN). Messages on /ws/data (JSON):
 //   {type: "meta", robot, scenario, solver, dt, duration, cameras: [{name, width, height}], n_points, x_d}
-//   {type: "step", k, t, x, e, e_still}      x: features of the image at t (camera, point, (u, v))
+//   {type: "step", k, t, x, e, e_still}      x: features of the image at t (camera, point, (u, v));
+//                                           a value that is not a finite number is null
+//   {type: "batch", messages: [...]}         what was published since the server's last frame
 "use strict";
 const COLOURS = ["#e41a1c", "#4daf4a", "#377eb8", "#ff7f00", "#984ea3", "#a65628"];
 const viewer = new MeshCat.Viewer(document.getElementById("meshcat-pane"));
@@ -54,7 +56,12 @@ function drawCurve() {
   g.fillText(`${ymax.toFixed(1)}`, 4, 14); g.fillText("0", 26, H - B); g.fillText(`${T.toFixed(1)} s`, W - 44, H - 6); g.fillText("time", L + 4, H - 6);
   const line = (key, colour, dash) => {
     g.strokeStyle = colour; g.setLineDash(dash); g.lineWidth = 1.6; g.beginPath();
-    wbc.steps.forEach((s, i) => (i ? g.lineTo(X(s.t), Y(s[key])) : g.moveTo(X(s.t), Y(s[key]))));
+    let drawing = false;   // a null value (no image) breaks the line
+    wbc.steps.forEach((s) => {
+      if (s[key] === null) { drawing = false; return; }
+      drawing ? g.lineTo(X(s.t), Y(s[key])) : g.moveTo(X(s.t), Y(s[key]));
+      drawing = true;
+    });
     g.stroke(); g.setLineDash([]);
   };
   line("e_still", "#777", [5, 4]);
@@ -63,18 +70,27 @@ function drawCurve() {
 
 function connectData() {
   const ws = new WebSocket(`ws://${location.host}/ws/data`);
-  ws.onmessage = (ev) => {
-    const msg = JSON.parse(ev.data);
+  const fixed = (v) => (v === null ? "n/a" : v.toFixed(2));   // null: not a finite number (no image)
+  const take = (msg) => {   // one message; true if it is a step to show
     if (msg.type === "meta") {
       wbc.meta = msg; wbc.steps = [];
       document.getElementById("title").textContent = `wbc — ${msg.robot}, ${msg.scenario} (${msg.solver})`;
       makePlanes(msg); drawPlanes(null); drawCurve();
     } else if (msg.type === "step" && wbc.meta) {
       wbc.steps.push(msg);
-      document.getElementById("status").textContent =
-        `t = ${msg.t.toFixed(2)} s · |x − x_d| of point 1 = ${msg.e.toFixed(2)} px (not moving: ${msg.e_still.toFixed(2)} px)`;
-      drawPlanes(msg.x); drawCurve();
+      return true;
     }
+    return false;
+  };
+  ws.onmessage = (ev) => {
+    const msg = JSON.parse(ev.data);
+    // the server sends what was published since its last frame as one batch
+    const steps = (msg.type === "batch" ? msg.messages : [msg]).filter(take);
+    if (!steps.length) return;
+    const last = steps[steps.length - 1];
+    document.getElementById("status").textContent =
+      `t = ${last.t.toFixed(2)} s · |x − x_d| of point 1 = ${fixed(last.e)} px (not moving: ${fixed(last.e_still)} px)`;
+    drawPlanes(last.x); drawCurve();
   };
   ws.onclose = () => { document.getElementById("status").textContent = "disconnected from wbc"; };
 }

@@ -32,6 +32,7 @@ import os
 import socket
 import sys
 import threading
+import time
 from collections import OrderedDict
 from pathlib import Path
 
@@ -50,6 +51,10 @@ from .text import one_line
 PORT_ATTEMPTS = 100
 MAX_CLIENTS = 16                  # browsers per websocket endpoint
 MAX_PENDING_BYTES = 16 << 20      # what a browser may lag behind, beyond the scene sent on opening
+BEHIND_BYTES = 1 << 20            # a browser with more unflushed is skipped (its frames dropped) ...
+STALL_SECONDS = 10.0              # ... and cut off if it stays behind that long
+FRAME_SECONDS = 1 / 60            # at most one flush of updates to the browsers per frame
+MAX_HISTORY = 5000                # data messages kept for a browser that opens the page late
 STOP_SECONDS = 1.0                # how long `stop` waits for connections to close before cutting them
 VIEWER_FILES = {"wbc.js", "wbc.css"}   # of viz/, the only files the page needs
 MESHCAT_FILES = {"main.min.js"}        # of meshcat's viewer folder
@@ -110,6 +115,7 @@ class _Socket(_Guarded, tornado.websocket.WebSocketHandler):
     binary = False
     pending = 0        # bytes written to this browser and not yet flushed to its socket
     allowance = 0
+    behind_since = None   # time.monotonic() when `pending` last rose above BEHIND_BYTES
 
     def initialize(self, server: "ViewServer"):
         self.server = server
@@ -183,11 +189,36 @@ class _Files(_Guarded, tornado.web.StaticFileHandler):
         return super().validate_absolute_path(root, absolute_path)
 
 
+def _batch(texts: list[str]) -> str:
+    """Data messages (JSON texts) as one: {"type": "batch", "messages": [...]} (viz/wbc.js)."""
+    return '{"type": "batch", "messages": [' + ", ".join(texts) + "]}"
+
+
+def _cut(client) -> None:
+    """Close a browser's connection at once (no closing handshake with a client that may not read)."""
+    if client.ws_connection is not None:
+        client.ws_connection._abort()
+
+
+def _behind(client) -> bool:
+    """Whether the browser has too much unflushed to be sent more now (its frames are dropped);
+    one that stays behind for STALL_SECONDS is cut off."""
+    if client.pending <= BEHIND_BYTES:
+        client.behind_since = None
+        return False
+    now = time.monotonic()
+    if client.behind_since is None:
+        client.behind_since = now
+    elif now - client.behind_since > STALL_SECONDS:
+        _cut(client)
+    return True
+
+
 def _send(client, message, binary: bool) -> bool:
     """Write to a websocket; False if it has closed (a browser tab went away) or has fallen
     too far behind (more than its allowance unflushed), in which case it is cut off."""
     if client.pending + len(message) > client.allowance:
-        client.ws_connection and client.ws_connection._abort()
+        _cut(client)
         return False
     try:
         future = client.write_message(message, binary=binary)
@@ -228,6 +259,10 @@ class ViewServer:
         self._lock = threading.Lock()
         self._scene: OrderedDict[tuple, bytes] = OrderedDict()
         self._data: list[str] = []
+        self._dirty: dict[tuple, None] = {}   # scene keys published since the last flush, in order
+        self._outbox: list[str] = []          # data messages published since the last flush
+        self._flush_pending = False
+        self._last_flush = 0.0
         self._meshcat_clients: set = set()
         self._data_clients: set = set()
         self._connected = threading.Event()
@@ -265,7 +300,7 @@ class ViewServer:
         async def shutdown():
             self._http.stop()
             for client in list(self._meshcat_clients) + list(self._data_clients):
-                client.ws_connection and client.ws_connection._abort()   # no handshake with a client that may not read
+                _cut(client)
             try:
                 await asyncio.wait_for(self._http.close_all_connections(), STOP_SECONDS)
             except asyncio.TimeoutError:
@@ -288,8 +323,9 @@ class ViewServer:
     # -- publishing --------------------------------------------------------------------
     def publish(self, commands: list[dict]) -> None:
         """Send meshcat commands to every browser and keep the scene for late ones (the last
-        command per path and kind: objects, properties, transforms, animation)."""
-        packed = []
+        command per path and kind: objects, properties, transforms, animation). Commands
+        published faster than the browsers are served coalesce: each flush sends the latest
+        command per key (frames are dropped, the scene is never stale)."""
         with self._lock:
             for cmd in commands:
                 data = umsgpack.packb(cmd)
@@ -300,26 +336,50 @@ class ViewServer:
                         del self._scene[old]
                 self._scene.pop(key, None)
                 self._scene[key] = data
-                packed.append(data)
-        self._post(self._meshcat_clients, packed, True)
+                self._dirty.pop(key, None)
+                self._dirty[key] = None
+            self._schedule()
 
     def publish_data(self, message: dict, reset: bool = False) -> None:
-        """Send a JSON message to the page; `reset` starts a new history (a new run)."""
+        """Send a JSON message to the page; `reset` starts a new history (a new run). A late
+        browser gets the history's first message and its last MAX_HISTORY - 1."""
         text = json.dumps(finite_or_null(message), allow_nan=False)
         with self._lock:
             if reset:
                 self._data = []
             self._data.append(text)
-        self._post(self._data_clients, [text], False)
+            if len(self._data) > MAX_HISTORY:
+                del self._data[1:len(self._data) - MAX_HISTORY + 1]
+            self._outbox.append(text)
+            self._schedule()
 
-    def _post(self, clients, messages, binary):
+    def _schedule(self) -> None:
+        """(With the lock held.) At most one flush pending on the loop, at most one a frame
+        (FRAME_SECONDS), whatever the rate of publishing: the loop's queue cannot grow with it."""
+        if self._flush_pending:
+            return
+        delay = max(0.0, self._last_flush + FRAME_SECONDS - time.monotonic())
         try:
-            self._loop.call_soon_threadsafe(self._broadcast, clients, messages, binary)
+            self._loop.call_soon_threadsafe(self._loop.call_later, delay, self._flush)
+            self._flush_pending = True
         except RuntimeError:   # the server has stopped: nobody is listening any more
             pass
 
+    def _flush(self) -> None:
+        with self._lock:
+            self._flush_pending = False
+            self._last_flush = time.monotonic()
+            scene = [self._scene[k] for k in self._dirty if k in self._scene]
+            self._dirty.clear()
+            data, self._outbox = self._outbox, []
+        self._broadcast(self._meshcat_clients, scene, True)
+        if data:
+            self._broadcast(self._data_clients, [_batch(data)], False)
+
     def _broadcast(self, clients, messages, binary):
         for client in list(clients):
+            if _behind(client):
+                continue
             for message in messages:
                 if not _send(client, message, binary):
                     clients.discard(client)
@@ -335,7 +395,7 @@ class ViewServer:
 
     def _data_snapshot(self) -> list[str]:
         with self._lock:
-            return list(self._data)
+            return [_batch(self._data)] if self._data else []
 
     def wait_for_browser(self, timeout: float) -> bool:
         """Block until a browser has connected (or `timeout` s); True if one did."""
