@@ -18,6 +18,8 @@ from hypothesis import settings
 
 import wbc
 from wbc.kinematics import Kinematics, with_base_pose
+from wbc.solvers import ClosedForm
+from wbc.tasks import FieldOfView, ImagePoints, JointVelocityLimits, Regularization, StanceDistances
 
 settings.register_profile("ci", derandomize=True, database=None, print_blob=True)
 settings.register_profile("explore", print_blob=True)
@@ -61,3 +63,26 @@ def random_state(rob: wbc.Robot, seed: int, joint_spread: float = 0.3, n_points:
                              rng.uniform(0.6, 1.5, n_points)))
     points = local @ cam.rotation.T + cam.translation
     return q, points
+
+
+PAPER = StanceDistances(name="stance", gain=5.0) / ImagePoints(name="vision", gain=10.0) / Regularization(name="reg")
+
+
+def binding(ctx, fraction: float):
+    """The paper's stack under velocity bounds at `fraction` of eq. 14's largest |u| and a field
+    of view whose margin leaves the nearest feature 0.5 px to move: both bind."""
+    ua = ClosedForm().solve(PAPER, ctx).u
+    sizes = np.concatenate([np.tile([c.intrinsics.width, c.intrinsics.height], ctx.snap.depth.size // 2)
+                            for c in ctx.robot.cameras])
+    room = float(np.minimum(ctx.snap.x, sizes - ctx.snap.x).min())
+    bounds = JointVelocityLimits(name="vmax", limit=fraction * float(np.abs(ua).max()))
+    return PAPER << (bounds + FieldOfView(name="fov", margin=max(room - 0.5, 0.0)))
+
+
+def usable(ctx) -> bool:
+    """States away from leg singularities (s_min / s_max >= 0.1, as the other HQP properties)."""
+    for i, cols in enumerate(ctx.robot.leg_joints):
+        s = np.linalg.svd(ctx.snap.J_rtheta[3 * i:3 * i + 3, cols], compute_uv=False)
+        if s[-1] < 0.1 * s[0]:
+            return False
+    return True

@@ -15,6 +15,7 @@ def test_bench_without_peers_writes_its_json_and_plot(tmp_path, capsys):
     assert set(steps) == {"wbc closed form (eq. 14), titan8", "wbc HQP, titan8",
                           "wbc HQP + velocity limits + field of view, titan8",
                           "wbc HQP + velocity limits (binding) + field of view, titan8",
+                          "wbc HQP + velocity limits (binding at 0.2 x) + field of view, titan8",
                           "wbc closed-chain integration step, titan8",
                           "wbc numpy reference: closed form, titan8", "wbc numpy reference: HQP, titan8"}
     assert all(s["calls"] == 40 and s["p10_us"] <= s["median_us"] <= s["p90_us"] for s in steps.values())

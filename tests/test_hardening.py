@@ -180,6 +180,7 @@ def test_a_bad_output_folder_is_refused_before_the_run(tmp_path, where, message)
 def test_signals_during_the_write_wait_for_it():
     """Two SIGTERMs while the files are written: the write finishes, then one stop is raised."""
     wrote = []
+    before = signal.getsignal(signal.SIGINT)
     with pytest.raises(_Terminated):
         with _DeferredSignals():
             os.kill(os.getpid(), signal.SIGTERM)
@@ -187,7 +188,7 @@ def test_signals_during_the_write_wait_for_it():
             os.kill(os.getpid(), signal.SIGINT)
             wrote.append("done")
     assert wrote == ["done"]
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler   # handlers put back
+    assert signal.getsignal(signal.SIGINT) is before                      # handlers put back
 
 
 def test_a_failed_write_leaves_the_old_file_whole(tmp_path):

@@ -13,7 +13,6 @@ from wbc.kinematics import Kinematics
 from wbc.scenario import load_scenario, shipped_scenarios
 from wbc.sim import run
 from wbc.solvers import ClosedForm, HierarchicalQP
-from wbc.stack import Stack
 from wbc.tasks import (FixedFeet, ImagePoints, JointPositionLimits, JointVelocityLimits, Regularization,
                        StanceDistances, TaskContext)
 
@@ -61,7 +60,7 @@ def test_hqp_equals_eq14_on_random_states(name, seed):
 @settings(max_examples=50, deadline=None)
 @given(seed=st.integers(0, 2**31))
 @example(seed=1321)   # |u| ~ 330 rad/s on solo12: failed an absolute 1e-7 (|du| = 2e-7, 6e-10 relative)
-def test_hqp_with_inactive_bounds_goes_through_proxsuite_and_still_equals_eq14(name, seed):
+def test_hqp_with_inactive_bounds_goes_through_the_level_qp_and_still_equals_eq14(name, seed):
     ctx = context(name, seed)
     assume(well_conditioned_legs(ctx))
     bounds = JointVelocityLimits(name="vmax", limit=1e3) + JointPositionLimits(name="qlim", margin=0.0)
@@ -199,6 +198,7 @@ def test_qpsolvers_backend_gives_the_same_solution():
     assert ref.levels[0].active > 0
     other = HierarchicalQP(backend="qpsolvers:proxqp").solve(stack, ctx)
     assert np.abs(ref.u - other.u).max() < 1e-5
+    assert np.abs(ref.u - HierarchicalQP(backend="proxsuite").solve(stack, ctx).u).max() < 1e-5
     # daqp (an active-set solver, a test dependency) through qpsolvers
     assert np.abs(ref.u - HierarchicalQP(backend="qpsolvers:daqp").solve(stack, ctx).u).max() < 1e-5
 

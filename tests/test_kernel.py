@@ -13,7 +13,7 @@ import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-from conftest import random_state, robot
+from conftest import binding, random_state, robot, usable
 from wbc.errors import CameraError
 from wbc.fast import Chain, Unsupported, compile_controller
 from wbc.kinematics import Kinematics
@@ -31,11 +31,8 @@ PAPER = STANCE / VISION / Regularization(name="reg")
 STACKS = {
     "paper": PAPER,
     "paper, no regularization": STANCE / VISION,
-    # velocity bounds that bind now and then at random states. Left out (README, Known limits):
-    # dozens of bounds binding at once (e.g. 0.5 rad/s), where proxsuite's "solved" is 1-3 % off a
-    # level's optimum on either side, and field-of-view rows binding at random states, where the
-    # kernel's levels can be less exact than the reference's. Binding bounds are checked on one
-    # state below and on whole runs (fov_edge binds the field of view, to 1e-9).
+    # velocity bounds that bind now and then at random states (bounds and field of view that bind
+    # at every state: test_hqp_with_binding_bounds_and_field_of_view_equals_the_reference)
     "bounded": PAPER << JointVelocityLimits(name="vmax", limit=5.0),
     "position limits": PAPER << JointPositionLimits(name="qlim", margin=0.01),
     "fixed feet": FixedFeet(name="feet") / VISION / Regularization(name="reg", space="joints"),
@@ -94,31 +91,6 @@ def assert_same_solution(ref, ctl):
         assert a.active == b.active
 
 
-def assert_same_optimum(ref, ctl, stack, ctx):
-    """With inequality rows, the levels are QPs solved to proxsuite's accuracy, polished to
-    machine precision only where their active set can be certified (the reference's QP can also
-    stop short of a bound it should touch); at a degenerate optimum
-    (active rows with zero multipliers, more active rows than dimensions) the cascade's u is not
-    unique and depends on the optimal point each level picks. What must hold: the same statuses,
-    every bound of the kernel's u respected (to 1e-9), and a kernel solution lexicographically no
-    worse than the reference's beyond 1e-3 relative (1e-6 absolute), level by level. Where a
-    polish cannot certify, a level is only as accurate as proxsuite's "solved", whose eps_abs =
-    1e-9 holds on the problem scaled by alpha = max |H| (up to ~1e7 for rows in px; README,
-    Known limits)."""
-    got = ctl.solution()
-    for a, b in zip(got.levels, ref.levels, strict=True):
-        assert (a.name, a.status) == (b.name, b.status)
-        assert a.violation <= b.violation + 1e-9
-    for a, b in zip(got.levels, ref.levels):
-        if a.residual != pytest.approx(b.residual, rel=1e-3, abs=1e-6):
-            assert a.residual < b.residual, (a.name, a.residual, b.residual)
-            break
-    for level in stack.levels:
-        rows = level.rows(ctx)
-        if rows.d.size:
-            assert np.all(rows.C @ got.u <= np.maximum(rows.d, rows.C @ ref.u) + 1e-9)
-
-
 @pytest.mark.parametrize("name", ROBOTS)
 @settings(max_examples=50, deadline=None)
 @given(seed=st.integers(0, 2**31))
@@ -169,11 +141,7 @@ def test_hqp_equals_the_reference(name, stack_name, seed):
     solver = HierarchicalQP()
     ref = solver.solve(stack, ctx)
     assume(all(r.status == "solved" or r.status == "minimised" for r in ref.levels))
-    ctl = kernel_step(ctx, stack, solver)
-    if any(t.is_constraint for t in stack.tasks):
-        assert_same_optimum(ref, ctl, stack, ctx)
-    else:
-        assert_same_solution(ref, ctl)
+    assert_same_solution(ref, kernel_step(ctx, stack, solver))
 
 
 @pytest.mark.parametrize("name", ROBOTS)
@@ -188,7 +156,7 @@ def test_recursive_null_space_equals_the_reference(name, seed):
     assert_same_solution(solver.solve(stack, ctx), kernel_step(ctx, stack, solver))
 
 
-def test_active_bounds_go_through_proxsuite_in_the_kernel_too():
+def test_active_bounds_run_the_level_qps_in_the_kernel_too():
     """Velocity limits far below what eq. 14 asks: the levels' QPs run, and agree."""
     ctx = state("titan8", 11, feature_error=20.0)
     stack = PAPER << JointVelocityLimits(name="vmax", limit=0.02)
@@ -197,7 +165,23 @@ def test_active_bounds_go_through_proxsuite_in_the_kernel_too():
     assert ref.levels[0].active > 0
     ctl = kernel_step(ctx, stack, solver)
     assert np.abs(ctl.u).max() <= 0.02 + 1e-9
-    assert_same_optimum(ref, ctl, stack, ctx)
+    assert_same_solution(ref, ctl)
+
+
+@pytest.mark.parametrize("fraction", [0.5, 0.2])
+@pytest.mark.parametrize("name", ROBOTS)
+@settings(max_examples=50, deadline=None)
+@given(seed=st.integers(0, 2**31))
+def test_hqp_with_binding_bounds_and_field_of_view_equals_the_reference(name, fraction, seed):
+    """Velocity bounds at a fraction of eq. 14's largest rate and field-of-view rows that bind
+    (tests/test_hqp_exact.py's stack): the kernel's cascade and the reference's, over the same
+    exact level solver, agree to 1e-10."""
+    ctx = state(name, seed)
+    assume(usable(ctx))
+    stack = binding(ctx, fraction)
+    ref = HierarchicalQP().solve(stack, ctx)
+    assert ref.levels[0].active > 0
+    assert_same_solution(ref, kernel_step(ctx, stack, HierarchicalQP()))
 
 
 @pytest.mark.parametrize("name", ROBOTS)

@@ -158,9 +158,12 @@ def test_joint_limits_are_reached_and_held():
 
 
 def _sway_process(tmp_path, *extra):
-    # 12 000 s of the paper's motion: 363 636 steps, some 20 s on the compiled kernel
+    """12 000 s of the paper's motion: 363 636 steps, some 20 s on the compiled kernel. Started
+    with SIGINT at its default, as from a terminal: a test runner started in the background
+    (CI) inherits SIGINT ignored, and Python then keeps ignoring it."""
     return subprocess.Popen([sys.executable, "-m", "wbc.cli", "sway", "--duration", "12000", "--out", str(tmp_path),
-                             *extra], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                             *extra], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
 
 
 @pytest.mark.parametrize("sig, status, reason", [(signal.SIGTERM, 143, "SIGTERM"),

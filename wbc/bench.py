@@ -34,7 +34,6 @@ from pathlib import Path
 
 import numpy as np
 
-from .kinematics import Kinematics
 from .robot import load_robot
 from .scenario import load_scenario
 from .fast import compile_controller
@@ -88,9 +87,9 @@ def _integration(robot, scenario):
     return lambda: chain.step(q, u, dt)
 
 
-def _active_limit(robot, scenario, stack) -> float:
-    """Half the largest joint rate eq. 14 asks at the bench state: a velocity bound that binds."""
-    return 0.5 * float(np.abs(_step(robot, scenario, ClosedForm(rtol=scenario.rank_rtol), stack)()).max())
+def _active_limit(robot, scenario, stack, fraction: float = 0.5) -> float:
+    """`fraction` of the largest joint rate eq. 14 asks at the bench state: a velocity bound that binds."""
+    return fraction * float(np.abs(_step(robot, scenario, ClosedForm(rtol=scenario.rank_rtol), stack)()).max())
 
 
 def _times(fn, calls: int) -> list[float]:
@@ -172,11 +171,14 @@ def benchmark(calls: int = 250, rounds: int = 8, peers: bool = True, root: Path 
     bounded = stack << (JointVelocityLimits(name="velocity_limits") + FieldOfView(name="field_of_view", margin=5.0))
     binding = stack << (JointVelocityLimits(name="velocity_limits", limit=_active_limit(titan8, scenario, stack))
                         + FieldOfView(name="field_of_view", margin=5.0))
+    tight = stack << (JointVelocityLimits(name="velocity_limits", limit=_active_limit(titan8, scenario, stack, 0.2))
+                      + FieldOfView(name="field_of_view", margin=5.0))
     ours = {
         "wbc closed form (eq. 14), titan8": _step(titan8, scenario, cf, stack),
         "wbc HQP, titan8": _step(titan8, scenario, hqp, stack),
         "wbc HQP + velocity limits + field of view, titan8": _step(titan8, scenario, hqp, bounded),
         "wbc HQP + velocity limits (binding) + field of view, titan8": _step(titan8, scenario, hqp, binding),
+        "wbc HQP + velocity limits (binding at 0.2 x) + field of view, titan8": _step(titan8, scenario, hqp, tight),
         "wbc closed-chain integration step, titan8": _integration(titan8, scenario),
         "wbc numpy reference: closed form, titan8": _reference_step(titan8, scenario, cf, stack),
         "wbc numpy reference: HQP, titan8": _reference_step(titan8, scenario, hqp, stack),

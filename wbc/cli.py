@@ -132,11 +132,13 @@ def _check_view_flags(args) -> None:
 
 class _DeferredSignals:
     """While writing a run's files, SIGINT and SIGTERM wait: the write finishes, then the
-    first signal that came is raised (a second one changes nothing)."""
+    first signal that came is raised (a second one changes nothing). A signal the process
+    ignores (SIGINT under nohup or in a background job) stays ignored."""
 
     def __enter__(self):
         self.pending = None
-        self.saved = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
+        self.saved = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)
+                      if signal.getsignal(sig) is not signal.SIG_IGN}
         for sig in self.saved:
             signal.signal(sig, self._note)
         return self

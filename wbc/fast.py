@@ -2,7 +2,7 @@
 
 A step of eq. 14 written in numpy costs ~470 µs here, nearly all of it the per-call cost of
 small numpy and Pinocchio calls (35-80 µs per small linear-algebra call). wbc._kernel
-(wbc/kernel/src, C++ over Pinocchio's, Eigen's and proxsuite's C++ APIs, bound with nanobind)
+(wbc/kernel/src, C++ over Pinocchio's and Eigen's C++ APIs, bound with nanobind)
 does the whole step in one call: the kinematic snapshot (wbc.kinematics), every task's rows
 (wbc.tasks), and the solve: eq. 14, the recursive null space or the strict HQP cascade
 (wbc.solvers). Its buffers are allocated once; the outputs are numpy views of them, overwritten
@@ -13,7 +13,8 @@ them on random states (to 1e-10), and the solvers fall back to them for what the
 do. What it does not do, with the reason `compile_controller` gives:
   - robots with joints other than one-DOF revolute ones (RX, RY, RZ, unaligned) on a free flyer;
   - the static_balance task (the CoM Jacobian through the closed chain);
-  - the HQP through qpsolvers (backend="qpsolvers:NAME"): the kernel calls proxsuite itself.
+  - the HQP on another backend than its own active-set solver (backend="proxsuite" or
+    "qpsolvers:NAME", kept for comparison).
 
     ctl = compile_controller(robot, stack, HierarchicalQP(), n_points=3)
     ctl.set_references(x_d, l_d, footholds, dt)   # kept until changed
@@ -96,20 +97,20 @@ class Controller:
         kr = kernel_robot(robot)
         levels = [[_task_spec(t, robot, n_points) for t in lvl.tasks] for lvl in stack.levels]
         if isinstance(solver, HierarchicalQP):
-            if solver.backend != "proxsuite":
-                raise Unsupported(f"HQP backend '{solver.backend}': the kernel calls proxsuite itself")
+            if solver.backend != "active-set":
+                raise Unsupported(f"HQP backend '{solver.backend}': the kernel has its own active-set solver")
             kind, law = 2, []
-            rtol, tol, eps, iters = solver.rtol, solver.tol, solver.eps_abs, solver.max_iter
+            rtol, tol = solver.rtol, solver.tol
         elif isinstance(solver, ClosedForm):
             paper = solver.paper_law(stack, robot) if solver.use_eq14 else None
             kind = 1 if paper is None else 0
             law = [] if paper is None else [paper.K_l, paper.K_x, paper.stance_rtol, paper.vision_rtol,
                                             paper.leg_singular_rtol]
-            rtol, tol, eps, iters = solver.rtol, solver.tol, 1e-9, 1000
+            rtol, tol = solver.rtol, solver.tol
         else:
             raise Unsupported(f"solver {type(solver).__name__} has no compiled form")
         self.robot, self.stack, self.solver = robot, stack, solver
-        self._c = c = _kernel.Controller(kr, kind, levels, law, rtol, tol, eps, iters, n_points)
+        self._c = c = _kernel.Controller(kr, kind, levels, law, rtol, tol, n_points)
         self._names = [lvl.name() for lvl in stack.levels]
         self._objective = [lvl.is_objective for lvl in stack.levels]
         # the compiled calls themselves (no Python frame in between; a point behind a camera
@@ -123,7 +124,7 @@ class Controller:
         # views of the kernel's output buffers (valid as long as this object lives)
         self.u, self.xdot, self.l, self.x_model = c.u, c.xdot, c.l, c.x_model
         self.residual, self.violation, self.active, self.met = c.residual, c.violation, c.active, c.met
-        self.status, self.damped = c.status, c.damped
+        self.status, self.damped, self.certificate = c.status, c.damped, c.certificate
         self.equalities, self.inequalities = c.equalities, c.inequalities
 
     def solution(self) -> StackSolution:

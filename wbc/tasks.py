@@ -123,6 +123,10 @@ class Task:
         w = "" if self.weight == 1.0 else f"{self.weight:g} * "
         return f"{w}{self.name} ({self.kind})"
 
+    def row_name(self, i: int, robot: Robot, n_features: int) -> str:
+        """What inequality row i of this task bounds, for a report of the rows that conflict."""
+        return f"{self.name} row {i}"
+
 
 @dataclass
 class StanceDistances(Task):
@@ -255,6 +259,15 @@ class JointPositionLimits(Task):
     def counts(self, robot, n_features):
         return 0, 2 * robot.n_joints
 
+    def row_name(self, i, robot, n_features):
+        return joint_bound_name(self.name, i, robot)
+
+
+def joint_bound_name(task: str, i: int, robot: Robot) -> str:
+    """Row i of [I; -I] bounds: the joint's upper bound for i < nj, its lower bound after."""
+    nj = robot.n_joints
+    return f"{task}: {robot.model.names[2 + i % nj]} {'upper' if i < nj else 'lower'} bound"
+
 
 @dataclass
 class JointVelocityLimits(Task):
@@ -279,6 +292,9 @@ class JointVelocityLimits(Task):
     def counts(self, robot, n_features):
         return 0, 2 * robot.n_joints
 
+    def row_name(self, i, robot, n_features):
+        return joint_bound_name(self.name, i, robot)
+
 
 @dataclass
 class FieldOfView(Task):
@@ -300,6 +316,12 @@ class FieldOfView(Task):
 
     def counts(self, robot, n_features):
         return 0, 2 * n_features
+
+    def row_name(self, i, robot, n_features):
+        f = i % n_features
+        per_camera = n_features // len(robot.cameras)
+        cam, point, coord = robot.cameras[f // per_camera].name, (f % per_camera) // 2, "uv"[f % 2]
+        return f"{self.name}: camera {cam}, point {point}, {coord} {'far' if i < n_features else 'near'} border"
 
 
 def support_polygon(feet_xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -1,5 +1,5 @@
 # wbc._kernel: the compiled control step (src/), built by scikit-build-core on `pip install`.
-# Pinocchio, Boost, Eigen and proxsuite are used as header-only C++ libraries; their headers come
+# Pinocchio, Boost and Eigen are used as header-only C++ libraries; their headers come
 # from the wheels listed in pyproject.toml's [build-system] requires (cmeel prefixes).
 cmake_minimum_required(VERSION 3.18...3.31)
 project(wbc_kernel LANGUAGES CXX)
@@ -13,7 +13,7 @@ execute_process(COMMAND "${Python_EXECUTABLE}" "${CMAKE_CURRENT_SOURCE_DIR}/head
                 OUTPUT_STRIP_TRAILING_WHITESPACE OUTPUT_VARIABLE WBC_HEADER_DIRS
                 RESULT_VARIABLE WBC_HEADERS_FOUND)
 if(NOT WBC_HEADERS_FOUND EQUAL 0)
-  message(FATAL_ERROR "wbc kernel: the C++ headers of Eigen, Pinocchio, Boost or proxsuite were not found")
+  message(FATAL_ERROR "wbc kernel: the C++ headers of Eigen, Pinocchio or Boost were not found")
 endif()
 message(STATUS "wbc kernel headers: ${WBC_HEADER_DIRS}")
 

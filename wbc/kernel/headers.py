@@ -1,6 +1,6 @@
-"""Print the include folders of Eigen, Pinocchio, Boost and proxsuite, ';'-separated, for CMake.
+"""Print the include folders of Eigen, Pinocchio and Boost, ';'-separated, for CMake.
 
-They ship in cmeel wheels (cmeel-eigen, libpinocchio, cmeel-boost, proxsuite), each under
+They ship in cmeel wheels (cmeel-eigen, libpinocchio, cmeel-boost), each under
 <site-packages>/cmeel.prefix/include; the build environment may spread them over several
 site-packages folders. Exit status 1 if one is missing.
 """
@@ -8,8 +8,7 @@ site-packages folders. Exit status 1 if one is missing.
 import sys
 from pathlib import Path
 
-WANTED = {"eigen3": "eigen3/Eigen/Core", "pinocchio": "pinocchio/config.hpp",
-          "boost": "boost/version.hpp", "proxsuite": "proxsuite/proxqp/dense/dense.hpp"}
+WANTED = {"eigen3": "eigen3/Eigen/Core", "pinocchio": "pinocchio/config.hpp", "boost": "boost/version.hpp"}
 
 
 def main() -> int:

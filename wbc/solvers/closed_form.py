@@ -143,6 +143,6 @@ class ClosedForm:
             u, damped = sol.u, sol.damped_legs
         else:
             u = recursive_null_space(rows, self.rtol, ctx.robot.n_joints)
-        reports = [report(i, lvl, r, u, self.tol, "ignored" if r.d.size else "solved")
+        reports = [report(i, lvl, r, u, self.tol, "ignored" if r.d.size else "solved", ctx)
                    for i, (lvl, r) in enumerate(zip(stack.levels, rows))]
         return StackSolution(u, reports, damped)

@@ -14,8 +14,12 @@ rank tolerance `rtol` times the Frobenius norm of A_k, so a near-zero singular v
 inverted, by the QP as by the closed form (tasks with a geometric rank drop, the stance
 distances, compress their own rows first: wbc.tasks.StanceDistances).
 
-Each level is a QP in (y, w) solved by proxsuite's dense ProxQP (or, by name, any solver of
-qpsolvers: backend="qpsolvers:daqp"). Units: u in rad/s; rows in their tasks' units.
+Each level is a QP in (y, w), solved by default exactly by wbc's own active-set method, the
+same compiled code as the kernel's cascade (wbc/kernel/src/active_set.hpp: a primal active-set
+method in the null space of the working set, with an optimality certificate in the level's
+units); for comparison, by proxsuite's dense ProxQP (backend="proxsuite") or any solver of
+qpsolvers (backend="qpsolvers:daqp"), whose iterates are then polished on their active set.
+Units: u in rad/s; rows in their tasks' units.
 """
 
 from __future__ import annotations
@@ -26,6 +30,7 @@ import numpy as np
 import proxsuite
 import scipy.optimize
 
+from .. import _kernel
 from ..errors import InputError
 from ..stack import Stack
 from ..tasks import TaskContext
@@ -121,15 +126,16 @@ class HierarchicalQP:
     Args:
         rtol: default relative rank tolerance of a level's equality rows (ViSP's 1e-6).
         tol: a level is met when its residual and violation are below this.
-        eps_abs, max_iter: proxsuite's absolute accuracy and iteration cap; its solution is then
-            polished on its active set (see polish), which gives machine precision.
-        backend: "proxsuite" (its API directly) or "qpsolvers:NAME".
+        backend: "active-set" (wbc's exact solver, compiled: the default and the kernel's),
+            "proxsuite" (its API directly) or "qpsolvers:NAME"; the last two are iterative and
+            polished on their active set (see polish).
+        eps_abs, max_iter: proxsuite's absolute accuracy and iteration cap (backend "proxsuite").
     """
 
     def __init__(self, rtol: float = 1e-6, tol: float = 1e-6, eps_abs: float = 1e-9,
-                 max_iter: int = 1000, backend: str = "proxsuite"):
-        if backend != "proxsuite" and not backend.startswith("qpsolvers:"):
-            raise InputError(f"HQP backend '{backend}': expected 'proxsuite' or 'qpsolvers:NAME'")
+                 max_iter: int = 1000, backend: str = "active-set"):
+        if backend not in ("active-set", "proxsuite") and not backend.startswith("qpsolvers:"):
+            raise InputError(f"HQP backend '{backend}': expected 'active-set', 'proxsuite' or 'qpsolvers:NAME'")
         self.rtol, self.tol, self.eps_abs, self.max_iter, self.backend = rtol, tol, eps_abs, max_iter, backend
 
     def solve(self, stack: Stack, ctx: TaskContext) -> StackSolution:
@@ -143,9 +149,15 @@ class HierarchicalQP:
             k = Z.shape[1]
             status = "solved"
             if k and (rows.b.size or rows.d.size):
-                comp = compress(rows.A @ Z, rows.b - rows.A @ u, self.rtol, np.linalg.norm(rows.A))
-                y, status = self._level_qp(comp, *self._kept(np.vstack(kept_C), np.concatenate(kept_d), u, Z),
-                                           rows.C @ Z, rows.d - rows.C @ u)
+                M, c, scale = rows.A @ Z, rows.b - rows.A @ u, np.linalg.norm(rows.A)
+                comp = compress(M, c, self.rtol, scale)
+                kept = self._kept(np.vstack(kept_C), np.concatenate(kept_d), u, Z)
+                if self.backend == "active-set":
+                    y, message, _, _ = _kernel.level_qp(M, c, *kept, rows.C @ Z, rows.d - rows.C @ u,
+                                                        self.rtol, scale, [])
+                    status = message or "solved"
+                else:
+                    y, status = self._level_qp(comp, *kept, rows.C @ Z, rows.d - rows.C @ u)
                 u = u + Z @ y
                 Z = Z @ comp.null
             if rows.d.size:
@@ -153,7 +165,7 @@ class HierarchicalQP:
                 kept_d.append(np.maximum(rows.d, rows.C @ u))   # d + w*: the level's optimal slack
             solved.append((level, rows, status))
         # every level is reported at the final u, which keeps each level's optimum
-        return StackSolution(u, [report(i, lvl, rows, u, self.tol, st) for i, (lvl, rows, st) in enumerate(solved)])
+        return StackSolution(u, [report(i, lvl, rows, u, self.tol, st, ctx) for i, (lvl, rows, st) in enumerate(solved)])
 
     @staticmethod
     def _kept(C: np.ndarray, d: np.ndarray, u: np.ndarray, Z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

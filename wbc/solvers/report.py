@@ -26,12 +26,14 @@ class LevelReport:
     met: bool
     status: str = "solved"   # "solved", "minimised" (regularization), "ignored" (closed form:
                              # inequalities), or the QP's failure
+    conflicts: tuple[str, ...] = ()   # the inequality rows left violated (an infeasible level)
 
     def line(self) -> str:
         state = "minimised" if self.status == "minimised" else ("met" if self.met else "NOT met (least squares)")
         extra = f", {self.active}/{self.inequalities} inequalities active" if self.inequalities else ""
         return (f"level {self.index} [{self.name}]: {state}, residual {self.residual:.3g}, "
-                f"violation {self.violation:.3g}{extra}" + ("" if self.status == "solved" else f" ({self.status})"))
+                f"violation {self.violation:.3g}{extra}" + ("" if self.status == "solved" else f" ({self.status})")
+                + (f"; violated: {', '.join(self.conflicts)}" if self.conflicts else ""))
 
 
 @dataclass
@@ -41,13 +43,40 @@ class StackSolution:
     damped_legs: tuple[int, ...] = ()   # legs whose inverse was damped (closed form, eq. 14)
 
 
-def report(index: int, level, rows: Rows, u: np.ndarray, tol: float, status: str = "solved") -> LevelReport:
-    """The report of `level` (a wbc.stack.Level) whose rows are `rows`, at the solution u."""
+MET_RTOL = 1e-8
+
+
+def report(index: int, level, rows: Rows, u: np.ndarray, tol: float, status: str = "solved", ctx=None) -> LevelReport:
+    """The report of `level` (a wbc.stack.Level) whose rows are `rows`, at the solution u.
+
+    Met: the residual at most MET_RTOL of the level's own scale, ||b|| + ||A||_F ||u|| (what was
+    asked and the size of what the rows carry, in their units: rounding is ~1e-16 of it), and the
+    violation at most MET_RTOL of ||d|| + ||C||_F ||u||. `tol` (absolute) counts the active rows.
+    With the task context `ctx`, the rows violated beyond that are named (`conflicts`)."""
     if level.is_objective and status == "solved":
         status = "minimised"
     res = float(np.hypot(np.linalg.norm(rows.A @ u - rows.b), rows.unreachable))
     gap = rows.C @ u - rows.d if rows.d.size else np.zeros(0)
     violation = float(np.linalg.norm(np.maximum(gap, 0.0)))
     active = int(np.count_nonzero(gap > -tol))
-    met = status == "minimised" or (res <= tol and violation <= tol and status == "solved")
-    return LevelReport(index, level.name(), rows.b.size, rows.d.size, res, violation, active, met, status)
+    un = np.linalg.norm(u)
+    eq_scale = np.hypot(np.linalg.norm(rows.b), rows.unreachable) + np.linalg.norm(rows.A) * un
+    in_scale = np.linalg.norm(rows.d) + np.linalg.norm(rows.C) * un
+    met = status == "minimised" or (res <= MET_RTOL * eq_scale and violation <= MET_RTOL * in_scale
+                                    and status == "solved")
+    conflicts = ()
+    if ctx is not None and violation > MET_RTOL * in_scale:
+        conflicts = violated_rows(level, ctx, u, MET_RTOL * in_scale)
+    return LevelReport(index, level.name(), rows.b.size, rows.d.size, res, violation, active, met, status, conflicts)
+
+
+def violated_rows(level, ctx, u: np.ndarray, threshold: float) -> tuple[str, ...]:
+    """The names of the level's inequality rows with C_i u - d_i > threshold, most violated first."""
+    n_features = ctx.snap.depth.size * 2
+    found = []
+    for task in level.tasks:
+        r = task.rows(ctx)
+        if r.d.size:
+            gap = r.C @ u - r.d
+            found += [(float(gap[i]), task.row_name(int(i), ctx.robot, n_features)) for i in np.flatnonzero(gap > threshold)]
+    return tuple(name for _, name in sorted(found, key=lambda g: -g[0]))

@@ -16,8 +16,6 @@ struct ControllerSpec {
   Eq14 law{};            // SolverKind::Eq14
   double rtol = 1e-6;    // recursive null space / HQP rank tolerance
   double tol = 1e-6;     // a level is met when residual and violation are below this
-  double eps_abs = 1e-9;
-  int max_iter = 1000;
 };
 
 class Controller {
@@ -40,11 +38,11 @@ class Controller {
     rows_.resize(L);
     outcomes_.resize(L);
     factors_.resize(L);
+    qps_.resize(L);
+    certificate.setZero(L, 5);
     built_.assign(L, 1);
     set_.rtol = spec_.rtol;
     set_.tol = spec_.tol;
-    set_.eps_abs = spec_.eps_abs;
-    set_.max_iter = spec_.max_iter;
   }
 
   /// The kinematics at configuration q with target points (p x 3, ground frame, m): the
@@ -97,13 +95,13 @@ class Controller {
         recursive_null_space(rows_, spec_.rtol, u);
         break;
       case SolverKind::Hqp:
-        hqp(set_, spec_.levels, rows_, rob_->nj, factors_, u, outcomes_);
+        hqp(set_, spec_.levels, rows_, rob_->nj, factors_, qps_, u, outcomes_);
         break;
     }
     rdot_.noalias() = s.J_rtheta * u;
     for (std::size_t i = 0; i < spec_.levels.size(); ++i) {
       LevelOutcome& oc = outcomes_[i];
-      if (!built_[i] && !eq14_report(*rob_, spec_.levels[i], ctx, u, rdot_, spec_.tol, oc)) {
+      if (!built_[i] && !eq14_report(*rob_, spec_.levels[i], ctx, u, rdot_, oc)) {
         level_rows(*rob_, spec_.levels[i], ctx, rows_[i], work_);
         built_[i] = true;
       }
@@ -118,6 +116,8 @@ class Controller {
       met[i] = oc.met;
       equalities[i] = oc.equalities;
       inequalities[i] = oc.inequalities;
+      const Certificate& ce = oc.certificate;
+      certificate.row(i) << ce.stationarity, ce.violation, ce.dual_min, ce.complementarity, ce.scale;
     }
     for (std::size_t i = 0; i < damped_.size(); ++i) damped[i] = damped_[i];
     xdot.noalias() = s.J_xr * rdot_;
@@ -130,6 +130,9 @@ class Controller {
   Vec u, xdot, l, x_model, residual, violation;
   Eigen::VectorXi active, status, equalities, inequalities;
   Eigen::Array<bool, Eigen::Dynamic, 1> met, damped;
+  // per level: the QP's certificate (stationarity, violation, smallest multiplier,
+  // complementarity, gradient scale), zeros where no QP ran
+  Eigen::Matrix<double, Eigen::Dynamic, 5, Eigen::RowMajor> certificate;
   int stance_rank = -1, vision_rank = -1;
 
  private:
@@ -141,6 +144,7 @@ class Controller {
   Rows work_;
   std::vector<LevelOutcome> outcomes_;
   std::vector<RankRevealing> factors_;   // one per level (HQP), reused step to step
+  std::vector<ActiveSetLS> qps_;         // one per level (HQP): warm-started from the last step
   RankRevealing vision_;                 // eq. 14's vision term
   std::vector<char> built_;              // which levels' rows this step built
   Vec rdot_;                             // J_rtheta u

@@ -126,7 +126,7 @@ NB_MODULE(_kernel, m) {
       .def("__init__",
            [](Controller* self, std::shared_ptr<const Robot> robot, int solver,
               const std::vector<std::vector<TaskSpec>>& levels, const std::vector<double>& law, double rtol,
-              double tol, double eps_abs, int max_iter, int n_points) {
+              double tol, int n_points) {
              ControllerSpec spec;
              if (solver < 0 || solver > 2) throw std::invalid_argument("solver kind: expected 0 .. 2");
              spec.solver = static_cast<SolverKind>(solver);
@@ -137,8 +137,6 @@ NB_MODULE(_kernel, m) {
              }
              spec.rtol = rtol;
              spec.tol = tol;
-             spec.eps_abs = eps_abs;
-             spec.max_iter = max_iter;
              new (self) Controller(std::move(robot), std::move(spec), n_points);
            })
       .def("sense",
@@ -203,7 +201,31 @@ NB_MODULE(_kernel, m) {
       .def_prop_ro("inequalities", [](Controller& c) { return view<int>(c.inequalities); }, nb::rv_policy::reference_internal)
       .def_prop_ro("met", [](Controller& c) { return view<bool>(c.met); }, nb::rv_policy::reference_internal)
       .def_prop_ro("damped", [](Controller& c) { return view<bool>(c.damped); }, nb::rv_policy::reference_internal)
+      .def_prop_ro("certificate", [](Controller& c) { return view2<double>(c.certificate); }, nb::rv_policy::reference_internal)
       .def_prop_ro("ranks", [](const Controller& c) { return std::make_tuple(c.stance_rank, c.vision_rank); });
+
+  // One level of the HQP for the Python reference path (wbc.solvers.hqp): the same solver as the
+  // kernel's cascade. (M, c, Ca, da, Cl, dl, rtol, scale, warm) -> (y, status message or "",
+  // certificate (5,), the working set).
+  m.def("level_qp",
+        [](const Mat& M, const Vec& c, const Mat& Ca, const Vec& da, const Mat& Cl, const Vec& dl, double rtol,
+           double scale, const std::vector<int>& warm) {
+          check(c.size(), M.rows(), "c");
+          check(da.size(), Ca.rows(), "da");
+          check(dl.size(), Cl.rows(), "dl");
+          if (Ca.cols() != M.cols() || Cl.cols() != M.cols()) throw std::invalid_argument("level_qp: column counts differ");
+          RankRevealing rr;
+          rr.compute(M, rtol, scale, false);
+          ActiveSetLS as;
+          as.working = warm;
+          Vec y;
+          Certificate cert;
+          std::string message;
+          const int status = level_qp(rr, M * rr.V, c, Ca, da, Cl, dl, as, y, cert, message);
+          Vec ce(5);
+          ce << cert.stationarity, cert.violation, cert.dual_min, cert.complementarity, cert.scale;
+          return std::make_tuple(y, status == Solved ? std::string() : message, ce, as.working);
+        });
 
   nb::class_<Chain>(m, "Chain")
       .def(nb::init<std::shared_ptr<const Robot>>())

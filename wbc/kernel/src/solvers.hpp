@@ -1,11 +1,11 @@
 // The stack solvers of wbc.solvers in C++: eq. 14 (closed form), the recursive null-space form,
-// and the strict hierarchical QP (a cascade of proxsuite dense QPs). Each function mirrors its
+// and the strict hierarchical QP (a cascade of exact active-set QPs, active_set.hpp). Each function mirrors its
 // Python reference (wbc/solvers/closed_form.py, hqp.py); the docstrings there state the math.
 #pragma once
 
 #include "tasks.hpp"
 
-#include <proxsuite/proxqp/dense/dense.hpp>
+#include "active_set.hpp"
 
 #include <algorithm>
 #include <string>
@@ -37,13 +37,22 @@ struct LevelOutcome {
   bool met = false;
   int status = Solved;
   std::string message;   // the QP's failure, if any
+  Certificate certificate;   // of the level's QP, where one ran (zeros otherwise)
 };
+
+/// A level is met when its residual is at most kMetRtol of its scale ||b|| + ||A||_F ||u|| (the
+/// size of what was asked and of what the rows carry, in their units), and its violation at
+/// most kMetRtol of ||d|| + ||C||_F ||u|| (wbc.solvers.report.MET_RTOL).
+constexpr double kMetRtol = 1e-8;
 
 inline void report(const LevelSpec& level, const Rows& rows, const Vec& u, double tol, LevelOutcome& out) {
   if (level.is_objective() && out.status == Solved) out.status = Minimised;
   out.equalities = static_cast<int>(rows.b.size());
   out.inequalities = static_cast<int>(rows.d.size());
   out.residual = std::hypot((rows.A * u - rows.b).norm(), rows.unreachable);
+  const double un = u.norm();
+  const double eq_scale = std::hypot(rows.b.norm(), rows.unreachable) + rows.A.norm() * un;
+  const double in_scale = rows.d.norm() + rows.C.norm() * un;
   double v2 = 0.0;
   int active = 0;
   if (rows.d.size()) {
@@ -55,7 +64,8 @@ inline void report(const LevelSpec& level, const Rows& rows, const Vec& u, doubl
   }
   out.violation = std::sqrt(v2);
   out.active = active;
-  out.met = out.status == Minimised || (out.residual <= tol && out.violation <= tol && out.status == Solved);
+  out.met = out.status == Minimised || (out.residual <= kMetRtol * eq_scale && out.violation <= kMetRtol * in_scale &&
+                                        out.status == Solved);
 }
 
 /// Eq. 14's gains and tolerances (wbc.solvers.closed_form.ClosedFormLaw).
@@ -158,12 +168,27 @@ inline LawOutcome eq14(const Robot& rob, const Eq14& law, Context& ctx, RankReve
 /// stack: stance distances / image points / regularization, one task of weight 1 per level):
 /// the residual of the level's rows (task_rows) at u, by the same projections. rdot = J_rtheta u.
 /// Returns false for a level it does not know (the caller then builds the rows).
+/// ||Ar J_rtheta||_F^2 for rows Ar in foot-velocity space, through the leg blocks of J_rtheta
+/// (block diagonal: foot i moves only with its leg's joints), without forming the product.
+inline double squared_norm_through_legs(const Robot& rob, const Mat& Ar, const Mat& J_rtheta) {
+  double total = 0.0;
+  for (std::size_t i = 0; i < rob.legs.size(); ++i) {
+    const auto& cols = rob.legs[i];
+    Mat B(3, cols.size());
+    for (std::size_t c = 0; c < cols.size(); ++c) B.col(c) = J_rtheta.block(3 * i, cols[c], 3, 1);
+    const Mat3 G = B * B.transpose();
+    const auto Ai = Ar.middleCols(3 * i, 3);
+    total += (Ai * G).cwiseProduct(Ai).sum();   // sum over rows of a G a^T
+  }
+  return total;
+}
+
 inline bool eq14_report(const Robot& rob, const LevelSpec& level, Context& ctx, const Vec& u, const Vec& rdot,
-                        double tol, LevelOutcome& out) {
+                        LevelOutcome& out) {
   if (level.tasks.size() != 1 || level.tasks[0].weight != 1.0) return false;
   const TaskSpec& t = level.tasks[0];
   Snapshot& s = *ctx.snap;
-  double residual = 0.0;
+  double residual = 0.0, b_norm = 0.0, A_norm = 0.0;   // the level's scale (see report)
   int rows = 0;
   switch (t.kind) {
     case TaskKind::StanceDistances: {
@@ -177,28 +202,44 @@ inline bool eq14_report(const Robot& rob, const LevelSpec& level, Context& ctx, 
       // F an orthonormal basis of the complement of J_lr's kept row space and the rigid motions
       const double kept_res = (Ur.transpose() * (s.J_lr * rdot) - kept).norm();
       const int nf = t.hold_flexes ? std::max(cols - lr.rank - 6, 0) : 0;
-      double flex_res = 0.0;
+      double flex_res = 0.0, b2 = b.squaredNorm();
+      double A2 = squared_norm_through_legs(rob, Ur.transpose() * s.J_lr, s.J_rtheta);
       if (nf) {   // ||F^T w||, F an orthonormal basis of the complement of [V_r, Q_rigid]
         const Mat& Q = s.rigid_basis();
         const Mat Vr = s.lr_V();
-        Vec w = rdot - t.gain * hold_error(rob, ctx);
+        const Vec target = t.gain * hold_error(rob, ctx);
+        Vec w = rdot - target;
         w -= Vr * (Vr.transpose() * w);
         w -= Q * (Q.transpose() * w);
         flex_res = w.norm();
+        Vec f = target - Vr * (Vr.transpose() * target);
+        f -= Q * (Q.transpose() * f);
+        b2 += f.squaredNorm();
+        // ||F^T J||^2 = ||J||^2 - ||V_r^T J||^2 - ||Q^T J||^2 ([V_r, Q, F] is orthonormal)
+        A2 += std::max(s.J_rtheta.squaredNorm() - squared_norm_through_legs(rob, Vr.transpose(), s.J_rtheta) -
+                           squared_norm_through_legs(rob, Q.transpose(), s.J_rtheta), 0.0);
       }
       rows = lr.rank + nf;
       residual = std::hypot(std::hypot(kept_res, flex_res), (b - Ur * kept).norm());
+      b_norm = std::sqrt(b2);
+      A_norm = std::sqrt(A2);
       break;
     }
     case TaskKind::ImagePoints: {
-      double r2 = 0.0;
+      double r2 = 0.0, b2 = 0.0;
+      Mat seen(t.features.size(), s.J_xr.cols());
       for (int i : t.features)
         if (std::isfinite(ctx.x[i])) {
-          const double e = s.J_xr.row(i).dot(rdot) - t.gain * (ctx.x_d[i] - ctx.x[i]);
+          const double target = t.gain * (ctx.x_d[i] - ctx.x[i]);
+          const double e = s.J_xr.row(i).dot(rdot) - target;
           r2 += e * e;
+          b2 += target * target;
+          seen.row(rows) = s.J_xr.row(i);
           ++rows;
         }
       residual = std::sqrt(r2);
+      b_norm = std::sqrt(b2);
+      A_norm = std::sqrt(squared_norm_through_legs(rob, seen.topRows(rows), s.J_rtheta));
       break;
     }
     case TaskKind::RegularizationFeet:
@@ -218,7 +259,7 @@ inline bool eq14_report(const Robot& rob, const LevelSpec& level, Context& ctx, 
   out.residual = residual;
   out.violation = 0.0;
   out.active = 0;
-  out.met = out.status == Minimised || residual <= tol;
+  out.met = out.status == Minimised || residual <= kMetRtol * (b_norm + A_norm * u.norm());
   return true;
 }
 
@@ -245,202 +286,59 @@ inline void recursive_null_space(const std::vector<Rows>& rows, double rtol, Vec
   }
 }
 
-constexpr double kInf = 1e20;
-
-/// proxsuite's status by its name, as the Python bindings print it.
-inline const char* status_name(proxsuite::proxqp::QPSolverOutput s) {
-  using O = proxsuite::proxqp::QPSolverOutput;
-  switch (s) {
-    case O::PROXQP_SOLVED: return "PROXQP_SOLVED";
-    case O::PROXQP_MAX_ITER_REACHED: return "PROXQP_MAX_ITER_REACHED";
-    case O::PROXQP_PRIMAL_INFEASIBLE: return "PROXQP_PRIMAL_INFEASIBLE";
-    case O::PROXQP_SOLVED_CLOSEST_PRIMAL_FEASIBLE: return "PROXQP_SOLVED_CLOSEST_PRIMAL_FEASIBLE";
-    case O::PROXQP_DUAL_INFEASIBLE: return "PROXQP_DUAL_INFEASIBLE";
-    default: return "PROXQP_NOT_RUN";
-  }
-}
-
-/// The rows of C active at the iterate (within active_tol of their bound, with a positive
-/// multiplier), most active first, each kept only if linearly independent of those kept before
-/// (wbc.solvers.hqp.independent_active_rows).
-inline std::vector<Eigen::Index> independent_active_rows(const Mat& C, const Vec& gap, const Vec& dual,
-                                                         double active_tol) {
-  std::vector<Eigen::Index> order(gap.size());
-  for (Eigen::Index i = 0; i < gap.size(); ++i) order[i] = i;
-  std::stable_sort(order.begin(), order.end(), [&](Eigen::Index a, Eigen::Index b) { return gap[a] > gap[b]; });
-  std::vector<Eigen::Index> kept;
-  std::vector<Vec> basis;
-  for (const Eigen::Index i : order) {
-    if (gap[i] < -active_tol) break;
-    if (!(dual[i] > 1e-9)) continue;
-    Vec row = C.row(i).transpose();
-    for (const Vec& b : basis) row -= b.dot(C.row(i).transpose()) * b;
-    const double norm = row.norm();
-    if (norm > 1e-9 * std::max(C.row(i).norm(), 1e-300)) {
-      kept.push_back(i);
-      basis.push_back(row / norm);
-    }
-  }
-  return kept;
-}
-
-/// min ||A x - b|| over x >= 0 (Lawson & Hanson's active-set NNLS, as scipy.optimize.nnls);
-/// returns the residual norm.
-inline double nnls_residual(const Mat& A, const Vec& b) {
-  const Eigen::Index n = A.cols();
-  Vec x = Vec::Zero(n);
-  std::vector<char> passive(n, 0);
-  for (int outer = 0; outer < 3 * static_cast<int>(n) + 3; ++outer) {
-    const Vec w = A.transpose() * (b - A * x);
-    Eigen::Index j = -1;
-    double best = 1e-14 * std::max(1.0, b.norm());
-    for (Eigen::Index i = 0; i < n; ++i)
-      if (!passive[i] && w[i] > best) { best = w[i]; j = i; }
-    if (j < 0) break;
-    passive[j] = 1;
-    for (int inner = 0; inner < 3 * static_cast<int>(n) + 3; ++inner) {
-      std::vector<Eigen::Index> idx;
-      for (Eigen::Index i = 0; i < n; ++i)
-        if (passive[i]) idx.push_back(i);
-      Mat AP(A.rows(), idx.size());
-      for (std::size_t c = 0; c < idx.size(); ++c) AP.col(c) = A.col(idx[c]);
-      const Vec zp = AP.completeOrthogonalDecomposition().solve(b);
-      if ((zp.array() > 0).all()) {
-        x.setZero();
-        for (std::size_t c = 0; c < idx.size(); ++c) x[idx[c]] = zp[c];
-        break;
-      }
-      double alpha = 1.0;   // step towards zp until a passive variable reaches 0
-      for (std::size_t c = 0; c < idx.size(); ++c)
-        if (zp[c] <= 0) alpha = std::min(alpha, x[idx[c]] / (x[idx[c]] - zp[c]));
-      for (std::size_t c = 0; c < idx.size(); ++c) {
-        x[idx[c]] += alpha * (zp[c] - x[idx[c]]);
-        if (x[idx[c]] <= 1e-15) { x[idx[c]] = 0.0; passive[idx[c]] = 0; }
-      }
-    }
-  }
-  return (A * x - b).norm();
-}
-
-/// (z, lam) of min 1/2 z^T H z + g^T z s.t. A z = b (wbc.solvers.hqp.kkt_point), A the rows `act`.
-inline Vec kkt_point(const Mat& H, const Vec& g, const Mat& C, const Vec& upper,
-                     const std::vector<Eigen::Index>& act) {
-  const Eigen::Index n = H.rows(), a = static_cast<Eigen::Index>(act.size());
-  Mat K = Mat::Zero(n + a, n + a);
-  Vec rhs(n + a);
-  K.topLeftCorner(n, n) = H;
-  rhs.head(n) = -g;
-  for (Eigen::Index k = 0; k < a; ++k) {
-    K.block(n + k, 0, 1, n) = C.row(act[k]);
-    K.block(0, n + k, n, 1) = C.row(act[k]).transpose();
-    rhs[n + k] = upper[act[k]];
-  }
-  return K.completeOrthogonalDecomposition().solve(rhs);   // min-norm least squares
-}
-
-/// Whether z is optimal: H z + g is minus a nonnegative combination of the rows active at z, to
-/// 1e-9 of its norm (wbc.solvers.hqp.kkt_certified).
-inline bool kkt_certified(const Mat& H, const Vec& g, const Mat& C, const Vec& upper, const Vec& z,
-                          double active_tol) {
-  const Vec grad = H * z + g;
-  const Vec gap = C * z - upper;
-  std::vector<Eigen::Index> near;
-  for (Eigen::Index i = 0; i < gap.size(); ++i)
-    if (gap[i] >= -active_tol) near.push_back(i);
-  double residual = grad.norm();
-  if (!near.empty()) {
-    Mat At(z.size(), near.size());
-    for (std::size_t c = 0; c < near.size(); ++c) At.col(c) = C.row(near[c]).transpose();
-    residual = nnls_residual(At, -grad);
-  }
-  return residual <= 1e-9 * std::max(1.0, grad.norm());
-}
-
-/// Refine an iterative QP solution z (multipliers `dual`) on its active set, certified optimal
-/// (wbc.solvers.hqp.polish).
-inline Vec polish(const Mat& H, const Vec& g, const Mat& C, const Vec& upper, const Vec& z, const Vec& dual,
-                  double active_tol = 1e-7) {
-  const Eigen::Index n = H.rows();
-  std::vector<Eigen::Index> act = independent_active_rows(C, C * z - upper, dual, active_tol);
-  const std::size_t tries = act.size() + 1;
-  for (std::size_t t = 0; t < tries; ++t) {
-    const Vec sol = kkt_point(H, g, C, upper, act);
-    const Vec zp = sol.head(n);
-    const Eigen::Index a = static_cast<Eigen::Index>(act.size());
-    Eigen::Index worst = 0;
-    const double lam_min = a ? sol.tail(a).minCoeff(&worst) : 0.0;
-    if (((C * zp).array() <= (upper.array() + active_tol)).all() &&
-        (lam_min >= -1e-9 || kkt_certified(H, g, C, upper, zp, active_tol)))
-      return zp;
-    if (lam_min >= -1e-9) return z;
-    act.erase(act.begin() + worst);
-  }
-  return z;
-}
-
 /// Settings of the strict hierarchical QP (wbc.solvers.hqp.HierarchicalQP).
 struct HqpSettings {
-  double rtol = 1e-6, tol = 1e-6, eps_abs = 1e-9;
-  int max_iter = 1000;
+  double rtol = 1e-6, tol = 1e-6;
 };
 
-/// min 1/2 ||M y - c||^2 (within M's rank) + 1/2 ||w||^2 s.t. Ca y <= da, Cl y - w <= dl: one
-/// level's QP in y, M factorised in `rr`. Returns the status (Solved or Failed, with the message).
-inline int level_qp(const HqpSettings& set, const RankRevealing& rr, const Vec& c, const Mat& Ca, const Vec& da,
-                    const Mat& Cl, const Vec& dl, Vec& y, std::string& message) {
+/// One level's QP in y (wbc.solvers.hqp): min 1/2 ||M y - c||^2 within M's rank (M factorised in
+/// `rr`, `MV` = M V_r) + 1/2 ||w||^2 s.t. Ca y <= da, Cl y - w <= dl, solved exactly by the
+/// active-set method `as` (warm-started from its last working set). In the least-squares form
+/// of ActiveSetLS: x = (y, w), A = [U_r^T M V_r V_r^T, 0; 0, I], c = (U_r^T c, 0). Returns the
+/// status (Solved, or Failed at the iteration cap with the message); y, and the certificate.
+inline int level_qp(const RankRevealing& rr, const Mat& MV, const Vec& c, const Mat& Ca, const Vec& da,
+                    const Mat& Cl, const Vec& dl, ActiveSetLS& as, Vec& y, Certificate& cert, std::string& message) {
   const Eigen::Index k = Ca.cols(), s = Cl.rows(), na = Ca.rows();
   y = rr.solve(c);   // the least-squares optimum, min-norm
+  cert = Certificate();
   if (na == 0 && s == 0) return Solved;
-  // if it meets every inequality with margin, no QP is needed (w = 0 and the objective is at
-  // its unconstrained minimum); the QP and its polish would return the same point
+  // if it meets every inequality with margin, it is the QP's solution (w = 0, the objective at
+  // its unconstrained minimum, no row active)
   const double margin = 1e-7;
   if ((na == 0 || ((Ca * y).array() < (da.array() - margin)).all()) &&
       (s == 0 || ((Cl * y).array() < (dl.array() - margin)).all()))
     return Solved;
-  const Eigen::Index n = k + s, m = na + s;
-  Mat Hy;
-  Vec gy;
-  rr.objective(c, Hy, gy);
-  Mat H = Mat::Zero(n, n);
-  H.topLeftCorner(k, k) = Hy;
-  H.bottomRightCorner(s, s).setIdentity();
-  Vec g = Vec::Zero(n);
-  g.head(k) = gy;
-  Mat C = Mat::Zero(m, n);
-  C.topLeftCorner(na, k) = Ca;
-  C.bottomLeftCorner(s, k) = Cl;
-  C.bottomRightCorner(s, s) = -Mat::Identity(s, s);
-  Vec upper(m);
-  upper << da, dl;
-  const double alpha = std::max(1.0, H.cwiseAbs().maxCoeff());
-  H /= alpha;
-  g /= alpha;
-  proxsuite::proxqp::dense::QP<double> qp(n, 0, m);
-  qp.settings.eps_abs = set.eps_abs;
-  qp.settings.eps_rel = 0.0;
-  qp.settings.max_iter = set.max_iter;
-  qp.settings.verbose = false;
-  // feasible (y = 0, w = 0) and bounded below by construction: infeasibility tests can only
-  // misfire (wbc.solvers.hqp)
-  qp.settings.eps_primal_inf = qp.settings.eps_dual_inf = 1e-14;
-  const Vec lower = Vec::Constant(m, -kInf);
-  qp.init(H, g, proxsuite::nullopt, proxsuite::nullopt, C, lower, upper);
-  qp.solve();
-  const Vec z = qp.results.x;
-  bool ok = qp.results.info.status == proxsuite::proxqp::QPSolverOutput::PROXQP_SOLVED;
-  if (!ok && ((C * z).array() <= (upper.array() + set.tol)).all()) ok = true;   // short of accuracy, feasible
-  if (!ok) {
-    y.setZero(k);
-    message = std::string("proxsuite: ") + status_name(qp.results.info.status);
+  const Eigen::Index r = rr.rank, n = k + s, m = na + s;
+  Mat A = Mat::Zero(r + s, n);
+  Vec cc = Vec::Zero(r + s);
+  if (r) {
+    const Mat U = rr.left();
+    A.topLeftCorner(r, k).noalias() = (U.transpose() * MV) * rr.V.transpose();
+    cc.head(r).noalias() = U.transpose() * c;
+  }
+  A.bottomRightCorner(s, s).setIdentity();
+  Mat G = Mat::Zero(m, n);
+  G.topLeftCorner(na, k) = Ca;
+  G.bottomLeftCorner(s, k) = Cl;
+  G.bottomRightCorner(s, s) = -Mat::Identity(s, s);
+  Vec h(m);
+  h << da, dl;
+  Vec x = Vec::Zero(n);   // feasible: da >= 0 (the cascade floors it), w = max(0, -dl)
+  x.tail(s) = (-dl).cwiseMax(0.0);
+  as.solve(A, cc, G, h, as.working, x);
+  y = x.head(k);
+  cert = as.cert;
+  if (!as.optimal) {
+    message = "active set: iteration cap (" + std::to_string(as.iterations) + ") reached";
     return Failed;
   }
-  y = polish(H, g, C, upper, z, qp.results.z).head(k);
   return Solved;
 }
 
 /// The lexicographic cascade (wbc.solvers.hqp.HierarchicalQP.solve); u and one outcome per level.
 inline void hqp(const HqpSettings& set, const std::vector<LevelSpec>& levels, const std::vector<Rows>& rows,
-                int nj, std::vector<RankRevealing>& work, Vec& u, std::vector<LevelOutcome>& outcomes) {
+                int nj, std::vector<RankRevealing>& work, std::vector<ActiveSetLS>& qps, Vec& u,
+                std::vector<LevelOutcome>& outcomes) {
   u.setZero(nj);
   Mat Z = Mat::Identity(nj, nj);
   Mat keptC(0, nj);
@@ -478,7 +376,7 @@ inline void hqp(const HqpSettings& set, const std::vector<LevelSpec>& levels, co
       const Mat Cl = r.C * Z;
       const Vec dl = r.d - r.C * u;
       Vec y;
-      o.status = level_qp(set, rr, c, Ca, da, Cl, dl, y, o.message);
+      o.status = level_qp(rr, M * rr.V, c, Ca, da, Cl, dl, qps[li], y, o.certificate, o.message);
       u += Z * y;
       Z = Z * rr.null;
     }
