@@ -89,14 +89,16 @@ def test_each_binding_level_carries_its_certificate():
     complementarity at rounding level: in the level's own units."""
     ctx = state("titan8", 11, feature_error=20.0)
     stack = binding(ctx, 0.2)
-    ctl = kernel_step(ctx, stack, HierarchicalQP())
-    cert = ctl.certificate
-    ran = [i for i in range(len(stack.levels)) if cert[i, 4] > 0]
-    assert ran, "no level ran its QP"
-    for i in ran:
-        stationarity, violation, dual_min, complementarity, scale = cert[i]
-        assert stationarity <= 1e-9 * scale and violation <= 1e-12 and dual_min >= 0.0
-        assert complementarity <= 1e-9 * scale
+    kernel = kernel_step(ctx, stack, HierarchicalQP()).solution().levels
+    reference = HierarchicalQP().solve(stack, ctx).levels
+    for levels in (kernel, reference):
+        ran = [lv for lv in levels if lv.certificate]
+        assert ran, "no level ran its QP"
+        for lv in ran:
+            stationarity, violation, dual_min, complementarity, scale = lv.certificate
+            assert stationarity <= 1e-9 * scale and violation <= 1e-12 and dual_min >= 0.0
+            assert complementarity <= 1e-9 * scale
+    assert [bool(lv.certificate) for lv in kernel] == [bool(lv.certificate) for lv in reference]
 
 
 def _enumerate(H, g, C, upper):

@@ -133,9 +133,10 @@ class Controller:
         for i, name in enumerate(self._names):
             code = int(self.status[i])
             status = STATUS.get(code) or self._c.message(i)
+            cert = tuple(float(v) for v in self.certificate[i]) if self.certificate[i, 4] > 0 else ()
             reports.append(LevelReport(i, name, int(self.equalities[i]), int(self.inequalities[i]),
                                        float(self.residual[i]), float(self.violation[i]), int(self.active[i]),
-                                       bool(self.met[i]), status))
+                                       bool(self.met[i]), status, certificate=cert))
         return StackSolution(self.u.copy(), reports, tuple(np.flatnonzero(self.damped).tolist()))
 
     def snapshot(self) -> dict:

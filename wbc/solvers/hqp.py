@@ -147,15 +147,15 @@ class HierarchicalQP:
         for level in stack.levels:
             rows = level.rows(ctx)
             k = Z.shape[1]
-            status = "solved"
+            status, cert = "solved", ()
             if k and (rows.b.size or rows.d.size):
                 M, c, scale = rows.A @ Z, rows.b - rows.A @ u, np.linalg.norm(rows.A)
                 comp = compress(M, c, self.rtol, scale)
                 kept = self._kept(np.vstack(kept_C), np.concatenate(kept_d), u, Z)
                 if self.backend == "active-set":
-                    y, message, _, _ = _kernel.level_qp(M, c, *kept, rows.C @ Z, rows.d - rows.C @ u,
-                                                        self.rtol, scale, [])
-                    status = message or "solved"
+                    y, message, cert, _ = _kernel.level_qp(M, c, *kept, rows.C @ Z, rows.d - rows.C @ u,
+                                                           self.rtol, scale, [])
+                    status, cert = message or "solved", tuple(float(v) for v in cert) if cert[4] > 0 else ()
                 else:
                     y, status = self._level_qp(comp, *kept, rows.C @ Z, rows.d - rows.C @ u)
                 u = u + Z @ y
@@ -163,9 +163,10 @@ class HierarchicalQP:
             if rows.d.size:
                 kept_C.append(rows.C)
                 kept_d.append(np.maximum(rows.d, rows.C @ u))   # d + w*: the level's optimal slack
-            solved.append((level, rows, status))
+            solved.append((level, rows, status, cert))
         # every level is reported at the final u, which keeps each level's optimum
-        return StackSolution(u, [report(i, lvl, rows, u, self.tol, st, ctx) for i, (lvl, rows, st) in enumerate(solved)])
+        return StackSolution(u, [report(i, lvl, rows, u, self.tol, st, ctx, cert)
+                                 for i, (lvl, rows, st, cert) in enumerate(solved)])
 
     @staticmethod
     def _kept(C: np.ndarray, d: np.ndarray, u: np.ndarray, Z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

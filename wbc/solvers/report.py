@@ -27,6 +27,9 @@ class LevelReport:
     status: str = "solved"   # "solved", "minimised" (regularization), "ignored" (closed form:
                              # inequalities), or the QP's failure
     conflicts: tuple[str, ...] = ()   # the inequality rows left violated (an infeasible level)
+    # the level QP's certificate where one ran (wbc/kernel/src/active_set.hpp): stationarity,
+    # violation, smallest multiplier, complementarity, and the gradient's scale; () otherwise
+    certificate: tuple[float, ...] = ()
 
     def line(self) -> str:
         state = "minimised" if self.status == "minimised" else ("met" if self.met else "NOT met (least squares)")
@@ -46,7 +49,8 @@ class StackSolution:
 MET_RTOL = 1e-8
 
 
-def report(index: int, level, rows: Rows, u: np.ndarray, tol: float, status: str = "solved", ctx=None) -> LevelReport:
+def report(index: int, level, rows: Rows, u: np.ndarray, tol: float, status: str = "solved", ctx=None,
+           certificate: tuple[float, ...] = ()) -> LevelReport:
     """The report of `level` (a wbc.stack.Level) whose rows are `rows`, at the solution u.
 
     Met: the residual at most MET_RTOL of the level's own scale, ||b|| + ||A||_F ||u|| (what was
@@ -67,7 +71,8 @@ def report(index: int, level, rows: Rows, u: np.ndarray, tol: float, status: str
     conflicts = ()
     if ctx is not None and violation > MET_RTOL * in_scale:
         conflicts = violated_rows(level, ctx, u, MET_RTOL * in_scale)
-    return LevelReport(index, level.name(), rows.b.size, rows.d.size, res, violation, active, met, status, conflicts)
+    return LevelReport(index, level.name(), rows.b.size, rows.d.size, res, violation, active, met, status, conflicts,
+                       certificate)
 
 
 def violated_rows(level, ctx, u: np.ndarray, threshold: float) -> tuple[str, ...]:
