@@ -221,7 +221,7 @@ NB_MODULE(_kernel, m) {
           Vec y;
           Certificate cert;
           std::string message;
-          const int status = level_qp(rr, M * rr.V, c, Ca, da, Cl, dl, as, y, cert, message);
+          const int status = level_qp(rr, M, c, Ca, da, Cl, dl, as, y, cert, message);
           Vec ce(5);
           ce << cert.stationarity, cert.violation, cert.dual_min, cert.complementarity, cert.scale;
           return std::make_tuple(y, status == Solved ? std::string() : message, ce, as.working);

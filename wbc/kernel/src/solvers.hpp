@@ -168,18 +168,29 @@ inline LawOutcome eq14(const Robot& rob, const Eq14& law, Context& ctx, RankReve
 /// stack: stance distances / image points / regularization, one task of weight 1 per level):
 /// the residual of the level's rows (task_rows) at u, by the same projections. rdot = J_rtheta u.
 /// Returns false for a level it does not know (the caller then builds the rows).
-/// ||Ar J_rtheta||_F^2 for rows Ar in foot-velocity space, through the leg blocks of J_rtheta
-/// (block diagonal: foot i moves only with its leg's joints), without forming the product.
-inline double squared_norm_through_legs(const Robot& rob, const Mat& Ar, const Mat& J_rtheta) {
-  double total = 0.0;
+/// The Gram matrices B_i B_i^T of the leg blocks of J_rtheta (block diagonal: foot i moves only
+/// with its leg's joints), for squared_norm_through_legs.
+inline void leg_grams(const Robot& rob, const Mat& J_rtheta, std::vector<Mat3>& grams) {
+  grams.resize(rob.legs.size());
   for (std::size_t i = 0; i < rob.legs.size(); ++i) {
-    const auto& cols = rob.legs[i];
-    Mat B(3, cols.size());
-    for (std::size_t c = 0; c < cols.size(); ++c) B.col(c) = J_rtheta.block(3 * i, cols[c], 3, 1);
-    const Mat3 G = B * B.transpose();
-    const auto Ai = Ar.middleCols(3 * i, 3);
-    total += (Ai * G).cwiseProduct(Ai).sum();   // sum over rows of a G a^T
+    grams[i].setZero();
+    for (int c : rob.legs[i]) {
+      const Vec3 col = J_rtheta.block<3, 1>(3 * i, c);
+      grams[i].noalias() += col * col.transpose();
+    }
   }
+}
+
+/// ||Ar J_rtheta||_F^2 for rows Ar in foot-velocity space: the sum over rows and legs of
+/// a G_i a^T, a the row's three columns of leg i, without forming the product.
+template <typename Rows>
+inline double squared_norm_through_legs(const std::vector<Mat3>& grams, const Rows& Ar) {
+  double total = 0.0;
+  for (Eigen::Index r = 0; r < Ar.rows(); ++r)
+    for (std::size_t i = 0; i < grams.size(); ++i) {
+      const Vec3 a = Ar.row(r).template segment<3>(3 * i).transpose();
+      total += a.dot(grams[i] * a);
+    }
   return total;
 }
 
@@ -190,6 +201,8 @@ inline bool eq14_report(const Robot& rob, const LevelSpec& level, Context& ctx, 
   Snapshot& s = *ctx.snap;
   double residual = 0.0, b_norm = 0.0, A_norm = 0.0;   // the level's scale (see report)
   int rows = 0;
+  thread_local std::vector<Mat3> grams;
+  if (t.kind == TaskKind::StanceDistances || t.kind == TaskKind::ImagePoints) leg_grams(rob, s.J_rtheta, grams);
   switch (t.kind) {
     case TaskKind::StanceDistances: {
       const int nl = static_cast<int>(s.l.size()), cols = static_cast<int>(s.J_lr.cols());
@@ -203,7 +216,8 @@ inline bool eq14_report(const Robot& rob, const LevelSpec& level, Context& ctx, 
       const double kept_res = (Ur.transpose() * (s.J_lr * rdot) - kept).norm();
       const int nf = t.hold_flexes ? std::max(cols - lr.rank - 6, 0) : 0;
       double flex_res = 0.0, b2 = b.squaredNorm();
-      double A2 = squared_norm_through_legs(rob, Ur.transpose() * s.J_lr, s.J_rtheta);
+      const Mat UrJ = Ur.transpose() * s.J_lr;
+      double A2 = squared_norm_through_legs(grams, UrJ);
       if (nf) {   // ||F^T w||, F an orthonormal basis of the complement of [V_r, Q_rigid]
         const Mat& Q = s.rigid_basis();
         const Mat Vr = s.lr_V();
@@ -216,8 +230,8 @@ inline bool eq14_report(const Robot& rob, const LevelSpec& level, Context& ctx, 
         f -= Q * (Q.transpose() * f);
         b2 += f.squaredNorm();
         // ||F^T J||^2 = ||J||^2 - ||V_r^T J||^2 - ||Q^T J||^2 ([V_r, Q, F] is orthonormal)
-        A2 += std::max(s.J_rtheta.squaredNorm() - squared_norm_through_legs(rob, Vr.transpose(), s.J_rtheta) -
-                           squared_norm_through_legs(rob, Q.transpose(), s.J_rtheta), 0.0);
+        A2 += std::max(s.J_rtheta.squaredNorm() - squared_norm_through_legs(grams, Vr.transpose()) -
+                           squared_norm_through_legs(grams, Q.transpose()), 0.0);
       }
       rows = lr.rank + nf;
       residual = std::hypot(std::hypot(kept_res, flex_res), (b - Ur * kept).norm());
@@ -226,20 +240,19 @@ inline bool eq14_report(const Robot& rob, const LevelSpec& level, Context& ctx, 
       break;
     }
     case TaskKind::ImagePoints: {
-      double r2 = 0.0, b2 = 0.0;
-      Mat seen(t.features.size(), s.J_xr.cols());
+      double r2 = 0.0, b2 = 0.0, A2 = 0.0;
       for (int i : t.features)
         if (std::isfinite(ctx.x[i])) {
           const double target = t.gain * (ctx.x_d[i] - ctx.x[i]);
           const double e = s.J_xr.row(i).dot(rdot) - target;
           r2 += e * e;
           b2 += target * target;
-          seen.row(rows) = s.J_xr.row(i);
+          A2 += squared_norm_through_legs(grams, s.J_xr.row(i));
           ++rows;
         }
       residual = std::sqrt(r2);
       b_norm = std::sqrt(b2);
-      A_norm = std::sqrt(squared_norm_through_legs(rob, seen.topRows(rows), s.J_rtheta));
+      A_norm = std::sqrt(A2);
       break;
     }
     case TaskKind::RegularizationFeet:
@@ -292,11 +305,11 @@ struct HqpSettings {
 };
 
 /// One level's QP in y (wbc.solvers.hqp): min 1/2 ||M y - c||^2 within M's rank (M factorised in
-/// `rr`, `MV` = M V_r) + 1/2 ||w||^2 s.t. Ca y <= da, Cl y - w <= dl, solved exactly by the
+/// `rr`) + 1/2 ||w||^2 s.t. Ca y <= da, Cl y - w <= dl, solved exactly by the
 /// active-set method `as` (warm-started from its last working set). In the least-squares form
 /// of ActiveSetLS: x = (y, w), A = [U_r^T M V_r V_r^T, 0; 0, I], c = (U_r^T c, 0). Returns the
 /// status (Solved, or Failed at the iteration cap with the message); y, and the certificate.
-inline int level_qp(const RankRevealing& rr, const Mat& MV, const Vec& c, const Mat& Ca, const Vec& da,
+inline int level_qp(const RankRevealing& rr, const Mat& M, const Vec& c, const Mat& Ca, const Vec& da,
                     const Mat& Cl, const Vec& dl, ActiveSetLS& as, Vec& y, Certificate& cert, std::string& message) {
   const Eigen::Index k = Ca.cols(), s = Cl.rows(), na = Ca.rows();
   y = rr.solve(c);   // the least-squares optimum, min-norm
@@ -313,7 +326,7 @@ inline int level_qp(const RankRevealing& rr, const Mat& MV, const Vec& c, const 
   Vec cc = Vec::Zero(r + s);
   if (r) {
     const Mat U = rr.left();
-    A.topLeftCorner(r, k).noalias() = (U.transpose() * MV) * rr.V.transpose();
+    A.topLeftCorner(r, k).noalias() = (U.transpose() * (M * rr.V)) * rr.V.transpose();
     cc.head(r).noalias() = U.transpose() * c;
   }
   A.bottomRightCorner(s, s).setIdentity();
@@ -376,7 +389,7 @@ inline void hqp(const HqpSettings& set, const std::vector<LevelSpec>& levels, co
       const Mat Cl = r.C * Z;
       const Vec dl = r.d - r.C * u;
       Vec y;
-      o.status = level_qp(rr, M * rr.V, c, Ca, da, Cl, dl, qps[li], y, o.certificate, o.message);
+      o.status = level_qp(rr, M, c, Ca, da, Cl, dl, qps[li], y, o.certificate, o.message);
       u += Z * y;
       Z = Z * rr.null;
     }
