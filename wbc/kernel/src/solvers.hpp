@@ -200,9 +200,9 @@ inline bool eq14_report(const Robot& rob, const LevelSpec& level, Context& ctx, 
   const TaskSpec& t = level.tasks[0];
   Snapshot& s = *ctx.snap;
   double residual = 0.0, b_norm = 0.0, A_norm = 0.0;   // the level's scale (see report)
+  bool decided = false;   // met already decided by a cheaper sufficient test (see ImagePoints)
   int rows = 0;
   thread_local std::vector<Mat3> grams;
-  if (t.kind == TaskKind::StanceDistances || t.kind == TaskKind::ImagePoints) leg_grams(rob, s.J_rtheta, grams);
   switch (t.kind) {
     case TaskKind::StanceDistances: {
       const int nl = static_cast<int>(s.l.size()), cols = static_cast<int>(s.J_lr.cols());
@@ -216,6 +216,7 @@ inline bool eq14_report(const Robot& rob, const LevelSpec& level, Context& ctx, 
       const double kept_res = (Ur.transpose() * (s.J_lr * rdot) - kept).norm();
       const int nf = t.hold_flexes ? std::max(cols - lr.rank - 6, 0) : 0;
       double flex_res = 0.0, b2 = b.squaredNorm();
+      leg_grams(rob, s.J_rtheta, grams);
       const Mat UrJ = Ur.transpose() * s.J_lr;
       double A2 = squared_norm_through_legs(grams, UrJ);
       if (nf) {   // ||F^T w||, F an orthonormal basis of the complement of [V_r, Q_rigid]
@@ -240,19 +241,28 @@ inline bool eq14_report(const Robot& rob, const LevelSpec& level, Context& ctx, 
       break;
     }
     case TaskKind::ImagePoints: {
-      double r2 = 0.0, b2 = 0.0, A2 = 0.0;
+      double r2 = 0.0, b2 = 0.0, Au2 = 0.0;
       for (int i : t.features)
         if (std::isfinite(ctx.x[i])) {
           const double target = t.gain * (ctx.x_d[i] - ctx.x[i]);
-          const double e = s.J_xr.row(i).dot(rdot) - target;
-          r2 += e * e;
+          const double Au = s.J_xr.row(i).dot(rdot);
+          r2 += (Au - target) * (Au - target);
           b2 += target * target;
-          A2 += squared_norm_through_legs(grams, s.J_xr.row(i));
+          Au2 += Au * Au;
           ++rows;
         }
       residual = std::sqrt(r2);
       b_norm = std::sqrt(b2);
-      A_norm = std::sqrt(A2);
+      // ||A||_F ||u|| >= ||A u||: a residual within kMetRtol of ||b|| + ||A u|| is met without
+      // the Frobenius norm (the usual case: image rows are met to ~1e-12 of what they ask)
+      decided = residual <= kMetRtol * (b_norm + std::sqrt(Au2));
+      if (!decided) {
+        leg_grams(rob, s.J_rtheta, grams);
+        double A2 = 0.0;
+        for (int i : t.features)
+          if (std::isfinite(ctx.x[i])) A2 += squared_norm_through_legs(grams, s.J_xr.row(i));
+        A_norm = std::sqrt(A2);
+      }
       break;
     }
     case TaskKind::RegularizationFeet:
@@ -272,7 +282,7 @@ inline bool eq14_report(const Robot& rob, const LevelSpec& level, Context& ctx, 
   out.residual = residual;
   out.violation = 0.0;
   out.active = 0;
-  out.met = out.status == Minimised || residual <= kMetRtol * (b_norm + A_norm * u.norm());
+  out.met = out.status == Minimised || decided || residual <= kMetRtol * (b_norm + A_norm * u.norm());
   return true;
 }
 
