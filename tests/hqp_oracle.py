@@ -77,24 +77,44 @@ def refine(L, r, C, upper, x):
     return x
 
 
-def cascade(levels_rows, nj: int, rtol: float) -> np.ndarray:
-    """u of the strict lexicographic cascade of the levels' rows (wbc.tasks.Rows, in order)."""
-    u, Z = np.zeros(nj), np.eye(nj)
+def _level(rows, u, Z, kept_C, kept_d, rtol):
+    """Level k's problem in y (module doc) at u: (SVt, U_r^T c, Ca, da, Cl, dl) and the null basis."""
+    M, c = rows.A @ Z, rows.b - rows.A @ u
+    SVt, Ur, null = _svd_cut(M, rtol, np.linalg.norm(rows.A))
+    CZ = kept_C @ Z
+    keep = np.linalg.norm(CZ, axis=1) > 1e-9 * np.maximum(np.linalg.norm(kept_C, axis=1), 1e-300)
+    problem = (SVt, Ur.T @ c, CZ[keep], np.maximum(kept_d[keep] - kept_C[keep] @ u, 0.0),
+               rows.C @ Z, rows.d - rows.C @ u)
+    return problem, null
+
+
+def _levels(levels_rows, nj: int, rtol: float, u0: np.ndarray | None = None):
+    """Walk the cascade: yield each level's (problem or None, rows) and take the next u from the
+    caller (sent back: the solution y, or None to keep u: level_optima's anchored walk)."""
+    u, Z = (np.zeros(nj) if u0 is None else u0), np.eye(nj)
     kept_C, kept_d = np.zeros((0, nj)), np.zeros(0)
     for rows in levels_rows:
         if Z.shape[1] and (rows.b.size or rows.d.size):
-            M, c = rows.A @ Z, rows.b - rows.A @ u
-            SVt, Ur, null = _svd_cut(M, rtol, np.linalg.norm(rows.A))
-            CZ = kept_C @ Z
-            keep = np.linalg.norm(CZ, axis=1) > 1e-9 * np.maximum(np.linalg.norm(kept_C, axis=1), 1e-300)
-            y = level_qp(SVt, Ur.T @ c, CZ[keep], np.maximum(kept_d[keep] - kept_C[keep] @ u, 0.0),
-                         rows.C @ Z, rows.d - rows.C @ u)
-            u = u + Z @ y
+            problem, null = _level(rows, u, Z, kept_C, kept_d, rtol)
+            y = yield problem
+            if y is not None:
+                u = u + Z @ y
             Z = Z @ null
+        else:
+            yield None
         if rows.d.size:
             kept_C = np.vstack((kept_C, rows.C))
             kept_d = np.concatenate((kept_d, np.maximum(rows.d, rows.C @ u)))
-    return u
+    yield u
+
+
+def cascade(levels_rows, nj: int, rtol: float) -> np.ndarray:
+    """u of the strict lexicographic cascade of the levels' rows (wbc.tasks.Rows, in order)."""
+    walk = _levels(levels_rows, nj, rtol)
+    problem = next(walk)
+    for _ in levels_rows:
+        problem = walk.send(None if problem is None else level_qp(*problem))
+    return problem
 
 
 def level_optima(levels_rows, u: np.ndarray, rtol: float) -> list[tuple[float, float]]:
@@ -103,25 +123,16 @@ def level_optima(levels_rows, u: np.ndarray, rtol: float) -> list[tuple[float, f
     that keeps each level above where u has it) -- the task values A_j u' = A_j u within the
     rank, the inequalities C_j u' <= max(d_j, C_j u). Residual norms: sqrt(||M y - c||^2 +
     ||w||^2), the rows' units. u is lexicographically optimal iff the two agree on every level."""
-    nj = u.size
-    Z = np.eye(nj)
-    kept_C, kept_d = np.zeros((0, nj)), np.zeros(0)
     out = []
-    for rows in levels_rows:
-        if Z.shape[1] and (rows.b.size or rows.d.size):
-            M, c = rows.A @ Z, rows.b - rows.A @ u
-            SVt, Ur, null = _svd_cut(M, rtol, np.linalg.norm(rows.A))
-            CZ = kept_C @ Z
-            keep = np.linalg.norm(CZ, axis=1) > 1e-9 * np.maximum(np.linalg.norm(kept_C, axis=1), 1e-300)
-            Cl, dl = rows.C @ Z, rows.d - rows.C @ u
-            y = level_qp(SVt, Ur.T @ c, CZ[keep], np.maximum(kept_d[keep] - kept_C[keep] @ u, 0.0), Cl, dl)
-            at = lambda v: float(np.sqrt(np.sum((SVt @ v - Ur.T @ c) ** 2)
-                                         + np.sum(np.maximum(Cl @ v - dl, 0.0) ** 2)))
-            out.append((at(np.zeros_like(y)), at(y)))
-            Z = Z @ null
-        else:
+    walk = _levels(levels_rows, u.size, rtol, u0=u)
+    problem = next(walk)
+    for _ in levels_rows:
+        if problem is None:
             out.append((0.0, 0.0))
-        if rows.d.size:
-            kept_C = np.vstack((kept_C, rows.C))
-            kept_d = np.concatenate((kept_d, np.maximum(rows.d, rows.C @ u)))
+        else:
+            SVt, Utc, _, _, Cl, dl = problem
+            y = level_qp(*problem)
+            at = lambda v: float(np.sqrt(np.sum((SVt @ v - Utc) ** 2) + np.sum(np.maximum(Cl @ v - dl, 0.0) ** 2)))
+            out.append((at(np.zeros_like(y)), at(y)))
+        problem = walk.send(None)   # anchored: u stays, each level is measured where u has it
     return out
