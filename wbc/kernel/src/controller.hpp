@@ -89,6 +89,7 @@ class Controller {
         const LawOutcome o = eq14(*rob_, spec_.law, ctx, vision_, u, damped_);
         stance_rank = o.stance_rank;
         vision_rank = o.vision_rank;
+        leg_smin_ = o.leg_smin;
         break;
       }
       case SolverKind::RecursiveNullSpace:
@@ -101,7 +102,7 @@ class Controller {
     rdot_.noalias() = s.J_rtheta * u;
     for (std::size_t i = 0; i < spec_.levels.size(); ++i) {
       LevelOutcome& oc = outcomes_[i];
-      if (!built_[i] && !eq14_report(*rob_, spec_.levels[i], ctx, u, rdot_, oc)) {
+      if (!built_[i] && !eq14_report(*rob_, spec_.levels[i], ctx, u, rdot_, leg_smin_, oc)) {
         level_rows(*rob_, spec_.levels[i], ctx, rows_[i], work_);
         built_[i] = true;
       }
@@ -148,6 +149,7 @@ class Controller {
   RankRevealing vision_;                 // eq. 14's vision term
   std::vector<char> built_;              // which levels' rows this step built
   Vec rdot_;                             // J_rtheta u
+  double leg_smin_ = 0.0;                // eq. 14's smallest leg singular value (eq14_report)
   std::vector<char> damped_;
   Vec q_, x_d_, l_d_, holds_;
   double dt_ = 0.0;

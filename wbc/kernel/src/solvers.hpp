@@ -75,6 +75,9 @@ struct Eq14 {
 
 struct LawOutcome {
   int stance_rank = 0, vision_rank = 0;
+  // the smallest singular value of the leg blocks B_i of J_rtheta (of B_i B_i^T: 0 for a leg of
+  // fewer than 3 joints), a lower bound on ||a J_rtheta|| / ||a||: eq14_report's cheap scale
+  double leg_smin = 0.0;
 };
 
 /// One leg's joint rates for its foot velocity r-dot (m/s) through its 3 x k block B, damped near
@@ -84,7 +87,7 @@ struct LawOutcome {
 /// reference's V diag(s / (s^2 + lambda^2)) U^T r-dot.
 template <typename Block>
 Eigen::Matrix<double, Block::ColsAtCompileTime, 1> leg_inverse(const Block& B, double rtol, const Vec3& rdot,
-                                                               bool& is_damped) {
+                                                               bool& is_damped, double& smin_out) {
   const Eigen::Index k = B.cols();
   double smax, smin;
   if (k >= 3) {
@@ -98,6 +101,7 @@ Eigen::Matrix<double, Block::ColsAtCompileTime, 1> leg_inverse(const Block& B, d
     smin = std::sqrt(std::max(es.eigenvalues()[0], 0.0));
   }
   is_damped = smin < rtol * smax;
+  smin_out = k >= 3 ? smin : 0.0;   // for k < 3, smin is of B^T B: B B^T is singular
   const double lam2 = is_damped ? (rtol * smax) * (rtol * smax) : 0.0;
   if (k >= 3) {
     const Mat3 G = B * B.transpose() + lam2 * Mat3::Identity();
@@ -143,23 +147,26 @@ inline LawOutcome eq14(const Robot& rob, const Eq14& law, Context& ctx, RankReve
   }
   u.setZero(rob.nj);
   damped.assign(rob.legs.size(), 0);
+  out.leg_smin = std::numeric_limits<double>::infinity();
   for (std::size_t i = 0; i < rob.legs.size(); ++i) {
     const auto& cols = rob.legs[i];
     const Eigen::Index k = static_cast<Eigen::Index>(cols.size());
     const Vec3 ri = rdot.segment<3>(3 * i);
     bool is_damped;
+    double smin;
     if (k == 3) {   // a square leg block: fixed-size 3 x 3 algebra
       Mat3 B;
       for (int c = 0; c < 3; ++c) B.col(c) = s.J_rtheta.block<3, 1>(3 * i, cols[c]);
-      const Vec3 ui = leg_inverse(B, law.leg_singular_rtol, ri, is_damped);
+      const Vec3 ui = leg_inverse(B, law.leg_singular_rtol, ri, is_damped, smin);
       for (int c = 0; c < 3; ++c) u[cols[c]] = ui[c];
     } else {
       Mat B(3, k);
       for (Eigen::Index c = 0; c < k; ++c) B.col(c) = s.J_rtheta.block(3 * i, cols[c], 3, 1);
-      const Vec ui = leg_inverse(B, law.leg_singular_rtol, ri, is_damped);
+      const Vec ui = leg_inverse(B, law.leg_singular_rtol, ri, is_damped, smin);
       for (Eigen::Index c = 0; c < k; ++c) u[cols[c]] = ui[c];
     }
     damped[i] = is_damped;
+    out.leg_smin = std::min(out.leg_smin, smin);
   }
   return out;
 }
@@ -195,7 +202,7 @@ inline double squared_norm_through_legs(const std::vector<Mat3>& grams, const Ro
 }
 
 inline bool eq14_report(const Robot& rob, const LevelSpec& level, Context& ctx, const Vec& u, const Vec& rdot,
-                        LevelOutcome& out) {
+                        double leg_smin, LevelOutcome& out) {
   if (level.tasks.size() != 1 || level.tasks[0].weight != 1.0) return false;
   const TaskSpec& t = level.tasks[0];
   Snapshot& s = *ctx.snap;
@@ -216,28 +223,38 @@ inline bool eq14_report(const Robot& rob, const LevelSpec& level, Context& ctx, 
       const double kept_res = (Ur.transpose() * (s.J_lr * rdot) - kept).norm();
       const int nf = t.hold_flexes ? std::max(cols - lr.rank - 6, 0) : 0;
       double flex_res = 0.0, b2 = b.squaredNorm();
-      leg_grams(rob, s.J_rtheta, grams);
-      const Mat UrJ = Ur.transpose() * s.J_lr;
-      double A2 = squared_norm_through_legs(grams, UrJ);
+      Vec target, f;
+      const Mat& Q = s.rigid_basis();
+      Mat Vr;
       if (nf) {   // ||F^T w||, F an orthonormal basis of the complement of [V_r, Q_rigid]
-        const Mat& Q = s.rigid_basis();
-        const Mat Vr = s.lr_V();
-        const Vec target = t.gain * hold_error(rob, ctx);
+        Vr = s.lr_V();
+        target = t.gain * hold_error(rob, ctx);
         Vec w = rdot - target;
         w -= Vr * (Vr.transpose() * w);
         w -= Q * (Q.transpose() * w);
         flex_res = w.norm();
-        Vec f = target - Vr * (Vr.transpose() * target);
+        f = target - Vr * (Vr.transpose() * target);
         f -= Q * (Q.transpose() * f);
         b2 += f.squaredNorm();
-        // ||F^T J||^2 = ||J||^2 - ||V_r^T J||^2 - ||Q^T J||^2 ([V_r, Q, F] is orthonormal)
-        A2 += std::max(s.J_rtheta.squaredNorm() - squared_norm_through_legs(grams, Vr.transpose()) -
-                           squared_norm_through_legs(grams, Q.transpose()), 0.0);
       }
       rows = lr.rank + nf;
       residual = std::hypot(std::hypot(kept_res, flex_res), (b - Ur * kept).norm());
       b_norm = std::sqrt(b2);
-      A_norm = std::sqrt(A2);
+      // ||A||_F >= leg_smin ||[U_r^T J_lr; F^T]||_F, and ||U_r^T J_lr||_F^2 is ||J_lr||_F^2 less
+      // its cut singular values, each below rtol ||J_lr||_F: a lower bound that decides "met"
+      // without the product in the usual case; the exact norm only where it does not
+      const double jl2 = s.J_lr.squaredNorm();
+      const double low = leg_smin * std::sqrt(std::max(jl2 * (1.0 - (nl - lr.rank) * t.param * t.param), 0.0) + nf);
+      decided = residual <= kMetRtol * (b_norm + low * u.norm());
+      if (!decided) {
+        leg_grams(rob, s.J_rtheta, grams);
+        const Mat UrJ = Ur.transpose() * s.J_lr;
+        double A2 = squared_norm_through_legs(grams, UrJ);
+        if (nf)   // ||F^T J||^2 = ||J||^2 - ||V_r^T J||^2 - ||Q^T J||^2 ([V_r, Q, F] is orthonormal)
+          A2 += std::max(s.J_rtheta.squaredNorm() - squared_norm_through_legs(grams, Vr.transpose()) -
+                             squared_norm_through_legs(grams, Q.transpose()), 0.0);
+        A_norm = std::sqrt(A2);
+      }
       break;
     }
     case TaskKind::ImagePoints: {
