@@ -43,7 +43,7 @@ def compare(robot: Robot, scenario: Scenario, observe=None) -> dict:
     return {
         "robot": robot.name,
         "scenario": scenario.name,
-        "steps": int(lock.t.size - 1),
+        "steps": int(lock.t.size),   # control steps, as in the summary
         "lockstep_u_diff_max_rad_s": float(max(du)),
         "fixed_vs_distance_u_diff_max_rad_s": float(max(du_fixed)) if du_fixed else None,
         "levels": [{"level": name,
