@@ -223,19 +223,21 @@ inline bool eq14_report(const Robot& rob, const LevelSpec& level, Context& ctx, 
       const double kept_res = (Ur.transpose() * (s.J_lr * rdot) - kept).norm();
       const int nf = t.hold_flexes ? std::max(cols - lr.rank - 6, 0) : 0;
       double flex_res = 0.0, b2 = b.squaredNorm();
-      Vec target, f;
       const Mat& Q = s.rigid_basis();
       Mat Vr;
       if (nf) {   // ||F^T w||, F an orthonormal basis of the complement of [V_r, Q_rigid]
         Vr = s.lr_V();
-        target = t.gain * hold_error(rob, ctx);
+        const Vec target = t.gain * hold_error(rob, ctx);
         Vec w = rdot - target;
         w -= Vr * (Vr.transpose() * w);
         w -= Q * (Q.transpose() * w);
         flex_res = w.norm();
-        f = target - Vr * (Vr.transpose() * target);
-        f -= Q * (Q.transpose() * f);
-        b2 += f.squaredNorm();
+        // ||F^T target||^2 = ||target||^2 - ||V_r^T target||^2 - ||Q^T target||^2 (column by
+        // column: no temporaries)
+        double in_span = 0.0;
+        for (Eigen::Index c = 0; c < Vr.cols(); ++c) in_span += std::pow(Vr.col(c).dot(target), 2);
+        for (Eigen::Index c = 0; c < Q.cols(); ++c) in_span += std::pow(Q.col(c).dot(target), 2);
+        b2 += std::max(target.squaredNorm() - in_span, 0.0);
       }
       rows = lr.rank + nf;
       residual = std::hypot(std::hypot(kept_res, flex_res), (b - Ur * kept).norm());
@@ -381,7 +383,8 @@ inline void hqp(const HqpSettings& set, const std::vector<LevelSpec>& levels, co
                 std::vector<LevelOutcome>& outcomes) {
   u.setZero(nj);
   Mat Z = Mat::Identity(nj, nj);
-  Mat keptC(0, nj);
+  bool identity = true;   // Z is still the identity (no level has compressed it): its products are skipped
+  Mat keptC(0, nj), AZ, CZl;
   Vec keptd(0);
   for (std::size_t li = 0; li < levels.size(); ++li) {
     const Rows& r = rows[li];
@@ -390,11 +393,14 @@ inline void hqp(const HqpSettings& set, const std::vector<LevelSpec>& levels, co
     o.message.clear();
     const Eigen::Index k = Z.cols();
     if (k && (r.b.size() || r.d.size())) {
-      // compress M = A Z at rtol * ||A||_F: its rank, least-squares optimum and null basis
-      const Mat M = r.A * Z;
+      // compress M = A Z at rtol * ||A||_F: its rank, least-squares optimum and null basis (no
+      // null basis after the last level: nothing below uses it)
+      const bool last = li + 1 == levels.size();
+      if (!identity) AZ.noalias() = r.A * Z;
+      const Mat& M = identity ? r.A : AZ;
       const Vec c = r.b - r.A * u;
       RankRevealing& rr = work[li];
-      rr.compute(M, set.rtol, r.A.norm(), true);
+      rr.compute(M, set.rtol, r.A.norm(), !last);
       // the levels above's inequalities in y, rows this level cannot move dropped, floored at 0
       Mat Ca;
       Vec da;
@@ -413,12 +419,17 @@ inline void hqp(const HqpSettings& set, const std::vector<LevelSpec>& levels, co
         Ca.resize(0, k);
         da.resize(0);
       }
-      const Mat Cl = r.C * Z;
+      if (!identity) CZl.noalias() = r.C * Z;
+      const Mat& Cl = identity ? r.C : CZl;
       const Vec dl = r.d - r.C * u;
       Vec y;
       o.status = level_qp(rr, M, c, Ca, da, Cl, dl, qps[li], y, o.certificate, o.message);
-      u += Z * y;
-      Z = Z * rr.null;
+      if (identity) u += y;
+      else u.noalias() += Z * y;
+      if (!last) {
+        Z = identity ? rr.null : Mat(Z * rr.null);
+        identity = false;
+      }
     }
     if (r.d.size()) {
       const Eigen::Index c0 = keptC.rows();
