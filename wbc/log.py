@@ -9,13 +9,11 @@ names it with its value.
 from __future__ import annotations
 
 from collections.abc import Callable
-from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 
 from . import __version__
-from .files import write_set
 from .jsonio import strict_json
 from .sim import RunResult
 from .verdict import verdict
@@ -125,8 +123,3 @@ def run_writers(res: RunResult, summary: dict) -> dict[str, Callable]:
     text = strict_json(summary) + "\n"
     return {"run.npz": lambda fh: np.savez_compressed(fh, **arrays),
             "summary.json": lambda fh: fh.write(text.encode())}
-
-
-def write_run(res: RunResult, summary: dict, out: Path) -> dict[str, Path]:
-    """Write run.npz and summary.json into `out` as a set; returns their paths."""
-    return write_set(out, run_writers(res, summary), family=())

@@ -16,10 +16,12 @@ free one; `url` is the address actually served.
 What a hostile page or client cannot do: a request whose Host header names neither an IP
 address, nor localhost, nor the `host` given is refused (403: a page of another site that
 resolves its name to 127.0.0.1 cannot read the view); at most MAX_CLIENTS browsers per socket;
-a browser that falls more than its backlog + MAX_PENDING_BYTES behind is dropped (one that
-never reads cannot grow the server); messages from browsers are ignored with one line on
-stderr; `stop` returns within about STOP_SECONDS whatever the clients do. Everything logged
-is escaped to one printable line (a request path cannot write to the terminal).
+updates go out coalesced, at most once a frame (FRAME_SECONDS); a browser more than
+BEHIND_BYTES behind gets no frames and is cut off after STALL_SECONDS, or at once past its
+backlog + MAX_PENDING_BYTES (one that never reads cannot grow the server); messages from
+browsers are ignored with one line on stderr; `stop` returns within about STOP_SECONDS
+whatever the clients do. Everything logged is escaped to one printable line (a request path
+cannot write to the terminal).
 """
 
 from __future__ import annotations
