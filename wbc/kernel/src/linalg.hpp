@@ -72,7 +72,15 @@ struct RankRevealing {
       const double ref = scale < 0 ? R_.norm() : scale;
       full = 1.0 / Rinv_.norm() > rtol * ref;
     }
-    if (!tall_) Q1_ = qr_.householderQ() * Mat::Identity(cols, rows);
+    // wide: Q_1 (cols x rows); with a null space asked for, the whole Q at once (its last
+    // cols - rows columns complete the null space), one application of the reflections
+    const bool whole_q = !tall_ && want_null && cols > rows;
+    if (whole_q) {
+      Qall_ = qr_.householderQ() * Mat::Identity(cols, cols);
+      Q1_ = Qall_.leftCols(rows);
+    } else if (!tall_) {
+      Q1_ = qr_.householderQ() * Mat::Identity(cols, rows);
+    }
     if (full) {
       rank = static_cast<int>(k);
       if (tall_) V = Mat::Identity(cols, cols);
@@ -131,7 +139,7 @@ struct RankRevealing {
     if (want_null) {
       null.resize(cols, cols - rank);
       if (!full) null.leftCols(k - rank) = Vall_.rightCols(k - rank);   // rank 0: all of Vall_
-      if (!tall_ && cols > rows) null.rightCols(cols - rows) = (qr_.householderQ() * Mat::Identity(cols, cols)).rightCols(cols - rows);
+      if (whole_q) null.rightCols(cols - rows) = Qall_.rightCols(cols - rows);
     } else {
       null.resize(0, 0);
     }
@@ -190,7 +198,7 @@ struct RankRevealing {
   // below this s_r / s_1 the kept subspace is refined and solved through a QR (see compute)
   static constexpr double kRefineBelow = 1e-2;
   Eigen::HouseholderQR<Mat> qr_, qr_kept_;
-  Mat R_, Rinv_, G_, W_, Q1_, Vall_, Rk_;
+  Mat R_, Rinv_, G_, W_, Q1_, Qall_, Vall_, Rk_;
   Eigen::SelfAdjointEigenSolver<Mat> eig_;
 };
 

@@ -235,8 +235,14 @@ inline bool eq14_report(const Robot& rob, const LevelSpec& level, Context& ctx, 
         // ||F^T target||^2 = ||target||^2 - ||V_r^T target||^2 - ||Q^T target||^2 (column by
         // column: no temporaries)
         double in_span = 0.0;
-        for (Eigen::Index c = 0; c < Vr.cols(); ++c) in_span += std::pow(Vr.col(c).dot(target), 2);
-        for (Eigen::Index c = 0; c < Q.cols(); ++c) in_span += std::pow(Q.col(c).dot(target), 2);
+        for (Eigen::Index c = 0; c < Vr.cols(); ++c) {
+          const double d = Vr.col(c).dot(target);
+          in_span += d * d;
+        }
+        for (Eigen::Index c = 0; c < Q.cols(); ++c) {
+          const double d = Q.col(c).dot(target);
+          in_span += d * d;
+        }
         b2 += std::max(target.squaredNorm() - in_span, 0.0);
       }
       rows = lr.rank + nf;
@@ -398,7 +404,7 @@ inline void hqp(const HqpSettings& set, const std::vector<LevelSpec>& levels, co
       const bool last = li + 1 == levels.size();
       if (!identity) AZ.noalias() = r.A * Z;
       const Mat& M = identity ? r.A : AZ;
-      const Vec c = r.b - r.A * u;
+      const Vec c = identity ? r.b : Vec(r.b - r.A * u);   // u = 0 while Z is the identity
       RankRevealing& rr = work[li];
       rr.compute(M, set.rtol, r.A.norm(), !last);
       // the levels above's inequalities in y, rows this level cannot move dropped, floored at 0
@@ -421,7 +427,7 @@ inline void hqp(const HqpSettings& set, const std::vector<LevelSpec>& levels, co
       }
       if (!identity) CZl.noalias() = r.C * Z;
       const Mat& Cl = identity ? r.C : CZl;
-      const Vec dl = r.d - r.C * u;
+      const Vec dl = identity ? r.d : Vec(r.d - r.C * u);
       Vec y;
       o.status = level_qp(rr, M, c, Ca, da, Cl, dl, qps[li], y, o.certificate, o.message);
       if (identity) u += y;
