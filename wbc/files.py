@@ -1,4 +1,4 @@
-"""Writing files so that nothing is lost: atomically, as a set, and as strict JSON.
+"""Writing files so that nothing is lost: atomically, and as a set (strict JSON: wbc.jsonio).
 
 Every file wbc writes goes to a temporary name in its folder and is renamed into place once
 it is complete and synced, so a crash, a full disk or a signal never leaves half a file and a

@@ -13,7 +13,7 @@ The schema (all lengths in m, times in s, gains in 1/s; see tasks/sway_horizonta
     [faults]   calibration errors of the law's model, feet sliding  (see wbc.faults)
     [plant]    velocity_saturation (true: a joint runs at most at its model's velocity limit)
     [expect]   the bounds of the run's verdict (wbc.verdict): stance_error_max_m, foot_slip_max_m,
-               u_over_limit_max, peak_ratio_max, error_peak_px_max
+               u_over_limit_max, violation_max, peak_ratio_max, error_peak_px_max
 """
 
 from __future__ import annotations

@@ -82,12 +82,9 @@ def sensing_from_table(t: Table) -> SensingModel:
         cams = d.strings("cameras")
         drops.append(ScheduledDropout(start, end, tuple(pts) if pts is not None else None,
                                       tuple(cams) if cams is not None else None))
-    rounding = t.data.get("round_pixels", False)
-    if not isinstance(rounding, bool):
-        raise InputError(f"{t.where}.round_pixels = {rounding!r}: expected true or false")
     model = SensingModel(
         noise_px=t.number("noise_px", 0.0, within=(0.0, 1e3), unit="px"),
-        round_pixels=rounding,
+        round_pixels=t.boolean("round_pixels", False),
         dropout=t.number("dropout", 0.0, nonnegative=True),
         outlier_rate=t.number("outlier_rate", 0.0, nonnegative=True),
         outlier_px=t.number("outlier_px", 40.0, within=(0.0, 1e5), unit="px"),

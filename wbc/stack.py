@@ -198,9 +198,7 @@ def task_from_table(name: str, data, where: str) -> Task:
         elif key == "space":
             kw[key] = spec.string(key)
         elif key == "hold_flexes":
-            if not isinstance(spec.data[key], bool):
-                raise InputError(f"{t.where}.hold_flexes = {spec.data[key]!r}: expected true or false")
-            kw[key] = spec.data[key]
+            kw[key] = spec.boolean(key)
         else:
             lo, hi, unit, open_low = TASK_RANGES.get((kind, key)) or TASK_RANGES[key]
             kw[key] = spec.number(key, positive=open_low, within=(lo, hi), unit=unit)

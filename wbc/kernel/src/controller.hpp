@@ -42,7 +42,6 @@ class Controller {
     certificate.setZero(L, 5);
     built_.assign(L, 1);
     set_.rtol = spec_.rtol;
-    set_.tol = spec_.tol;
   }
 
   /// The kinematics at configuration q with target points (p x 3, ground frame, m): the

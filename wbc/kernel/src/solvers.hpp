@@ -336,7 +336,7 @@ inline void recursive_null_space(const std::vector<Rows>& rows, double rtol, Vec
 
 /// Settings of the strict hierarchical QP (wbc.solvers.hqp.HierarchicalQP).
 struct HqpSettings {
-  double rtol = 1e-6, tol = 1e-6;
+  double rtol = 1e-6;   // the relative rank tolerance of a level's equality rows
 };
 
 /// One level's QP in y (wbc.solvers.hqp): min 1/2 ||M y - c||^2 within M's rank (M factorised in
