@@ -150,3 +150,8 @@ def test_an_infeasible_hard_level_is_met_in_least_squares_and_names_its_conflict
     names = " | ".join(top.conflicts)
     assert f"qlim: {rob.model.names[3]} upper bound" in names and f"vmax: {rob.model.names[3]} lower bound" in names
     assert "violated: " in top.line()
+    # the kernel's cascade: the same u, and the same rows named in the same order
+    kernel = kernel_step(ctx, PAPER << limits, HierarchicalQP()).solution()
+    assert within(kernel.u, sol.u, 1e-8)
+    assert kernel.levels[0].conflicts == top.conflicts
+    assert not kernel.levels[0].met and all(not lvl.conflicts for lvl in kernel.levels[1:])

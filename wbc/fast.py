@@ -130,13 +130,15 @@ class Controller:
     def solution(self) -> StackSolution:
         """The last step as a StackSolution (copies, with a LevelReport per level)."""
         reports = []
-        for i, name in enumerate(self._names):
+        n_features = self.x_model.size
+        for i, (name, level) in enumerate(zip(self._names, self.stack.levels)):
             code = int(self.status[i])
             status = STATUS.get(code) or self._c.message(i)
             cert = tuple(float(v) for v in self.certificate[i]) if self.certificate[i, 4] > 0 else ()
+            conflicts = tuple(level.tasks[t].row_name(r, self.robot, n_features) for t, r in self._c.conflicts(i))
             reports.append(LevelReport(i, name, int(self.equalities[i]), int(self.inequalities[i]),
                                        float(self.residual[i]), float(self.violation[i]), int(self.active[i]),
-                                       bool(self.met[i]), status, certificate=cert))
+                                       bool(self.met[i]), status, conflicts, cert))
         return StackSolution(self.u.copy(), reports, tuple(np.flatnonzero(self.damped).tolist()))
 
     def snapshot(self) -> dict:

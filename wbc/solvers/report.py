@@ -14,7 +14,8 @@ class LevelReport:
     """How one level fared: residual ||A u - b|| of its equalities (task units/s, weighted; with
     the part no u can reach, see wbc.tasks.Rows),
     violation ||max(0, C u - d)|| of its inequalities, the number of active inequalities
-    (within `tol` of their bound), and whether it was met (both below `tol`)."""
+    (within `tol` of their bound), and whether it was met (both within MET_RTOL of the level's
+    scale, see `report`); an infeasible level names the rows left violated (`conflicts`)."""
 
     index: int
     name: str

@@ -20,12 +20,18 @@
 // original rows.
 //
 // Deterministic: the same input gives bitwise the same output (no randomness, no threads).
+//
+// No heap allocation in a solve once the solver has seen its sizes: the levels' problems
+// (variables n = joints + slacks, rows m) fit matrices of a fixed capacity (kSmallN x kSmallN,
+// kSmallM rows) held inside the solver, which Eigen sizes without the heap, temporaries
+// included; a larger problem runs the same code on heap matrices (ActiveSetCore<Dynamic, ..>).
 #pragma once
 
 #include <Eigen/Dense>
 
 #include <algorithm>
 #include <cmath>
+#include <memory>
 #include <vector>
 
 namespace wbc {
@@ -39,6 +45,245 @@ struct Certificate {
   double stationarity = 0.0, violation = 0.0, dual_min = 0.0, complementarity = 0.0, scale = 0.0;
 };
 
+/// The active-set method on matrices of capacity MaxN (variables, rows of A) and MaxM (rows
+/// of G); Eigen::Dynamic: on the heap.
+template <int MaxN, int MaxM>
+class ActiveSetCore {
+ public:
+  using MatN = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::ColMajor, MaxN, MaxN>;
+  using MatG = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::ColMajor, MaxM, MaxN>;
+  using VecN = Eigen::Matrix<double, Eigen::Dynamic, 1, Eigen::ColMajor, MaxN, 1>;
+  using VecM = Eigen::Matrix<double, Eigen::Dynamic, 1, Eigen::ColMajor, MaxM, 1>;
+
+  ActiveSetCore() {}   // user-provided: `new ActiveSetCore` does not zero its capacity
+
+  int iterations = 0;
+  bool optimal = false;
+  VecM lambda;               // multipliers of G's rows (original units), 0 off the working set
+  std::vector<int> working;  // the final working set
+  Certificate cert;
+
+  /// See ActiveSetLS::solve; x (n) is read and overwritten.
+  void solve(const Mat& A, const Vec& c, const Mat& G, const Vec& h, const std::vector<int>& warm, Vec& xio,
+             int max_iter) {
+    const Eigen::Index n = A.cols(), m = G.rows();
+    A_ = A;
+    c_ = c;
+    G_ = G;
+    x_ = xio;
+    working.reserve(m);
+    tried_.reserve(m);
+    w_.reserve(m);
+    kept_.reserve(m);
+    norm_.resize(m);
+    Gn_.resize(m, n);
+    hn_.resize(m);
+    for (Eigen::Index i = 0; i < m; ++i) {
+      const double s = G_.row(i).norm();
+      norm_[i] = s;
+      Gn_.row(i) = G_.row(i) / (s > 0 ? s : 1.0);
+      hn_[i] = s > 0 ? h[i] / s : h[i];
+    }
+    const double xscale = 1.0 + x_.template lpNorm<Eigen::Infinity>() + hn_.template lpNorm<Eigen::Infinity>();
+    feas_tol_ = 1e-12 * xscale;
+    rank_tol_ = 1e-12 * std::max(A_.norm(), 1e-300);
+    step_tol_ = 1e-14 * xscale;
+    grad_.noalias() = A_.transpose() * c_;
+    const double dual_tol = 1e-11 * std::max(grad_.norm(), 1e-300);
+
+    tried_ = warm;   // `warm` may be `working` itself
+    working.clear();
+    if (!tried_.empty()) {
+      w_.clear();
+      for (int i : tried_)
+        if (i >= 0 && i < m && norm_[i] > 0 && independent(w_, i)) w_.push_back(i);
+      xw_ = x_;
+      if (!w_.empty() && point_on(w_, xw_) && feasible(xw_)) {
+        x_ = xw_;
+        working = w_;
+      }
+    }
+    const int cap = max_iter > 0 ? max_iter : static_cast<int>(10 * (n + m) + 10);
+    optimal = false;
+    lambda.setZero(m);
+    int zero_steps = 0;   // consecutive steps of length 0 (a degenerate vertex): past n of them,
+                          // Bland's rule (the lowest index leaves), which cannot cycle
+    for (iterations = 0; iterations < cap; ++iterations) {
+      r_.noalias() = A_ * x_;
+      r_ -= c_;
+      grad_.noalias() = A_.transpose() * r_;
+      factor_working(n);
+      p_.setZero(n);
+      const Eigen::Index nz = n - static_cast<Eigen::Index>(working.size());
+      if (nz > 0) min_norm_step(nz, r_, p_);
+      if (p_.norm() <= step_tol_) {
+        // stationary on W: the multipliers of the working rows, G_W^T lam = -grad
+        Eigen::Index worst = -1;
+        multipliers(grad_, lam_w_);
+        double most = -dual_tol;
+        const bool bland = zero_steps > n;
+        for (Eigen::Index j = 0; j < lam_w_.size(); ++j) {
+          if (!(lam_w_[j] < -dual_tol)) continue;
+          if (bland ? (worst < 0 || working[j] < working[worst]) : lam_w_[j] < most) { most = lam_w_[j]; worst = j; }
+        }
+        if (worst < 0) {
+          optimal = true;
+          break;
+        }
+        working.erase(working.begin() + worst);
+        continue;
+      }
+      // the ratio test over the rows off the working set; ties go to the lowest index
+      double alpha = 1.0;
+      int block = -1;
+      const double pn = p_.norm();
+      for (Eigen::Index i = 0; i < m; ++i) {
+        if (norm_[i] == 0 || in_working(static_cast<int>(i))) continue;
+        const double gp = Gn_.row(i).dot(p_);
+        if (gp <= 1e-14 * pn) continue;
+        const double a = std::max(hn_[i] - Gn_.row(i).dot(x_), 0.0) / gp;
+        if (a < alpha) { alpha = a; block = static_cast<int>(i); }
+      }
+      x_.noalias() += alpha * p_;
+      zero_steps = alpha == 0.0 ? zero_steps + 1 : 0;
+      if (block >= 0) working.push_back(block);
+    }
+    lambda.setZero(m);
+    if (optimal) {
+      // the solution as a function of the final working set alone (in index order): the exact
+      // least-squares point on it, so that equal working sets give bitwise equal solutions,
+      // whichever path (cold, warm) led there
+      std::sort(working.begin(), working.end());
+      xw_ = x_;
+      if (point_on(working, xw_) && feasible(xw_)) x_ = xw_;
+      factor_working(n);
+      r_.noalias() = A_ * x_;
+      r_ -= c_;
+      grad_.noalias() = A_.transpose() * r_;
+      multipliers(grad_, lam_w_);
+      for (std::size_t j = 0; j < working.size(); ++j) lambda[working[j]] = lam_w_[j] / norm_[working[j]];
+    }
+    certify(h);
+    xio = x_;
+  }
+
+ private:
+  MatN A_, Q_, R_, Z_, AZ_, B_;
+  MatG G_, Gn_;
+  VecN c_, x_, xw_, r_, grad_, p_, q_, hw_, lam_w_, t_;
+  VecM norm_, hn_, gap_;
+  std::vector<int> tried_, w_, kept_;
+  double feas_tol_ = 0.0, rank_tol_ = 0.0, step_tol_ = 0.0;
+  Eigen::CompleteOrthogonalDecomposition<MatN> cod_;
+  Eigen::HouseholderQR<MatN> qr_;
+  Eigen::ColPivHouseholderQR<MatN> cpqr_;
+
+  bool in_working(int i) const { return std::find(working.begin(), working.end(), i) != working.end(); }
+
+  /// Q (n x n) and R of G_W^T = Q R: the first |W| columns span the working rows, the rest is null(G_W).
+  void factor_working(Eigen::Index n) {
+    const Eigen::Index w = static_cast<Eigen::Index>(working.size());
+    if (w == 0) {
+      Q_.setIdentity(n, n);
+      R_.resize(0, 0);
+      return;
+    }
+    B_.resize(n, w);
+    for (Eigen::Index j = 0; j < w; ++j) B_.col(j) = Gn_.row(working[j]).transpose();
+    qr_.compute(B_);
+    // Q = H_0 ... H_{w-1} applied to I from the last reflection on, each to the part of I it
+    // changes (Eigen's own application takes a heap block path from 48 reflections on)
+    Q_.setIdentity(n, n);
+    t_.resize(n);
+    for (Eigen::Index k = w - 1; k >= 0; --k)
+      Q_.bottomRightCorner(n - k, n - k)
+          .applyHouseholderOnTheLeft(qr_.matrixQR().col(k).tail(n - k - 1), qr_.hCoeffs().coeff(k), t_.data());
+    R_ = qr_.matrixQR().topRows(w).template triangularView<Eigen::Upper>();
+  }
+
+  /// step = -Z (A Z)^+ r, Z the last nz columns of Q_: the minimum-norm minimiser on the working set.
+  void min_norm_step(Eigen::Index nz, const VecN& r, VecN& step) {
+    Z_ = Q_.rightCols(nz);
+    AZ_.noalias() = A_ * Z_;
+    cod_.setThreshold(rank_tol_ / std::max(AZ_.norm(), 1e-300));
+    cod_.compute(AZ_);
+    q_ = cod_.solve(r);
+    step.noalias() = -(Z_ * q_);
+  }
+
+  /// lam with G_W^T lam = -grad, in least squares (exact at a stationary point of W).
+  void multipliers(const VecN& grad, VecN& lam) {
+    const Eigen::Index w = R_.rows();
+    lam.resize(w);
+    if (w == 0) return;
+    lam.noalias() = -(Q_.leftCols(w).transpose() * grad);
+    R_.template triangularView<Eigen::Upper>().solveInPlace(lam);
+  }
+
+  /// Whether row i of G is linearly independent of the rows `w` (normalised rows).
+  bool independent(const std::vector<int>& w, int i) {
+    if (w.empty()) return true;
+    B_.resize(Gn_.cols(), static_cast<Eigen::Index>(w.size()));
+    for (std::size_t j = 0; j < w.size(); ++j) B_.col(j) = Gn_.row(w[j]).transpose();
+    cpqr_.compute(B_);
+    t_ = Gn_.row(i).transpose();
+    q_ = cpqr_.solve(t_);
+    t_.noalias() -= B_ * q_;
+    return t_.norm() > 1e-9;
+  }
+
+  /// The minimiser of ||A x - c|| on {G_w x = h_w} (min-norm in the null space), into x; false
+  /// if the rows are inconsistent.
+  bool point_on(const std::vector<int>& w, VecN& x) {
+    const Eigen::Index n = A_.cols();
+    kept_ = working;
+    working = w;
+    factor_working(n);
+    const Eigen::Index k = static_cast<Eigen::Index>(w.size());
+    hw_.resize(k);
+    for (Eigen::Index j = 0; j < k; ++j) hw_[j] = hn_[w[j]];
+    // G_W x = h_W with G_W^T = Q_1 R: x_p = Q_1 R^-T h_W
+    R_.transpose().template triangularView<Eigen::Lower>().solveInPlace(hw_);
+    x.noalias() = Q_.leftCols(k) * hw_;
+    if (n > k) {
+      r_.noalias() = A_ * x;
+      r_ -= c_;
+      min_norm_step(n - k, r_, p_);
+      x += p_;
+    }
+    working = kept_;
+    return x.allFinite();
+  }
+
+  bool feasible(const VecN& x) {
+    gap_.noalias() = Gn_ * x;
+    gap_ -= hn_;
+    return (gap_.array() <= feas_tol_).all();
+  }
+
+  /// The certificate in the original units: G^T lambda = Gn^T (norm .* lambda), G x - h.
+  void certify(const Vec& h) {
+    r_.noalias() = A_ * x_;
+    grad_.noalias() = A_.transpose() * r_;   // A^T A x
+    p_.noalias() = A_.transpose() * c_;      // A^T c
+    cert.scale = std::max(grad_.norm(), p_.norm());
+    grad_ -= p_;
+    hn_ = norm_.cwiseProduct(lambda);
+    grad_.noalias() += Gn_.transpose() * hn_;
+    cert.stationarity = grad_.norm();
+    gap_.noalias() = G_ * x_;
+    gap_ -= h;
+    const Eigen::Index m = gap_.size();
+    cert.violation = m ? std::max(gap_.maxCoeff(), 0.0) : 0.0;
+    cert.dual_min = m ? std::min(lambda.minCoeff(), 0.0) : 0.0;
+    cert.complementarity = m ? (lambda.array() * gap_.array()).abs().maxCoeff() : 0.0;
+  }
+};
+
+/// The capacity of the solver's allocation-free matrices: variables (and rows of A), rows of G.
+constexpr int kSmallN = 96, kSmallM = 160;   // (Eigen's bound on one such matrix: 128 KiB)
+
+/// The exact solver of one level: min 1/2 ||A x - c||^2 s.t. G x <= h (see the file comment).
 struct ActiveSetLS {
   int max_iter = 0;          // 0: 10 (n + m) + 10
   int iterations = 0;        // of the last solve
@@ -51,179 +296,30 @@ struct ActiveSetLS {
   /// first working set (the previous step's active set); used if the least-squares point on them
   /// is feasible, else the solve starts at x with an empty working set.
   void solve(const Mat& A, const Vec& c, const Mat& G, const Vec& h, const std::vector<int>& warm, Vec& x) {
-    const Eigen::Index n = A.cols(), m = G.rows();
-    norm_.resize(m);
-    Gn_.resize(m, n);
-    hn_.resize(m);
-    for (Eigen::Index i = 0; i < m; ++i) {
-      const double s = G.row(i).norm();
-      norm_[i] = s;
-      Gn_.row(i) = G.row(i) / (s > 0 ? s : 1.0);
-      hn_[i] = s > 0 ? h[i] / s : h[i];
+    if (std::max(A.rows(), A.cols()) <= kSmallN && G.rows() <= kSmallM) {
+      if (!small_) small_.reset(new Small);
+      run(*small_, A, c, G, h, warm, x);
+    } else {
+      if (!large_) large_.reset(new Large);
+      run(*large_, A, c, G, h, warm, x);
     }
-    const double xscale = 1.0 + x.lpNorm<Eigen::Infinity>() + hn_.lpNorm<Eigen::Infinity>();
-    feas_tol_ = 1e-12 * xscale;
-    const double a_norm = A.norm();
-    rank_tol_ = 1e-12 * std::max(a_norm, 1e-300);
-    step_tol_ = 1e-14 * xscale;
-    const double grad_scale = std::max((A.transpose() * c).norm(), 1e-300);
-    const double dual_tol = 1e-11 * grad_scale;
-
-    const std::vector<int> tried = warm;   // `warm` may be `working` itself
-    working.clear();
-    if (!tried.empty()) {
-      std::vector<int> w;
-      for (int i : tried)
-        if (i >= 0 && i < m && norm_[i] > 0 && independent(w, i)) w.push_back(i);
-      Vec xw = x;
-      if (!w.empty() && point_on(A, c, w, xw) && feasible(xw)) {
-        x = xw;
-        working = w;
-      }
-    }
-    const int cap = max_iter > 0 ? max_iter : static_cast<int>(10 * (n + m) + 10);
-    optimal = false;
-    lambda = Vec::Zero(m);
-    int zero_steps = 0;   // consecutive steps of length 0 (a degenerate vertex): past n of them,
-                          // Bland's rule (the lowest index leaves), which cannot cycle
-    for (iterations = 0; iterations < cap; ++iterations) {
-      const Vec r = A * x - c;
-      const Vec grad = A.transpose() * r;
-      factor_working(n);
-      Vec p = Vec::Zero(n);
-      const Eigen::Index nz = n - static_cast<Eigen::Index>(working.size());
-      if (nz > 0) {
-        const Mat Z = Q_.rightCols(nz);
-        cod_.setThreshold(rank_tol_ / std::max((A * Z).norm(), 1e-300));
-        cod_.compute(A * Z);
-        p.noalias() = -(Z * cod_.solve(r));
-      }
-      if (p.norm() <= step_tol_) {
-        // stationary on W: the multipliers of the working rows, G_W^T lam = -grad
-        Eigen::Index worst = -1;
-        Vec lam_w = multipliers(grad);
-        double most = -dual_tol;
-        const bool bland = zero_steps > n;
-        for (Eigen::Index j = 0; j < lam_w.size(); ++j) {
-          if (!(lam_w[j] < -dual_tol)) continue;
-          if (bland ? (worst < 0 || working[j] < working[worst]) : lam_w[j] < most) { most = lam_w[j]; worst = j; }
-        }
-        if (worst < 0) {
-          optimal = true;
-          lambda.setZero();
-          for (std::size_t j = 0; j < working.size(); ++j) lambda[working[j]] = lam_w[j] / norm_[working[j]];
-          break;
-        }
-        working.erase(working.begin() + worst);
-        continue;
-      }
-      // the ratio test over the rows off the working set; ties go to the lowest index
-      double alpha = 1.0;
-      int block = -1;
-      const double pn = p.norm();
-      for (Eigen::Index i = 0; i < m; ++i) {
-        if (norm_[i] == 0 || in_working(static_cast<int>(i))) continue;
-        const double gp = Gn_.row(i).dot(p);
-        if (gp <= 1e-14 * pn) continue;
-        const double a = std::max(hn_[i] - Gn_.row(i).dot(x), 0.0) / gp;
-        if (a < alpha) { alpha = a; block = static_cast<int>(i); }
-      }
-      x.noalias() += alpha * p;
-      zero_steps = alpha == 0.0 ? zero_steps + 1 : 0;
-      if (block >= 0) working.push_back(block);
-    }
-    if (optimal) {
-      // the solution as a function of the final working set alone (in index order): the exact
-      // least-squares point on it, so that equal working sets give bitwise equal solutions,
-      // whichever path (cold, warm) led there
-      std::sort(working.begin(), working.end());
-      Vec xw = x;
-      if (point_on(A, c, working, xw) && feasible(xw)) x = xw;
-      factor_working(n);
-      const Vec lam_w = multipliers(A.transpose() * (A * x - c));
-      lambda.setZero();
-      for (std::size_t j = 0; j < working.size(); ++j) lambda[working[j]] = lam_w[j] / norm_[working[j]];
-    }
-    certify(A, c, G, h, x);
   }
 
  private:
-  Vec norm_, hn_;
-  Mat Gn_, Q_, R_;
-  double feas_tol_ = 0.0, rank_tol_ = 0.0, step_tol_ = 0.0;
-  Eigen::CompleteOrthogonalDecomposition<Mat> cod_;
-  Eigen::HouseholderQR<Mat> qr_;
+  using Small = ActiveSetCore<kSmallN, kSmallM>;
+  using Large = ActiveSetCore<Eigen::Dynamic, Eigen::Dynamic>;
+  std::unique_ptr<Small> small_;
+  std::unique_ptr<Large> large_;
 
-  bool in_working(int i) const { return std::find(working.begin(), working.end(), i) != working.end(); }
-
-  /// Q (n x n) and R of G_W^T = Q R: the first |W| columns span the working rows, the rest is null(G_W).
-  void factor_working(Eigen::Index n) {
-    const Eigen::Index w = static_cast<Eigen::Index>(working.size());
-    if (w == 0) {
-      Q_ = Mat::Identity(n, n);
-      R_.resize(0, 0);
-      return;
-    }
-    Mat GwT(n, w);
-    for (Eigen::Index j = 0; j < w; ++j) GwT.col(j) = Gn_.row(working[j]).transpose();
-    qr_.compute(GwT);
-    Q_ = qr_.householderQ() * Mat::Identity(n, n);
-    R_ = qr_.matrixQR().topRows(w).triangularView<Eigen::Upper>();
-  }
-
-  /// lam with G_W^T lam = -grad, in least squares (exact at a stationary point of W).
-  Vec multipliers(const Vec& grad) const {
-    const Eigen::Index w = R_.rows();
-    if (w == 0) return Vec(0);
-    return R_.triangularView<Eigen::Upper>().solve(-(Q_.leftCols(w).transpose() * grad));
-  }
-
-  /// Whether row i of G is linearly independent of the rows `w` (normalised rows).
-  bool independent(const std::vector<int>& w, int i) const {
-    if (w.empty()) return true;
-    Mat B(Gn_.cols(), w.size());
-    for (std::size_t j = 0; j < w.size(); ++j) B.col(j) = Gn_.row(w[j]).transpose();
-    const Vec row = Gn_.row(i).transpose();
-    const Vec resid = row - B * B.colPivHouseholderQr().solve(row);
-    return resid.norm() > 1e-9;
-  }
-
-  /// The minimiser of ||A x - c|| on {G_w x = h_w} (min-norm in the null space), into x; false
-  /// if the rows are inconsistent.
-  bool point_on(const Mat& A, const Vec& c, const std::vector<int>& w, Vec& x) {
-    const Eigen::Index n = A.cols();
-    const std::vector<int> kept = working;
-    working = w;
-    factor_working(n);
-    const Eigen::Index k = static_cast<Eigen::Index>(w.size());
-    Vec hw(k);
-    for (Eigen::Index j = 0; j < k; ++j) hw[j] = hn_[w[j]];
-    // G_W x = h_W with G_W^T = Q_1 R: x_p = Q_1 R^-T h_W
-    const Vec xp = Q_.leftCols(k) * R_.transpose().triangularView<Eigen::Lower>().solve(hw);
-    x = xp;
-    if (n > k) {
-      const Mat Z = Q_.rightCols(n - k);
-      cod_.setThreshold(rank_tol_ / std::max((A * Z).norm(), 1e-300));
-      cod_.compute(A * Z);
-      x.noalias() -= Z * cod_.solve(A * xp - c);
-    }
-    working = kept;
-    return x.allFinite();
-  }
-
-  bool feasible(const Vec& x) const {
-    return ((Gn_ * x - hn_).array() <= feas_tol_).all();
-  }
-
-  void certify(const Mat& A, const Vec& c, const Mat& G, const Vec& h, const Vec& x) {
-    const Vec AtAx = A.transpose() * (A * x);
-    const Vec Atc = A.transpose() * c;
-    const Vec gap = G * x - h;
-    cert.stationarity = (AtAx - Atc + G.transpose() * lambda).norm();
-    cert.scale = std::max(AtAx.norm(), Atc.norm());
-    cert.violation = gap.size() ? std::max(gap.maxCoeff(), 0.0) : 0.0;
-    cert.dual_min = lambda.size() ? std::min(lambda.minCoeff(), 0.0) : 0.0;
-    cert.complementarity = gap.size() ? (lambda.array() * gap.array()).abs().maxCoeff() : 0.0;
+  template <typename Core>
+  void run(Core& core, const Mat& A, const Vec& c, const Mat& G, const Vec& h, const std::vector<int>& warm, Vec& x) {
+    core.solve(A, c, G, h, warm, x, max_iter);
+    iterations = core.iterations;
+    optimal = core.optimal;
+    lambda = core.lambda;
+    working.reserve(core.working.capacity());
+    working = core.working;
+    cert = core.cert;
   }
 };
 

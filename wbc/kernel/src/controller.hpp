@@ -6,7 +6,18 @@
 
 #include <memory>
 
+// A probe for tests/test_allocations.py: where a heap-counting library is preloaded (it defines
+// this symbol), the step switches its count on and off; elsewhere the weak symbol is null and
+// the probe costs one test of a pointer.
+extern "C" __attribute__((weak)) void wbc_alloc_probe(int on);
+
 namespace wbc {
+
+/// Counts the heap allocations of a scope under the test probe (wbc_alloc_probe).
+struct AllocProbe {
+  AllocProbe() { if (wbc_alloc_probe) wbc_alloc_probe(1); }
+  ~AllocProbe() { if (wbc_alloc_probe) wbc_alloc_probe(0); }
+};
 
 enum class SolverKind { Eq14 = 0, RecursiveNullSpace = 1, Hqp = 2 };
 
@@ -39,6 +50,7 @@ class Controller {
     outcomes_.resize(L);
     factors_.resize(L);
     qps_.resize(L);
+    levels_.resize(L);
     certificate.setZero(L, 5);
     built_.assign(L, 1);
     set_.rtol = spec_.rtol;
@@ -62,6 +74,10 @@ class Controller {
     dt_ = dt;
   }
 
+  // not copied: its solvers hold warm starts and buffers of their own
+  Controller(const Controller&) = delete;
+  Controller& operator=(const Controller&) = delete;
+
   bool has_references() const { return dt_ > 0; }
 
   /// sense, then solve: one full control step for features x measured at q.
@@ -81,11 +97,13 @@ class Controller {
       built_[i] = !eq || has_inequalities(spec_.levels[i]);
       if (built_[i]) level_rows(*rob_, spec_.levels[i], ctx, rows_[i], work_);
     }
+    // the solve and the reports: no heap once warm (tests/test_allocations.py counts it)
+    const AllocProbe probe;
     damped_.assign(rob_->legs.size(), 0);
     stance_rank = vision_rank = -1;
     switch (spec_.solver) {
       case SolverKind::Eq14: {
-        const LawOutcome o = eq14(*rob_, spec_.law, ctx, vision_, u, damped_);
+        const LawOutcome o = eq14(*rob_, spec_.law, ctx, eq14_, u, damped_);
         stance_rank = o.stance_rank;
         vision_rank = o.vision_rank;
         leg_smin_ = o.leg_smin;
@@ -95,19 +113,19 @@ class Controller {
         recursive_null_space(rows_, spec_.rtol, u);
         break;
       case SolverKind::Hqp:
-        hqp(set_, spec_.levels, rows_, rob_->nj, factors_, qps_, u, outcomes_);
+        hqp(set_, spec_.levels, rows_, rob_->nj, factors_, qps_, levels_, keptC_, keptd_, u, outcomes_);
         break;
     }
     rdot_.noalias() = s.J_rtheta * u;
     for (std::size_t i = 0; i < spec_.levels.size(); ++i) {
       LevelOutcome& oc = outcomes_[i];
-      if (!built_[i] && !eq14_report(*rob_, spec_.levels[i], ctx, u, rdot_, leg_smin_, oc)) {
+      if (!built_[i] && !eq14_report(*rob_, spec_.levels[i], ctx, u, rdot_, leg_smin_, eq14_, oc)) {
         level_rows(*rob_, spec_.levels[i], ctx, rows_[i], work_);
         built_[i] = true;
       }
       if (built_[i]) {
         if (spec_.solver != SolverKind::Hqp) oc.status = rows_[i].d.size() ? Ignored : Solved;
-        report(spec_.levels[i], rows_[i], u, spec_.tol, oc);
+        report(spec_.levels[i], rows_[i], u, spec_.tol, oc, levels_[i].residual, levels_[i].gap);
       }
       residual[i] = oc.residual;
       violation[i] = oc.violation;
@@ -124,6 +142,8 @@ class Controller {
   }
 
   const std::string& message(int level) const { return outcomes_.at(level).message; }
+  /// The level's conflicting inequality rows of the last step: (task in the level, its row).
+  const std::vector<std::pair<int, int>>& conflicts(int level) const { return outcomes_.at(level).conflicts; }
   Kinematics& kinematics() { return kin_; }
 
   // outputs of the last step
@@ -145,7 +165,10 @@ class Controller {
   std::vector<LevelOutcome> outcomes_;
   std::vector<RankRevealing> factors_;   // one per level (HQP), reused step to step
   std::vector<ActiveSetLS> qps_;         // one per level (HQP): warm-started from the last step
-  RankRevealing vision_;                 // eq. 14's vision term
+  std::vector<LevelWork> levels_;        // one per level (HQP): its buffers
+  Mat keptC_;                            // the HQP's inequalities of the levels solved so far
+  Vec keptd_;
+  Eq14Work eq14_;                        // eq. 14's buffers (and its vision term's factorisation)
   std::vector<char> built_;              // which levels' rows this step built
   Vec rdot_;                             // J_rtheta u
   double leg_smin_ = 0.0;                // eq. 14's smallest leg singular value (eq14_report)

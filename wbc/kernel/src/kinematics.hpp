@@ -82,11 +82,15 @@ struct Snapshot {
   Mat J_x_;       // m x nj: J_xr J_rtheta (see Jx())
   Mat J_l_;       // nC2 x nj: J_lr J_rtheta (see Jl())
   Mat rigid_basis_;  // 3n x 6 (see rigid_basis())
+  Mat rigid_W_;
+  Eigen::HouseholderQR<Mat> rigid_qr_;
+  Vec rigid_ws_;
   // factorisations shared by the tasks and the solvers, computed at most once per snapshot
   bool lr_done = false, rigid_done = false, Jx_done = false, Jl_done = false, basis_done = false;
   RankRevealing lr_rr;
   bool lr_perp = false;   // lr_rr factorises J_lr Q_perp (see lr())
-  Mat Jlr_perp_;
+  Mat Jlr_perp_, lr_V_;
+  Vec lr_y_;
   Mat rigid_Q;    // 3n x 3n: an orthonormal basis of range(J_rp) (6 columns), then of its complement
 
   /// J_lr factorised at the cut rtol (recomputed if another cut is asked at the same state).
@@ -110,13 +114,18 @@ struct Snapshot {
   }
 
   /// J_lr's kept right singular subspace (3n x rank) in full coordinates, after lr(rtol).
-  Mat lr_V() {
-    return lr_perp ? Mat(rigid().rightCols(J_lr.cols() - 6) * lr_rr.V) : lr_rr.V;
+  const Mat& lr_V() {
+    if (!lr_perp) return lr_rr.V;
+    lr_V_.noalias() = rigid().rightCols(J_lr.cols() - 6) * lr_rr.V;
+    return lr_V_;
   }
 
-  /// The min-norm least-squares solution (3n) of J_lr r-dot ~ e within the rank, after lr(rtol).
-  Vec lr_solve(const Vec& e) {
-    return lr_perp ? Vec(rigid().rightCols(J_lr.cols() - 6) * lr_rr.solve(e)) : lr_rr.solve(e);
+  /// The min-norm least-squares solution (3n) of J_lr r-dot ~ e within the rank, into rdot,
+  /// after lr(rtol).
+  void lr_solve(const Vec& e, Vec& rdot) {
+    if (!lr_perp) return lr_rr.solve(e, rdot);
+    lr_rr.solve(e, lr_y_);
+    rdot.noalias() = rigid().rightCols(J_lr.cols() - 6) * lr_y_;
   }
 
   /// An orthonormal basis (3n x nf) of the flexes: the directions neither in J_lr's kept row
@@ -125,7 +134,7 @@ struct Snapshot {
     const Eigen::Index n3 = J_lr.cols(), nf = n3 - 6 - lr_rr.rank;
     const auto Qp = rigid().rightCols(n3 - 6);
     // the kept row space in Q_perp's coordinates, and its complement there
-    const Mat Vc = lr_perp ? lr_rr.V : Mat(Qp.transpose() * lr_rr.V);
+    const Mat Vc = lr_perp ? lr_rr.V : Mat(Qp.transpose() * lr_rr.V);   // (the rows' path: may allocate)
     const Mat Qc = Eigen::HouseholderQR<Mat>(Vc).householderQ();
     return Qp * Qc.rightCols(nf);
   }
@@ -157,7 +166,8 @@ struct Snapshot {
     if (!basis_done) {
       const Eigen::Index n = r.rows();
       const Eigen::RowVector3d c = r.colwise().mean();
-      Mat W(3 * n, 3);
+      Mat& W = rigid_W_;
+      W.resize(3 * n, 3);
       Mat3 G = Mat3::Zero();
       rigid_basis_.setZero(3 * n, 6);
       for (Eigen::Index k = 0; k < n; ++k) {
@@ -177,7 +187,8 @@ struct Snapshot {
   /// [Q_rigid, Q_perp]: J_rp = Q_rigid T (QR); the rigid motions of the feet, and the rest.
   const Mat& rigid() {
     if (!rigid_done) {
-      rigid_Q = Eigen::HouseholderQR<Mat>(J_rp).householderQ();
+      rigid_qr_.compute(J_rp);
+      q_columns(rigid_qr_, J_rp.rows(), rigid_Q, rigid_ws_);
       rigid_done = true;
     }
     return rigid_Q;

@@ -25,6 +25,35 @@ using Vec3 = Eigen::Vector3d;
 using Mat6 = Eigen::Matrix<double, 6, 6>;
 using RowPoints = Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor>;
 
+/// Scratch for the reflections below: grows to the widest use, never shrinks (no heap once warm).
+inline double* scratch(Vec& ws, Eigen::Index n) {
+  if (ws.size() < n) ws.resize(n);
+  return ws.data();
+}
+
+/// dst = the first `cols` columns of the Q of a Householder QR (rows x rows), reflection by
+/// reflection from the last, each applied to the only block of I it changes: no heap (Eigen's
+/// `householderQ() * I` allocates its product and, from 48 reflections on, a block factor).
+template <typename QR, typename Dst>
+void q_columns(const QR& qr, Eigen::Index cols, Dst& dst, Vec& ws) {
+  const Eigen::Index n = qr.matrixQR().rows(), len = qr.hCoeffs().size();
+  dst.setIdentity(n, cols);
+  double* w = scratch(ws, cols);
+  for (Eigen::Index k = len - 1; k >= 0; --k)
+    if (k < cols)
+      dst.bottomRightCorner(n - k, cols - k)
+          .applyHouseholderOnTheLeft(qr.matrixQR().col(k).tail(n - k - 1), qr.hCoeffs().coeff(k), w);
+}
+
+/// v = Q^T v for the Q of a Householder QR (v: rows x any), without the heap.
+template <typename QR, typename Dst>
+void qt_apply(const QR& qr, Dst&& v, Vec& ws) {
+  const Eigen::Index n = qr.matrixQR().rows(), len = qr.hCoeffs().size();
+  double* w = scratch(ws, v.cols());
+  for (Eigen::Index k = 0; k < len; ++k)
+    v.bottomRows(n - k).applyHouseholderOnTheLeft(qr.matrixQR().col(k).tail(n - k - 1), qr.hCoeffs().coeff(k), w);
+}
+
 
 /// The rank-r part of A (rows x cols) at a cut s_i > rtol * scale (scale < 0: s_max), with the
 /// min-norm least-squares solution of A y ~ c (`solve`), orthonormal bases of the kept right
@@ -40,7 +69,7 @@ using RowPoints = Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor>;
 struct RankRevealing {
   int rank = 0;
   bool full = false;   // full rank (proven by the bound, or every singular value kept)
-  Vec s;               // singular values, largest first (eigen path only: not proven by the bound)
+  Vec s;               // singular values, largest first (valid on the eigen path only, !full)
   Mat V;               // cols x rank: kept right singular subspace (singular vectors on the eigen path)
   Mat null;            // cols x (cols - rank), if asked for
 
@@ -48,7 +77,6 @@ struct RankRevealing {
     const Eigen::Index rows = A.rows(), cols = A.cols(), k = std::min(rows, cols);
     A_ = A;
     rtol_ = rtol;
-    s.resize(0);
     if (k == 0) {
       rank = 0;
       full = false;
@@ -76,24 +104,26 @@ struct RankRevealing {
     // cols - rows columns complete the null space), one application of the reflections
     const bool whole_q = !tall_ && want_null && cols > rows;
     if (whole_q) {
-      Qall_ = qr_.householderQ() * Mat::Identity(cols, cols);
+      q_columns(qr_, cols, Qall_, ws_);
       Q1_ = Qall_.leftCols(rows);
     } else if (!tall_) {
-      Q1_ = qr_.householderQ() * Mat::Identity(cols, rows);
+      q_columns(qr_, rows, Q1_, ws_);
     }
     if (full) {
       rank = static_cast<int>(k);
       if (tall_) V = Mat::Identity(cols, cols);
       else V = Q1_;
     } else {
-      G_.noalias() = tall_ ? Mat(R_.transpose() * R_) : Mat(R_ * R_.transpose());
-      eig_.compute(G_);   // tall: eigenvectors of A^T A; wide: of A^T A in Q_1's coordinates
-      const Vec& lam = eig_.eigenvalues();    // ascending
-      s.resize(k);
-      W_.resize(k, k);
-      for (Eigen::Index i = 0; i < k; ++i) {
-        s[i] = std::sqrt(std::max(lam[k - 1 - i], 0.0));
-        W_.col(i) = eig_.eigenvectors().col(k - 1 - i);
+      if (tall_) G_.noalias() = R_.transpose() * R_;
+      else G_.noalias() = R_ * R_.transpose();
+      // tall: eigenvectors of A^T A; wide: of A^T A in Q_1's coordinates (up to kSmallEig
+      // columns on matrices of fixed capacity, whose solver needs no heap)
+      if (k <= kSmallEig) {
+        eig_small_.compute(G_);
+        take_eigen(eig_small_, k);
+      } else {
+        eig_.compute(G_);
+        take_eigen(eig_, k);
       }
       if (tall_) Vall_ = W_;
       else Vall_.noalias() = Q1_ * W_;
@@ -149,46 +179,68 @@ struct RankRevealing {
   double rtol() const { return rtol_; }
 
   /// y = min-norm least-squares solution of A y ~ c within the rank: from the QR factor at full
-  /// rank, else V_r (A V_r)^+ c through the QR of B W_r.
-  Vec solve(const Vec& c) const {
+  /// rank, else V_r (A V_r)^+ c through the QR of B W_r. No heap on the full-rank paths.
+  void solve(const Vec& c, Vec& y) {
     const Eigen::Index cols = A_.cols(), k = std::min(A_.rows(), cols);
-    if (k == 0 || rank == 0) return Vec::Zero(cols);
-    if (full) {
-      if (tall_) return Rinv_ * (qr_.householderQ().transpose() * c).head(cols);
-      return Q1_ * (Rinv_.transpose() * c);   // A = R^T Q_1^T: y = Q_1 R^-T c
-    }
-    if (!refined_)
-      return V * (s.head(rank).cwiseAbs2().cwiseInverse().asDiagonal() * (V.transpose() * (A_.transpose() * c)));
-    // A V_r = Q_a (B W_r) (tall) or B W_r (wide), B W_r = Q_k R_k
-    const Vec ck = tall_ ? Vec((qr_.householderQ().transpose() * c).head(k)) : c;
-    const Vec z = Rk_.triangularView<Eigen::Upper>().solve((qr_kept_.householderQ().transpose() * ck).head(rank));
-    return V * z;
-  }
-
-  /// An orthonormal basis (rows x rank) of the kept left singular subspace, range(A V_r).
-  Mat left() const {
-    const Eigen::Index rows = A_.rows(), k = std::min(rows, A_.cols());
-    if (full) return tall_ ? Mat(qr_.householderQ() * Mat::Identity(rows, k)) : Mat(Mat::Identity(rows, rows));
-    if (rank == 0) return Mat(rows, 0);
-    if (!refined_) return A_ * V * s.head(rank).cwiseInverse().asDiagonal();
-    const Mat Uk = qr_kept_.householderQ() * Mat::Identity(k, rank);
-    if (!tall_) return Uk;
-    Mat padded = Mat::Zero(rows, rank);
-    padded.topRows(k) = Uk;
-    return qr_.householderQ() * padded;
-  }
-
-  /// The QP data of min 1/2 ||A y - c||^2 within the rank: H = V_r V_r^T A^T A V_r V_r^T and
-  /// g = -V_r V_r^T A^T c (wbc.solvers.hqp: SVt^T SVt and -SVt^T Utc).
-  void objective(const Vec& c, Mat& H, Vec& g) const {
-    if (full) {
-      H.noalias() = A_.transpose() * A_;
-      g.noalias() = -(A_.transpose() * c);
+    if (k == 0 || rank == 0) {
+      y.setZero(cols);
       return;
     }
-    const Mat VAt = V * (A_ * V).transpose();   // V_r (A V_r)^T
-    H.noalias() = VAt * VAt.transpose();
-    g.noalias() = -(VAt * c);
+    if (full) {
+      if (tall_) {   // y = R^-1 (Q^T c)_1
+        t_ = c;
+        qt_apply(qr_, t_, ws_);
+        y.noalias() = Rinv_ * t_.head(cols);
+      } else {       // A = R^T Q_1^T: y = Q_1 R^-T c
+        t_.noalias() = Rinv_.transpose() * c;
+        y.noalias() = Q1_ * t_;
+      }
+      return;
+    }
+    if (!refined_) {
+      t_.noalias() = A_.transpose() * c;
+      t2_.noalias() = V.transpose() * t_;
+      t2_.array() /= s.head(rank).array().square();
+      y.noalias() = V * t2_;
+      return;
+    }
+    // A V_r = Q_a (B W_r) (tall) or B W_r (wide), B W_r = Q_k R_k
+    t_ = c;
+    if (tall_) qt_apply(qr_, t_, ws_);
+    t2_ = t_.head(k);
+    qt_apply(qr_kept_, t2_, ws_);
+    t_ = t2_.head(rank);
+    Rk_.triangularView<Eigen::Upper>().solveInPlace(t_);
+    y.noalias() = V * t_;
+  }
+
+  /// An orthonormal basis (rows x rank) of the kept left singular subspace, range(A V_r), into U.
+  void left(Mat& U) {
+    const Eigen::Index rows = A_.rows(), k = std::min(rows, A_.cols());
+    if (full) {
+      if (tall_) q_columns(qr_, k, U, ws_);
+      else U.setIdentity(rows, rows);
+      return;
+    }
+    if (rank == 0) {
+      U.resize(rows, 0);
+      return;
+    }
+    if (!refined_) {
+      U.noalias() = A_ * V;
+      for (int j = 0; j < rank; ++j) U.col(j) /= s[j];
+      return;
+    }
+    q_columns(qr_kept_, rank, Uk_, ws_);
+    if (!tall_) {
+      U = Uk_;
+      return;
+    }
+    U.setZero(rows, rank);
+    U.topRows(k) = Uk_;
+    for (Eigen::Index j = qr_.hCoeffs().size() - 1; j >= 0; --j)
+      U.bottomRows(rows - j).applyHouseholderOnTheLeft(qr_.matrixQR().col(j).tail(rows - j - 1),
+                                                      qr_.hCoeffs().coeff(j), scratch(ws_, rank));
   }
 
  private:
@@ -198,8 +250,23 @@ struct RankRevealing {
   // below this s_r / s_1 the kept subspace is refined and solved through a QR (see compute)
   static constexpr double kRefineBelow = 1e-2;
   Eigen::HouseholderQR<Mat> qr_, qr_kept_;
-  Mat R_, Rinv_, G_, W_, Q1_, Qall_, Vall_, Rk_;
+  Mat R_, Rinv_, G_, W_, Q1_, Qall_, Vall_, Rk_, Uk_;
+  Vec t_, t2_, ws_;   // scratch of solve and left
+  static constexpr int kSmallEig = 32;
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, kSmallEig, kSmallEig>>
+      eig_small_;
   Eigen::SelfAdjointEigenSolver<Mat> eig_;
+
+  /// s and W_ from an eigen-decomposition of the Gram matrix: largest first.
+  template <typename Eig>
+  void take_eigen(const Eig& eig, Eigen::Index k) {
+    s.resize(k);
+    W_.resize(k, k);
+    for (Eigen::Index i = 0; i < k; ++i) {
+      s[i] = std::sqrt(std::max(eig.eigenvalues()[k - 1 - i], 0.0));
+      W_.col(i) = eig.eigenvectors().col(k - 1 - i);
+    }
+  }
 };
 
 }  // namespace wbc

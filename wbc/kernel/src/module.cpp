@@ -6,6 +6,7 @@
 #include <nanobind/ndarray.h>
 #include <nanobind/stl/shared_ptr.h>
 #include <nanobind/stl/string.h>
+#include <nanobind/stl/pair.h>
 #include <nanobind/stl/tuple.h>
 #include <nanobind/stl/vector.h>
 
@@ -171,6 +172,7 @@ NB_MODULE(_kernel, m) {
              c.step(vec(q), points(pts, "points"), x.data());
            })
       .def("message", &Controller::message)
+      .def("conflicts", &Controller::conflicts)
       .def("snapshot",
            [](Controller& c) {
              const Snapshot& s = c.kinematics().snapshot();
@@ -218,10 +220,11 @@ NB_MODULE(_kernel, m) {
           rr.compute(M, rtol, scale, false);
           ActiveSetLS as;
           as.working = warm;
+          LevelWork work;
           Vec y;
           Certificate cert;
           std::string message;
-          const int status = level_qp(rr, M, c, Ca, da, Cl, dl, as, y, cert, message);
+          const int status = level_qp(rr, M, c, Ca, da, Cl, dl, as, work, y, cert, message);
           Vec ce(5);
           ce << cert.stationarity, cert.violation, cert.dual_min, cert.complementarity, cert.scale;
           return std::make_tuple(y, status == Solved ? std::string() : message, ce, as.working);

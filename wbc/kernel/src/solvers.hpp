@@ -38,6 +38,10 @@ struct LevelOutcome {
   int status = Solved;
   std::string message;   // the QP's failure, if any
   Certificate certificate;   // of the level's QP, where one ran (zeros otherwise)
+  // the inequality rows violated beyond kMetRtol of the level's scale, most violated first:
+  // (task index in the level, row of that task) (wbc.solvers.report.violated_rows)
+  std::vector<std::pair<int, int>> conflicts;
+  std::vector<std::pair<double, int>> gaps_;   // scratch: (gap, level row) of the violated rows
 };
 
 /// A level is met when its residual is at most kMetRtol of its scale ||b|| + ||A||_F ||u|| (the
@@ -45,18 +49,23 @@ struct LevelOutcome {
 /// most kMetRtol of ||d|| + ||C||_F ||u|| (wbc.solvers.report.MET_RTOL).
 constexpr double kMetRtol = 1e-8;
 
-inline void report(const LevelSpec& level, const Rows& rows, const Vec& u, double tol, LevelOutcome& out) {
+/// `residual`, `gap`: the level's buffers for A u - b and C u - d.
+inline void report(const LevelSpec& level, const Rows& rows, const Vec& u, double tol, LevelOutcome& out,
+                   Vec& residual, Vec& gap) {
   if (level.is_objective() && out.status == Solved) out.status = Minimised;
   out.equalities = static_cast<int>(rows.b.size());
   out.inequalities = static_cast<int>(rows.d.size());
-  out.residual = std::hypot((rows.A * u - rows.b).norm(), rows.unreachable);
+  residual.noalias() = rows.A * u;
+  residual -= rows.b;
+  out.residual = std::hypot(residual.norm(), rows.unreachable);
   const double un = u.norm();
   const double eq_scale = std::hypot(rows.b.norm(), rows.unreachable) + rows.A.norm() * un;
   const double in_scale = rows.d.norm() + rows.C.norm() * un;
   double v2 = 0.0;
   int active = 0;
   if (rows.d.size()) {
-    const Vec gap = rows.C * u - rows.d;
+    gap.noalias() = rows.C * u;
+    gap -= rows.d;
     for (Eigen::Index i = 0; i < gap.size(); ++i) {
       if (gap[i] > 0) v2 += gap[i] * gap[i];
       if (gap[i] > -tol) ++active;
@@ -64,6 +73,21 @@ inline void report(const LevelSpec& level, const Rows& rows, const Vec& u, doubl
   }
   out.violation = std::sqrt(v2);
   out.active = active;
+  out.conflicts.clear();
+  if (out.violation > kMetRtol * in_scale) {   // name the rows that conflict
+    out.gaps_.clear();
+    for (Eigen::Index i = 0; i < gap.size(); ++i)
+      if (gap[i] > kMetRtol * in_scale) out.gaps_.emplace_back(gap[i], static_cast<int>(i));
+    // most violated first, ties in row order (std::sort: stable_sort would take a heap buffer)
+    std::sort(out.gaps_.begin(), out.gaps_.end(), [](const auto& a, const auto& b) {
+      return a.first > b.first || (a.first == b.first && a.second < b.second);
+    });
+    for (const auto& [g, row] : out.gaps_) {
+      int task = 0, first = 0;
+      while (row >= first + rows.task_inequalities[task]) first += rows.task_inequalities[task++];
+      out.conflicts.emplace_back(task, row - first);
+    }
+  }
   out.met = out.status == Minimised || (out.residual <= kMetRtol * eq_scale && out.violation <= kMetRtol * in_scale &&
                                         out.status == Solved);
 }
@@ -111,6 +135,15 @@ Eigen::Matrix<double, Block::ColsAtCompileTime, 1> leg_inverse(const Block& B, d
   return G.llt().solve(B.transpose() * rdot);
 }
 
+/// The buffers of eq. 14 and of its reports, kept from step to step (no heap once warm).
+struct Eq14Work {
+  RankRevealing vision;   // the vision term's factorisation
+  Vec e, rdot, err, y, b, kept, target, v, t1, t2, t3;
+  Mat J, JQ, Ur, UrJ;
+  std::vector<int> seen;
+  std::vector<Mat3> grams;   // the legs' Gram matrices (eq14_report's scale, where needed)
+};
+
 /// Eq. 14: r-dot from the stance and vision terms, then u = J_rtheta^-1 r-dot leg by leg, damped
 /// near a leg singularity. Writes u and the damped flags (one per leg).
 ///
@@ -118,32 +151,40 @@ Eigen::Matrix<double, Block::ColsAtCompileTime, 1> leg_inverse(const Block& B, d
 /// Q (J_xr Q)^+ e with Q an orthonormal basis of the rigid motions range(J_rp): the null space
 /// is the rigid motions plus the flexes F orthogonal to them, and J_xr F = J_xp J_rp^+ F = 0, so
 /// J_xr N = [J_xr Q, 0] in that basis and both give the same r-dot and the same rank.
-inline LawOutcome eq14(const Robot& rob, const Eq14& law, Context& ctx, RankRevealing& vision, Vec& u,
+inline LawOutcome eq14(const Robot& rob, const Eq14& law, Context& ctx, Eq14Work& w, Vec& u,
                        std::vector<char>& damped) {
   Snapshot& s = *ctx.snap;
   LawOutcome out;
   RankRevealing& lr = s.lr(law.stance_rtol);
   out.stance_rank = lr.rank;
   const int nl = static_cast<int>(s.l.size());
-  Vec e(nl);
+  Vec& e = w.e;
+  e.resize(nl);
   for (int i = 0; i < nl; ++i) e[i] = law.K_l * (ctx.l_d[i] - s.l[i]);
-  Vec rdot = s.lr_solve(e);
-  std::vector<int> seen;
+  Vec& rdot = w.rdot;
+  s.lr_solve(e, rdot);
+  std::vector<int>& seen = w.seen;
+  seen.clear();
   const int m = static_cast<int>(s.x.size());
+  seen.reserve(m);
   for (int i = 0; i < m; ++i)
     if (std::isfinite(ctx.x[i])) seen.push_back(i);
   if (!seen.empty()) {
     const Mat& Q = s.rigid_basis();
-    Mat J(seen.size(), s.J_xr.cols());
-    Vec err(seen.size());
+    Mat& J = w.J;
+    Vec& err = w.err;
+    J.resize(seen.size(), s.J_xr.cols());
+    err.resize(seen.size());
     for (std::size_t k = 0; k < seen.size(); ++k) {
       J.row(k) = s.J_xr.row(seen[k]);
       err[k] = law.K_x * (ctx.x_d[seen[k]] - ctx.x[seen[k]]);
     }
     err.noalias() -= J * rdot;
-    vision.compute(J * Q, law.vision_rtol, -1.0, false);
-    out.vision_rank = vision.rank;
-    rdot.noalias() += Q * vision.solve(err);
+    w.JQ.noalias() = J * Q;
+    w.vision.compute(w.JQ, law.vision_rtol, -1.0, false);
+    out.vision_rank = w.vision.rank;
+    w.vision.solve(err, w.y);
+    rdot.noalias() += Q * w.y;
   }
   u.setZero(rob.nj);
   damped.assign(rob.legs.size(), 0);
@@ -202,36 +243,46 @@ inline double squared_norm_through_legs(const std::vector<Mat3>& grams, const Ro
 }
 
 inline bool eq14_report(const Robot& rob, const LevelSpec& level, Context& ctx, const Vec& u, const Vec& rdot,
-                        double leg_smin, LevelOutcome& out) {
+                        double leg_smin, Eq14Work& w, LevelOutcome& out) {
   if (level.tasks.size() != 1 || level.tasks[0].weight != 1.0) return false;
   const TaskSpec& t = level.tasks[0];
   Snapshot& s = *ctx.snap;
   double residual = 0.0, b_norm = 0.0, A_norm = 0.0;   // the level's scale (see report)
   bool decided = false;   // met already decided by a cheaper sufficient test (see ImagePoints)
   int rows = 0;
-  thread_local std::vector<Mat3> grams;
+  std::vector<Mat3>& grams = w.grams;
   switch (t.kind) {
     case TaskKind::StanceDistances: {
       const int nl = static_cast<int>(s.l.size()), cols = static_cast<int>(s.J_lr.cols());
-      Vec b(nl);
+      Vec& b = w.b;
+      b.resize(nl);
       for (int i = 0; i < nl; ++i) b[i] = t.gain * (ctx.l_d[i] - s.l[i]);
       RankRevealing& lr = s.lr(t.param);
-      const Mat Ur = lr.left();
-      const Vec kept = Ur.transpose() * b;
+      Mat& Ur = w.Ur;
+      lr.left(Ur);
+      Vec& kept = w.kept;
+      kept.noalias() = Ur.transpose() * b;
       // rows U_r^T J_lr J_rtheta u = U_r^T b, then the flexes F^T (J_rtheta u) = K_l F^T (r_hold - r),
       // F an orthonormal basis of the complement of J_lr's kept row space and the rigid motions
-      const double kept_res = (Ur.transpose() * (s.J_lr * rdot) - kept).norm();
+      w.t1.noalias() = s.J_lr * rdot;
+      w.t2.noalias() = Ur.transpose() * w.t1;
+      w.t2 -= kept;
+      const double kept_res = w.t2.norm();
       const int nf = t.hold_flexes ? std::max(cols - lr.rank - 6, 0) : 0;
       double flex_res = 0.0, b2 = b.squaredNorm();
       const Mat& Q = s.rigid_basis();
-      Mat Vr;
-      if (nf) {   // ||F^T w||, F an orthonormal basis of the complement of [V_r, Q_rigid]
-        Vr = s.lr_V();
-        const Vec target = t.gain * hold_error(rob, ctx);
-        Vec w = rdot - target;
-        w -= Vr * (Vr.transpose() * w);
-        w -= Q * (Q.transpose() * w);
-        flex_res = w.norm();
+      const Mat& Vr = nf ? s.lr_V() : Q;   // (Q: a placeholder, unused without flexes)
+      if (nf) {   // ||F^T v||, F an orthonormal basis of the complement of [V_r, Q_rigid]
+        Vec& target = w.target;
+        hold_error(rob, ctx, target);
+        target *= t.gain;
+        Vec& v = w.v;
+        v = rdot - target;
+        w.t2.noalias() = Vr.transpose() * v;
+        v.noalias() -= Vr * w.t2;
+        w.t3.noalias() = Q.transpose() * v;
+        v.noalias() -= Q * w.t3;
+        flex_res = v.norm();
         // ||F^T target||^2 = ||target||^2 - ||V_r^T target||^2 - ||Q^T target||^2 (column by
         // column: no temporaries)
         double in_span = 0.0;
@@ -246,7 +297,9 @@ inline bool eq14_report(const Robot& rob, const LevelSpec& level, Context& ctx, 
         b2 += std::max(target.squaredNorm() - in_span, 0.0);
       }
       rows = lr.rank + nf;
-      residual = std::hypot(std::hypot(kept_res, flex_res), (b - Ur * kept).norm());
+      w.t1 = b;
+      w.t1.noalias() -= Ur * kept;
+      residual = std::hypot(std::hypot(kept_res, flex_res), w.t1.norm());
       b_norm = std::sqrt(b2);
       // ||A||_F >= leg_smin ||[U_r^T J_lr; F^T]||_F, and ||U_r^T J_lr||_F^2 is ||J_lr||_F^2 less
       // its cut singular values, each below rtol ||J_lr||_F: a lower bound that decides "met"
@@ -256,8 +309,8 @@ inline bool eq14_report(const Robot& rob, const LevelSpec& level, Context& ctx, 
       decided = residual <= kMetRtol * (b_norm + low * u.norm());
       if (!decided) {
         leg_grams(rob, s.J_rtheta, grams);
-        const Mat UrJ = Ur.transpose() * s.J_lr;
-        double A2 = squared_norm_through_legs(grams, UrJ);
+        w.UrJ.noalias() = Ur.transpose() * s.J_lr;
+        double A2 = squared_norm_through_legs(grams, w.UrJ);
         if (nf)   // ||F^T J||^2 = ||J||^2 - ||V_r^T J||^2 - ||Q^T J||^2 ([V_r, Q, F] is orthonormal)
           A2 += std::max(s.J_rtheta.squaredNorm() - squared_norm_through_legs(grams, Vr.transpose()) -
                              squared_norm_through_legs(grams, Q.transpose()), 0.0);
@@ -339,42 +392,63 @@ struct HqpSettings {
   double rtol = 1e-6;   // the relative rank tolerance of a level's equality rows
 };
 
+/// The buffers of one HQP level, kept from step to step: at a level's usual sizes no heap.
+struct LevelWork {
+  Mat A, G, U, MV, UMV;      // level_qp's least-squares form
+  Vec cc, h, x, t;
+  Mat Z, AZ, CZ, CZl, Ca;    // the cascade: the null basis below this level, the level in it
+  Vec c, da, dl, y;
+  std::vector<Eigen::Index> keep;
+  Vec residual, gap;         // the report's A u - b and C u - d
+};
+
 /// One level's QP in y (wbc.solvers.hqp): min 1/2 ||M y - c||^2 within M's rank (M factorised in
 /// `rr`) + 1/2 ||w||^2 s.t. Ca y <= da, Cl y - w <= dl, solved exactly by the
 /// active-set method `as` (warm-started from its last working set). In the least-squares form
 /// of ActiveSetLS: x = (y, w), A = [U_r^T M V_r V_r^T, 0; 0, I], c = (U_r^T c, 0). Returns the
 /// status (Solved, or Failed at the iteration cap with the message); y, and the certificate.
-inline int level_qp(const RankRevealing& rr, const Mat& M, const Vec& c, const Mat& Ca, const Vec& da,
-                    const Mat& Cl, const Vec& dl, ActiveSetLS& as, Vec& y, Certificate& cert, std::string& message) {
+inline int level_qp(RankRevealing& rr, const Mat& M, const Vec& c, const Mat& Ca, const Vec& da, const Mat& Cl,
+                    const Vec& dl, ActiveSetLS& as, LevelWork& w, Vec& y, Certificate& cert, std::string& message) {
   const Eigen::Index k = Ca.cols(), s = Cl.rows(), na = Ca.rows();
-  y = rr.solve(c);   // the least-squares optimum, min-norm
+  rr.solve(c, y);   // the least-squares optimum, min-norm
   cert = Certificate();
   if (na == 0 && s == 0) return Solved;
   // if it meets every inequality with margin, it is the QP's solution (w = 0, the objective at
   // its unconstrained minimum, no row active)
   const double margin = 1e-7;
-  if ((na == 0 || ((Ca * y).array() < (da.array() - margin)).all()) &&
-      (s == 0 || ((Cl * y).array() < (dl.array() - margin)).all()))
-    return Solved;
-  const Eigen::Index r = rr.rank, n = k + s, m = na + s;
-  Mat A = Mat::Zero(r + s, n);
-  Vec cc = Vec::Zero(r + s);
-  if (r) {
-    const Mat U = rr.left();
-    A.topLeftCorner(r, k).noalias() = (U.transpose() * (M * rr.V)) * rr.V.transpose();
-    cc.head(r).noalias() = U.transpose() * c;
+  bool inside = true;
+  if (na) {
+    w.t.noalias() = Ca * y;
+    inside = (w.t.array() < (da.array() - margin)).all();
   }
-  A.bottomRightCorner(s, s).setIdentity();
-  Mat G = Mat::Zero(m, n);
-  G.topLeftCorner(na, k) = Ca;
-  G.bottomLeftCorner(s, k) = Cl;
-  G.bottomRightCorner(s, s) = -Mat::Identity(s, s);
-  Vec h(m);
-  h << da, dl;
-  Vec x = Vec::Zero(n);   // feasible: da >= 0 (the cascade floors it), w = max(0, -dl)
-  x.tail(s) = (-dl).cwiseMax(0.0);
-  as.solve(A, cc, G, h, as.working, x);
-  y = x.head(k);
+  if (inside && s) {
+    w.t.noalias() = Cl * y;
+    inside = (w.t.array() < (dl.array() - margin)).all();
+  }
+  if (inside) return Solved;
+  const Eigen::Index r = rr.rank, n = k + s, m = na + s;
+  w.A.setZero(r + s, n);
+  w.cc.setZero(r + s);
+  if (r) {
+    rr.left(w.U);
+    w.MV.noalias() = M * rr.V;
+    w.UMV.noalias() = w.U.transpose() * w.MV;
+    w.A.topLeftCorner(r, k).noalias() = w.UMV * rr.V.transpose();
+    w.cc.head(r).noalias() = w.U.transpose() * c;
+  }
+  w.A.bottomRightCorner(s, s).setIdentity();
+  w.G.setZero(m, n);
+  w.G.topLeftCorner(na, k) = Ca;
+  w.G.bottomLeftCorner(s, k) = Cl;
+  w.G.bottomRightCorner(s, s).setIdentity();
+  w.G.bottomRightCorner(s, s) *= -1.0;
+  w.h.resize(m);
+  w.h.head(na) = da;
+  w.h.tail(s) = dl;
+  w.x.setZero(n);   // feasible: da >= 0 (the cascade floors it), w = max(0, -dl)
+  w.x.tail(s) = (-dl).cwiseMax(0.0);
+  as.solve(w.A, w.cc, w.G, w.h, as.working, w.x);
+  y = w.x.head(k);
   cert = as.cert;
   if (!as.optimal) {
     message = "active set: iteration cap (" + std::to_string(as.iterations) + ") reached";
@@ -384,65 +458,67 @@ inline int level_qp(const RankRevealing& rr, const Mat& M, const Vec& c, const M
 }
 
 /// The lexicographic cascade (wbc.solvers.hqp.HierarchicalQP.solve); u and one outcome per level.
+/// `keptC`, `keptd`: the inequalities of the levels solved so far (buffers of the caller).
 inline void hqp(const HqpSettings& set, const std::vector<LevelSpec>& levels, const std::vector<Rows>& rows,
-                int nj, std::vector<RankRevealing>& work, std::vector<ActiveSetLS>& qps, Vec& u,
-                std::vector<LevelOutcome>& outcomes) {
+                int nj, std::vector<RankRevealing>& work, std::vector<ActiveSetLS>& qps, std::vector<LevelWork>& lw,
+                Mat& keptC, Vec& keptd, Vec& u, std::vector<LevelOutcome>& outcomes) {
   u.setZero(nj);
-  Mat Z = Mat::Identity(nj, nj);
-  bool identity = true;   // Z is still the identity (no level has compressed it): its products are skipped
-  Mat keptC(0, nj), AZ, CZl;
-  Vec keptd(0);
+  Eigen::Index total = 0;   // every level's inequality rows, kept as the cascade goes down
+  for (const Rows& r : rows) total += r.d.size();
+  keptC.resize(total, nj);
+  keptd.resize(total);
+  Eigen::Index c0 = 0;      // the rows of keptC filled so far
+  const Mat* Z = nullptr;   // the null basis of the levels above (nullptr: the identity, no products)
   for (std::size_t li = 0; li < levels.size(); ++li) {
     const Rows& r = rows[li];
     LevelOutcome& o = outcomes[li];
+    LevelWork& w = lw[li];
     o.status = Solved;
     o.message.clear();
-    const Eigen::Index k = Z.cols();
+    const Eigen::Index k = Z ? Z->cols() : nj;
     if (k && (r.b.size() || r.d.size())) {
       // compress M = A Z at rtol * ||A||_F: its rank, least-squares optimum and null basis (no
       // null basis after the last level: nothing below uses it)
       const bool last = li + 1 == levels.size();
-      if (!identity) AZ.noalias() = r.A * Z;
-      const Mat& M = identity ? r.A : AZ;
-      const Vec c = identity ? r.b : Vec(r.b - r.A * u);   // u = 0 while Z is the identity
+      if (Z) w.AZ.noalias() = r.A * *Z;
+      const Mat& M = Z ? w.AZ : r.A;
+      w.c = r.b;
+      if (Z) w.c.noalias() -= r.A * u;   // u = 0 while Z is the identity
       RankRevealing& rr = work[li];
       rr.compute(M, set.rtol, r.A.norm(), !last);
       // the levels above's inequalities in y, rows this level cannot move dropped, floored at 0
-      Mat Ca;
-      Vec da;
-      if (keptC.rows()) {
-        const Mat CZ = keptC * Z;
-        std::vector<Eigen::Index> keep;
-        for (Eigen::Index i = 0; i < CZ.rows(); ++i)
-          if (CZ.row(i).norm() > 1e-9 * std::max(keptC.row(i).norm(), 1e-300)) keep.push_back(i);
-        Ca.resize(keep.size(), k);
-        da.resize(keep.size());
-        for (std::size_t j = 0; j < keep.size(); ++j) {
-          Ca.row(j) = CZ.row(keep[j]);
-          da[j] = std::max(keptd[keep[j]] - keptC.row(keep[j]).dot(u), 0.0);
-        }
-      } else {
-        Ca.resize(0, k);
-        da.resize(0);
+      w.keep.clear();
+      if (c0) {
+        w.keep.reserve(c0);
+        if (Z) w.CZ.noalias() = keptC.topRows(c0) * *Z;
+        else w.CZ = keptC.topRows(c0);
+        for (Eigen::Index i = 0; i < c0; ++i)
+          if (w.CZ.row(i).norm() > 1e-9 * std::max(keptC.row(i).norm(), 1e-300)) w.keep.push_back(i);
       }
-      if (!identity) CZl.noalias() = r.C * Z;
-      const Mat& Cl = identity ? r.C : CZl;
-      const Vec dl = identity ? r.d : Vec(r.d - r.C * u);
-      Vec y;
-      o.status = level_qp(rr, M, c, Ca, da, Cl, dl, qps[li], y, o.certificate, o.message);
-      if (identity) u += y;
-      else u.noalias() += Z * y;
+      w.Ca.resize(w.keep.size(), k);
+      w.da.resize(w.keep.size());
+      for (std::size_t j = 0; j < w.keep.size(); ++j) {
+        w.Ca.row(j) = w.CZ.row(w.keep[j]);
+        w.da[j] = std::max(keptd[w.keep[j]] - keptC.row(w.keep[j]).dot(u), 0.0);
+      }
+      if (Z) w.CZl.noalias() = r.C * *Z;
+      const Mat& Cl = Z ? w.CZl : r.C;
+      w.dl = r.d;
+      if (Z) w.dl.noalias() -= r.C * u;
+      o.status = level_qp(rr, M, w.c, w.Ca, w.da, Cl, w.dl, qps[li], w, w.y, o.certificate, o.message);
+      if (Z) u.noalias() += *Z * w.y;
+      else u += w.y;
       if (!last) {
-        Z = identity ? rr.null : Mat(Z * rr.null);
-        identity = false;
+        if (Z) w.Z.noalias() = *Z * rr.null;
+        else w.Z = rr.null;
+        Z = &w.Z;
       }
     }
     if (r.d.size()) {
-      const Eigen::Index c0 = keptC.rows();
-      keptC.conservativeResize(c0 + r.C.rows(), nj);
-      keptd.conservativeResize(c0 + r.d.size());
-      keptC.bottomRows(r.C.rows()) = r.C;
-      keptd.tail(r.d.size()) = r.d.cwiseMax(r.C * u);
+      keptC.middleRows(c0, r.C.rows()) = r.C;
+      w.t.noalias() = r.C * u;
+      keptd.segment(c0, r.d.size()) = r.d.cwiseMax(w.t);
+      c0 += r.d.size();
     }
   }
 }

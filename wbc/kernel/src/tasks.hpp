@@ -44,11 +44,13 @@ struct LevelSpec {
   }
 };
 
-/// A u = b, C u <= d, and the norm of the right-hand side no u can reach (wbc.tasks.Rows).
+/// A u = b, C u <= d, and the norm of the right-hand side no u can reach (wbc.tasks.Rows);
+/// `task_inequalities`: how many rows of C each of the level's tasks gave, in order.
 struct Rows {
   Mat A, C;
   Vec b, d;
   double unreachable = 0.0;
+  std::vector<int> task_inequalities;
 };
 
 /// What a task may read at one step (wbc.tasks.TaskContext).
@@ -71,15 +73,14 @@ inline void append_rows(Rows& out, const Mat& A, const Vec& b) {
 }
 
 /// r_hold - r flattened (3n): the footholds seen from the base, less the feet.
-inline Vec hold_error(const Robot& rob, const Context& ctx) {
+inline void hold_error(const Robot& rob, const Context& ctx, Vec& e) {
   const Snapshot& s = *ctx.snap;
   const int n = rob.n_feet();
-  Vec e(3 * n);
+  e.resize(3 * n);
   for (int k = 0; k < n; ++k) {
     const Vec3 f(ctx.holds[3 * k], ctx.holds[3 * k + 1], ctx.holds[3 * k + 2]);
     e.segment<3>(3 * k) = s.R.transpose() * (f - s.p) - s.r.row(k).transpose();
   }
-  return e;
 }
 
 /// C = [I; -I] (2 nj x nj), with d sized to match: the rows of a bound on every joint, u <= d_hi
@@ -107,7 +108,8 @@ inline void task_rows(const Robot& rob, const TaskSpec& t, Context& ctx, Rows& o
       for (int i = 0; i < nl; ++i) b[i] = t.gain * (ctx.l_d[i] - s.l[i]);
       RankRevealing& lr = s.lr(t.param);
       const int r = lr.rank;
-      const Mat Ur = lr.left();   // the kept row space of J_lr (its left singular subspace)
+      Mat Ur;   // the kept row space of J_lr (its left singular subspace)
+      lr.left(Ur);
       const Vec kept = Ur.transpose() * b;
       const int cols = static_cast<int>(s.J_lr.cols());
       const int nf = t.hold_flexes ? std::max(cols - r - 6, 0) : 0;
@@ -121,7 +123,9 @@ inline void task_rows(const Robot& rob, const TaskSpec& t, Context& ctx, Rows& o
         // their rigid-motion part
         const Mat F = s.flex_basis();
         out.A.bottomRows(nf).noalias() = F.transpose() * s.J_rtheta;
-        out.b.tail(nf) = t.gain * (F.transpose() * hold_error(rob, ctx));
+        Vec e;
+        hold_error(rob, ctx, e);
+        out.b.tail(nf) = t.gain * (F.transpose() * e);
       }
       out.unreachable = (b - Ur * kept).norm();   // the part of b outside the kept row space
       break;
@@ -143,7 +147,9 @@ inline void task_rows(const Robot& rob, const TaskSpec& t, Context& ctx, Rows& o
     case TaskKind::FixedFeet: {
       const auto Q = s.rigid().rightCols(s.J_rp.rows() - 6);
       out.A = Q.transpose() * s.J_rtheta;
-      out.b = t.gain * (Q.transpose() * hold_error(rob, ctx));
+      Vec e;
+      hold_error(rob, ctx, e);
+      out.b = t.gain * (Q.transpose() * e);
       break;
     }
     case TaskKind::JointPositionLimits: {
@@ -190,8 +196,10 @@ inline void task_rows(const Robot& rob, const TaskSpec& t, Context& ctx, Rows& o
 inline void level_rows(const Robot& rob, const LevelSpec& level, Context& ctx, Rows& out, Rows& work) {
   if (level.tasks.size() == 1 && level.tasks[0].weight == 1.0) {
     task_rows(rob, level.tasks[0], ctx, out);
+    out.task_inequalities.assign(1, static_cast<int>(out.d.size()));
     return;
   }
+  out.task_inequalities.clear();
   const int nj = rob.nj;
   out.A.resize(0, nj);
   out.b.resize(0);
@@ -207,6 +215,7 @@ inline void level_rows(const Robot& rob, const LevelSpec& level, Context& ctx, R
     out.d.conservativeResize(c0 + work.d.size());
     out.C.bottomRows(work.C.rows()) = w * work.C;
     out.d.tail(work.d.size()) = w * work.d;
+    out.task_inequalities.push_back(static_cast<int>(work.d.size()));
     unreachable2 += (work.unreachable * w) * (work.unreachable * w);
   }
   out.unreachable = std::sqrt(unreachable2);
