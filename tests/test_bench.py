@@ -22,7 +22,7 @@ def test_bench_without_peers_writes_its_json_and_plot(tmp_path, capsys):
     for axis, counts in (("legs", {"4", "6", "8"}), ("points_per_camera", {"3", "30", "300"})):
         assert set(result["scaling"][axis]) == {"closed form", "HQP"}
         assert all(set(d["median_us"]) == counts for d in result["scaling"][axis].values())
-    assert {r["steps"] for r in result["runs"].values()} == {425, 14000}
+    assert {r["steps"] for r in result["runs"].values()} == {426, 14001}   # control steps, t = 0 .. 14 s
     assert (tmp_path / "scaling.png").read_bytes()[:4] == b"\x89PNG"
 
 

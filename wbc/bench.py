@@ -280,7 +280,8 @@ def scaling(tmp: Path, calls: int = 300) -> dict:
 
 def runs(repeats: int = 10) -> dict:
     """Wall time of whole runs of the default sway (wbc.sim.run, titan8): at the paper's 33 ms
-    (425 steps) and at 1 kHz (14 000 steps), medians over `repeats` (1 kHz: a third of them)."""
+    (426 control steps: t = 0 .. 14 s) and at 1 kHz (14 001), medians over `repeats` (1 kHz: a
+    third of them)."""
     titan8, scenario = load_robot("titan8"), load_scenario()
     out = {}
     for label, sc, n in (("sway run, 33 ms (paper)", scenario, repeats),
@@ -291,7 +292,7 @@ def runs(repeats: int = 10) -> dict:
             tic = time.perf_counter()
             run(titan8, sc)
             seconds.append(time.perf_counter() - tic)
-        out[label] = {"steps": sc.steps, "median_ms": 1e3 * float(np.median(seconds)),
+        out[label] = {"steps": sc.steps + 1, "median_ms": 1e3 * float(np.median(seconds)),
                       "min_ms": 1e3 * float(np.min(seconds)), "runs": n}
     return out
 
