@@ -45,10 +45,26 @@ void q_columns(const QR& qr, Eigen::Index cols, Dst& dst, Vec& ws) {
           .applyHouseholderOnTheLeft(qr.matrixQR().col(k).tail(n - k - 1), qr.hCoeffs().coeff(k), w);
 }
 
+/// y = (I - tau [1; e] [1; e]^T) y for a vector segment y (1 + e.size() long): one Householder
+/// reflection written out (Eigen's, on a vector block, evaluates a temporary on the heap).
+template <typename Y, typename E>
+inline void reflect(Y&& y, const E& essential, double tau) {
+  if (tau == 0.0) return;
+  const Eigen::Index k = essential.size();
+  const double w = tau * (y[0] + essential.dot(y.tail(k)));
+  y[0] -= w;
+  y.tail(k) -= w * essential;
+}
+
 /// v = Q^T v for the Q of a Householder QR (v: rows x any), without the heap.
 template <typename QR, typename Dst>
 void qt_apply(const QR& qr, Dst&& v, Vec& ws) {
   const Eigen::Index n = qr.matrixQR().rows(), len = qr.hCoeffs().size();
+  if (v.cols() == 1) {
+    for (Eigen::Index k = 0; k < len; ++k)
+      reflect(v.col(0).tail(n - k), qr.matrixQR().col(k).tail(n - k - 1), qr.hCoeffs().coeff(k));
+    return;
+  }
   double* w = scratch(ws, v.cols());
   for (Eigen::Index k = 0; k < len; ++k)
     v.bottomRows(n - k).applyHouseholderOnTheLeft(qr.matrixQR().col(k).tail(n - k - 1), qr.hCoeffs().coeff(k), w);
