@@ -125,7 +125,7 @@ def test_eq14_on_flat_ground_where_the_stance_rank_drops(name):
     solver = ClosedForm()
     ctl = kernel_step(ctx, PAPER, solver)
     n = ctx.robot.n_feet
-    assert ctl.ranks[0] == 2 * n - 3          # coplanar feet (PAPER.md's trap)
+    assert ctl.ranks[0] == 2 * n - 3          # coplanar feet (docs/method.md's trap)
     assert_same_solution(solver.solve(PAPER, ctx), ctl)
 
 

@@ -94,7 +94,7 @@ def test_null_space_basis_form_equals_eq14_as_printed(name):
 
 def test_rank_pinv_cuts_the_flex_of_coplanar_feet():
     """Flat ground, 4 feet: J_lr has rank 5 with the 6th singular value at rounding level; a
-    perturbation of 1e-9 in the feet must not make J_lr^+ explode (PAPER.md's first trap)."""
+    perturbation of 1e-9 in the feet must not make J_lr^+ explode (docs/method.md's first trap)."""
     rob = robot("titan8")
     kin = Kinematics(rob)
     r = kin.foot_positions_base(rob.q_neutral)

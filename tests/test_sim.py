@@ -67,7 +67,7 @@ def test_the_law_sees_the_image_of_latency_frames_ago(latency):
 
 
 def test_a_thousand_steps_from_flat_ground_without_a_jump_in_u():
-    """PAPER.md's trap: a naive eq. 14 ran 24 steps, then gave ~1e6 rad/s in one step."""
+    """docs/method.md's trap: a naive eq. 14 ran 24 steps, then gave ~1e6 rad/s in one step."""
     sc = load_scenario()
     sc = replace(sc, motion=replace(sc.motion, pattern=sc.motion.pattern * 3), duration=42.0)
     res = run(robot("titan8"), sc)

@@ -1,6 +1,6 @@
 """The per-step kinematic snapshot: every quantity of the paper's law from one Pinocchio pass.
 
-Notation (PAPER.md): n feet, r = [r_1 .. r_n] in R^3n the feet in the base frame Sigma_R
+Notation (docs/method.md): n feet, r = [r_1 .. r_n] in R^3n the feet in the base frame Sigma_R
 (function of the joint angles theta only), l in R^(nC2) the pairwise foot distances, x in R^m
 the image features (camera, then point, then (u, v), in px). p-dot = [p-dot_R; omega_R] is
 the base twist *in the ground frame* (linear m/s, angular rad/s); Pinocchio's free-flyer

@@ -1,6 +1,6 @@
 """Rank-revealing pseudo-inverses with explicit relative tolerances.
 
-PAPER.md's traps: coplanar feet give J_lr rank 2n - 3 (not 3n - 6), and J_xr (I - J_lr^+ J_lr)
+docs/method.md's traps: coplanar feet give J_lr rank 2n - 3 (not 3n - 6), and J_xr (I - J_lr^+ J_lr)
 is rank-deficient by construction. A singular value counts only when s_i > rtol * s_max; the
 pseudo-inverse inverts just those and the rest of the right singular vectors form an
 orthonormal basis of the (numerical) null space.

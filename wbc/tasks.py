@@ -134,7 +134,7 @@ class StanceDistances(Task):
 
     Rank-safe: J_lr = U S V^T is cut at s_i > rank_rtol * s_max (default 1e-3), the same cut as
     the closed form's, and the task solves U_r^T J_lr J_rtheta u = U_r^T K_l (l_d - l): the
-    out-of-plane flexes of coplanar feet (J_lr of rank 2n - 3, PAPER.md) and the rounding
+    out-of-plane flexes of coplanar feet (J_lr of rank 2n - 3, docs/method.md) and the rounding
     noise along them are never inverted. With 6 feet the 15 rates are not all reachable: the
     part of K_l (l_d - l) outside the kept row space is reported as unreachable, and the level
     as met only in the least-squares sense.
