@@ -16,6 +16,13 @@ if(NOT WBC_HEADERS_FOUND EQUAL 0)
   message(FATAL_ERROR "wbc kernel: the C++ headers of Eigen, Pinocchio or Boost were not found")
 endif()
 message(STATUS "wbc kernel headers: ${WBC_HEADER_DIRS}")
+execute_process(COMMAND "${Python_EXECUTABLE}" "${CMAKE_CURRENT_SOURCE_DIR}/headers.py" --library
+                OUTPUT_STRIP_TRAILING_WHITESPACE OUTPUT_VARIABLE WBC_PINOCCHIO_LIBRARY
+                RESULT_VARIABLE WBC_LIBRARY_FOUND)
+if(NOT WBC_LIBRARY_FOUND EQUAL 0)
+  message(FATAL_ERROR "wbc kernel: libpinocchio_default.so was not found (the libpinocchio wheel)")
+endif()
+get_filename_component(WBC_PINOCCHIO_LIBDIR "${WBC_PINOCCHIO_LIBRARY}" DIRECTORY)
 
 nanobind_add_module(_kernel NOMINSIZE NOSTRIP src/module.cpp)   # symbols for profilers (install strips)
 
@@ -27,4 +34,12 @@ target_compile_definitions(_kernel PRIVATE BOOST_MPL_LIMIT_LIST_SIZE=30 BOOST_MP
                            # products of matrices this small are faster coefficient by coefficient
                            # than through Eigen's blocked GEMM (measured: 25 % of a step)
                            EIGEN_GEMM_TO_COEFFBASED_THRESHOLD=64)
+# Pinocchio's algorithms for double come compiled in libpinocchio_default.so (same wheel as the
+# headers): declared extern, they are linked, not instantiated here (measured: the kernel's
+# compile 114 -> 79 s, its peak memory 4.0 -> 3.1 GB). Found at run time next to the package:
+# <site-packages>/wbc/_kernel*.so -> <site-packages>/cmeel.prefix/lib.
+target_compile_definitions(_kernel PRIVATE PINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION)
+target_link_libraries(_kernel PRIVATE "${WBC_PINOCCHIO_LIBRARY}")
+set_target_properties(_kernel PROPERTIES BUILD_RPATH "${WBC_PINOCCHIO_LIBDIR}"
+                      INSTALL_RPATH "$ORIGIN/../cmeel.prefix/lib")
 install(TARGETS _kernel LIBRARY DESTINATION wbc)

@@ -1,8 +1,9 @@
-"""Print the include folders of Eigen, Pinocchio and Boost, ';'-separated, for CMake.
+"""Print the include folders of Eigen, Pinocchio and Boost, ';'-separated, for CMake; with
+--library, the path of libpinocchio_default.so instead.
 
 They ship in cmeel wheels (cmeel-eigen, libpinocchio, cmeel-boost), each under
-<site-packages>/cmeel.prefix/include; the build environment may spread them over several
-site-packages folders. Exit status 1 if one is missing.
+<site-packages>/cmeel.prefix/include (and lib); the build environment may spread them over
+several site-packages folders. Exit status 1 if one is missing.
 """
 
 import sys
@@ -11,7 +12,24 @@ from pathlib import Path
 WANTED = {"eigen3": "eigen3/Eigen/Core", "pinocchio": "pinocchio/config.hpp", "boost": "boost/version.hpp"}
 
 
+LIBRARY = "libpinocchio_default.so"
+
+
+def library() -> int:
+    """Pinocchio's algorithms compiled for double (the kernel links them instead of
+    instantiating their templates: PINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION)."""
+    for entry in sys.path:
+        path = Path(entry or ".") / "cmeel.prefix" / "lib" / LIBRARY
+        if path.is_file():
+            print(path)
+            return 0
+    print(f"missing {LIBRARY}", file=sys.stderr)
+    return 1
+
+
 def main() -> int:
+    if sys.argv[1:] == ["--library"]:
+        return library()
     found: dict[str, Path] = {}
     for entry in sys.path:
         include = Path(entry or ".") / "cmeel.prefix" / "include"
