@@ -14,7 +14,7 @@ KERNEL := $(wildcard wbc/kernel/src/*.hpp wbc/kernel/src/*.cpp) wbc/kernel/CMake
 
 $(STAMP): pyproject.toml $(KERNEL)
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
-	@echo "setting up $(VENV) from pyproject.toml, compiling wbc's C++ kernel (about 3 min; log in $(VENV)/install.log)"
+	@echo "setting up $(VENV) from pyproject.toml, compiling wbc's C++ kernel (about 2 min; log in $(VENV)/install.log)"
 	@{ $(BIN)/python -m pip install $$($(BIN)/python -c "$$BUILD_REQUIRES") \
 	  && $(BIN)/python -m pip install --no-build-isolation -e '.[test]'; } > $(VENV)/install.log 2>&1 \
 	  || { cat $(VENV)/install.log; exit 1; }
