@@ -112,7 +112,11 @@ def test_the_closed_form_says_it_ignores_inequalities_and_reports_their_violatio
     path = tmp_path / "tight.toml"
     path.write_text(text.replace("scale = 1.0", "limit = 0.2"))
     code, out, err = cli("sway", "--scenario", str(path), "--duration", "3", "--out", str(tmp_path / "o"), "--check")
-    assert "the closed form ignores the inequality tasks" in err and len(err.strip().splitlines()) == 1
+    notes = err.strip().splitlines()
+    assert "the closed form ignores the inequality tasks" in notes[0] and len(notes) == 2
+    # sway_limits' static_balance has no compiled rows: the run says it takes the Python path
+    assert notes[1] == ("wbc: note: the analytic steps run on the Python reference path (~0.5 ms a step, "
+                        "not the compiled kernel): task 'balance' (static_balance) has no compiled rows")
     summary = json.loads((tmp_path / "o" / "summary.json").read_text())
     level0 = summary["levels"][0]
     assert level0["ignored"] and level0["violation_max"] > 0.05          # |u| of 0.32 against 0.2 rad/s
@@ -441,3 +445,15 @@ def test_polish_never_returns_an_infeasible_point(seed):
     assert cost(out) <= cost(guess) + 1e-9 * max(1.0, abs(cost(guess)))
     near = polish(H, g, C, upper, z_star + 1e-10 * rng.normal(size=n))
     np.testing.assert_allclose(near, z_star, atol=1e-8 * max(1.0, np.abs(z_star).max()))
+
+
+def test_a_run_the_kernel_can_take_says_nothing_of_the_reference_path(tmp_path):
+    code, out, err = cli("sway", "--duration", "1", "--out", str(tmp_path / "o"))
+    assert code == 0 and "reference path" not in err
+
+
+def test_compare_runs_on_the_kernel_in_lockstep(tmp_path):
+    code, out, err = cli("compare", "--duration", "2", "--out", str(tmp_path), "--json")
+    result = json.loads(out)
+    assert code == 0 and "reference path" not in err
+    assert result["lockstep_u_diff_max_rad_s"] <= 1e-8 * 1.0   # of max |u| (~0.3 rad/s), floor 1 rad/s

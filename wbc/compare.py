@@ -4,8 +4,10 @@
    task context (same snapshot), and so does the HQP on the stack with the stance distances
    replaced by fixed feet. Reported: the largest |u_analytic - u_hqp| and |u_distances - u_fixed|
    (rad/s), and each level's largest residual under both solvers.
-2. Free runs: each solver drives its own run; reported: the largest joint-angle difference (rad),
-   base-position difference (m), feature difference (px), and both runs' summaries.
+2. Free runs: each solver drives its own run, no observer; reported: the largest joint-angle
+   difference (rad), base-position difference (m), feature difference (px), and both runs'
+   summaries (their step times too: the lockstep run's steps share the cache with the HQPs
+   solved between them, so they are not what a step costs).
 """
 
 from __future__ import annotations
@@ -38,7 +40,7 @@ def compare(robot: Robot, scenario: Scenario, observe=None) -> dict:
             observe(k, ctx, sol)
 
     lock = run(robot, scenario, "analytic", observe=lockstep)
-    free_hqp = run(robot, scenario, "hqp")
+    free_analytic, free_hqp = run(robot, scenario, "analytic"), run(robot, scenario, "hqp")
     res_hqp = np.array(res_hqp)
     return {
         "robot": robot.name,
@@ -49,9 +51,10 @@ def compare(robot: Robot, scenario: Scenario, observe=None) -> dict:
         "levels": [{"level": name,
                     "analytic_residual_max": float(lock.level_residual[:, i].max()),
                     "hqp_residual_max": float(res_hqp[:, i].max())} for i, name in enumerate(lock.level_names)],
-        "trajectory_joint_diff_max_rad": float(np.abs(lock.q[:, 7:] - free_hqp.q[:, 7:]).max()),
-        "trajectory_base_diff_max_m": float(np.linalg.norm(lock.q[:, :3] - free_hqp.q[:, :3], axis=1).max()),
-        "trajectory_feature_diff_max_px": float(np.abs(lock.x_image - free_hqp.x_image).max()),
-        "analytic": summarize(lock),
+        "trajectory_joint_diff_max_rad": float(np.abs(free_analytic.q[:, 7:] - free_hqp.q[:, 7:]).max()),
+        "trajectory_base_diff_max_m": float(np.linalg.norm(free_analytic.q[:, :3] - free_hqp.q[:, :3],
+                                                           axis=1).max()),
+        "trajectory_feature_diff_max_px": float(np.abs(free_analytic.x_image - free_hqp.x_image).max()),
+        "analytic": summarize(free_analytic),
         "hqp": summarize(free_hqp),
     }

@@ -192,8 +192,8 @@ class StepRecord:
     damped: np.ndarray       # (n,) bool
     xdot: np.ndarray         # (m,) px/s, the feature rates J_xr J_rtheta u the law predicts
     seconds: float           # wall time of snapshot + sensing + tasks + solve
-    ctx: TaskContext | None = None          # reference path only
-    solution: StackSolution | None = None   # reference path only
+    ctx: TaskContext | None = None          # reference path, or a kernel step asked for its context
+    solution: StackSolution | None = None   # the same
 
 
 class Simulation:
@@ -292,8 +292,10 @@ class Simulation:
         if not np.all(np.isfinite(u)):
             raise SolverError(f"the {self.solver} solver returned a non-finite command at t = {t:.3f} s")
 
-    def step(self, k: int) -> StepRecord:
-        """Sense and solve at step k: in the kernel where it runs, else on the reference path."""
+    def step(self, k: int, context: bool = False) -> StepRecord:
+        """Sense and solve at step k: in the kernel where it runs, else on the reference path.
+        With `context`, a kernel step also carries its task context and solution (an observer's
+        view of it: the law's model's snapshot at the same state, computed after the timed step)."""
         fast = self.fast
         if fast is None:
             ctx, sol, image, seconds = self.control(k)
@@ -315,8 +317,13 @@ class Simulation:
         u = fast.u.copy()
         seconds = time.perf_counter() - tic
         self._check(u, t)
+        ctx = sol = None
+        if context:
+            snap = self.kin.snapshot(self.q, targets, with_com=self.scenario.stack.needs_com)
+            ctx = TaskContext(self.robot, snap, x_used, self.x_d, self.l_d, self.chain.footholds, self.scenario.dt)
+            sol = fast.solution()
         return StepRecord(u, image, x_used, fast.l.copy(), targets, fast.residual.copy(), fast.violation.copy(),
-                          fast.met.copy(), fast.damped.copy(), fast.xdot.copy(), seconds)
+                          fast.met.copy(), fast.damped.copy(), fast.xdot.copy(), seconds, ctx, sol)
 
     def saturated(self, u: np.ndarray) -> np.ndarray:
         """The joints whose |u| exceeds the velocity limit (none without velocity_saturation)."""
@@ -337,15 +344,16 @@ def run(robot: Robot, scenario: Scenario, solver: str = "analytic", observe: Obs
     ('analytic': eq. 14 / recursive null space; 'hqp': the strict hierarchical QP).
 
     `observe(k, ctx, solution)`, if given, is called after every control step with the step's
-    task context (the same snapshot the solver used), e.g. to evaluate another solver in lockstep
-    or to stream a live view; such a run takes the reference path, which has a context to give.
-    Otherwise the steps run in the compiled kernel (wbc.fast) unless `fast` is False. If anything
+    task context (the law's model's snapshot at the state the solver saw), e.g. to evaluate
+    another solver in lockstep or to stream a live view. The steps run in the compiled kernel
+    (wbc.fast) where it supports the robot, stack and solver, unless `fast` is False; a kernel
+    step builds the observer's context after its timed part. If anything
     stops the run (an error, Ctrl-C, SIGTERM), RunStopped is raised carrying every completed
     step, with `stop_reason(exception)` as the reason.
     """
     K = scenario.steps + 1
     check_log_size(robot, scenario)
-    sim = Simulation(robot, scenario, solver, fast=fast and observe is None)
+    sim = Simulation(robot, scenario, solver, fast=fast)
     stack = scenario.stack
     t = np.arange(K) * scenario.dt
     log = {key: np.zeros((K, *shape), dtype) for key, (shape, dtype) in log_layout(robot, scenario).items()}
@@ -353,7 +361,7 @@ def run(robot: Robot, scenario: Scenario, solver: str = "analytic", observe: Obs
     try:
         for k in range(K):
             q, slip, at_limit = sim.q, sim.slip, sim.at_limit
-            st = sim.step(k)
+            st = sim.step(k, context=observe is not None)
             log["step_seconds"][k] = st.seconds
             log["x_image"][k], log["x_used"][k], log["valid"][k] = st.image, st.x_used, np.isfinite(st.x_used).sum()
             log["q"][k], log["u"][k], log["l"][k], log["slip"][k] = q, st.u, st.l, slip
