@@ -29,6 +29,7 @@ from wbc import bench
 from wbc.robot import load_robot
 from wbc.scenario import load_scenario
 from wbc.sim import Simulation
+from wbc.solvers import HierarchicalQP
 from wbc.tasks import FieldOfView, JointVelocityLimits
 
 count = ctypes.CDLL(None).wbc_alloc_count
@@ -58,7 +59,7 @@ for name in ("titan8", "solo12", "hexapod"):
                         sim.advance(st)
                 out[f"{name} {fraction} {solver} {run} run"] = per_step
         if fraction is not None:
-            step = bench._step(rob, sc, bench.HierarchicalQP(rtol=sc.rank_rtol), stack)
+            step = bench._step(rob, sc, HierarchicalQP(rtol=sc.rank_rtol), stack)
             counts = []
             for _ in range(200):
                 c0 = count()

@@ -193,10 +193,7 @@ struct ActiveSetLS {
     const Eigen::Index w = static_cast<Eigen::Index>(working.size());
     for (Eigen::Index j = 0; j < w; ++j) B_.col(j) = Gn_.row(working[j]).transpose();
     householder_qr(B_, w, tau_);
-    // Q = H_0 ... H_{w-1} I, from the last reflection on, each on the block of I it changes
-    Q_.setIdentity(n, n);
-    for (Eigen::Index k = w - 1; k >= 0; --k)
-      Q_.bottomRightCorner(n - k, n - k).applyHouseholderOnTheLeft(B_.col(k).tail(n - k - 1), tau_[k], ws_.data());
+    q_columns(B_, tau_, w, n, Q_, ws_);
   }
 
   /// step = -Z (A Z)^+ r, Z the last nz columns of Q_: the minimum-norm minimiser on the working
@@ -213,9 +210,7 @@ struct ActiveSetLS {
     step.setZero(A.cols());
     if (rank == 0) return;
     t_ = r;
-    const Eigen::Index rows = cod.matrixQTZ().rows();
-    for (Eigen::Index k = 0; k < rank; ++k)   // t = Q^T r
-      reflect(t_.tail(rows - k), cod.matrixQTZ().col(k).tail(rows - k - 1), cod.hCoeffs()(k));
+    qt_apply(cod.matrixQTZ(), cod.hCoeffs(), rank, t_, ws_);   // t = Q^T r
     y_.setZero(A.cols());   // (n long whatever nz: its first nz are used)
     y_.head(rank) = t_.head(rank);
     cod.matrixT().topLeftCorner(rank, rank).triangularView<Eigen::Upper>().solveInPlace(y_.head(rank));
@@ -252,8 +247,7 @@ struct ActiveSetLS {
     for (Eigen::Index j = 0; j < k; ++j) Bi_.col(j) = Gn_.row(w[j]).transpose();
     householder_qr(Bi_, k, taui_);
     t_ = Gn_.row(i).transpose();
-    for (Eigen::Index j = 0; j < k; ++j)   // t = Q^T t
-      reflect(t_.tail(n - j), Bi_.col(j).tail(n - j - 1), taui_[j]);
+    qt_apply(Bi_, taui_, k, t_, ws_);
     return t_.tail(n - k).norm() > 1e-9;
   }
 

@@ -31,20 +31,6 @@ inline double* scratch(Vec& ws, Eigen::Index n) {
   return ws.data();
 }
 
-/// dst = the first `cols` columns of the Q of a Householder QR (rows x rows), reflection by
-/// reflection from the last, each applied to the only block of I it changes: no heap (Eigen's
-/// `householderQ() * I` allocates its product and, from 48 reflections on, a block factor).
-template <typename QR, typename Dst>
-void q_columns(const QR& qr, Eigen::Index cols, Dst& dst, Vec& ws) {
-  const Eigen::Index n = qr.matrixQR().rows(), len = qr.hCoeffs().size();
-  dst.setIdentity(n, cols);
-  double* w = scratch(ws, cols);
-  for (Eigen::Index k = len - 1; k >= 0; --k)
-    if (k < cols)
-      dst.bottomRightCorner(n - k, cols - k)
-          .applyHouseholderOnTheLeft(qr.matrixQR().col(k).tail(n - k - 1), qr.hCoeffs().coeff(k), w);
-}
-
 /// y = (I - tau [1; e] [1; e]^T) y for a vector segment y (1 + e.size() long): one Householder
 /// reflection written out (Eigen's, on a vector block, evaluates a temporary on the heap).
 template <typename Y, typename E>
@@ -56,20 +42,58 @@ inline void reflect(Y&& y, const E& essential, double tau) {
   y.tail(k) -= w * essential;
 }
 
-/// v = Q^T v for the Q of a Householder QR (v: rows x any), without the heap.
-template <typename QR, typename Dst>
-void qt_apply(const QR& qr, Dst&& v, Vec& ws) {
-  const Eigen::Index n = qr.matrixQR().rows(), len = qr.hCoeffs().size();
+// Q = H_0 ... H_{len-1} of a Householder QR stored as LAPACK (and Eigen's HouseholderQR) does:
+// the essential part of reflection k below the diagonal of column k of `vectors`, its factor in
+// tau[k]. Applied reflection by reflection, without the heap (Eigen's `householderQ() * M`
+// allocates its product and, from 48 reflections on, a block factor).
+
+/// dst = the first `cols` columns of Q (rows x rows), from the last reflection on, each applied
+/// to the only block of I it changes.
+template <typename V, typename T, typename Dst>
+void q_columns(const V& vectors, const T& tau, Eigen::Index len, Eigen::Index cols, Dst& dst, Vec& ws) {
+  const Eigen::Index n = vectors.rows();
+  dst.setIdentity(n, cols);
+  double* w = scratch(ws, cols);
+  for (Eigen::Index k = len - 1; k >= 0; --k)
+    if (k < cols)
+      dst.bottomRightCorner(n - k, cols - k).applyHouseholderOnTheLeft(vectors.col(k).tail(n - k - 1), tau[k], w);
+}
+
+/// v = Q v (v: rows x any).
+template <typename V, typename T, typename Dst>
+void q_apply(const V& vectors, const T& tau, Eigen::Index len, Dst&& v, Vec& ws) {
+  const Eigen::Index n = vectors.rows();
+  double* w = scratch(ws, v.cols());
+  for (Eigen::Index k = len - 1; k >= 0; --k)
+    v.bottomRows(n - k).applyHouseholderOnTheLeft(vectors.col(k).tail(n - k - 1), tau[k], w);
+}
+
+/// v = Q^T v (v: rows x any; a vector through `reflect`).
+template <typename V, typename T, typename Dst>
+void qt_apply(const V& vectors, const T& tau, Eigen::Index len, Dst&& v, Vec& ws) {
+  const Eigen::Index n = vectors.rows();
   if (v.cols() == 1) {
-    for (Eigen::Index k = 0; k < len; ++k)
-      reflect(v.col(0).tail(n - k), qr.matrixQR().col(k).tail(n - k - 1), qr.hCoeffs().coeff(k));
+    for (Eigen::Index k = 0; k < len; ++k) reflect(v.col(0).tail(n - k), vectors.col(k).tail(n - k - 1), tau[k]);
     return;
   }
   double* w = scratch(ws, v.cols());
   for (Eigen::Index k = 0; k < len; ++k)
-    v.bottomRows(n - k).applyHouseholderOnTheLeft(qr.matrixQR().col(k).tail(n - k - 1), qr.hCoeffs().coeff(k), w);
+    v.bottomRows(n - k).applyHouseholderOnTheLeft(vectors.col(k).tail(n - k - 1), tau[k], w);
 }
 
+/// The same for an Eigen::HouseholderQR: every one of its reflections.
+template <typename QR, typename Dst>
+void q_columns(const QR& qr, Eigen::Index cols, Dst& dst, Vec& ws) {
+  q_columns(qr.matrixQR(), qr.hCoeffs(), qr.hCoeffs().size(), cols, dst, ws);
+}
+template <typename QR, typename Dst>
+void q_apply(const QR& qr, Dst&& v, Vec& ws) {
+  q_apply(qr.matrixQR(), qr.hCoeffs(), qr.hCoeffs().size(), v, ws);
+}
+template <typename QR, typename Dst>
+void qt_apply(const QR& qr, Dst&& v, Vec& ws) {
+  qt_apply(qr.matrixQR(), qr.hCoeffs(), qr.hCoeffs().size(), v, ws);
+}
 
 /// The rank-r part of A (rows x cols) at a cut s_i > rtol * scale (scale < 0: s_max), with the
 /// min-norm least-squares solution of A y ~ c (`solve`), orthonormal bases of the kept right
@@ -254,9 +278,7 @@ struct RankRevealing {
     }
     U.setZero(rows, rank);
     U.topRows(k) = Uk_;
-    for (Eigen::Index j = qr_.hCoeffs().size() - 1; j >= 0; --j)
-      U.bottomRows(rows - j).applyHouseholderOnTheLeft(qr_.matrixQR().col(j).tail(rows - j - 1),
-                                                      qr_.hCoeffs().coeff(j), scratch(ws_, rank));
+    q_apply(qr_, U, ws_);
   }
 
  private:
