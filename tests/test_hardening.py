@@ -113,10 +113,8 @@ def test_the_closed_form_says_it_ignores_inequalities_and_reports_their_violatio
     path.write_text(text.replace("scale = 1.0", "limit = 0.2"))
     code, out, err = cli("sway", "--scenario", str(path), "--duration", "3", "--out", str(tmp_path / "o"), "--check")
     notes = err.strip().splitlines()
-    assert "the closed form ignores the inequality tasks" in notes[0] and len(notes) == 2
-    # sway_limits' static_balance has no compiled rows: the run says it takes the Python path
-    assert notes[1] == ("wbc: note: the analytic steps run on the Python reference path (~0.5 ms a step, "
-                        "not the compiled kernel): task 'balance' (static_balance) has no compiled rows")
+    # one note: sway_limits' static_balance runs compiled, so no reference-path note follows
+    assert "the closed form ignores the inequality tasks" in notes[0] and len(notes) == 1
     summary = json.loads((tmp_path / "o" / "summary.json").read_text())
     level0 = summary["levels"][0]
     assert level0["ignored"] and level0["violation_max"] > 0.05          # |u| of 0.32 against 0.2 rad/s

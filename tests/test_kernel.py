@@ -230,8 +230,7 @@ def test_a_whole_run_on_the_kernel_equals_the_reference_run(scenario, solver):
 def test_what_the_kernel_does_not_do_falls_back_to_the_reference_with_the_reason():
     sc = load_scenario("balance_forward")
     assert any(isinstance(t, StaticBalance) for t in sc.stack.tasks)
-    sim = Simulation(robot("titan8"), sc, "hqp")
-    assert sim.fast is None and "static_balance" in sim.fast_reason
+    assert Simulation(robot("titan8"), sc, "hqp").fast is not None   # static_balance runs compiled
     with pytest.raises(Unsupported, match="qpsolvers"):
         compile_controller(robot("titan8"), PAPER, HierarchicalQP(backend="qpsolvers:daqp"), 3)
     assert Simulation(robot("titan8"), load_scenario()).fast is not None

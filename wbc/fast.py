@@ -12,7 +12,6 @@ The Python modules stay the readable reference: tests/test_kernel.py checks the 
 them on random states (to 1e-10), and the solvers fall back to them for what the kernel does not
 do. What it does not do, with the reason `compile_controller` gives:
   - robots with joints other than one-DOF revolute ones (RX, RY, RZ, unaligned) on a free flyer;
-  - the static_balance task (the CoM Jacobian through the closed chain);
   - the HQP on another backend than its own active-set solver (backend="proxsuite" or
     "qpsolvers:NAME", kept for comparison).
 
@@ -29,15 +28,15 @@ import numpy as np
 
 from . import _kernel
 from .robot import Robot
+from .errors import InputError
 from .solvers import ClosedForm, HierarchicalQP, LevelReport, StackSolution
 from .stack import Stack
-from .tasks import feature_indices
 
-JOINT_KINDS = {"JointModelFreeFlyer": 0, "JointModelRX": 1, "JointModelRY": 2, "JointModelRZ": 3,
-               "JointModelRevoluteUnaligned": 4}
-TASK_KINDS = {"stance_distances": 0, "image_points": 1, "fixed_feet": 2, "joint_position_limits": 3,
-              "joint_velocity_limits": 4, "field_of_view": 5}
-STATUS = {0: "solved", 1: "ignored", 2: "minimised"}
+JOINT_TYPES = {"JointModelFreeFlyer": _kernel.JointType.FreeFlyer, "JointModelRX": _kernel.JointType.RX,
+               "JointModelRY": _kernel.JointType.RY, "JointModelRZ": _kernel.JointType.RZ,
+               "JointModelRevoluteUnaligned": _kernel.JointType.RevoluteUnaligned}
+STATUS = {_kernel.LevelStatus.Solved: "solved", _kernel.LevelStatus.Ignored: "ignored",
+          _kernel.LevelStatus.Minimised: "minimised"}
 
 
 class Unsupported(Exception):
@@ -46,7 +45,7 @@ class Unsupported(Exception):
 
 def kernel_robot(robot: Robot) -> _kernel.Robot:
     """The kernel's copy of `robot` (built once per Robot object): the same Pinocchio model
-    (joint by joint, in order), feet, legs, cameras and joint limits."""
+    (joint by joint, in order, with each body's inertia), feet, legs, cameras and joint limits."""
     cached = robot.__dict__.get("_kernel_robot")
     if cached is not None:
         return cached
@@ -54,40 +53,32 @@ def kernel_robot(robot: Robot) -> _kernel.Robot:
     joints = []
     for i in range(1, model.njoints):
         name = model.joints[i].shortname()
-        if name not in JOINT_KINDS or (i == 1) != (name == "JointModelFreeFlyer"):
+        if name not in JOINT_TYPES or (i == 1) != (name == "JointModelFreeFlyer"):
             raise Unsupported(f"joint {model.names[i]} is a {name}: the kernel takes one-DOF revolute joints "
                               "on a free-flyer base")
         axis = np.asarray(model.joints[i].extract().axis, float) if name == "JointModelRevoluteUnaligned" else np.zeros(3)
-        M = model.jointPlacements[i]
-        joints.append((int(model.parents[i]), JOINT_KINDS[name], axis, M.rotation, M.translation))
-    feet = [(int(model.frames[f].parentJoint), model.frames[f].placement.rotation, model.frames[f].placement.translation)
-            for f in robot.foot_ids]
-    cams = [(c.rotation, c.position, c.intrinsics.fx, c.intrinsics.fy, c.intrinsics.cx, c.intrinsics.cy,
-             float(c.intrinsics.width), float(c.intrinsics.height)) for c in robot.cameras]
-    kr = _kernel.make_robot(joints, feet, [list(map(int, cols)) for cols in robot.leg_joints], cams,
-                            robot.joint_lower, robot.joint_upper)
+        M, I = model.jointPlacements[i], model.inertias[i]
+        joints.append(_kernel.Joint(parent=int(model.parents[i]), type=JOINT_TYPES[name], axis=axis,
+                                    rotation=M.rotation, translation=M.translation, mass=float(I.mass),
+                                    lever=I.lever, inertia=I.inertia))
+    feet = [_kernel.Foot(joint=int(model.frames[f].parentJoint), rotation=model.frames[f].placement.rotation,
+                         translation=model.frames[f].placement.translation) for f in robot.foot_ids]
+    cams = [_kernel.Camera(rotation=c.rotation, position=c.position, fx=c.intrinsics.fx, fy=c.intrinsics.fy,
+                           cx=c.intrinsics.cx, cy=c.intrinsics.cy, width=float(c.intrinsics.width),
+                           height=float(c.intrinsics.height)) for c in robot.cameras]
+    kr = _kernel.make_robot(joints=joints, feet=feet, legs=[list(map(int, cols)) for cols in robot.leg_joints],
+                            cameras=cams, lower=robot.joint_lower, upper=robot.joint_upper)
     robot.__dict__["_kernel_robot"] = kr
     return kr
 
 
-def _task_spec(task, robot: Robot, n_points: int):
-    kind = task.kind
-    features, bound, param, hold = [], np.zeros(0), 0.0, True
-    if kind == "regularization":
-        code = 6 if task.space == "feet" else 7
-    elif kind in TASK_KINDS:
-        code = TASK_KINDS[kind]
-    else:
-        raise Unsupported(f"task '{task.name}' ({kind}) has no compiled rows")
-    if kind == "stance_distances":
-        param, hold = task.rank_rtol, task.hold_flexes
-    elif kind == "image_points":
-        features = feature_indices(robot, n_points, task.cameras, task.points).tolist()
-    elif kind == "joint_velocity_limits":
-        bound = np.asarray(task.bound(robot), float)
-    elif kind in ("joint_position_limits", "field_of_view"):
-        param = task.margin
-    return _kernel.make_task(code, float(task.gain), float(task.weight), float(param), bool(hold), features, bound)
+def build_task(task, robot: Robot, n_points: int) -> _kernel.Task:
+    """The compiled form of `task` (its builder's `build`), its flags checked against the builder's."""
+    built = task.build(robot, n_points)
+    if (built.is_constraint, built.is_objective) != (task.is_constraint, task.is_objective):
+        raise AssertionError(f"task type {type(task).__name__}: the builder's flags (constraint "
+                             f"{task.is_constraint}, objective {task.is_objective}) differ from its compiled form's")
+    return built
 
 
 class Controller:
@@ -95,24 +86,23 @@ class Controller:
 
     def __init__(self, robot: Robot, stack: Stack, solver, n_points: int):
         kr = kernel_robot(robot)
-        levels = [[_task_spec(t, robot, n_points) for t in lvl.tasks] for lvl in stack.levels]
         if isinstance(solver, HierarchicalQP):
             if solver.backend != "active-set":
                 raise Unsupported(f"HQP backend '{solver.backend}': the kernel has its own active-set solver")
-            kind, law = 2, []
-            rtol, tol = solver.rtol, solver.tol
+            kind, use_eq14, leg_rtol = _kernel.SolverKind.Hqp, False, 0.1
         elif isinstance(solver, ClosedForm):
-            paper = solver.paper_law(stack, robot) if solver.use_eq14 else None
-            kind = 1 if paper is None else 0
-            law = [] if paper is None else [paper.K_l, paper.K_x, paper.stance_rtol, paper.vision_rtol,
-                                            paper.leg_singular_rtol]
-            rtol, tol = solver.rtol, solver.tol
+            kind, use_eq14, leg_rtol = _kernel.SolverKind.ClosedForm, solver.use_eq14, solver.leg_singular_rtol
         else:
             raise Unsupported(f"solver {type(solver).__name__} has no compiled form")
+        levels = [[build_task(t, robot, n_points) for t in lvl.tasks] for lvl in stack.levels]
+        try:
+            c = _kernel.Controller(robot=kr, levels=levels, solver=kind, n_points=n_points, use_eq14=use_eq14,
+                                   rtol=solver.rtol, tol=solver.tol, leg_singular_rtol=leg_rtol)
+        except ValueError as exc:
+            raise InputError(str(exc)) from None
+        self._c = c
         self.robot, self.stack, self.solver = robot, stack, solver
-        self._c = c = _kernel.Controller(kr, kind, levels, law, rtol, tol, n_points)
         self._names = [lvl.name() for lvl in stack.levels]
-        self._objective = [lvl.is_objective for lvl in stack.levels]
         # the compiled calls themselves (no Python frame in between; a point behind a camera
         # raises CameraError, a wrong size ValueError):
         #   set_references(x_d (m) px, l_d (nC2) m, footholds (n, 3) m, dt s): kept until changed
@@ -132,8 +122,7 @@ class Controller:
         reports = []
         n_features = self.x_model.size
         for i, (name, level) in enumerate(zip(self._names, self.stack.levels)):
-            code = int(self.status[i])
-            status = STATUS.get(code) or self._c.message(i)
+            status = STATUS.get(_kernel.LevelStatus(int(self.status[i]))) or self._c.message(i)
             cert = tuple(float(v) for v in self.certificate[i]) if self.certificate[i, 4] > 0 else ()
             conflicts = tuple(level.tasks[t].row_name(r, self.robot, n_features) for t, r in self._c.conflicts(i))
             reports.append(LevelReport(i, name, int(self.equalities[i]), int(self.inequalities[i]),
@@ -144,6 +133,16 @@ class Controller:
     def snapshot(self) -> dict:
         """The last snapshot's arrays (copies; for tests)."""
         return self._c.snapshot()
+
+    @property
+    def form(self) -> str:
+        """How the solve runs: "eq14", "recursive null space" or "hqp" (decided from the stack's flags)."""
+        return {_kernel.Form.Eq14: "eq14", _kernel.Form.RecursiveNullSpace: "recursive null space",
+                _kernel.Form.Hqp: "hqp"}[self._c.form]
+
+    def level_rows(self, level: int, x: np.ndarray):
+        """(A, b, C, d, unreachable) of level `level` at the sensed state for features x (copies)."""
+        return self._c.level_rows(level, x)
 
     @property
     def ranks(self) -> tuple[int, int]:

@@ -27,7 +27,7 @@ import numpy as np
 
 from .config import Table
 from .errors import InputError
-from .tasks import TASK_TYPES, Rows, Task, TaskContext
+from .tasks import TASK_TYPES, Rows, Task, TaskContext, toml_fields
 
 
 @dataclass
@@ -141,33 +141,39 @@ class Stack:
     __str__ = describe
 
 
-TASK_KEYS = {
-    "stance_distances": {"gain", "weight", "rank_rtol", "hold_flexes"},
-    "image_points": {"gain", "weight", "cameras", "points"},
-    "fixed_feet": {"gain", "weight"},
-    "joint_position_limits": {"weight", "margin"},
-    "joint_velocity_limits": {"weight", "limit", "scale"},
-    "field_of_view": {"weight", "margin"},
-    "static_balance": {"weight", "margin"},
-    "regularization": {"weight", "space"},
-}
-
-
-# The physical range of every number of a task table: (lo, hi, unit, lower end open).
-TASK_RANGES = {
-    "gain": (0.0, 1e4, "1/s", True),
-    "weight": (0.0, 1e6, "", True),
-    "rank_rtol": (0.0, 0.5, "", True),
-    "limit": (0.0, 1e4, "rad/s", True),
-    "scale": (0.0, 1e3, "", True),
-    ("field_of_view", "margin"): (0.0, 1e4, "px", False),
-    ("static_balance", "margin"): (0.0, 10.0, "m", False),
-    ("joint_position_limits", "margin"): (0.0, np.pi, "rad", False),
-}
+def _parameter(spec: Table, f, kind: str):
+    """The value of task parameter `f` (a dataclass field made by wbc.tasks.param) in `spec`."""
+    meta, key, where = f.metadata, f.name, spec.where
+    how = meta["kind"]
+    if how in ("number", "optional number"):
+        lo, hi = meta["within"]
+        return spec.number(key, positive=meta["open_low"], within=(lo, hi), unit=meta["unit"])
+    if how == "bool":
+        return spec.boolean(key)
+    if how == "string":
+        return spec.string(key)
+    what = meta["what"]
+    if how == "names":
+        names = spec.strings(key)
+        if not names:
+            raise InputError(f"{where}.{key} = []: expected at least one {what} name (or no key: every {what})")
+        return names
+    if how == "indices":
+        pts = spec.data[key]
+        if not isinstance(pts, list) or not all(isinstance(p, int) and not isinstance(p, bool) and p >= 0
+                                                for p in pts):
+            raise InputError(f"{where}.{key} = {pts!r}: expected an array of {what} indices (>= 0)")
+        if not pts:
+            raise InputError(f"{where}.{key} = []: expected at least one {what} index (or no key: every {what})")
+        return pts
+    if how == "vector3":
+        return spec.vector(key, length=3, bound=meta["within"][1], unit=meta["unit"]).tolist()
+    raise AssertionError(f"task type '{kind}': parameter {key} of unknown kind {how!r}")
 
 
 def task_from_table(name: str, data, where: str) -> Task:
-    """Build one task from its [tasks.NAME] table."""
+    """Build one task from its [tasks.NAME] table: `type` names the task type, every other key
+    one of its parameters (wbc.tasks.toml_fields), read and checked as the parameter says."""
     if not isinstance(data, dict):
         raise InputError(f"{where}: expected a table with a 'type', got {data!r}")
     t = Table(data, where, set(data))
@@ -176,32 +182,9 @@ def task_from_table(name: str, data, where: str) -> Task:
         close = difflib.get_close_matches(kind, TASK_TYPES, n=1)
         hint = f"; did you mean '{close[0]}'?" if close else f"; expected one of {sorted(TASK_TYPES)}"
         raise InputError(f"{t.where}.type = '{kind}': unknown task type{hint}")
-    spec = Table(t.data, t.where, TASK_KEYS[kind] | {"type"})
-    kw = {}
-    for key in TASK_KEYS[kind]:
-        if key not in spec:
-            continue
-        if key in ("cameras",):
-            kw[key] = spec.strings(key)
-            if not kw[key]:
-                raise InputError(f"{t.where}.cameras = []: expected at least one camera name (or no key: "
-                                 "every camera)")
-        elif key == "points":
-            pts = spec.data[key]
-            if not isinstance(pts, list) or not all(isinstance(p, int) and not isinstance(p, bool) and p >= 0
-                                                    for p in pts):
-                raise InputError(f"{t.where}.points = {pts!r}: expected an array of point indices (>= 0)")
-            if not pts:
-                raise InputError(f"{t.where}.points = []: expected at least one point index (or no key: "
-                                 "every point)")
-            kw[key] = pts
-        elif key == "space":
-            kw[key] = spec.string(key)
-        elif key == "hold_flexes":
-            kw[key] = spec.boolean(key)
-        else:
-            lo, hi, unit, open_low = TASK_RANGES.get((kind, key)) or TASK_RANGES[key]
-            kw[key] = spec.number(key, positive=open_low, within=(lo, hi), unit=unit)
+    params = toml_fields(TASK_TYPES[kind])
+    spec = Table(t.data, t.where, {f.name for f in params} | {"type"})
+    kw = {f.name: _parameter(spec, f, kind) for f in params if f.name in spec}
     try:
         return TASK_TYPES[kind](name=name, **kw)
     except InputError as exc:

@@ -16,18 +16,47 @@ p-dot = J_rp^+ r-dot (eq. 12).
 | field_of_view            | margin <= x + J_xr J_rtheta u dt <= size - margin, every feature     |
 | static_balance           | CoM after one step inside the feet's support polygon shrunk by margin|
 | regularization           | min ||r-dot|| (space = "feet") or min ||u|| (space = "joints")       |
+| com_height               | J_com,z u = K (height - c_z)                                         |
+| frame_task               | a frame's position and/or orientation servoed to a settable target  |
+| (PythonTask)             | rows from a Python function, run with the compiled solvers           |
+
+Each type is a thin builder of its compiled form (`build`, wbc/kernel/src/tasks/*.cpp), where
+its rows are computed; its fields are its parameters and its TOML keys (`param`).
+docs/adding-a-task.md walks through adding one.
 """
 
 from __future__ import annotations
 
 import copy
-from dataclasses import dataclass
+from collections.abc import Callable
+from dataclasses import dataclass, field, fields
 
 import numpy as np
+import pinocchio as pin
 
+from . import _kernel
 from .errors import InputError
 from .kinematics import Snapshot
 from .robot import Robot
+
+
+def param(default, kind: str = "number", *, within: tuple[float, float] | None = None, unit: str = "",
+          open_low: bool = True, what: str = "", toml: bool = True):
+    """A task parameter: its default, and how its TOML key is read and checked (wbc.stack):
+    kind "number" (within = (lo, hi) in `unit`, lower end open unless `open_low` is False),
+    "optional number", "bool", "string" (checked by the task), "names" (non-empty strings),
+    "indices" (non-empty integers >= 0), "vector3" (3 numbers, within = (-b, b)); `what` names
+    one item of "names" and "indices" in messages. toml=False: not a TOML key (set from Python
+    only)."""
+    meta = {"kind": kind, "within": within, "unit": unit, "open_low": open_low, "what": what, "toml": toml}
+    if isinstance(default, (list, dict)):
+        return field(default_factory=lambda: copy.deepcopy(default), metadata=meta)
+    return field(default=default, metadata=meta)
+
+
+def toml_fields(cls) -> list:
+    """The parameters of task type `cls` that a [tasks.NAME] table may set, in declaration order."""
+    return [f for f in fields(cls) if f.name != "name" and f.metadata.get("toml", False)]
 
 
 @dataclass
@@ -74,8 +103,8 @@ class Task:
     """Base class: `name`, `gain` (1/s), `weight` (share of its level's cost)."""
 
     name: str = ""
-    gain: float = 1.0
-    weight: float = 1.0
+    gain: float = param(1.0, within=(0.0, 1e4), unit="1/s")
+    weight: float = param(1.0, within=(0.0, 1e6))
     needs_com = False
     is_constraint = False  # inequality rows only (limits, field of view, balance)
     is_objective = False   # a pure cost to minimise (regularization): never 'met', only minimised
@@ -90,6 +119,11 @@ class Task:
                 raise InputError(f"task '{self.name}': {attr} = {value!r}, expected a positive number")
 
     def rows(self, ctx: TaskContext) -> Rows:
+        raise NotImplementedError
+
+    def build(self, robot: Robot, n_points: int) -> "_kernel.Task":
+        """The task's compiled form for `robot` with n_points target points per camera (the
+        object the kernel's solvers run; its rows are computed in C++)."""
         raise NotImplementedError
 
     def counts(self, robot: Robot, n_features: int) -> tuple[int, int]:
@@ -148,10 +182,14 @@ class StanceDistances(Task):
     flexes are zero anyway); with bounds it keeps the feet on the ground.
     """
 
-    gain: float = 5.0
-    rank_rtol: float = 1e-3
-    hold_flexes: bool = True
+    gain: float = param(5.0, within=(0.0, 1e4), unit="1/s")
+    rank_rtol: float = param(1e-3, within=(0.0, 0.5))
+    hold_flexes: bool = param(True, "bool")
     kind = "stance_distances"
+
+    def build(self, robot, n_points):
+        return _kernel.StanceDistances(name=self.name, gain=self.gain, weight=self.weight, rank_rtol=self.rank_rtol,
+                                       hold_flexes=self.hold_flexes)
 
     def rows(self, ctx):
         snap = ctx.snap
@@ -201,10 +239,14 @@ class ImagePoints(Task):
     None means all. gain = K_x (1/s). Features missing from the measurement (NaN: dropped,
     out of the image, rejected by the gate, target lost) give no rows at that step."""
 
-    gain: float = 10.0
-    cameras: list[str] | None = None
-    points: list[int] | None = None
+    gain: float = param(10.0, within=(0.0, 1e4), unit="1/s")
+    cameras: list[str] | None = param(None, "names", what="camera")
+    points: list[int] | None = param(None, "indices", what="point")
     kind = "image_points"
+
+    def build(self, robot, n_points):
+        features = feature_indices(robot, n_points, self.cameras, self.points).tolist()
+        return _kernel.ImagePoints(name=self.name, gain=self.gain, weight=self.weight, features=features)
 
     def rows(self, ctx):
         snap = ctx.snap
@@ -228,8 +270,11 @@ class FixedFeet(Task):
     seen from the base. Unlike the distances, this also forbids the flexes of coplanar feet.
     """
 
-    gain: float = 5.0
+    gain: float = param(5.0, within=(0.0, 1e4), unit="1/s")
     kind = "fixed_feet"
+
+    def build(self, robot, n_points):
+        return _kernel.FixedFeet(name=self.name, gain=self.gain, weight=self.weight)
 
     def rows(self, ctx):
         snap = ctx.snap
@@ -245,9 +290,13 @@ class FixedFeet(Task):
 class JointPositionLimits(Task):
     """lo + margin <= theta + u dt <= hi - margin (rad), the model's limits; 2 nj rows."""
 
-    margin: float = 0.0
+    gain: float = param(1.0, toml=False)
+    margin: float = param(0.0, within=(0.0, np.pi), unit="rad", open_low=False)
     kind = "joint_position_limits"
     is_constraint = True
+
+    def build(self, robot, n_points):
+        return _kernel.JointPositionLimits(name=self.name, weight=self.weight, margin=self.margin)
 
     def rows(self, ctx):
         nj = ctx.robot.n_joints
@@ -273,10 +322,14 @@ def joint_bound_name(task: str, i: int, robot: Robot) -> str:
 class JointVelocityLimits(Task):
     """|u_j| <= limit (rad/s) for every joint; limit = None takes scale x the model's limits."""
 
-    limit: float | None = None
-    scale: float = 1.0
+    gain: float = param(1.0, toml=False)
+    limit: float | None = param(None, "optional number", within=(0.0, 1e4), unit="rad/s")
+    scale: float = param(1.0, within=(0.0, 1e3))
     kind = "joint_velocity_limits"
     is_constraint = True
+
+    def build(self, robot, n_points):
+        return _kernel.JointVelocityLimits(name=self.name, weight=self.weight, bound=self.bound(robot))
 
     def bound(self, robot: Robot) -> np.ndarray:
         if self.limit is not None:
@@ -302,9 +355,13 @@ class FieldOfView(Task):
     margin <= x + J_xr J_rtheta u dt <= (width | height) - margin, with x the model's features
     at the current state. 2 rows per feature."""
 
-    margin: float = 5.0
+    gain: float = param(1.0, toml=False)
+    margin: float = param(5.0, within=(0.0, 1e4), unit="px", open_low=False)
     kind = "field_of_view"
     is_constraint = True
+
+    def build(self, robot, n_points):
+        return _kernel.FieldOfView(name=self.name, weight=self.weight, margin=self.margin)
 
     def rows(self, ctx):
         snap, robot = ctx.snap, ctx.robot
@@ -357,10 +414,14 @@ class StaticBalance(Task):
     shrunk by `margin` (m): N (c_xy + J_com,xy u dt) >= h + margin, with J_com through the
     closed chain (wbc.kinematics). One row per edge of the polygon."""
 
-    margin: float = 0.02
+    gain: float = param(1.0, toml=False)
+    margin: float = param(0.02, within=(0.0, 10.0), unit="m", open_low=False)
     kind = "static_balance"
     is_constraint = True
     needs_com = True
+
+    def build(self, robot, n_points):
+        return _kernel.StaticBalance(name=self.name, weight=self.weight, margin=self.margin)
 
     def rows(self, ctx):
         snap = ctx.snap
@@ -377,9 +438,14 @@ class Regularization(Task):
     """The lowest level: min ||r-dot||^2 (space = "feet", what eq. 14's pseudo-inverses pick)
     or min ||u||^2 (space = "joints")."""
 
-    space: str = "feet"
+    gain: float = param(1.0, toml=False)
+    space: str = param("feet", "string")
     kind = "regularization"
     is_objective = True
+
+    def build(self, robot, n_points):
+        space = _kernel.RegularizationSpace.Feet if self.space == "feet" else _kernel.RegularizationSpace.Joints
+        return _kernel.Regularization(name=self.name, weight=self.weight, space=space)
 
     def __post_init__(self):
         super().__post_init__()
@@ -395,6 +461,137 @@ class Regularization(Task):
         return (3 * robot.n_feet if self.space == "feet" else robot.n_joints), 0
 
 
+@dataclass
+class ComHeight(Task):
+    """The height of the centre of mass: c-dot_z = J_com,z u = K (height - c_z), with J_com
+    through the closed chain (the base moves as the fixed feet allow). gain = K (1/s), height
+    in m (ground frame). One row; its rows are compiled only (src/tasks/com_height.cpp)."""
+
+    gain: float = param(2.0, within=(0.0, 1e4), unit="1/s")
+    height: float | None = param(None, "optional number", within=(0.0, 10.0), unit="m")
+    kind = "com_height"
+    needs_com = True
+
+    def __post_init__(self):
+        super().__post_init__()
+        if self.height is None:
+            raise InputError(f"task '{self.name}': height is missing, expected the centre of mass's target "
+                             "height in m")
+
+    def build(self, robot, n_points):
+        return _kernel.ComHeight(name=self.name, gain=self.gain, weight=self.weight, height=float(self.height))
+
+    def counts(self, robot, n_features):
+        return 1, 0
+
+
+def frame_placement(robot: Robot, frame: str) -> tuple[int, pin.SE3]:
+    """The parent joint and placement of the model's frame named `frame`."""
+    model = robot.model
+    if not model.existFrame(frame):
+        import difflib
+
+        names = [f.name for f in model.frames]
+        close = difflib.get_close_matches(frame, names, n=1)
+        hint = f"; did you mean '{close[0]}'?" if close else f"; the model's frames are {names[:12]} ..."
+        raise InputError(f"frame_task: robot '{robot.name}' has no frame '{frame}'{hint}")
+    f = model.frames[model.getFrameId(frame)]
+    return int(f.parentJoint), f.placement
+
+
+@dataclass
+class FrameTask(Task):
+    """The position and/or orientation of any frame of the robot, servoed to a target through
+    the closed chain: J_p u = K (p_d - p) (3 rows, m/s) for `position` = p_d (m, ground frame)
+    and J_w u = K log(R_d R^T) (3 rows, rad/s, ground frame) for `rpy` = R_d as roll, pitch,
+    yaw (rad, R_d = Rz(yaw) Ry(pitch) Rx(roll)); None leaves that part free. `set_target`
+    moves the target between steps, in every controller built from this task."""
+
+    frame: str = param("", "string")
+    gain: float = param(5.0, within=(0.0, 1e4), unit="1/s")
+    position: list[float] | None = param(None, "vector3", within=(-100.0, 100.0), unit="m")
+    rpy: list[float] | None = param(None, "vector3", within=(-2 * np.pi, 2 * np.pi), unit="rad")
+    kind = "frame_task"
+
+    def __post_init__(self):
+        super().__post_init__()
+        if not self.frame:
+            raise InputError(f"task '{self.name}': frame is missing, expected the name of a frame of the model")
+        if self.position is None and self.rpy is None:
+            raise InputError(f"task '{self.name}': neither position nor rpy, expected a target for at least one")
+        self._built: list = []
+
+    def _target(self) -> tuple[np.ndarray, np.ndarray]:
+        p = np.zeros(3) if self.position is None else np.asarray(self.position, float)
+        R = np.eye(3) if self.rpy is None else pin.rpy.rpyToMatrix(*np.asarray(self.rpy, float))
+        return p, R
+
+    def set_target(self, position=None, rpy=None) -> None:
+        """New targets (None: keep that part's); the part servoed stays as built."""
+        if position is not None:
+            self.position = [float(v) for v in position]
+        if rpy is not None:
+            self.rpy = [float(v) for v in rpy]
+        p, R = self._target()
+        for t in self._built:
+            t.target_position, t.target_rotation = p, R
+
+    def build(self, robot, n_points):
+        joint, M = frame_placement(robot, self.frame)
+        p, R = self._target()
+        t = _kernel.FrameTask(name=self.name, gain=self.gain, weight=self.weight, joint=joint, rotation=M.rotation,
+                              translation=M.translation, position=self.position is not None,
+                              orientation=self.rpy is not None, target_position=p, target_rotation=R)
+        self._built.append(t)
+        return t
+
+    def counts(self, robot, n_features):
+        frame_placement(robot, self.frame)
+        return 3 * (self.position is not None) + 3 * (self.rpy is not None), 0
+
+
+@dataclass
+class PythonTask(Task):
+    """A task whose rows come from a Python function, run with the compiled solvers:
+    `rows_fn(ctx) -> Rows` is called at every step with the step's context (ctx.snap, ctx.x,
+    ctx.x_d, ctx.l_d, ctx.footholds, ctx.dt, as a TaskContext; ctx.snap.com and J_com with
+    needs_com). `constraint`: its rows are inequalities only; `objective`: a cost only minimised.
+    `n_rows(robot, n_features)` gives its (equality, inequality) row counts for reports.
+    Not a TOML type (a function is not data). Its step costs what the function costs."""
+
+    rows_fn: Callable | None = param(None, toml=False)
+    n_rows: Callable | None = param(None, toml=False)
+    constraint: bool = param(False, toml=False)
+    objective: bool = param(False, toml=False)
+    com: bool = param(False, toml=False)
+    unit: str = param("", toml=False)
+    kind = "python"
+
+    def __post_init__(self):
+        super().__post_init__()
+        if not callable(self.rows_fn):
+            raise InputError(f"task '{self.name}': rows_fn = {self.rows_fn!r}, expected a function ctx -> Rows")
+        self.is_constraint, self.is_objective, self.needs_com = self.constraint, self.objective, self.com
+
+    def rows(self, ctx):
+        return self.rows_fn(ctx)
+
+    def build(self, robot, n_points):
+        fn = self.rows_fn
+
+        def rows(view):
+            r = fn(view)
+            return r.A, r.b, r.C, r.d
+
+        return _kernel.PythonTask(name=self.name, gain=self.gain, weight=self.weight, rows=rows,
+                                  constraint=self.constraint, objective=self.objective, needs_com=self.com,
+                                  unit=self.unit)
+
+    def counts(self, robot, n_features):
+        return (0, 0) if self.n_rows is None else tuple(self.n_rows(robot, n_features))
+
+
 TASK_TYPES: dict[str, type[Task]] = {t.kind: t for t in (
     StanceDistances, ImagePoints, FixedFeet, JointPositionLimits, JointVelocityLimits,
-    FieldOfView, StaticBalance, Regularization)}
+    FieldOfView, StaticBalance, Regularization, ComHeight, FrameTask)}
+"""The task types a TOML [tasks.NAME] table may name in its `type` (PythonTask is Python only)."""

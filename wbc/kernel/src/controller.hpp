@@ -2,6 +2,7 @@
 // wbc.sim, with their outputs in buffers allocated once (Python reads them as numpy views).
 #pragma once
 
+#include "kinematics.hpp"
 #include "solvers.hpp"
 
 #include <memory>
@@ -19,42 +20,26 @@ struct AllocProbe {
   ~AllocProbe() { if (wbc_alloc_probe) wbc_alloc_probe(0); }
 };
 
-enum class SolverKind { Eq14 = 0, RecursiveNullSpace = 1, Hqp = 2 };
+/// The solver a controller is built for: the closed form (eq. 14 where the stack's flags allow
+/// it and `use_eq14`, else the recursive null space) or the strict HQP.
+enum class SolverKind { ClosedForm, Hqp };
 
-struct ControllerSpec {
-  SolverKind solver;
-  std::vector<LevelSpec> levels;
-  Eq14 law{};            // SolverKind::Eq14
-  double rtol = 1e-6;    // recursive null space / HQP rank tolerance
-  double tol = 1e-6;     // a level is met when residual and violation are below this
+/// The form a controller's solve takes (decided once, from the solver and the stack's flags).
+enum class Form { Eq14, RecursiveNullSpace, Hqp };
+
+struct ControllerSettings {
+  SolverKind solver = SolverKind::Hqp;
+  bool use_eq14 = true;             // ClosedForm: eq. 14 where the stack allows it
+  double rtol = 1e-6;               // rank tolerance: eq. 14's vision term, the null space, the HQP
+  double tol = 1e-6;                // an inequality within tol of its bound counts as active
+  double leg_singular_rtol = 0.1;   // eq. 14: a leg's inverse is damped below this s_min / s_max
 };
 
 class Controller {
  public:
-  Controller(std::shared_ptr<const Robot> robot, ControllerSpec spec, int n_points)
-      : rob_(std::move(robot)), spec_(std::move(spec)), kin_(*rob_, n_points) {
-    const int L = static_cast<int>(spec_.levels.size()), m = kin_.n_features();
-    u.setZero(rob_->nj);
-    xdot.setZero(m);
-    l.setZero(rob_->pairs.size());
-    x_model.setZero(m);
-    residual.setZero(L);
-    violation.setZero(L);
-    active.setZero(L);
-    status.setZero(L);
-    equalities.setZero(L);
-    inequalities.setZero(L);
-    met.setZero(L);
-    damped.setZero(rob_->legs.size());
-    rows_.resize(L);
-    outcomes_.resize(L);
-    factors_.resize(L);
-    qps_.resize(L);
-    levels_.resize(L);
-    certificate.setZero(L, 5);
-    built_.assign(L, 1);
-    set_.rtol = spec_.rtol;
-  }
+  /// `levels`: the stack, highest priority first; n_points target points per camera. Each task
+  /// is prepared for the robot (Task::prepare: std::invalid_argument for a bad parameter).
+  Controller(std::shared_ptr<const Robot> robot, std::vector<Level> levels, ControllerSettings settings, int n_points);
 
   /// The kinematics at configuration q with target points (p x 3, ground frame, m): the
   /// snapshot, the model's features x_model (px) and the distances l (m).
@@ -88,63 +73,22 @@ class Controller {
 
   /// Every task's rows and the solve at the sensed state, for the features x the law uses (px,
   /// NaN: not measured) and the references of set_references.
-  void solve(const double* x) {
-    Snapshot& s = kin_.snapshot();
-    Context ctx{&s, x, x_d_.data(), l_d_.data(), holds_.data(), q_.data(), dt_};
-    const bool eq = spec_.solver == SolverKind::Eq14;
-    // eq. 14 works on the snapshot directly: only the levels it ignores (inequalities) need rows
-    for (std::size_t i = 0; i < spec_.levels.size(); ++i) {
-      built_[i] = !eq || has_inequalities(spec_.levels[i]);
-      if (built_[i]) level_rows(*rob_, spec_.levels[i], ctx, rows_[i], work_);
-    }
-    // the solve and the reports: no heap once warm (tests/test_allocations.py counts it)
-    const AllocProbe probe;
-    damped_.assign(rob_->legs.size(), 0);
-    stance_rank = vision_rank = -1;
-    switch (spec_.solver) {
-      case SolverKind::Eq14: {
-        const LawOutcome o = eq14(*rob_, spec_.law, ctx, eq14_, u, damped_);
-        stance_rank = o.stance_rank;
-        vision_rank = o.vision_rank;
-        leg_smin_ = o.leg_smin;
-        break;
-      }
-      case SolverKind::RecursiveNullSpace:
-        recursive_null_space(rows_, spec_.rtol, u);
-        break;
-      case SolverKind::Hqp:
-        hqp(set_, spec_.levels, rows_, rob_->nj, factors_, qps_, levels_, keptC_, keptd_, u, outcomes_);
-        break;
-    }
-    rdot_.noalias() = s.J_rtheta * u;
-    for (std::size_t i = 0; i < spec_.levels.size(); ++i) {
-      LevelOutcome& oc = outcomes_[i];
-      if (!built_[i] && !eq14_report(*rob_, spec_.levels[i], ctx, u, rdot_, leg_smin_, eq14_, oc)) {
-        level_rows(*rob_, spec_.levels[i], ctx, rows_[i], work_);
-        built_[i] = true;
-      }
-      if (built_[i]) {
-        if (spec_.solver != SolverKind::Hqp) oc.status = rows_[i].d.size() ? Ignored : Solved;
-        report(spec_.levels[i], rows_[i], u, spec_.tol, oc, levels_[i].residual, levels_[i].gap);
-      }
-      residual[i] = oc.residual;
-      violation[i] = oc.violation;
-      active[i] = oc.active;
-      status[i] = oc.status;
-      met[i] = oc.met;
-      equalities[i] = oc.equalities;
-      inequalities[i] = oc.inequalities;
-      const Certificate& ce = oc.certificate;
-      certificate.row(i) << ce.stationarity, ce.violation, ce.dual_min, ce.complementarity, ce.scale;
-    }
-    for (std::size_t i = 0; i < damped_.size(); ++i) damped[i] = damped_[i];
-    xdot.noalias() = s.J_xr * rdot_;
+  void solve(const double* x);
+
+  /// The rows of level `level` at the sensed state for features x (px): what solve() builds
+  /// (for tests and for solvers outside the kernel). Valid until the next call.
+  const Rows& level_rows_at(int level, const double* x) {
+    Context ctx{&kin_.snapshot(), rob_.get(), x, x_d_.data(), l_d_.data(), holds_.data(), q_.data(), dt_};
+    level_rows(levels_spec_.at(level), ctx, rows_[level], work_);
+    return rows_[level];
   }
 
   const std::string& message(int level) const { return outcomes_.at(level).message; }
   /// The level's conflicting inequality rows of the last step: (task in the level, its row).
   const std::vector<std::pair<int, int>>& conflicts(int level) const { return outcomes_.at(level).conflicts; }
   Kinematics& kinematics() { return kin_; }
+  Form form() const { return form_; }
+  const std::vector<Level>& levels() const { return levels_spec_; }
 
   // outputs of the last step
   Vec u, xdot, l, x_model, residual, violation;
@@ -157,7 +101,10 @@ class Controller {
 
  private:
   std::shared_ptr<const Robot> rob_;
-  ControllerSpec spec_;
+  std::vector<Level> levels_spec_;
+  ControllerSettings settings_;
+  Form form_ = Form::Hqp;
+  Eq14 law_{};                           // Form::Eq14
   Kinematics kin_;
   HqpSettings set_;
   std::vector<Rows> rows_;
@@ -182,8 +129,8 @@ class Controller {
 class Chain {
  public:
   explicit Chain(std::shared_ptr<const Robot> robot)
-      : rob_(std::move(robot)), kin_(*rob_, 0), r_(rob_->n_feet(), 3) {
-    q.setZero(rob_->model.nq);
+      : rob_(std::move(robot)), kin_(rob_, 0), r_(rob_->n_feet(), 3) {
+    q.setZero(rob_->nq);
     feet.setZero(rob_->n_feet(), 3);
     at_limit.setZero(rob_->nj);
   }

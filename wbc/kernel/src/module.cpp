@@ -1,5 +1,7 @@
 // wbc._kernel: the compiled control step, bound with nanobind. The Python side (wbc/fast.py)
 // builds the robot and the stack from wbc's own objects and reads the outputs as numpy views.
+// Each task type binds itself (tasks/*.cpp, bind.hpp) after the Task base class bound here.
+#include "bind.hpp"
 #include "controller.hpp"
 
 #include <nanobind/eigen/dense.h>
@@ -11,6 +13,7 @@
 #include <nanobind/stl/vector.h>
 
 namespace nb = nanobind;
+using namespace nb::literals;
 using namespace wbc;
 
 namespace {
@@ -46,60 +49,6 @@ nb::ndarray<nb::numpy, T, nb::ndim<2>> view2(M& v) {
   return {v.data(), {static_cast<std::size_t>(v.rows()), static_cast<std::size_t>(v.cols())}, nb::handle()};
 }
 
-// joint kinds as wbc/fast.py numbers them
-pinocchio::JointIndex add_joint(pinocchio::Model& model, int parent, int kind, const Vec3& axis,
-                                const pinocchio::SE3& placement, const std::string& name) {
-  switch (kind) {
-    case 0: return model.addJoint(parent, pinocchio::JointModelFreeFlyer(), placement, name);
-    case 1: return model.addJoint(parent, pinocchio::JointModelRX(), placement, name);
-    case 2: return model.addJoint(parent, pinocchio::JointModelRY(), placement, name);
-    case 3: return model.addJoint(parent, pinocchio::JointModelRZ(), placement, name);
-    case 4: return model.addJoint(parent, pinocchio::JointModelRevoluteUnaligned(axis), placement, name);
-    default: throw std::invalid_argument("joint kind " + std::to_string(kind) + ": expected 0 .. 4");
-  }
-}
-
-using JointIn = std::tuple<int, int, Vec3, Mat3, Vec3>;        // parent, kind, axis, rotation, translation
-using FootIn = std::tuple<int, Mat3, Vec3>;                     // parent joint, rotation, translation
-using CameraIn = std::tuple<Mat3, Vec3, double, double, double, double, double, double>;
-
-std::shared_ptr<const Robot> make_robot(const std::vector<JointIn>& joints, const std::vector<FootIn>& feet,
-                                        const std::vector<std::vector<int>>& legs,
-                                        const std::vector<CameraIn>& cameras, const Vec& lower, const Vec& upper) {
-  auto rob = std::make_shared<Robot>();
-  for (std::size_t i = 0; i < joints.size(); ++i) {
-    const auto& [parent, kind, axis, R, t] = joints[i];
-    add_joint(rob->model, parent, kind, axis, pinocchio::SE3(R, t), "joint" + std::to_string(i + 1));
-  }
-  for (std::size_t k = 0; k < feet.size(); ++k) {
-    const auto& [parent, R, t] = feet[k];
-    rob->feet.push_back(rob->model.addFrame(
-        pinocchio::Frame("foot" + std::to_string(k), parent, pinocchio::SE3(R, t), pinocchio::OP_FRAME)));
-  }
-  rob->legs = legs;
-  for (const auto& [R, p, fx, fy, cx, cy, w, h] : cameras) rob->cameras.push_back({R, p, fx, fy, cx, cy, w, h});
-  rob->finish();
-  check(lower.size(), rob->nj, "joint_lower");
-  check(upper.size(), rob->nj, "joint_upper");
-  rob->lower = lower;
-  rob->upper = upper;
-  return rob;
-}
-
-TaskSpec make_task(int kind, double gain, double weight, double param, bool hold_flexes,
-                   const std::vector<int>& features, const Vec& bound) {
-  if (kind < 0 || kind > 7) throw std::invalid_argument("task kind " + std::to_string(kind) + ": expected 0 .. 7");
-  TaskSpec t;
-  t.kind = static_cast<TaskKind>(kind);
-  t.gain = gain;
-  t.weight = weight;
-  t.param = param;
-  t.hold_flexes = hold_flexes;
-  t.features = features;
-  t.bound = bound;
-  return t;
-}
-
 }  // namespace
 
 NB_MODULE(_kernel, m) {
@@ -114,36 +63,69 @@ NB_MODULE(_kernel, m) {
     }
   });
 
+  nb::enum_<JointType>(m, "JointType")
+      .value("FreeFlyer", JointType::FreeFlyer)
+      .value("RX", JointType::RX)
+      .value("RY", JointType::RY)
+      .value("RZ", JointType::RZ)
+      .value("RevoluteUnaligned", JointType::RevoluteUnaligned);
+  nb::class_<JointSpec>(m, "Joint")
+      .def(nb::init<>())
+      .def("__init__",
+           [](JointSpec* j, int parent, JointType type, const Vec3& axis, const Mat3& R, const Vec3& t, double mass,
+              const Vec3& lever, const Mat3& inertia) { new (j) JointSpec{parent, type, axis, R, t, mass, lever, inertia}; },
+           "parent"_a, "type"_a, "axis"_a, "rotation"_a, "translation"_a, "mass"_a, "lever"_a, "inertia"_a);
+  nb::class_<FootSpec>(m, "Foot").def(
+      "__init__", [](FootSpec* f, int joint, const Mat3& R, const Vec3& t) { new (f) FootSpec{joint, R, t}; }, "joint"_a,
+      "rotation"_a, "translation"_a);
+  nb::class_<Camera>(m, "Camera")
+      .def("__init__",
+           [](Camera* c, const Mat3& R, const Vec3& p, double fx, double fy, double cx, double cy, double w, double h) {
+             new (c) Camera{R, p, fx, fy, cx, cy, w, h};
+           },
+           "rotation"_a, "position"_a, "fx"_a, "fy"_a, "cx"_a, "cy"_a, "width"_a, "height"_a);
   nb::class_<Robot>(m, "Robot")
       .def_prop_ro("n_joints", [](const Robot& r) { return r.nj; })
       .def_prop_ro("n_feet", [](const Robot& r) { return r.n_feet(); })
-      .def_prop_ro("nq", [](const Robot& r) { return r.model.nq; });
-  m.def("make_robot", &make_robot);
+      .def_prop_ro("nq", [](const Robot& r) { return r.nq; })
+      .def_prop_ro("mass", [](const Robot& r) { return r.mass; });
+  m.def("make_robot", &make_robot, "joints"_a, "feet"_a, "legs"_a, "cameras"_a, "lower"_a, "upper"_a);
 
-  nb::class_<TaskSpec>(m, "TaskSpec");
-  m.def("make_task", &make_task);
+  nb::class_<Task>(m, "Task", "A task type's compiled rows (task.hpp); wbc.tasks builds them.")
+      .def_ro("name", &Task::name)
+      .def_ro("gain", &Task::gain)
+      .def_ro("weight", &Task::weight)
+      .def_prop_ro("is_constraint", &Task::is_constraint)
+      .def_prop_ro("is_objective", &Task::is_objective)
+      .def_prop_ro("unit", &Task::unit);
+  bind_tasks(m);
+
+  nb::enum_<SolverKind>(m, "SolverKind").value("ClosedForm", SolverKind::ClosedForm).value("Hqp", SolverKind::Hqp);
+  nb::enum_<Form>(m, "Form")
+      .value("Eq14", Form::Eq14)
+      .value("RecursiveNullSpace", Form::RecursiveNullSpace)
+      .value("Hqp", Form::Hqp);
+  nb::enum_<LevelStatus>(m, "LevelStatus")
+      .value("Solved", Solved)
+      .value("Ignored", Ignored)
+      .value("Minimised", Minimised)
+      .value("Failed", Failed);
 
   nb::class_<Controller>(m, "Controller")
       .def("__init__",
-           [](Controller* self, std::shared_ptr<const Robot> robot, int solver,
-              const std::vector<std::vector<TaskSpec>>& levels, const std::vector<double>& law, double rtol,
-              double tol, int n_points) {
-             ControllerSpec spec;
-             if (solver < 0 || solver > 2) throw std::invalid_argument("solver kind: expected 0 .. 2");
-             spec.solver = static_cast<SolverKind>(solver);
-             for (const auto& tasks : levels) spec.levels.push_back(LevelSpec{tasks});
-             if (spec.solver == SolverKind::Eq14) {
-               check(law.size(), 5, "law");
-               spec.law = Eq14{law[0], law[1], law[2], law[3], law[4]};
-             }
-             spec.rtol = rtol;
-             spec.tol = tol;
-             new (self) Controller(std::move(robot), std::move(spec), n_points);
-           })
+           [](Controller* self, std::shared_ptr<const Robot> robot, const std::vector<std::vector<TaskPtr>>& levels,
+              SolverKind solver, int n_points, bool use_eq14, double rtol, double tol, double leg_singular_rtol) {
+             std::vector<Level> lv;
+             for (const auto& tasks : levels) lv.push_back(Level{tasks});
+             ControllerSettings set{solver, use_eq14, rtol, tol, leg_singular_rtol};
+             new (self) Controller(std::move(robot), std::move(lv), set, n_points);
+           },
+           "robot"_a, "levels"_a, "solver"_a, "n_points"_a, "use_eq14"_a, "rtol"_a, "tol"_a, "leg_singular_rtol"_a)
+      .def_prop_ro("form", &Controller::form)
       .def("sense",
            [](Controller& c, const In1& q, const In2& pts) {
              auto& k = c.kinematics();
-             check(q.shape(0), k.robot().model.nq, "q");
+             check(q.shape(0), k.robot().nq, "q");
              check(pts.shape(0), k.n_points(), "points");
              c.sense(vec(q), points(pts, "points"));
            })
@@ -165,12 +147,23 @@ NB_MODULE(_kernel, m) {
       .def("step",
            [](Controller& c, const In1& q, const In2& pts, const In1& x) {
              auto& k = c.kinematics();
-             check(q.shape(0), k.robot().model.nq, "q");
+             check(q.shape(0), k.robot().nq, "q");
              check(pts.shape(0), k.n_points(), "points");
              check(x.shape(0), k.n_features(), "x");
              needs_references(c);
              c.step(vec(q), points(pts, "points"), x.data());
            })
+      .def("level_rows",
+           [](Controller& c, int level, const In1& x) {
+             needs_references(c);
+             check(x.shape(0), c.kinematics().n_features(), "x");
+             if (level < 0 || level >= static_cast<int>(c.levels().size()))
+               throw std::invalid_argument("level " + std::to_string(level) + ": expected 0 .. " +
+                                           std::to_string(c.levels().size() - 1));
+             const Rows& r = c.level_rows_at(level, x.data());
+             return std::make_tuple(Mat(r.A), Vec(r.b), Mat(r.C), Vec(r.d), r.unreachable);
+           },
+           "level"_a, "x"_a)
       .def("message", &Controller::message)
       .def("conflicts", &Controller::conflicts)
       .def("snapshot",
@@ -189,6 +182,8 @@ NB_MODULE(_kernel, m) {
              d["depth"] = Vec(s.depth);
              d["J_xp"] = Mat(s.J_xp);
              d["J_xr"] = Mat(s.J_xr);
+             d["com"] = Vec(s.com);
+             d["J_com"] = Mat(s.J_com);
              return d;
            })
       .def_prop_ro("u", [](Controller& c) { return view<double>(c.u); }, nb::rv_policy::reference_internal)

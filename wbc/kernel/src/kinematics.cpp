@@ -1,0 +1,244 @@
+// The snapshot at (q, target points) through Pinocchio's C++ API; the model built from
+// wbc.fast's joint list. The only translation unit that includes Pinocchio: its algorithms for
+// double are linked from libpinocchio_default.so (PINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION).
+#include "kinematics.hpp"
+
+#include <pinocchio/multibody.hpp>
+#include <pinocchio/algorithm/center-of-mass.hpp>
+#include <pinocchio/algorithm/frames.hpp>
+#include <pinocchio/algorithm/jacobian.hpp>
+#include <pinocchio/algorithm/joint-configuration.hpp>
+#include <pinocchio/algorithm/kinematics.hpp>
+
+#include <sstream>
+
+namespace wbc {
+
+struct PinocchioModel {
+  pinocchio::Model model;
+  std::vector<pinocchio::FrameIndex> feet;
+};
+
+namespace {
+
+pinocchio::JointIndex add_joint(pinocchio::Model& model, const JointSpec& j, const std::string& name) {
+  const pinocchio::SE3 placement(j.R, j.t);
+  switch (j.type) {
+    case JointType::FreeFlyer: return model.addJoint(j.parent, pinocchio::JointModelFreeFlyer(), placement, name);
+    case JointType::RX: return model.addJoint(j.parent, pinocchio::JointModelRX(), placement, name);
+    case JointType::RY: return model.addJoint(j.parent, pinocchio::JointModelRY(), placement, name);
+    case JointType::RZ: return model.addJoint(j.parent, pinocchio::JointModelRZ(), placement, name);
+    case JointType::RevoluteUnaligned:
+      return model.addJoint(j.parent, pinocchio::JointModelRevoluteUnaligned(j.axis), placement, name);
+  }
+  throw std::invalid_argument("unknown joint type");
+}
+
+void check_size(Eigen::Index got, Eigen::Index want, const char* what) {
+  if (got != want)
+    throw std::invalid_argument(std::string(what) + " has " + std::to_string(got) + " values, expected " +
+                                std::to_string(want));
+}
+
+}  // namespace
+
+std::shared_ptr<const Robot> make_robot(const std::vector<JointSpec>& joints, const std::vector<FootSpec>& feet,
+                                        const std::vector<std::vector<int>>& legs,
+                                        const std::vector<Camera>& cameras, const Vec& lower, const Vec& upper) {
+  if (joints.empty() || joints[0].type != JointType::FreeFlyer)
+    throw std::invalid_argument("joint 1 must be the free flyer of the base");
+  if (feet.size() != legs.size())
+    throw std::invalid_argument("feet and legs differ in number: " + std::to_string(feet.size()) + " and " +
+                                std::to_string(legs.size()));
+  auto pm = std::make_shared<PinocchioModel>();
+  pinocchio::Model& model = pm->model;
+  for (std::size_t i = 0; i < joints.size(); ++i) {
+    const JointSpec& j = joints[i];
+    if (j.parent < 0 || j.parent > static_cast<int>(i))
+      throw std::invalid_argument("joint " + std::to_string(i + 1) + ": parent " + std::to_string(j.parent) +
+                                  ", expected an earlier joint (0 .. " + std::to_string(i) + ")");
+    if (i > 0 && j.type == JointType::FreeFlyer)
+      throw std::invalid_argument("joint " + std::to_string(i + 1) + ": only joint 1 may be a free flyer");
+    const auto id = add_joint(model, j, "joint" + std::to_string(i + 1));
+    model.appendBodyToJoint(id, pinocchio::Inertia(j.mass, j.lever, j.inertia), pinocchio::SE3::Identity());
+  }
+  for (std::size_t k = 0; k < feet.size(); ++k) {
+    const FootSpec& f = feet[k];
+    if (f.joint < 1 || f.joint > static_cast<int>(joints.size()))
+      throw std::invalid_argument("foot " + std::to_string(k) + ": joint " + std::to_string(f.joint) +
+                                  ", expected 1 .. " + std::to_string(joints.size()));
+    pm->feet.push_back(model.addFrame(pinocchio::Frame("foot" + std::to_string(k), f.joint,
+                                                       pinocchio::SE3(f.R, f.t), pinocchio::OP_FRAME)));
+  }
+  auto rob = std::make_shared<Robot>();
+  rob->nq = model.nq;
+  rob->nj = model.nv - 6;
+  rob->legs = legs;
+  for (const auto& cols : legs)
+    for (int c : cols)
+      if (c < 0 || c >= rob->nj)
+        throw std::invalid_argument("leg joint column " + std::to_string(c) + ": expected 0 .. " +
+                                    std::to_string(rob->nj - 1));
+  rob->cameras = cameras;
+  check_size(lower.size(), rob->nj, "joint_lower");
+  check_size(upper.size(), rob->nj, "joint_upper");
+  rob->lower = lower;
+  rob->upper = upper;
+  for (int i = 1; i < model.njoints; ++i) rob->mass += model.inertias[i].mass();
+  const int n = static_cast<int>(feet.size());
+  for (int i = 0; i < n; ++i)
+    for (int j = i + 1; j < n; ++j) rob->pairs.emplace_back(i, j);
+  rob->model = std::move(pm);
+  return rob;
+}
+
+struct Kinematics::Pinocchio {
+  explicit Pinocchio(const pinocchio::Model& model) : data(model), Jf(6, model.nv), q0(pinocchio::neutral(model)) {}
+  pinocchio::Data data;
+  Mat Jf;   // one frame's Jacobian (6 x nv)
+  Vec q0;   // the neutral configuration (feet_in_base)
+};
+
+Kinematics::Kinematics(std::shared_ptr<const Robot> robot, int n_points, Needs needs)
+    : rob_(std::move(robot)), pin_(std::make_unique<Pinocchio>(rob_->model->model)), n_points_(n_points),
+      needs_(std::move(needs)) {
+  const int n = rob_->n_feet(), nj = rob_->nj, m = 2 * n_points * static_cast<int>(rob_->cameras.size());
+  Snapshot& s = snap_;
+  s.r.resize(n, 3);
+  s.J_rtheta.resize(3 * n, nj);
+  s.l.resize(rob_->pairs.size());
+  s.J_lr.setZero(rob_->pairs.size(), 3 * n);
+  s.J_rp.resize(3 * n, 6);
+  s.J_rp_pinv.resize(6, 3 * n);
+  s.x.resize(m);
+  s.depth.resize(m / 2);
+  s.J_xp.resize(m, 6);
+  s.J_xr.resize(m, 3 * n);
+  s.J_x_.resize(m, nj);
+  s.J_l_.resize(rob_->pairs.size(), nj);
+  s.J_com.setZero(3, nj);
+  s.frames.resize(needs_.frames.size());
+  for (auto& f : s.frames) f.J.setZero(6, nj);
+  const int nq = rob_->model->model.nq;
+  for (const FrameRef& f : needs_.frames)
+    if (f.joint < 1 || f.joint >= rob_->model->model.njoints)
+      throw std::invalid_argument("frame on joint " + std::to_string(f.joint) + ": expected 1 .. " +
+                                  std::to_string(rob_->model->model.njoints - 1) + " (nq = " + std::to_string(nq) + ")");
+}
+
+Kinematics::~Kinematics() = default;
+
+void Kinematics::through_chain(const Mat& J, Mat& out) {
+  const Snapshot& s = snap_;
+  const Mat3 Rt = s.R.transpose();
+  // J_base [R^T 0; 0 R^T]: the free flyer's velocity is in the base frame
+  Eigen::Matrix<double, Eigen::Dynamic, 6> JB(J.rows(), 6);
+  JB.leftCols<3>().noalias() = J.leftCols(3) * Rt;
+  JB.rightCols<3>().noalias() = J.middleCols(3, 3) * Rt;
+  base_map_.noalias() = JB * s.J_rp_pinv;
+  out = J.rightCols(rob_->nj);
+  out.noalias() += base_map_ * s.J_rtheta;
+}
+
+Snapshot& Kinematics::compute(const Eigen::Ref<const Vec>& q, const Eigen::Ref<const RowPoints>& points) {
+  const pinocchio::Model& model = rob_->model->model;
+  const auto& feet = rob_->model->feet;
+  pinocchio::Data& data = pin_->data;
+  Mat& Jf = pin_->Jf;
+  Snapshot& s = snap_;
+  s.invalidate();
+  pinocchio::computeJointJacobians(model, data, q);
+  for (const auto f : feet) pinocchio::updateFramePlacement(model, data, f);   // the feet only
+  s.R = data.oMi[1].rotation();
+  s.p = data.oMi[1].translation();
+  const Mat3 Rt = s.R.transpose();
+  const int n = rob_->n_feet(), nj = rob_->nj;
+  for (int k = 0; k < n; ++k) {
+    const auto f = feet[k];
+    s.r.row(k) = (Rt * (data.oMf[f].translation() - s.p)).transpose();
+    Jf.setZero();
+    pinocchio::getFrameJacobian(model, data, f, pinocchio::LOCAL_WORLD_ALIGNED, Jf);
+    s.J_rtheta.middleRows(3 * k, 3).noalias() = Rt * Jf.topRows(3).rightCols(nj);
+  }
+  distances(s.r, s.l, s.J_lr);
+  for (int k = 0; k < n; ++k) {
+    s.J_rp.block(3 * k, 0, 3, 3) = -Rt;
+    s.J_rp.block(3 * k, 3, 3, 3).noalias() = Rt * skew(s.R * s.r.row(k).transpose());
+  }
+  // J_rp has full column rank (n >= 3 feet, not on one line): (J_rp^T J_rp)^-1 J_rp^T
+  const Mat6 G = s.J_rp.transpose() * s.J_rp;
+  s.J_rp_pinv.noalias() = G.partialPivLu().solve(s.J_rp.transpose());
+
+  const int p = n_points_;
+  for (std::size_t c = 0; c < rob_->cameras.size(); ++c) {
+    const Camera& cam = rob_->cameras[c];
+    const Mat3 Rc = s.R * cam.R;
+    const Vec3 pc = s.p + s.R * cam.p;
+    const Mat3 Rct = Rc.transpose();
+    Mat6 T = Mat6::Zero();   // camera twist (camera frame) from the base twist (ground frame)
+    T.topLeftCorner<3, 3>() = Rct;
+    T.topRightCorner<3, 3>() = -Rct * skew(pc - s.p);
+    T.bottomRightCorner<3, 3>() = Rct;
+    for (int i = 0; i < p; ++i) {
+      const Vec3 P = Rct * (points.row(i).transpose() - pc);
+      if (!(P.z() > 0.0)) {
+        std::ostringstream msg;
+        msg << "point " << i << " has depth Z = " << P.z()
+            << " m in the camera frame, expected Z > 0 (the point is behind the camera)";
+        throw CameraDepthError(msg.str());
+      }
+      const int row = 2 * (static_cast<int>(c) * p + i);
+      const double iz = 1.0 / P.z(), xn = P.x() * iz, yn = P.y() * iz;
+      s.x[row] = cam.fx * xn + cam.cx;
+      s.x[row + 1] = cam.fy * yn + cam.cy;
+      s.depth[row / 2] = P.z();
+      Eigen::Matrix<double, 2, 6> L;
+      L << -iz, 0.0, xn * iz, xn * yn, -(1.0 + xn * xn), yn,
+           0.0, -iz, yn * iz, 1.0 + yn * yn, -xn * yn, -xn;
+      L.row(0) *= cam.fx;
+      L.row(1) *= cam.fy;
+      s.J_xp.middleRows<2>(row).noalias() = L * T;
+    }
+  }
+  s.J_xr.noalias() = s.J_xp * s.J_rp_pinv;
+
+  if (needs_.com) {   // uses the joint Jacobians computed above
+    const auto& Jc = pinocchio::jacobianCenterOfMass(model, data, false);
+    s.com = data.com[0];
+    through_chain(Jc, s.J_com);
+  }
+  for (std::size_t k = 0; k < needs_.frames.size(); ++k) {
+    const FrameRef& f = needs_.frames[k];
+    FrameState& out = s.frames[k];
+    const pinocchio::SE3& oMj = data.oMi[f.joint];
+    out.R = oMj.rotation() * f.R;
+    out.p = oMj.act(f.t);
+    Jf.setZero();
+    pinocchio::getJointJacobian(model, data, f.joint, pinocchio::LOCAL_WORLD_ALIGNED, Jf);
+    // the joint origin's Jacobian shifted to the frame's point: v_f = v_j + w x (p_f - p_j)
+    Jf.topRows(3) -= skew(out.p - oMj.translation()) * Jf.bottomRows(3);
+    through_chain(Jf, out.J);
+  }
+  return s;
+}
+
+void Kinematics::distances(const Mat& r, Vec& l, Mat& J) const {
+  for (std::size_t k = 0; k < rob_->pairs.size(); ++k) {
+    const auto [i, j] = rob_->pairs[k];
+    const Eigen::RowVector3d d = r.row(i) - r.row(j);
+    l[k] = d.norm();
+    J.block<1, 3>(k, 3 * i) = d / l[k];
+    J.block<1, 3>(k, 3 * j) = -d / l[k];
+  }
+}
+
+void Kinematics::feet_in_base(const Eigen::Ref<const Vec>& theta, Mat& r) {
+  const pinocchio::Model& model = rob_->model->model;
+  pinocchio::Data& data = pin_->data;
+  pin_->q0.tail(rob_->nj) = theta;   // the base at the origin
+  pinocchio::forwardKinematics(model, data, pin_->q0);
+  for (int k = 0; k < rob_->n_feet(); ++k)
+    r.row(k) = pinocchio::updateFramePlacement(model, data, rob_->model->feet[k]).translation().transpose();
+}
+
+}  // namespace wbc

@@ -1,0 +1,74 @@
+// The robot as the kernel's tasks and solvers see it. No Pinocchio type appears here: the
+// Pinocchio model lives behind `Robot::model` and only kinematics.cpp includes Pinocchio, so
+// the other translation units compile without its headers.
+#pragma once
+
+#include "linalg.hpp"
+
+#include <memory>
+#include <stdexcept>
+#include <string>
+#include <utility>
+#include <vector>
+
+namespace wbc {
+
+/// A camera fixed on the base (rotation: camera axes as columns in the base frame; position in
+/// m) with pinhole intrinsics in px.
+struct Camera {
+  Mat3 R;
+  Vec3 p;
+  double fx, fy, cx, cy, width, height;
+};
+
+struct PinocchioModel;   // kinematics.cpp: the model and the feet's frame ids
+
+/// The joint types the kernel builds a model of (wbc.fast maps Pinocchio's joint models on them).
+enum class JointType { FreeFlyer, RX, RY, RZ, RevoluteUnaligned };
+
+/// One joint of the model, in Pinocchio's order: its parent joint (0: the universe), type, axis
+/// (RevoluteUnaligned), placement in the parent (R, t, m) and the inertia of the body it carries
+/// (mass kg, centre of mass `lever` in the joint frame m, rotational inertia about it kg m^2).
+struct JointSpec {
+  int parent = 0;
+  JointType type = JointType::RZ;
+  Vec3 axis = Vec3::Zero();
+  Mat3 R = Mat3::Identity();
+  Vec3 t = Vec3::Zero();
+  double mass = 0.0;
+  Vec3 lever = Vec3::Zero();
+  Mat3 inertia = Mat3::Zero();
+};
+
+/// A foot: a point fixed in joint `joint`'s frame at placement (R, t).
+struct FootSpec {
+  int joint = 0;
+  Mat3 R = Mat3::Identity();
+  Vec3 t = Vec3::Zero();
+};
+
+/// The robot: a free-flyer root (joint 1) and one-DOF revolute joints, its feet (in foot order),
+/// the joint columns of each leg, its cameras and joint limits.
+struct Robot {
+  std::shared_ptr<const PinocchioModel> model;
+  int nq = 0, nj = 0;
+  std::vector<std::vector<int>> legs;
+  std::vector<Camera> cameras;
+  Vec lower, upper;   // joint position limits, rad
+  double mass = 0.0;  // total, kg
+  std::vector<std::pair<int, int>> pairs;   // (i, j), i < j, in combinations() order
+  int n_feet() const { return static_cast<int>(legs.size()); }
+};
+
+/// The kernel's robot from its joints (Pinocchio order, joint 1 the free flyer), feet, legs
+/// (joint columns per foot), cameras and joint limits (rad).
+std::shared_ptr<const Robot> make_robot(const std::vector<JointSpec>& joints, const std::vector<FootSpec>& feet,
+                                        const std::vector<std::vector<int>>& legs,
+                                        const std::vector<Camera>& cameras, const Vec& lower, const Vec& upper);
+
+/// Raised for a target point behind a camera (the Python side turns it into CameraError).
+struct CameraDepthError : std::invalid_argument {
+  using std::invalid_argument::invalid_argument;
+};
+
+}  // namespace wbc

@@ -1,0 +1,52 @@
+// A level's rows and the registry of the task types' bindings (task.hpp, bind.hpp).
+#include "bind.hpp"
+
+namespace wbc {
+
+void level_rows(const Level& level, Context& ctx, Rows& out, Rows& work) {
+  const int nj = ctx.robot->nj;
+  if (level.tasks.size() == 1 && level.tasks[0]->weight == 1.0) {
+    out.clear(nj);
+    level.tasks[0]->rows(ctx, out);
+    out.task_inequalities.assign(1, static_cast<int>(out.d.size()));
+    return;
+  }
+  out.task_inequalities.clear();
+  out.clear(nj);
+  double unreachable2 = 0.0;
+  for (const auto& t : level.tasks) {
+    work.clear(nj);
+    t->rows(ctx, work);
+    const double w = std::sqrt(t->weight);
+    const Eigen::Index r0 = out.A.rows(), c0 = out.C.rows();
+    out.A.conservativeResize(r0 + work.A.rows(), nj);
+    out.b.conservativeResize(r0 + work.b.size());
+    out.A.bottomRows(work.A.rows()) = w * work.A;
+    out.b.tail(work.b.size()) = w * work.b;
+    out.C.conservativeResize(c0 + work.C.rows(), nj);
+    out.d.conservativeResize(c0 + work.d.size());
+    out.C.bottomRows(work.C.rows()) = w * work.C;
+    out.d.tail(work.d.size()) = w * work.d;
+    out.task_inequalities.push_back(static_cast<int>(work.d.size()));
+    unreachable2 += (work.unreachable * w) * (work.unreachable * w);
+  }
+  out.unreachable = std::sqrt(unreachable2);
+}
+
+namespace {
+std::vector<TaskBinder>& binders() {
+  static std::vector<TaskBinder> all;   // a function-local static: safe from any static initialiser
+  return all;
+}
+}  // namespace
+
+int register_task_binder(TaskBinder binder) {
+  binders().push_back(binder);
+  return static_cast<int>(binders().size());
+}
+
+void bind_tasks(nanobind::module_& m) {
+  for (TaskBinder b : binders()) b(m);
+}
+
+}  // namespace wbc

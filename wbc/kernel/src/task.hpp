@@ -1,0 +1,159 @@
+// The unit of a stack: a task turns the step's context into equalities A u = b (a least-squares
+// objective at its level) and/or inequalities C u <= d in joint-rate space u (rad/s). Each task
+// type is one class (tasks/*.cpp), bound to Python with named parameters (wbc.tasks builds
+// them); the solvers read only its rows and its flags (is_constraint, is_objective, eq14_term).
+// docs/adding-a-task.md walks through adding one.
+#pragma once
+
+#include "snapshot.hpp"
+
+#include <cmath>
+#include <limits>
+#include <memory>
+#include <string>
+#include <vector>
+
+namespace wbc {
+
+/// A u = b, C u <= d, and the norm of the right-hand side no u can reach (a task that hands
+/// over a compressed, rank-safe form of its equations); `task_inequalities`: how many rows of C
+/// each of the level's tasks gave, in order.
+struct Rows {
+  Mat A, C;
+  Vec b, d;
+  double unreachable = 0.0;
+  std::vector<int> task_inequalities;
+
+  /// No rows, nj columns.
+  void clear(int nj) {
+    A.resize(0, nj);
+    b.resize(0);
+    C.resize(0, nj);
+    d.resize(0);
+    unreachable = 0.0;
+  }
+};
+
+/// What a task may read at one step.
+struct Context {
+  Snapshot* snap;
+  const Robot* robot;
+  const double* x;       // measured features the law uses, px (NaN: not measured)
+  const double* x_d;     // desired features, px
+  const double* l_d;     // desired distances, m
+  const double* holds;   // footholds (n x 3, row-major), ground frame, m
+  const double* q;       // configuration (nq)
+  double dt;             // control period, s
+};
+
+/// The part a task can play in eq. 14's closed form (the solver is eq. 14 only where the stack's
+/// levels are exactly [Stance] / [Vision over every feature] / optionally [FootRates], each a
+/// single task of weight 1, plus inequality-only levels it cannot honour).
+enum class Eq14Role { None, Stance, Vision, FootRates };
+
+struct Eq14Term {
+  Eq14Role role = Eq14Role::None;
+  double gain = 0.0;                          // K_l or K_x, 1/s
+  double rtol = 0.0;                          // Stance: the rank cut of J_lr
+  const std::vector<int>* features = nullptr;   // Vision: the features it servoes
+};
+
+/// A level is met when its residual is at most kMetRtol of its scale ||b|| + ||A||_F ||u|| (the
+/// size of what was asked and of what the rows carry, in their units), and its violation at
+/// most kMetRtol of ||d|| + ||C||_F ||u|| (wbc.solvers.report.MET_RTOL).
+constexpr double kMetRtol = 1e-8;
+
+/// A task's residual at a solution u without building its rows (the closed form's report):
+/// the residual ||A u - b|| (with the unreachable part), and the level's scale ||b||, ||A||_F;
+/// `decided`: met already proven by a cheaper sufficient test (then A_norm may be left 0).
+struct RateReport {
+  double residual = 0.0, b_norm = 0.0, A_norm = 0.0;
+  int rows = 0;
+  bool decided = false;
+};
+
+class Task {
+ public:
+  Task(std::string name, double gain, double weight) : name(std::move(name)), gain(gain), weight(weight) {}
+  virtual ~Task() = default;
+
+  std::string name;
+  double gain;     // 1/s, where the task servoes an error
+  double weight;   // its share of its level's cost, w ||A u - b||^2
+
+  /// The rows at this step into `out` (sized by the task; nj columns).
+  virtual void rows(Context& ctx, Rows& out) = 0;
+  /// Inequality rows only (limits, field of view, balance).
+  virtual bool is_constraint() const { return false; }
+  /// A pure cost to minimise (regularization): never 'met', only minimised.
+  virtual bool is_objective() const { return false; }
+  /// The unit of b (or d): what the rows servo.
+  virtual const char* unit() const = 0;
+  /// Once, when a controller is built for `robot` with n_features features: checks the task's
+  /// parameters against them (std::invalid_argument naming the bad value) and asks the
+  /// kinematics for what it reads beyond the usual snapshot (the centre of mass, frames).
+  virtual void prepare(const Robot& /*robot*/, int /*n_features*/, Needs& /*needs*/) {}
+  /// Its part in eq. 14, if any.
+  virtual Eq14Term eq14_term() const { return {}; }
+  /// The report at u (rdot = J_rtheta u; leg_smin: a lower bound on ||a J_rtheta|| / ||a||)
+  /// without the rows, where the task offers one (the closed form's report); false otherwise.
+  virtual bool report_at(Context&, const Vec& /*u*/, const Vec& /*rdot*/, double /*leg_smin*/, RateReport&) {
+    return false;
+  }
+};
+
+using TaskPtr = std::shared_ptr<Task>;
+
+/// Tasks sharing one priority level.
+struct Level {
+  std::vector<TaskPtr> tasks;
+  bool is_objective() const {
+    for (const auto& t : tasks)
+      if (!t->is_objective()) return false;
+    return true;
+  }
+  bool has_inequalities() const {
+    for (const auto& t : tasks)
+      if (t->is_constraint()) return true;
+    return false;
+  }
+};
+
+/// r_hold - r flattened (3n): the footholds seen from the base, less the feet.
+inline void hold_error(const Context& ctx, Vec& e) {
+  const Snapshot& s = *ctx.snap;
+  const int n = ctx.robot->n_feet();
+  e.resize(3 * n);
+  for (int k = 0; k < n; ++k) {
+    const Vec3 f(ctx.holds[3 * k], ctx.holds[3 * k + 1], ctx.holds[3 * k + 2]);
+    e.segment<3>(3 * k) = s.R.transpose() * (f - s.p) - s.r.row(k).transpose();
+  }
+}
+
+/// C = [I; -I] (2 nj x nj), with d sized to match: the rows of a bound on every joint, u <= d_hi
+/// and -u <= d_lo (the joint position and velocity limits).
+inline void box_rows(int nj, Rows& out) {
+  out.C.resize(2 * nj, nj);
+  out.C.topRows(nj).setIdentity();
+  out.C.bottomRows(nj) = -Mat::Identity(nj, nj);
+  out.d.resize(2 * nj);
+}
+
+/// ||Ar J_rtheta||_F^2 for rows Ar in foot-velocity space, from the legs' Gram matrices G_i
+/// (Snapshot::grams): the sum over rows and legs of a G_i a^T, a the row's three columns of leg
+/// i, without forming the product.
+template <typename Rows_>
+inline double squared_norm_through_legs(const std::vector<Mat3>& grams, const Rows_& Ar) {
+  double total = 0.0;
+  for (Eigen::Index r = 0; r < Ar.rows(); ++r)
+    for (std::size_t i = 0; i < grams.size(); ++i) {
+      const Vec3 a = Ar.row(r).template segment<3>(3 * i).transpose();
+      total += a.dot(grams[i] * a);
+    }
+  return total;
+}
+
+/// The level's rows, each task's scaled by sqrt(weight): cost sum_t w_t ||A_t u - b_t||^2.
+void level_rows(const Level& level, Context& ctx, Rows& out, Rows& work);
+
+}  // namespace wbc
