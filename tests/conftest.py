@@ -17,8 +17,8 @@ import pytest
 from hypothesis import settings
 
 import wbc
-from wbc.kinematics import Kinematics, with_base_pose
-from wbc.solvers import ClosedForm
+from oracles import Kinematics, closed_form
+from wbc.kinematics import with_base_pose
 from wbc.tasks import FieldOfView, ImagePoints, JointVelocityLimits, Regularization, StanceDistances
 
 settings.register_profile("ci", derandomize=True, database=None, print_blob=True)
@@ -71,7 +71,7 @@ PAPER = StanceDistances(name="stance", gain=5.0) / ImagePoints(name="vision", ga
 def binding(ctx, fraction: float):
     """The paper's stack under velocity bounds at `fraction` of eq. 14's largest |u| and a field
     of view whose margin leaves the nearest feature 0.5 px to move: both bind."""
-    ua = ClosedForm().solve(PAPER, ctx).u
+    ua = closed_form(PAPER, ctx).u   # the oracle's eq. 14: the stack does not depend on the code under test
     sizes = np.concatenate([np.tile([c.intrinsics.width, c.intrinsics.height], ctx.snap.depth.size // 2)
                             for c in ctx.robot.cameras])
     room = float(np.minimum(ctx.snap.x, sizes - ctx.snap.x).min())

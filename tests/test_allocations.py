@@ -46,10 +46,10 @@ for name in ("titan8", "solo12", "hexapod"):
             controller = None
             for run in ("first", "again"):
                 sim = Simulation(rob, scenario, solver)
-                assert sim.fast is not None, sim.fast_reason
                 if controller is not None:   # the run again, on the controller of the first
-                    sim.fast = controller
-                controller = sim.fast
+                    sim.controller = controller
+                    sim.controller.set_references(sim.x_d, sim.l_d, sim.chain.footholds, scenario.dt)
+                controller = sim.controller
                 per_step = []
                 for k in range(sc.steps + 1):
                     c0 = count()

@@ -16,8 +16,8 @@ def test_bench_without_peers_writes_its_json_and_plot(tmp_path, capsys):
                           "wbc HQP + velocity limits + field of view, titan8",
                           "wbc HQP + velocity limits (binding) + field of view, titan8",
                           "wbc HQP + velocity limits (binding at 0.2 x) + field of view, titan8",
-                          "wbc closed-chain integration step, titan8",
-                          "wbc numpy reference: closed form, titan8", "wbc numpy reference: HQP, titan8"}
+                          "wbc HQP + a Python-defined task (base height), titan8",
+                          "wbc closed-chain integration step, titan8"}
     assert all(s["calls"] == 40 and s["p10_us"] <= s["median_us"] <= s["p90_us"] for s in steps.values())
     for axis, counts in (("legs", {"4", "6", "8"}), ("points_per_camera", {"3", "30", "300"})):
         assert set(result["scaling"][axis]) == {"closed form", "HQP"}

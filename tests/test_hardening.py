@@ -28,16 +28,17 @@ from wbc.cli import _DeferredSignals, _Terminated, main
 from wbc.errors import InputError
 from wbc.files import atomic_write, write_set
 from wbc.jsonio import strict_json
-from wbc.kinematics import Kinematics
+from oracles import Kinematics, TaskContext, kabsch
 from wbc.log import summarize
 from wbc.resources import shipped_dir
 from wbc.scenario import load_scenario
 from wbc.sensing import Camera, SensingModel
-from wbc.sim import kabsch, run
+from wbc.sim import run
 from wbc.solvers import ClosedForm, HierarchicalQP
-from wbc.solvers.hqp import compress, polish
+from wbc.solvers.hqp import polish
 from wbc.stack import Stack
-from wbc.tasks import FieldOfView, Rows, Task, TaskContext
+from oracles import task_rows
+from wbc.tasks import FieldOfView, PythonTask, Rows
 
 ROOT = Path(__file__).parents[1]
 BASE = load_scenario()
@@ -287,27 +288,10 @@ def test_every_imported_distribution_is_declared():
 
 
 # -- 7. behaviours the planted bugs broke unseen --------------------------------------------
-def test_the_rank_cut_is_relative_to_the_rows_scale():
-    """Singular values 1e6 and 1e-3 at rtol 1e-6 of a 1e6 scale: the weak one is cut."""
-    U, _ = np.linalg.qr(np.random.default_rng(0).normal(size=(4, 4)))
-    M = U[:, :2] @ np.diag([1e6, 1e-3]) @ U[:2, :2].T
-    assert compress(M, np.ones(4), 1e-6, np.linalg.norm(M)).SVt.shape[0] == 1
-    assert compress(M / 1e6, np.ones(4), 1e-6, np.linalg.norm(M / 1e6)).SVt.shape[0] == 1
-
-
-class _Linear(Task):
-    """A test task of given rows: A u = b (or C u <= d with is_constraint)."""
-
-    def __init__(self, name, A=None, b=None, C=None, d=None, weight=1.0):
-        super().__init__(name=name, weight=weight)
-        self.A, self.b, self.C, self.d = A, b, C, d
-        self.is_constraint = C is not None
-
-    kind = "linear_test"
-
-    def rows(self, ctx):
-        nj = ctx.robot.n_joints
-        return Rows.make(nj, self.A, self.b, self.C, self.d)
+def _Linear(name, A=None, b=None, C=None, d=None, weight=1.0) -> PythonTask:
+    """A test task of given rows: A u = b (or C u <= d), a Python task on the compiled solvers."""
+    return PythonTask(name=name, weight=weight, rows_fn=lambda ctx: Rows.make(ctx.snap.J_rtheta.shape[1], A, b, C, d),
+                      constraint=C is not None)
 
 
 def _ctx():
@@ -386,7 +370,7 @@ def test_the_field_of_view_margin_keeps_features_that_far_inside():
     snap = replace(ctx.snap, x=np.full_like(ctx.snap.x, 100.0))
     snap.x[0] = w - 3.0
     snap.x[2] = 8.0
-    rows = FieldOfView(name="fov", margin=5.0).rows(replace(ctx, snap=snap))
+    rows = task_rows(FieldOfView(name="fov", margin=5.0), replace(ctx, snap=snap))
     gap = rows.C @ np.zeros(ctx.robot.n_joints) - rows.d
     m = snap.x.size
     assert gap[0] == pytest.approx(2.0) and gap[m + 2] == pytest.approx(-3.0)

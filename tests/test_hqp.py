@@ -9,12 +9,12 @@ from hypothesis import strategies as st
 
 from conftest import random_state, robot, within
 from wbc.compare import compare
-from wbc.kinematics import Kinematics
+from oracles import Kinematics, TaskContext
 from wbc.scenario import load_scenario, shipped_scenarios
 from wbc.sim import run
 from wbc.solvers import ClosedForm, HierarchicalQP
 from wbc.tasks import (FixedFeet, ImagePoints, JointPositionLimits, JointVelocityLimits, Regularization,
-                       StanceDistances, TaskContext)
+                       StanceDistances)
 
 PAPER = StanceDistances(name="stance", gain=5.0) / ImagePoints(name="vision", gain=10.0) / Regularization(name="reg")
 
@@ -166,7 +166,7 @@ def _com_trajectory(res):
 
 
 def test_static_balance_keeps_the_com_inside_the_shrunk_support_polygon_under_the_hqp():
-    from wbc.tasks import support_polygon
+    from oracles import support_polygon
 
     sc = load_scenario("balance_forward")
     margin = sc.stack.find("static_balance").margin

@@ -12,6 +12,7 @@ from hypothesis import strategies as st
 
 from conftest import PAPER, binding, usable, within
 from hqp_oracle import cascade, level_optima, level_qp
+from oracles import level_rows
 from test_kernel import kernel_step, state
 from wbc.solvers import HierarchicalQP
 from wbc.tasks import JointPositionLimits, JointVelocityLimits
@@ -24,7 +25,7 @@ def level_figures(stack, ctx, u):
     """Each level's (residual, violation, scale) at u: the scale ||b|| + ||A|| ||u|| + ||d|| + ||C|| ||u||."""
     out = []
     for level in stack.levels:
-        r = level.rows(ctx)
+        r = level_rows(level, ctx)
         res = float(np.hypot(np.linalg.norm(r.A @ u - r.b), r.unreachable))
         viol = float(np.linalg.norm(np.maximum(r.C @ u - r.d, 0.0))) if r.d.size else 0.0
         scale = (np.linalg.norm(r.b) + np.linalg.norm(r.A) * np.linalg.norm(u) + np.linalg.norm(r.d)
@@ -36,7 +37,7 @@ def level_figures(stack, ctx, u):
 def assert_matches_the_oracle(stack, ctx, u, rtol=1e-6):
     """Every level at u at the oracle's optimum given the levels above as u has them (to 1e-9 of
     the level's scale), and u the oracle cascade's (to 1e-8 of |u|)."""
-    rows = [lvl.rows(ctx) for lvl in stack.levels]
+    rows = [level_rows(lvl, ctx) for lvl in stack.levels]
     scales = [s for _, _, s in level_figures(stack, ctx, u)]
     for i, ((at_u, best), scale) in enumerate(zip(level_optima(rows, u, rtol), scales)):
         assert best <= at_u + 1e-12 * scale, (i, at_u, best)            # the oracle's problem contains u

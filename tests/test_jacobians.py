@@ -10,8 +10,8 @@ import pinocchio as pin
 import pytest
 
 from conftest import random_state
-from wbc.kinematics import Kinematics, base_pose, local_from_world, with_base_pose
-from wbc.sim import kabsch
+from oracles import Kinematics, kabsch, local_from_world
+from wbc.kinematics import base_pose, with_base_pose
 
 SEEDS = range(50)
 H = 1e-6

@@ -1,27 +1,31 @@
-"""The compiled kernel (wbc.fast) against the Python reference, on random states: to 1e-10.
+"""The compiled core (wbc.controller) against the tests' oracles, on random states.
 
-Every quantity the kernel computes is checked against the module it mirrors: the snapshot
-(wbc.kinematics), the level rows and reports (wbc.tasks, wbc.solvers.report), the command of
-eq. 14, of the recursive null space and of the HQP (wbc.solvers), the closed-chain step
-(wbc.sim.ClosedChain), and whole runs (wbc.sim.run with fast=False).
+Every quantity the kernel computes is checked against its numpy oracle (tests/oracles.py):
+the snapshot, the level rows and reports, the command of eq. 14 and of the recursive null
+space (to 1e-10), the HQP's (against the independent cascade of tests/hqp_oracle.py, to 1e-8 of
+|u|, the bar of tests/test_hqp_exact.py), the closed-chain step, and whole runs step by step.
 """
 
+import copy
 from dataclasses import replace
 
 import numpy as np
+import pinocchio as pin
 import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-from conftest import binding, random_state, robot, usable
+import oracles
+from conftest import binding, random_state, robot, usable, within
+from oracles import Kinematics, TaskContext, chain_step, closed_form, reports_at
+from wbc.controller import Chain, Controller, Unsupported
 from wbc.errors import CameraError
-from wbc.fast import Chain, Unsupported, compile_controller
-from wbc.kinematics import Kinematics
+from wbc.kinematics import kernel_robot
 from wbc.scenario import load_scenario
 from wbc.sim import ClosedChain, Simulation, run
 from wbc.solvers import ClosedForm, HierarchicalQP
 from wbc.tasks import (FixedFeet, ImagePoints, JointPositionLimits, JointVelocityLimits, Regularization,
-                       StanceDistances, StaticBalance, TaskContext)
+                       StanceDistances, StaticBalance)
 
 ROBOTS = ["titan8", "solo12", "hexapod"]
 TOL = 1e-10
@@ -66,11 +70,34 @@ def away_from_damping_switch(ctx, rtol=0.1):
 
 
 def kernel_step(ctx, stack, solver):
-    ctl = compile_controller(ctx.robot, stack, solver, ctx.snap.points.shape[0])
+    ctl = Controller(ctx.robot, stack, solver, ctx.snap.points.shape[0])
     ctl.set_references(ctx.x_d, ctx.l_d, ctx.footholds, ctx.dt)
     ctl.sense(ctx.snap.q, ctx.snap.points)
     ctl.solve(ctx.x)
     return ctl
+
+
+def assert_hqp_matches_the_oracle(stack, ctx, ctl, rtol=1e-6):
+    """u the independent cascade's to 1e-8 of |u| (tests/test_hqp_exact.py's bar), and every
+    level's report the oracle's at the kernel's u (to 1e-10), statuses solved or minimised."""
+    got = ctl.solution()
+    want = oracles.hqp(stack, ctx, rtol)
+    assert within(got.u, want, 1e-8), np.abs(got.u - want).max()
+    statuses = [r.status for r in got.levels]
+    assert all(st in ("solved", "minimised") for st in statuses), statuses
+    assert_same_reports(got.levels, reports_at(stack, ctx, got.u))
+
+
+def assert_same_reports(got, ref):
+    for a, b in zip(got, ref, strict=True):
+        assert (a.name, a.equalities, a.inequalities, a.status, a.met) == (b.name, b.equalities, b.inequalities,
+                                                                          b.status, b.met)
+        # a met level's residual is rounding noise ~eps |b| cond, and b is in px/s (up to ~1e3)
+        # for image rows: 1e-8 absolute, in the rows' units
+        assert a.residual == pytest.approx(b.residual, rel=TOL, abs=1e-8)
+        assert a.violation == pytest.approx(b.violation, rel=TOL, abs=1e-8)
+        assert a.active == b.active
+        assert a.conflicts == b.conflicts
 
 
 def assert_same_solution(ref, ctl):
@@ -81,14 +108,7 @@ def assert_same_solution(ref, ctl):
     scale = max(1.0, np.abs(ref.u).max())
     assert np.abs(got.u - ref.u).max() <= TOL * scale, (np.abs(got.u - ref.u).max(), scale)
     assert got.damped_legs == ref.damped_legs
-    for a, b in zip(got.levels, ref.levels, strict=True):
-        assert (a.name, a.equalities, a.inequalities, a.status, a.met) == (b.name, b.equalities, b.inequalities,
-                                                                          b.status, b.met)
-        # a met level's residual is rounding noise ~eps |b| cond, and b is in px/s (up to ~1e3)
-        # for image rows: 1e-8 absolute, in the rows' units
-        assert a.residual == pytest.approx(b.residual, rel=TOL, abs=1e-8)
-        assert a.violation == pytest.approx(b.violation, rel=TOL, abs=1e-8)
-        assert a.active == b.active
+    assert_same_reports(got.levels, ref.levels)
 
 
 @pytest.mark.parametrize("name", ROBOTS)
@@ -107,16 +127,33 @@ def test_snapshot_equals_the_reference(name, seed):
 
 
 @pytest.mark.parametrize("name", ROBOTS)
+@settings(max_examples=50, deadline=None)
+@given(seed=st.integers(0, 2**31))
+def test_the_centre_of_mass_and_its_closed_chain_jacobian_equal_the_reference(name, seed):
+    """The kernel's model carries every body's inertia: c and J_com (through the closed chain)
+    against the oracle's (Pinocchio's Python API), and against the simulated world's kinematics."""
+    from wbc.kinematics import Kinematics as KernelKinematics
+
+    rob = robot(name)
+    q, pts = random_state(rob, seed)
+    want = Kinematics(rob).snapshot(q, pts, with_com=True)
+    got = KernelKinematics(rob, pts.shape[0]).snapshot(q, pts)
+    assert np.abs(got["com"] - want.com).max() <= 1e-12 * max(1.0, np.abs(want.com).max())
+    assert np.abs(got["J_com"] - want.J_com).max() <= 1e-12 * max(1.0, np.abs(want.J_com).max())
+
+
+@pytest.mark.parametrize("name", ROBOTS)
 @settings(max_examples=200, deadline=None)
 @given(seed=st.integers(0, 2**31), dropped=st.sampled_from([0.0, 0.3]))
 def test_eq14_equals_the_reference(name, seed, dropped):
     """The fast path of eq. 14 (rigid-motion basis instead of the null space of J_lr, Gram
-    eigenvalues instead of SVDs, direct 3 x 3 leg inverses) against wbc.solvers.ClosedForm."""
+    eigenvalues instead of SVDs, direct 3 x 3 leg inverses)
+    against the oracle's numpy eq. 14 (SVDs, the null space of J_lr)."""
     ctx = state(name, seed, dropped=dropped)
     assume(away_from_damping_switch(ctx))
-    solver = ClosedForm()
-    ref = solver.solve(PAPER, ctx)
-    assert_same_solution(ref, kernel_step(ctx, PAPER, solver))
+    ctl = kernel_step(ctx, PAPER, ClosedForm())
+    assert ctl.form == "eq14"
+    assert_same_solution(closed_form(PAPER, ctx), ctl)
 
 
 @pytest.mark.parametrize("name", ROBOTS)
@@ -126,7 +163,7 @@ def test_eq14_on_flat_ground_where_the_stance_rank_drops(name):
     ctl = kernel_step(ctx, PAPER, solver)
     n = ctx.robot.n_feet
     assert ctl.ranks[0] == 2 * n - 3          # coplanar feet (docs/method.md's trap)
-    assert_same_solution(solver.solve(PAPER, ctx), ctl)
+    assert_same_solution(closed_form(PAPER, ctx), ctl)
 
 
 @pytest.mark.parametrize("stack_name", sorted(STACKS))
@@ -138,10 +175,7 @@ def test_hqp_equals_the_reference(name, stack_name, seed):
     stack = STACKS[stack_name]
     if stack_name == "one camera" and name != "titan8":
         stack = STANCE / ImagePoints(name="one", cameras=[ctx.robot.cameras[0].name], points=[0, 2])
-    solver = HierarchicalQP()
-    ref = solver.solve(stack, ctx)
-    assume(all(r.status == "solved" or r.status == "minimised" for r in ref.levels))
-    assert_same_solution(ref, kernel_step(ctx, stack, solver))
+    assert_hqp_matches_the_oracle(stack, ctx, kernel_step(ctx, stack, HierarchicalQP()))
 
 
 @pytest.mark.parametrize("name", ROBOTS)
@@ -151,21 +185,37 @@ def test_recursive_null_space_equals_the_reference(name, seed):
     """A stack that is not the paper's: the closed form takes the recursive null-space form."""
     ctx = state(name, seed)
     stack = STACKS["fixed feet"]
-    solver = ClosedForm()
-    assert solver.paper_law(stack, ctx.robot) is None
-    assert_same_solution(solver.solve(stack, ctx), kernel_step(ctx, stack, solver))
+    assert oracles.paper_law(stack, ctx.robot) is None
+    ctl = kernel_step(ctx, stack, ClosedForm())
+    assert ctl.form == "recursive null space"
+    assert_same_solution(closed_form(stack, ctx), ctl)
+
+
+@pytest.mark.parametrize("name", ROBOTS)
+def test_eq14_is_chosen_from_the_tasks_flags_not_their_names(name):
+    """Eq. 14 where the structure allows it, whatever the tasks are called; the null space where a
+    level holds two tasks, a weight, a subset of the features, or the joints' regularization."""
+    ctx = state(name, 5)
+    renamed = StanceDistances(name="a") / ImagePoints(name="b") / Regularization(name="c")
+    assert kernel_step(ctx, renamed, ClosedForm()).form == "eq14"
+    assert kernel_step(ctx, renamed << JointVelocityLimits(name="v"), ClosedForm()).form == "eq14"
+    assert kernel_step(ctx, STANCE / VISION, ClosedForm()).form == "eq14"
+    assert kernel_step(ctx, PAPER, ClosedForm(use_eq14=False)).form == "recursive null space"
+    for other in (STANCE / (VISION + 0.1 * Regularization(name="r")), STANCE / (2.0 * VISION),
+                  STANCE / ImagePoints(name="one", points=[0]),
+                  STANCE / VISION / Regularization(name="r", space="joints"), VISION / STANCE):
+        assert oracles.paper_law(other, ctx.robot) is None
+        assert kernel_step(ctx, other, ClosedForm()).form == "recursive null space"
 
 
 def test_active_bounds_run_the_level_qps_in_the_kernel_too():
     """Velocity limits far below what eq. 14 asks: the levels' QPs run, and agree."""
     ctx = state("titan8", 11, feature_error=20.0)
     stack = PAPER << JointVelocityLimits(name="vmax", limit=0.02)
-    solver = HierarchicalQP()
-    ref = solver.solve(stack, ctx)
-    assert ref.levels[0].active > 0
-    ctl = kernel_step(ctx, stack, solver)
+    ctl = kernel_step(ctx, stack, HierarchicalQP())
+    assert ctl.solution().levels[0].active > 0
     assert np.abs(ctl.u).max() <= 0.02 + 1e-9
-    assert_same_solution(ref, ctl)
+    assert_hqp_matches_the_oracle(stack, ctx, ctl)
 
 
 @pytest.mark.parametrize("fraction", [0.5, 0.2])
@@ -174,14 +224,13 @@ def test_active_bounds_run_the_level_qps_in_the_kernel_too():
 @given(seed=st.integers(0, 2**31))
 def test_hqp_with_binding_bounds_and_field_of_view_equals_the_reference(name, fraction, seed):
     """Velocity bounds at a fraction of eq. 14's largest rate and field-of-view rows that bind
-    (tests/test_hqp_exact.py's stack): the kernel's cascade and the reference's, over the same
-    exact level solver, agree to 1e-10."""
+    (tests/test_hqp_exact.py's stack): the kernel's cascade and the independent one agree."""
     ctx = state(name, seed)
     assume(usable(ctx))
     stack = binding(ctx, fraction)
-    ref = HierarchicalQP().solve(stack, ctx)
-    assert ref.levels[0].active > 0
-    assert_same_solution(ref, kernel_step(ctx, stack, HierarchicalQP()))
+    ctl = kernel_step(ctx, stack, HierarchicalQP())
+    assert ctl.solution().levels[0].active > 0
+    assert_hqp_matches_the_oracle(stack, ctx, ctl)
 
 
 @pytest.mark.parametrize("name", ROBOTS)
@@ -198,11 +247,8 @@ def test_closed_chain_step_equals_the_reference(name, seed):
     pushed = [int(cols[0]) for cols in rob.leg_joints]
     q[7 + np.array(pushed)] = rob.joint_upper[pushed] - 0.01
     u[pushed] = 2.0
-    ref = ClosedChain(kin, holds, fast=False)
-    fast = ClosedChain(kin, holds)
-    assert fast.kernel is not None and ref.kernel is None
-    q_ref, slip_ref, lim_ref = ref.step_reference(q, u, 0.033)
-    q_fast, slip_fast, lim_fast = fast.step(q, u, 0.033)
+    q_ref, slip_ref, lim_ref = chain_step(kin, q, u, 0.033, holds)
+    q_fast, slip_fast, lim_fast = ClosedChain(rob, holds).step(q, u, 0.033)
     sign = 1.0 if q_ref[3:7] @ q_fast[3:7] > 0 else -1.0   # a quaternion and its negative are one rotation
     assert np.abs(q_fast[:3] - q_ref[:3]).max() <= 1e-12
     assert np.abs(sign * q_fast[3:7] - q_ref[3:7]).max() <= 1e-12
@@ -213,27 +259,49 @@ def test_closed_chain_step_equals_the_reference(name, seed):
 
 @pytest.mark.parametrize("scenario,solver", [("sway_horizontal", "analytic"), ("sway_horizontal", "hqp"),
                                              ("sway_limits", "hqp"), ("fov_edge", "hqp"),
-                                             ("sway_noisy", "analytic")])
-def test_a_whole_run_on_the_kernel_equals_the_reference_run(scenario, solver):
+                                             ("sway_noisy", "analytic"), ("balance_forward", "hqp")])
+def test_a_whole_run_steps_as_the_oracles_do(scenario, solver):
+    """Every 10th step of a run: its command the oracle's at the logged state (what the law
+    saw: q, the target, the features it used), and the next configuration the oracle chain's."""
     sc = load_scenario(scenario)
     sc = replace(sc, duration=min(sc.duration, 6.0))
-    fast = run(robot("titan8"), sc, solver)
-    ref = run(robot("titan8"), sc, solver, fast=False)
-    assert np.abs(fast.u - ref.u).max() <= 1e-9
-    assert np.abs(fast.q[:, 7:] - ref.q[:, 7:]).max() <= 1e-9
-    assert np.abs(fast.slip - ref.slip).max() <= 1e-9
-    assert np.array_equal(fast.level_met, ref.level_met)
-    assert np.array_equal(np.isnan(fast.x_used), np.isnan(ref.x_used))
-    assert np.abs(fast.x_still - ref.x_still).max() <= 1e-9
+    rob = robot("titan8")
+    res = run(rob, sc, solver)
+    kin = Kinematics(rob)
+    vlimit = rob.velocity_limit if sc.velocity_saturation else np.inf
+    for k in range(0, res.t.size - 1, 10):
+        snap = kin.snapshot(res.q[k], res.targets[k], with_com=sc.stack.needs_com)
+        ctx = TaskContext(rob, snap, res.x_used[k], res.x_d, res.l_d, res.footholds, sc.dt)
+        if solver == "analytic":
+            want = closed_form(sc.stack, ctx, rtol=sc.rank_rtol, leg_singular_rtol=sc.leg_singular_rtol).u
+            assert within(res.u[k], want, 1e-10), (k, np.abs(res.u[k] - want).max())
+        else:
+            want = oracles.hqp(sc.stack, ctx, sc.rank_rtol)
+            assert within(res.u[k], want, 1e-8), (k, np.abs(res.u[k] - want).max())
+        q_next = chain_step(kin, res.q[k], np.clip(res.u[k], -vlimit, vlimit), sc.dt, res.footholds)[0]
+        sign = 1.0 if q_next[3:7] @ res.q[k + 1, 3:7] > 0 else -1.0
+        assert np.abs(res.q[k + 1, 7:] - q_next[7:]).max() <= 1e-12
+        assert np.abs(res.q[k + 1, :3] - q_next[:3]).max() <= 1e-12
+        assert np.abs(sign * res.q[k + 1, 3:7] - q_next[3:7]).max() <= 1e-12
+    x_still = kin.project_points_many(res.q[0], res.targets)
+    assert np.array_equal(np.isnan(x_still), np.isnan(res.x_still))
+    assert np.nanmax(np.abs(x_still - res.x_still)) <= 1e-9
 
 
-def test_what_the_kernel_does_not_do_falls_back_to_the_reference_with_the_reason():
+def test_what_the_kernel_cannot_model_is_a_clear_error():
+    """static_balance and the other backends run compiled; a joint the kernel has no model of is
+    an InputError naming it."""
     sc = load_scenario("balance_forward")
     assert any(isinstance(t, StaticBalance) for t in sc.stack.tasks)
-    assert Simulation(robot("titan8"), sc, "hqp").fast is not None   # static_balance runs compiled
-    with pytest.raises(Unsupported, match="qpsolvers"):
-        compile_controller(robot("titan8"), PAPER, HierarchicalQP(backend="qpsolvers:daqp"), 3)
-    assert Simulation(robot("titan8"), load_scenario()).fast is not None
+    Simulation(robot("titan8"), sc, "hqp")                                 # compiles
+    Controller(robot("titan8"), PAPER, HierarchicalQP(backend="qpsolvers:daqp"), 3)
+    odd = copy.copy(robot("titan8"))
+    odd.__dict__.pop("_kernel_robot", None)
+    odd.model = pin.Model()
+    odd.model.addJoint(0, pin.JointModelFreeFlyer(), pin.SE3.Identity(), "base")
+    odd.model.addJoint(1, pin.JointModelPX(), pin.SE3.Identity(), "slider")
+    with pytest.raises(Unsupported, match="joint slider is a JointModelPX, expected one-DOF revolute joints"):
+        kernel_robot(odd)
 
 
 def test_outputs_are_views_that_the_next_step_overwrites_and_solution_copies():
@@ -257,7 +325,7 @@ def test_bad_sizes_and_a_point_behind_the_camera_are_clear_errors():
         ctl.solve(ctx.x[:-1])
     with pytest.raises(ValueError, match="dt = -0.1.* expected a positive period"):
         ctl.set_references(ctx.x_d, ctx.l_d, ctx.footholds, -0.1)
-    fresh = compile_controller(ctx.robot, PAPER, ClosedForm(), 3)
+    fresh = Controller(ctx.robot, PAPER, ClosedForm(), 3)
     with pytest.raises(ValueError, match="call set_references"):
         fresh.step(ctx.snap.q, ctx.snap.points, ctx.x)
     cam = ctx.snap.camera_world[0]

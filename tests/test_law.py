@@ -6,9 +6,7 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from conftest import random_state, robot
-from wbc.kinematics import Kinematics
-from wbc.linalg import damped_leg_inverse, rank_pinv
-from wbc.solvers import ClosedFormLaw
+from oracles import ClosedFormLaw, Kinematics, damped_leg_inverse, rank_pinv
 
 ROBOTS = st.sampled_from(["titan8", "solo12"])
 SEEDS = st.integers(0, 2**32 - 1)

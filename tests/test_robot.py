@@ -8,7 +8,7 @@ import pytest
 
 import wbc
 from wbc.errors import InputError, ModelError
-from wbc.kinematics import Kinematics
+from oracles import Kinematics
 from wbc.robot import shipped_robots
 from wbc.resources import shipped_dir
 

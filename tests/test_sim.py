@@ -7,10 +7,10 @@ import pinocchio as pin
 import pytest
 
 from conftest import random_state, robot
-from wbc.kinematics import Kinematics, base_pose
-from wbc.linalg import rank_pinv
+from oracles import Kinematics, kabsch, rank_pinv
+from wbc.kinematics import base_pose
 from wbc.scenario import load_scenario
-from wbc.sim import ClosedChain, kabsch, run
+from wbc.sim import ClosedChain, run
 
 
 @pytest.mark.parametrize("seed", range(20))
@@ -33,7 +33,7 @@ def test_base_fit_puts_consistent_feet_on_their_footholds_with_zero_slip(name, s
     q, _ = random_state(rob, seed)
     kin = Kinematics(rob)
     R_true, p_true = base_pose(q)
-    chain = ClosedChain(kin, kin.feet_world(q))
+    chain = ClosedChain(rob, kin.feet_world(q))
     start = rob.q_neutral.copy()
     start[7:] = q[7:]
     fitted, slip = chain.fit_base(start)

@@ -5,9 +5,9 @@ import pinocchio as pin
 import pytest
 
 from conftest import random_state, robot
-from wbc.kinematics import Kinematics
+from oracles import Kinematics, TaskContext, support_polygon, task_rows
 from wbc.sim import ClosedChain
-from wbc.tasks import FixedFeet, ImagePoints, StanceDistances, TaskContext, feature_indices, support_polygon
+from wbc.tasks import FixedFeet, ImagePoints, StanceDistances, feature_indices
 
 from test_jacobians import central, rel_err
 
@@ -21,7 +21,7 @@ def test_com_jacobian_through_the_closed_chain(name, seed):
     q, pts = random_state(rob, seed)
     kin = Kinematics(rob)
     snap = kin.snapshot(q, pts, with_com=True)
-    chain = ClosedChain(kin, snap.feet_world)
+    chain = ClosedChain(rob, snap.feet_world)
     data = rob.model.createData()
 
     def com_of(theta):
@@ -58,7 +58,7 @@ def _ctx(name, seed, **kw):
 def test_fixed_feet_rows_vanish_exactly_for_rigid_foot_motions(name):
     for seed in range(10):
         ctx = _ctx(name, seed)
-        rows = FixedFeet().rows(ctx)
+        rows = task_rows(FixedFeet(), ctx)
         rng = np.random.default_rng(seed)
         rigid = np.linalg.solve(ctx.snap.J_rtheta, ctx.snap.J_rp @ rng.normal(size=6))
         assert np.abs(rows.A @ rigid).max() < 1e-10
@@ -73,16 +73,16 @@ def test_stance_rows_on_flat_ground_hold_exactly_the_flexes(name, flexes):
     which together forbid exactly the non-rigid foot motions (the fixed-feet constraint)."""
     ctx = _ctx(name, 0, neutral=True)
     n = ctx.robot.n_feet
-    bare = StanceDistances(hold_flexes=False).rows(ctx)
-    held = StanceDistances().rows(ctx)
+    bare = task_rows(StanceDistances(hold_flexes=False), ctx)
+    held = task_rows(StanceDistances(), ctx)
     assert bare.A.shape[0] == 2 * n - 3 and held.A.shape[0] == 2 * n - 3 + flexes
     # the held rows span the same space as the fixed-feet rows
-    fixed = FixedFeet().rows(ctx).A
+    fixed = task_rows(FixedFeet(), ctx).A
     assert np.linalg.matrix_rank(np.vstack((held.A, fixed)), tol=1e-8) == np.linalg.matrix_rank(fixed, tol=1e-8)
     assert np.linalg.matrix_rank(held.A, tol=1e-8) == 3 * n - 6
     # off flat ground (random joints) J_lr has full rank and no flex row is added
     ctx = _ctx(name, 0)
-    assert StanceDistances().rows(ctx).A.shape[0] == min(n * (n - 1) // 2, 3 * n - 6)
+    assert task_rows(StanceDistances(), ctx).A.shape[0] == min(n * (n - 1) // 2, 3 * n - 6)
 
 
 def test_feature_indices_follow_camera_point_uv_order():
@@ -90,5 +90,5 @@ def test_feature_indices_follow_camera_point_uv_order():
     np.testing.assert_array_equal(feature_indices(rob, 3, None, None), np.arange(12))
     np.testing.assert_array_equal(feature_indices(rob, 3, ["right"], [0, 2]), [6, 7, 10, 11])
     ctx = _ctx("titan8", 1)
-    rows = ImagePoints(cameras=["left"], points=[1]).rows(ctx)
+    rows = task_rows(ImagePoints(cameras=["left"], points=[1]), ctx)
     np.testing.assert_allclose(rows.A, ctx.snap.J_xr[[2, 3]] @ ctx.snap.J_rtheta)

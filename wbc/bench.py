@@ -1,13 +1,13 @@
 """`wbc bench`: the cost of one control step, wbc's and its peers', measured side by side.
 
 Candidates (each a full control step: the kinematics snapshot, every task's rows, the solve,
-the level reports), all on the compiled kernel (wbc.fast) unless named "numpy reference":
+the level reports), all in the compiled controller (wbc.controller):
   - closed form (eq. 14), titan8, the default sway stack (12 joints, 12 features);
   - HQP on the same stack;
   - HQP with joint-velocity limits and field-of-view rows added (as in the sway: inactive), and
     with the velocity bound at half the joint rate eq. 14 asks (binding: the levels' QPs run);
+  - HQP with a task written in Python (a PythonTask: its rows from a numpy callback) as a level;
   - the closed-chain integration step, timed on its own;
-  - the closed form and the HQP on the Python reference, for the record;
   - peers on their closest problem (solo12, 4 feet fixed + a 6-DOF base task): pink's
     solve_ik and placo's KinematicsSolver, each in a virtual environment of its own that this
     harness creates under .bench/ (placo 0.10 pins pin 3.8; neither is a wbc dependency).
@@ -36,10 +36,11 @@ import numpy as np
 
 from .robot import load_robot
 from .scenario import load_scenario
-from .fast import compile_controller
+from .controller import Controller
 from .sim import Simulation, run
 from .solvers import ClosedForm, HierarchicalQP
-from .tasks import FieldOfView, JointVelocityLimits, TaskContext
+from .stack import Stack
+from .tasks import FieldOfView, JointVelocityLimits, PythonTask, Rows
 
 # The peers, pinned: the versions timed are the versions named in the table (`versions`).
 PEER_COMMON = ["example-robot-data-loaders==5.0.0"]
@@ -54,13 +55,13 @@ def _state(robot, scenario):
     """The scenario's state 0.1 s in (the target has started to move) and what the law sees."""
     sim = Simulation(robot, scenario)
     points = sim.target(0.1)
-    return sim, sim.q.copy(), points, sim.truth.project_points(sim.q, points)
+    return sim, sim.q.copy(), points, sim.truth.snapshot(sim.q, points)["x"]
 
 
 def _step(robot, scenario, solver, stack):
-    """One full control step in the kernel (wbc.fast): snapshot, every task's rows, the solve."""
+    """One full control step in the kernel (wbc.controller): snapshot, every task's rows, the solve."""
     sim, q, points, x = _state(robot, scenario)
-    ctl = compile_controller(robot, stack, solver, points.shape[0])
+    ctl = Controller(robot, stack, solver, points.shape[0])
     ctl.set_references(sim.x_d, sim.l_d, sim.chain.footholds, scenario.dt)
 
     def step():
@@ -69,15 +70,13 @@ def _step(robot, scenario, solver, stack):
     return step
 
 
-def _reference_step(robot, scenario, solver, stack):
-    """The same step on the Python reference (wbc.kinematics, wbc.tasks, wbc.solvers)."""
-    sim, q, points, x = _state(robot, scenario)
-    kin, footholds = sim.kin, sim.chain.footholds
-
-    def step():
-        snap = kin.snapshot(q, points, with_com=stack.needs_com)
-        return solver.solve(stack, TaskContext(robot, snap, x, sim.x_d, sim.l_d, footholds, scenario.dt))
-    return step
+def _base_height(height: float) -> PythonTask:
+    """A task written in Python: the base's height servoed through the closed chain, the z row of
+    p-dot = J_rp^+ J_rtheta u, J u = 2 (height - p_z) (m/s): a user's own task, timed as one."""
+    def rows(ctx):
+        J = (ctx.snap.J_rp_pinv @ ctx.snap.J_rtheta)[2:3]
+        return Rows.make(J.shape[1], J, np.array([2.0 * (height - ctx.snap.p[2])]))
+    return PythonTask(name="base_height", rows_fn=rows, n_rows=lambda robot, m: (1, 0), unit="m/s")
 
 
 def _integration(robot, scenario):
@@ -173,15 +172,16 @@ def benchmark(calls: int = 250, rounds: int = 8, peers: bool = True, root: Path 
                         + FieldOfView(name="field_of_view", margin=5.0))
     tight = stack << (JointVelocityLimits(name="velocity_limits", limit=_active_limit(titan8, scenario, stack, 0.2))
                       + FieldOfView(name="field_of_view", margin=5.0))
+    base_z = Simulation(titan8, scenario).q[2]
+    python_task = Stack([*stack.levels[:-1], _base_height(base_z - 0.01), stack.levels[-1]])
     ours = {
         "wbc closed form (eq. 14), titan8": _step(titan8, scenario, cf, stack),
         "wbc HQP, titan8": _step(titan8, scenario, hqp, stack),
         "wbc HQP + velocity limits + field of view, titan8": _step(titan8, scenario, hqp, bounded),
         "wbc HQP + velocity limits (binding) + field of view, titan8": _step(titan8, scenario, hqp, binding),
         "wbc HQP + velocity limits (binding at 0.2 x) + field of view, titan8": _step(titan8, scenario, hqp, tight),
+        "wbc HQP + a Python-defined task (base height), titan8": _step(titan8, scenario, hqp, python_task),
         "wbc closed-chain integration step, titan8": _integration(titan8, scenario),
-        "wbc numpy reference: closed form, titan8": _reference_step(titan8, scenario, cf, stack),
-        "wbc numpy reference: HQP, titan8": _reference_step(titan8, scenario, hqp, stack),
     }
     workers, versions = {}, {}
     if peers:

@@ -183,17 +183,6 @@ def _ignored_constraints_note(scenario, solver: str) -> None:
                         "(their violation is reported; --solver hqp honours them)"), file=sys.stderr)
 
 
-def _reference_path_note(robot, scenario, solvers) -> None:
-    """Where the compiled kernel cannot run a solver's steps, say so and why, one line each (stderr)."""
-    from .sim import Simulation
-
-    for solver in solvers:
-        reason = Simulation(robot, scenario, solver).fast_reason
-        if reason:
-            print(_one_line(f"wbc: note: the {solver} steps run on the Python reference path (~0.5 ms a step, "
-                            f"not the compiled kernel): {reason}"), file=sys.stderr)
-
-
 def _view(args, robot, scenario, solver):
     """A started ViewServer and LiveView for --view / serve, with the URL printed (stderr if --json)."""
     from .server import ViewServer
@@ -236,7 +225,6 @@ def _sway(args) -> int:
     robot, scenario = _load(args)
     check_log_size(robot, scenario)
     _ignored_constraints_note(scenario, args.solver)
-    _reference_path_note(robot, scenario, [args.solver])
     try:
         if args.view:
             server, view = _view(args, robot, scenario, args.solver)
@@ -271,7 +259,6 @@ def _compare(args) -> int:
     check_output_folder(Path(args.out))
     robot, scenario = _load(args)
     check_log_size(robot, scenario)
-    _reference_path_note(robot, scenario, ["analytic", "hqp"])
     if args.view:
         server, view = _view(args, robot, scenario, "analytic (lockstep with hqp)")
         with server:

@@ -1,7 +1,8 @@
 """Closed form against the hierarchical QP on the same scenario.
 
 1. Lockstep: the analytic solver drives the run; at every step the HQP solves the very same
-   task context (same snapshot), and so does the HQP on the stack with the stance distances
+   state (same configuration, target and measured features), and so does the HQP on the stack
+   with the stance distances
    replaced by fixed feet. Reported: the largest |u_analytic - u_hqp| and |u_distances - u_fixed|
    (rad/s), and each level's largest residual under both solvers.
 2. Free runs: each solver drives its own run, no observer; reported: the largest joint-angle
@@ -30,14 +31,14 @@ def compare(robot: Robot, scenario: Scenario, observe=None) -> dict:
     fixed_stack = stack.replace(stance, FixedFeet(name="fixed_feet", gain=stance.gain)) if stance else None
     du, du_fixed, res_hqp = [], [], []
 
-    def lockstep(k, ctx, sol):
-        other = hqp.solve(stack, ctx)
-        du.append(np.abs(sol.u - other.u).max())
+    def lockstep(k, step):
+        other = hqp.solve(stack, step.state)
+        du.append(np.abs(step.u - other.u).max())
         res_hqp.append([r.residual for r in other.levels])
         if fixed_stack is not None:
-            du_fixed.append(np.abs(other.u - hqp.solve(fixed_stack, ctx).u).max())
+            du_fixed.append(np.abs(other.u - hqp.solve(fixed_stack, step.state).u).max())
         if observe is not None:
-            observe(k, ctx, sol)
+            observe(k, step)
 
     lock = run(robot, scenario, "analytic", observe=lockstep)
     free_analytic, free_hqp = run(robot, scenario, "analytic"), run(robot, scenario, "hqp")

@@ -23,9 +23,9 @@ from meshcat.animation import Animation, AnimationClip
 from meshcat.commands import SetAnimation, SetTransform
 from pinocchio.visualize import MeshcatVisualizer
 
+from . import _kernel
 from .kinematics import base_pose
 from .robot import Robot
-from .tasks import support_polygon
 
 COLOURS = {
     "plate": 0xDDDDDD, "points": (0xE41A1C, 0x4DAF4A, 0x377EB8, 0xFF7F00, 0x984EA3, 0xA65628),
@@ -119,7 +119,7 @@ class RunScene:
         for i, f in enumerate(self.footholds):
             v[f"footholds/{i}"].set_object(g.Sphere(0.015), g.MeshLambertMaterial(color=COLOURS["foothold"]))
             v[f"footholds/{i}"].set_transform(pin.SE3(np.eye(3), f).homogeneous)
-        N, hh = support_polygon(self.footholds[:, :2])
+        N, hh = _kernel.support_polygon(np.ascontiguousarray(self.footholds[:, :2]))
         verts = self._polygon_vertices(N, hh)
         loop = np.vstack((verts, verts[:1]))
         pts = np.column_stack((loop, np.full(len(loop), self.footholds[:, 2].mean() + 0.002))).T

@@ -10,6 +10,9 @@ solved in closed form by an SVD of the 3 x 3 covariance. The residual p_R + R_R 
 the foot slip: what the legs' stance error forces the feet to do, free of integration drift
 (integrating a least-squares base twist instead drifts by ~2.4 mm over the paper's run).
 
+The integration and the fit run in the kernel (wbc.controller.Chain), as does every control
+step (wbc.controller.Controller).
+
 The joints are velocity controlled: a joint runs at most at its model's velocity limit, so the
 applied rate is clip(u, -limit, limit) (`velocity_saturation`, on by default; the log's
 `saturated` flags the joints it clipped). A run's log is kept in memory: a run whose log would
@@ -24,31 +27,15 @@ from collections.abc import Callable
 from dataclasses import dataclass, replace
 
 import numpy as np
-import pinocchio as pin
 
-from . import fast as kernel
+from .controller import Chain, Controller, StepState
 from .errors import InputError, SolverError, WbcError
 from .faults import check_faults, law_model
-from .kinematics import Kinematics, base_pose, with_base_pose
+from .kinematics import Kinematics, base_pose
 from .robot import Robot
 from .scenario import Scenario
 from .sensing import Camera, Gate
 from .solvers import StackSolution, make_solver
-from .tasks import TaskContext
-
-
-def kabsch(r: np.ndarray, f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(R, p) minimising sum_i ||R r_i + p - f_i||^2 over rotations R and translations p.
-
-    r, f: (n, 3) with n >= 3 non-collinear points. Standard Kabsch: H = sum (r_i - r_bar)(f_i - f_bar)^T,
-    H = U S V^T, R = V diag(1, 1, det(V U^T)) U^T, p = f_bar - R r_bar.
-    """
-    rc, fc = r.mean(axis=0), f.mean(axis=0)
-    H = (r - rc).T @ (f - fc)
-    U, _, Vt = np.linalg.svd(H)
-    d = np.sign(np.linalg.det(Vt.T @ U.T))
-    R = Vt.T @ np.diag([1.0, 1.0, d]) @ U.T
-    return R, fc - R @ rc
 
 
 class ClosedChain:
@@ -60,28 +47,24 @@ class ClosedChain:
     each foot's original foothold.
     """
 
-    def __init__(self, kin: Kinematics, footholds: np.ndarray, fast: bool = True):
-        self.kin = kin
+    def __init__(self, robot: Robot, footholds: np.ndarray):
         self.footholds = np.array(footholds, dtype=float)
         self.original = self.footholds.copy()
         self.sliding: set[int] = set()
-        robot = kin.robot
-        self.lower, self.upper = robot.joint_lower, robot.joint_upper
-        self.kernel = None   # the compiled step (wbc.fast.Chain), where the robot allows it
-        if fast:
-            try:
-                self.kernel = kernel.Chain(robot)
-            except kernel.Unsupported:
-                pass
+        self.kernel = Chain(robot)
+
+    def _feet(self) -> np.ndarray:
+        """The feet after the kernel's fit (ground frame); sliding footholds follow them."""
+        feet = self.kernel.feet
+        for i in self.sliding:
+            self.footholds[i] = feet[i]
+        return feet - self.original
 
     def fit_base(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """q with the base refitted onto the footholds, and the foot slip (n, 3) in m."""
-        r = self.kin.foot_positions_base(q)
-        R, p = kabsch(r, self.footholds)
-        feet = r @ R.T + p
-        for i in self.sliding:
-            self.footholds[i] = feet[i]
-        return with_base_pose(q, R, p), feet - self.original
+        self.kernel.fit(q, self.footholds)
+        slip = self._feet()
+        return self.kernel.q.copy(), slip
 
     def slide(self, foot: int, offset: np.ndarray) -> None:
         """Foot `foot` slides by `offset` (m, ground frame) and stays free to slide."""
@@ -89,28 +72,10 @@ class ClosedChain:
         self.sliding.add(foot)
 
     def step(self, q: np.ndarray, u: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """theta += u dt (stopped at the joint limits), then the base fit; (q_next, slip, at_limit).
-        In the kernel where it can run this robot, else `step_reference`."""
-        k = self.kernel
-        if k is None:
-            return self.step_reference(q, u, dt)
-        k.step(q, u, dt, self.footholds)
-        feet = k.feet
-        for i in self.sliding:
-            self.footholds[i] = feet[i]
-        return k.q.copy(), feet - self.original, k.at_limit.copy()
-
-    def step_reference(self, q: np.ndarray, u: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """`step` in numpy and Pinocchio's Python API (the reference the kernel is tested against)."""
-        model = self.kin.robot.model
-        v = np.zeros(model.nv)
-        v[6:] = u
-        q_next = pin.integrate(model, q, v * dt)
-        theta = q_next[7:]
-        at_limit = (theta < self.lower) | (theta > self.upper)
-        q_next[7:] = np.clip(theta, self.lower, self.upper)
-        q_next, slip = self.fit_base(q_next)
-        return q_next, slip, at_limit
+        """theta += u dt (stopped at the joint limits), then the base fit; (q_next, slip, at_limit)."""
+        self.kernel.step(q, u, dt, self.footholds)
+        slip = self._feet()
+        return self.kernel.q.copy(), slip, self.kernel.at_limit.copy()
 
 
 def target_plate(robot: Robot, q: np.ndarray, scenario: Scenario) -> np.ndarray:
@@ -174,12 +139,9 @@ class RunStopped(WbcError):
         self.note = ""   # what the caller did about it (the CLI: the files it wrote)
 
 
-Observer = Callable[[int, TaskContext, StackSolution], None]
-
-
 @dataclass(slots=True)
 class StepRecord:
-    """One control step, from the compiled path or the reference (arrays are the step's own)."""
+    """One control step (its arrays are its own)."""
 
     u: np.ndarray            # (nj,) rad/s
     image: np.ndarray        # (m,) px, the image taken at this step
@@ -192,55 +154,51 @@ class StepRecord:
     damped: np.ndarray       # (n,) bool
     xdot: np.ndarray         # (m,) px/s, the feature rates J_xr J_rtheta u the law predicts
     seconds: float           # wall time of snapshot + sensing + tasks + solve
-    ctx: TaskContext | None = None          # reference path, or a kernel step asked for its context
-    solution: StackSolution | None = None   # the same
+    q: np.ndarray | None = None             # (nq,) the configuration the step was solved at
+    state: StepState | None = None          # the solver's inputs (a step asked for its context)
+    solution: StackSolution | None = None   # the same: the solution with its level reports
+
+
+Observer = Callable[[int, StepRecord], None]
 
 
 class Simulation:
     """One run's state, advanced a control step at a time (see `run`, and `soak` for long runs).
 
     The simulated truth images the target with the rig's cameras; the law works on its own
-    model (wbc.faults) with the measurements of wbc.sensing, delayed by the latency. With `fast`
-    (the default), the control step and the closed-chain step run in the compiled kernel
-    (wbc.fast) where it supports the robot, stack and solver; `fast_reason` says why not.
+    model (wbc.faults) with the measurements of wbc.sensing, delayed by the latency. Every
+    control step runs in the compiled controller (wbc.controller), built on the law's model.
     """
 
-    def __init__(self, robot: Robot, scenario: Scenario, solver: str = "analytic", fast: bool = True):
+    def __init__(self, robot: Robot, scenario: Scenario, solver: str = "analytic"):
         check_faults(scenario.faults, robot)
         n_points = scenario.target_points.shape[0]
         n_features = 2 * len(robot.cameras) * n_points
         for task in scenario.stack.tasks:   # the stack fits this robot (cameras, points) before any step
             task.counts(robot, n_features)
         self.robot, self.scenario, self.solver = robot, scenario, solver
-        self.truth = Kinematics(robot)
+        self.truth = Kinematics(robot, n_points)
         model_robot = law_model(robot, scenario.faults)
-        self.kin = self.truth if model_robot is robot else Kinematics(model_robot)
+        self.kin = self.truth if model_robot is robot else Kinematics(model_robot, n_points)
         self.law = make_solver(solver, rtol=scenario.rank_rtol, **(
             {"leg_singular_rtol": scenario.leg_singular_rtol} if solver == "analytic" else {}))
-        self.fast, self.fast_reason = None, "the reference path was asked for"
-        if fast:
-            try:
-                self.fast = kernel.compile_controller(model_robot, scenario.stack, self.law, n_points)
-                self.fast_reason = ""
-            except kernel.Unsupported as exc:
-                self.fast_reason = str(exc)
+        self.controller = Controller(model_robot, scenario.stack, self.law, n_points)
         q = robot.q_neutral.copy()
-        self.chain = ClosedChain(self.truth, self.truth.feet_world(q), fast=fast)
+        self.chain = ClosedChain(robot, self.truth.feet_world(q))
         self.q, self.slip = self.chain.fit_base(q)
         self.q0 = self.q.copy()
         self.at_limit = np.zeros(robot.n_joints, bool)
         self.vlimit = robot.velocity_limit if scenario.velocity_saturation else None
         self.rest = target_plate(robot, self.q, scenario)
-        self.x_d = self.truth.project_points(self.q, self.target(0.0))
+        start = self.truth.snapshot(self.q, self.target(0.0))
+        self.x_d, self.l_d = start["x"], start["l"]
         if self.kin is not self.truth:   # the law's model sees the target too, before any step
-            self.kin.project_points(self.q, self.target(0.0))
-        self.l_d = self.truth.distances(self.truth.foot_positions_base(self.q))[0]
+            self.kin.snapshot(self.q, self.target(0.0))
         self.camera = Camera(scenario.sensing, robot, n_points)
         self.gate = Gate(scenario.sensing, self.x_d.size)
         self.slides = sorted(scenario.faults.foot_slides, key=lambda s: s.time)
         self.measured: list[np.ndarray] = []   # the last latency + 1 measurements
-        if self.fast is not None:
-            self.fast.set_references(self.x_d, self.l_d, self.chain.footholds, scenario.dt)
+        self.controller.set_references(self.x_d, self.l_d, self.chain.footholds, scenario.dt)
 
     def _slide(self, event) -> None:
         """A push displaces one foot by event.offset (ground frame): its leg gives way (the
@@ -248,8 +206,8 @@ class Simulation:
         foot is free to slide, so that the stance servo can pull it back (wbc.faults)."""
         cols = self.robot.leg_joints[event.foot]
         snap = self.truth.snapshot(self.q, self.rest)
-        J = snap.J_rtheta[3 * event.foot:3 * event.foot + 3, cols]
-        self.q[7 + cols] += np.linalg.pinv(J) @ (snap.R.T @ event.offset)
+        J = snap["J_rtheta"][3 * event.foot:3 * event.foot + 3, cols]
+        self.q[7 + cols] += np.linalg.pinv(J) @ (snap["R"].T @ event.offset)
         self.chain.slide(event.foot, event.offset)
         self.q, self.slip = self.chain.fit_base(self.q)
 
@@ -260,7 +218,7 @@ class Simulation:
     def _image(self, x_model: np.ndarray, targets: np.ndarray) -> np.ndarray:
         """The true image at the current state: the law's own predicted features x_model (copied)
         when its model is the truth, else the truth's projection of the targets."""
-        return x_model.copy() if self.kin is self.truth else self.truth.project_points(self.q, targets)
+        return x_model.copy() if self.kin is self.truth else self.truth.snapshot(self.q, targets)["x"]
 
     def _sense(self, t: float, image: np.ndarray) -> np.ndarray:
         """The measurement of `image` at t, delayed by the latency and gated: what the law uses."""
@@ -274,56 +232,32 @@ class Simulation:
             self._slide(self.slides.pop(0))
         return t, self.target(t)
 
-    def control(self, k: int):
-        """Sense and solve at step k on the reference path (Python): (ctx, solution, image, seconds)."""
-        sc = self.scenario
-        t, targets = self._targets(k)
-        tic = time.perf_counter()
-        snap = self.kin.snapshot(self.q, targets, with_com=sc.stack.needs_com)
-        image = self._image(snap.x, targets)
-        x_used = self._sense(t, image)
-        ctx = TaskContext(self.robot, snap, x_used, self.x_d, self.l_d, self.chain.footholds, sc.dt)
-        sol = self.law.solve(sc.stack, ctx)
-        seconds = time.perf_counter() - tic
-        self._check(sol.u, t)
-        return ctx, sol, image, seconds
-
     def _check(self, u: np.ndarray, t: float) -> None:
         if not np.all(np.isfinite(u)):
             raise SolverError(f"the {self.solver} solver returned a non-finite command at t = {t:.3f} s")
 
     def step(self, k: int, context: bool = False) -> StepRecord:
-        """Sense and solve at step k: in the kernel where it runs, else on the reference path.
-        With `context`, a kernel step also carries its task context and solution (an observer's
-        view of it: the law's model's snapshot at the same state, computed after the timed step)."""
-        fast = self.fast
-        if fast is None:
-            ctx, sol, image, seconds = self.control(k)
-            snap = ctx.snap
-            damped = np.zeros(self.robot.n_feet, bool)
-            damped[list(sol.damped_legs)] = True
-            return StepRecord(sol.u, image, ctx.x, snap.l, snap.points,
-                              np.array([r.residual for r in sol.levels]), np.array([r.violation for r in sol.levels]),
-                              np.array([r.met for r in sol.levels]), damped, snap.J_xr @ (snap.J_rtheta @ sol.u),
-                              seconds, ctx, sol)
+        """Sense and solve at step k. With `context`, the record also carries the solver's
+        inputs (a StepState) and the solution with its level reports, built after the timed step."""
+        ctl = self.controller
         t, targets = self._targets(k)
         tic = time.perf_counter()
-        fast.sense(self.q, targets)
-        image = self._image(fast.x_model, targets)
+        ctl.sense(self.q, targets)
+        image = self._image(ctl.x_model, targets)
         x_used = self._sense(t, image)
         if self.chain.sliding:   # a foot free to slide moves its foothold every step
-            fast.set_references(self.x_d, self.l_d, self.chain.footholds, self.scenario.dt)
-        fast.solve(x_used)
-        u = fast.u.copy()
+            ctl.set_references(self.x_d, self.l_d, self.chain.footholds, self.scenario.dt)
+        ctl.solve(x_used)
+        u = ctl.u.copy()
         seconds = time.perf_counter() - tic
         self._check(u, t)
-        ctx = sol = None
+        state = sol = None
         if context:
-            snap = self.kin.snapshot(self.q, targets, with_com=self.scenario.stack.needs_com)
-            ctx = TaskContext(self.robot, snap, x_used, self.x_d, self.l_d, self.chain.footholds, self.scenario.dt)
-            sol = fast.solution()
-        return StepRecord(u, image, x_used, fast.l.copy(), targets, fast.residual.copy(), fast.violation.copy(),
-                          fast.met.copy(), fast.damped.copy(), fast.xdot.copy(), seconds, ctx, sol)
+            state = StepState(self.controller.robot, self.q.copy(), targets, x_used, self.x_d, self.l_d,
+                              self.chain.footholds.copy(), self.scenario.dt)
+            sol = ctl.solution()
+        return StepRecord(u, image, x_used, ctl.l.copy(), targets, ctl.residual.copy(), ctl.violation.copy(),
+                          ctl.met.copy(), ctl.damped.copy(), ctl.xdot.copy(), seconds, self.q.copy(), state, sol)
 
     def saturated(self, u: np.ndarray) -> np.ndarray:
         """The joints whose |u| exceeds the velocity limit (none without velocity_saturation)."""
@@ -339,21 +273,19 @@ class Simulation:
 
 
 def run(robot: Robot, scenario: Scenario, solver: str = "analytic", observe: Observer | None = None,
-        stop_reason=lambda exc: f"error: {exc}", fast: bool = True) -> RunResult:
+        stop_reason=lambda exc: f"error: {exc}") -> RunResult:
     """The scenario's experiment from the robot's neutral stance, driven by `solver`
     ('analytic': eq. 14 / recursive null space; 'hqp': the strict hierarchical QP).
 
-    `observe(k, ctx, solution)`, if given, is called after every control step with the step's
-    task context (the law's model's snapshot at the state the solver saw), e.g. to evaluate
-    another solver in lockstep or to stream a live view. The steps run in the compiled kernel
-    (wbc.fast) where it supports the robot, stack and solver, unless `fast` is False; a kernel
-    step builds the observer's context after its timed part. If anything
+    `observe(k, step)`, if given, is called after every control step with its StepRecord,
+    carrying the solver's inputs (`step.state`) and solution, e.g. to evaluate another solver in
+    lockstep or to stream a live view (built after the step's timed part). If anything
     stops the run (an error, Ctrl-C, SIGTERM), RunStopped is raised carrying every completed
     step, with `stop_reason(exception)` as the reason.
     """
     K = scenario.steps + 1
     check_log_size(robot, scenario)
-    sim = Simulation(robot, scenario, solver, fast=fast)
+    sim = Simulation(robot, scenario, solver)
     stack = scenario.stack
     t = np.arange(K) * scenario.dt
     log = {key: np.zeros((K, *shape), dtype) for key, (shape, dtype) in log_layout(robot, scenario).items()}
@@ -370,13 +302,13 @@ def run(robot: Robot, scenario: Scenario, solver: str = "analytic", observe: Obs
             log["damped"][k], log["saturated"][k] = st.damped, sim.saturated(st.u)
             done = k + 1
             if observe is not None:
-                observe(k, st.ctx, st.solution)
+                observe(k, st)
             if k + 1 < K:
                 sim.advance(st)
     except BaseException as exc:   # noqa: BLE001 - every cause keeps the completed steps
         reason, failure = stop_reason(exc), exc
     log = {key: value[:done] for key, value in log.items()}
-    x_still = sim.truth.project_points_many(sim.q0, log["targets"])
+    x_still = sim.truth.images(sim.q0, log["targets"])
     result = RunResult(robot, scenario, solver, t[:done], x_still=x_still, x_d=sim.x_d, l_d=sim.l_d,
                        footholds=sim.chain.original, level_names=[lvl.name() for lvl in stack.levels],
                        gate_rejections=sim.gate.rejected, stop_reason=reason, **log)

@@ -23,11 +23,10 @@ from __future__ import annotations
 import difflib
 from dataclasses import dataclass, field
 
-import numpy as np
 
 from .config import Table
 from .errors import InputError
-from .tasks import TASK_TYPES, Rows, Task, TaskContext, toml_fields
+from .tasks import TASK_TYPES, Task, toml_fields
 
 
 @dataclass
@@ -65,15 +64,6 @@ class Level:
     def is_objective(self) -> bool:
         """Only regularization tasks: a cost to minimise, never 'met'."""
         return all(t.is_objective for t in self.tasks)
-
-    def rows(self, ctx: TaskContext) -> Rows:
-        """The level's rows, each task's scaled by sqrt(weight): cost sum_t w_t ||A_t u - b_t||^2."""
-        parts = [(t.rows(ctx), np.sqrt(t.weight)) for t in self.tasks]
-        if len(parts) == 1 and parts[0][1] == 1.0:
-            return parts[0][0]
-        stack = lambda key: np.concatenate([getattr(r, key) * s for r, s in parts])
-        return Rows(stack("A"), stack("b"), stack("C"), stack("d"),
-                    float(np.sqrt(sum((r.unreachable * s) ** 2 for r, s in parts))))
 
     def name(self) -> str:
         return " + ".join(t.describe() for t in self.tasks)

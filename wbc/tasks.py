@@ -36,7 +36,6 @@ import pinocchio as pin
 
 from . import _kernel
 from .errors import InputError
-from .kinematics import Snapshot
 from .robot import Robot
 
 
@@ -60,24 +59,6 @@ def toml_fields(cls) -> list:
 
 
 @dataclass
-class TaskContext:
-    """What a task may read at one control step."""
-
-    robot: Robot
-    snap: Snapshot
-    x: np.ndarray            # (m,) measured features the law uses, px (NaN: not measured)
-    x_d: np.ndarray          # (m,) desired features, px
-    l_d: np.ndarray          # (nC2,) desired foot distances, m
-    footholds: np.ndarray    # (n, 3) footholds in the ground frame, m
-    dt: float                # control period, s
-
-    @property
-    def footholds_in_base(self) -> np.ndarray:
-        """r_hold (n, 3): the footholds seen from the base, r_hold_i = R^T (f_i - p), m."""
-        return (self.footholds - self.snap.p) @ self.snap.R
-
-
-@dataclass
 class Rows:
     """A u = b (equalities, objective) and C u <= d (inequalities), u in R^nj.
 
@@ -94,6 +75,7 @@ class Rows:
 
     @staticmethod
     def make(nj: int, A=None, b=None, C=None, d=None, unreachable: float = 0.0) -> "Rows":
+        """Rows with nj columns: equalities (A, b) and/or inequalities (C, d), the rest empty."""
         e = np.zeros((0, nj)), np.zeros(0)
         return Rows(*(e if A is None else (A, b)), *(e if C is None else (C, d)), unreachable)
 
@@ -118,8 +100,6 @@ class Task:
             if not isinstance(value, (int, float)) or not np.isfinite(value) or value <= 0:
                 raise InputError(f"task '{self.name}': {attr} = {value!r}, expected a positive number")
 
-    def rows(self, ctx: TaskContext) -> Rows:
-        raise NotImplementedError
 
     def build(self, robot: Robot, n_points: int) -> "_kernel.Task":
         """The task's compiled form for `robot` with n_points target points per camera (the
@@ -191,25 +171,6 @@ class StanceDistances(Task):
         return _kernel.StanceDistances(name=self.name, gain=self.gain, weight=self.weight, rank_rtol=self.rank_rtol,
                                        hold_flexes=self.hold_flexes)
 
-    def rows(self, ctx):
-        snap = ctx.snap
-        A = snap.J_lr @ snap.J_rtheta
-        b = self.gain * (ctx.l_d - snap.l)
-        U, s, Vt = snap.lr_svd()
-        r = int(np.count_nonzero(s > self.rank_rtol * s[0]))
-        kept = U[:, :r].T @ b
-        rows_A, rows_b = [U[:, :r].T @ A], [kept]
-        if self.hold_flexes and Vt.shape[0] > r:
-            cut = Vt[r:].T
-            flex = cut - snap.J_rp @ (snap.J_rp_pinv @ cut)
-            Uf, sf, _ = np.linalg.svd(flex, full_matrices=False)
-            F = Uf[:, :int(np.count_nonzero(sf > 1e-3))]
-            rows_A.append(F.T @ snap.J_rtheta)
-            rows_b.append(self.gain * F.T @ (ctx.footholds_in_base - snap.r).reshape(-1))
-        # the part of b outside the kept row space, as a projection residual: sqrt(b.b - kept.kept)
-        # would cancel to ~sqrt(eps) |b| where J_lr has full row rank
-        return Rows.make(A.shape[1], np.vstack(rows_A), np.concatenate(rows_b),
-                         unreachable=float(np.linalg.norm(b - U[:, :r] @ kept)))
 
     def counts(self, robot, n_features):
         n = robot.n_feet
@@ -248,12 +209,6 @@ class ImagePoints(Task):
         features = feature_indices(robot, n_points, self.cameras, self.points).tolist()
         return _kernel.ImagePoints(name=self.name, gain=self.gain, weight=self.weight, features=features)
 
-    def rows(self, ctx):
-        snap = ctx.snap
-        idx = feature_indices(ctx.robot, snap.depth.size // len(ctx.robot.cameras), self.cameras, self.points)
-        idx = idx[np.isfinite(ctx.x[idx])]     # a feature not measured at this step (NaN) gives no row
-        return Rows.make(snap.J_rtheta.shape[1], snap.J_xr[idx] @ snap.J_rtheta,
-                         self.gain * (ctx.x_d[idx] - ctx.x[idx]))
 
     def counts(self, robot, n_features):
         n_points = n_features // (2 * len(robot.cameras))
@@ -276,11 +231,6 @@ class FixedFeet(Task):
     def build(self, robot, n_points):
         return _kernel.FixedFeet(name=self.name, gain=self.gain, weight=self.weight)
 
-    def rows(self, ctx):
-        snap = ctx.snap
-        Q = np.linalg.qr(snap.J_rp, mode="complete")[0][:, 6:]
-        return Rows.make(snap.J_rtheta.shape[1], Q.T @ snap.J_rtheta,
-                         self.gain * Q.T @ (ctx.footholds_in_base - snap.r).reshape(-1))
 
     def counts(self, robot, n_features):
         return 3 * robot.n_feet - 6, 0
@@ -298,12 +248,6 @@ class JointPositionLimits(Task):
     def build(self, robot, n_points):
         return _kernel.JointPositionLimits(name=self.name, weight=self.weight, margin=self.margin)
 
-    def rows(self, ctx):
-        nj = ctx.robot.n_joints
-        theta = ctx.snap.q[7:]
-        lo, hi = ctx.robot.joint_lower + self.margin, ctx.robot.joint_upper - self.margin
-        I = np.eye(nj)
-        return Rows.make(nj, C=np.vstack((I, -I)), d=np.concatenate((hi - theta, theta - lo)) / ctx.dt)
 
     def counts(self, robot, n_features):
         return 0, 2 * robot.n_joints
@@ -336,11 +280,6 @@ class JointVelocityLimits(Task):
             return np.full(robot.n_joints, float(self.limit))
         return self.scale * robot.velocity_limit
 
-    def rows(self, ctx):
-        nj = ctx.robot.n_joints
-        v = self.bound(ctx.robot)
-        I = np.eye(nj)
-        return Rows.make(nj, C=np.vstack((I, -I)), d=np.concatenate((v, v)))
 
     def counts(self, robot, n_features):
         return 0, 2 * robot.n_joints
@@ -363,13 +302,6 @@ class FieldOfView(Task):
     def build(self, robot, n_points):
         return _kernel.FieldOfView(name=self.name, weight=self.weight, margin=self.margin)
 
-    def rows(self, ctx):
-        snap, robot = ctx.snap, ctx.robot
-        n_points = snap.depth.size // len(robot.cameras)
-        size = np.concatenate([np.tile([c.intrinsics.width, c.intrinsics.height], n_points) for c in robot.cameras])
-        J = snap.J_xr @ snap.J_rtheta * ctx.dt
-        return Rows.make(robot.n_joints, C=np.vstack((J, -J)),
-                         d=np.concatenate((size - self.margin - snap.x, snap.x - self.margin)))
 
     def counts(self, robot, n_features):
         return 0, 2 * n_features
@@ -379,33 +311,6 @@ class FieldOfView(Task):
         per_camera = n_features // len(robot.cameras)
         cam, point, coord = robot.cameras[f // per_camera].name, (f % per_camera) // 2, "uv"[f % 2]
         return f"{self.name}: camera {cam}, point {point}, {coord} {'far' if i < n_features else 'near'} border"
-
-
-def support_polygon(feet_xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Convex hull of the feet (ground-plane xy) as inward unit normals N (e, 2) and offsets h:
-    a point c is inside iff N c >= h. Gift wrapping (n is small); of feet on one line (a
-    hexapod's side) only the two ends are vertices, so no two edges are parallel."""
-    pts = np.asarray(feet_xy, dtype=float)
-    eps = 1e-12 * max(float(np.ptp(pts, axis=0).max()), 1e-9) ** 2   # collinearity, relative to the spread
-    start = int(np.lexsort((pts[:, 1], pts[:, 0]))[0])
-    hull, cur = [], start
-    while True:
-        hull.append(cur)
-        cand = (cur + 1) % len(pts)
-        for k in range(len(pts)):
-            a, b = pts[cand] - pts[cur], pts[k] - pts[cur]
-            cross = a[0] * b[1] - a[1] * b[0]
-            # k right of cur -> cand wraps tighter; on the same line, the farther one is the vertex
-            if cross < -eps or (abs(cross) <= eps and b @ b > a @ a):
-                cand = k
-        cur = cand
-        if cur == start or len(hull) > len(pts):
-            break
-    verts = pts[hull]
-    edges = np.roll(verts, -1, axis=0) - verts
-    normals = np.column_stack((-edges[:, 1], edges[:, 0]))  # counter-clockwise hull: left normal is inward
-    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
-    return normals, np.einsum("ij,ij->i", normals, verts)
 
 
 @dataclass
@@ -423,11 +328,6 @@ class StaticBalance(Task):
     def build(self, robot, n_points):
         return _kernel.StaticBalance(name=self.name, weight=self.weight, margin=self.margin)
 
-    def rows(self, ctx):
-        snap = ctx.snap
-        N, h = support_polygon(ctx.footholds[:, :2])
-        return Rows.make(ctx.robot.n_joints, C=-(N @ snap.J_com[:2]) * ctx.dt,
-                         d=N @ snap.com[:2] - h - self.margin)
 
     def counts(self, robot, n_features):
         return 0, robot.n_feet
@@ -452,10 +352,6 @@ class Regularization(Task):
         if self.space not in ("feet", "joints"):
             raise InputError(f"task '{self.name}': space = {self.space!r}, expected 'feet' or 'joints'")
 
-    def rows(self, ctx):
-        nj = ctx.robot.n_joints
-        A = ctx.snap.J_rtheta if self.space == "feet" else np.eye(nj)
-        return Rows.make(nj, A, np.zeros(A.shape[0]))
 
     def counts(self, robot, n_features):
         return (3 * robot.n_feet if self.space == "feet" else robot.n_joints), 0
@@ -573,8 +469,6 @@ class PythonTask(Task):
             raise InputError(f"task '{self.name}': rows_fn = {self.rows_fn!r}, expected a function ctx -> Rows")
         self.is_constraint, self.is_objective, self.needs_com = self.constraint, self.objective, self.com
 
-    def rows(self, ctx):
-        return self.rows_fn(ctx)
 
     def build(self, robot, n_points):
         fn = self.rows_fn

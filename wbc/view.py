@@ -21,7 +21,7 @@ from .server import ViewServer
 class LiveView:
     def __init__(self, server: ViewServer, robot: Robot, scenario: Scenario, solver: str, speed: float = 1.0):
         self.server, self.robot, self.scenario, self.speed = server, robot, scenario, speed
-        kin = Kinematics(robot)
+        kin = Kinematics(robot, scenario.target_points.shape[0])
         self.q0 = robot.q_neutral.copy()
         self.kin = kin
         self.scene = RunScene(robot, kin.feet_world(self.q0), scenario.target_points.shape[0])
@@ -49,17 +49,17 @@ class LiveView:
         if delay > 0:
             time.sleep(delay)
         self.server.publish(self.scene.state_commands(q, targets))
-        x_still = self.kin.project_points_many(self.q0, targets[None])[0]   # NaN: behind a camera
+        x_still = self.kin.image(self.q0, targets)   # NaN: behind a camera
         self.server.publish_data({
             "type": "step", "k": k, "t": k * self.scenario.dt, "x": x_image.tolist(),
             "e": float(np.linalg.norm(x_image[:2] - self.x_d[:2])),
             "e_still": float(np.linalg.norm(x_still[:2] - self.x_d[:2]))})
 
-    def observe(self, k, ctx, sol) -> None:
-        """wbc.sim.run observer."""
+    def observe(self, k, step) -> None:
+        """wbc.sim.run observer (step: a StepRecord with its state)."""
         if k == 0:
-            self.start(ctx.x_d)
-        self.show(k, ctx.snap.q, ctx.snap.x, ctx.snap.points)
+            self.start(step.state.x_d)
+        self.show(k, step.q, step.image, step.points)
 
     def replay(self, result) -> None:
         """Show a finished run once, at real time times `speed`."""

@@ -1,6 +1,6 @@
 """Solvers of a task stack: the closed form (eq. 14 / recursive null space) and the strict HQP."""
 
-from .closed_form import ClosedForm, ClosedFormLaw, LawSolution
+from .closed_form import ClosedForm
 from .hqp import HierarchicalQP
 from .report import LevelReport, StackSolution
 
@@ -18,5 +18,4 @@ def make_solver(name: str, **kw):
     raise InputError(f"solver '{name}': expected one of {list(SOLVERS)}")
 
 
-__all__ = ["ClosedForm", "ClosedFormLaw", "HierarchicalQP", "LawSolution", "LevelReport", "StackSolution",
-           "SOLVERS", "make_solver"]
+__all__ = ["ClosedForm", "HierarchicalQP", "LevelReport", "StackSolution", "SOLVERS", "make_solver"]

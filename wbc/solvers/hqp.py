@@ -9,22 +9,22 @@ level is therefore always feasible (y = 0), and a level that cannot be met (inco
 e.g. a hexapod's 15 stance distances of rank 12; or inequalities that cannot all hold) is met
 in the least-squares sense, with its residual in the report; the solver never raises for it.
 
-Rank safety: a level's equality rows M = A_k Z are compressed by an SVD cut at the relative
-rank tolerance `rtol` times the Frobenius norm of A_k, so a near-zero singular value is never
-inverted, by the QP as by the closed form (tasks with a geometric rank drop, the stance
-distances, compress their own rows first: wbc.tasks.StanceDistances).
+Rank safety: a level's equality rows M = A_k Z are compressed at the relative rank tolerance
+`rtol` times the Frobenius norm of A_k, so a near-zero singular value is never inverted, by the
+QP as by the closed form (tasks with a geometric rank drop, the stance distances, compress their
+own rows first).
 
-Each level is a QP in (y, w), solved by default exactly by wbc's own active-set method, the
-same compiled code as the kernel's cascade (wbc/kernel/src/active_set.hpp: a primal active-set
-method in the null space of the working set, with an optimality certificate in the level's
-units); for comparison, by proxsuite's dense ProxQP (backend="proxsuite") or any solver of
-qpsolvers (backend="qpsolvers:daqp"), whose iterates are then polished on their active set.
+The cascade runs in the kernel (wbc/kernel/src/solvers.cpp). Each level is a QP in x = (y, w),
+in least-squares form min 1/2 ||A x - c||^2 s.t. G x <= h, solved by default exactly by wbc's
+own active-set method (wbc/kernel/src/active_set.hpp: a primal active-set method in the null
+space of the working set, with an optimality certificate in the level's units); for comparison,
+by proxsuite's dense ProxQP (backend="proxsuite") or any solver of qpsolvers
+(backend="qpsolvers:daqp"), called back from the kernel, whose iterates are then polished on
+their active set (`polish`).
 Units: u in rad/s; rows in their tasks' units.
 """
 
 from __future__ import annotations
-
-from dataclasses import dataclass
 
 import numpy as np
 import proxsuite
@@ -32,30 +32,9 @@ import scipy.optimize
 
 from .. import _kernel
 from ..errors import InputError
-from ..stack import Stack
-from ..tasks import TaskContext
-from .report import StackSolution, report
+from .report import StackSolution
 
 INF = 1e20
-
-
-@dataclass
-class CompressedRows:
-    """The rank-r part of M y ~ c: ||M y - c||^2 = ||S V^T y - U^T c||^2 + const."""
-
-    SVt: np.ndarray     # (r, k)
-    Utc: np.ndarray     # (r,)
-    null: np.ndarray    # (k, k - r) orthonormal basis of the null space of M at the tolerance
-
-
-def compress(M: np.ndarray, c: np.ndarray, rtol: float, scale: float) -> CompressedRows:
-    """Keep the singular values of M = A Z above rtol * scale (scale: the norm of A itself)."""
-    k = M.shape[1]
-    if M.shape[0] == 0:
-        return CompressedRows(np.zeros((0, k)), np.zeros(0), np.eye(k))
-    U, s, Vt = np.linalg.svd(M, full_matrices=M.shape[0] < M.shape[1])   # complete V, thin U
-    r = int(np.count_nonzero(s > rtol * scale)) if s.size and scale > 0 else 0
-    return CompressedRows(s[:r, None] * Vt[:r], U[:, :r].T @ c, Vt[r:].T)
 
 
 def independent_active_rows(C: np.ndarray, gap: np.ndarray, active_tol: float, dual=None) -> list[int]:
@@ -121,14 +100,14 @@ def polish(H, g, C, upper, z, dual=None, active_tol: float = 1e-7) -> np.ndarray
 
 
 class HierarchicalQP:
-    """Solve a :class:`~wbc.stack.Stack` strictly by priority (see module doc).
+    """The strict hierarchical QP's settings (see module doc).
 
     Args:
         rtol: default relative rank tolerance of a level's equality rows (ViSP's 1e-6).
-        tol: a level is met when its residual and violation are below this.
-        backend: "active-set" (wbc's exact solver, compiled: the default and the kernel's),
-            "proxsuite" (its API directly) or "qpsolvers:NAME"; the last two are iterative and
-            polished on their active set (see polish).
+        tol: an inequality within tol of its bound counts as active (the reports).
+        backend: "active-set" (wbc's exact solver, compiled: the default), "proxsuite" (its API
+            directly) or "qpsolvers:NAME"; the last two are iterative and polished on their
+            active set (see polish).
         eps_abs, max_iter: proxsuite's absolute accuracy and iteration cap (backend "proxsuite").
     """
 
@@ -138,75 +117,32 @@ class HierarchicalQP:
             raise InputError(f"HQP backend '{backend}': expected 'active-set', 'proxsuite' or 'qpsolvers:NAME'")
         self.rtol, self.tol, self.eps_abs, self.max_iter, self.backend = rtol, tol, eps_abs, max_iter, backend
 
-    def solve(self, stack: Stack, ctx: TaskContext) -> StackSolution:
-        nj = ctx.robot.n_joints
-        u = np.zeros(nj)
-        Z = np.eye(nj)
-        kept_C, kept_d = [np.zeros((0, nj))], [np.zeros(0)]
-        solved = []
-        for level in stack.levels:
-            rows = level.rows(ctx)
-            k = Z.shape[1]
-            status, cert = "solved", ()
-            if k and (rows.b.size or rows.d.size):
-                M, c, scale = rows.A @ Z, rows.b - rows.A @ u, np.linalg.norm(rows.A)
-                comp = compress(M, c, self.rtol, scale)
-                kept = self._kept(np.vstack(kept_C), np.concatenate(kept_d), u, Z)
-                if self.backend == "active-set":
-                    y, message, cert, _ = _kernel.level_qp(M, c, *kept, rows.C @ Z, rows.d - rows.C @ u,
-                                                           self.rtol, scale, [])
-                    status, cert = message or "solved", tuple(float(v) for v in cert) if cert[4] > 0 else ()
-                else:
-                    y, status = self._level_qp(comp, *kept, rows.C @ Z, rows.d - rows.C @ u)
-                u = u + Z @ y
-                Z = Z @ comp.null
-            if rows.d.size:
-                kept_C.append(rows.C)
-                kept_d.append(np.maximum(rows.d, rows.C @ u))   # d + w*: the level's optimal slack
-            solved.append((level, rows, status, cert))
-        # every level is reported at the final u, which keeps each level's optimum
-        return StackSolution(u, [report(i, lvl, rows, u, self.tol, st, ctx, cert)
-                                 for i, (lvl, rows, st, cert) in enumerate(solved)])
+    def kernel_settings(self) -> dict:
+        """The kernel controller's solver arguments (wbc.controller)."""
+        return dict(solver=_kernel.SolverKind.Hqp, use_eq14=False, rtol=self.rtol, tol=self.tol, leg_singular_rtol=0.1,
+                    level_qp=None if self.backend == "active-set" else self.level_qp)
 
-    @staticmethod
-    def _kept(C: np.ndarray, d: np.ndarray, u: np.ndarray, Z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The inequalities of the levels above, in y (u = u_prev + Z y): C Z y <= d - C u.
+    def solve(self, stack, state) -> StackSolution:
+        """The solution at one state (wbc.controller.StepState), compiled and stepped once."""
+        from ..controller import solve_at
 
-        Rows this level cannot move (||C_i Z|| at rounding level against ||C_i||) are dropped:
-        a bound met to rounding would otherwise ask for an enormous y along a direction the row
-        barely sees. The right-hand side is floored at 0 (the levels above met these rows at
-        u_prev to their solver's accuracy), so y = 0 is always feasible.
-        """
-        CZ = C @ Z
-        keep = np.linalg.norm(CZ, axis=1) > 1e-9 * np.maximum(np.linalg.norm(C, axis=1), 1e-300)
-        return CZ[keep], np.maximum(d[keep] - C[keep] @ u, 0.0)
+        return solve_at(self, stack, state)
 
-    def _level_qp(self, comp: CompressedRows, Ca, da, Cl, dl) -> tuple[np.ndarray, str]:
-        """min 1/2 ||SVt y - Utc||^2 + 1/2 ||w||^2  s.t.  Ca y <= da,  Cl y - w <= dl."""
-        k, s = comp.SVt.shape[1], Cl.shape[0]
-        if Ca.shape[0] == 0 and s == 0:   # no inequality: the least-squares optimum, min-norm
-            return np.linalg.lstsq(comp.SVt, comp.Utc, rcond=None)[0], "solved"
-        n = k + s
-        H = np.zeros((n, n))
-        H[:k, :k] = comp.SVt.T @ comp.SVt
-        H[k:, k:] = np.eye(s)
-        g = np.zeros(n)
-        g[:k] = -comp.SVt.T @ comp.Utc
-        C = np.zeros((Ca.shape[0] + s, n))
-        C[:Ca.shape[0], :k] = Ca
-        C[Ca.shape[0]:, :k] = Cl
-        C[Ca.shape[0]:, k:] = -np.eye(s)
-        upper = np.concatenate((da, dl))
+    def level_qp(self, A: np.ndarray, c: np.ndarray, G: np.ndarray, h: np.ndarray, x0: np.ndarray):
+        """One level's QP for the kernel's cascade with this backend: min 1/2 ||A x - c||^2 s.t.
+        G x <= h, from the feasible x0; the solution polished on its active set, or a str: why
+        there is none."""
+        H, g = A.T @ A, -A.T @ c
         # scale the objective to unit curvature (the optimum does not change)
         alpha = max(1.0, float(np.abs(H).max()))
         H /= alpha
         g /= alpha
-        z, dual, status = self._qp(H, g, C, upper)
-        if status != "solved" and np.all(C @ z <= upper + self.tol):
+        z, dual, status = self._qp(H, g, G, h)
+        if status != "solved" and np.all(G @ z <= h + self.tol):
             status = "solved"   # stopped short of the accuracy asked, but feasible: keep it
         if status != "solved":
-            return np.zeros(k), status
-        return polish(H, g, C, upper, z, dual)[:k], status
+            return status
+        return polish(H, g, G, h, z, dual)
 
     def _qp(self, H, g, C, upper) -> tuple[np.ndarray, np.ndarray | None, str]:
         """(z, the inequalities' multipliers or None, status) of min 1/2 z^T H z + g^T z, C z <= upper."""

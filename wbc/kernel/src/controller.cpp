@@ -52,6 +52,7 @@ Controller::Controller(std::shared_ptr<const Robot> robot, std::vector<Level> le
   certificate.setZero(L, 5);
   built_.assign(L, 1);
   set_.rtol = settings_.rtol;
+  set_.external = settings_.external.get();
 }
 
 void Controller::solve(const double* x) {

@@ -33,6 +33,7 @@ struct ControllerSettings {
   double rtol = 1e-6;               // rank tolerance: eq. 14's vision term, the null space, the HQP
   double tol = 1e-6;                // an inequality within tol of its bound counts as active
   double leg_singular_rtol = 0.1;   // eq. 14: a leg's inverse is damped below this s_min / s_max
+  std::shared_ptr<ExternalQP> external;   // Hqp: the levels' QP solver (none: the active-set method)
 };
 
 class Controller {

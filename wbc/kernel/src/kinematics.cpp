@@ -1,5 +1,5 @@
 // The snapshot at (q, target points) through Pinocchio's C++ API; the model built from
-// wbc.fast's joint list. The only translation unit that includes Pinocchio: its algorithms for
+// wbc.kinematics's joint list. The only translation unit that includes Pinocchio: its algorithms for
 // double are linked from libpinocchio_default.so (PINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION).
 #include "kinematics.hpp"
 
@@ -10,6 +10,7 @@
 #include <pinocchio/algorithm/joint-configuration.hpp>
 #include <pinocchio/algorithm/kinematics.hpp>
 
+#include <limits>
 #include <sstream>
 
 namespace wbc {
@@ -38,6 +39,16 @@ void check_size(Eigen::Index got, Eigen::Index want, const char* what) {
   if (got != want)
     throw std::invalid_argument(std::string(what) + " has " + std::to_string(got) + " values, expected " +
                                 std::to_string(want));
+}
+
+/// The camera's orientation and optical centre in the ground frame, for the base at (R, p).
+std::pair<Mat3, Vec3> camera_pose(const Camera& cam, const Mat3& R, const Vec3& p) {
+  return {R * cam.R, p + R * cam.p};
+}
+
+/// The pinhole image (px) of a point P in the camera frame (m, Z > 0).
+Eigen::Vector2d pixel(const Camera& cam, const Vec3& P) {
+  return {cam.fx * P.x() / P.z() + cam.cx, cam.fy * P.y() / P.z() + cam.cy};
 }
 
 }  // namespace
@@ -172,8 +183,7 @@ Snapshot& Kinematics::compute(const Eigen::Ref<const Vec>& q, const Eigen::Ref<c
   const int p = n_points_;
   for (std::size_t c = 0; c < rob_->cameras.size(); ++c) {
     const Camera& cam = rob_->cameras[c];
-    const Mat3 Rc = s.R * cam.R;
-    const Vec3 pc = s.p + s.R * cam.p;
+    const auto [Rc, pc] = camera_pose(cam, s.R, s.p);
     const Mat3 Rct = Rc.transpose();
     Mat6 T = Mat6::Zero();   // camera twist (camera frame) from the base twist (ground frame)
     T.topLeftCorner<3, 3>() = Rct;
@@ -189,8 +199,7 @@ Snapshot& Kinematics::compute(const Eigen::Ref<const Vec>& q, const Eigen::Ref<c
       }
       const int row = 2 * (static_cast<int>(c) * p + i);
       const double iz = 1.0 / P.z(), xn = P.x() * iz, yn = P.y() * iz;
-      s.x[row] = cam.fx * xn + cam.cx;
-      s.x[row + 1] = cam.fy * yn + cam.cy;
+      s.x.segment<2>(row) = pixel(cam, P);
       s.depth[row / 2] = P.z();
       Eigen::Matrix<double, 2, 6> L;
       L << -iz, 0.0, xn * iz, xn * yn, -(1.0 + xn * xn), yn,
@@ -220,6 +229,22 @@ Snapshot& Kinematics::compute(const Eigen::Ref<const Vec>& q, const Eigen::Ref<c
     through_chain(Jf, out.J);
   }
   return s;
+}
+
+void Kinematics::project(const Eigen::Ref<const Vec>& q, const Eigen::Ref<const RowPoints>& points, Vec& x) const {
+  const Mat3 R = Eigen::Quaterniond(q[6], q[3], q[4], q[5]).normalized().toRotationMatrix();   // XYZQUAT
+  const Vec3 p = q.head<3>();
+  const int n = static_cast<int>(points.rows());
+  x.resize(2 * n * static_cast<int>(rob_->cameras.size()));
+  for (std::size_t c = 0; c < rob_->cameras.size(); ++c) {
+    const auto [Rc, pc] = camera_pose(rob_->cameras[c], R, p);
+    for (int i = 0; i < n; ++i) {
+      const Vec3 P = Rc.transpose() * (points.row(i).transpose() - pc);
+      const int row = 2 * (static_cast<int>(c) * n + i);
+      if (P.z() > 0.0) x.segment<2>(row) = pixel(rob_->cameras[c], P);
+      else x.segment<2>(row).setConstant(std::numeric_limits<double>::quiet_NaN());
+    }
+  }
 }
 
 void Kinematics::distances(const Mat& r, Vec& l, Mat& J) const {

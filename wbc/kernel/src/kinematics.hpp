@@ -26,6 +26,11 @@ class Kinematics {
   /// the target points (p x 3, ground frame, m), and what `needs` asked for.
   Snapshot& compute(const Eigen::Ref<const Vec>& q, const Eigen::Ref<const RowPoints>& points);
 
+  /// The features x (2 p per camera, px) of target points (p x 3, ground frame, m) seen from the
+  /// base pose of q (nq), NaN for a point behind a camera (no snapshot, no exception: for
+  /// records of what a camera would see).
+  void project(const Eigen::Ref<const Vec>& q, const Eigen::Ref<const RowPoints>& points, Vec& x) const;
+
   /// The feet (n x 3) in the base frame from the joint angles theta (nj) alone (eq. 1).
   void feet_in_base(const Eigen::Ref<const Vec>& theta, Mat& r);
 

@@ -1,4 +1,4 @@
-// wbc._kernel: the compiled control step, bound with nanobind. The Python side (wbc/fast.py)
+// wbc._kernel: the compiled control step, bound with nanobind. The Python side (wbc/controller.py)
 // builds the robot and the stack from wbc's own objects and reads the outputs as numpy views.
 // Each task type binds itself (tasks/*.cpp, bind.hpp) after the Task base class bound here.
 #include "bind.hpp"
@@ -10,6 +10,7 @@
 #include <nanobind/stl/string.h>
 #include <nanobind/stl/pair.h>
 #include <nanobind/stl/tuple.h>
+#include <nanobind/stl/optional.h>
 #include <nanobind/stl/vector.h>
 
 namespace nb = nanobind;
@@ -49,10 +50,49 @@ nb::ndarray<nb::numpy, T, nb::ndim<2>> view2(M& v) {
   return {v.data(), {static_cast<std::size_t>(v.rows()), static_cast<std::size_t>(v.cols())}, nb::handle()};
 }
 
+/// Copies of a snapshot's arrays, by their names in snapshot.hpp.
+nb::dict snapshot_dict(const Snapshot& s) {
+  nb::dict d;
+  d["R"] = Mat(s.R);
+  d["p"] = Vec(s.p);
+  d["r"] = Mat(s.r);
+  d["J_rtheta"] = Mat(s.J_rtheta);
+  d["l"] = Vec(s.l);
+  d["J_lr"] = Mat(s.J_lr);
+  d["J_rp"] = Mat(s.J_rp);
+  d["J_rp_pinv"] = Mat(s.J_rp_pinv);
+  d["x"] = Vec(s.x);
+  d["depth"] = Vec(s.depth);
+  d["J_xp"] = Mat(s.J_xp);
+  d["J_xr"] = Mat(s.J_xr);
+  d["com"] = Vec(s.com);
+  d["J_com"] = Mat(s.J_com);
+  return d;
+}
+
+/// A level QP solved by a Python callable (A, c, G, h, x0) -> x, or a str: the failure.
+struct PythonQP : ExternalQP {
+  explicit PythonQP(nb::callable f) : fn(std::move(f)) {}
+  nb::callable fn;
+  bool solve(const Mat& A, const Vec& c, const Mat& G, const Vec& h, Vec& x, std::string& message) override {
+    nb::object got = fn(A, c, G, h, x);
+    if (nb::isinstance<nb::str>(got)) {
+      message = nb::cast<std::string>(got);
+      return false;
+    }
+    Vec sol = nb::cast<Vec>(got);
+    if (sol.size() != x.size())
+      throw std::invalid_argument("a level QP's solution has " + std::to_string(sol.size()) + " values, expected " +
+                                  std::to_string(x.size()));
+    x = sol;
+    return true;
+  }
+};
+
 }  // namespace
 
 NB_MODULE(_kernel, m) {
-  m.doc() = "wbc's compiled control step (see wbc/fast.py)";
+  m.doc() = "wbc's compiled control step (see wbc/controller.py)";
   // a point behind a camera raises wbc's own CameraError, as the Python reference does
   static nb::object camera_error = nb::module_::import_("wbc.errors").attr("CameraError");
   nb::register_exception_translator([](const std::exception_ptr& p, void*) {
@@ -114,13 +154,16 @@ NB_MODULE(_kernel, m) {
   nb::class_<Controller>(m, "Controller")
       .def("__init__",
            [](Controller* self, std::shared_ptr<const Robot> robot, const std::vector<std::vector<TaskPtr>>& levels,
-              SolverKind solver, int n_points, bool use_eq14, double rtol, double tol, double leg_singular_rtol) {
+              SolverKind solver, int n_points, bool use_eq14, double rtol, double tol, double leg_singular_rtol,
+              std::optional<nb::callable> level_qp) {
              std::vector<Level> lv;
              for (const auto& tasks : levels) lv.push_back(Level{tasks});
-             ControllerSettings set{solver, use_eq14, rtol, tol, leg_singular_rtol};
+             ControllerSettings set{solver, use_eq14, rtol, tol, leg_singular_rtol, nullptr};
+             if (level_qp) set.external = std::make_shared<PythonQP>(*level_qp);
              new (self) Controller(std::move(robot), std::move(lv), set, n_points);
            },
-           "robot"_a, "levels"_a, "solver"_a, "n_points"_a, "use_eq14"_a, "rtol"_a, "tol"_a, "leg_singular_rtol"_a)
+           "robot"_a, "levels"_a, "solver"_a, "n_points"_a, "use_eq14"_a, "rtol"_a, "tol"_a, "leg_singular_rtol"_a,
+           "level_qp"_a = nb::none())
       .def_prop_ro("form", &Controller::form)
       .def("sense",
            [](Controller& c, const In1& q, const In2& pts) {
@@ -166,26 +209,7 @@ NB_MODULE(_kernel, m) {
            "level"_a, "x"_a)
       .def("message", &Controller::message)
       .def("conflicts", &Controller::conflicts)
-      .def("snapshot",
-           [](Controller& c) {
-             const Snapshot& s = c.kinematics().snapshot();
-             nb::dict d;
-             d["R"] = Mat(s.R);
-             d["p"] = Vec(s.p);
-             d["r"] = Mat(s.r);
-             d["J_rtheta"] = Mat(s.J_rtheta);
-             d["l"] = Vec(s.l);
-             d["J_lr"] = Mat(s.J_lr);
-             d["J_rp"] = Mat(s.J_rp);
-             d["J_rp_pinv"] = Mat(s.J_rp_pinv);
-             d["x"] = Vec(s.x);
-             d["depth"] = Vec(s.depth);
-             d["J_xp"] = Mat(s.J_xp);
-             d["J_xr"] = Mat(s.J_xr);
-             d["com"] = Vec(s.com);
-             d["J_com"] = Mat(s.J_com);
-             return d;
-           })
+      .def("snapshot", [](Controller& c) { return snapshot_dict(c.kinematics().snapshot()); })
       .def_prop_ro("u", [](Controller& c) { return view<double>(c.u); }, nb::rv_policy::reference_internal)
       .def_prop_ro("xdot", [](Controller& c) { return view<double>(c.xdot); }, nb::rv_policy::reference_internal)
       .def_prop_ro("l", [](Controller& c) { return view<double>(c.l); }, nb::rv_policy::reference_internal)
@@ -225,8 +249,48 @@ NB_MODULE(_kernel, m) {
           return std::make_tuple(y, status == Solved ? std::string() : message, ce, as.working);
         });
 
+  nb::class_<Kinematics>(m, "Kinematics")
+      .def("__init__",
+           [](Kinematics* k, std::shared_ptr<const Robot> robot, int n_points, bool com) {
+             Needs needs;
+             needs.com = com;
+             new (k) Kinematics(std::move(robot), n_points, needs);
+           },
+           "robot"_a, "n_points"_a, "com"_a = false)
+      .def("snapshot",
+           [](Kinematics& k, const In1& q, const In2& pts) {
+             check(q.shape(0), k.robot().nq, "q");
+             check(pts.shape(0), k.n_points(), "points");
+             return snapshot_dict(k.compute(vec(q), points(pts, "points")));
+           },
+           "q"_a, "points"_a)
+      .def("project",
+           [](const Kinematics& k, const In1& q, const In2& pts) {
+             check(q.shape(0), k.robot().nq, "q");
+             Vec x;
+             k.project(vec(q), points(pts, "points"), x);
+             return x;
+           },
+           "q"_a, "points"_a)
+      .def("feet_in_base",
+           [](Kinematics& k, const In1& theta) {
+             check(theta.shape(0), k.robot().nj, "theta");
+             Mat r(k.robot().n_feet(), 3);
+             k.feet_in_base(vec(theta), r);
+             return r;
+           },
+           "theta"_a);
+
   nb::class_<Chain>(m, "Chain")
       .def(nb::init<std::shared_ptr<const Robot>>())
+      .def("fit",
+           [](Chain& ch, const In1& q, const In2& holds) {
+             check(q.shape(0), ch.q.size(), "q");
+             check(holds.shape(0), ch.feet.rows(), "footholds");
+             ch.q = vec(q);
+             ch.fit(points(holds, "footholds"));
+           },
+           "q"_a, "footholds"_a)
       .def("step",
            [](Chain& ch, const In1& q, const In1& u, double dt, const In2& holds) {
              check(q.shape(0), ch.q.size(), "q");

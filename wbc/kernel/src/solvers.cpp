@@ -204,8 +204,8 @@ void recursive_null_space(const std::vector<Rows>& rows, double rtol, Vec& u) {
     P -= pinv * AP;
   }
 }
-int level_qp(RankRevealing& rr, const Mat& M, const Vec& c, const Mat& Ca, const Vec& da, const Mat& Cl,
-                    const Vec& dl, ActiveSetLS& as, LevelWork& w, Vec& y, Certificate& cert, std::string& message) {
+int level_qp(RankRevealing& rr, const Mat& M, const Vec& c, const Mat& Ca, const Vec& da, const Mat& Cl, const Vec& dl,
+             ActiveSetLS& as, LevelWork& w, Vec& y, Certificate& cert, std::string& message, ExternalQP* external) {
   const Eigen::Index k = Ca.cols(), s = Cl.rows(), na = Ca.rows();
   rr.solve(c, y);   // the least-squares optimum, min-norm
   cert = Certificate();
@@ -244,6 +244,11 @@ int level_qp(RankRevealing& rr, const Mat& M, const Vec& c, const Mat& Ca, const
   w.h.tail(s) = dl;
   w.x.setZero(n);   // feasible: da >= 0 (the cascade floors it), w = max(0, -dl)
   w.x.tail(s) = (-dl).cwiseMax(0.0);
+  if (external) {
+    if (!external->solve(w.A, w.cc, w.G, w.h, w.x, message)) return Failed;
+    y = w.x.head(k);
+    return Solved;
+  }
   as.solve(w.A, w.cc, w.G, w.h, as.working, w.x);
   y = w.x.head(k);
   cert = as.cert;
@@ -299,7 +304,7 @@ void hqp(const HqpSettings& set, const std::vector<Level>& levels, const std::ve
       const Mat& Cl = Z ? w.CZl : r.C;
       w.dl = r.d;
       if (Z) w.dl.noalias() -= r.C * u;
-      o.status = level_qp(rr, M, w.c, w.Ca, w.da, Cl, w.dl, qps[li], w, w.y, o.certificate, o.message);
+      o.status = level_qp(rr, M, w.c, w.Ca, w.da, Cl, w.dl, qps[li], w, w.y, o.certificate, o.message, set.external);
       if (Z) u.noalias() += *Z * w.y;
       else u += w.y;
       if (!last) {

@@ -82,9 +82,18 @@ bool eq14_law(const std::vector<Level>& levels, int n_features, double vision_rt
 /// The recursive null-space solution of equality levels (Siciliano & Slotine 1991).
 void recursive_null_space(const std::vector<Rows>& rows, double rtol, Vec& u);
 
+/// A level's QP handed to another solver than the active-set method (wbc.solvers.hqp's
+/// proxsuite and qpsolvers backends): min 1/2 ||A x - c||^2 s.t. G x <= h from the feasible x,
+/// which it overwrites with the solution; false (with a message) if it found none.
+struct ExternalQP {
+  virtual ~ExternalQP() = default;
+  virtual bool solve(const Mat& A, const Vec& c, const Mat& G, const Vec& h, Vec& x, std::string& message) = 0;
+};
+
 /// Settings of the strict hierarchical QP (wbc.solvers.hqp.HierarchicalQP).
 struct HqpSettings {
-  double rtol = 1e-6;   // the relative rank tolerance of a level's equality rows
+  double rtol = 1e-6;               // the relative rank tolerance of a level's equality rows
+  ExternalQP* external = nullptr;   // the levels' QP solver (nullptr: the active-set method)
 };
 
 /// The buffers of one HQP level, kept from step to step: at a level's usual sizes no heap.
@@ -99,10 +108,13 @@ struct LevelWork {
 
 /// One level's QP in y (wbc.solvers.hqp): min 1/2 ||M y - c||^2 within M's rank (M factorised in
 /// `rr`) + 1/2 ||w||^2 s.t. Ca y <= da, Cl y - w <= dl, solved exactly by the
-/// active-set method `as` (warm-started from its last working set). In the least-squares form
-/// of ActiveSetLS: x = (y, w), A = [U_r^T M V_r V_r^T, 0; 0, I], c = (U_r^T c, 0). Returns the
-/// status (Solved, or Failed at the iteration cap with the message); y, and the certificate.
-int level_qp(RankRevealing& rr, const Mat& M, const Vec& c, const Mat& Ca, const Vec& da, const Mat& Cl, const Vec& dl, ActiveSetLS& as, LevelWork& w, Vec& y, Certificate& cert, std::string& message);
+/// active-set method `as` (warm-started from its last working set), or by `external` if given.
+/// In the least-squares form of ActiveSetLS: x = (y, w), A = [U_r^T M V_r V_r^T, 0; 0, I],
+/// c = (U_r^T c, 0). Returns the status (Solved, or Failed at the iteration cap or where the
+/// external solver found nothing, with the message); y, and the certificate (the active set's).
+int level_qp(RankRevealing& rr, const Mat& M, const Vec& c, const Mat& Ca, const Vec& da, const Mat& Cl, const Vec& dl,
+             ActiveSetLS& as, LevelWork& w, Vec& y, Certificate& cert, std::string& message,
+             ExternalQP* external = nullptr);
 
 /// The lexicographic cascade (wbc.solvers.hqp.HierarchicalQP.solve); u and one outcome per level.
 /// `keptC`, `keptd`: the inequalities of the levels solved so far (buffers of the caller).

@@ -1,0 +1,165 @@
+"""The one control core: a stack compiled for a robot and a solver, stepped in C++.
+
+Each step (wbc._kernel, wbc/kernel/src: C++ over Pinocchio's and Eigen's C++ APIs, bound with
+nanobind) is the kinematic snapshot at the sensed state, every task's rows (each task type one
+C++ class, wbc.tasks its builder), and the solve: eq. 14 where the stack's flags allow it, the
+recursive null space, or the strict HQP cascade (wbc.solvers: their settings). Its buffers are
+allocated once; the outputs are numpy views of them, overwritten by the next step (copy what
+you keep). The numpy references these are checked against live in tests/oracles.py.
+
+    ctl = Controller(robot, stack, HierarchicalQP(), n_points=3)
+    ctl.set_references(x_d, l_d, footholds, dt)   # kept until changed
+    ctl.sense(q, points)                          # snapshot at q, features in ctl.x_model
+    ctl.solve(x)                                  # u in ctl.u (rad/s), reports in ctl.residual ...
+    ctl.step(q, points, x)                        # both in one call
+    ctl.solution()                                # the last step as a StackSolution (copies)
+
+or, for one state, `solver.solve(stack, state)` (wbc.solvers) with a StepState.
+"""
+
+from __future__ import annotations
+
+from collections import OrderedDict
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import _kernel
+from .errors import InputError
+from .kinematics import Unsupported, kernel_robot
+from .robot import Robot
+from .solvers.report import LevelReport, StackSolution
+from .stack import Stack
+
+STATUS = {_kernel.LevelStatus.Solved: "solved", _kernel.LevelStatus.Ignored: "ignored",
+          _kernel.LevelStatus.Minimised: "minimised"}
+FORMS = {_kernel.Form.Eq14: "eq14", _kernel.Form.RecursiveNullSpace: "recursive null space",
+         _kernel.Form.Hqp: "hqp"}
+
+__all__ = ["Controller", "Chain", "StepState", "Unsupported", "build_task", "solve_at"]
+
+
+def build_task(task, robot: Robot, n_points: int) -> _kernel.Task:
+    """The compiled form of `task` (its builder's `build`), its flags checked against the builder's."""
+    built = task.build(robot, n_points)
+    if (built.is_constraint, built.is_objective) != (task.is_constraint, task.is_objective):
+        raise AssertionError(f"task type {type(task).__name__}: the builder's flags (constraint "
+                             f"{task.is_constraint}, objective {task.is_objective}) differ from its compiled form's")
+    return built
+
+
+class Controller:
+    """One stack compiled for one robot and one solver (ClosedForm or HierarchicalQP); see the
+    module doc. A bad task parameter or stack raises InputError; a robot the kernel cannot model
+    raises Unsupported."""
+
+    def __init__(self, robot: Robot, stack: Stack, solver, n_points: int):
+        kr = kernel_robot(robot)
+        levels = [[build_task(t, robot, n_points) for t in lvl.tasks] for lvl in stack.levels]
+        try:
+            c = _kernel.Controller(robot=kr, levels=levels, n_points=n_points, **solver.kernel_settings())
+        except ValueError as exc:
+            raise InputError(str(exc)) from None
+        self._c = c
+        self.robot, self.stack, self.solver = robot, stack, solver
+        self._names = [lvl.name() for lvl in stack.levels]
+        # the compiled calls themselves (no Python frame in between; a point behind a camera
+        # raises CameraError, a wrong size ValueError):
+        #   set_references(x_d (m) px, l_d (nC2) m, footholds (n, 3) m, dt s): kept until changed
+        #   sense(q (nq), points (p, 3) m): the snapshot; features in x_model, distances in l
+        #   solve(x (m) px, NaN: not measured): the tasks and the solve at the sensed state
+        #   step(q, points, x): sense then solve
+        # solve and step return None: the command is in the view u (rad/s).
+        self.set_references, self.sense, self.solve, self.step = c.set_references, c.sense, c.solve, c.step
+        # views of the kernel's output buffers (valid as long as this object lives)
+        self.u, self.xdot, self.l, self.x_model = c.u, c.xdot, c.l, c.x_model
+        self.residual, self.violation, self.active, self.met = c.residual, c.violation, c.active, c.met
+        self.status, self.damped, self.certificate = c.status, c.damped, c.certificate
+        self.equalities, self.inequalities = c.equalities, c.inequalities
+
+    def solution(self) -> StackSolution:
+        """The last step as a StackSolution (copies, with a LevelReport per level)."""
+        reports = []
+        n_features = self.x_model.size
+        for i, (name, level) in enumerate(zip(self._names, self.stack.levels)):
+            status = STATUS.get(_kernel.LevelStatus(int(self.status[i]))) or self._c.message(i)
+            cert = tuple(float(v) for v in self.certificate[i]) if self.certificate[i, 4] > 0 else ()
+            conflicts = tuple(level.tasks[t].row_name(r, self.robot, n_features) for t, r in self._c.conflicts(i))
+            reports.append(LevelReport(i, name, int(self.equalities[i]), int(self.inequalities[i]),
+                                       float(self.residual[i]), float(self.violation[i]), int(self.active[i]),
+                                       bool(self.met[i]), status, conflicts, cert))
+        return StackSolution(self.u.copy(), reports, tuple(np.flatnonzero(self.damped).tolist()))
+
+    def snapshot(self) -> dict:
+        """The last snapshot's arrays (copies), keyed as in wbc/kernel/src/snapshot.hpp."""
+        return self._c.snapshot()
+
+    @property
+    def form(self) -> str:
+        """How the solve runs: "eq14", "recursive null space" or "hqp" (decided once, from the
+        solver and the stack's flags)."""
+        return FORMS[self._c.form]
+
+    def level_rows(self, level: int, x: np.ndarray):
+        """(A, b, C, d, unreachable) of level `level` at the sensed state for features x (copies)."""
+        return self._c.level_rows(level, x)
+
+    @property
+    def ranks(self) -> tuple[int, int]:
+        """(rank of J_lr, rank of J_xr N) of the last eq. 14 step; (-1, -1) for other forms."""
+        return self._c.ranks
+
+
+@dataclass
+class StepState:
+    """One control step's inputs: the configuration q (nq), the target points (p, 3) in the
+    ground frame (m), the features x the law uses (m,) px (NaN: not measured), and the
+    references x_d (px), l_d (m), the footholds (n, 3) m and the period dt (s)."""
+
+    robot: Robot
+    q: np.ndarray
+    points: np.ndarray
+    x: np.ndarray
+    x_d: np.ndarray
+    l_d: np.ndarray
+    footholds: np.ndarray
+    dt: float
+
+
+_CACHE: OrderedDict = OrderedDict()   # (solver, stack, robot, n_points) ids -> (the keys, Controller)
+_CACHE_SIZE = 16
+
+
+def solve_at(solver, stack: Stack, state) -> StackSolution:
+    """`solver` on `stack` at one state (a StepState, or anything with its fields): the
+    compiled controller (kept for the last few stacks) stepped once."""
+    points = np.ascontiguousarray(state.points, float)
+    key = (id(solver), id(stack), id(state.robot), points.shape[0])
+    hit = _CACHE.get(key)
+    if hit is None:
+        hit = _CACHE[key] = ((solver, stack, state.robot), Controller(state.robot, stack, solver, points.shape[0]))
+        while len(_CACHE) > _CACHE_SIZE:
+            _CACHE.popitem(last=False)
+    _CACHE.move_to_end(key)
+    ctl = hit[1]
+    ctl.set_references(np.asarray(state.x_d, float), np.asarray(state.l_d, float),
+                       np.ascontiguousarray(state.footholds, float), float(state.dt))
+    ctl.step(np.asarray(state.q, float), points, np.asarray(state.x, float))
+    return ctl.solution()
+
+
+class Chain:
+    """The closed chain (wbc.sim.ClosedChain) in the kernel: theta += u dt stopped at the joint
+    limits, then the base pose is the Kabsch fit of the feet onto the footholds,
+    (R, p) = argmin sum_i ||p + R r_i - f_i||^2. Outputs are views."""
+
+    def __init__(self, robot: Robot):
+        self._c = c = _kernel.Chain(kernel_robot(robot))
+        self.q, self.feet, self.at_limit = c.q, c.feet, c.at_limit
+
+    def step(self, q: np.ndarray, u: np.ndarray, dt: float, footholds: np.ndarray) -> None:
+        self._c.step(q, u, dt, footholds)
+
+    def fit(self, q: np.ndarray, footholds: np.ndarray) -> None:
+        """q with its base refitted onto the footholds, into `q`; the feet into `feet`."""
+        self._c.fit(q, footholds)
