@@ -1,0 +1,163 @@
+"""The frame_task (wbc/kernel/src/tasks/frame_task.cpp): its rows against a numpy oracle and
+central differences through the closed chain, its settable target, the law under the HQP, TOML."""
+
+import numpy as np
+import pinocchio as pin
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from conftest import random_state, robot, within
+from oracles import Kinematics, TaskContext, local_from_world
+from test_jacobians import central, rel_err
+from wbc.controller import Controller
+from wbc.errors import InputError
+from wbc.sim import ClosedChain
+from wbc.solvers import HierarchicalQP
+from wbc.stack import Stack, task_from_table
+from wbc.tasks import FrameTask, Regularization, Rows, StanceDistances
+
+FRAMES = {"titan8": ["base_link", "LF_knee", "RH_shank"], "solo12": ["base_link", "FL_KFE"],
+          "hexapod": ["base_link"]}
+
+
+def frame_jacobian(ctx: TaskContext, frame: str) -> np.ndarray:
+    """J (6, nj) of the frame's [linear; angular] velocity in the ground frame through the closed
+    chain, from Pinocchio's Python API: J_base [R^T 0; 0 R^T] J_rp^+ J_rtheta + J_joints."""
+    model = ctx.robot.model
+    data = model.createData()
+    pin.computeJointJacobians(model, data, ctx.q)
+    pin.updateFramePlacements(model, data)
+    J = pin.getFrameJacobian(model, data, model.getFrameId(frame), pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+    snap = ctx.snap
+    return J[:, :6] @ local_from_world(snap.R) @ snap.J_rp_pinv @ snap.J_rtheta + J[:, 6:]
+
+
+def frame_pose(robot_, q, frame):
+    model = robot_.model
+    data = model.createData()
+    pin.framesForwardKinematics(model, data, q)
+    M = data.oMf[model.getFrameId(frame)]
+    return M.rotation.copy(), M.translation.copy()
+
+
+def oracle_rows(task: FrameTask, ctx: TaskContext) -> Rows:
+    """J_p u = K (p_d - p), J_w u = K log3(R_d R^T), in numpy."""
+    R, p = frame_pose(ctx.robot, ctx.q, task.frame)
+    J = frame_jacobian(ctx, task.frame)
+    A, b = [], []
+    if task.position is not None:
+        A.append(J[:3])
+        b.append(task.gain * (np.asarray(task.position) - p))
+    if task.rpy is not None:
+        A.append(J[3:])
+        b.append(task.gain * pin.log3(pin.rpy.rpyToMatrix(*task.rpy) @ R.T))
+    return Rows.make(ctx.robot.n_joints, np.vstack(A), np.concatenate(b))
+
+
+def context(name, seed, stance_error=0.0):
+    rob = robot(name)
+    q, pts = random_state(rob, seed)
+    snap = Kinematics(rob).snapshot(q, pts)
+    l_d = snap.l + np.random.default_rng(seed).normal(scale=stance_error, size=snap.l.size)
+    return TaskContext(rob, snap, snap.x, snap.x, l_d, snap.feet_world.copy(), 0.033)
+
+
+def compiled(task, ctx):
+    ctl = Controller(ctx.robot, Stack([task]), HierarchicalQP(), ctx.points.shape[0])
+    ctl.set_references(ctx.x_d, ctx.l_d, ctx.footholds, ctx.dt)
+    ctl.sense(ctx.q, ctx.points)
+    return ctl
+
+
+@pytest.mark.parametrize("name", sorted(FRAMES))
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 2**31), parts=st.sampled_from(["position", "rpy", "both"]),
+       target=st.lists(st.floats(-0.5, 0.5), min_size=6, max_size=6))
+def test_the_rows_equal_the_oracle(name, seed, parts, target):
+    ctx = context(name, seed)
+    frame = FRAMES[name][seed % len(FRAMES[name])]
+    task = FrameTask(name="f", frame=frame, gain=4.0, position=target[:3] if parts != "rpy" else None,
+                     rpy=target[3:] if parts != "position" else None)
+    A, b, C, d, _ = compiled(task, ctx).level_rows(0, ctx.x)
+    want = oracle_rows(task, ctx)
+    assert within(A, want.A, 1e-12) and within(b, want.b, 1e-12)
+    assert C.shape[0] == 0 and task.counts(ctx.robot, ctx.x.size) == (A.shape[0], 0)
+
+
+@pytest.mark.parametrize("name", ["titan8", "solo12"])
+@pytest.mark.parametrize("seed", range(8))
+def test_the_jacobian_is_the_closed_chain_derivative_of_the_frame_pose(name, seed):
+    """The rows' A: the frame's velocity after a joint increment and the rigid refit of the base
+    (the simulator's closed chain), by central differences: position, and the rotation vector
+    log3(R(theta + h e) R(theta - h e)^T) / 2h for the angular rows."""
+    ctx = context(name, seed)
+    rob, q = ctx.robot, ctx.q
+    frame = FRAMES[name][seed % len(FRAMES[name])]
+    chain = ClosedChain(rob, ctx.footholds)
+    fitted = lambda theta: chain.fit_base(np.concatenate((q[:7], theta)))[0]
+    task = FrameTask(name="f", frame=frame, position=[0.0, 0.0, 0.0], rpy=[0.0, 0.0, 0.0])
+    A = compiled(task, ctx).level_rows(0, ctx.x)[0]
+    pos = central(lambda th: frame_pose(rob, fitted(th), frame)[1], q[7:].copy())
+    h, ang = 1e-6, []
+    for k in range(rob.n_joints):
+        e = np.zeros(rob.n_joints)
+        e[k] = h
+        Rp, Rm = frame_pose(rob, fitted(q[7:] + e), frame)[0], frame_pose(rob, fitted(q[7:] - e), frame)[0]
+        ang.append(pin.log3(Rp @ Rm.T) / (2 * h))
+    assert rel_err(A[:3], pos) < 1e-6 and rel_err(A[3:], np.column_stack(ang)) < 1e-6
+
+
+def test_a_foot_does_not_move_under_joint_rates_that_keep_the_feet_fixed():
+    """The joint rates whose foot motion a rigid base motion explains (r-dot in range(J_rp): the
+    fixed_feet rows' null space) leave every foot where it stands: a foot frame's position rows
+    vanish on them, and not on the others."""
+    ctx = context("titan8", 4)
+    snap = ctx.snap
+    Q = np.linalg.qr(snap.J_rp, mode="complete")[0][:, 6:]
+    _, s, Vt = np.linalg.svd(Q.T @ snap.J_rtheta)
+    keep = Vt[np.count_nonzero(s > 1e-9 * s[0]):].T          # u with r-dot = J_rp p-dot
+    A = compiled(FrameTask(name="f", frame="LF_foot", position=[0.0, 0.0, 0.0]), ctx).level_rows(0, ctx.x)[0]
+    assert keep.shape[1] >= 6 and np.abs(A @ keep).max() <= 1e-12 * np.abs(A).max()
+    assert np.abs(A).max() > 0.01
+
+
+def test_set_target_moves_the_target_of_every_compiled_copy():
+    ctx = context("titan8", 2)
+    task = FrameTask(name="f", frame="base_link", position=[0.0, 0.0, 0.3])
+    ctl = compiled(task, ctx)
+    task.set_target(position=[0.1, 0.0, 0.3])
+    b = ctl.level_rows(0, ctx.x)[1]
+    assert within(b, oracle_rows(task, ctx).b, 1e-12)
+    _, p = frame_pose(ctx.robot, ctx.q, "base_link")
+    assert b[0] == pytest.approx(5.0 * (0.1 - p[0]), rel=1e-12)
+
+
+@pytest.mark.parametrize("name", sorted(FRAMES))
+@settings(max_examples=20, deadline=None)
+@given(seed=st.integers(0, 2**31))
+def test_under_the_stance_the_hqp_moves_the_base_as_asked(name, seed):
+    """stance / base position 1 cm up / regularization: the stance as well served as without the
+    frame task, and the frame's rows met (the base's 6 motions are what the stance leaves)."""
+    ctx = context(name, seed, stance_error=1e-3)
+    _, p = frame_pose(ctx.robot, ctx.q, "base_link")
+    task = FrameTask(name="up", frame="base_link", position=list(p + [0.0, 0.0, 0.01]))
+    stack = StanceDistances(name="stance") / task / Regularization(name="reg")
+    sol = HierarchicalQP().solve(stack, ctx)
+    alone = HierarchicalQP().solve(StanceDistances(name="stance") / Regularization(name="reg"), ctx)
+    assert sol.levels[0].residual <= alone.levels[0].residual * (1 + 1e-9) + 1e-12
+    assert sol.levels[1].met, [r.line() for r in sol.levels]
+
+
+def test_toml_and_bad_frames_are_clear_errors():
+    task = task_from_table("f", {"type": "frame_task", "frame": "base_link", "position": [0, 0, 0.3]}, "tasks.f")
+    assert isinstance(task, FrameTask) and task.position == [0.0, 0.0, 0.3] and task.rpy is None
+    with pytest.raises(InputError, match="neither position nor rpy"):
+        task_from_table("f", {"type": "frame_task", "frame": "base_link"}, "tasks.f")
+    with pytest.raises(InputError, match="frame is missing"):
+        task_from_table("f", {"type": "frame_task", "position": [0, 0, 0]}, "tasks.f")
+    with pytest.raises(InputError, match=r"position = \[0, 0\]: expected 3 numbers"):
+        task_from_table("f", {"type": "frame_task", "frame": "base_link", "position": [0, 0]}, "tasks.f")
+    with pytest.raises(InputError, match="has no frame 'base_lnk'; did you mean 'base_link'"):
+        Controller(robot("titan8"), Stack([FrameTask(name="f", frame="base_lnk", position=[0, 0, 0])]),
+                   HierarchicalQP(), 3)
