@@ -20,9 +20,8 @@ from wbc.kinematics import base_pose, with_base_pose
 from wbc.robot import Robot
 from wbc.solvers import LevelReport, StackSolution
 from wbc.stack import Level, Stack
-from wbc.tasks import (ComHeight, FieldOfView, FixedFeet, FrameTask, ImagePoints, JointPositionLimits,
-                       JointVelocityLimits, PythonTask, Regularization, Rows, StanceDistances, StaticBalance,
-                       feature_indices)
+from wbc.tasks import (FieldOfView, FixedFeet, ImagePoints, JointPositionLimits, JointVelocityLimits, PythonTask,
+                       Regularization, Rows, StanceDistances, StaticBalance, feature_indices)
 
 # --- the pinhole camera (wbc.camera states the conventions) -------------------------------------
 

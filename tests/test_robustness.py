@@ -16,7 +16,8 @@ from wbc.faults import Faults, FootSlide
 from wbc.log import summarize
 from wbc.scenario import load_scenario
 from wbc.sensing import Camera, Gate, SensingModel
-from wbc.sim import run, soak
+from wbc.sim import run
+from wbc.soak import soak
 
 BASE = load_scenario()
 

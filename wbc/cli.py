@@ -217,7 +217,8 @@ def _load(args):
 def _sway(args) -> int:
     from .files import check_output_folder
     from .jsonio import strict_json
-    from .sim import check_log_size, run
+    from .log import check_log_size
+    from .sim import run
 
     _check_view_flags(args)
     out = Path(args.out)
@@ -253,7 +254,7 @@ def _compare(args) -> int:
 
     from .files import check_output_folder
     from .jsonio import strict_json
-    from .sim import check_log_size
+    from .log import check_log_size
 
     _check_view_flags(args)
     check_output_folder(Path(args.out))
@@ -306,7 +307,7 @@ def _serve(args) -> int:
         if args.scenario is not None:
             raise InputError("give the scenario once: as SCENARIO or as --scenario")
         args.scenario = args.scenario_pos
-    from .sim import check_log_size
+    from .log import check_log_size
 
     _check_view_flags(args)
     robot, scenario = _load(args)
@@ -320,9 +321,9 @@ def _serve(args) -> int:
 
 
 def _soak(args) -> int:
-    from .sim import soak
+    from .soak import soak
 
-    from .sim import MAX_SOAK_STEPS
+    from .soak import MAX_SOAK_STEPS
 
     if not 1 <= args.steps <= MAX_SOAK_STEPS:
         raise InputError(f"--steps {args.steps}: expected a positive number of control steps, at most "

@@ -16,7 +16,7 @@ from meshcat.servers.zmqserver import VIEWER_ROOT
 
 from .files import atomic_write
 from .scene import RunScene
-from .sim import RunResult
+from .log import RunResult
 
 TEMPLATE = """<!DOCTYPE html>
 <html lang="en">

@@ -1,4 +1,5 @@
-"""The run log (run.npz) and the run summary (summary.json).
+"""The run log, in one place: what a run records at every step (RunResult), the bound on its
+size in memory, its file (run.npz), and the run summary (summary.json).
 
 run.npz holds what is needed to replay and check a run without the code; it loads with
 ``np.load(path, allow_pickle=False)`` (strings are stored as fixed-width unicode arrays).
@@ -9,14 +10,84 @@ names it with its value.
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import dataclass, field, fields
 
 import numpy as np
 import pinocchio as pin
 
 from . import __version__
+from .errors import InputError
 from .jsonio import strict_json
-from .sim import RunResult
+from .robot import Robot
+from .scenario import Scenario
 from .verdict import verdict
+
+
+MAX_LOG_BYTES = 2 << 30   # 2 GiB of log in memory: ~2.5 million steps of the default run
+
+
+def logged(*shape, dtype=float):
+    """A RunResult field written at every control step, of per-step `shape` (symbols of
+    log_layout, or numbers) and dtype."""
+    return field(default=None, metadata={"per_step": shape, "dtype": dtype})
+
+
+@dataclass
+class RunResult:
+    """Everything logged over a run: arrays of K = steps + 1 samples at t = k dt. The fields made
+    by `logged` are written at every control step (their per-step shape in symbols: nq, nj, m
+    features, nl distances, n feet, p target points, L levels); `log_layout` reads them here."""
+
+    robot: Robot
+    scenario: Scenario
+    solver: str
+    t: np.ndarray                                   # (K,) s
+    q: np.ndarray = logged("nq")                    # (K, nq)
+    u: np.ndarray = logged("nj")                    # (K, nj) rad/s; u[k] is applied over [t_k, t_k+1)
+    x_image: np.ndarray = logged("m")               # (K, m) px, the image taken at t_k
+    x_used: np.ndarray = logged("m")                # (K, m) px, the features the law used at t_k (latency)
+    x_still: np.ndarray = field(default=None)       # (K, m) px, the image a robot that does not move would take
+    x_d: np.ndarray = field(default=None)           # (m,) px
+    targets: np.ndarray = logged("p", 3)            # (K, p, 3) m, target points in the ground frame
+    l: np.ndarray = logged("nl")                    # (K, nC2) m
+    l_d: np.ndarray = field(default=None)           # (nC2,) m
+    slip: np.ndarray = logged("n", 3)               # (K, n, 3) m, feet's displacement from their footholds
+    footholds: np.ndarray = field(default=None)     # (n, 3) m
+    level_names: list[str] = field(default_factory=list)   # (L,) the stack's levels
+    level_residual: np.ndarray = logged("L")        # (K, L) residual of each level's equalities
+    level_violation: np.ndarray = logged("L")       # (K, L) violation of each level's inequalities
+    level_met: np.ndarray = logged("L", dtype=bool)   # (K, L) bool
+    damped: np.ndarray = logged("n", dtype=bool)    # (K, n) bool: leg inverse damped near a singularity
+    at_limit: np.ndarray = logged("nj", dtype=bool)   # (K, nj) bool: joint stopped at a position limit on the step into t_k
+    saturated: np.ndarray = logged("nj", dtype=bool)  # (K, nj) bool: u[k] clipped to the joint's velocity limit when applied
+    valid: np.ndarray = logged(dtype=int)           # (K,) number of features the law used
+    step_seconds: np.ndarray = logged()             # (K,) wall time of snapshot + tasks + solve, s
+    gate_rejections: int = 0                        # measurements the outlier gate rejected
+    stop_reason: str = "completed"                  # or "interrupted (Ctrl-C)", "SIGTERM", "error: ..."
+
+
+def log_layout(robot: Robot, scenario: Scenario) -> dict[str, tuple[tuple[int, ...], type]]:
+    """Per-step shape and dtype of every array RunResult logs at each step (its `logged` fields)."""
+    n, p = robot.n_feet, scenario.target_points.shape[0]
+    dims = {"nq": robot.model.nq, "nj": robot.n_joints, "m": 2 * len(robot.cameras) * p, "nl": n * (n - 1) // 2,
+            "n": n, "p": p, "L": len(scenario.stack.levels)}
+    return {f.name: (tuple(dims.get(s, s) for s in f.metadata["per_step"]), f.metadata["dtype"])
+            for f in fields(RunResult) if "per_step" in f.metadata}
+
+
+def check_log_size(robot: Robot, scenario: Scenario) -> int:
+    """The bytes a run's log takes (its samples and the still-robot projection); an InputError
+    naming the bound if that exceeds MAX_LOG_BYTES."""
+    per_step = sum(int(np.prod(shape, dtype=np.int64)) * np.dtype(dtype).itemsize
+                   for shape, dtype in log_layout(robot, scenario).values())
+    per_step += 8 * 2 * len(robot.cameras) * scenario.target_points.shape[0]   # x_still
+    samples = scenario.steps + 1
+    if samples * per_step > MAX_LOG_BYTES:
+        raise InputError(f"duration {scenario.duration:g} s at dt = {scenario.dt:g} s is {samples} steps, whose "
+                         f"log would take {samples * per_step / 2**30:.3g} GiB: expected at most "
+                         f"{MAX_LOG_BYTES // per_step} steps ({MAX_LOG_BYTES / 2**30:g} GiB; `wbc soak` keeps no log)")
+    return samples * per_step
+
 
 
 def log_arrays(res: RunResult) -> dict[str, np.ndarray]:

@@ -11,7 +11,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from .files import atomic_write  # noqa: E402
-from .sim import RunResult  # noqa: E402
+from .log import RunResult  # noqa: E402
 
 
 SOLVER_LABELS = {"analytic": "closed form (eq. 14)", "hqp": "hierarchical QP"}

@@ -21,15 +21,15 @@ exceed MAX_LOG_BYTES is refused before it starts (`wbc soak` keeps no log).
 
 from __future__ import annotations
 
-import os
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 
 from .controller import Chain, Controller, StepState
 from .errors import InputError, SolverError, WbcError
+from .log import RunResult, check_log_size, log_layout
 from .faults import check_faults, law_model
 from .kinematics import Kinematics, base_pose
 from .robot import Robot
@@ -96,38 +96,6 @@ def target_plate(robot: Robot, q: np.ndarray, scenario: Scenario) -> np.ndarray:
     plate = centre + scenario.target_distance * ahead
     pts = scenario.target_points
     return plate + pts[:, :1] * right - pts[:, 1:2] * down
-
-
-@dataclass
-class RunResult:
-    """Everything logged over a run: arrays of steps + 1 samples at t = k dt."""
-
-    robot: Robot
-    scenario: Scenario
-    solver: str
-    t: np.ndarray            # (K,) s
-    q: np.ndarray            # (K, nq)
-    u: np.ndarray            # (K, nj) rad/s; u[k] is applied over [t_k, t_k+1)
-    x_image: np.ndarray      # (K, m) px, the image taken at t_k
-    x_used: np.ndarray       # (K, m) px, the features the law used at t_k (latency)
-    x_still: np.ndarray      # (K, m) px, the image a robot that does not move would take
-    x_d: np.ndarray          # (m,) px
-    targets: np.ndarray      # (K, p, 3) m, target points in the ground frame
-    l: np.ndarray            # (K, nC2) m
-    l_d: np.ndarray          # (nC2,) m
-    slip: np.ndarray         # (K, n, 3) m, feet's displacement from their footholds
-    footholds: np.ndarray    # (n, 3) m
-    level_names: list[str]   # (L,) the stack's levels
-    level_residual: np.ndarray   # (K, L) residual of each level's equalities
-    level_violation: np.ndarray  # (K, L) violation of each level's inequalities
-    level_met: np.ndarray        # (K, L) bool
-    damped: np.ndarray       # (K, n) bool: leg inverse damped near a singularity
-    at_limit: np.ndarray     # (K, nj) bool: joint stopped at a position limit on the step into t_k
-    saturated: np.ndarray    # (K, nj) bool: u[k] clipped to the joint's velocity limit when applied
-    valid: np.ndarray        # (K,) number of features the law used
-    step_seconds: np.ndarray  # (K,) wall time of snapshot + tasks + solve, s
-    gate_rejections: int = 0  # measurements the outlier gate rejected
-    stop_reason: str = "completed"  # or "interrupted (Ctrl-C)", "SIGTERM", "error: ..."
 
 
 class RunStopped(WbcError):
@@ -315,66 +283,3 @@ def run(robot: Robot, scenario: Scenario, solver: str = "analytic", observe: Obs
     if failure is not None:
         raise RunStopped(result, failure) from failure
     return result
-
-
-MAX_LOG_BYTES = 2 << 30   # 2 GiB of log in memory: ~2.5 million steps of the default run
-
-
-def log_layout(robot: Robot, scenario: Scenario) -> dict[str, tuple[tuple[int, ...], type]]:
-    """Per-step shape and dtype of every logged array (RunResult's arrays of K samples)."""
-    n, nj, L = robot.n_feet, robot.n_joints, len(scenario.stack.levels)
-    p = scenario.target_points.shape[0]
-    m = 2 * len(robot.cameras) * p
-    return dict(q=((robot.model.nq,), float), u=((nj,), float), x_image=((m,), float), x_used=((m,), float),
-                l=((n * (n - 1) // 2,), float), slip=((n, 3), float), targets=((p, 3), float),
-                level_residual=((L,), float), level_violation=((L,), float), level_met=((L,), bool),
-                damped=((n,), bool), at_limit=((nj,), bool), saturated=((nj,), bool), valid=((), int),
-                step_seconds=((), float))
-
-
-def check_log_size(robot: Robot, scenario: Scenario) -> int:
-    """The bytes a run's log takes (its samples and the still-robot projection); an InputError
-    naming the bound if that exceeds MAX_LOG_BYTES."""
-    per_step = sum(int(np.prod(shape, dtype=np.int64)) * np.dtype(dtype).itemsize
-                   for shape, dtype in log_layout(robot, scenario).values())
-    per_step += 8 * 2 * len(robot.cameras) * scenario.target_points.shape[0]   # x_still
-    samples = scenario.steps + 1
-    if samples * per_step > MAX_LOG_BYTES:
-        raise InputError(f"duration {scenario.duration:g} s at dt = {scenario.dt:g} s is {samples} steps, whose "
-                         f"log would take {samples * per_step / 2**30:.3g} GiB: expected at most "
-                         f"{MAX_LOG_BYTES // per_step} steps ({MAX_LOG_BYTES / 2**30:g} GiB; `wbc soak` keeps no log)")
-    return samples * per_step
-
-
-MAX_SOAK_STEPS = 10**9
-
-
-def rss_mib() -> float:
-    """This process's resident memory (MiB), from /proc."""
-    with open("/proc/self/statm") as fh:
-        return int(fh.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2**20
-
-
-def soak(robot: Robot, scenario: Scenario, steps: int, solver: str = "analytic", report=None) -> dict:
-    """`steps` control steps of the scenario's motion repeated without end, keeping no log:
-    the largest stance error, slip and |u|, and the resident memory at the start and the end."""
-    if not 1 <= steps <= MAX_SOAK_STEPS:
-        raise InputError(f"--steps {steps}: expected a number of control steps in 1 .. {MAX_SOAK_STEPS}")
-    scenario = replace(scenario, motion=replace(scenario.motion, periodic=True), duration=steps * scenario.dt)
-    sim = Simulation(robot, scenario, solver)
-    stance = slip = umax = 0.0
-    rss = [rss_mib()]
-    tic = time.perf_counter()
-    for k in range(steps):
-        st = sim.step(k)
-        stance = max(stance, float(np.abs(st.l - sim.l_d).max()))
-        slip = max(slip, float(np.linalg.norm(sim.slip, axis=1).max()))
-        umax = max(umax, float(np.abs(st.u).max()))
-        sim.advance(st)
-        if report is not None and (k + 1) % max(steps // 10, 1) == 0:
-            rss.append(rss_mib())
-            report(k + 1, rss[-1])
-    rss.append(rss_mib())
-    return {"robot": robot.name, "scenario": scenario.name, "steps": steps,
-            "seconds": time.perf_counter() - tic, "rss_start_mib": rss[0], "rss_end_mib": rss[-1],
-            "rss_max_mib": max(rss), "stance_error_max_m": stance, "foot_slip_max_m": slip, "u_max_rad_s": umax}

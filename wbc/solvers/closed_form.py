@@ -21,6 +21,7 @@ would be ("ignored").
 from __future__ import annotations
 
 from .. import _kernel
+from .report import StackSolution
 
 
 class ClosedForm:
@@ -42,7 +43,7 @@ class ClosedForm:
         return dict(solver=_kernel.SolverKind.ClosedForm, use_eq14=self.use_eq14, rtol=self.rtol, tol=self.tol,
                     leg_singular_rtol=self.leg_singular_rtol)
 
-    def solve(self, stack, state) -> "StackSolution":   # noqa: F821 - wbc.solvers.report
+    def solve(self, stack, state) -> StackSolution:
         """The solution at one state (wbc.controller.StepState), compiled and stepped once."""
         from ..controller import solve_at
 
