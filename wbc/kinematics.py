@@ -57,8 +57,8 @@ def kernel_robot(robot: Robot) -> _kernel.Robot:
         joints.append(_kernel.Joint(parent=int(model.parents[i]), type=JOINT_TYPES[name], axis=axis,
                                     rotation=M.rotation, translation=M.translation, mass=float(I.mass),
                                     lever=I.lever, inertia=I.inertia))
-    feet = [_kernel.Foot(joint=int(model.frames[f].parentJoint), rotation=model.frames[f].placement.rotation,
-                         translation=model.frames[f].placement.translation) for f in robot.foot_ids]
+    feet = [_kernel.Foot(joint=int(model.frames[f].parentJoint), translation=model.frames[f].placement.translation)
+            for f in robot.foot_ids]
     cams = [_kernel.Camera(rotation=c.rotation, position=c.position, fx=c.intrinsics.fx, fy=c.intrinsics.fy,
                            cx=c.intrinsics.cx, cy=c.intrinsics.cy, width=float(c.intrinsics.width),
                            height=float(c.intrinsics.height)) for c in robot.cameras]

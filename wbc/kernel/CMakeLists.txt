@@ -25,11 +25,11 @@ endif()
 get_filename_component(WBC_PINOCCHIO_LIBDIR "${WBC_PINOCCHIO_LIBRARY}" DIRECTORY)
 
 # one unit per piece (kinematics, each solver's algebra, each task type), compiled in parallel;
-# only kinematics.cpp includes Pinocchio. A task type's file in src/tasks/ is found here by name.
+# only kinematics.cpp and robot_model.cpp include Pinocchio. A task type's file in src/tasks/ is found here by name.
 file(GLOB WBC_TASK_SOURCES CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/src/tasks/*.cpp")
 nanobind_add_module(_kernel NOMINSIZE NOSTRIP   # symbols for profilers (install strips)
                     src/module.cpp src/controller.cpp src/solvers.cpp src/active_set.cpp src/linalg.cpp
-                    src/snapshot.cpp src/kinematics.cpp src/task.cpp ${WBC_TASK_SOURCES})
+                    src/snapshot.cpp src/kinematics.cpp src/robot_model.cpp src/task.cpp ${WBC_TASK_SOURCES})
 
 target_compile_features(_kernel PRIVATE cxx_std_17)
 target_include_directories(_kernel SYSTEM PRIVATE ${WBC_HEADER_DIRS})

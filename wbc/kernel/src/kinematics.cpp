@@ -1,11 +1,10 @@
-// The snapshot at (q, target points) through Pinocchio's C++ API; the model built from
-// wbc.kinematics's joint list. The only translation unit that includes Pinocchio: its algorithms for
-// double are linked from libpinocchio_default.so (PINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION).
+// The snapshot at (q, target points) through Pinocchio's C++ API. With robot_model.cpp the only
+// units that include Pinocchio: its algorithms for double are linked from libpinocchio_default.so
+// (PINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION).
 #include "kinematics.hpp"
+#include "pinocchio_model.hpp"
 
-#include <pinocchio/multibody.hpp>
 #include <pinocchio/algorithm/center-of-mass.hpp>
-#include <pinocchio/algorithm/frames.hpp>
 #include <pinocchio/algorithm/jacobian.hpp>
 #include <pinocchio/algorithm/joint-configuration.hpp>
 #include <pinocchio/algorithm/kinematics.hpp>
@@ -15,31 +14,7 @@
 
 namespace wbc {
 
-struct PinocchioModel {
-  pinocchio::Model model;
-  std::vector<pinocchio::FrameIndex> feet;
-};
-
 namespace {
-
-pinocchio::JointIndex add_joint(pinocchio::Model& model, const JointSpec& j, const std::string& name) {
-  const pinocchio::SE3 placement(j.R, j.t);
-  switch (j.type) {
-    case JointType::FreeFlyer: return model.addJoint(j.parent, pinocchio::JointModelFreeFlyer(), placement, name);
-    case JointType::RX: return model.addJoint(j.parent, pinocchio::JointModelRX(), placement, name);
-    case JointType::RY: return model.addJoint(j.parent, pinocchio::JointModelRY(), placement, name);
-    case JointType::RZ: return model.addJoint(j.parent, pinocchio::JointModelRZ(), placement, name);
-    case JointType::RevoluteUnaligned:
-      return model.addJoint(j.parent, pinocchio::JointModelRevoluteUnaligned(j.axis), placement, name);
-  }
-  throw std::invalid_argument("unknown joint type");
-}
-
-void check_size(Eigen::Index got, Eigen::Index want, const char* what) {
-  if (got != want)
-    throw std::invalid_argument(std::string(what) + " has " + std::to_string(got) + " values, expected " +
-                                std::to_string(want));
-}
 
 /// The camera's orientation and optical centre in the ground frame, for the base at (R, p).
 std::pair<Mat3, Vec3> camera_pose(const Camera& cam, const Mat3& R, const Vec3& p) {
@@ -53,60 +28,12 @@ Eigen::Vector2d pixel(const Camera& cam, const Vec3& P) {
 
 }  // namespace
 
-std::shared_ptr<const Robot> make_robot(const std::vector<JointSpec>& joints, const std::vector<FootSpec>& feet,
-                                        const std::vector<std::vector<int>>& legs,
-                                        const std::vector<Camera>& cameras, const Vec& lower, const Vec& upper) {
-  if (joints.empty() || joints[0].type != JointType::FreeFlyer)
-    throw std::invalid_argument("joint 1 must be the free flyer of the base");
-  if (feet.size() != legs.size())
-    throw std::invalid_argument("feet and legs differ in number: " + std::to_string(feet.size()) + " and " +
-                                std::to_string(legs.size()));
-  auto pm = std::make_shared<PinocchioModel>();
-  pinocchio::Model& model = pm->model;
-  for (std::size_t i = 0; i < joints.size(); ++i) {
-    const JointSpec& j = joints[i];
-    if (j.parent < 0 || j.parent > static_cast<int>(i))
-      throw std::invalid_argument("joint " + std::to_string(i + 1) + ": parent " + std::to_string(j.parent) +
-                                  ", expected an earlier joint (0 .. " + std::to_string(i) + ")");
-    if (i > 0 && j.type == JointType::FreeFlyer)
-      throw std::invalid_argument("joint " + std::to_string(i + 1) + ": only joint 1 may be a free flyer");
-    const auto id = add_joint(model, j, "joint" + std::to_string(i + 1));
-    model.appendBodyToJoint(id, pinocchio::Inertia(j.mass, j.lever, j.inertia), pinocchio::SE3::Identity());
-  }
-  for (std::size_t k = 0; k < feet.size(); ++k) {
-    const FootSpec& f = feet[k];
-    if (f.joint < 1 || f.joint > static_cast<int>(joints.size()))
-      throw std::invalid_argument("foot " + std::to_string(k) + ": joint " + std::to_string(f.joint) +
-                                  ", expected 1 .. " + std::to_string(joints.size()));
-    pm->feet.push_back(model.addFrame(pinocchio::Frame("foot" + std::to_string(k), f.joint,
-                                                       pinocchio::SE3(f.R, f.t), pinocchio::OP_FRAME)));
-  }
-  auto rob = std::make_shared<Robot>();
-  rob->nq = model.nq;
-  rob->nj = model.nv - 6;
-  rob->legs = legs;
-  for (const auto& cols : legs)
-    for (int c : cols)
-      if (c < 0 || c >= rob->nj)
-        throw std::invalid_argument("leg joint column " + std::to_string(c) + ": expected 0 .. " +
-                                    std::to_string(rob->nj - 1));
-  rob->cameras = cameras;
-  check_size(lower.size(), rob->nj, "joint_lower");
-  check_size(upper.size(), rob->nj, "joint_upper");
-  rob->lower = lower;
-  rob->upper = upper;
-  for (int i = 1; i < model.njoints; ++i) rob->mass += model.inertias[i].mass();
-  const int n = static_cast<int>(feet.size());
-  for (int i = 0; i < n; ++i)
-    for (int j = i + 1; j < n; ++j) rob->pairs.emplace_back(i, j);
-  rob->model = std::move(pm);
-  return rob;
-}
-
 struct Kinematics::Pinocchio {
   explicit Pinocchio(const pinocchio::Model& model) : data(model), Jf(6, model.nv), q0(pinocchio::neutral(model)) {}
   pinocchio::Data data;
-  Mat Jf;   // one frame's Jacobian (6 x nv)
+  // one frame's Jacobian (6 x nv), of the type Pinocchio's compiled algorithms take (any other
+  // type would instantiate their templates here)
+  pinocchio::Data::Matrix6x Jf;
   Vec q0;   // the neutral configuration (feet_in_base)
 };
 
@@ -139,7 +66,7 @@ Kinematics::Kinematics(std::shared_ptr<const Robot> robot, int n_points, Needs n
 
 Kinematics::~Kinematics() = default;
 
-void Kinematics::through_chain(const Mat& J, Mat& out) {
+void Kinematics::through_chain(const Eigen::Ref<const Mat>& J, Mat& out) {
   const Snapshot& s = snap_;
   const Mat3 Rt = s.R.transpose();
   // J_base [R^T 0; 0 R^T]: the free flyer's velocity is in the base frame
@@ -155,20 +82,17 @@ Snapshot& Kinematics::compute(const Eigen::Ref<const Vec>& q, const Eigen::Ref<c
   const pinocchio::Model& model = rob_->model->model;
   const auto& feet = rob_->model->feet;
   pinocchio::Data& data = pin_->data;
-  Mat& Jf = pin_->Jf;
+  auto& Jf = pin_->Jf;
   Snapshot& s = snap_;
   s.invalidate();
   pinocchio::computeJointJacobians(model, data, q);
-  for (const auto f : feet) pinocchio::updateFramePlacement(model, data, f);   // the feet only
   s.R = data.oMi[1].rotation();
   s.p = data.oMi[1].translation();
   const Mat3 Rt = s.R.transpose();
   const int n = rob_->n_feet(), nj = rob_->nj;
   for (int k = 0; k < n; ++k) {
-    const auto f = feet[k];
-    s.r.row(k) = (Rt * (data.oMf[f].translation() - s.p)).transpose();
-    Jf.setZero();
-    pinocchio::getFrameJacobian(model, data, f, pinocchio::LOCAL_WORLD_ALIGNED, Jf);
+    const Vec3 f = point_jacobian(feet[k].joint, feet[k].t);
+    s.r.row(k) = (Rt * (f - s.p)).transpose();
     s.J_rtheta.middleRows(3 * k, 3).noalias() = Rt * Jf.topRows(3).rightCols(nj);
   }
   distances(s.r, s.l, s.J_lr);
@@ -211,22 +135,19 @@ Snapshot& Kinematics::compute(const Eigen::Ref<const Vec>& q, const Eigen::Ref<c
   }
   s.J_xr.noalias() = s.J_xp * s.J_rp_pinv;
 
-  if (needs_.com) {   // uses the joint Jacobians computed above
-    const auto& Jc = pinocchio::jacobianCenterOfMass(model, data, false);
-    s.com = data.com[0];
-    through_chain(Jc, s.J_com);
-  }
   for (std::size_t k = 0; k < needs_.frames.size(); ++k) {
     const FrameRef& f = needs_.frames[k];
     FrameState& out = s.frames[k];
-    const pinocchio::SE3& oMj = data.oMi[f.joint];
-    out.R = oMj.rotation() * f.R;
-    out.p = oMj.act(f.t);
-    Jf.setZero();
-    pinocchio::getJointJacobian(model, data, f.joint, pinocchio::LOCAL_WORLD_ALIGNED, Jf);
-    // the joint origin's Jacobian shifted to the frame's point: v_f = v_j + w x (p_f - p_j)
-    Jf.topRows(3) -= skew(out.p - oMj.translation()) * Jf.bottomRows(3);
+    out.R = data.oMi[f.joint].rotation() * f.R;
+    out.p = point_jacobian(f.joint, f.t);
     through_chain(Jf, out.J);
+  }
+  if (needs_.com) {
+    // the overload with q (its own forward pass, same values): the one Pinocchio's library has
+    // compiled (the one without would instantiate its templates here: +0.5 GB of compile)
+    const auto& Jc = pinocchio::jacobianCenterOfMass(model, data, q, false);
+    s.com = data.com[0];
+    through_chain(Jc, s.J_com);
   }
   return s;
 }
@@ -247,6 +168,17 @@ void Kinematics::project(const Eigen::Ref<const Vec>& q, const Eigen::Ref<const 
   }
 }
 
+Vec3 Kinematics::point_jacobian(int joint, const Vec3& t) {
+  const pinocchio::SE3& oMj = pin_->data.oMi[joint];
+  const Vec3 p = oMj.act(t);
+  auto& J = pin_->Jf;
+  J.setZero();
+  pinocchio::getJointJacobian(rob_->model->model, pin_->data, joint, pinocchio::LOCAL_WORLD_ALIGNED, J);
+  // the joint origin's Jacobian shifted to the point: v_p = v_j + w x (p - p_j)
+  J.topRows<3>() -= skew(p - oMj.translation()) * J.bottomRows<3>();
+  return p;
+}
+
 void Kinematics::distances(const Mat& r, Vec& l, Mat& J) const {
   for (std::size_t k = 0; k < rob_->pairs.size(); ++k) {
     const auto [i, j] = rob_->pairs[k];
@@ -262,8 +194,8 @@ void Kinematics::feet_in_base(const Eigen::Ref<const Vec>& theta, Mat& r) {
   pinocchio::Data& data = pin_->data;
   pin_->q0.tail(rob_->nj) = theta;   // the base at the origin
   pinocchio::forwardKinematics(model, data, pin_->q0);
-  for (int k = 0; k < rob_->n_feet(); ++k)
-    r.row(k) = pinocchio::updateFramePlacement(model, data, rob_->model->feet[k]).translation().transpose();
+  const auto& feet = rob_->model->feet;
+  for (int k = 0; k < rob_->n_feet(); ++k) r.row(k) = data.oMi[feet[k].joint].act(feet[k].t).transpose();
 }
 
 }  // namespace wbc

@@ -50,7 +50,10 @@ class Kinematics {
   void distances(const Mat& r, Vec& l, Mat& J) const;
   /// J (6 x nv, free-flyer columns first) through the closed chain: the base moves as the feet
   /// allow, p-dot = J_rp^+ J_rtheta u, so J_cc = J_base [R^T 0; 0 R^T] J_rp^+ J_rtheta + J_joints.
-  void through_chain(const Mat& J, Mat& out);
+  void through_chain(const Eigen::Ref<const Mat>& J, Mat& out);
+  /// The ground-frame position of point t of joint `joint`'s frame at the last computed state,
+  /// with its Jacobian (LOCAL_WORLD_ALIGNED: [linear; angular], 6 x nv) into the Jacobian buffer.
+  Vec3 point_jacobian(int joint, const Vec3& t);
   Mat base_map_;   // J_base [R^T 0; 0 R^T] J_rp^+ (scratch of through_chain)
 };
 

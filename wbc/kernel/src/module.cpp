@@ -116,8 +116,7 @@ NB_MODULE(_kernel, m) {
               const Vec3& lever, const Mat3& inertia) { new (j) JointSpec{parent, type, axis, R, t, mass, lever, inertia}; },
            "parent"_a, "type"_a, "axis"_a, "rotation"_a, "translation"_a, "mass"_a, "lever"_a, "inertia"_a);
   nb::class_<FootSpec>(m, "Foot").def(
-      "__init__", [](FootSpec* f, int joint, const Mat3& R, const Vec3& t) { new (f) FootSpec{joint, R, t}; }, "joint"_a,
-      "rotation"_a, "translation"_a);
+      "__init__", [](FootSpec* f, int joint, const Vec3& t) { new (f) FootSpec{joint, t}; }, "joint"_a, "translation"_a);
   nb::class_<Camera>(m, "Camera")
       .def("__init__",
            [](Camera* c, const Mat3& R, const Vec3& p, double fx, double fy, double cx, double cy, double w, double h) {

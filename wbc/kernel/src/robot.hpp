@@ -40,10 +40,9 @@ struct JointSpec {
   Mat3 inertia = Mat3::Zero();
 };
 
-/// A foot: a point fixed in joint `joint`'s frame at placement (R, t).
+/// A foot: the point t (m) fixed in joint `joint`'s frame.
 struct FootSpec {
   int joint = 0;
-  Mat3 R = Mat3::Identity();
   Vec3 t = Vec3::Zero();
 };
 

@@ -1,0 +1,83 @@
+// The kernel's robot from wbc.kinematics's joint list: its Pinocchio model (joints, bodies'
+// inertias, feet frames) and the rest of Robot (legs, cameras, limits). In a unit of its own,
+// apart from kinematics.cpp's algorithms, so that no unit compiles all of Pinocchio's templates.
+#include "pinocchio_model.hpp"
+
+#include <string>
+
+namespace wbc {
+
+namespace {
+
+pinocchio::JointIndex add_joint(pinocchio::Model& model, const JointSpec& j, const std::string& name) {
+  const pinocchio::SE3 placement(j.R, j.t);
+  switch (j.type) {
+    case JointType::FreeFlyer: return model.addJoint(j.parent, pinocchio::JointModelFreeFlyer(), placement, name);
+    case JointType::RX: return model.addJoint(j.parent, pinocchio::JointModelRX(), placement, name);
+    case JointType::RY: return model.addJoint(j.parent, pinocchio::JointModelRY(), placement, name);
+    case JointType::RZ: return model.addJoint(j.parent, pinocchio::JointModelRZ(), placement, name);
+    case JointType::RevoluteUnaligned:
+      return model.addJoint(j.parent, pinocchio::JointModelRevoluteUnaligned(j.axis), placement, name);
+  }
+  throw std::invalid_argument("unknown joint type");
+}
+
+void check_size(Eigen::Index got, Eigen::Index want, const char* what) {
+  if (got != want)
+    throw std::invalid_argument(std::string(what) + " has " + std::to_string(got) + " values, expected " +
+                                std::to_string(want));
+}
+
+}  // namespace
+
+
+std::shared_ptr<const Robot> make_robot(const std::vector<JointSpec>& joints, const std::vector<FootSpec>& feet,
+                                        const std::vector<std::vector<int>>& legs,
+                                        const std::vector<Camera>& cameras, const Vec& lower, const Vec& upper) {
+  if (joints.empty() || joints[0].type != JointType::FreeFlyer)
+    throw std::invalid_argument("joint 1 must be the free flyer of the base");
+  if (feet.size() != legs.size())
+    throw std::invalid_argument("feet and legs differ in number: " + std::to_string(feet.size()) + " and " +
+                                std::to_string(legs.size()));
+  auto pm = std::make_shared<PinocchioModel>();
+  pinocchio::Model& model = pm->model;
+  for (std::size_t i = 0; i < joints.size(); ++i) {
+    const JointSpec& j = joints[i];
+    if (j.parent < 0 || j.parent > static_cast<int>(i))
+      throw std::invalid_argument("joint " + std::to_string(i + 1) + ": parent " + std::to_string(j.parent) +
+                                  ", expected an earlier joint (0 .. " + std::to_string(i) + ")");
+    if (i > 0 && j.type == JointType::FreeFlyer)
+      throw std::invalid_argument("joint " + std::to_string(i + 1) + ": only joint 1 may be a free flyer");
+    const auto id = add_joint(model, j, "joint" + std::to_string(i + 1));
+    model.appendBodyToJoint(id, pinocchio::Inertia(j.mass, j.lever, j.inertia), pinocchio::SE3::Identity());
+  }
+  for (std::size_t k = 0; k < feet.size(); ++k) {
+    const FootSpec& f = feet[k];
+    if (f.joint < 1 || f.joint > static_cast<int>(joints.size()))
+      throw std::invalid_argument("foot " + std::to_string(k) + ": joint " + std::to_string(f.joint) +
+                                  ", expected 1 .. " + std::to_string(joints.size()));
+    pm->feet.push_back(f);
+  }
+  auto rob = std::make_shared<Robot>();
+  rob->nq = model.nq;
+  rob->nj = model.nv - 6;
+  rob->legs = legs;
+  for (const auto& cols : legs)
+    for (int c : cols)
+      if (c < 0 || c >= rob->nj)
+        throw std::invalid_argument("leg joint column " + std::to_string(c) + ": expected 0 .. " +
+                                    std::to_string(rob->nj - 1));
+  rob->cameras = cameras;
+  check_size(lower.size(), rob->nj, "joint_lower");
+  check_size(upper.size(), rob->nj, "joint_upper");
+  rob->lower = lower;
+  rob->upper = upper;
+  for (int i = 1; i < model.njoints; ++i) rob->mass += model.inertias[i].mass();
+  const int n = static_cast<int>(feet.size());
+  for (int i = 0; i < n; ++i)
+    for (int j = i + 1; j < n; ++j) rob->pairs.emplace_back(i, j);
+  rob->model = std::move(pm);
+  return rob;
+}
+
+}  // namespace wbc
