@@ -429,13 +429,13 @@ def test_polish_never_returns_an_infeasible_point(seed):
     np.testing.assert_allclose(near, z_star, atol=1e-8 * max(1.0, np.abs(z_star).max()))
 
 
-def test_a_run_the_kernel_can_take_says_nothing_of_the_reference_path(tmp_path):
+def test_a_default_run_writes_nothing_on_stderr(tmp_path):
     code, out, err = cli("sway", "--duration", "1", "--out", str(tmp_path / "o"))
-    assert code == 0 and "reference path" not in err
+    assert code == 0 and err == ""
 
 
 def test_compare_runs_on_the_kernel_in_lockstep(tmp_path):
     code, out, err = cli("compare", "--duration", "2", "--out", str(tmp_path), "--json")
     result = json.loads(out)
-    assert code == 0 and "reference path" not in err
+    assert code == 0 and err == ""
     assert result["lockstep_u_diff_max_rad_s"] <= 1e-8 * 1.0   # of max |u| (~0.3 rad/s), floor 1 rad/s

@@ -475,7 +475,8 @@ class PythonTask(Task):
 
         def rows(view):
             r = fn(view)
-            return r.A, r.b, r.C, r.d
+            return (np.asarray(r.A, float), np.asarray(r.b, float).reshape(-1), np.asarray(r.C, float),
+                    np.asarray(r.d, float).reshape(-1))
 
         return _kernel.PythonTask(name=self.name, gain=self.gain, weight=self.weight, rows=rows,
                                   constraint=self.constraint, objective=self.objective, needs_com=self.com,
