@@ -6,7 +6,7 @@ import copy
 import numpy as np
 import pinocchio as pin
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from conftest import random_state, robot, within
@@ -78,10 +78,13 @@ def test_the_row_is_the_closed_chain_derivative_of_the_com_height(name, seed):
 @pytest.mark.parametrize("name", ROBOTS)
 @settings(max_examples=20, deadline=None)
 @given(seed=st.integers(0, 2**31), dz=st.floats(-0.02, 0.02))
+@example(seed=0, dz=0.0)   # found by exploration: every level at rounding level (see the docstring)
 def test_under_the_stance_the_hqp_moves_the_com_as_asked(name, seed, dz):
     """stance / com_height / regularization: the stance level as well served as without the com
     task (strict priority), and the com level met (one row, J_com,z not all in the stance
-    rows): c_z-dot = K (height - c_z) to 1e-8 of its scale."""
+    rows): c_z-dot = K (height - c_z) to 1e-8 of its scale. The stance is given an error to
+    servo (1 mm): with l_d = l and the CoM at its target, every residual is rounding and no
+    level has a scale to be met against (a level is met only relative to its own scale)."""
     ctx = context(name, seed, stance_error=1e-3)
     task = ComHeight(name="h", gain=2.0, height=float(ctx.snap.com[2] + dz))
     stack = StanceDistances(name="stance") / task / Regularization(name="reg")

@@ -100,7 +100,6 @@ class Task:
             if not isinstance(value, (int, float)) or not np.isfinite(value) or value <= 0:
                 raise InputError(f"task '{self.name}': {attr} = {value!r}, expected a positive number")
 
-
     def build(self, robot: Robot, n_points: int) -> "_kernel.Task":
         """The task's compiled form for `robot` with n_points target points per camera (the
         object the kernel's solvers run; its rows are computed in C++)."""
@@ -449,9 +448,10 @@ class FrameTask(Task):
 @dataclass
 class PythonTask(Task):
     """A task whose rows come from a Python function, run with the compiled solvers:
-    `rows_fn(ctx) -> Rows` is called at every step with the step's context (ctx.snap, ctx.x,
-    ctx.x_d, ctx.l_d, ctx.footholds, ctx.dt, as a TaskContext; ctx.snap.com and J_com with
-    needs_com). `constraint`: its rows are inequalities only; `objective`: a cost only minimised.
+    `rows_fn(ctx) -> Rows` is called at every step with the step's context, a wbc._kernel
+    StepView: ctx.snap (q, R, p, r, J_rtheta, l, J_lr, J_rp, J_rp_pinv, x, depth, J_xp, J_xr, and
+    com, J_com with `com`; wbc/kernel/src/snapshot.hpp), ctx.x (the measured features), ctx.x_d,
+    ctx.l_d, ctx.footholds, ctx.dt; valid during the call only. `constraint`: its rows are inequalities only; `objective`: a cost only minimised.
     `n_rows(robot, n_features)` gives its (equality, inequality) row counts for reports.
     Not a TOML type (a function is not data). Its step costs what the function costs."""
 

@@ -1,5 +1,5 @@
-// Rank-revealing factorisations for small matrices, without an SVD (wbc.linalg's reference
-// uses numpy's SVD; Eigen's JacobiSVD costs 5-9 us for a 6 x 12 matrix, a Householder QR 0.8 us,
+// Rank-revealing factorisations for small matrices, without an SVD (the tests' oracle,
+// tests/oracles.py, uses numpy's SVD; Eigen's JacobiSVD costs 5-9 us for a 6 x 12 matrix, a Householder QR 0.8 us,
 // an eigen-decomposition of a 6 x 6 Gram matrix 1.8 us).
 //
 // Ranks: the singular values of A are the square roots of the eigenvalues of the smaller Gram

@@ -93,7 +93,7 @@ struct PythonQP : ExternalQP {
 
 NB_MODULE(_kernel, m) {
   m.doc() = "wbc's compiled control step (see wbc/controller.py)";
-  // a point behind a camera raises wbc's own CameraError, as the Python reference does
+  // a point behind a camera raises wbc's own CameraError, as wbc's Python code does
   static nb::object camera_error = nb::module_::import_("wbc.errors").attr("CameraError");
   nb::register_exception_translator([](const std::exception_ptr& p, void*) {
     try {
@@ -223,30 +223,6 @@ NB_MODULE(_kernel, m) {
       .def_prop_ro("damped", [](Controller& c) { return view<bool>(c.damped); }, nb::rv_policy::reference_internal)
       .def_prop_ro("certificate", [](Controller& c) { return view2<double>(c.certificate); }, nb::rv_policy::reference_internal)
       .def_prop_ro("ranks", [](const Controller& c) { return std::make_tuple(c.stance_rank, c.vision_rank); });
-
-  // One level of the HQP for the Python reference path (wbc.solvers.hqp): the same solver as the
-  // kernel's cascade. (M, c, Ca, da, Cl, dl, rtol, scale, warm) -> (y, status message or "",
-  // certificate (5,), the working set).
-  m.def("level_qp",
-        [](const Mat& M, const Vec& c, const Mat& Ca, const Vec& da, const Mat& Cl, const Vec& dl, double rtol,
-           double scale, const std::vector<int>& warm) {
-          check(c.size(), M.rows(), "c");
-          check(da.size(), Ca.rows(), "da");
-          check(dl.size(), Cl.rows(), "dl");
-          if (Ca.cols() != M.cols() || Cl.cols() != M.cols()) throw std::invalid_argument("level_qp: column counts differ");
-          RankRevealing rr;
-          rr.compute(M, rtol, scale, false);
-          ActiveSetLS as;
-          as.working = warm;
-          LevelWork work;
-          Vec y;
-          Certificate cert;
-          std::string message;
-          const int status = level_qp(rr, M, c, Ca, da, Cl, dl, as, work, y, cert, message);
-          Vec ce(5);
-          ce << cert.stationarity, cert.violation, cert.dual_min, cert.complementarity, cert.scale;
-          return std::make_tuple(y, status == Solved ? std::string() : message, ce, as.working);
-        });
 
   nb::class_<Kinematics>(m, "Kinematics")
       .def("__init__",

@@ -9,7 +9,7 @@ namespace wbc {
 namespace {
 
 /// One leg's joint rates for its foot velocity r-dot (m/s) through its 3 x k block B, damped near
-/// a singularity (wbc.linalg.damped_leg_inverses): s_max, s_min from the eigenvalues of the Gram
+/// a singularity (the oracle's damped_leg_inverses): s_max, s_min from the eigenvalues of the Gram
 /// matrix (closed form for 3 x 3); damped where s_min < rtol s_max, with lambda = rtol s_max; then
 /// B^T (B B^T + lambda^2 I)^-1 r-dot (k >= 3) or (B^T B + lambda^2 I)^-1 B^T r-dot (k < 3), the
 /// reference's V diag(s / (s^2 + lambda^2)) U^T r-dot.

@@ -1,7 +1,8 @@
 // The stack solvers: eq. 14 (closed form), the recursive null-space form, and the strict
 // hierarchical QP (a cascade of exact active-set QPs, active_set.hpp). They read the levels'
 // rows (task.hpp) and the tasks' flags, never their types. docs/method.md states the math;
-// wbc/solvers/ holds the Python reference they are tested against.
+// tests/oracles.py and tests/hqp_oracle.py hold the numpy oracles they are tested against;
+// wbc/solvers/ the solvers' settings.
 #pragma once
 
 #include "task.hpp"
@@ -14,7 +15,7 @@
 namespace wbc {
 
 /// A^+ keeping singular values s > rtol * scale (scale < 0: s_max), and its rank
-/// (wbc.linalg.rank_pinv).
+/// (the oracle's rank_pinv).
 int rank_pinv(const Mat& A, double rtol, double scale, Mat& pinv);
 
 /// The per-level outcome (wbc.solvers.report.LevelReport, in numbers).
@@ -28,7 +29,7 @@ struct LevelOutcome {
   std::string message;   // the QP's failure, if any
   Certificate certificate;   // of the level's QP, where one ran (zeros otherwise)
   // the inequality rows violated beyond kMetRtol of the level's scale, most violated first:
-  // (task index in the level, row of that task) (wbc.solvers.report.violated_rows)
+  // (task index in the level, row of that task)
   std::vector<std::pair<int, int>> conflicts;
   std::vector<std::pair<double, int>> gaps_;   // scratch: (gap, level row) of the violated rows
 };
@@ -42,7 +43,7 @@ void report(const Level& level, const Rows& rows, const Vec& u, double tol, Leve
 bool rate_report(const Level& level, Context& ctx, const Vec& u, const Vec& rdot, double leg_smin,
                  LevelOutcome& out);
 
-/// Eq. 14's gains and tolerances (wbc.solvers.closed_form.ClosedFormLaw).
+/// Eq. 14's gains and tolerances: from the tasks' Eq14Term and the ClosedForm settings.
 struct Eq14 {
   double K_l, K_x, stance_rtol, vision_rtol, leg_singular_rtol;
 };

@@ -60,7 +60,7 @@ struct Eq14Term {
 
 /// A level is met when its residual is at most kMetRtol of its scale ||b|| + ||A||_F ||u|| (the
 /// size of what was asked and of what the rows carry, in their units), and its violation at
-/// most kMetRtol of ||d|| + ||C||_F ||u|| (wbc.solvers.report.MET_RTOL).
+/// most kMetRtol of ||d|| + ||C||_F ||u||.
 constexpr double kMetRtol = 1e-8;
 
 /// A task's residual at a solution u without building its rows (the closed form's report):

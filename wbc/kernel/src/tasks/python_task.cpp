@@ -1,5 +1,5 @@
 // A task whose rows come from Python: a callable given the step's context (StepView, whose
-// `snap` mirrors wbc.kinematics.Snapshot) returns (A, b, C, d), any pair empty. It runs inside
+// `snap` carries snapshot.hpp's arrays by their names) returns (A, b, C, d), any pair empty. It runs inside
 // the compiled solvers; its cost is the callback's (a few to tens of microseconds of numpy).
 #include "../bind.hpp"
 
@@ -71,7 +71,7 @@ class PythonTask : public Task {
 
 WBC_BIND_TASK(bind_python_task) {
   using namespace nb::literals;
-  nb::class_<SnapView>(m, "SnapView", "The step's snapshot (as wbc.kinematics.Snapshot): copies of the kernel's arrays.")
+  nb::class_<SnapView>(m, "SnapView", "The step's snapshot: copies of the kernel's arrays, named as in snapshot.hpp.")
       .def_prop_ro("q", [](const SnapView& v) { return Vec(Eigen::Map<const Vec>(v.ctx().q, v.ctx().robot->nq)); })
       .def_prop_ro("R", [](const SnapView& v) { return Mat3(v.ctx().snap->R); })
       .def_prop_ro("p", [](const SnapView& v) { return Vec3(v.ctx().snap->p); })
@@ -87,7 +87,7 @@ WBC_BIND_TASK(bind_python_task) {
       .def_prop_ro("J_xr", [](const SnapView& v) { return Mat(v.ctx().snap->J_xr); })
       .def_prop_ro("com", [](const SnapView& v) { return Vec3(v.ctx().snap->com); })
       .def_prop_ro("J_com", [](const SnapView& v) { return Mat(v.ctx().snap->J_com); });
-  nb::class_<StepView>(m, "StepView", "What a Python task reads at one step (as wbc.tasks.TaskContext).")
+  nb::class_<StepView>(m, "StepView", "What a Python task reads at one step (wbc.tasks.PythonTask).")
       .def_prop_ro("snap", [](const StepView& v) { return SnapView{v}; })
       .def_prop_ro("x", [](const StepView& v) {
         return Vec(Eigen::Map<const Vec>(v.ctx().x, v.ctx().snap->x.size()));
