@@ -81,7 +81,7 @@ def test_recursive_null_space_form_equals_eq14(name):
 
 
 def test_hqp_equals_eq14_on_every_step_of_the_default_sway():
-    result = compare(robot("titan8"), load_scenario())
+    result = compare(robot("titan8"), load_scenario()).summary
     assert result["lockstep_u_diff_max_rad_s"] <= 1e-7
     assert result["trajectory_joint_diff_max_rad"] <= 1e-7
     assert result["analytic"]["peak_ratio"] == pytest.approx(result["hqp"]["peak_ratio"], abs=1e-6)

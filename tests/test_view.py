@@ -256,7 +256,7 @@ def test_compare_view_streams_the_lockstep_run(short_run):
 
     with ViewServer("127.0.0.1", free_port()) as server:
         view = LiveView(server, short_run.robot, short_run.scenario, "analytic", speed=1000.0)
-        result = compare(short_run.robot, short_run.scenario, observe=view.observe)
+        result = compare(short_run.robot, short_run.scenario, observe=view.observe).summary
         (batch,) = [json.loads(m) for m in server._data_snapshot()]   # a late browser's history, one batch
     steps = batch["messages"]
     assert batch["type"] == "batch" and result["lockstep_u_diff_max_rad_s"] <= 1e-7

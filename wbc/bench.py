@@ -162,7 +162,8 @@ def stats(times) -> dict:
             "p90_us": float(np.percentile(a, 90)), "calls": int(a.size)}
 
 
-def benchmark(calls: int = 250, rounds: int = 8, peers: bool = True, root: Path = Path(".bench"), say=print) -> dict:
+def benchmark(calls: int = 250, rounds: int = 8, peers: bool = True, root: Path = Path(".bench"), say=print,
+              progress=None) -> dict:
     """Medians over rounds * calls calls per candidate (>= 2000 with the defaults)."""
     titan8, scenario = load_robot("titan8"), load_scenario()
     stack = scenario.stack
@@ -196,11 +197,13 @@ def benchmark(calls: int = 250, rounds: int = 8, peers: bool = True, root: Path 
             _times(fn, 100)                      # warm-up
         for w in workers.values():
             w.times(100)
-        for _ in range(rounds):
+        for r in range(rounds):
             for label, fn in ours.items():
                 samples[label] += _times(fn, calls)
             for label, w in workers.items():
                 samples[label] += w.times(calls)
+            if progress is not None:
+                progress(r + 1)
     finally:
         for w in workers.values():
             w.close()

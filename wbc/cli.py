@@ -27,6 +27,7 @@ from pathlib import Path
 from . import __version__
 from .errors import InputError, WbcError
 from .sim import RunStopped
+from .progress import Progress
 from .text import one_line as _one_line
 
 
@@ -35,17 +36,19 @@ def _parser() -> argparse.ArgumentParser:
     ap.add_argument("--version", action="version", version=f"wbc {__version__}")
     sub = ap.add_subparsers(dest="command", required=True)
     sway = sub.add_parser("sway", help="run the paper's swaying experiment (closed-form law, eq. 14)",
-                          description="Run a swaying scenario; print a summary; write fig4.png, run.npz "
-                                      "and summary.json.")
+                          description="Run a swaying scenario; print a summary; write run.npz, "
+                                      "summary.json, fig4.png and sway.html (a self-contained recording of "
+                                      "the run in meshcat's viewer).")
     comp = sub.add_parser("compare", help="closed form against the hierarchical QP, step by step",
                           description="Run a scenario with both solvers in lockstep and free; print the "
-                                      "differences; write compare.json.")
+                                      "differences; write compare.json and compare.png.")
     show = sub.add_parser("stack", help="print a scenario's task stack with its row counts")
     serve = sub.add_parser("serve", help="serve a run in the browser, replayed in a loop until Ctrl-C",
                            description="Compute a run, then replay it in the browser view at real time, "
                                        "in a loop, until Ctrl-C or SIGTERM.")
     serve.add_argument("scenario_pos", nargs="?", metavar="SCENARIO", help="scenario name or TOML file")
-    serve.add_argument("--solver", default="analytic", choices=["analytic", "hqp"])
+    serve.add_argument("--solver", default="analytic", choices=["analytic", "hqp"],
+                       help="analytic (closed form, eq. 14; default) or hqp (the hierarchical QP)")
     soak = sub.add_parser("soak", help="many control steps without a log: memory and stance over time",
                           description="Run the scenario's motion, repeated, for --steps control steps "
                                       "keeping no log; print the resident memory at the start and the end "
@@ -53,6 +56,13 @@ def _parser() -> argparse.ArgumentParser:
     soak.add_argument("--steps", type=int, default=1_000_000, help="control steps (default 1000000, at most 10^9)")
     soak.add_argument("--solver", default="analytic", choices=["analytic", "hqp"])
     soak.add_argument("--json", action="store_true", help="print the result as JSON on stdout, nothing else")
+    plot = sub.add_parser("plot", help="draw a saved run's figures (fig4, every point, stance, joint rates, levels)",
+                          description="Load a run.npz (or a folder holding one) and draw fig4.png, points.png, "
+                                      "stance.png, rates.png and levels.png, 200 dpi, into --out (default: the "
+                                      "run's folder).")
+    plot.add_argument("run", metavar="RUN", help="run.npz, or the folder wbc sway wrote it into")
+    plot.add_argument("--out", help="output folder (default: the run's folder)")
+    plot.add_argument("--debug", action="store_true", help="show tracebacks")
     bench = sub.add_parser("bench", help="time a control step against pink and placo, and its scaling",
                            description="Time wbc's control step (closed form, HQP, HQP with bounds) and the "
                                        "peers' (pink, placo, in environments of their own under .bench/) in "
@@ -160,13 +170,14 @@ def _write_outputs(result, out: Path, figures: bool) -> tuple[dict, dict]:
     `figures`, fig4.png and sway.html) with the signals deferred; (summary, paths)."""
     from .export import write_html
     from .files import write_set
-    from .log import run_writers, summarize
-    from .plots import write_fig4
+    from . import plots
+    from .log import run_writers, saved, summarize
 
     summary = summarize(result)
     writers = run_writers(result, summary)
     if figures:
-        writers["fig4.png"] = lambda fh: write_fig4(result, fh)
+        run = saved(result)
+        writers["fig4.png"] = lambda fh: plots.write_fig4(run, fh)
         writers["sway.html"] = lambda fh: write_html(result, fh)
     with _DeferredSignals():
         paths = write_set(out, writers)
@@ -233,7 +244,8 @@ def _sway(args) -> int:
                 server.wait_for_browser(args.wait)
                 result = run(robot, scenario, args.solver, observe=view.observe, stop_reason=_reason)
         else:
-            result = run(robot, scenario, args.solver, stop_reason=_reason)
+            with Progress(f"{scenario.name}, {args.solver}", scenario.steps + 1) as tick:
+                result = run(robot, scenario, args.solver, stop_reason=_reason, progress=tick)
     except RunStopped as stopped:
         # nothing lost: every completed step is written before the stop is reported (in main)
         _, paths = _write_outputs(stopped.result, out, figures=False)
@@ -250,11 +262,10 @@ def _sway(args) -> int:
 
 def _compare(args) -> int:
     from .compare import compare
-    from .files import atomic_write
-
-    from .files import check_output_folder
+    from .files import check_output_folder, write_set
     from .jsonio import strict_json
-    from .log import check_log_size
+    from .log import check_log_size, saved
+    from .plots import write_compare
 
     _check_view_flags(args)
     check_output_folder(Path(args.out))
@@ -264,13 +275,19 @@ def _compare(args) -> int:
         server, view = _view(args, robot, scenario, "analytic (lockstep with hqp)")
         with server:
             server.wait_for_browser(args.wait)
-            result = compare(robot, scenario, observe=view.observe)
+            comparison = compare(robot, scenario, observe=view.observe)
     else:
-        result = compare(robot, scenario)
+        with Progress(f"compare {scenario.name}: lockstep, then both free runs", 3 * (scenario.steps + 1)) as tick:
+            comparison = compare(robot, scenario, progress=tick)
+    result = comparison.summary
     text = strict_json(result)
-    path = Path(args.out) / "compare.json"
+    out = Path(args.out)
+    path, figure = out / "compare.json", out / "compare.png"
+    analytic, hqp = saved(comparison.analytic), saved(comparison.hqp)
     with _DeferredSignals():
-        atomic_write(path, lambda fh: fh.write((text + "\n").encode()))
+        write_set(out, {"compare.json": lambda fh: fh.write((text + "\n").encode()),
+                        "compare.png": lambda fh: write_compare(analytic, hqp, comparison.lockstep_du, fh)},
+                  family=("compare.json", "compare.png"))
     if args.json:
         print(text)
         return 0
@@ -297,6 +314,7 @@ def _compare(args) -> int:
     console = Console(width=None if sys.stdout.isatty() else 120)
     console.print(table)
     console.print(f"wrote {path}")
+    console.print(f"wrote {figure}")
     return 0
 
 
@@ -329,8 +347,9 @@ def _soak(args) -> int:
         raise InputError(f"--steps {args.steps}: expected a positive number of control steps, at most "
                          f"{MAX_SOAK_STEPS}")
     robot, scenario = _load(args)
-    progress = None if args.json else (lambda k, rss: print(f"  {k:>9} steps, RSS {rss:.1f} MiB", flush=True))
-    result = soak(robot, scenario, args.steps, args.solver, report=progress)
+    report = None if args.json else (lambda k, rss: print(f"  {k:>9} steps, RSS {rss:.1f} MiB", flush=True))
+    with Progress(f"soak {scenario.name}", args.steps) as tick:
+        result = soak(robot, scenario, args.steps, args.solver, report=report, progress=tick)
     if args.json:
         print(json.dumps(result, indent=2))
     else:
@@ -338,6 +357,24 @@ def _soak(args) -> int:
               f"at the start, {result['rss_end_mib']:.1f} MiB at the end (max {result['rss_max_mib']:.1f}); "
               f"stance error max {result['stance_error_max_m'] * 1e3:.4f} mm, foot slip max "
               f"{result['foot_slip_max_m'] * 1e3:.4f} mm, |u| max {result['u_max_rad_s']:.3f} rad/s")
+    return 0
+
+
+def _plot(args) -> int:
+    from .files import check_output_folder, write_set
+    from .log import load_run
+    from .plots import FIGURES
+
+    run = load_run(args.run)
+    source = Path(args.run)
+    out = Path(args.out) if args.out else (source if source.is_dir() else source.parent)
+    check_output_folder(out)
+    with _DeferredSignals():
+        paths = write_set(out, {name: (lambda fh, draw=draw: draw(run, fh)) for name, draw in FIGURES.items()},
+                          family=tuple(FIGURES))
+    print(f"{run!r}")
+    for path in paths.values():
+        print(f"wrote {path}")
     return 0
 
 
@@ -354,8 +391,9 @@ def _bench(args) -> int:
 
     check_output_folder(Path(args.out))
     say = (lambda text: print(text, file=sys.stderr)) if args.json else print
-    result = {"machine": bench.machine(), "steps": bench.benchmark(args.calls, args.rounds, not args.no_peers,
-                                                                    say=say)}
+    with Progress("bench: alternating rounds", args.rounds) as tick:
+        steps = bench.benchmark(args.calls, args.rounds, not args.no_peers, say=say, progress=tick)
+    result = {"machine": bench.machine(), "steps": steps}
     with tempfile.TemporaryDirectory() as tmp:
         result["scaling"] = bench.scaling(Path(tmp))
     result["runs"] = bench.runs()
@@ -466,7 +504,7 @@ def main(argv: list[str] | None = None) -> int:
     signal.signal(signal.SIGTERM, _on_sigterm)
     try:
         return {"sway": _sway, "compare": _compare, "stack": _stack, "serve": _serve,
-                "soak": _soak, "bench": _bench}[args.command](args)
+                "soak": _soak, "bench": _bench, "plot": _plot}[args.command](args)
     except RunStopped as stopped:
         cause, note = stopped.cause, getattr(stopped, "note", "")
         if isinstance(cause, KeyboardInterrupt):

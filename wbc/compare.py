@@ -13,9 +13,11 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
-from .log import summarize
+from .log import RunResult, summarize
 from .robot import Robot
 from .scenario import Scenario
 from .sim import run
@@ -23,8 +25,20 @@ from .solvers import HierarchicalQP
 from .tasks import FixedFeet
 
 
-def compare(robot: Robot, scenario: Scenario, observe=None) -> dict:
-    """The comparison (module doc); `observe` also sees every lockstep step (e.g. a live view)."""
+@dataclass
+class Comparison:
+    """The comparison's figures (`summary`, compare.json), the two free runs and the lockstep
+    difference |u_analytic - u_hqp| (rad/s) at every step (compare.png)."""
+
+    summary: dict
+    analytic: RunResult
+    hqp: RunResult
+    lockstep_du: np.ndarray
+
+
+def compare(robot: Robot, scenario: Scenario, observe=None, progress=None) -> Comparison:
+    """The comparison (module doc); `observe` also sees every lockstep step (e.g. a live view);
+    `progress(done)` is told the steps done over the three runs (3 (steps + 1) in all)."""
     stack = scenario.stack
     hqp = HierarchicalQP(rtol=scenario.rank_rtol)
     stance = stack.find("stance_distances")
@@ -40,10 +54,12 @@ def compare(robot: Robot, scenario: Scenario, observe=None) -> dict:
         if observe is not None:
             observe(k, step)
 
-    lock = run(robot, scenario, "analytic", observe=lockstep)
-    free_analytic, free_hqp = run(robot, scenario, "analytic"), run(robot, scenario, "hqp")
+    tell = (lambda base: (lambda k: progress(base + k + 1))) if progress else (lambda base: None)
+    lock = run(robot, scenario, "analytic", observe=lockstep, progress=tell(0))
+    free_analytic = run(robot, scenario, "analytic", progress=tell(scenario.steps + 1))
+    free_hqp = run(robot, scenario, "hqp", progress=tell(2 * (scenario.steps + 1)))
     res_hqp = np.array(res_hqp)
-    return {
+    summary = {
         "robot": robot.name,
         "scenario": scenario.name,
         "steps": int(lock.t.size),   # control steps, as in the summary
@@ -59,3 +75,4 @@ def compare(robot: Robot, scenario: Scenario, observe=None) -> dict:
         "analytic": summarize(free_analytic),
         "hqp": summarize(free_hqp),
     }
+    return Comparison(summary, free_analytic, free_hqp, np.array(du))

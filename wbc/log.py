@@ -9,8 +9,10 @@ names it with its value.
 
 from __future__ import annotations
 
+import zipfile
 from collections.abc import Callable
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field, fields, make_dataclass
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
@@ -90,18 +92,27 @@ def check_log_size(robot: Robot, scenario: Scenario) -> int:
 
 
 
+RUN_KEYS = ("t", "q", "u", "x", "x_image", "x_still", "x_d", "targets", "l", "l_d", "slip", "footholds",
+            "level_names", "level_residual", "level_violation", "level_met", "damped", "at_limit", "saturated",
+            "valid", "stop_reason", "step_seconds", "velocity_limit", "camera_names", "camera_in_base",
+            "intrinsics", "intrinsics_columns", "foot_frames", "gains", "gains_columns", "solver", "stack",
+            "latency_frames", "dt", "robot", "robot_source", "scenario", "scenario_name", "wbc_version",
+            "pin_version")
+"""The arrays of run.npz, in order (the README, "run.npz", says what each holds)."""
+
+
 def log_arrays(res: RunResult) -> dict[str, np.ndarray]:
-    """The arrays of run.npz (keys documented in the README, "What `wbc sway` writes")."""
+    """The arrays of run.npz (RUN_KEYS), from a run."""
     robot, sc = res.robot, res.scenario
     cams = robot.cameras
-    return dict(
+    arrays = dict(
         t=res.t, q=res.q, u=res.u,
         x=res.x_used, x_image=res.x_image, x_still=res.x_still, x_d=res.x_d,
         targets=res.targets, l=res.l, l_d=res.l_d, slip=res.slip, footholds=res.footholds,
         level_names=np.array(res.level_names), level_residual=res.level_residual,
         level_violation=res.level_violation, level_met=res.level_met, damped=res.damped,
         at_limit=res.at_limit, saturated=res.saturated, valid=res.valid, stop_reason=np.array(res.stop_reason),
-        step_seconds=res.step_seconds,
+        step_seconds=res.step_seconds, velocity_limit=np.asarray(robot.velocity_limit, float),
         camera_names=np.array([c.name for c in cams]),
         camera_in_base=np.array([c.placement.homogeneous for c in cams]),
         intrinsics=np.array([[c.intrinsics.width, c.intrinsics.height, c.intrinsics.fx, c.intrinsics.fy,
@@ -113,8 +124,50 @@ def log_arrays(res: RunResult) -> dict[str, np.ndarray]:
         stack=np.array(sc.stack.describe()),
         latency_frames=np.array(sc.latency_frames), dt=np.array(sc.dt),
         robot=np.array(robot.name), robot_source=np.array(robot.source), scenario=np.array(sc.source),
-        wbc_version=np.array(__version__), pin_version=np.array(pin.__version__),
+        scenario_name=np.array(sc.name), wbc_version=np.array(__version__), pin_version=np.array(pin.__version__),
     )
+    return {key: arrays[key] for key in RUN_KEYS}
+
+
+def _saved_repr(self) -> str:
+    return (f"SavedRun({self.robot.item()}, {self.scenario_name.item()}, {self.solver.item()}: {self.t.size} steps, "
+            f"{self.stop_reason.item()})")
+
+
+def _saved_save(self, path) -> None:
+    """Write the run back as run.npz (every array as it was loaded)."""
+    np.savez_compressed(path, **{key: getattr(self, key) for key in RUN_KEYS})
+
+
+SavedRun = make_dataclass("SavedRun", [(key, np.ndarray) for key in RUN_KEYS], frozen=True, eq=False,
+                          namespace={"__repr__": _saved_repr, "save": _saved_save, "__doc__":
+                                     "A run as run.npz holds it: one numpy array per key of RUN_KEYS "
+                                     "(strings and scalars as 0-d arrays: `run.solver.item()`)."})
+
+
+def saved(res: RunResult) -> SavedRun:
+    """A run as its run.npz would hold it."""
+    return SavedRun(**log_arrays(res))
+
+
+def load_run(path) -> SavedRun:
+    """The run in `path` (a run.npz, or a folder holding one), every array of the file as a field
+    (wbc.log.RUN_KEYS); an InputError names a file that is missing, not a run, or lacks a key."""
+    p = Path(path)
+    if p.is_dir():
+        p = p / "run.npz"
+    try:
+        with np.load(p, allow_pickle=False) as npz:
+            arrays = {key: npz[key] for key in npz.files}
+    except FileNotFoundError:
+        raise InputError(f"{p}: no such file, expected a run.npz written by wbc sway") from None
+    except (OSError, ValueError, zipfile.BadZipFile) as exc:
+        raise InputError(f"{p}: not a run.npz ({type(exc).__name__}: {exc})") from None
+    missing = [key for key in RUN_KEYS if key not in arrays]
+    if missing:
+        raise InputError(f"{p}: a run.npz without {', '.join(missing)} (written by another version of wbc?), "
+                         f"expected the keys {', '.join(RUN_KEYS)}")
+    return SavedRun(**{key: arrays[key] for key in RUN_KEYS})
 
 
 def _max(a) -> float | None:

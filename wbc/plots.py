@@ -1,8 +1,21 @@
-"""Figures of a run (matplotlib, Agg backend: no display needed)."""
+"""Figures of a run (matplotlib, Agg backend: no display needed), drawn from the run as its
+run.npz holds it (wbc.log.SavedRun), so that `wbc sway` and `wbc plot RUN` draw the same.
+
+    fig4.png      the paper's Fig. 4: ||x - x_d|| of point 1 in the left image, controlled and still
+    points.png    the same for every point in every camera
+    stance.png    the stance: max |l - l_d| and the largest foot slip over time
+    rates.png     every joint's |u| as a share of its velocity limit, and the largest
+    levels.png    each level's residual (and violation) over time
+    compare.png   closed form against the HQP (wbc compare): the error of point 1 in both free
+                  runs, and the lockstep difference |u_analytic - u_hqp| step by step
+
+Figures are 200 dpi and name the solver that ran. Values that are not finite (no image: the
+target behind a camera; a diverged run) leave gaps in the curves.
+"""
 
 from __future__ import annotations
 
-from pathlib import Path
+from collections.abc import Callable
 
 import matplotlib
 
@@ -10,41 +23,150 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from .files import atomic_write  # noqa: E402
-from .log import RunResult  # noqa: E402
+from .log import SavedRun  # noqa: E402
 
-
+DPI = 200
 SOLVER_LABELS = {"analytic": "closed form (eq. 14)", "hqp": "hierarchical QP"}
 
 
-def write_fig4(res: RunResult, fh) -> None:
-    """The paper's Fig. 4 as PNG into the binary file `fh`: ||x - x_d|| of point 1 in the left
-    image versus time, with the controller and with the robot not moving. Values that are not
-    finite (no image: the target behind a camera; a diverged run) leave gaps in the curves."""
-    e = np.linalg.norm(res.x_image[:, :2] - res.x_d[:2], axis=1)
-    e_still = np.linalg.norm(res.x_still[:, :2] - res.x_d[:2], axis=1)
-    shown = np.concatenate((e, e_still))
-    shown = shown[np.isfinite(shown)]
-    fig, ax = plt.subplots(figsize=(7.0, 3.6), dpi=120)
-    ax.plot(res.t, e_still, color="0.55", lw=1.6, ls="--", label="robot not moving")
-    ax.plot(res.t, e, color="tab:red", lw=1.8,
-            label=f"with the controller ({SOLVER_LABELS.get(res.solver, res.solver)})")
-    ax.set_xlabel("time [s]")
-    ax.set_ylabel(r"$\|x - x_d\|$ of point 1, left image [px]")
-    ax.set_title(f"{res.robot.name}, {res.scenario.name}: visual error (cf. the paper's Fig. 4)")
-    if res.t.size > 1:
-        ax.set_xlim(res.t[0], res.t[-1])
-    ax.set_ylim(0, 1.3 * max(shown.max(initial=0.0), 1e-9))
-    ax.grid(alpha=0.3)
-    ax.legend(loc="upper right")
+def solver_label(solver: str) -> str:
+    return SOLVER_LABELS.get(solver, solver)
+
+
+def _title(run: SavedRun, what: str) -> str:
+    return f"{run.robot.item()}, {run.scenario_name.item()}, {solver_label(run.solver.item())}: {what}"
+
+
+def _save(fig, fh) -> None:
     fig.tight_layout()
     try:
-        fig.savefig(fh, format="png")
+        fig.savefig(fh, format="png", dpi=DPI)
     finally:
         plt.close(fig)
 
 
-def fig4(res: RunResult, path: Path) -> Path:
-    """Write Fig. 4 (write_fig4) to `path`, atomically."""
-    atomic_write(path, lambda fh: write_fig4(res, fh))
-    return path
+def _errors(run: SavedRun, x: np.ndarray) -> np.ndarray:
+    """||x_i - x_d,i|| per point (K, cameras * points) of features x (K, m), px."""
+    return np.linalg.norm((x - run.x_d).reshape(x.shape[0], -1, 2), axis=2)
+
+
+def _top(*curves) -> float:
+    shown = np.concatenate([np.ravel(c) for c in curves])
+    shown = shown[np.isfinite(shown)]
+    return 1.3 * max(shown.max(initial=0.0), 1e-9)
+
+
+def write_fig4(run: SavedRun, fh) -> None:
+    """The paper's Fig. 4 as PNG into the binary file `fh`: ||x - x_d|| of point 1 in the left
+    image versus time, with the controller and with the robot not moving."""
+    e, e_still = _errors(run, run.x_image)[:, 0], _errors(run, run.x_still)[:, 0]
+    fig, ax = plt.subplots(figsize=(7.0, 3.6))
+    ax.plot(run.t, e_still, color="0.55", lw=1.6, ls="--", label="robot not moving")
+    ax.plot(run.t, e, color="tab:red", lw=1.8, label=f"with the controller ({solver_label(run.solver.item())})")
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel(r"$\|x - x_d\|$ of point 1, left image [px]")
+    ax.set_title(f"{run.robot.item()}, {run.scenario_name.item()}: visual error (cf. the paper's Fig. 4)")
+    if run.t.size > 1:
+        ax.set_xlim(run.t[0], run.t[-1])
+    ax.set_ylim(0, _top(e, e_still))
+    ax.grid(alpha=0.3)
+    ax.legend(loc="upper right")
+    _save(fig, fh)
+
+
+def write_points(run: SavedRun, fh) -> None:
+    """Fig. 4 for every point (columns) in every camera (rows)."""
+    e, e_still = _errors(run, run.x_image), _errors(run, run.x_still)
+    cams = [str(c) for c in run.camera_names]
+    p = e.shape[1] // len(cams)
+    fig, axes = plt.subplots(len(cams), p, figsize=(3.2 * p, 2.4 * len(cams)), squeeze=False, sharex=True)
+    top = _top(e, e_still)
+    for c, cam in enumerate(cams):
+        for i in range(p):
+            ax = axes[c, i]
+            ax.plot(run.t, e_still[:, c * p + i], color="0.55", lw=1.2, ls="--", label="robot not moving")
+            ax.plot(run.t, e[:, c * p + i], color="tab:red", lw=1.4, label="controlled")
+            ax.set_title(f"point {i + 1}, {cam} image", fontsize=9)
+            ax.set_ylim(0, top)
+            ax.grid(alpha=0.3)
+            if i == 0:
+                ax.set_ylabel(r"$\|x - x_d\|$ [px]")
+            if c == len(cams) - 1:
+                ax.set_xlabel("time [s]")
+    axes[0, 0].legend(loc="upper right", fontsize=8)
+    fig.suptitle(_title(run, "visual error of every point"), fontsize=10)
+    _save(fig, fh)
+
+
+def write_stance(run: SavedRun, fh) -> None:
+    """The stance over time: the largest |l - l_d| (mm) and the largest foot slip (mm)."""
+    fig, ax = plt.subplots(figsize=(7.0, 3.4))
+    ax.plot(run.t, 1e3 * np.abs(run.l - run.l_d).max(axis=1), label=r"max $|l - l_d|$ (stance distances)")
+    ax.plot(run.t, 1e3 * np.linalg.norm(run.slip, axis=2).max(axis=1), label="largest foot slip")
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("[mm]")
+    ax.set_title(_title(run, "stance"), fontsize=10)
+    ax.grid(alpha=0.3)
+    ax.legend(loc="upper right")
+    _save(fig, fh)
+
+
+def write_rates(run: SavedRun, fh) -> None:
+    """Every joint's commanded |u_j| as a share of its velocity limit (%), and the largest."""
+    share = 100.0 * np.abs(run.u) / run.velocity_limit
+    fig, ax = plt.subplots(figsize=(7.0, 3.4))
+    ax.plot(run.t, share, color="tab:blue", lw=0.6, alpha=0.45)
+    ax.plot(run.t, share.max(axis=1), color="black", lw=1.4, label="largest joint")
+    ax.axhline(100.0, color="tab:red", lw=1.0, ls="--", label="velocity limit")
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel(r"$|u_j|$ / limit [%]")
+    ax.set_title(_title(run, "joint rates against their limits"), fontsize=10)
+    ax.set_ylim(0, max(110.0, 1.1 * float(np.nanmax(share, initial=0.0))))
+    ax.grid(alpha=0.3)
+    ax.legend(loc="upper right")
+    _save(fig, fh)
+
+
+def write_levels(run: SavedRun, fh) -> None:
+    """Each level's residual (and, for levels with inequalities, its violation) over time."""
+    fig, ax = plt.subplots(figsize=(7.0, 3.8))
+    floor = 1e-18   # zero drawn at the floor of the log scale
+    for i, name in enumerate(run.level_names):
+        line, = ax.semilogy(run.t, np.maximum(run.level_residual[:, i], floor), lw=1.2, label=f"{i}: {name}")
+        if np.any(run.level_violation[:, i] > 0):
+            ax.semilogy(run.t, np.maximum(run.level_violation[:, i], floor), lw=1.0, ls=":", color=line.get_color(),
+                        label=f"{i}: violation")
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("residual [the level's units]")
+    ax.set_title(_title(run, "each level's residual"), fontsize=10)
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(loc="best", fontsize=7)
+    _save(fig, fh)
+
+
+FIGURES: dict[str, Callable[[SavedRun, object], None]] = {
+    "fig4.png": write_fig4, "points.png": write_points, "stance.png": write_stance, "rates.png": write_rates,
+    "levels.png": write_levels}
+"""The figures `wbc plot` draws, by file name."""
+
+
+def write_compare(analytic: SavedRun, hqp: SavedRun, du: np.ndarray, fh) -> None:
+    """compare.png: point 1's error in both free runs (and the still robot's), and the lockstep
+    |u_analytic - u_hqp| per step (rad/s, log scale)."""
+    fig, (top, bottom) = plt.subplots(2, 1, figsize=(7.0, 5.6), sharex=True)
+    e_a, e_h = _errors(analytic, analytic.x_image)[:, 0], _errors(hqp, hqp.x_image)[:, 0]
+    e_still = _errors(analytic, analytic.x_still)[:, 0]
+    top.plot(analytic.t, e_still, color="0.55", lw=1.4, ls="--", label="robot not moving")
+    top.plot(analytic.t, e_a, color="tab:red", lw=1.8, label=solver_label("analytic"))
+    top.plot(hqp.t, e_h, color="tab:blue", lw=1.0, ls="-.", label=solver_label("hqp"))
+    top.set_ylabel(r"$\|x - x_d\|$ of point 1, left [px]")
+    top.set_ylim(0, _top(e_a, e_h, e_still))
+    top.grid(alpha=0.3)
+    top.legend(loc="upper right", fontsize=8)
+    top.set_title(f"{analytic.robot.item()}, {analytic.scenario_name.item()}: closed form against the HQP",
+                  fontsize=10)
+    bottom.semilogy(analytic.t[:du.size], np.maximum(du, 1e-18), color="black", lw=1.0)
+    bottom.set_xlabel("time [s]")
+    bottom.set_ylabel(r"lockstep $|u_{cf} - u_{hqp}|$ [rad/s]")
+    bottom.grid(alpha=0.3, which="both")
+    _save(fig, fh)

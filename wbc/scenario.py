@@ -18,6 +18,8 @@ The schema (all lengths in m, times in s, gains in 1/s; see tasks/sway_horizonta
 
 from __future__ import annotations
 
+import difflib
+
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -143,7 +145,9 @@ def scenario_path(name_or_path: str | Path | None) -> Path:
         return path
     shipped = shipped_dir("tasks") / f"{name_or_path}.toml"
     if not shipped.is_file():
-        raise InputError(f"unknown scenario '{name_or_path}': expected one of {shipped_scenarios()} "
+        close = difflib.get_close_matches(str(name_or_path), shipped_scenarios(), n=1)
+        hint = f"did you mean '{close[0]}'? " if close else ""
+        raise InputError(f"unknown scenario '{name_or_path}': {hint}expected one of {shipped_scenarios()} "
                          "or a .toml file")
     return shipped
 

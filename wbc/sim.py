@@ -241,13 +241,14 @@ class Simulation:
 
 
 def run(robot: Robot, scenario: Scenario, solver: str = "analytic", observe: Observer | None = None,
-        stop_reason=lambda exc: f"error: {exc}") -> RunResult:
+        stop_reason=lambda exc: f"error: {exc}", progress: Callable[[int], None] | None = None) -> RunResult:
     """The scenario's experiment from the robot's neutral stance, driven by `solver`
     ('analytic': eq. 14 / recursive null space; 'hqp': the strict hierarchical QP).
 
     `observe(k, step)`, if given, is called after every control step with its StepRecord,
     carrying the solver's inputs (`step.state`) and solution, e.g. to evaluate another solver in
-    lockstep or to stream a live view (built after the step's timed part). If anything
+    lockstep or to stream a live view (built after the step's timed part); `progress(k)`, if
+    given, after every step (e.g. wbc.progress.Progress, a progress bar). If anything
     stops the run (an error, Ctrl-C, SIGTERM), RunStopped is raised carrying every completed
     step, with `stop_reason(exception)` as the reason.
     """
@@ -271,6 +272,8 @@ def run(robot: Robot, scenario: Scenario, solver: str = "analytic", observe: Obs
             done = k + 1
             if observe is not None:
                 observe(k, st)
+            if progress is not None:
+                progress(k)
             if k + 1 < K:
                 sim.advance(st)
     except BaseException as exc:   # noqa: BLE001 - every cause keeps the completed steps

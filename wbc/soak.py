@@ -23,7 +23,8 @@ def rss_mib() -> float:
         return int(fh.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2**20
 
 
-def soak(robot: Robot, scenario: Scenario, steps: int, solver: str = "analytic", report=None) -> dict:
+def soak(robot: Robot, scenario: Scenario, steps: int, solver: str = "analytic", report=None,
+         progress=None) -> dict:
     """`steps` control steps of the scenario's motion repeated without end, keeping no log:
     the largest stance error, slip and |u|, and the resident memory at the start and the end."""
     if not 1 <= steps <= MAX_SOAK_STEPS:
@@ -39,6 +40,8 @@ def soak(robot: Robot, scenario: Scenario, steps: int, solver: str = "analytic",
         slip = max(slip, float(np.linalg.norm(sim.slip, axis=1).max()))
         umax = max(umax, float(np.abs(st.u).max()))
         sim.advance(st)
+        if progress is not None:
+            progress(k + 1)
         if report is not None and (k + 1) % max(steps // 10, 1) == 0:
             rss.append(rss_mib())
             report(k + 1, rss[-1])

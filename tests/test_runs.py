@@ -1,0 +1,156 @@
+"""Runs to look at again: wbc.log.load_run, `wbc plot`, compare.png, progress bars, and the
+README's commands table as Markdown renders it."""
+
+import io
+from contextlib import redirect_stderr, redirect_stdout
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+from markdown_it import MarkdownIt
+from PIL import Image
+from rich.console import Console
+
+import wbc.plots
+from conftest import robot
+from wbc.cli import main
+from wbc.errors import InputError
+from wbc.log import RUN_KEYS, load_run, saved
+from wbc.progress import Progress
+from wbc.scenario import load_scenario
+from wbc.sim import run
+
+README = Path(__file__).parent.parent / "README.md"
+
+
+def cli(*args):
+    out, err = io.StringIO(), io.StringIO()
+    with redirect_stdout(out), redirect_stderr(err):
+        code = main(list(args))
+    return code, out.getvalue(), err.getvalue()
+
+
+def same(a, b) -> bool:
+    a, b = np.asarray(a), np.asarray(b)
+    if a.dtype.kind == "f":
+        return a.shape == b.shape and np.array_equal(a, b, equal_nan=True)
+    return a.shape == b.shape and a.dtype == b.dtype and np.array_equal(a, b)
+
+
+@pytest.fixture(scope="module")
+def sway_dir(tmp_path_factory):
+    out = tmp_path_factory.mktemp("sway")
+    code, _, err = cli("sway", "--scenario", "sway_noisy", "--solver", "hqp", "--duration", "1", "--out", str(out))
+    assert code == 0, err
+    return out
+
+
+def test_load_run_round_trips_every_array_of_run_npz(sway_dir, tmp_path):
+    with np.load(sway_dir / "run.npz", allow_pickle=False) as npz:
+        arrays = {k: npz[k] for k in npz.files}
+    assert set(arrays) == set(RUN_KEYS)
+    loaded = load_run(sway_dir)                         # the folder, or the file itself
+    assert all(same(getattr(loaded, k), arrays[k]) for k in RUN_KEYS)
+    assert same(load_run(sway_dir / "run.npz").q, arrays["q"])
+    loaded.save(tmp_path / "again.npz")
+    again = load_run(tmp_path / "again.npz")
+    assert all(same(getattr(again, k), arrays[k]) for k in RUN_KEYS)
+    assert loaded.solver.item() == "hqp" and repr(loaded).startswith("SavedRun(titan8, sway_noisy, hqp: ")
+    assert np.isnan(loaded.x).any()                     # the noisy scenario's dropouts survive as NaN
+
+
+def test_a_run_saved_in_memory_is_the_file(sway_dir):
+    res = run(robot("titan8"), replace(load_scenario(), duration=0.3))
+    mem = saved(res)
+    assert mem.t.size == res.t.size and same(mem.u, res.u) and same(mem.x, res.x_used)
+    assert same(mem.velocity_limit, robot("titan8").velocity_limit)
+
+
+def test_load_run_refuses_what_is_not_a_run(tmp_path):
+    with pytest.raises(InputError, match="no such file"):
+        load_run(tmp_path / "missing.npz")
+    (tmp_path / "text.npz").write_text("not a zip")
+    with pytest.raises(InputError, match="not a run.npz"):
+        load_run(tmp_path / "text.npz")
+    np.savez(tmp_path / "other.npz", t=np.zeros(3))
+    with pytest.raises(InputError, match="a run.npz without q, u, "):
+        load_run(tmp_path / "other.npz")
+    code, out, err = cli("plot", str(tmp_path / "other.npz"))
+    assert code == 2 and err.startswith("wbc: error:") and len(err.strip().splitlines()) == 1
+
+
+def test_wbc_plot_draws_every_figure_at_200_dpi(sway_dir, tmp_path):
+    code, out, err = cli("plot", str(sway_dir), "--out", str(tmp_path))
+    assert code == 0, err
+    sizes = {"fig4.png": (7.0, 3.6), "points.png": (9.6, 4.8), "stance.png": (7.0, 3.4), "rates.png": (7.0, 3.4),
+             "levels.png": (7.0, 3.8)}
+    for name, (w, h) in sizes.items():
+        assert f"wrote {tmp_path / name}" in out
+        with Image.open(tmp_path / name) as img:
+            assert img.size == (round(200 * w), round(200 * h)), (name, img.size)
+            assert round(img.info["dpi"][0]) == 200
+
+
+def test_the_figures_name_the_solver_that_ran(sway_dir, monkeypatch):
+    seen = []
+    monkeypatch.setattr(wbc.plots, "_save", lambda fig, fh: seen.append(fig))
+    run_ = load_run(sway_dir)
+    wbc.plots.write_fig4(run_, None)
+    wbc.plots.write_levels(run_, None)
+    legend = [t.get_text() for t in seen[0].axes[0].get_legend().get_texts()]
+    assert "with the controller (hierarchical QP)" in legend
+    assert "hierarchical QP" in seen[1].axes[0].get_title()
+    assert [t.get_text() for t in seen[1].axes[0].get_legend().get_texts()][0].startswith("0: ")
+
+
+def test_wbc_compare_writes_compare_png(tmp_path):
+    code, out, err = cli("compare", "--duration", "1", "--out", str(tmp_path))
+    assert code == 0, err
+    assert f"wrote {tmp_path / 'compare.png'}" in out
+    with Image.open(tmp_path / "compare.png") as img:
+        assert img.size == (1400, 1120) and round(img.info["dpi"][0]) == 200
+
+
+def test_progress_draws_only_on_a_terminal_after_its_delay():
+    ticks = []
+    res = run(robot("titan8"), replace(load_scenario(), duration=0.2), progress=ticks.append)
+    assert ticks == list(range(res.t.size))
+    term = io.StringIO()
+    with Progress("a run", 10, after=0.0, console=Console(file=term, force_terminal=True, width=80)) as tick:
+        for k in range(10):
+            tick(k + 1)
+    assert "a run" in term.getvalue()
+    pipe = io.StringIO()
+    with Progress("a run", 10, after=0.0, console=Console(file=pipe, force_terminal=False)) as tick:
+        tick(5)
+    late = io.StringIO()
+    with Progress("a run", 10, after=60.0, console=Console(file=late, force_terminal=True)) as tick:
+        tick(5)
+    assert pipe.getvalue() == "" and late.getvalue() == ""
+
+
+def test_the_readme_commands_table_renders_as_one_table():
+    """Parsed as Markdown (markdown-it, CommonMark + tables): the Commands section is one table
+    with a row per command, none of them lost to a blank line or a stray pipe."""
+    text = README.read_text()
+    section = text[text.index("## Commands"):text.index("\n## ", text.index("## Commands") + 1)]
+    tokens = MarkdownIt("commonmark").enable("table").parse(section)
+    tables = [t for t in tokens if t.type == "table_open"]
+    assert len(tables) == 1
+    rows = [tokens[i + 2].content for i, t in enumerate(tokens) if t.type == "tr_open"
+            and tokens[i + 1].type == "td_open"]
+    commands = [r.split()[1] for r in rows]
+    assert commands == ["sway", "compare", "stack", "sway", "serve", "bench", "soak", "plot"], commands
+    assert len(rows) == section.count("\n| `wbc ")
+
+
+def test_help_and_names_a_new_user_meets(tmp_path):
+    code, out, err = cli("sway", "--scenario", "sway_horizonal", "--out", str(tmp_path))
+    assert code == 2 and "did you mean 'sway_horizontal'?" in err and len(err.strip().splitlines()) == 1
+    with pytest.raises(SystemExit), redirect_stdout(io.StringIO()) as help_text:
+        main(["sway", "--help"])
+    assert "sway.html" in help_text.getvalue()
+    with pytest.raises(SystemExit), redirect_stdout(io.StringIO()) as help_text:
+        main(["serve", "--help"])
+    assert "hierarchical QP" in help_text.getvalue()
