@@ -4,9 +4,13 @@ Task 1, the stance servo, holds all pairwise foot distances; task 2, image-based
 servoing through the closed leg/ground loop (J_xr = J_xp J_rp^+), runs in its null space.
 """
 
-from .errors import CameraError, InputError, ModelError, WbcError
-from .robot import Robot, load_robot
-
 __version__ = "0.1.0"
 
-__all__ = ["CameraError", "InputError", "ModelError", "Robot", "WbcError", "load_robot", "__version__"]
+from .errors import CameraError, InputError, ModelError, WbcError  # noqa: E402
+from .robot import Robot, load_robot  # noqa: E402
+from .scenario import Scenario, load_scenario  # noqa: E402
+from .sim import run  # noqa: E402
+from .log import load_run, summarize  # noqa: E402
+
+__all__ = ["CameraError", "InputError", "ModelError", "Robot", "Scenario", "WbcError", "load_robot",
+           "load_run", "load_scenario", "run", "summarize", "__version__"]

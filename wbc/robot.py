@@ -77,6 +77,10 @@ class Robot:
     q_neutral: np.ndarray
     source: str
 
+    def __repr__(self) -> str:
+        return (f"Robot({self.name}: {self.n_joints} joints, feet {', '.join(self.foot_frames)}, cameras "
+                f"{', '.join(c.name for c in self.cameras)})")
+
     @property
     def n_feet(self) -> int:
         return len(self.foot_frames)

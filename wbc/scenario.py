@@ -106,6 +106,16 @@ class Scenario:
         task = self.stack.find(kind)
         return None if task is None else task.gain
 
+    def __repr__(self) -> str:
+        levels = " / ".join(lvl.name() for lvl in self.stack.levels)
+        return f"Scenario({self.name}: {self.duration:g} s at {self.dt * 1e3:g} ms on {self.robot}, stack {levels})"
+
+    def with_stack(self, stack: Stack) -> "Scenario":
+        """This scenario with another task stack (e.g. `sc.with_stack(sc.stack << limits)`)."""
+        if not isinstance(stack, Stack):
+            raise InputError(f"with_stack: {stack!r} is not a Stack, expected e.g. stance / vision / reg")
+        return replace(self, stack=stack)
+
     def with_duration(self, duration: float) -> "Scenario":
         if not (np.isfinite(duration) and 0 < duration <= MAX_DURATION):
             raise InputError(f"--duration {duration!r}: expected a positive number of seconds, at most "

@@ -130,6 +130,9 @@ class Stack:
 
     __str__ = describe
 
+    def __repr__(self) -> str:
+        return f"Stack({' / '.join(f'[{lvl.name()}]' for lvl in self.levels)})"
+
 
 def _parameter(spec: Table, f, kind: str):
     """The value of task parameter `f` (a dataclass field made by wbc.tasks.param) in `spec`."""

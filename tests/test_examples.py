@@ -1,0 +1,39 @@
+"""Every script of examples/ runs as a user would run it (a fresh process, a folder of its own)
+and prints what its docstring says."""
+
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+EXAMPLES = Path(__file__).parent.parent / "examples"
+EXPECT = {
+    "sway.py": [r"peak ratio controlled / not moving: 0\.0[0-9]{3}", r"wrote .*fig4\.png"],
+    "custom_stack.py": [r"hqp     : max \|u\| 0\.200 rad/s \(bound 0\.2\)", r"analytic: max \|u\| 0\.3"],
+    "python_task.py": [r"base height 0\.1505 -> 0\.140[0-9] m \(asked 0\.1405\)"],
+    "plot_run.py": [r"SavedRun\(titan8, sway_horizontal, hqp: 62 steps, completed\)", r"wrote .*levels\.png"],
+}
+
+
+def test_every_example_is_checked():
+    assert sorted(p.name for p in EXAMPLES.glob("*.py")) == sorted(EXPECT)
+
+
+@pytest.mark.parametrize("name", sorted(EXPECT))
+def test_the_example_runs(name, tmp_path):
+    done = subprocess.run([sys.executable, str(EXAMPLES / name), str(tmp_path / "out")], cwd=tmp_path,
+                          capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    for pattern in EXPECT[name]:
+        assert re.search(pattern, done.stdout), (pattern, done.stdout)
+
+
+def test_the_readme_snippet_runs_verbatim():
+    text = (Path(__file__).parent.parent / "README.md").read_text()
+    section = text[text.index("## Examples (examples/)"):]
+    code = section[section.index("```python\n") + len("```python\n"):section.index("```\n", section.index("```python"))]
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert 0.0 < float(done.stdout.strip()) < 0.15     # the sway's bar, under velocity limits too
