@@ -124,7 +124,7 @@ class Scenario:
 
 
 # The physical range of every number of a scenario (README, "Faults and bad input"). A run's
-# length is bounded again by the memory of its log (wbc.sim.MAX_LOG_BYTES).
+# length is bounded again by the memory of its log (wbc.log.MAX_LOG_BYTES).
 MAX_LATENCY = 3                 # frames
 DT_RANGE = (1e-5, 1.0)          # s: 100 kHz .. 1 Hz control
 MAX_DURATION = 1e6              # s (11.6 days)
