@@ -159,6 +159,8 @@ def _parameter(spec: Table, f, kind: str):
         if not pts:
             raise InputError(f"{where}.{key} = []: expected at least one {what} index (or no key: every {what})")
         return pts
+    if how == "angles":
+        return spec.vector(key, bound=meta["within"][1], unit=meta["unit"]).tolist()
     if how == "vector3":
         return spec.vector(key, length=3, bound=meta["within"][1], unit=meta["unit"]).tolist()
     raise AssertionError(f"task type '{kind}': parameter {key} of unknown kind {how!r}")

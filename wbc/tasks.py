@@ -17,6 +17,8 @@ p-dot = J_rp^+ r-dot (eq. 12).
 | static_balance           | CoM after one step inside the feet's support polygon shrunk by margin|
 | regularization           | min ||r-dot|| (space = "feet") or min ||u|| (space = "joints")       |
 | com_height               | J_com,z u = K (height - c_z)                                         |
+| com_position             | J_com,axes u = K (c_d - c)_axes, axes among x, y, z                  |
+| posture                  | u_j = K (theta_d,j - theta_j) for the chosen joints                  |
 | frame_task               | a frame's position and/or orientation servoed to a settable target  |
 | (PythonTask)             | rows from a Python function, run with the compiled solvers           |
 
@@ -44,7 +46,8 @@ def param(default, kind: str = "number", *, within: tuple[float, float] | None =
     """A task parameter: its default, and how its TOML key is read and checked (wbc.stack):
     kind "number" (within = (lo, hi) in `unit`, lower end open unless `open_low` is False),
     "optional number", "bool", "string" (checked by the task), "names" (non-empty strings),
-    "indices" (non-empty integers >= 0), "vector3" (3 numbers, within = (-b, b)); `what` names
+    "indices" (non-empty integers >= 0), "vector3" (3 numbers, within = (-b, b)), "angles" (any
+    number of numbers within (-b, b)); `what` names
     one item of "names" and "indices" in messages. toml=False: not a TOML key (set from Python
     only)."""
     meta = {"kind": kind, "within": within, "unit": unit, "open_low": open_low, "what": what, "toml": toml}
@@ -374,22 +377,121 @@ class ComHeight(Task):
                              "height in m")
 
     def build(self, robot, n_points):
-        return _kernel.ComHeight(name=self.name, gain=self.gain, weight=self.weight, height=float(self.height))
+        built = _kernel.ComHeight(name=self.name, gain=self.gain, weight=self.weight, height=float(self.height))
+        _live(self).append(built)
+        return built
+
+    def set_target(self, height: float) -> None:
+        """A new target height (m), in every controller built from this task."""
+        self.height = float(height)
+        for t in _live(self):
+            t.height = self.height
 
     def counts(self, robot, n_features):
         return 1, 0
+
+
+def _live(task) -> list:
+    """The compiled copies of `task` that its set_target moves (kept on the builder)."""
+    return task.__dict__.setdefault("_built", [])
+
+
+def _close(name: str, names, what: str) -> str:
+    import difflib
+
+    close = difflib.get_close_matches(name, list(names), n=1)
+    return f"; did you mean '{close[0]}'?" if close else f"; expected one of {list(names)[:12]}"
+
+
+@dataclass
+class Posture(Task):
+    """Joint angles servoed to a posture: u_j = K (theta_d,j - theta_j) (rad/s) for the chosen
+    `joints` (names; None: every joint) towards `target` (rad, one per joint; None: the robot's
+    neutral posture). `set_target` moves it between steps. One row per joint."""
+
+    gain: float = param(2.0, within=(0.0, 1e4), unit="1/s")
+    joints: list[str] | None = param(None, "names", what="joint")
+    target: list[float] | None = param(None, "angles", within=(-2 * np.pi, 2 * np.pi), unit="rad")
+    kind = "posture"
+
+    def columns(self, robot: Robot) -> list[int]:
+        """The joints' columns in u."""
+        names = [robot.model.names[2 + j] for j in range(robot.n_joints)]
+        if self.joints is None:
+            return list(range(robot.n_joints))
+        for j in self.joints:
+            if j not in names:
+                raise InputError(f"task '{self.name}': robot '{robot.name}' has no joint '{j}'{_close(j, names, 'joint')}")
+        return [names.index(j) for j in self.joints]
+
+    def _angles(self, robot: Robot, cols: list[int]) -> np.ndarray:
+        if self.target is None:
+            return robot.q_neutral[7:][cols].copy()
+        if len(self.target) != len(cols):
+            raise InputError(f"task '{self.name}': {len(self.target)} target angles, expected {len(cols)} "
+                             "(one per joint)")
+        return np.asarray(self.target, float)
+
+    def build(self, robot, n_points):
+        cols = self.columns(robot)
+        built = _kernel.Posture(name=self.name, gain=self.gain, weight=self.weight, joints=cols,
+                                target=self._angles(robot, cols))
+        _live(self).append(built)
+        return built
+
+    def set_target(self, angles) -> None:
+        """New target angles (rad, one per joint of the task), in every controller built from it."""
+        self.target = [float(a) for a in angles]
+        for t in _live(self):
+            if len(self.target) != t.target.size:
+                raise InputError(f"task '{self.name}': {len(self.target)} target angles, expected {t.target.size}")
+            t.target = np.asarray(self.target)
+
+    def counts(self, robot, n_features):
+        return len(self.columns(robot)), 0
+
+
+@dataclass
+class ComPosition(Task):
+    """The centre of mass servoed to `position` (m, ground frame) along `axes` ("xy": over the
+    support, "xyz", any of x, y, z): J_com,axes u = K (c_d - c)_axes, J_com through the closed
+    chain. `set_target` moves it between steps. One row per axis."""
+
+    gain: float = param(2.0, within=(0.0, 1e4), unit="1/s")
+    position: list[float] | None = param(None, "vector3", within=(-100.0, 100.0), unit="m")
+    axes: str = param("xy", "string")
+    kind = "com_position"
+    needs_com = True
+
+    def __post_init__(self):
+        super().__post_init__()
+        if self.position is None:
+            raise InputError(f"task '{self.name}': position is missing, expected the centre of mass's target (m)")
+        if not self.axes or any(a not in "xyz" for a in self.axes) or len(set(self.axes)) != len(self.axes):
+            raise InputError(f"task '{self.name}': axes = {self.axes!r}, expected some of 'x', 'y', 'z' once each")
+
+    def build(self, robot, n_points):
+        built = _kernel.ComPosition(name=self.name, gain=self.gain, weight=self.weight,
+                                    axes=["xyz".index(a) for a in self.axes], target=np.asarray(self.position, float))
+        _live(self).append(built)
+        return built
+
+    def set_target(self, position) -> None:
+        """A new target position (m, ground frame), in every controller built from this task."""
+        self.position = [float(v) for v in position]
+        for t in _live(self):
+            t.target = np.asarray(self.position)
+
+    def counts(self, robot, n_features):
+        return len(self.axes), 0
 
 
 def frame_placement(robot: Robot, frame: str) -> tuple[int, pin.SE3]:
     """The parent joint and placement of the model's frame named `frame`."""
     model = robot.model
     if not model.existFrame(frame):
-        import difflib
-
         names = [f.name for f in model.frames]
-        close = difflib.get_close_matches(frame, names, n=1)
-        hint = f"; did you mean '{close[0]}'?" if close else f"; the model's frames are {names[:12]} ..."
-        raise InputError(f"frame_task: robot '{robot.name}' has no frame '{frame}'{hint}")
+        raise InputError(f"frame_task: robot '{robot.name}' has no frame '{frame}'{_close(frame, names, 'frame')}")
     f = model.frames[model.getFrameId(frame)]
     return int(f.parentJoint), f.placement
 
@@ -414,7 +516,6 @@ class FrameTask(Task):
             raise InputError(f"task '{self.name}': frame is missing, expected the name of a frame of the model")
         if self.position is None and self.rpy is None:
             raise InputError(f"task '{self.name}': neither position nor rpy, expected a target for at least one")
-        self._built: list = []
 
     def _target(self) -> tuple[np.ndarray, np.ndarray]:
         p = np.zeros(3) if self.position is None else np.asarray(self.position, float)
@@ -428,7 +529,7 @@ class FrameTask(Task):
         if rpy is not None:
             self.rpy = [float(v) for v in rpy]
         p, R = self._target()
-        for t in self._built:
+        for t in _live(self):
             t.target_position, t.target_rotation = p, R
 
     def build(self, robot, n_points):
@@ -437,7 +538,7 @@ class FrameTask(Task):
         t = _kernel.FrameTask(name=self.name, gain=self.gain, weight=self.weight, joint=joint, rotation=M.rotation,
                               translation=M.translation, position=self.position is not None,
                               orientation=self.rpy is not None, target_position=p, target_rotation=R)
-        self._built.append(t)
+        _live(self).append(t)
         return t
 
     def counts(self, robot, n_features):
@@ -488,5 +589,5 @@ class PythonTask(Task):
 
 TASK_TYPES: dict[str, type[Task]] = {t.kind: t for t in (
     StanceDistances, ImagePoints, FixedFeet, JointPositionLimits, JointVelocityLimits,
-    FieldOfView, StaticBalance, Regularization, ComHeight, FrameTask)}
+    FieldOfView, StaticBalance, Regularization, ComHeight, ComPosition, FrameTask, Posture)}
 """The task types a TOML [tasks.NAME] table may name in its `type` (PythonTask is Python only)."""

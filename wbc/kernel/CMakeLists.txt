@@ -31,6 +31,10 @@ nanobind_add_module(_kernel NOMINSIZE NOSTRIP   # symbols for profilers (install
                     src/module.cpp src/controller.cpp src/solvers.cpp src/active_set.cpp src/linalg.cpp
                     src/snapshot.cpp src/kinematics.cpp src/robot_model.cpp src/task.cpp ${WBC_TASK_SOURCES})
 
+# at most two of the kernel's units compile at once, whatever the build's parallelism (Ninja's
+# default is the cores + 2): the heaviest take 1.1-1.2 GB each (wbc/kernel/README.md)
+set_property(GLOBAL APPEND PROPERTY JOB_POOLS wbc_kernel_compile=2)
+set_target_properties(_kernel PROPERTIES JOB_POOL_COMPILE wbc_kernel_compile)
 target_compile_features(_kernel PRIVATE cxx_std_17)
 target_include_directories(_kernel SYSTEM PRIVATE ${WBC_HEADER_DIRS})
 # what Pinocchio's CMake package asks of its users (its joint variant has more than 20 types)
