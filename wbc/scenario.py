@@ -6,7 +6,8 @@ The schema (all lengths in m, times in s, gains in 1/s; see tasks/sway_horizonta
     [timing]   dt, duration, latency_frames
     [numerics] rank_rtol (default of every level), leg_singular_rtol
     [target]   distance (plate centre ahead of the cameras), points = [[right, up], ...] on the plate
-    [motion]   direction (ground frame), amplitude, segment, pattern = [+-1 ...]
+    [motion]   type = "sway" (default: direction, amplitude, segment, pattern = [+-1 ...]) | "circle"
+               | "rotation" | "spline", with that type's keys (see wbc.motion)
     [stack]    levels = [[task names], ...], constraints = [task names]   (see wbc.stack)
     [tasks.NAME] type = "stance_distances" | "image_points" | ..., gain, weight, ...  (see wbc.tasks)
     [sensing]  noise, rounding, dropouts, outliers and their gate, target loss  (see wbc.sensing)
@@ -30,7 +31,10 @@ from .errors import InputError
 from .resources import shipped_dir
 from .faults import FAULT_KEYS, Faults, faults_from_table
 from .sensing import SENSING_KEYS, SensingModel, sensing_from_table
+from .motion import CallableMotion, CircleMotion, RotationMotion, SplineMotion, SwayMotion, motion_from_table
 from .stack import Stack, stack_from_toml
+
+Motion = SwayMotion | CircleMotion | RotationMotion | SplineMotion | CallableMotion
 from .verdict import EXPECT_KEYS, Expect, expect_from_table
 
 TOP_KEYS = {"name", "description", "robot", "timing", "numerics", "target", "motion", "stack", "tasks",
@@ -40,40 +44,8 @@ TIMING_KEYS = {"dt", "duration", "latency_frames"}
 NUMERIC_KEYS = {"rank_rtol", "leg_singular_rtol"}
 STACK_KEYS = {"levels", "constraints"}
 TARGET_KEYS = {"distance", "points"}
-MOTION_KEYS = {"direction", "amplitude", "segment", "pattern"}
 
 DEFAULT_SCENARIO = "sway_horizontal"
-
-
-@dataclass(frozen=True)
-class SwayMotion:
-    """Target translation along `direction`: segments of out-and-back raised-cosine moves.
-
-    Segment k (duration `segment`, s) moves the target by pattern[k] * amplitude (m) and back:
-    d(tau) = pattern[k] * amplitude * (1 - cos(2 pi tau / segment)) / 2, smooth (zero velocity at
-    both ends). After the last segment the target rests where it started.
-    """
-
-    direction: np.ndarray
-    amplitude: float
-    segment: float
-    pattern: tuple[float, ...]
-    periodic: bool = False   # repeat the pattern without end (wbc soak)
-
-    @property
-    def duration(self) -> float:
-        return self.segment * len(self.pattern)
-
-    def offset(self, t: float) -> np.ndarray:
-        """Displacement of the target from its start at time t (s), ground frame, m."""
-        if self.periodic and t >= 0:
-            t = t % self.duration
-        k = int(np.floor(t / self.segment))
-        if t < 0 or k >= len(self.pattern):
-            return np.zeros(3)
-        tau = t - k * self.segment
-        s = 0.5 * (1.0 - np.cos(2.0 * np.pi * tau / self.segment))
-        return self.pattern[k] * self.amplitude * s * self.direction
 
 
 @dataclass(frozen=True)
@@ -89,7 +61,7 @@ class Scenario:
     leg_singular_rtol: float
     target_distance: float
     target_points: np.ndarray   # (p, 2): (right, up) on the plate, m
-    motion: SwayMotion
+    motion: Motion
     source: str
     sensing: SensingModel = SensingModel()
     faults: Faults = Faults()
@@ -110,6 +82,12 @@ class Scenario:
         levels = " / ".join(lvl.name() for lvl in self.stack.levels)
         return f"Scenario({self.name}: {self.duration:g} s at {self.dt * 1e3:g} ms on {self.robot}, stack {levels})"
 
+    def with_motion(self, motion) -> "Scenario":
+        """This scenario with another target motion (wbc.motion), its duration the motion's."""
+        if not callable(getattr(motion, "points", None)):
+            raise InputError(f"with_motion: {motion!r} is not a motion, expected one of wbc.motion's")
+        return replace(self, motion=motion, duration=float(motion.duration))
+
     def with_stack(self, stack: Stack) -> "Scenario":
         """This scenario with another task stack (e.g. `sc.with_stack(sc.stack << limits)`)."""
         if not isinstance(stack, Stack):
@@ -128,8 +106,6 @@ class Scenario:
 MAX_LATENCY = 3                 # frames
 DT_RANGE = (1e-5, 1.0)          # s: 100 kHz .. 1 Hz control
 MAX_DURATION = 1e6              # s (11.6 days)
-MAX_AMPLITUDE = 10.0            # m
-MAX_PATTERN = 100.0             # multiples of the amplitude
 MAX_TARGET_DISTANCE = 100.0     # m
 MAX_PLATE = 10.0                # m, template offsets on the plate
 MAX_RTOL = 0.5                  # a relative rank cut at or above 1/2 keeps at most the strongest direction
@@ -171,20 +147,9 @@ def load_scenario(name_or_path: str | Path | None = None) -> Scenario:
                             Table(cfg.data.get("tasks", {}), f"{path}.tasks", set(cfg.data.get("tasks", {}))))
     num = cfg.table("numerics", NUMERIC_KEYS)
     target = cfg.table("target", TARGET_KEYS, required=True)
-    motion = cfg.table("motion", MOTION_KEYS, required=True)
-
-    direction = motion.vector("direction", 3, default=[0.0, 1.0, 0.0])
-    if not np.abs(direction).max() > 0:
-        raise InputError(f"{motion.where}.direction = {direction.tolist()}: expected a non-zero vector")
-    direction = direction / np.abs(direction).max()   # scaled first: no overflow in the norm
-    pattern = motion.vector("pattern", default=[1.0, -1.0, 1.0, -1.0], bound=MAX_PATTERN)
-    if pattern.size == 0:
-        raise InputError(f"{motion.where}.pattern = []: expected at least one segment")
-    sway = SwayMotion(direction / np.linalg.norm(direction),
-                      motion.number("amplitude", required=True, within=(0.0, MAX_AMPLITUDE), unit="m"),
-                      motion.number("segment", required=True, positive=True, within=(0.0, MAX_DURATION),
-                                    unit="s"),
-                      tuple(float(v) for v in pattern))
+    if "motion" not in cfg.data:
+        raise InputError(f"{path}: missing key 'motion'")
+    sway = motion_from_table(cfg.data["motion"], f"{path}.motion")
     return Scenario(
         name=cfg.string("name", default=path.stem),
         description=cfg.string("description", default=""),

@@ -181,7 +181,7 @@ class Simulation:
 
     def target(self, t: float) -> np.ndarray:
         """The target points (p, 3) in the ground frame at time t."""
-        return self.rest + self.scenario.motion.offset(t)
+        return self.scenario.motion.points(self.rest, t)
 
     def _image(self, x_model: np.ndarray, targets: np.ndarray) -> np.ndarray:
         """The true image at the current state: the law's own predicted features x_model (copied)

@@ -1,0 +1,237 @@
+"""How the target moves: the target points (p, 3) at time t from where they rest (ground frame,
+m; t in s). Every motion starts at rest (t = 0: the points where they rest) and has a
+`duration`, the scenario's default length; `periodic` repeats it without end (wbc soak).
+
+    sway      out-and-back raised-cosine moves along a direction (the paper's)
+    circle    the plate's translation around a circle of `radius` in the plane normal to `axis`
+    rotation  the plate turned about `axis` through its centre, out to `angle` and back
+    spline    the plate's translation through waypoints (a cubic spline, at rest at both ends)
+    callable  any Python function of (t, rest) (CallableMotion; not a TOML type)
+
+In TOML, `[motion] type = "sway" | "circle" | "rotation" | "spline"` (default "sway") with the
+type's keys (MOTION_TYPES).
+"""
+
+from __future__ import annotations
+
+import difflib
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+from scipy.interpolate import CubicSpline
+
+from .config import Table
+from .errors import InputError
+
+MAX_AMPLITUDE = 10.0     # m
+MAX_PATTERN = 100.0      # multiples of the amplitude
+MAX_TIME = 1e6           # s
+
+
+def _unit(v: np.ndarray, where: str) -> np.ndarray:
+    if not np.abs(v).max() > 0:
+        raise InputError(f"{where} = {v.tolist()}: expected a non-zero vector")
+    v = v / np.abs(v).max()   # scaled first: no overflow in the norm
+    return v / np.linalg.norm(v)
+
+
+def _wrap(t: float, duration: float, periodic: bool) -> float:
+    return t % duration if periodic and t >= 0 and duration > 0 else t
+
+
+@dataclass(frozen=True)
+class SwayMotion:
+    """Target translation along `direction`: segments of out-and-back raised-cosine moves.
+
+    Segment k (duration `segment`, s) moves the target by pattern[k] * amplitude (m) and back:
+    d(tau) = pattern[k] * amplitude * (1 - cos(2 pi tau / segment)) / 2, smooth (zero velocity at
+    both ends). After the last segment the target rests where it started.
+    """
+
+    direction: np.ndarray
+    amplitude: float
+    segment: float
+    pattern: tuple[float, ...]
+    periodic: bool = False   # repeat the pattern without end (wbc soak)
+
+    @property
+    def duration(self) -> float:
+        return self.segment * len(self.pattern)
+
+    def offset(self, t: float) -> np.ndarray:
+        """Displacement of the target from its start at time t (s), ground frame, m."""
+        t = _wrap(t, self.duration, self.periodic)
+        k = int(np.floor(t / self.segment))
+        if t < 0 or k >= len(self.pattern):
+            return np.zeros(3)
+        tau = t - k * self.segment
+        s = 0.5 * (1.0 - np.cos(2.0 * np.pi * tau / self.segment))
+        return self.pattern[k] * self.amplitude * s * self.direction
+
+    def points(self, rest: np.ndarray, t: float) -> np.ndarray:
+        return rest + self.offset(t)
+
+
+def _plane(axis: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Two unit vectors that make a right-handed frame with `axis` (unit)."""
+    helper = np.array([1.0, 0.0, 0.0]) if abs(axis[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    e1 = np.cross(axis, helper)
+    e1 /= np.linalg.norm(e1)
+    return e1, np.cross(axis, e1)
+
+
+@dataclass(frozen=True)
+class CircleMotion:
+    """The plate translated around a circle of `radius` (m) in the plane normal to `axis`,
+    `turns` turns of `period` s each, starting at rest with zero velocity: the angle follows
+    phi(t) = 2 pi (t / period - sin(2 pi t / period) / (2 pi)) within each turn, and the offset
+    radius ((cos phi - 1) e1 + sin phi e2) (e1, e2 orthonormal, normal to the axis)."""
+
+    axis: np.ndarray
+    radius: float
+    period: float
+    turns: int = 1
+    periodic: bool = False
+
+    @property
+    def duration(self) -> float:
+        return self.period * self.turns
+
+    def offset(self, t: float) -> np.ndarray:
+        t = _wrap(t, self.duration, self.periodic)
+        if t <= 0 or t >= self.duration:
+            return np.zeros(3)
+        s = (t % self.period) / self.period
+        phi = 2.0 * np.pi * s - np.sin(2.0 * np.pi * s)
+        e1, e2 = _plane(self.axis)
+        return self.radius * ((np.cos(phi) - 1.0) * e1 + np.sin(phi) * e2)
+
+    def points(self, rest: np.ndarray, t: float) -> np.ndarray:
+        return rest + self.offset(t)
+
+
+@dataclass(frozen=True)
+class RotationMotion:
+    """The plate turned about `axis` through its centre (the rest points' centroid), out to
+    `angle` (rad) and back in each of `cycles` periods of `period` s:
+    theta(t) = angle (1 - cos(2 pi t / period)) / 2."""
+
+    axis: np.ndarray
+    angle: float
+    period: float
+    cycles: int = 1
+    periodic: bool = False
+
+    @property
+    def duration(self) -> float:
+        return self.period * self.cycles
+
+    def angle_at(self, t: float) -> float:
+        t = _wrap(t, self.duration, self.periodic)
+        if t <= 0 or t >= self.duration:
+            return 0.0
+        return self.angle * 0.5 * (1.0 - np.cos(2.0 * np.pi * t / self.period))
+
+    def points(self, rest: np.ndarray, t: float) -> np.ndarray:
+        centre = rest.mean(axis=0)
+        R = pin.exp3(self.angle_at(t) * self.axis)
+        return centre + (rest - centre) @ R.T
+
+
+@dataclass(frozen=True)
+class SplineMotion:
+    """The plate translated through `waypoints` (k, 3) m at `times` (k,) s, from rest at t = 0
+    (a waypoint (0, [0, 0, 0]) is implied), by a cubic spline with zero velocity at both ends;
+    after the last time the plate stays at the last waypoint."""
+
+    times: np.ndarray
+    waypoints: np.ndarray
+    periodic: bool = False
+
+    @property
+    def duration(self) -> float:
+        return float(self.times[-1])
+
+    def offset(self, t: float) -> np.ndarray:
+        t = _wrap(t, self.duration, self.periodic)
+        times = np.concatenate(([0.0], self.times))
+        points = np.vstack((np.zeros(3), self.waypoints))
+        if t <= 0:
+            return np.zeros(3)
+        if t >= times[-1]:
+            return points[-1].copy()
+        return CubicSpline(times, points, bc_type="clamped")(t)
+
+    def points(self, rest: np.ndarray, t: float) -> np.ndarray:
+        return rest + self.offset(t)
+
+
+@dataclass(frozen=True)
+class CallableMotion:
+    """Any motion written in Python: `fn(t, rest) -> points (p, 3)` (ground frame, m), over
+    `duration` s. Checked at t = 0: it must return the rest points' shape."""
+
+    fn: Callable[[float, np.ndarray], np.ndarray]
+    duration: float = 14.0
+    periodic: bool = False
+
+    def points(self, rest: np.ndarray, t: float) -> np.ndarray:
+        got = np.asarray(self.fn(_wrap(t, self.duration, self.periodic), rest), float)
+        if got.shape != rest.shape or not np.all(np.isfinite(got)):
+            raise InputError(f"the motion's function gave {got.shape} points at t = {t:g} s, expected finite "
+                             f"points of shape {rest.shape}")
+        return got
+
+
+def _sway(m: Table):
+    pattern = m.vector("pattern", default=[1.0, -1.0, 1.0, -1.0], bound=MAX_PATTERN)
+    if pattern.size == 0:
+        raise InputError(f"{m.where}.pattern = []: expected at least one segment")
+    return SwayMotion(_unit(m.vector("direction", 3, default=[0.0, 1.0, 0.0]), f"{m.where}.direction"),
+                      m.number("amplitude", required=True, within=(0.0, MAX_AMPLITUDE), unit="m"),
+                      m.number("segment", required=True, positive=True, within=(0.0, MAX_TIME), unit="s"),
+                      tuple(float(v) for v in pattern))
+
+
+def _circle(m: Table):
+    return CircleMotion(_unit(m.vector("axis", 3, default=[1.0, 0.0, 0.0]), f"{m.where}.axis"),
+                        m.number("radius", required=True, within=(0.0, MAX_AMPLITUDE), unit="m"),
+                        m.number("period", required=True, positive=True, within=(0.0, MAX_TIME), unit="s"),
+                        m.integer("turns", 1, minimum=1, maximum=10**6))
+
+
+def _rotation(m: Table):
+    return RotationMotion(_unit(m.vector("axis", 3, default=[0.0, 0.0, 1.0]), f"{m.where}.axis"),
+                          m.number("angle", required=True, within=(-np.pi, np.pi), unit="rad"),
+                          m.number("period", required=True, positive=True, within=(0.0, MAX_TIME), unit="s"),
+                          m.integer("cycles", 1, minimum=1, maximum=10**6))
+
+
+def _spline(m: Table):
+    times = m.vector("times", required=True)
+    waypoints = m.matrix("waypoints", 3, required=True, bound=MAX_AMPLITUDE, unit="m")
+    if times.size != waypoints.shape[0] or not (times[0] > 0 and np.all(np.diff(times) > 0)) or times[-1] > MAX_TIME:
+        raise InputError(f"{m.where}.times = {times.tolist()}: expected one increasing time > 0 s per waypoint "
+                         f"({waypoints.shape[0]}), at most {MAX_TIME:g} s")
+    return SplineMotion(times, waypoints)
+
+
+MOTION_TYPES = {
+    "sway": ({"direction", "amplitude", "segment", "pattern"}, _sway),
+    "circle": ({"axis", "radius", "period", "turns"}, _circle),
+    "rotation": ({"axis", "angle", "period", "cycles"}, _rotation),
+    "spline": ({"times", "waypoints"}, _spline),
+}
+
+
+def motion_from_table(data: dict, where: str):
+    """A scenario's [motion] table: `type` (default "sway") and that type's keys."""
+    kind = data.get("type", "sway")
+    if kind not in MOTION_TYPES:
+        close = difflib.get_close_matches(str(kind), MOTION_TYPES, n=1)
+        hint = f"did you mean '{close[0]}'? " if close else ""
+        raise InputError(f"{where}.type = {kind!r}: unknown motion, {hint}expected one of {sorted(MOTION_TYPES)}")
+    keys, build = MOTION_TYPES[kind]
+    return build(Table(data, where, keys | {"type"}))
