@@ -23,7 +23,6 @@ from __future__ import annotations
 import difflib
 from dataclasses import dataclass, field
 
-
 from .config import Table
 from .errors import InputError
 from .tasks import TASK_TYPES, Task, toml_fields
