@@ -17,8 +17,11 @@ import pytest
 from hypothesis import settings
 
 import wbc
-from oracles import Kinematics, closed_form
+from oracles import Kinematics, TaskContext, closed_form
+from wbc.controller import Controller
 from wbc.kinematics import with_base_pose
+from wbc.solvers import HierarchicalQP
+from wbc.stack import Stack
 from wbc.tasks import FieldOfView, ImagePoints, JointVelocityLimits, Regularization, StanceDistances
 
 settings.register_profile("ci", derandomize=True, database=None, print_blob=True)
@@ -63,6 +66,25 @@ def random_state(rob: wbc.Robot, seed: int, joint_spread: float = 0.3, n_points:
                              rng.uniform(0.6, 1.5, n_points)))
     points = local @ cam.rotation.T + cam.translation
     return q, points
+
+
+def task_context(name: str, seed: int, stance_error: float = 0.0) -> TaskContext:
+    """The oracle's context at a random state of robot `name` (centre of mass included), the
+    features measured as the model predicts them, the distances asked off by `stance_error` (m)."""
+    rob = robot(name)
+    q, pts = random_state(rob, seed)
+    snap = Kinematics(rob).snapshot(q, pts, with_com=True)
+    l_d = snap.l + np.random.default_rng(seed).normal(scale=stance_error, size=snap.l.size)
+    return TaskContext(rob, snap, snap.x, snap.x, l_d, snap.feet_world.copy(), 0.033)
+
+
+def compiled_task(task, ctx) -> Controller:
+    """A compiled controller of the one-task stack [task], sensed at ctx (its rows:
+    `.level_rows(0, ctx.x)`)."""
+    ctl = Controller(ctx.robot, Stack([task]), HierarchicalQP(), ctx.points.shape[0])
+    ctl.set_references(ctx.x_d, ctx.l_d, ctx.footholds, ctx.dt)
+    ctl.sense(ctx.q, ctx.points)
+    return ctl
 
 
 PAPER = StanceDistances(name="stance", gain=5.0) / ImagePoints(name="vision", gain=10.0) / Regularization(name="reg")

@@ -9,8 +9,8 @@ import pytest
 from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
-from conftest import random_state, robot, within
-from oracles import Kinematics, TaskContext
+from conftest import compiled_task, robot, task_context, within
+from oracles import TaskContext
 from test_jacobians import central, rel_err
 from wbc.controller import Controller
 from wbc.errors import InputError
@@ -29,28 +29,13 @@ def oracle_rows(task: ComHeight, ctx: TaskContext) -> Rows:
     return Rows.make(ctx.robot.n_joints, snap.J_com[2:3], np.array([task.gain * (task.height - snap.com[2])]))
 
 
-def context(name, seed, stance_error=0.0):
-    rob = robot(name)
-    q, pts = random_state(rob, seed)
-    snap = Kinematics(rob).snapshot(q, pts, with_com=True)
-    l_d = snap.l + np.random.default_rng(seed).normal(scale=stance_error, size=snap.l.size)
-    return TaskContext(rob, snap, snap.x, snap.x, l_d, snap.feet_world.copy(), 0.033)
-
-
-def compiled_rows(task, ctx):
-    ctl = Controller(ctx.robot, Stack([task]), HierarchicalQP(), ctx.points.shape[0])
-    ctl.set_references(ctx.x_d, ctx.l_d, ctx.footholds, ctx.dt)
-    ctl.sense(ctx.q, ctx.points)
-    return ctl.level_rows(0, ctx.x)
-
-
 @pytest.mark.parametrize("name", ROBOTS)
 @settings(max_examples=40, deadline=None)
 @given(seed=st.integers(0, 2**31), height=st.floats(0.05, 1.0))
 def test_the_row_equals_the_oracle(name, seed, height):
-    ctx = context(name, seed)
+    ctx = task_context(name, seed)
     task = ComHeight(name="h", gain=3.0, height=height)
-    A, b, C, d, unreachable = compiled_rows(task, ctx)
+    A, b, C, d, unreachable = compiled_task(task, ctx).level_rows(0, ctx.x)
     want = oracle_rows(task, ctx)
     assert within(A, want.A, 1e-12) and within(b, want.b, 1e-12, scale_floor=1e-3)
     assert C.shape == (0, ctx.robot.n_joints) and d.size == 0 and unreachable == 0.0
@@ -61,7 +46,7 @@ def test_the_row_equals_the_oracle(name, seed, height):
 def test_the_row_is_the_closed_chain_derivative_of_the_com_height(name, seed):
     """A = d c_z / d theta with the feet on their footholds: c_z after a joint increment and the
     rigid refit of the base (what the simulator does), by central differences."""
-    ctx = context(name, seed)
+    ctx = task_context(name, seed)
     rob, q = ctx.robot, ctx.q
     chain = ClosedChain(rob, ctx.footholds)
     data = rob.model.createData()
@@ -71,7 +56,7 @@ def test_the_row_is_the_closed_chain_derivative_of_the_com_height(name, seed):
         qq[7:] = theta
         return pin.centerOfMass(rob.model, data, chain.fit_base(qq)[0])[2:3]
 
-    A = compiled_rows(ComHeight(name="h", height=0.3), ctx)[0]
+    A = compiled_task(ComHeight(name="h", height=0.3), ctx).level_rows(0, ctx.x)[0]
     assert rel_err(A, central(height, q[7:].copy())) < 1e-6
 
 
@@ -85,7 +70,7 @@ def test_under_the_stance_the_hqp_moves_the_com_as_asked(name, seed, dz):
     rows): c_z-dot = K (height - c_z) to 1e-8 of its scale. The stance is given an error to
     servo (1 mm): with l_d = l and the CoM at its target, every residual is rounding and no
     level has a scale to be met against (a level is met only relative to its own scale)."""
-    ctx = context(name, seed, stance_error=1e-3)
+    ctx = task_context(name, seed, stance_error=1e-3)
     task = ComHeight(name="h", gain=2.0, height=float(ctx.snap.com[2] + dz))
     stack = StanceDistances(name="stance") / task / Regularization(name="reg")
     sol = HierarchicalQP().solve(stack, ctx)

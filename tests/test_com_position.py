@@ -7,14 +7,13 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from conftest import random_state, robot, within
-from oracles import Kinematics, TaskContext
+from conftest import compiled_task, task_context, within
+from oracles import TaskContext
 from test_jacobians import central, rel_err
-from wbc.controller import Controller
 from wbc.errors import InputError
 from wbc.sim import ClosedChain
 from wbc.solvers import HierarchicalQP
-from wbc.stack import Stack, task_from_table
+from wbc.stack import task_from_table
 from wbc.tasks import ComPosition, Regularization, Rows, StanceDistances
 
 
@@ -25,48 +24,33 @@ def oracle_rows(task: ComPosition, ctx: TaskContext) -> Rows:
     return Rows.make(ctx.robot.n_joints, snap.J_com[idx], task.gain * (np.asarray(task.position)[idx] - snap.com[idx]))
 
 
-def context(name, seed, stance_error=0.0):
-    rob = robot(name)
-    q, pts = random_state(rob, seed)
-    snap = Kinematics(rob).snapshot(q, pts, with_com=True)
-    l_d = snap.l + np.random.default_rng(seed).normal(scale=stance_error, size=snap.l.size)
-    return TaskContext(rob, snap, snap.x, snap.x, l_d, snap.feet_world.copy(), 0.033)
-
-
-def compiled(task, ctx):
-    ctl = Controller(ctx.robot, Stack([task]), HierarchicalQP(), ctx.points.shape[0])
-    ctl.set_references(ctx.x_d, ctx.l_d, ctx.footholds, ctx.dt)
-    ctl.sense(ctx.q, ctx.points)
-    return ctl
-
-
 @pytest.mark.parametrize("name", ["titan8", "solo12", "hexapod"])
 @settings(max_examples=30, deadline=None)
 @given(seed=st.integers(0, 2**31), axes=st.sampled_from(["xy", "xyz", "z", "yx"]),
        target=st.lists(st.floats(-0.3, 0.3), min_size=3, max_size=3))
 def test_the_rows_equal_the_oracle(name, seed, axes, target):
-    ctx = context(name, seed)
+    ctx = task_context(name, seed)
     task = ComPosition(name="c", gain=3.0, position=target, axes=axes)
-    A, b, C, d, _ = compiled(task, ctx).level_rows(0, ctx.x)
+    A, b, C, d, _ = compiled_task(task, ctx).level_rows(0, ctx.x)
     want = oracle_rows(task, ctx)
     assert within(A, want.A, 1e-12) and within(b, want.b, 1e-12) and C.shape[0] == 0
 
 
 @pytest.mark.parametrize("seed", range(8))
 def test_the_rows_are_the_closed_chain_derivative_of_the_com(seed):
-    ctx = context("titan8", seed)
+    ctx = task_context("titan8", seed)
     rob, q = ctx.robot, ctx.q
     chain = ClosedChain(rob, ctx.footholds)
     data = rob.model.createData()
     com = lambda th: pin.centerOfMass(rob.model, data, chain.fit_base(np.concatenate((q[:7], th)))[0])
-    A = compiled(ComPosition(name="c", position=[0, 0, 0], axes="xyz"), ctx).level_rows(0, ctx.x)[0]
+    A = compiled_task(ComPosition(name="c", position=[0, 0, 0], axes="xyz"), ctx).level_rows(0, ctx.x)[0]
     assert rel_err(A, central(com, q[7:].copy())) < 1e-6
 
 
 def test_set_target_and_the_law_under_the_stance():
-    ctx = context("solo12", 2, stance_error=1e-3)
+    ctx = task_context("solo12", 2, stance_error=1e-3)
     task = ComPosition(name="over", position=list(ctx.snap.com + [0.01, -0.01, 0.0]))
-    ctl = compiled(task, ctx)
+    ctl = compiled_task(task, ctx)
     task.set_target(ctx.snap.com + [0.02, 0.0, 0.0])
     assert ctl.level_rows(0, ctx.x)[1] == pytest.approx([2.0 * 0.02, 0.0], abs=1e-12)
     stack = StanceDistances(name="stance") / task / Regularization(name="reg")

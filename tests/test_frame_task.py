@@ -7,8 +7,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from conftest import random_state, robot, within
-from oracles import Kinematics, TaskContext, local_from_world
+from conftest import compiled_task, robot, task_context, within
+from oracles import TaskContext, local_from_world
 from test_jacobians import central, rel_err
 from wbc.controller import Controller
 from wbc.errors import InputError
@@ -55,31 +55,16 @@ def oracle_rows(task: FrameTask, ctx: TaskContext) -> Rows:
     return Rows.make(ctx.robot.n_joints, np.vstack(A), np.concatenate(b))
 
 
-def context(name, seed, stance_error=0.0):
-    rob = robot(name)
-    q, pts = random_state(rob, seed)
-    snap = Kinematics(rob).snapshot(q, pts)
-    l_d = snap.l + np.random.default_rng(seed).normal(scale=stance_error, size=snap.l.size)
-    return TaskContext(rob, snap, snap.x, snap.x, l_d, snap.feet_world.copy(), 0.033)
-
-
-def compiled(task, ctx):
-    ctl = Controller(ctx.robot, Stack([task]), HierarchicalQP(), ctx.points.shape[0])
-    ctl.set_references(ctx.x_d, ctx.l_d, ctx.footholds, ctx.dt)
-    ctl.sense(ctx.q, ctx.points)
-    return ctl
-
-
 @pytest.mark.parametrize("name", sorted(FRAMES))
 @settings(max_examples=40, deadline=None)
 @given(seed=st.integers(0, 2**31), parts=st.sampled_from(["position", "rpy", "both"]),
        target=st.lists(st.floats(-0.5, 0.5), min_size=6, max_size=6))
 def test_the_rows_equal_the_oracle(name, seed, parts, target):
-    ctx = context(name, seed)
+    ctx = task_context(name, seed)
     frame = FRAMES[name][seed % len(FRAMES[name])]
     task = FrameTask(name="f", frame=frame, gain=4.0, position=target[:3] if parts != "rpy" else None,
                      rpy=target[3:] if parts != "position" else None)
-    A, b, C, d, _ = compiled(task, ctx).level_rows(0, ctx.x)
+    A, b, C, d, _ = compiled_task(task, ctx).level_rows(0, ctx.x)
     want = oracle_rows(task, ctx)
     assert within(A, want.A, 1e-12) and within(b, want.b, 1e-12)
     assert C.shape[0] == 0 and task.counts(ctx.robot, ctx.x.size) == (A.shape[0], 0)
@@ -91,13 +76,13 @@ def test_the_jacobian_is_the_closed_chain_derivative_of_the_frame_pose(name, see
     """The rows' A: the frame's velocity after a joint increment and the rigid refit of the base
     (the simulator's closed chain), by central differences: position, and the rotation vector
     log3(R(theta + h e) R(theta - h e)^T) / 2h for the angular rows."""
-    ctx = context(name, seed)
+    ctx = task_context(name, seed)
     rob, q = ctx.robot, ctx.q
     frame = FRAMES[name][seed % len(FRAMES[name])]
     chain = ClosedChain(rob, ctx.footholds)
     fitted = lambda theta: chain.fit_base(np.concatenate((q[:7], theta)))[0]
     task = FrameTask(name="f", frame=frame, position=[0.0, 0.0, 0.0], rpy=[0.0, 0.0, 0.0])
-    A = compiled(task, ctx).level_rows(0, ctx.x)[0]
+    A = compiled_task(task, ctx).level_rows(0, ctx.x)[0]
     pos = central(lambda th: frame_pose(rob, fitted(th), frame)[1], q[7:].copy())
     h, ang = 1e-6, []
     for k in range(rob.n_joints):
@@ -112,20 +97,20 @@ def test_a_foot_does_not_move_under_joint_rates_that_keep_the_feet_fixed():
     """The joint rates whose foot motion a rigid base motion explains (r-dot in range(J_rp): the
     fixed_feet rows' null space) leave every foot where it stands: a foot frame's position rows
     vanish on them, and not on the others."""
-    ctx = context("titan8", 4)
+    ctx = task_context("titan8", 4)
     snap = ctx.snap
     Q = np.linalg.qr(snap.J_rp, mode="complete")[0][:, 6:]
     _, s, Vt = np.linalg.svd(Q.T @ snap.J_rtheta)
     keep = Vt[np.count_nonzero(s > 1e-9 * s[0]):].T          # u with r-dot = J_rp p-dot
-    A = compiled(FrameTask(name="f", frame="LF_foot", position=[0.0, 0.0, 0.0]), ctx).level_rows(0, ctx.x)[0]
+    A = compiled_task(FrameTask(name="f", frame="LF_foot", position=[0.0, 0.0, 0.0]), ctx).level_rows(0, ctx.x)[0]
     assert keep.shape[1] >= 6 and np.abs(A @ keep).max() <= 1e-12 * np.abs(A).max()
     assert np.abs(A).max() > 0.01
 
 
 def test_set_target_moves_the_target_of_every_compiled_copy():
-    ctx = context("titan8", 2)
+    ctx = task_context("titan8", 2)
     task = FrameTask(name="f", frame="base_link", position=[0.0, 0.0, 0.3])
-    ctl = compiled(task, ctx)
+    ctl = compiled_task(task, ctx)
     task.set_target(position=[0.1, 0.0, 0.3])
     b = ctl.level_rows(0, ctx.x)[1]
     assert within(b, oracle_rows(task, ctx).b, 1e-12)
@@ -139,7 +124,7 @@ def test_set_target_moves_the_target_of_every_compiled_copy():
 def test_under_the_stance_the_hqp_moves_the_base_as_asked(name, seed):
     """stance / base position 1 cm up / regularization: the stance as well served as without the
     frame task, and the frame's rows met (the base's 6 motions are what the stance leaves)."""
-    ctx = context(name, seed, stance_error=1e-3)
+    ctx = task_context(name, seed, stance_error=1e-3)
     _, p = frame_pose(ctx.robot, ctx.q, "base_link")
     task = FrameTask(name="up", frame="base_link", position=list(p + [0.0, 0.0, 0.01]))
     stack = StanceDistances(name="stance") / task / Regularization(name="reg")

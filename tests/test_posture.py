@@ -6,8 +6,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from conftest import random_state, robot, within
-from oracles import Kinematics, TaskContext
+from conftest import compiled_task, robot, task_context, within
+from oracles import TaskContext
 from test_jacobians import central, rel_err
 from wbc.controller import Controller
 from wbc.errors import InputError
@@ -23,30 +23,15 @@ def oracle_rows(task: Posture, ctx: TaskContext) -> Rows:
     return Rows.make(ctx.robot.n_joints, np.eye(ctx.robot.n_joints)[cols], task.gain * (target - ctx.q[7:][cols]))
 
 
-def context(name, seed, stance_error=0.0):
-    rob = robot(name)
-    q, pts = random_state(rob, seed)
-    snap = Kinematics(rob).snapshot(q, pts)
-    l_d = snap.l + np.random.default_rng(seed).normal(scale=stance_error, size=snap.l.size)
-    return TaskContext(rob, snap, snap.x, snap.x, l_d, snap.feet_world.copy(), 0.033)
-
-
-def compiled(task, ctx):
-    ctl = Controller(ctx.robot, Stack([task]), HierarchicalQP(), ctx.points.shape[0])
-    ctl.set_references(ctx.x_d, ctx.l_d, ctx.footholds, ctx.dt)
-    ctl.sense(ctx.q, ctx.points)
-    return ctl
-
-
 @pytest.mark.parametrize("name", ["titan8", "solo12", "hexapod"])
 @settings(max_examples=30, deadline=None)
 @given(seed=st.integers(0, 2**31), pick=st.lists(st.integers(0, 11), min_size=1, max_size=4, unique=True),
        neutral=st.booleans())
 def test_the_rows_equal_the_oracle(name, seed, pick, neutral):
-    ctx = context(name, seed)
+    ctx = task_context(name, seed)
     names = [ctx.robot.model.names[2 + j] for j in pick]
     task = Posture(name="p", gain=3.0, joints=names, target=None if neutral else [0.1 * j for j in pick])
-    A, b, C, d, _ = compiled(task, ctx).level_rows(0, ctx.x)
+    A, b, C, d, _ = compiled_task(task, ctx).level_rows(0, ctx.x)
     want = oracle_rows(task, ctx)
     assert within(A, want.A, 0.0) and within(b, want.b, 1e-14) and C.shape[0] == 0
     # A is d theta_chosen / d theta (the angles do not depend on the base)
@@ -54,10 +39,10 @@ def test_the_rows_equal_the_oracle(name, seed, pick, neutral):
 
 
 def test_set_target_and_the_law_under_the_stance():
-    ctx = context("titan8", 3, stance_error=1e-3)
+    ctx = task_context("titan8", 3, stance_error=1e-3)
     knee = "LF_knee"
     task = Posture(name="knee", joints=[knee], target=[-1.0])
-    ctl = compiled(task, ctx)
+    ctl = compiled_task(task, ctx)
     task.set_target([-1.2])
     assert ctl.level_rows(0, ctx.x)[1][0] == pytest.approx(2.0 * (-1.2 - ctx.q[7:][task.columns(ctx.robot)[0]]))
     stack = StanceDistances(name="stance") / task / Regularization(name="reg")
