@@ -100,6 +100,14 @@ class Task {
   virtual bool report_at(Context&, const Vec& /*u*/, const Vec& /*rdot*/, double /*leg_smin*/, RateReport&) {
     return false;
   }
+
+ protected:
+  /// For prepare: asks for the centre of mass and J_com, which a model without inertias has not.
+  void need_com(const Robot& robot, Needs& needs) const {
+    if (!(robot.mass > 0))
+      throw std::invalid_argument("task '" + name + "': the robot's model has no mass, expected inertias");
+    needs.com = true;
+  }
 };
 
 using TaskPtr = std::shared_ptr<Task>;

@@ -11,11 +11,7 @@ class ComHeight : public Task {
       : Task(std::move(name), gain, weight), height(height) {}
   double height;   // m, the centre of mass's target z in the ground frame
   const char* unit() const override { return "m/s"; }
-  void prepare(const Robot& robot, int, Needs& needs) override {
-    if (!(robot.mass > 0))
-      throw std::invalid_argument("task '" + name + "': the robot's model has no mass, expected inertias");
-    needs.com = true;
-  }
+  void prepare(const Robot& robot, int, Needs& needs) override { need_com(robot, needs); }
 
   void rows(Context& ctx, Rows& out) override {
     const Snapshot& s = *ctx.snap;

@@ -14,12 +14,10 @@ class ComPosition : public Task {
   const char* unit() const override { return "m/s"; }
 
   void prepare(const Robot& robot, int, Needs& needs) override {
-    if (!(robot.mass > 0))
-      throw std::invalid_argument("task '" + name + "': the robot's model has no mass, expected inertias");
+    need_com(robot, needs);
     if (axes.empty()) throw std::invalid_argument("task '" + name + "': no axes, expected some of x, y, z");
     for (int a : axes)
       if (a < 0 || a > 2) throw std::invalid_argument("task '" + name + "': axis " + std::to_string(a) + ", expected 0 .. 2");
-    needs.com = true;
   }
 
   void rows(Context& ctx, Rows& out) override {

@@ -36,9 +36,7 @@ class PythonTask : public Task {
   bool is_objective() const override { return objective; }
   const char* unit() const override { return unit_.c_str(); }
   void prepare(const Robot& robot, int, Needs& needs) override {
-    if (needs_com && !(robot.mass > 0))
-      throw std::invalid_argument("task '" + name + "': the robot's model has no mass, expected inertias");
-    needs.com = needs.com || needs_com;
+    if (needs_com) need_com(robot, needs);
   }
 
   void rows(Context& ctx, Rows& out) override {

@@ -51,11 +51,7 @@ class StaticBalance : public Task {
   double margin;   // m
   bool is_constraint() const override { return true; }
   const char* unit() const override { return "m"; }
-  void prepare(const Robot& robot, int, Needs& needs) override {
-    if (!(robot.mass > 0))
-      throw std::invalid_argument("task '" + name + "': the robot's model has no mass, expected inertias");
-    needs.com = true;
-  }
+  void prepare(const Robot& robot, int, Needs& needs) override { need_com(robot, needs); }
 
   void rows(Context& ctx, Rows& out) override {
     const Snapshot& s = *ctx.snap;
