@@ -137,7 +137,7 @@ def test_the_centre_of_mass_and_its_closed_chain_jacobian_equal_the_reference(na
     rob = robot(name)
     q, pts = random_state(rob, seed)
     want = Kinematics(rob).snapshot(q, pts, with_com=True)
-    got = KernelKinematics(rob, pts.shape[0]).snapshot(q, pts)
+    got = KernelKinematics(rob, pts.shape[0], com=True).snapshot(q, pts)
     assert np.abs(got["com"] - want.com).max() <= 1e-12 * max(1.0, np.abs(want.com).max())
     assert np.abs(got["J_com"] - want.J_com).max() <= 1e-12 * max(1.0, np.abs(want.J_com).max())
 

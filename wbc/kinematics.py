@@ -69,16 +69,17 @@ def kernel_robot(robot: Robot) -> _kernel.Robot:
 
 
 class Kinematics:
-    """The kernel's kinematics of one robot seeing n_points target points per camera."""
+    """The kernel's kinematics of one robot seeing n_points target points per camera; with `com`,
+    its snapshots carry the centre of mass and J_com too (one more Pinocchio pass each)."""
 
-    def __init__(self, robot: Robot, n_points: int):
+    def __init__(self, robot: Robot, n_points: int, com: bool = False):
         self.robot, self.n_points = robot, n_points
-        self._k = _kernel.Kinematics(kernel_robot(robot), n_points, com=sum(I.mass for I in robot.model.inertias) > 0)
+        self._k = _kernel.Kinematics(kernel_robot(robot), n_points, com=com)
 
     def snapshot(self, q: np.ndarray, points: np.ndarray) -> dict[str, np.ndarray]:
         """The snapshot at q with the target points (n_points, 3) (copies, keyed as in
         wbc/kernel/src/snapshot.hpp: R, p, r, J_rtheta, l, J_lr, J_rp, J_rp_pinv, x, depth, J_xp,
-        J_xr, com, J_com). A point behind a camera raises CameraError."""
+        J_xr; com and J_com with `com`, else zero). A point behind a camera raises CameraError."""
         return self._k.snapshot(np.asarray(q, float), np.ascontiguousarray(points, float))
 
     def feet_base(self, q: np.ndarray) -> np.ndarray:
