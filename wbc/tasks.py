@@ -30,6 +30,7 @@ docs/adding-a-task.md walks through adding one.
 from __future__ import annotations
 
 import copy
+import difflib
 from collections.abc import Callable
 from dataclasses import dataclass, field, fields
 
@@ -396,9 +397,8 @@ def _live(task) -> list:
     return task.__dict__.setdefault("_built", [])
 
 
-def _close(name: str, names, what: str) -> str:
-    import difflib
-
+def _close(name: str, names) -> str:
+    """The hint of a message naming a wrong `name`: the closest of `names`, or the first few."""
     close = difflib.get_close_matches(name, list(names), n=1)
     return f"; did you mean '{close[0]}'?" if close else f"; expected one of {list(names)[:12]}"
 
@@ -421,7 +421,7 @@ class Posture(Task):
             return list(range(robot.n_joints))
         for j in self.joints:
             if j not in names:
-                raise InputError(f"task '{self.name}': robot '{robot.name}' has no joint '{j}'{_close(j, names, 'joint')}")
+                raise InputError(f"task '{self.name}': robot '{robot.name}' has no joint '{j}'{_close(j, names)}")
         return [names.index(j) for j in self.joints]
 
     def _angles(self, robot: Robot, cols: list[int]) -> np.ndarray:
@@ -491,7 +491,7 @@ def frame_placement(robot: Robot, frame: str) -> tuple[int, pin.SE3]:
     model = robot.model
     if not model.existFrame(frame):
         names = [f.name for f in model.frames]
-        raise InputError(f"frame_task: robot '{robot.name}' has no frame '{frame}'{_close(frame, names, 'frame')}")
+        raise InputError(f"frame_task: robot '{robot.name}' has no frame '{frame}'{_close(frame, names)}")
     f = model.frames[model.getFrameId(frame)]
     return int(f.parentJoint), f.placement
 
