@@ -76,7 +76,7 @@ def test_toml_motions_and_their_bad_input():
     assert isinstance(rot, RotationMotion) and np.allclose(rot.axis, [0, 0, 1])
     spline = motion_from_table({"type": "spline", "times": [1.0, 2.0], "waypoints": [[0, 0.1, 0], [0, 0, 0]]}, "m")
     assert isinstance(spline, SplineMotion) and spline.duration == 2.0
-    with pytest.raises(InputError, match="m.type = 'circel': unknown motion, did you mean 'circle'?"):
+    with pytest.raises(InputError, match="m.type = 'circel': unknown motion; did you mean 'circle'?"):
         motion_from_table({"type": "circel"}, "m")
     with pytest.raises(InputError, match=r"m: unknown key 'amplitude'; expected one of \['angle', 'axis'"):
         motion_from_table({"type": "rotation", "amplitude": 0.2, "period": 3.0}, "m")

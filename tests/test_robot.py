@@ -38,7 +38,7 @@ def test_titan8_is_the_default_and_shipped():
 
 def _user_robot(tmp_path, rig_text):
     shutil.copy(shipped_dir("robots") / "titan8.urdf", tmp_path / "mybot.urdf")
-    (tmp_path / "mybot.toml").write_text(rig_text)
+    (tmp_path / "mybot.toml").write_text(rig_text.replace('"titan8.urdf"', '"mybot.urdf"'))
     return tmp_path / "mybot.urdf"
 
 

@@ -14,7 +14,7 @@ from rich.console import Console
 
 import wbc.plots
 from conftest import robot
-from wbc.cli import main
+from wbc.cli import _parser, main
 from wbc.errors import InputError
 from wbc.log import RUN_KEYS, load_run, saved
 from wbc.progress import Progress
@@ -141,7 +141,8 @@ def test_the_readme_commands_table_renders_as_one_table():
     rows = [tokens[i + 2].content for i, t in enumerate(tokens) if t.type == "tr_open"
             and tokens[i + 1].type == "td_open"]
     commands = [r.split()[1] for r in rows]
-    assert commands == ["sway", "compare", "stack", "sway", "serve", "bench", "soak", "plot"], commands
+    assert commands == ["sway", "compare", "stack", "sway", "serve", "bench", "soak", "rig", "plot"], commands
+    assert set(commands) == set(_parser()._subparsers._group_actions[0].choices)   # every command, no other
     assert len(rows) == section.count("\n| `wbc ")
 
 

@@ -8,6 +8,9 @@
     wbc stack   [--scenario NAME|FILE] [--robot NAME]     print the scenario's task stack
     wbc soak    [--steps N] [--robot ...] [--scenario ...] [--json]   memory and stance over N steps
     wbc bench   [--calls N] [--rounds R] [--no-peers] [--out DIR] [--json]  step cost, peers, scaling
+    wbc plot    RUN [--out DIR]                    a saved run's figures
+    wbc rig     URDF [--out FILE] [--package-dir DIR]... [--srdf FILE] [--feet A,B,..] [--name N] [--force]
+                                                   propose a rig file for a robot of one's own
 
 Ctrl-C and SIGTERM stop a run or a server cleanly (exit status 130 / 143): the view's server
 runs on a thread of this process, so no server outlives it.
@@ -75,6 +78,20 @@ def _parser() -> argparse.ArgumentParser:
     bench.add_argument("--out", default="out", help="output folder (default: out)")
     bench.add_argument("--json", action="store_true", help="print the result as JSON on stdout, nothing else")
     bench.add_argument("--debug", action="store_true", help="show tracebacks")
+    rig = sub.add_parser("rig", help="propose a rig file (feet, cameras, neutral pose) for a URDF of your own",
+                         description="List a URDF's joint order and leaf frames, propose its feet (the leaf "
+                                     "frames lowest at the neutral pose, one per leg), its cameras, package_dirs "
+                                     "and SRDF reference pose, write the rig file and load it back.")
+    rig.add_argument("urdf", metavar="URDF", help="the robot's URDF (its base becomes a free flyer)")
+    rig.add_argument("--out", help="rig file to write (default: URDF's stem + .toml in the current folder)")
+    rig.add_argument("--package-dir", action="append", metavar="DIR",
+                     help="a folder holding the packages of package:// meshes (repeatable; default: found "
+                          "above the URDF)")
+    rig.add_argument("--srdf", help="SRDF with reference poses (default: ../srdf/STEM.srdf or one beside the URDF)")
+    rig.add_argument("--feet", help="comma-separated foot frames, instead of the proposed ones")
+    rig.add_argument("--name", help="the rig's name (default: the URDF's stem)")
+    rig.add_argument("--force", action="store_true", help="replace an existing rig file")
+    rig.add_argument("--debug", action="store_true", help="show tracebacks")
     for p in (sway, comp, show, serve, soak):
         p.add_argument("--robot", help="shipped robot name, rig file (.toml) or URDF (default: the scenario's)")
         p.add_argument("--rig", help="rig file (TOML: feet, cameras, intrinsics) for a URDF given with --robot")
@@ -428,6 +445,50 @@ def _bench(args) -> int:
     return 0
 
 
+def _rig(args) -> int:
+    import numpy as np
+    from rich.console import Console
+    from rich.table import Table
+
+    from .files import atomic_write
+    from .rig import propose
+    from .robot import load_robot
+
+    urdf = Path(args.urdf)
+    out = Path(args.out) if args.out else Path(f"{urdf.stem}.toml")
+    if out.suffix != ".toml":
+        raise InputError(f"--out {out}: expected a rig file name ending in .toml")
+    if out.exists() and not args.force:
+        raise InputError(f"{out} exists: expected a new file (--force replaces it)")
+    feet = [f.strip() for f in args.feet.split(",") if f.strip()] if args.feet else None
+    proposal = propose(urdf, args.package_dir, args.srdf, feet, args.name)
+    console = Console(width=None if sys.stdout.isatty() else 120)
+    table = Table(title=_text(f"joint order of {urdf.name}: u[i], q[7 + i], neutral.joints"))
+    for col in ("i", "joint", "type", "lower", "upper", "velocity limit", "neutral"):
+        table.add_column(col, justify="left" if col in ("joint", "type") else "right")
+    for j in proposal.joints:
+        table.add_row(str(j.index), _text(j.name), j.kind, f"{j.lower:.4g}", f"{j.upper:.4g}", f"{j.velocity:.4g}",
+                      f"{proposal.q[7 + j.index]:.4g}")
+    console.print(table)
+    pose = f"SRDF reference '{proposal.reference}'" if proposal.reference else "q = 0 within the limits"
+    console.print(f"neutral pose: {_text(pose)}; leaf frames by height there: " + ", ".join(
+        _text(f"{n} {z:+.3f} m") for n, z in proposal.leaves))
+    console.print("feet: " + _text(", ".join(proposal.feet)))
+    for cam in proposal.cameras:
+        console.print(_text(f"camera {cam.name}: at {np.round(cam.position, 4).tolist()} m, looking along "
+                            f"{np.round(cam.optical_axis, 3).tolist()} in the base frame"
+                            + (f" (frame {cam.frame})" if cam.frame else " (proposed)")))
+    if proposal.package_dirs:
+        console.print("package_dirs: " + _text(", ".join(str(d) for d in proposal.package_dirs)))
+    for note in proposal.notes:
+        console.print("note: " + _text(note))
+    atomic_write(out, lambda fh: fh.write(proposal.toml(out).encode()))
+    robot = load_robot(str(out))
+    console.print(_text(f"wrote {out}: {robot!r}"))
+    console.print(_text(f"next: wbc sway --robot {out} --check"))
+    return 0
+
+
 def _stack(args) -> int:
     robot, scenario = _load(args)
     n_features = 2 * len(robot.cameras) * scenario.target_points.shape[0]
@@ -504,7 +565,7 @@ def main(argv: list[str] | None = None) -> int:
     signal.signal(signal.SIGTERM, _on_sigterm)
     try:
         return {"sway": _sway, "compare": _compare, "stack": _stack, "serve": _serve,
-                "soak": _soak, "bench": _bench, "plot": _plot}[args.command](args)
+                "soak": _soak, "bench": _bench, "plot": _plot, "rig": _rig}[args.command](args)
     except RunStopped as stopped:
         cause, note = stopped.cause, getattr(stopped, "note", "")
         if isinstance(cause, KeyboardInterrupt):

@@ -7,7 +7,6 @@ file and what was expected, instead of a silently ignored setting.
 
 from __future__ import annotations
 
-import difflib
 import math
 import stat
 import tomllib
@@ -17,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from .errors import InputError
+from .text import did_you_mean
 
 
 MAX_CONFIG_BYTES = 1 << 20   # a scenario or rig file: 1 MiB (the shipped ones are ~2 KiB)
@@ -90,9 +90,7 @@ class Table:
             raise InputError(f"{where}: expected a table, got {type(data).__name__}")
         for key in data:
             if key not in allowed:
-                close = difflib.get_close_matches(key, sorted(allowed), n=1)
-                hint = f"; did you mean '{close[0]}'?" if close else f"; expected one of {sorted(allowed)}"
-                raise InputError(f"{where}: unknown key '{key}'{hint}")
+                raise InputError(f"{where}: unknown key '{key}'{did_you_mean(key, sorted(allowed), shown=len(allowed))}")
         self.data = data
         self.where = where
 

@@ -14,7 +14,6 @@ type's keys (MOTION_TYPES).
 
 from __future__ import annotations
 
-import difflib
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -24,6 +23,7 @@ from scipy.interpolate import CubicSpline
 
 from .config import Table
 from .errors import InputError
+from .text import did_you_mean
 
 MAX_AMPLITUDE = 10.0     # m
 MAX_PATTERN = 100.0      # multiples of the amplitude
@@ -230,8 +230,6 @@ def motion_from_table(data: dict, where: str):
     """A scenario's [motion] table: `type` (default "sway") and that type's keys."""
     kind = data.get("type", "sway")
     if kind not in MOTION_TYPES:
-        close = difflib.get_close_matches(str(kind), MOTION_TYPES, n=1)
-        hint = f"did you mean '{close[0]}'? " if close else ""
-        raise InputError(f"{where}.type = {kind!r}: unknown motion, {hint}expected one of {sorted(MOTION_TYPES)}")
+        raise InputError(f"{where}.type = {kind!r}: unknown motion{did_you_mean(kind, sorted(MOTION_TYPES))}")
     keys, build = MOTION_TYPES[kind]
     return build(Table(data, where, keys | {"type"}))

@@ -25,8 +25,10 @@ from .camera import Intrinsics
 from .config import Table, read_regular_file, read_toml
 from .errors import InputError, ModelError
 from .resources import shipped_dir
+from .text import did_you_mean
 
-RIG_KEYS = {"name", "description", "urdf", "example_robot_data", "feet", "neutral", "intrinsics", "cameras"}
+RIG_KEYS = {"name", "description", "urdf", "example_robot_data", "package_dirs", "srdf", "feet", "neutral",
+            "intrinsics", "cameras"}
 NEUTRAL_KEYS = {"reference", "joints"}
 INTRINSICS_KEYS = {"width", "height", "fx", "fy", "cx", "cy"}
 CAMERA_KEYS = {"name", "position", "optical_axis", "image_down", "intrinsics"}
@@ -127,8 +129,8 @@ def load_robot(name: str = "titan8", rig: str | Path | None = None) -> Robot:
         return _from_rig(beside, urdf_override=path)
     shipped = shipped_dir("robots") / f"{name}.toml"
     if not shipped.is_file():
-        raise InputError(f"unknown robot '{name}': expected one of {shipped_robots()}, "
-                         "a rig file (.toml) or a URDF (.urdf)")
+        raise InputError(f"unknown robot '{name}'{did_you_mean(name, shipped_robots())} (a shipped robot's "
+                         "name, a rig file (.toml) or a URDF (.urdf); `wbc rig URDF` writes a rig)")
     return _from_rig(shipped)
 
 
@@ -144,7 +146,8 @@ def _from_rig(rig_path: Path, urdf_override: Path | None = None) -> Robot:
     foot_ids = []
     for f in feet:
         if not model.existFrame(f):
-            raise ModelError(f"{rig_path}: foot frame '{f}' is not in the model {source}")
+            raise ModelError(f"{rig_path}: foot frame '{f}' is not in the model {source}"
+                             f"{did_you_mean(f, [fr.name for fr in model.frames])}")
         foot_ids.append(model.getFrameId(f))
     legs = _leg_joints(model, foot_ids, feet, rig_path)
 
@@ -169,42 +172,102 @@ def _from_rig(rig_path: Path, urdf_override: Path | None = None) -> Robot:
 
 
 def _load_model(cfg: Table, rig_path: Path, urdf_override: Path | None):
+    """(model, visual model, reference configurations by name, source) of a rig: its
+    example-robot-data robot, or its URDF (meshes found in `package_dirs`, then beside the URDF,
+    then ROS_PACKAGE_PATH), with the reference poses of its `srdf` (paths relative to the rig)."""
     erd_name = cfg.string("example_robot_data")
     urdf = cfg.string("urdf")
     if urdf_override is not None:
+        own = rig_path.parent / urdf if urdf is not None else None
+        if erd_name is not None or (own is not None and own.resolve() != urdf_override.resolve()):
+            named = f"example_robot_data = '{erd_name}'" if erd_name is not None else f"urdf = '{urdf}'"
+            raise InputError(f"{rig_path}: {named} names another model than {urdf_override}: expected one "
+                             "(give the rig alone, or drop the rig's model key)")
         erd_name, urdf = None, str(urdf_override)
     elif (erd_name is None) == (urdf is None):
         raise InputError(f"{rig_path}: expected exactly one of 'urdf' or 'example_robot_data'")
     if erd_name is not None:
-        import example_robot_data as erd
+        model, visual, refs, source = _example_robot_data(erd_name, rig_path)
+    else:
+        path = Path(urdf) if urdf_override is not None else (rig_path.parent / urdf)
+        if not path.exists():
+            raise InputError(f"{rig_path}: urdf = '{urdf}': no such file {path}")
+        dirs = [rig_path.parent / d for d in cfg.strings("package_dirs") or []]
+        for d, given in zip(dirs, cfg.strings("package_dirs") or []):
+            if not d.is_dir():
+                raise InputError(f"{rig_path}: package_dirs entry '{given}': no such folder {d}")
+        model, visual = load_urdf(path, dirs)
+        refs, source = {}, str(path)
+    srdf = cfg.string("srdf")
+    if srdf is not None:
+        refs.update(reference_poses(model, rig_path.parent / srdf, f"{rig_path}: srdf = '{srdf}'"))
+    return model, visual, refs, source
 
-        try:
-            with contextlib.redirect_stdout(io.StringIO()):
-                wrapper = erd.load(erd_name)
-        except ValueError:
-            raise InputError(f"{rig_path}: example_robot_data = '{erd_name}' is not a robot that "
-                             "example-robot-data knows") from None
-        model = wrapper.model
-        if model.joints[1].shortname() != "JointModelFreeFlyer":
-            raise ModelError(f"{rig_path}: example-robot-data robot '{erd_name}' has no free-flyer base")
-        refs = {e.key(): np.array(e.data()) for e in model.referenceConfigurations}
-        return model, wrapper.visual_model, refs, f"example-robot-data:{erd_name}"
-    path = Path(urdf) if urdf_override is not None else (rig_path.parent / urdf)
-    if not path.exists():
-        raise InputError(f"{rig_path}: urdf = '{urdf}': no such file {path}")
+
+def _example_robot_data(erd_name: str, rig_path: Path):
+    import example_robot_data as erd
+    from example_robot_data.robots_loader import ROBOTS
+
+    if erd_name not in ROBOTS:
+        raise InputError(f"{rig_path}: example_robot_data = '{erd_name}' is not a robot that example-robot-data "
+                         f"knows{did_you_mean(erd_name, sorted(ROBOTS))}")
+    with contextlib.redirect_stdout(io.StringIO()):
+        wrapper = erd.load(erd_name)
+    model = wrapper.model
+    if model.joints[1].shortname() != "JointModelFreeFlyer":
+        raise ModelError(f"{rig_path}: example-robot-data robot '{erd_name}' has no free-flyer base")
+    refs = {e.key(): np.array(e.data()) for e in model.referenceConfigurations}
+    return model, wrapper.visual_model, refs, f"example-robot-data:{erd_name}"
+
+
+def load_urdf(path: Path, package_dirs: list[Path] = ()) -> tuple[pin.Model, pin.GeometryModel]:
+    """A URDF's model on a free-flyer base and its visual geometry; `package://PKG/...` meshes
+    are looked for in `package_dirs` (folders holding PKG), the URDF's folder, ROS_PACKAGE_PATH.
+    A file Pinocchio cannot read, or a mesh not found, is a one-line ModelError."""
     read_regular_file(path, MAX_URDF_BYTES, "URDF file")   # a regular file of a sane size, before the parser
+    dirs = [str(d) for d in package_dirs] + [str(path.parent)]
     with _native_stderr() as said:
         try:
             model = pin.buildModelFromUrdf(str(path), pin.JointModelFreeFlyer())
-            visual = pin.buildGeomFromUrdf(model, str(path), pin.GeometryType.VISUAL, None, [str(path.parent)])
+            visual = pin.buildGeomFromUrdf(model, str(path), pin.GeometryType.VISUAL, None, dirs)
         except (RuntimeError, ValueError) as exc:
             failure = exc
         else:
             failure = None
     if failure is not None:
-        why = [" ".join(line.split()) for line in (str(failure) + "\n" + said()).splitlines() if line.strip()]
-        raise ModelError(f"{path}: not a URDF Pinocchio can read ({'; '.join(why[:2]) or 'no reason given'})")
-    return model, visual, {}, str(path)
+        text = str(failure)
+        if text.startswith("Mesh ") and text.endswith("could not be found."):
+            uri = text[len("Mesh "):-len(" could not be found.")]
+            package = uri[len("package://"):].split("/")[0] if uri.startswith("package://") else None
+            where = f"the folder holding the package '{package}'" if package else "the mesh's folder"
+            raise ModelError(f"{path}: mesh '{uri}' not found: expected {where} in the rig's package_dirs "
+                             "(wbc rig: --package-dir) or in ROS_PACKAGE_PATH")
+        raise ModelError(f"{path}: not a URDF Pinocchio can read ({_why(text, said())})")
+    return model, visual
+
+
+def reference_poses(model: pin.Model, srdf: Path, where: str) -> dict[str, np.ndarray]:
+    """The reference configurations (`<group_state>`s) of an SRDF file, by name."""
+    if not srdf.is_file():
+        raise InputError(f"{where}: no such file {srdf}")
+    read_regular_file(srdf, MAX_URDF_BYTES, "SRDF file")
+    with _native_stderr() as said:
+        try:
+            pin.loadReferenceConfigurations(model, str(srdf))
+        except (RuntimeError, ValueError) as exc:
+            failure = exc
+        else:
+            failure = None
+    if failure is not None:
+        raise ModelError(f"{where}: not an SRDF Pinocchio can read ({_why(str(failure), said())})")
+    return {e.key(): np.array(e.data()) for e in model.referenceConfigurations}
+
+
+def _why(message: str, native: str) -> str:
+    """The first two non-blank lines of an exception's message and the parser's own output, each
+    on one line."""
+    why = [" ".join(line.split()) for line in (message + "\n" + native).splitlines() if line.strip()]
+    return "; ".join(why[:2]) or "no reason given"
 
 
 MAX_URDF_BYTES = 64 << 20   # 64 MiB
@@ -307,8 +370,12 @@ def _neutral(t: Table, model: pin.Model, refs: dict, rig_path: Path) -> np.ndarr
     ref = t.string("reference")
     joints = t.vector("joints")
     if ref is not None:
+        if not refs:
+            raise InputError(f"{rig_path}: neutral.reference = '{ref}': the model has no reference poses "
+                             "(expected srdf = FILE in the rig, or neutral.joints)")
         if ref not in refs:
-            raise InputError(f"{rig_path}: neutral.reference = '{ref}': expected one of {sorted(refs)}")
+            raise InputError(f"{rig_path}: neutral.reference = '{ref}': no such reference pose"
+                             f"{did_you_mean(ref, sorted(refs))}")
         q = refs[ref].copy()
     if joints is not None:
         if joints.size != model.nq - 7:

@@ -19,8 +19,6 @@ The schema (all lengths in m, times in s, gains in 1/s; see tasks/sway_horizonta
 
 from __future__ import annotations
 
-import difflib
-
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -28,6 +26,7 @@ import numpy as np
 
 from .config import Table, read_toml
 from .errors import InputError
+from .text import did_you_mean
 from .resources import shipped_dir
 from .faults import FAULT_KEYS, Faults, faults_from_table
 from .sensing import SENSING_KEYS, SensingModel, sensing_from_table
@@ -131,10 +130,8 @@ def scenario_path(name_or_path: str | Path | None) -> Path:
         return path
     shipped = shipped_dir("tasks") / f"{name_or_path}.toml"
     if not shipped.is_file():
-        close = difflib.get_close_matches(str(name_or_path), shipped_scenarios(), n=1)
-        hint = f"did you mean '{close[0]}'? " if close else ""
-        raise InputError(f"unknown scenario '{name_or_path}': {hint}expected one of {shipped_scenarios()} "
-                         "or a .toml file")
+        raise InputError(f"unknown scenario '{name_or_path}'{did_you_mean(name_or_path, shipped_scenarios())} "
+                         "(a shipped scenario's name, or a .toml file)")
     return shipped
 
 

@@ -20,11 +20,11 @@ A level entry may also be a table {task = "name", weight = 0.1}.
 
 from __future__ import annotations
 
-import difflib
 from dataclasses import dataclass, field
 
 from .config import Table
 from .errors import InputError
+from .text import did_you_mean
 from .tasks import TASK_TYPES, Task, toml_fields
 
 
@@ -173,9 +173,8 @@ def task_from_table(name: str, data, where: str) -> Task:
     t = Table(data, where, set(data))
     kind = t.string("type", required=True)
     if kind not in TASK_TYPES:
-        close = difflib.get_close_matches(kind, TASK_TYPES, n=1)
-        hint = f"; did you mean '{close[0]}'?" if close else f"; expected one of {sorted(TASK_TYPES)}"
-        raise InputError(f"{t.where}.type = '{kind}': unknown task type{hint}")
+        raise InputError(f"{t.where}.type = '{kind}': unknown task type"
+                         f"{did_you_mean(kind, sorted(TASK_TYPES), shown=len(TASK_TYPES))}")
     params = toml_fields(TASK_TYPES[kind])
     spec = Table(t.data, t.where, {f.name for f in params} | {"type"})
     kw = {f.name: _parameter(spec, f, kind) for f in params if f.name in spec}
@@ -200,9 +199,7 @@ def stack_from_toml(stack: Table, tasks: Table) -> Stack:
         else:
             raise InputError(f"{where} = {item!r}: expected a task name or {{task = NAME, weight = W}}")
         if name not in built:
-            close = difflib.get_close_matches(name, built, n=1)
-            hint = f"; did you mean '{close[0]}'?" if close else f"; the [tasks] tables are {sorted(built)}"
-            raise InputError(f"{where}: no task named '{name}'{hint}")
+            raise InputError(f"{where}: no task named '{name}'{did_you_mean(name, sorted(built), shown=len(built))}")
         task = built[name]
         return task if weight == 1.0 else weight * task
 

@@ -30,7 +30,6 @@ docs/adding-a-task.md walks through adding one.
 from __future__ import annotations
 
 import copy
-import difflib
 from collections.abc import Callable
 from dataclasses import dataclass, field, fields
 
@@ -39,6 +38,7 @@ import pinocchio as pin
 
 from . import _kernel
 from .errors import InputError
+from .text import did_you_mean
 from .robot import Robot
 
 
@@ -397,12 +397,6 @@ def _live(task) -> list:
     return task.__dict__.setdefault("_built", [])
 
 
-def _close(name: str, names) -> str:
-    """The hint of a message naming a wrong `name`: the closest of `names`, or the first few."""
-    close = difflib.get_close_matches(name, list(names), n=1)
-    return f"; did you mean '{close[0]}'?" if close else f"; expected one of {list(names)[:12]}"
-
-
 @dataclass
 class Posture(Task):
     """Joint angles servoed to a posture: u_j = K (theta_d,j - theta_j) (rad/s) for the chosen
@@ -421,7 +415,7 @@ class Posture(Task):
             return list(range(robot.n_joints))
         for j in self.joints:
             if j not in names:
-                raise InputError(f"task '{self.name}': robot '{robot.name}' has no joint '{j}'{_close(j, names)}")
+                raise InputError(f"task '{self.name}': robot '{robot.name}' has no joint '{j}'{did_you_mean(j, names)}")
         return [names.index(j) for j in self.joints]
 
     def _angles(self, robot: Robot, cols: list[int]) -> np.ndarray:
@@ -491,7 +485,7 @@ def frame_placement(robot: Robot, frame: str) -> tuple[int, pin.SE3]:
     model = robot.model
     if not model.existFrame(frame):
         names = [f.name for f in model.frames]
-        raise InputError(f"frame_task: robot '{robot.name}' has no frame '{frame}'{_close(frame, names)}")
+        raise InputError(f"frame_task: robot '{robot.name}' has no frame '{frame}'{did_you_mean(frame, names)}")
     f = model.frames[model.getFrameId(frame)]
     return int(f.parentJoint), f.placement
 

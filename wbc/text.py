@@ -2,8 +2,21 @@
 
 from __future__ import annotations
 
+import difflib
+
 
 def one_line(text) -> str:
     """`text` with every unprintable character (newline, ESC, NEL, ...) escaped: one printable
     line, which cannot move a terminal's cursor or change its colours."""
     return "".join(ch if ch.isprintable() else ch.encode("unicode_escape").decode("ascii") for ch in str(text))
+
+
+def did_you_mean(name, choices, shown: int = 12) -> str:
+    """The hint that ends a message naming a wrong `name`: '; did you mean 'X'?' with the
+    closest of `choices`, or '; expected one of [...]' (the first `shown` of them, in their order)."""
+    choices = [str(c) for c in choices]
+    close = difflib.get_close_matches(str(name), choices, n=1)
+    if close:
+        return f"; did you mean '{close[0]}'?"
+    more = ", ..." if len(choices) > shown else ""
+    return f"; expected one of [{', '.join(repr(c) for c in choices[:shown])}{more}]"

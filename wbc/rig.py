@@ -1,0 +1,301 @@
+"""A rig file proposed for a robot of one's own (`wbc rig URDF`).
+
+From a bare URDF, on a free-flyer base, at its neutral pose (the SRDF's `standing` reference
+when there is an SRDF, else q = 0 moved inside the joint limits), the proposal is:
+
+- **joint order**: the model's joints as they appear in q[7:] and u (the order of
+  `neutral.joints`), with their limits;
+- **feet**: the leaf frames (no frame below them) lowest at the neutral pose, within
+  FOOT_TOLERANCE_M + FOOT_TOLERANCE_REL x the base's height above them, one per leg (a leg: the
+  subtree below one joint of the base), the lowest of each leg, legs in joint order;
+- **cameras**: the frames on the base whose name holds "camera" and that look forward (within
+  CAMERA_CONE_DEG of the base's +x; an `optical` frame looks along its z with its y down, any
+  other along its x with its -z down: the ROS conventions), else a stereo pair 0.1 m apart,
+  looking forward, CAMERA_AHEAD_M ahead of the front hips and CAMERA_UP_M above them (the
+  scenarios place the target ahead of the cameras, so they must look the same way);
+- **package_dirs**: for every `package://PKG/...` mesh, the nearest folder above the URDF that
+  holds PKG; **srdf**: `--srdf`, else `STEM.srdf` in `../srdf` or beside the URDF, else the one
+  SRDF file there.
+
+It also notes what will need a hand: a leg that is straight (singular) at the neutral pose, a
+joint outside its limits at q = 0, a missing velocity limit. The rig is written only if no file
+is there, then loaded back as `wbc.load_robot` would.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from .config import read_regular_file
+from .errors import InputError
+from .robot import MAX_URDF_BYTES, load_urdf, reference_poses
+from .text import did_you_mean
+
+FOOT_TOLERANCE_M = 0.01      # m, a leaf frame this close to the lowest one touches the ground
+FOOT_TOLERANCE_REL = 0.02    # of the base's height above the lowest leaf frame
+CAMERA_AHEAD_M = 0.05        # m, a proposed camera ahead of the front hips
+CAMERA_UP_M = 0.05           # m, and above them
+CAMERA_CONE_DEG = 45.0       # a URDF camera within this angle of +x looks forward
+STRAIGHT_LEG_RTOL = 1e-3     # a leg's smallest / largest singular value below this: singular
+LIMIT_MARGIN = 0.05          # q = 0 outside a joint's limits goes this fraction of the range inside
+
+
+@dataclass(frozen=True)
+class JointRow:
+    """One joint of the joint order: its index in u (and q[7 + index]), limits in rad (m for a
+    prismatic joint) and its velocity limit in rad/s (m/s)."""
+
+    index: int
+    name: str
+    kind: str
+    lower: float
+    upper: float
+    velocity: float
+
+
+@dataclass(frozen=True)
+class CameraProposal:
+    """A camera on the base: optical centre (m), optical axis and image-down direction, in the
+    base frame; `frame` is the URDF frame it came from (None: proposed at the front)."""
+
+    name: str
+    position: np.ndarray
+    optical_axis: np.ndarray
+    image_down: np.ndarray
+    frame: str | None = None
+
+
+@dataclass
+class RigProposal:
+    """What `propose` found in a URDF; `toml(rig_path)` is the rig file's text."""
+
+    name: str
+    urdf: Path
+    package_dirs: list[Path]
+    srdf: Path | None
+    reference: str | None
+    references: list[str]
+    q: np.ndarray                                   # the neutral pose, base at the origin, level
+    joints: list[JointRow]
+    leaves: list[tuple[str, float]]                 # (leaf frame, height at the neutral pose, m)
+    feet: list[str]
+    cameras: list[CameraProposal]
+    notes: list[str] = field(default_factory=list)
+
+    def toml(self, rig_path: Path) -> str:
+        """The rig file, with paths relative to `rig_path`'s folder where they can be."""
+        here = rig_path.resolve().parent
+
+        def rel(p: Path) -> str:   # relative when inside the rig's folder, else absolute
+            p = p.resolve()
+            return _string(p.relative_to(here) if p.is_relative_to(here) else p)
+
+        lines = [f"# A rig for {self.urdf.name}, proposed by `wbc rig`; check the feet and the cameras.",
+                 f"name = {_string(self.name)}", f"urdf = {rel(self.urdf)}"]
+        if self.package_dirs:
+            lines.append(f"package_dirs = [{', '.join(rel(d) for d in self.package_dirs)}]   # package:// meshes")
+        if self.srdf is not None:
+            lines.append(f"srdf = {rel(self.srdf)}   # reference poses: {', '.join(self.references)}")
+        leaves = ", ".join(f"{n} ({z:+.3f} m)" for n, z in self.leaves)
+        lines += ["# one foot frame per leg; the leaf frames and their heights at the neutral pose:",
+                  f"# {leaves}", f"feet = [{', '.join(_string(f) for f in self.feet)}]", "", "[neutral]"]
+        if self.reference is not None:
+            lines.append(f"reference = {_string(self.reference)}   # from the SRDF; or joints = [...]")
+        else:
+            lines.append("# joint order: " + ", ".join(j.name for j in self.joints))
+            lines.append(f"joints = [{', '.join(_number(v) for v in self.q[7:])}]   # rad")
+        lines += ["", "[intrinsics]   # every camera's, unless [cameras.intrinsics] says otherwise",
+                  "width = 256", "height = 256", "fx = 280.0", "fy = 280.0"]
+        for cam in self.cameras:
+            origin = f"frame '{cam.frame}'" if cam.frame else "proposed at the front of the base"
+            lines += ["", f"[[cameras]]   # {origin}", f"name = {_string(cam.name)}",
+                      f"position = {_vector(cam.position)}   # m, in the base frame",
+                      f"optical_axis = {_vector(cam.optical_axis)}",
+                      f"image_down = {_vector(cam.image_down)}"]
+        return "\n".join(lines) + "\n"
+
+
+def _string(s: str) -> str:
+    return json.dumps(str(s))   # a TOML basic string
+
+
+def _number(v: float) -> str:
+    text = f"{float(v):.6g}"
+    return text if any(c in text for c in ".en") else text + ".0"
+
+
+def _vector(v) -> str:
+    return "[" + ", ".join(_number(0.0 if abs(x) < 1e-12 else x) for x in v) + "]"
+
+
+def propose(urdf: str | Path, package_dirs: list[str | Path] | None = None, srdf: str | Path | None = None,
+            feet: list[str] | None = None, name: str | None = None) -> RigProposal:
+    """The rig `wbc rig` proposes for `urdf` (see the module doc); `feet` (frame names) replaces
+    the proposed feet. Raises InputError / ModelError with one line on a bad file or name."""
+    urdf = Path(urdf)
+    if not urdf.is_file():
+        raise InputError(f"{urdf}: no such file: expected a URDF")
+    dirs = [Path(d) for d in package_dirs] if package_dirs else _package_dirs(urdf)
+    for d in dirs:
+        if not d.is_dir():
+            raise InputError(f"--package-dir {d}: no such folder")
+    model, _ = load_urdf(urdf, dirs)
+    notes: list[str] = []
+    srdf = Path(srdf) if srdf is not None else _srdf_beside(urdf)
+    refs = reference_poses(model, srdf, f"--srdf {srdf}") if srdf is not None else {}
+    reference = ("standing" if "standing" in refs else next(iter(refs))) if refs else None
+    if reference is not None:
+        q = refs[reference].copy()
+    else:
+        q = _inside_limits(model, pin.neutral(model), notes)
+        notes.append("no SRDF: the neutral pose is q = 0 within the limits; a robot that stands on bent legs "
+                     "needs them in neutral.joints (or --srdf FILE with a standing pose)")
+    q[:7] = [0, 0, 0, 0, 0, 0, 1]
+    data = model.createData()
+    pin.framesForwardKinematics(model, data, q)
+    joints = _joint_rows(model, notes)
+    leaves = _leaf_frames(model, data)
+    if feet is None:
+        feet = _feet(model, data, leaves)
+    else:
+        names = [f.name for f in model.frames]
+        for f in feet:
+            if f not in names:
+                raise InputError(f"--feet {','.join(feet)}: '{f}' is not a frame of {urdf}{did_you_mean(f, names)}")
+    if len(feet) < 3:
+        raise InputError(f"{urdf}: found {len(feet)} feet ({', '.join(feet) or 'none'}) among the leaf frames "
+                         "lowest at the neutral pose: expected at least 3 (give them with --feet A,B,C,...)")
+    _check_legs(model, data, q, feet, notes)
+    return RigProposal(name or urdf.stem, urdf, dirs, srdf, reference, list(refs), q, joints,
+                       [(model.frames[i].name, float(data.oMf[i].translation[2])) for i in leaves],
+                       feet, _cameras(model, data, feet, notes), notes)
+
+
+def _package_dirs(urdf: Path) -> list[Path]:
+    """For each package:// package a mesh names, the nearest folder above the URDF holding it."""
+    text = read_regular_file(urdf, MAX_URDF_BYTES, "URDF file").decode("utf-8", "replace")
+    dirs: list[Path] = []
+    for package in sorted(set(re.findall(r'filename\s*=\s*"package://([^/"]+)/', text))):
+        for folder in urdf.resolve().parents:
+            if (folder / package).is_dir():
+                if folder not in dirs:
+                    dirs.append(folder)
+                break
+    return dirs
+
+
+def _srdf_beside(urdf: Path) -> Path | None:
+    """STEM.srdf in ../srdf or beside the URDF, else the one SRDF file there (the ROS layout)."""
+    folders = (urdf.parent.parent / "srdf", urdf.parent)
+    for folder in folders:
+        if (folder / f"{urdf.stem}.srdf").is_file():
+            return folder / f"{urdf.stem}.srdf"
+    for folder in folders:
+        found = sorted(folder.glob("*.srdf"))
+        if len(found) == 1:
+            return found[0]
+    return None
+
+
+def _inside_limits(model: pin.Model, q: np.ndarray, notes: list[str]) -> np.ndarray:
+    """q with every joint outside its limits moved LIMIT_MARGIN of its range inside them."""
+    q = q.copy()
+    for j in range(2, model.njoints):
+        i = model.joints[j].idx_q
+        lo, hi = model.lowerPositionLimit[i], model.upperPositionLimit[i]
+        if np.isfinite(lo) and np.isfinite(hi) and not lo <= q[i] <= hi:
+            q[i] = lo + LIMIT_MARGIN * (hi - lo) if q[i] < lo else hi - LIMIT_MARGIN * (hi - lo)
+            notes.append(f"joint '{model.names[j]}' is outside its limits [{lo:.4g}, {hi:.4g}] at q = 0: "
+                         f"neutral {q[i]:.4g}")
+    return q
+
+
+def _joint_rows(model: pin.Model, notes: list[str]) -> list[JointRow]:
+    rows = []
+    for j in range(2, model.njoints):
+        jm = model.joints[j]
+        if jm.nq != 1 or jm.nv != 1:
+            notes.append(f"joint '{model.names[j]}' is a {jm.shortname()}: wbc needs one-DOF joints "
+                         "(make it revolute with limits)")
+            continue
+        vel = float(model.velocityLimit[jm.idx_v])
+        if not (np.isfinite(vel) and vel > 0):
+            notes.append(f"joint '{model.names[j]}' has no velocity limit: set <limit velocity=...> in the URDF")
+        rows.append(JointRow(jm.idx_v - 6, model.names[j], jm.shortname().replace("JointModel", ""),
+                             float(model.lowerPositionLimit[jm.idx_q]), float(model.upperPositionLimit[jm.idx_q]),
+                             vel))
+    return rows
+
+
+def _leaf_frames(model: pin.Model, data: pin.Data) -> list[int]:
+    """Body and operational frames no other frame hangs below, off the base's joint, by height."""
+    parents = {f.parentFrame for f in model.frames}
+    kinds = (pin.FrameType.BODY, pin.FrameType.OP_FRAME)
+    leaves = [i for i, f in enumerate(model.frames) if i not in parents and f.type in kinds and f.parentJoint > 1]
+    return sorted(leaves, key=lambda i: data.oMf[i].translation[2])
+
+
+def _leg(model: pin.Model, frame: int) -> int:
+    """The joint of the base that carries `frame` (the root of its leg)."""
+    return int(model.supports[model.frames[frame].parentJoint][2])
+
+
+def _feet(model: pin.Model, data: pin.Data, leaves: list[int]) -> list[str]:
+    if not leaves:
+        return []
+    lowest = data.oMf[leaves[0]].translation[2]
+    base_height = data.oMi[1].translation[2] - lowest
+    tol = FOOT_TOLERANCE_M + FOOT_TOLERANCE_REL * max(base_height, 0.0)
+    per_leg: dict[int, int] = {}
+    for i in leaves:   # lowest first: the first of each leg is its foot
+        if data.oMf[i].translation[2] - lowest <= tol:
+            per_leg.setdefault(_leg(model, i), i)
+    return [model.frames[per_leg[leg]].name for leg in sorted(per_leg)]
+
+
+def _check_legs(model: pin.Model, data: pin.Data, q: np.ndarray, feet: list[str], notes: list[str]) -> None:
+    """Notes on legs that are straight (singular) at the neutral pose."""
+    pin.computeJointJacobians(model, data, q)
+    for f in feet:
+        fid = model.getFrameId(f)
+        J = pin.getFrameJacobian(model, data, fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)[:3, 6:]
+        cols = [model.joints[j].idx_v - 6 for j in model.supports[model.frames[fid].parentJoint] if j > 1]
+        s = np.linalg.svd(J[:, cols], compute_uv=False)
+        if len(cols) >= 3 and s[-1] < STRAIGHT_LEG_RTOL * s[0]:
+            notes.append(f"the leg of '{f}' is straight (singular) at the neutral pose: bend it in "
+                         "neutral.joints (or give an SRDF with a standing pose)")
+
+
+def _cameras(model: pin.Model, data: pin.Data, feet: list[str], notes: list[str]) -> list[CameraProposal]:
+    base = data.oMi[1]
+    found, aside = [], []
+    for i, f in enumerate(model.frames):
+        if "camera" not in f.name.lower() or f.parentJoint != 1 or f.type not in (pin.FrameType.BODY,
+                                                                                  pin.FrameType.OP_FRAME):
+            continue
+        M = base.actInv(data.oMf[i])
+        optical = "optical" in f.name.lower()
+        axis, down = (M.rotation[:, 2], M.rotation[:, 1]) if optical else (M.rotation[:, 0], -M.rotation[:, 2])
+        if axis[0] < np.cos(np.radians(CAMERA_CONE_DEG)):
+            aside.append(f.name)
+            continue
+        same = [c for c in found if np.linalg.norm(c.position - M.translation) < 1e-3]
+        if same and not optical:   # a camera link and its optical frame: the optical frame
+            continue
+        found = [c for c in found if c not in same] + [
+            CameraProposal(f.name, M.translation.copy(), axis.copy(), down.copy(), f.name)]
+    if aside:
+        notes.append(f"camera frames not looking forward, left out: {', '.join(aside)}")
+    if found:
+        return found
+    hips = np.array([base.actInv(data.oMi[_leg(model, model.getFrameId(f))]).translation for f in feet])
+    front = hips[:, 0].max() + CAMERA_AHEAD_M
+    up = hips[:, 2].max() + CAMERA_UP_M
+    forward, down = np.array([1.0, 0.0, 0.0]), np.array([0.0, 0.0, -1.0])
+    return [CameraProposal(side, np.array([front, y, up]), forward, down) for side, y in (("left", 0.05), ("right", -0.05))]
