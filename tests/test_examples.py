@@ -14,6 +14,8 @@ EXPECT = {
     "custom_stack.py": [r"hqp     : max \|u\| 0\.200 rad/s \(bound 0\.2\)", r"analytic: max \|u\| 0\.3"],
     "python_task.py": [r"base height 0\.1505 -> 0\.140[0-9] m \(asked 0\.1405\)"],
     "plot_run.py": [r"SavedRun\(titan8, sway_horizontal, hqp: 62 steps, completed\)", r"wrote .*levels\.png"],
+    "control_loop.py": [r"largest feature error [0-4]\.[0-9]{2} px \([1-9][0-9]\.[0-9]{2} px standing still\), largest \|u\| 0\.[0-4][0-9]{2} rad/s",
+                         r"State\(titan8 at t = 6\.600 s", r"wrote .*loop\.npz"],
     "own_robot.py": [r"feet: lf_foot, lh_foot, rf_foot, rh_foot \| neutral pose: standing",
                      r"Robot\(hyq: 12 joints", r"verdict passed", r"wrote .*hyq\.toml"],
     "moving_target.py": [r"peak error 1\.[0-9]{2} px controlled, 9\.[0-9]{2} px with the robot still", r"wrote .*fig4\.png"],

@@ -309,7 +309,7 @@ def test_outputs_are_views_that_the_next_step_overwrites_and_solution_copies():
     ctl = kernel_step(ctx_a, PAPER, ClosedForm())
     u_view, kept = ctl.u, ctl.solution()
     first = u_view.copy()
-    ctl.step(ctx_b.snap.q, ctx_b.snap.points, ctx_b.x)
+    ctl.sense_and_solve(ctx_b.snap.q, ctx_b.snap.points, ctx_b.x)
     assert not np.allclose(u_view, first)          # the same buffer, new values
     assert np.array_equal(kept.u, first)           # the copy kept the old step
 
@@ -327,7 +327,7 @@ def test_bad_sizes_and_a_point_behind_the_camera_are_clear_errors():
         ctl.set_references(ctx.x_d, ctx.l_d, ctx.footholds, -0.1)
     fresh = Controller(ctx.robot, PAPER, ClosedForm(), 3)
     with pytest.raises(ValueError, match="call set_references"):
-        fresh.step(ctx.snap.q, ctx.snap.points, ctx.x)
+        fresh.sense_and_solve(ctx.snap.q, ctx.snap.points, ctx.x)
     cam = ctx.snap.camera_world[0]
     behind = np.repeat((cam.translation - 0.5 * cam.rotation[:, 2])[None], 3, axis=0)
     with pytest.raises(CameraError, match="behind the camera"):

@@ -76,3 +76,22 @@ def test_bad_toml_stacks_are_one_line_errors(levels, tasks, message):
     with pytest.raises(InputError) as info:
         _stack(levels, tasks)
     assert message in str(info.value) and "\n" not in str(info.value)
+
+
+def test_stack_builders_insert_add_and_remove_tasks():
+    stance, vision = StanceDistances(name="stance"), ImagePoints(name="vision")
+    reg, vmax = Regularization(name="reg"), JointVelocityLimits(name="vmax", limit=1.0)
+    base = stance / vision
+    assert [lvl.name() for lvl in base.with_level(reg).levels][-1] == reg.describe()
+    assert base.with_constraints(vmax).levels[0].tasks == [vmax]
+    assert [t.name for t in base.with_level(reg, at=1).levels[1].tasks] == ["reg"]
+    assert [t.name for t in base.with_task(reg, 1).levels[1].tasks] == ["vision", "reg"]
+    assert [t.name for t in base.with_task(reg, 1).without("vision").tasks] == ["stance", "reg"]
+    assert len(base.without("vision")) == 1 and len(base) == 2   # copies: the original is kept
+    with pytest.raises(InputError, match="no task named 'visoin'; did you mean 'vision'"):
+        base.without("visoin")
+    with pytest.raises(InputError, match="level 2: expected a level index in 0 .. 1"):
+        base.with_task(reg, 2)
+    with pytest.raises(InputError, match=r"with_dt: dt = 0: expected a number in \[1e-05, 1\] s"):
+        load_scenario().with_dt(0)
+    assert load_scenario().with_dt(0.01).steps == 1400   # 14 s

@@ -11,6 +11,8 @@ from .robot import Robot, load_robot  # noqa: E402
 from .scenario import Scenario, load_scenario  # noqa: E402
 from .sim import run  # noqa: E402
 from .log import load_run, summarize  # noqa: E402
+from .controller import Controller  # noqa: E402
+from .state import Measurement, State  # noqa: E402
 
-__all__ = ["CameraError", "InputError", "ModelError", "Robot", "Scenario", "WbcError", "load_robot",
-           "load_run", "load_scenario", "run", "summarize", "__version__"]
+__all__ = ["CameraError", "Controller", "InputError", "Measurement", "ModelError", "Robot", "Scenario", "State",
+           "WbcError", "load_robot", "load_run", "load_scenario", "run", "summarize", "__version__"]

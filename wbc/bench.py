@@ -65,7 +65,7 @@ def _step(robot, scenario, solver, stack):
     ctl.set_references(sim.x_d, sim.l_d, sim.chain.footholds, scenario.dt)
 
     def step():
-        ctl.step(q, points, x)
+        ctl.sense_and_solve(q, points, x)
         return ctl.u
     return step
 

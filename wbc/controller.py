@@ -1,5 +1,12 @@
 """The one control core: a stack compiled for a robot and a solver, stepped in C++.
 
+In one call (wbc.state):
+
+    ctl = Controller(robot, stack, "hqp")          # or "analytic", or a solver's settings
+    state = State.standing(robot)
+    step = ctl.step(state, Measurement(points))    # u (rad/s) and a LevelReport per level
+    state.integrate(step.u, ctl.dt)
+
 Each step (wbc._kernel, wbc/kernel/src: C++ over Pinocchio's and Eigen's C++ APIs, bound with
 nanobind) is the kinematic snapshot at the sensed state, every task's rows (each task type one
 C++ class, wbc.tasks its builder), and the solve: eq. 14 where the stack's flags allow it, the
@@ -7,11 +14,13 @@ recursive null space, or the strict HQP cascade (wbc.solvers: their settings). I
 allocated once; the outputs are numpy views of them, overwritten by the next step (copy what
 you keep). The numpy references these are checked against live in tests/oracles.py.
 
+The compiled calls themselves, with no Python in between (the simulation and the benchmark):
+
     ctl = Controller(robot, stack, HierarchicalQP(), n_points=3)
     ctl.set_references(x_d, l_d, footholds, dt)   # kept until changed
     ctl.sense(q, points)                          # snapshot at q, features in ctl.x_model
     ctl.solve(x)                                  # u in ctl.u (rad/s), reports in ctl.residual ...
-    ctl.step(q, points, x)                        # both in one call
+    ctl.sense_and_solve(q, points, x)             # both in one call
     ctl.solution()                                # the last step as a StackSolution (copies)
 
 or, for one state, `solver.solve(stack, state)` (wbc.solvers) with a StepState.
@@ -28,6 +37,7 @@ from . import _kernel
 from .errors import InputError
 from .kinematics import Unsupported, kernel_robot
 from .robot import Robot
+from .solvers import make_solver
 from .solvers.report import LevelReport, StackSolution
 from .stack import Stack
 
@@ -48,34 +58,99 @@ def build_task(task, robot: Robot, n_points: int) -> _kernel.Task:
     return built
 
 
-class Controller:
-    """One stack compiled for one robot and one solver (ClosedForm or HierarchicalQP); see the
-    module doc. A bad task parameter or stack raises InputError; a robot the kernel cannot model
-    raises Unsupported."""
+DEFAULT_DT = 0.033   # s, the paper's control period
 
-    def __init__(self, robot: Robot, stack: Stack, solver, n_points: int):
+
+class Controller:
+    """One stack compiled for one robot and one solver; see the module doc.
+
+    Args:
+        robot: the robot (wbc.load_robot).
+        stack: the task stack (wbc.stack), e.g. StanceDistances() / ImagePoints() / Regularization().
+        solver: "analytic" (the closed form: eq. 14, or the recursive null space), "hqp" (the
+            strict hierarchical QP), or a solver's settings (wbc.solvers.ClosedForm,
+            HierarchicalQP).
+        n_points: target points per camera; None: those of the first `step`'s measurement.
+        dt: the control period (s) the position-limit rows look ahead by.
+        x_d: the desired features (px); None: the first step's (hold the target where it is).
+        l_d: the desired stance distances (m); None: the first step's (hold the stance).
+
+    A bad task parameter or stack raises InputError; a robot the kernel cannot model raises
+    Unsupported. The stack is compiled when n_points is known.
+    """
+
+    def __init__(self, robot: Robot, stack: Stack, solver="analytic", n_points: int | None = None,
+                 dt: float = DEFAULT_DT, x_d: np.ndarray | None = None, l_d: np.ndarray | None = None):
+        if isinstance(solver, str):
+            solver = make_solver(solver)
+        if not (np.isfinite(dt) and dt > 0):
+            raise InputError(f"Controller: dt = {dt!r}: expected a positive number of seconds")
+        self.robot, self.stack, self.solver, self.dt = robot, stack, solver, float(dt)
+        self.x_d = None if x_d is None else np.array(x_d, dtype=float)
+        self.l_d = None if l_d is None else np.array(l_d, dtype=float)
+        self.n_points: int | None = None
+        self._names = [lvl.name() for lvl in stack.levels]
+        if n_points is not None:
+            self._compile(n_points)
+
+    def _compile(self, n_points: int) -> None:
+        robot = self.robot
         kr = kernel_robot(robot)
-        levels = [[build_task(t, robot, n_points) for t in lvl.tasks] for lvl in stack.levels]
+        levels = [[build_task(t, robot, n_points) for t in lvl.tasks] for lvl in self.stack.levels]
         try:
-            c = _kernel.Controller(robot=kr, levels=levels, n_points=n_points, **solver.kernel_settings())
+            c = _kernel.Controller(robot=kr, levels=levels, n_points=n_points, **self.solver.kernel_settings())
         except ValueError as exc:
             raise InputError(str(exc)) from None
-        self._c = c
-        self.robot, self.stack, self.solver = robot, stack, solver
-        self._names = [lvl.name() for lvl in stack.levels]
+        self._c, self.n_points = c, n_points
         # the compiled calls themselves (no Python frame in between; a point behind a camera
         # raises CameraError, a wrong size ValueError):
         #   set_references(x_d (m) px, l_d (nC2) m, footholds (n, 3) m, dt s): kept until changed
         #   sense(q (nq), points (p, 3) m): the snapshot; features in x_model, distances in l
         #   solve(x (m) px, NaN: not measured): the tasks and the solve at the sensed state
-        #   step(q, points, x): sense then solve
-        # solve and step return None: the command is in the view u (rad/s).
-        self.set_references, self.sense, self.solve, self.step = c.set_references, c.sense, c.solve, c.step
+        #   sense_and_solve(q, points, x): sense then solve
+        # solve and sense_and_solve return None: the command is in the view u (rad/s).
+        self.set_references, self.sense, self.solve = c.set_references, c.sense, c.solve
+        self.sense_and_solve = c.step
         # views of the kernel's output buffers (valid as long as this object lives)
         self.u, self.xdot, self.l, self.x_model = c.u, c.xdot, c.l, c.x_model
         self.residual, self.violation, self.active, self.met = c.residual, c.violation, c.active, c.met
         self.status, self.damped, self.certificate = c.status, c.damped, c.certificate
         self.equalities, self.inequalities = c.equalities, c.inequalities
+
+    def __repr__(self) -> str:
+        points = "points from the first step" if self.n_points is None else f"{self.n_points} point(s) per camera"
+        return f"Controller({self.robot.name}, {self.stack!r}, {type(self.solver).__name__}, {points})"
+
+    def step(self, state, measurement) -> StackSolution:
+        """One control step at `state` (wbc.State) for `measurement` (wbc.Measurement): the joint
+        rates u (rad/s), a LevelReport per level and the feature rates J_xr J_rtheta u (px/s) the
+        law predicts, as a StackSolution (copies). The references are the controller's x_d and
+        l_d (the first step's features and stance distances unless given) and the state's
+        footholds."""
+        points = measurement.points
+        if self.n_points is None:
+            self._compile(points.shape[0])
+        elif points.shape[0] != self.n_points:
+            raise InputError(f"step: {points.shape[0]} target points: expected {self.n_points}, as this "
+                             "controller was compiled for")
+        if state.robot is not self.robot and (state.robot.name, state.robot.model.nq) != (self.robot.name,
+                                                                                            self.robot.model.nq):
+            raise InputError(f"step: a state of robot '{state.robot.name}' for a controller of '{self.robot.name}'")
+        self.sense(state.q, points)
+        x = self.x_model.copy() if measurement.features is None else measurement.features
+        if x.shape != self.x_model.shape:
+            raise InputError(f"step: {x.size} measured features: expected {self.x_model.size} (2 x "
+                             f"{len(self.robot.cameras)} cameras x {self.n_points} points), px")
+        if self.x_d is None:
+            if not np.all(np.isfinite(x)):
+                raise InputError("step: the first measurement misses features, so it cannot be the "
+                                 "reference: expected Controller(..., x_d=...) or a complete first measurement")
+            self.x_d = x.copy()
+        if self.l_d is None:
+            self.l_d = self.l.copy()
+        self.set_references(self.x_d, self.l_d, np.ascontiguousarray(state.footholds, float), self.dt)
+        self.solve(x)
+        return self.solution()
 
     def solution(self) -> StackSolution:
         """The last step as a StackSolution (copies, with a LevelReport per level)."""
@@ -88,7 +163,7 @@ class Controller:
             reports.append(LevelReport(i, name, int(self.equalities[i]), int(self.inequalities[i]),
                                        float(self.residual[i]), float(self.violation[i]), int(self.active[i]),
                                        bool(self.met[i]), status, conflicts, cert))
-        return StackSolution(self.u.copy(), reports, tuple(np.flatnonzero(self.damped).tolist()))
+        return StackSolution(self.u.copy(), reports, tuple(np.flatnonzero(self.damped).tolist()), self.xdot.copy())
 
     def snapshot(self) -> dict:
         """The last snapshot's arrays (copies), keyed as in wbc/kernel/src/snapshot.hpp."""
@@ -144,7 +219,7 @@ def solve_at(solver, stack: Stack, state) -> StackSolution:
     ctl = hit[1]
     ctl.set_references(np.asarray(state.x_d, float), np.asarray(state.l_d, float),
                        np.ascontiguousarray(state.footholds, float), float(state.dt))
-    ctl.step(np.asarray(state.q, float), points, np.asarray(state.x, float))
+    ctl.sense_and_solve(np.asarray(state.q, float), points, np.asarray(state.x, float))
     return ctl.solution()
 
 

@@ -93,6 +93,13 @@ class Scenario:
             raise InputError(f"with_stack: {stack!r} is not a Stack, expected e.g. stance / vision / reg")
         return replace(self, stack=stack)
 
+    def with_dt(self, dt: float) -> "Scenario":
+        """This scenario with another control period (s), the duration kept."""
+        lo, hi = DT_RANGE
+        if not (np.isfinite(dt) and lo <= dt <= hi):
+            raise InputError(f"with_dt: dt = {dt!r}: expected a number in [{lo:g}, {hi:g}] s")
+        return replace(self, dt=float(dt))
+
     def with_duration(self, duration: float) -> "Scenario":
         if not (np.isfinite(duration) and 0 < duration <= MAX_DURATION):
             raise InputError(f"--duration {duration!r}: expected a positive number of seconds, at most "

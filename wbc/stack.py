@@ -116,6 +116,34 @@ class Stack:
         """A copy with task `old` (by identity) replaced by `new`."""
         return Stack([Level([new if t is old else t for t in lvl.tasks]) for lvl in self.levels])
 
+    def with_level(self, *tasks: Task, at: int | None = None) -> "Stack":
+        """A copy with a new level of `tasks` inserted at priority `at` (0: first; None: last)."""
+        levels = list(self.levels)
+        levels.insert(len(levels) if at is None else self._index(at, len(levels) + 1), Level(list(tasks)))
+        return Stack(levels)
+
+    def with_constraints(self, *tasks: Task) -> "Stack":
+        """A copy with `tasks` as a new first level (`self << (a + b)`): they bound every level."""
+        return self.with_level(*tasks, at=0)
+
+    def with_task(self, task: Task, level: int) -> "Stack":
+        """A copy with `task` added to the existing level `level` (its rows stacked there)."""
+        i = self._index(level, len(self.levels))
+        return Stack([Level([*lvl.tasks, task]) if k == i else lvl for k, lvl in enumerate(self.levels)])
+
+    def without(self, name: str) -> "Stack":
+        """A copy without the task named `name` (a level left empty goes too)."""
+        names = [t.name for t in self.tasks]
+        if name not in names:
+            raise InputError(f"without: no task named '{name}'{did_you_mean(name, names)}")
+        kept = [Level([t for t in lvl.tasks if t.name != name]) for lvl in self.levels]
+        return Stack([lvl for lvl in kept if lvl.tasks])
+
+    def _index(self, i: int, n: int) -> int:
+        if not isinstance(i, int) or not 0 <= i < n:
+            raise InputError(f"level {i!r}: expected a level index in 0 .. {n - 1}")
+        return i
+
     def describe(self, robot=None, n_features: int | None = None) -> str:
         """Levels, tasks and (with a robot and a feature count) their row counts."""
         lines = [f"Stack of {len(self.levels)} level(s), highest priority first:"]

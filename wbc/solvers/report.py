@@ -42,6 +42,19 @@ class LevelReport:
 
 @dataclass
 class StackSolution:
-    u: np.ndarray                       # (nj,) rad/s
+    """One step's command and how each level fared."""
+
+    u: np.ndarray                       # (nj,) rad/s, in the robot's joint order
     levels: list[LevelReport]
     damped_legs: tuple[int, ...] = ()   # legs whose inverse was damped (closed form, eq. 14)
+    xdot: np.ndarray | None = None      # (m,) px/s, the feature rates J_xr J_rtheta u the law predicts
+
+    @property
+    def met(self) -> bool:
+        """Every level that can be met (not a minimised objective, not ignored) was met."""
+        return all(lv.met for lv in self.levels if lv.status not in ("minimised", "ignored"))
+
+    def __repr__(self) -> str:
+        levels = "; ".join(f"{lv.index} {lv.name}: {lv.status if lv.status != 'solved' else 'met' if lv.met else 'NOT met'}"
+                           for lv in self.levels)
+        return f"StackSolution(max |u| {np.abs(self.u).max(initial=0.0):.4g} rad/s; levels {levels})"

@@ -1,0 +1,132 @@
+"""The one-call API: State integrates itself, Controller(robot, stack).step(state, measurement)."""
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import wbc
+from conftest import PAPER, random_state, robot, within
+from oracles import Kinematics, TaskContext, chain_step, closed_form, hqp
+from wbc.errors import InputError
+from wbc.sim import run, target_plate
+from wbc.tasks import JointVelocityLimits
+
+
+def pairwise(f: np.ndarray) -> np.ndarray:
+    n = f.shape[0]
+    return np.array([np.linalg.norm(f[i] - f[j]) for i in range(n) for j in range(i + 1, n)])
+
+
+@settings(max_examples=40, deadline=None)
+@given(name=st.sampled_from(["titan8", "solo12", "hexapod"]), seed=st.integers(0, 10_000),
+       scale=st.floats(0.1, 20.0), dt=st.floats(1e-3, 0.1))
+def test_integrate_is_the_closed_chain_of_the_oracle(name, seed, scale, dt):
+    """theta += u dt stopped at the limits, the base the Kabsch fit onto the footholds (oracle);
+    large rates drive joints into their limits."""
+    rob = robot(name)
+    q, _ = random_state(rob, seed)
+    rng = np.random.default_rng(seed)
+    holds = Kinematics(rob).feet_world(q) + rng.normal(scale=1e-3, size=(rob.n_feet, 3))
+    state = wbc.State(rob, q, holds, t=1.0)
+    u = rng.normal(scale=scale, size=rob.n_joints)
+    q_ref, slip_ref, at_limit_ref = chain_step(Kinematics(rob), q, u, dt, holds)
+    assert state.integrate(u, dt) is state
+    np.testing.assert_allclose(state.q[7:], q_ref[7:], atol=1e-12 * max(1.0, np.abs(q_ref[7:]).max()))
+    np.testing.assert_allclose(state.q[:3], q_ref[:3], atol=1e-9)
+    R, _ = state.base_pose
+    R_ref = Kinematics(rob).snapshot(q_ref, np.zeros((0, 3))).R
+    np.testing.assert_allclose(R, R_ref, atol=1e-9)
+    np.testing.assert_array_equal(state.at_limit, at_limit_ref)
+    np.testing.assert_allclose(state.slip, slip_ref, atol=1e-9)
+    assert state.t == pytest.approx(1.0 + dt)
+
+
+def test_a_standing_state_has_its_feet_on_its_footholds():
+    rob = robot("titan8")
+    state = wbc.State.standing(rob)
+    np.testing.assert_allclose(state.feet, Kinematics(rob).feet_world(rob.q_neutral), atol=1e-12)
+    assert np.abs(state.slip).max() == 0.0 and state.t == 0.0
+    np.testing.assert_array_equal(state.joints, rob.q_neutral[7:])
+    assert repr(state) == "State(titan8 at t = 0.000 s: base at [0.0, 0.0, 0.1505] m, 4 footholds)"
+
+
+@pytest.mark.parametrize("solver", ["analytic", "hqp"])
+def test_one_step_is_the_oracles_solution_at_the_state(solver):
+    """Features as measured, references given: u is the oracle's (eq. 14 / the HQP oracle)."""
+    rob = robot("titan8")
+    q, pts = random_state(rob, 7)
+    snap = Kinematics(rob).snapshot(q, pts)
+    x = snap.x + np.random.default_rng(7).normal(scale=2.0, size=snap.x.size)
+    l_d = snap.l * 1.001
+    ctx = TaskContext(rob, snap, x, snap.x, l_d, snap.feet_world.copy(), 0.033)
+    ctl = wbc.Controller(rob, PAPER, solver, x_d=snap.x, l_d=l_d)
+    step = ctl.step(wbc.State(rob, q, ctx.footholds), wbc.Measurement(pts, features=x))
+    expected = closed_form(PAPER, ctx).u if solver == "analytic" else hqp(PAPER, ctx)
+    assert within(step.u, expected, 1e-8)
+    assert [lv.name for lv in step.levels] == [lvl.name() for lvl in PAPER.levels]
+    assert step.xdot.shape == x.shape and step.levels[0].met   # stance met; 12 features on 6 DOF: vision is not
+    assert not step.met
+
+
+def test_the_first_step_sets_the_references_to_hold_stance_and_image():
+    rob = robot("titan8")
+    state = wbc.State.standing(rob)
+    sc = wbc.load_scenario()
+    pts = target_plate(rob, state.q, sc)
+    ctl = wbc.Controller(rob, PAPER)
+    assert ctl.x_d is None and ctl.l_d is None and ctl.n_points is None
+    step = ctl.step(state, wbc.Measurement(pts))
+    np.testing.assert_allclose(ctl.x_d, Kinematics(rob).snapshot(state.q, pts).x, atol=1e-9)
+    np.testing.assert_allclose(ctl.l_d, pairwise(state.footholds), atol=1e-12)
+    assert ctl.n_points == pts.shape[0]
+    assert np.abs(step.u).max() < 1e-9 and step.met   # nothing to correct yet
+
+
+def test_a_loop_of_steps_is_the_simulated_run():
+    """The user's loop (State, Controller, Measurement) reproduces wbc.run with a perfect camera,
+    no latency and no saturation, step for step."""
+    rob = robot("titan8")
+    sc = replace(wbc.load_scenario(), latency_frames=0, velocity_saturation=False).with_duration(1.0)
+    stack = sc.stack << JointVelocityLimits(name="vmax", limit=0.5)
+    sc = sc.with_stack(stack)
+    logged = run(rob, sc, "hqp")
+    state = wbc.State.standing(rob)
+    rest = target_plate(rob, state.q, sc)
+    ctl = wbc.Controller(rob, stack, "hqp", dt=sc.dt)
+    for k in range(sc.steps + 1):
+        np.testing.assert_allclose(state.q, logged.q[k], atol=1e-9)
+        step = ctl.step(state, wbc.Measurement(sc.motion.points(rest, k * sc.dt)))
+        assert within(step.u, logged.u[k], 1e-8)
+        state.integrate(step.u, sc.dt)
+    assert np.abs(logged.u).max() > 0.05   # the target moved and the robot followed it
+
+
+def test_bad_steps_and_states_are_one_line_errors():
+    rob = robot("titan8")
+    state = wbc.State.standing(rob)
+    pts = target_plate(rob, state.q, wbc.load_scenario())
+    ctl = wbc.Controller(rob, PAPER)
+    with pytest.raises(InputError, match="the first measurement misses features"):
+        ctl.step(state, wbc.Measurement(pts, features=np.full(4 * pts.shape[0], np.nan)))
+    ctl.step(state, wbc.Measurement(pts))
+    with pytest.raises(InputError, match="2 target points: expected 3"):
+        ctl.step(state, wbc.Measurement(pts[:2]))
+    with pytest.raises(InputError, match="5 measured features: expected 12"):
+        ctl.step(state, wbc.Measurement(pts, features=np.zeros(5)))
+    with pytest.raises(InputError, match=r"Measurement.points of shape \(3,\)"):
+        wbc.Measurement(np.zeros(3))
+    with pytest.raises(InputError, match=r"State.q of shape \(5,\): expected 19 finite numbers"):
+        wbc.State(rob, np.zeros(5), state.footholds)
+    with pytest.raises(InputError, match=r"State.footholds of shape \(3, 3\): expected \(4, 3\)"):
+        wbc.State(rob, state.q, state.footholds[:3])
+    with pytest.raises(InputError, match=r"integrate: u of shape \(3,\): expected 12"):
+        state.integrate(np.zeros(3), 0.03)
+    with pytest.raises(InputError, match="integrate: dt = -1"):
+        state.integrate(np.zeros(12), -1)
+    with pytest.raises(InputError, match="solver 'qp'"):
+        wbc.Controller(rob, PAPER, "qp")
+    with pytest.raises(InputError, match="a state of robot 'solo12'"):
+        ctl.step(wbc.State.standing(robot("solo12")), wbc.Measurement(pts))
