@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: sway test clean
+.PHONY: sway test docs clean
 
 # The compiled kernel is built by the set-up; editing its sources rebuilds it. The build runs in
 # .venv itself (no isolated build environment), with pyproject.toml's build requirements
@@ -25,6 +25,11 @@ sway: $(STAMP)
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q
+
+# the API reference and the tutorial as HTML, into out/docs (warnings are errors)
+docs: $(STAMP)
+	$(BIN)/python -m sphinx -W --keep-going -q -b html docs out/docs
+	@echo "wrote out/docs/index.html"
 
 clean:
 	rm -rf $(VENV) out build

@@ -1,6 +1,7 @@
 """Model faults: what the law's model gets wrong, and what happens to the robot.
 
-[faults] in a scenario (every key optional, all off by default):
+[faults] in a scenario (every key optional, all off by default)::
+
   focal_scale           the law's focal lengths are the true ones times this (e.g. 1.2: +20 %)
   camera_offset         m, added to every camera's position in the law's model (base frame)
   camera_rotation_deg   deg, a rotation vector applied to every camera's axes in the law's model
@@ -10,6 +11,7 @@
                         foothold moves with it, and from then on that foot is free to slide (its
                         foothold follows it after every step: wbc.sim.ClosedChain), so the stance
                         servo can bring the distances back to l_d. The other feet stay put.
+
 The simulated truth keeps the rig file's cameras; only the law's model is off.
 """
 

@@ -1,5 +1,5 @@
 """Figures of a run (matplotlib, Agg backend: no display needed), drawn from the run as its
-run.npz holds it (wbc.log.SavedRun), so that `wbc sway` and `wbc plot RUN` draw the same.
+run.npz holds it (wbc.log.SavedRun), so that `wbc sway` and `wbc plot RUN` draw the same::
 
     fig4.png      the paper's Fig. 4: ||x - x_d|| of point 1 in the left image, controlled and still
     points.png    the same for every point in every camera

@@ -247,7 +247,7 @@ def load_urdf(path: Path, package_dirs: list[Path] = ()) -> tuple[pin.Model, pin
 
 
 def reference_poses(model: pin.Model, srdf: Path, where: str) -> dict[str, np.ndarray]:
-    """The reference configurations (`<group_state>`s) of an SRDF file, by name."""
+    """The reference configurations (the ``<group_state>`` elements) of an SRDF file, by name."""
     if not srdf.is_file():
         raise InputError(f"{where}: no such file {srdf}")
     read_regular_file(srdf, MAX_URDF_BYTES, "SRDF file")

@@ -1,6 +1,6 @@
 """Scenarios: every number of an experiment (timing, gains, tolerances, target, motion), from TOML.
 
-The schema (all lengths in m, times in s, gains in 1/s; see tasks/sway_horizontal.toml):
+The schema (all lengths in m, times in s, gains in 1/s; see tasks/sway_horizontal.toml)::
 
     name, description, robot          strings; robot = the default robot of the scenario
     [timing]   dt, duration, latency_frames

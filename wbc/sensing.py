@@ -1,6 +1,7 @@
 """What the cameras deliver and what the law accepts: the sensing model and the outlier gate.
 
 Measurement of the image taken at step k (features of the true projection, px):
+
   1. a feature outside its image (u not in [0, width), v not in [0, height)) is not measured;
   2. the whole target is not seen during a `target_lost` interval;
   3. scheduled dropouts remove chosen points of chosen cameras over an interval; random
@@ -9,6 +10,7 @@ Measurement of the image taken at step k (features of the true projection, px):
      `outlier_px` px in a random direction;
   5. Gaussian pixel noise of standard deviation `noise_px`, then rounding to whole pixels
      (`round_pixels`).
+
 A missing feature is NaN. The law at step k uses the measurement of step k - latency_frames.
 
 The gate (on the law's side): a measured point whose distance from its reference exceeds

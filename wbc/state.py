@@ -84,7 +84,7 @@ class State:
 
     def __repr__(self) -> str:
         R, p = self.base_pose
-        return (f"State({self.robot.name} at t = {self.t:.3f} s: base at {np.round(p, 4).tolist()} m, "
+        return (f"State({self.robot.name} at t = {self.t:.3f} s: base at {(np.round(p, 4) + 0.0).tolist()} m, "
                 f"{self.robot.n_feet} footholds)")
 
     @property

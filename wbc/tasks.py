@@ -4,25 +4,25 @@ A task returns equalities A u = b (a least-squares objective ||A u - b||^2 at it
 inequalities C u <= d. Every task has a name, a gain (1/s, where it servoes an error) and a
 weight (its share of its level's cost: w ||A u - b||^2). The rows are expressed through the
 closed leg/ground loop: r-dot = J_rtheta u, and the base moves as the feet allow,
-p-dot = J_rp^+ r-dot (eq. 12).
+p-dot = J_rp^+ r-dot (eq. 12). The types::
 
-| type (TOML)              | rows                                                                 |
-|--------------------------|----------------------------------------------------------------------|
-| stance_distances         | eq. 5: J_lr J_rtheta u = K_l (l_d - l), cut at rank_rtol; flexes held |
-| image_points             | eq. 13: J_xr J_rtheta u = K_x (x_d - x), chosen cameras and points   |
-| fixed_feet               | r-dot in range(J_rp): Q^T J_rtheta u = K_f Q^T (r_hold - r)          |
-| joint_position_limits    | lo + margin <= theta + u dt <= hi - margin                           |
-| joint_velocity_limits    | |u| <= limit (or scale x the model's limits)                         |
-| field_of_view            | margin <= x + J_xr J_rtheta u dt <= size - margin, every feature     |
-| static_balance           | CoM after one step inside the feet's support polygon shrunk by margin|
-| regularization           | min ||r-dot|| (space = "feet") or min ||u|| (space = "joints")       |
-| com_height               | J_com,z u = K (height - c_z)                                         |
-| com_position             | J_com,axes u = K (c_d - c)_axes, axes among x, y, z                  |
-| posture                  | u_j = K (theta_d,j - theta_j) for the chosen joints                  |
-| frame_task               | a frame's position and/or orientation servoed to a settable target  |
-| (PythonTask)             | rows from a Python function, run with the compiled solvers           |
+    | type (TOML)              | rows                                                                 |
+    |--------------------------|----------------------------------------------------------------------|
+    | stance_distances         | eq. 5: J_lr J_rtheta u = K_l (l_d - l), cut at rank_rtol; flexes held |
+    | image_points             | eq. 13: J_xr J_rtheta u = K_x (x_d - x), chosen cameras and points   |
+    | fixed_feet               | r-dot in range(J_rp): Q^T J_rtheta u = K_f Q^T (r_hold - r)          |
+    | joint_position_limits    | lo + margin <= theta + u dt <= hi - margin                           |
+    | joint_velocity_limits    | |u| <= limit (or scale x the model's limits)                         |
+    | field_of_view            | margin <= x + J_xr J_rtheta u dt <= size - margin, every feature     |
+    | static_balance           | CoM after one step inside the feet's support polygon shrunk by margin|
+    | regularization           | min ||r-dot|| (space = "feet") or min ||u|| (space = "joints")       |
+    | com_height               | J_com,z u = K (height - c_z)                                         |
+    | com_position             | J_com,axes u = K (c_d - c)_axes, axes among x, y, z                  |
+    | posture                  | u_j = K (theta_d,j - theta_j) for the chosen joints                  |
+    | frame_task               | a frame's position and/or orientation servoed to a settable target  |
+    | (PythonTask)             | rows from a Python function, run with the compiled solvers           |
 
-Each type is a thin builder of its compiled form (`build`, wbc/kernel/src/tasks/*.cpp), where
+Each type is a thin builder of its compiled form (`build`, ``wbc/kernel/src/tasks/*.cpp``), where
 its rows are computed; its fields are its parameters and its TOML keys (`param`).
 docs/adding-a-task.md walks through adding one.
 """

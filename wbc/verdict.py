@@ -3,7 +3,7 @@
 A run passes when it completed, every logged value is finite, and each figure below is within
 its bound. The defaults hold for any scenario a stance servo should survive; a scenario may set
 its own in an `[expect]` table (a bound of its own replaces the default; the optional ones are
-checked only when given):
+checked only when given)::
 
     stance_error_max_m      largest |l - l_d|, m                   default 1e-3 (1 mm)
     foot_slip_max_m         largest foot displacement, m           default 1e-3 (1 mm)
