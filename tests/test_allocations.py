@@ -48,7 +48,7 @@ for name in ("titan8", "solo12", "hexapod"):
                 sim = Simulation(rob, scenario, solver)
                 if controller is not None:   # the run again, on the controller of the first
                     sim.controller = controller
-                    sim.controller.set_references(sim.x_d, sim.l_d, sim.chain.footholds, scenario.dt)
+                    sim.controller.set_references(sim.x_d, sim.l_d, sim.state.footholds, scenario.dt)
                 controller = sim.controller
                 per_step = []
                 for k in range(sc.steps + 1):

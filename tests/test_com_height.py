@@ -14,7 +14,7 @@ from oracles import TaskContext
 from test_jacobians import central, rel_err
 from wbc.controller import Controller
 from wbc.errors import InputError
-from wbc.sim import ClosedChain
+from wbc.state import State
 from wbc.solvers import HierarchicalQP
 from wbc.stack import Stack, task_from_table
 from wbc.tasks import ComHeight, Regularization, Rows, StanceDistances
@@ -48,13 +48,12 @@ def test_the_row_is_the_closed_chain_derivative_of_the_com_height(name, seed):
     rigid refit of the base (what the simulator does), by central differences."""
     ctx = task_context(name, seed)
     rob, q = ctx.robot, ctx.q
-    chain = ClosedChain(rob, ctx.footholds)
     data = rob.model.createData()
 
     def height(theta):
         qq = q.copy()
         qq[7:] = theta
-        return pin.centerOfMass(rob.model, data, chain.fit_base(qq)[0])[2:3]
+        return pin.centerOfMass(rob.model, data, State(rob, qq, ctx.footholds).refit().q)[2:3]
 
     A = compiled_task(ComHeight(name="h", height=0.3), ctx).level_rows(0, ctx.x)[0]
     assert rel_err(A, central(height, q[7:].copy())) < 1e-6

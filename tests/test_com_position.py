@@ -11,7 +11,7 @@ from conftest import compiled_task, task_context, within
 from oracles import TaskContext
 from test_jacobians import central, rel_err
 from wbc.errors import InputError
-from wbc.sim import ClosedChain
+from wbc.state import State
 from wbc.solvers import HierarchicalQP
 from wbc.stack import task_from_table
 from wbc.tasks import ComPosition, Regularization, Rows, StanceDistances
@@ -40,9 +40,8 @@ def test_the_rows_equal_the_oracle(name, seed, axes, target):
 def test_the_rows_are_the_closed_chain_derivative_of_the_com(seed):
     ctx = task_context("titan8", seed)
     rob, q = ctx.robot, ctx.q
-    chain = ClosedChain(rob, ctx.footholds)
     data = rob.model.createData()
-    com = lambda th: pin.centerOfMass(rob.model, data, chain.fit_base(np.concatenate((q[:7], th)))[0])
+    com = lambda th: pin.centerOfMass(rob.model, data, State(rob, np.concatenate((q[:7], th)), ctx.footholds).refit().q)
     A = compiled_task(ComPosition(name="c", position=[0, 0, 0], axes="xyz"), ctx).level_rows(0, ctx.x)[0]
     assert rel_err(A, central(com, q[7:].copy())) < 1e-6
 

@@ -12,7 +12,7 @@ from oracles import TaskContext, local_from_world
 from test_jacobians import central, rel_err
 from wbc.controller import Controller
 from wbc.errors import InputError
-from wbc.sim import ClosedChain
+from wbc.state import State
 from wbc.solvers import HierarchicalQP
 from wbc.stack import Stack, task_from_table
 from wbc.tasks import FrameTask, Regularization, Rows, StanceDistances
@@ -79,8 +79,7 @@ def test_the_jacobian_is_the_closed_chain_derivative_of_the_frame_pose(name, see
     ctx = task_context(name, seed)
     rob, q = ctx.robot, ctx.q
     frame = FRAMES[name][seed % len(FRAMES[name])]
-    chain = ClosedChain(rob, ctx.footholds)
-    fitted = lambda theta: chain.fit_base(np.concatenate((q[:7], theta)))[0]
+    fitted = lambda theta: State(rob, np.concatenate((q[:7], theta)), ctx.footholds).refit().q
     task = FrameTask(name="f", frame=frame, position=[0.0, 0.0, 0.0], rpy=[0.0, 0.0, 0.0])
     A = compiled_task(task, ctx).level_rows(0, ctx.x)[0]
     pos = central(lambda th: frame_pose(rob, fitted(th), frame)[1], q[7:].copy())

@@ -19,10 +19,11 @@ import oracles
 from conftest import binding, random_state, robot, usable, within
 from oracles import Kinematics, TaskContext, chain_step, closed_form, reports_at
 from wbc.controller import Chain, Controller, Unsupported
+from wbc.state import State
 from wbc.errors import CameraError
 from wbc.kinematics import kernel_robot
 from wbc.scenario import load_scenario
-from wbc.sim import ClosedChain, Simulation, run
+from wbc.sim import Simulation, run
 from wbc.solvers import ClosedForm, HierarchicalQP
 from wbc.tasks import (FixedFeet, ImagePoints, JointPositionLimits, JointVelocityLimits, Regularization,
                        StanceDistances, StaticBalance)
@@ -248,7 +249,8 @@ def test_closed_chain_step_equals_the_reference(name, seed):
     q[7 + np.array(pushed)] = rob.joint_upper[pushed] - 0.01
     u[pushed] = 2.0
     q_ref, slip_ref, lim_ref = chain_step(kin, q, u, 0.033, holds)
-    q_fast, slip_fast, lim_fast = ClosedChain(rob, holds).step(q, u, 0.033)
+    state = State(rob, q, holds).integrate(u, 0.033)
+    q_fast, slip_fast, lim_fast = state.q, state.slip, state.at_limit
     sign = 1.0 if q_ref[3:7] @ q_fast[3:7] > 0 else -1.0   # a quaternion and its negative are one rotation
     assert np.abs(q_fast[:3] - q_ref[:3]).max() <= 1e-12
     assert np.abs(sign * q_fast[3:7] - q_ref[3:7]).max() <= 1e-12

@@ -10,7 +10,8 @@ from conftest import random_state, robot
 from oracles import Kinematics, kabsch, rank_pinv
 from wbc.kinematics import base_pose
 from wbc.scenario import load_scenario
-from wbc.sim import ClosedChain, run
+from wbc.sim import run
+from wbc.state import State
 
 
 @pytest.mark.parametrize("seed", range(20))
@@ -33,10 +34,10 @@ def test_base_fit_puts_consistent_feet_on_their_footholds_with_zero_slip(name, s
     q, _ = random_state(rob, seed)
     kin = Kinematics(rob)
     R_true, p_true = base_pose(q)
-    chain = ClosedChain(rob, kin.feet_world(q))
     start = rob.q_neutral.copy()
     start[7:] = q[7:]
-    fitted, slip = chain.fit_base(start)
+    state = State(rob, start, kin.feet_world(q)).refit()
+    fitted, slip = state.q, state.slip
     R, p = base_pose(fitted)
     np.testing.assert_allclose(R, R_true, atol=1e-12)
     np.testing.assert_allclose(p, p_true, atol=1e-12)

@@ -6,7 +6,7 @@ import pytest
 
 from conftest import random_state, robot
 from oracles import Kinematics, TaskContext, support_polygon, task_rows
-from wbc.sim import ClosedChain
+from wbc.state import State
 from wbc.tasks import FixedFeet, ImagePoints, StanceDistances, feature_indices
 
 from test_jacobians import central, rel_err
@@ -21,13 +21,12 @@ def test_com_jacobian_through_the_closed_chain(name, seed):
     q, pts = random_state(rob, seed)
     kin = Kinematics(rob)
     snap = kin.snapshot(q, pts, with_com=True)
-    chain = ClosedChain(rob, snap.feet_world)
     data = rob.model.createData()
 
     def com_of(theta):
         qq = q.copy()
         qq[7:] = theta
-        return pin.centerOfMass(rob.model, data, chain.fit_base(qq)[0])
+        return pin.centerOfMass(rob.model, data, State(rob, qq, snap.feet_world).refit().q)
 
     np.testing.assert_allclose(snap.com, pin.centerOfMass(rob.model, data, q), atol=1e-12)
     assert rel_err(snap.J_com, central(com_of, q[7:].copy())) < 1e-6

@@ -36,7 +36,7 @@ import numpy as np
 
 from .robot import load_robot
 from .scenario import load_scenario
-from .controller import Controller
+from .controller import Chain, Controller
 from .sim import Simulation, run
 from .solvers import ClosedForm, HierarchicalQP
 from .stack import Stack
@@ -62,7 +62,7 @@ def _step(robot, scenario, solver, stack):
     """One full control step in the kernel (wbc.controller): snapshot, every task's rows, the solve."""
     sim, q, points, x = _state(robot, scenario)
     ctl = Controller(robot, stack, solver, points.shape[0])
-    ctl.set_references(sim.x_d, sim.l_d, sim.chain.footholds, scenario.dt)
+    ctl.set_references(sim.x_d, sim.l_d, sim.state.footholds, scenario.dt)
 
     def step():
         ctl.sense_and_solve(q, points, x)
@@ -82,8 +82,8 @@ def _base_height(height: float) -> PythonTask:
 def _integration(robot, scenario):
     sim = Simulation(robot, scenario)
     st = sim.step(3)
-    chain, q, u, dt = sim.chain, sim.q.copy(), st.u, scenario.dt
-    return lambda: chain.step(q, u, dt)
+    chain, q, u, dt, holds = Chain(robot), sim.q.copy(), st.u, scenario.dt, sim.state.footholds.copy()
+    return lambda: chain.step(q, u, dt, holds)
 
 
 def _active_limit(robot, scenario, stack, fraction: float = 0.5) -> float:

@@ -224,7 +224,7 @@ def solve_at(solver, stack: Stack, state) -> StackSolution:
 
 
 class Chain:
-    """The closed chain (wbc.sim.ClosedChain) in the kernel: theta += u dt stopped at the joint
+    """The closed chain (wbc.State.integrate) in the kernel: theta += u dt stopped at the joint
     limits, then the base pose is the Kabsch fit of the feet onto the footholds,
     (R, p) = argmin sum_i ||p + R r_i - f_i||^2. Outputs are views."""
 

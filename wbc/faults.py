@@ -9,7 +9,7 @@
                         displaces the foot by `offset`: its leg gives way (its joints move by
                         J_leg^+ R^T offset, so the distances are off l_d by up to |offset|), its
                         foothold moves with it, and from then on that foot is free to slide (its
-                        foothold follows it after every step: wbc.sim.ClosedChain), so the stance
+                        foothold follows it after every step: wbc.sim.Simulation), so the stance
                         servo can bring the distances back to l_d. The other feet stay put.
 
 The simulated truth keeps the rig file's cameras; only the law's model is off.

@@ -29,6 +29,7 @@ import numpy as np
 
 from .config import Table
 from .errors import InputError
+from .text import did_you_mean
 from .robot import Robot
 
 SENSING_KEYS = {"noise_px", "round_pixels", "dropout", "outlier_rate", "outlier_px", "gate_px",
@@ -116,7 +117,7 @@ class Camera:
         for d in model.dropouts:
             for c in d.cameras or ():
                 if c not in names:
-                    raise InputError(f"sensing.dropouts: camera '{c}' is not in the rig, expected one of {names}")
+                    raise InputError(f"sensing.dropouts: camera '{c}' is not in the rig{did_you_mean(c, names)}")
             for p in d.points or ():
                 if p >= n_points:
                     raise InputError(f"sensing.dropouts: point {p} does not exist, expected 0 .. {n_points - 1}")

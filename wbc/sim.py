@@ -10,8 +10,9 @@ solved in closed form by an SVD of the 3 x 3 covariance. The residual p_R + R_R 
 the foot slip: what the legs' stance error forces the feet to do, free of integration drift
 (integrating a least-squares base twist instead drifts by ~2.4 mm over the paper's run).
 
-The integration and the fit run in the kernel (wbc.controller.Chain), as does every control
-step (wbc.controller.Controller).
+The integration and the fit are wbc.State's (in the kernel: wbc.controller.Chain), every
+control step is wbc.Controller's: the simulation is the user's control loop with a simulated
+world around it (its cameras, their faults, feet that slide).
 
 The joints are velocity controlled: a joint runs at most at its model's velocity limit, so the
 applied rate is clip(u, -limit, limit) (`velocity_saturation`, on by default; the log's
@@ -27,7 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .controller import Chain, Controller, StepState
+from .controller import Controller, StepState
 from .errors import InputError, SolverError, WbcError
 from .log import RunResult, check_log_size, log_layout
 from .faults import check_faults, law_model
@@ -36,46 +37,7 @@ from .robot import Robot
 from .scenario import Scenario
 from .sensing import Camera, Gate
 from .solvers import StackSolution, make_solver
-
-
-class ClosedChain:
-    """Integrates joint rates with the base refitted onto the footholds after every step.
-
-    The joints stop at the model's position limits (theta is clipped there, and the step says
-    which joints hit them). A foot in `sliding` is free to slide: after every fit its foothold
-    moves to where the foot is (wbc.faults: a foot displaced mid-run). Slip is measured from
-    each foot's original foothold.
-    """
-
-    def __init__(self, robot: Robot, footholds: np.ndarray):
-        self.footholds = np.array(footholds, dtype=float)
-        self.original = self.footholds.copy()
-        self.sliding: set[int] = set()
-        self.kernel = Chain(robot)
-
-    def _feet(self) -> np.ndarray:
-        """The feet after the kernel's fit (ground frame); sliding footholds follow them."""
-        feet = self.kernel.feet
-        for i in self.sliding:
-            self.footholds[i] = feet[i]
-        return feet - self.original
-
-    def fit_base(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """q with the base refitted onto the footholds, and the foot slip (n, 3) in m."""
-        self.kernel.fit(q, self.footholds)
-        slip = self._feet()
-        return self.kernel.q.copy(), slip
-
-    def slide(self, foot: int, offset: np.ndarray) -> None:
-        """Foot `foot` slides by `offset` (m, ground frame) and stays free to slide."""
-        self.footholds[foot] += offset
-        self.sliding.add(foot)
-
-    def step(self, q: np.ndarray, u: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """theta += u dt (stopped at the joint limits), then the base fit; (q_next, slip, at_limit)."""
-        self.kernel.step(q, u, dt, self.footholds)
-        slip = self._feet()
-        return self.kernel.q.copy(), slip, self.kernel.at_limit.copy()
+from .state import State
 
 
 def target_plate(robot: Robot, q: np.ndarray, scenario: Scenario) -> np.ndarray:
@@ -135,7 +97,10 @@ class Simulation:
 
     The simulated truth images the target with the rig's cameras; the law works on its own
     model (wbc.faults) with the measurements of wbc.sensing, delayed by the latency. Every
-    control step runs in the compiled controller (wbc.controller), built on the law's model.
+    control step runs in the compiled controller (wbc.controller), built on the law's model;
+    the robot is a wbc.State. A foot in `sliding` is free to slide: after every step its
+    foothold moves to where the foot is (wbc.faults: a foot displaced mid-run); `slip` is
+    measured from each foot's original foothold (`original`).
     """
 
     def __init__(self, robot: Robot, scenario: Scenario, solver: str = "analytic"):
@@ -151,11 +116,11 @@ class Simulation:
         self.law = make_solver(solver, rtol=scenario.rank_rtol, **(
             {"leg_singular_rtol": scenario.leg_singular_rtol} if solver == "analytic" else {}))
         self.controller = Controller(model_robot, scenario.stack, self.law, n_points)
-        q = robot.q_neutral.copy()
-        self.chain = ClosedChain(robot, self.truth.feet_world(q))
-        self.q, self.slip = self.chain.fit_base(q)
+        self.state = State.standing(robot).refit()
+        self.original = self.state.footholds.copy()
+        self.sliding: set[int] = set()
+        self.slip = self.state.feet - self.original
         self.q0 = self.q.copy()
-        self.at_limit = np.zeros(robot.n_joints, bool)
         self.vlimit = robot.velocity_limit if scenario.velocity_saturation else None
         self.rest = target_plate(robot, self.q, scenario)
         start = self.truth.snapshot(self.q, self.target(0.0))
@@ -166,7 +131,24 @@ class Simulation:
         self.gate = Gate(scenario.sensing, self.x_d.size)
         self.slides = sorted(scenario.faults.foot_slides, key=lambda s: s.time)
         self.measured: list[np.ndarray] = []   # the last latency + 1 measurements
-        self.controller.set_references(self.x_d, self.l_d, self.chain.footholds, scenario.dt)
+        self.controller.set_references(self.x_d, self.l_d, self.state.footholds, scenario.dt)
+
+    @property
+    def q(self) -> np.ndarray:
+        """The robot's configuration now (the state's q)."""
+        return self.state.q
+
+    @property
+    def at_limit(self) -> np.ndarray:
+        """The joints the last step stopped at a position limit."""
+        return self.state.at_limit
+
+    def _moved(self) -> None:
+        """After a fit: the sliding feet's footholds follow them; the slip from the originals."""
+        feet = self.state.feet
+        for i in self.sliding:
+            self.state.footholds[i] = feet[i]
+        self.slip = feet - self.original
 
     def _slide(self, event) -> None:
         """A push displaces one foot by event.offset (ground frame): its leg gives way (the
@@ -175,9 +157,11 @@ class Simulation:
         cols = self.robot.leg_joints[event.foot]
         snap = self.truth.snapshot(self.q, self.rest)
         J = snap["J_rtheta"][3 * event.foot:3 * event.foot + 3, cols]
-        self.q[7 + cols] += np.linalg.pinv(J) @ (snap["R"].T @ event.offset)
-        self.chain.slide(event.foot, event.offset)
-        self.q, self.slip = self.chain.fit_base(self.q)
+        self.state.q[7 + cols] += np.linalg.pinv(J) @ (snap["R"].T @ event.offset)
+        self.state.footholds[event.foot] += event.offset
+        self.sliding.add(event.foot)
+        self.state.refit()
+        self._moved()
 
     def target(self, t: float) -> np.ndarray:
         """The target points (p, 3) in the ground frame at time t."""
@@ -213,8 +197,8 @@ class Simulation:
         ctl.sense(self.q, targets)
         image = self._image(ctl.x_model, targets)
         x_used = self._sense(t, image)
-        if self.chain.sliding:   # a foot free to slide moves its foothold every step
-            ctl.set_references(self.x_d, self.l_d, self.chain.footholds, self.scenario.dt)
+        if self.sliding:   # a foot free to slide moves its foothold every step
+            ctl.set_references(self.x_d, self.l_d, self.state.footholds, self.scenario.dt)
         ctl.solve(x_used)
         u = ctl.u.copy()
         seconds = time.perf_counter() - tic
@@ -222,7 +206,7 @@ class Simulation:
         state = sol = None
         if context:
             state = StepState(self.controller.robot, self.q.copy(), targets, x_used, self.x_d, self.l_d,
-                              self.chain.footholds.copy(), self.scenario.dt)
+                              self.state.footholds.copy(), self.scenario.dt)
             sol = ctl.solution()
         return StepRecord(u, image, x_used, ctl.l.copy(), targets, ctl.residual.copy(), ctl.violation.copy(),
                           ctl.met.copy(), ctl.damped.copy(), ctl.xdot.copy(), seconds, self.q.copy(), state, sol)
@@ -237,7 +221,8 @@ class Simulation:
         dt = self.scenario.dt
         self.gate.predict(step.xdot * dt)
         u = step.u if self.vlimit is None else np.clip(step.u, -self.vlimit, self.vlimit)
-        self.q, self.slip, self.at_limit = self.chain.step(self.q, u, dt)
+        self.state.integrate(u, dt)
+        self._moved()
 
 
 def run(robot: Robot, scenario: Scenario, solver: str = "analytic", observe: Observer | None = None,
@@ -281,7 +266,7 @@ def run(robot: Robot, scenario: Scenario, solver: str = "analytic", observe: Obs
     log = {key: value[:done] for key, value in log.items()}
     x_still = sim.truth.images(sim.q0, log["targets"])
     result = RunResult(robot, scenario, solver, t[:done], x_still=x_still, x_d=sim.x_d, l_d=sim.l_d,
-                       footholds=sim.chain.original, level_names=[lvl.name() for lvl in stack.levels],
+                       footholds=sim.original, level_names=[lvl.name() for lvl in stack.levels],
                        gate_rejections=sim.gate.rejected, stop_reason=reason, **log)
     if failure is not None:
         raise RunStopped(result, failure) from failure

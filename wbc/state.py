@@ -75,6 +75,8 @@ class State:
                              "positions in m")
         self.at_limit = np.zeros(self.robot.n_joints, bool)
         self._chain: Chain | None = None
+        self._kin: Kinematics | None = None
+        self._feet_at: np.ndarray | None = None   # the q the kernel's last fit left its feet for
 
     @classmethod
     def standing(cls, robot: Robot, q: np.ndarray | None = None) -> "State":
@@ -100,7 +102,11 @@ class State:
     @property
     def feet(self) -> np.ndarray:
         """The feet (n, 3) in the ground frame at q, m."""
-        return Kinematics(self.robot, 0).feet_world(self.q)
+        if self._feet_at is not None and np.array_equal(self._feet_at, self.q):
+            return self._chain.feet.copy()   # the last fit's, at this q
+        if self._kin is None:
+            self._kin = Kinematics(self.robot, 0)
+        return self._kin.feet_world(self.q)
 
     @property
     def slip(self) -> np.ndarray:
@@ -112,6 +118,23 @@ class State:
         other.at_limit = self.at_limit.copy()
         return other
 
+    def _kernel_chain(self) -> Chain:
+        if self._chain is None:
+            self._chain = Chain(self.robot)
+        return self._chain
+
+    def _take(self, chain: Chain) -> None:
+        self.q = chain.q.copy()
+        self._feet_at = self.q.copy()
+
+    def refit(self) -> "State":
+        """The base pose refitted onto the footholds at the current joint angles, in place (after
+        joints or footholds were set by hand); returns self."""
+        chain = self._kernel_chain()
+        chain.fit(self.q, np.ascontiguousarray(self.footholds, float))
+        self._take(chain)
+        return self
+
     def integrate(self, u: np.ndarray, dt: float) -> "State":
         """One period: theta += u dt (rad/s, s) stopped at the position limits, the base refitted
         onto the footholds, t += dt. In place; returns self. The rates are applied as given (a
@@ -122,10 +145,9 @@ class State:
                              "rates in rad/s")
         if not (np.isfinite(dt) and dt > 0):
             raise InputError(f"integrate: dt = {dt!r}: expected a positive number of seconds")
-        if self._chain is None:
-            self._chain = Chain(self.robot)
-        self._chain.step(self.q, u, float(dt), self.footholds)
-        self.q = self._chain.q.copy()
-        self.at_limit = self._chain.at_limit.copy()
+        chain = self._kernel_chain()
+        chain.step(self.q, u, float(dt), np.ascontiguousarray(self.footholds, float))
+        self._take(chain)
+        self.at_limit = chain.at_limit.copy()
         self.t += float(dt)
         return self

@@ -187,7 +187,7 @@ def feature_indices(robot: Robot, n_points: int, cameras, points) -> np.ndarray:
     if cameras is not None:
         for c in cameras:
             if c not in names:
-                raise InputError(f"image_points: camera '{c}' is not in the rig, expected one of {names}")
+                raise InputError(f"image_points: camera '{c}' is not in the rig{did_you_mean(c, names)}")
             cams.append(names.index(c))
     pts = range(n_points) if points is None else points
     for p in pts:
