@@ -9,6 +9,8 @@
     wbc soak    [--steps N] [--robot ...] [--scenario ...] [--json]   memory and stance over N steps
     wbc bench   [--calls N] [--rounds R] [--no-peers] [--out DIR] [--json]  step cost, peers, scaling
     wbc plot    RUN [--out DIR]                    a saved run's figures
+    wbc variants [--scenario ...] [--robot ...] [--solver ...] [--out DIR] [--json]
+                                                   the law's variants (feed-forward, estimation), one plot
     wbc rig     URDF [--out FILE] [--package-dir DIR]... [--srdf FILE] [--feet A,B,..] [--name N] [--force]
                                                    propose a rig file for a robot of one's own
 
@@ -78,6 +80,16 @@ def _parser() -> argparse.ArgumentParser:
     bench.add_argument("--out", default="out", help="output folder (default: out)")
     bench.add_argument("--json", action="store_true", help="print the result as JSON on stdout, nothing else")
     bench.add_argument("--debug", action="store_true", help="show tracebacks")
+    variants = sub.add_parser("variants", help="a scenario with its law's variants (feed-forward, estimated "
+                                               "Jacobians), on one plot",
+                              description="Run the scenario with its law's variants (feedback alone; the "
+                                          "moving target's image velocity fed forward; on a miscalibrated rig "
+                                          "also the image Jacobian estimated by Broyden, by RLS, and by RLS from "
+                                          "exploration); print their figures; write variants.json and "
+                                          "variants.png (point 1's error in each).")
+    variants.add_argument("--solver", default="analytic", choices=["analytic", "hqp"])
+    variants.add_argument("--out", default="out", help="output folder (default: out)")
+    variants.add_argument("--json", action="store_true", help="print the result as JSON on stdout, nothing else")
     rig = sub.add_parser("rig", help="propose a rig file (feet, cameras, neutral pose) for a URDF of your own",
                          description="List a URDF's joint order and leaf frames, propose its feet (the leaf "
                                      "frames lowest at the neutral pose, one per leg), its cameras, package_dirs "
@@ -92,7 +104,7 @@ def _parser() -> argparse.ArgumentParser:
     rig.add_argument("--name", help="the rig's name (default: the URDF's stem)")
     rig.add_argument("--force", action="store_true", help="replace an existing rig file")
     rig.add_argument("--debug", action="store_true", help="show tracebacks")
-    for p in (sway, comp, show, serve, soak):
+    for p in (sway, comp, show, serve, soak, variants):
         p.add_argument("--robot", help="shipped robot name, rig file (.toml) or URDF (default: the scenario's)")
         p.add_argument("--rig", help="rig file (TOML: feet, cameras, intrinsics) for a URDF given with --robot")
         p.add_argument("--scenario", help="shipped scenario name or TOML file (default: sway_horizontal)")
@@ -445,6 +457,52 @@ def _bench(args) -> int:
     return 0
 
 
+def _variants(args) -> int:
+    from .files import check_output_folder, write_set
+    from .jsonio import strict_json
+    from .log import check_log_size, saved, summarize
+    from .plots import write_variants
+    from .variants import run_variants, variant_scenarios
+
+    out = Path(args.out)
+    check_output_folder(out)
+    robot, scenario = _load(args)
+    check_log_size(robot, scenario)
+    n = len(variant_scenarios(scenario))
+    with Progress(f"variants of {scenario.name}, {args.solver}", n * (scenario.steps + 1)) as tick:
+        runs = run_variants(robot, scenario, args.solver, progress=tick)
+    keys = ("peak_ratio", "error_peak_px", "error_rms_px", "stance_error_max_m", "foot_slip_max_m", "u_max_rad_s")
+    result = {"robot": robot.name, "scenario": scenario.name, "solver": args.solver,
+              "variants": {label: {**{k: summarize(r)[k] for k in keys},
+                                   "jacobian_error_end": float(r.jacobian_error[-1, 0]) if r.jacobian_error.size else None}
+                           for label, r in runs.items()}}
+    text = strict_json(result)
+    shown = {label: saved(r) for label, r in runs.items()}
+    with _DeferredSignals():
+        write_set(out, {"variants.json": lambda fh: fh.write((text + "\n").encode()),
+                        "variants.png": lambda fh: write_variants(shown, fh)},
+                  family=("variants.json", "variants.png"))
+    if args.json:
+        print(text)
+        return 0
+    from rich.console import Console
+    from rich.table import Table
+
+    table = Table(title=_text(f"wbc variants: {robot.name}, {scenario.name}, {args.solver}"))
+    for col in ("variant", "peak ratio", "peak error px", "RMS error px", "stance mm", "max |u| rad/s",
+                "J_xp error at the end"):
+        table.add_column(col, justify="left" if col == "variant" else "right")
+    for label, v in result["variants"].items():
+        table.add_row(label, _figure(v["peak_ratio"], ".4f"), _figure(v["error_peak_px"], ".3f"),
+                      _figure(v["error_rms_px"], ".3f"), _figure(v["stance_error_max_m"], ".4f", 1e3),
+                      _figure(v["u_max_rad_s"], ".4f"),
+                      "—" if v["jacobian_error_end"] is None else f"{100 * v['jacobian_error_end']:.1f} %")
+    console = Console(width=None if sys.stdout.isatty() else 120)
+    console.print(table)
+    console.print(f"wrote {_text(out / 'variants.json')} and {_text(out / 'variants.png')}")
+    return 0
+
+
 def _rig(args) -> int:
     import numpy as np
     from rich.console import Console
@@ -565,7 +623,8 @@ def main(argv: list[str] | None = None) -> int:
     signal.signal(signal.SIGTERM, _on_sigterm)
     try:
         return {"sway": _sway, "compare": _compare, "stack": _stack, "serve": _serve,
-                "soak": _soak, "bench": _bench, "plot": _plot, "rig": _rig}[args.command](args)
+                "soak": _soak, "bench": _bench, "plot": _plot, "rig": _rig,
+                "variants": _variants}[args.command](args)
     except RunStopped as stopped:
         cause, note = stopped.cause, getattr(stopped, "note", "")
         if isinstance(cause, KeyboardInterrupt):

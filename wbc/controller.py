@@ -111,6 +111,8 @@ class Controller:
         # solve and sense_and_solve return None: the command is in the view u (rad/s).
         self.set_references, self.sense, self.solve = c.set_references, c.sense, c.solve
         self.sense_and_solve = c.step
+        #   set_image_jacobian(J_xp (m, 6) | None): an estimate instead of the model's, from the next sense
+        self.set_image_jacobian = c.set_image_jacobian
         # views of the kernel's output buffers (valid as long as this object lives)
         self.u, self.xdot, self.l, self.x_model = c.u, c.xdot, c.l, c.x_model
         self.residual, self.violation, self.active, self.met = c.residual, c.violation, c.active, c.met

@@ -38,7 +38,9 @@ def logged(*shape, dtype=float):
 class RunResult:
     """Everything logged over a run: arrays of K = steps + 1 samples at t = k dt. The fields made
     by `logged` are written at every control step (their per-step shape in symbols: nq, nj, m
-    features, nl distances, n feet, p target points, L levels); `log_layout` reads them here."""
+    features, nl distances, n feet, p target points, L levels; mff: m with feed-forward, else 0;
+    mest, est: m and 1 with estimation, else 0);
+    `log_layout` reads them here."""
 
     robot: Robot
     scenario: Scenario
@@ -47,7 +49,13 @@ class RunResult:
     q: np.ndarray = logged("nq")                    # (K, nq)
     u: np.ndarray = logged("nj")                    # (K, nj) rad/s; u[k] is applied over [t_k, t_k+1)
     x_image: np.ndarray = logged("m")               # (K, m) px, the image taken at t_k
-    x_used: np.ndarray = logged("m")                # (K, m) px, the features the law used at t_k (latency)
+    x_used: np.ndarray = logged("m")                # (K, m) px, the features the law used at t_k (latency;
+                                                    # with feed-forward: predicted for t_k)
+    ff_velocity: np.ndarray = logged("mff")         # (K, m) px/s, the target's estimated image velocity fed
+                                                    # forward at t_k ((K, 0) without feed-forward)
+    jacobian: np.ndarray = logged("mest", 6)        # (K, m, 6) the estimated J_xp at t_k ((K, 0, 6) without
+                                                    # estimation)
+    jacobian_error: np.ndarray = logged("est")      # (K, 1) its ||J - J_true||_F / ||J_true||_F ((K, 0) without)
     x_still: np.ndarray = field(default=None)       # (K, m) px, the image a robot that does not move would take
     x_d: np.ndarray = field(default=None)           # (m,) px
     targets: np.ndarray = logged("p", 3)            # (K, p, 3) m, target points in the ground frame
@@ -72,7 +80,10 @@ def log_layout(robot: Robot, scenario: Scenario) -> dict[str, tuple[tuple[int, .
     """Per-step shape and dtype of every array RunResult logs at each step (its `logged` fields)."""
     n, p = robot.n_feet, scenario.target_points.shape[0]
     dims = {"nq": robot.model.nq, "nj": robot.n_joints, "m": 2 * len(robot.cameras) * p, "nl": n * (n - 1) // 2,
-            "n": n, "p": p, "L": len(scenario.stack.levels)}
+            "n": n, "p": p, "L": len(scenario.stack.levels),
+            "mff": 2 * len(robot.cameras) * p if scenario.feedforward.enabled else 0,
+            "mest": 2 * len(robot.cameras) * p if scenario.estimation.enabled else 0,
+            "est": 1 if scenario.estimation.enabled else 0}
     return {f.name: (tuple(dims.get(s, s) for s in f.metadata["per_step"]), f.metadata["dtype"])
             for f in fields(RunResult) if "per_step" in f.metadata}
 
@@ -92,7 +103,7 @@ def check_log_size(robot: Robot, scenario: Scenario) -> int:
 
 
 
-RUN_KEYS = ("t", "q", "u", "x", "x_image", "x_still", "x_d", "targets", "l", "l_d", "slip", "footholds",
+RUN_KEYS = ("t", "q", "u", "x", "x_image", "x_still", "x_d", "ff_velocity", "jacobian", "jacobian_error", "targets", "l", "l_d", "slip", "footholds",
             "level_names", "level_residual", "level_violation", "level_met", "damped", "at_limit", "saturated",
             "valid", "stop_reason", "step_seconds", "velocity_limit", "camera_names", "camera_in_base",
             "intrinsics", "intrinsics_columns", "foot_frames", "gains", "gains_columns", "solver", "stack",
@@ -107,7 +118,8 @@ def log_arrays(res: RunResult) -> dict[str, np.ndarray]:
     cams = robot.cameras
     arrays = dict(
         t=res.t, q=res.q, u=res.u,
-        x=res.x_used, x_image=res.x_image, x_still=res.x_still, x_d=res.x_d,
+        x=res.x_used, x_image=res.x_image, x_still=res.x_still, x_d=res.x_d, ff_velocity=res.ff_velocity,
+        jacobian=res.jacobian, jacobian_error=res.jacobian_error,
         targets=res.targets, l=res.l, l_d=res.l_d, slip=res.slip, footholds=res.footholds,
         level_names=np.array(res.level_names), level_residual=res.level_residual,
         level_violation=res.level_violation, level_met=res.level_met, damped=res.damped,

@@ -15,7 +15,7 @@ type's keys (MOTION_TYPES).
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import pinocchio as pin
@@ -114,15 +114,17 @@ class CircleMotion:
 
 @dataclass(frozen=True)
 class RotationMotion:
-    """The plate turned about `axis` through its centre (the rest points' centroid), out to
-    `angle` (rad) and back in each of `cycles` periods of `period` s:
-    theta(t) = angle (1 - cos(2 pi t / period)) / 2."""
+    """The plate turned about `axis` through its centre (the rest points' centroid) moved by
+    `pivot` (m, ground frame; e.g. [-d, 0, 0]: an axis through the cameras, d behind the plate,
+    about which the plate swings on an arc, facing them), out to `angle` (rad) and back in each
+    of `cycles` periods of `period` s: theta(t) = angle (1 - cos(2 pi t / period)) / 2."""
 
     axis: np.ndarray
     angle: float
     period: float
     cycles: int = 1
     periodic: bool = False
+    pivot: np.ndarray = field(default_factory=lambda: np.zeros(3))
 
     @property
     def duration(self) -> float:
@@ -135,7 +137,7 @@ class RotationMotion:
         return self.angle * 0.5 * (1.0 - np.cos(2.0 * np.pi * t / self.period))
 
     def points(self, rest: np.ndarray, t: float) -> np.ndarray:
-        centre = rest.mean(axis=0)
+        centre = rest.mean(axis=0) + self.pivot
         R = pin.exp3(self.angle_at(t) * self.axis)
         return centre + (rest - centre) @ R.T
 
@@ -206,7 +208,8 @@ def _rotation(m: Table):
     return RotationMotion(_unit(m.vector("axis", 3, default=[0.0, 0.0, 1.0]), f"{m.where}.axis"),
                           m.number("angle", required=True, within=(-np.pi, np.pi), unit="rad"),
                           m.number("period", required=True, positive=True, within=(0.0, MAX_TIME), unit="s"),
-                          m.integer("cycles", 1, minimum=1, maximum=10**6))
+                          m.integer("cycles", 1, minimum=1, maximum=10**6),
+                          pivot=m.vector("pivot", 3, default=[0.0, 0.0, 0.0], bound=MAX_AMPLITUDE, unit="m"))
 
 
 def _spline(m: Table):
@@ -221,7 +224,7 @@ def _spline(m: Table):
 MOTION_TYPES = {
     "sway": ({"direction", "amplitude", "segment", "pattern"}, _sway),
     "circle": ({"axis", "radius", "period", "turns"}, _circle),
-    "rotation": ({"axis", "angle", "period", "cycles"}, _rotation),
+    "rotation": ({"axis", "angle", "period", "cycles", "pivot"}, _rotation),
     "spline": ({"times", "waypoints"}, _spline),
 }
 

@@ -8,6 +8,8 @@ run.npz holds it (wbc.log.SavedRun), so that `wbc sway` and `wbc plot RUN` draw 
     levels.png    each level's residual (and violation) over time
     compare.png   closed form against the HQP (wbc compare): the error of point 1 in both free
                   runs, and the lockstep difference |u_analytic - u_hqp| step by step
+    variants.png  a scenario's variants (wbc variants: feedback, feed-forward, estimated
+                  Jacobians): the error of point 1 in each, and the robot still
 
 Figures are 200 dpi and name the solver that ran. Values that are not finite (no image: the
 target behind a camera; a diverged run) leave gaps in the curves.
@@ -169,4 +171,32 @@ def write_compare(analytic: SavedRun, hqp: SavedRun, du: np.ndarray, fh) -> None
     bottom.set_xlabel("time [s]")
     bottom.set_ylabel(r"lockstep $|u_{cf} - u_{hqp}|$ [rad/s]")
     bottom.grid(alpha=0.3, which="both")
+    _save(fig, fh)
+
+
+VARIANT_STYLES = [("tab:red", "-", 1.8), ("tab:blue", "-", 1.4), ("tab:green", "-.", 1.2), ("tab:purple", ":", 1.6),
+                  ("tab:orange", "--", 1.2)]
+
+
+def write_variants(runs: dict[str, SavedRun], fh) -> None:
+    """variants.png: ||x - x_d|| of point 1 in the left image over time in every variant (label:
+    run), with the robot still, and each variant's peak ratio in its label."""
+    fig, ax = plt.subplots(figsize=(7.0, 3.8))
+    first = next(iter(runs.values()))
+    e_still = _errors(first, first.x_still)[:, 0]
+    ax.plot(first.t, e_still, color="0.55", lw=1.4, ls="--", label="robot not moving")
+    curves = [e_still]
+    for (label, r), (color, ls, lw) in zip(runs.items(), VARIANT_STYLES * len(runs)):
+        e = _errors(r, r.x_image)[:, 0]
+        peak = np.nanmax(e_still)
+        ratio = f", peak ratio {np.nanmax(e) / peak:.3f}" if peak > 0 else ""
+        ax.plot(r.t, e, color=color, ls=ls, lw=lw, label=f"{label}{ratio}")
+        curves.append(e)
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel(r"$\|x - x_d\|$ of point 1, left [px]")
+    ax.set_ylim(0, _top(*curves))
+    ax.grid(alpha=0.3)
+    ax.legend(loc="upper right", fontsize=8)
+    ax.set_title(f"{first.robot.item()}, {first.scenario_name.item()}, {solver_label(first.solver.item())}: "
+                 "the law's variants", fontsize=10)
     _save(fig, fh)

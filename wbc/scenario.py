@@ -2,6 +2,8 @@
 
 The schema (all lengths in m, times in s, gains in 1/s; see tasks/sway_horizontal.toml)::
 
+    extends                           a scenario (name or file) this one changes: its tables are
+                                      merged into the base's, key by key (arrays replaced)
     name, description, robot          strings; robot = the default robot of the scenario
     [timing]   dt, duration, latency_frames
     [numerics] rank_rtol (default of every level), leg_singular_rtol
@@ -13,6 +15,8 @@ The schema (all lengths in m, times in s, gains in 1/s; see tasks/sway_horizonta
     [sensing]  noise, rounding, dropouts, outliers and their gate, target loss  (see wbc.sensing)
     [faults]   calibration errors of the law's model, feet sliding  (see wbc.faults)
     [plant]    velocity_saturation (true: a joint runs at most at its model's velocity limit)
+    [feedforward] the target's image velocity estimated and fed forward (see wbc.feedforward)
+    [estimation] the image Jacobian estimated on line, Broyden or RLS (see wbc.estimation)
     [expect]   the bounds of the run's verdict (wbc.verdict): stance_error_max_m, foot_slip_max_m,
                u_over_limit_max, violation_max, peak_ratio_max, error_peak_px_max
 """
@@ -29,6 +33,8 @@ from .errors import InputError
 from .text import did_you_mean
 from .resources import shipped_dir
 from .faults import FAULT_KEYS, Faults, faults_from_table
+from .feedforward import FEEDFORWARD_KEYS, FeedForward, feedforward_from_table
+from .estimation import ESTIMATION_KEYS, Estimation, estimation_from_table
 from .sensing import SENSING_KEYS, SensingModel, sensing_from_table
 from .motion import CallableMotion, CircleMotion, RotationMotion, SplineMotion, SwayMotion, motion_from_table
 from .stack import Stack, stack_from_toml
@@ -36,8 +42,9 @@ from .stack import Stack, stack_from_toml
 Motion = SwayMotion | CircleMotion | RotationMotion | SplineMotion | CallableMotion
 from .verdict import EXPECT_KEYS, Expect, expect_from_table
 
-TOP_KEYS = {"name", "description", "robot", "timing", "numerics", "target", "motion", "stack", "tasks",
-            "sensing", "faults", "plant", "expect"}
+TOP_KEYS = {"extends", "name", "description", "robot", "timing", "numerics", "target", "motion", "stack",
+            "tasks", "sensing", "faults", "plant", "feedforward", "estimation", "expect"}
+MAX_EXTENDS = 8                 # scenarios extending scenarios
 PLANT_KEYS = {"velocity_saturation"}
 TIMING_KEYS = {"dt", "duration", "latency_frames"}
 NUMERIC_KEYS = {"rank_rtol", "leg_singular_rtol"}
@@ -66,6 +73,8 @@ class Scenario:
     faults: Faults = Faults()
     velocity_saturation: bool = True
     expect: Expect = Expect()
+    feedforward: FeedForward = FeedForward()
+    estimation: Estimation = Estimation()
 
     @property
     def steps(self) -> int:
@@ -145,7 +154,7 @@ def scenario_path(name_or_path: str | Path | None) -> Path:
 def load_scenario(name_or_path: str | Path | None = None) -> Scenario:
     """Read and validate a scenario; every error is a one-line InputError naming the key."""
     path = scenario_path(name_or_path)
-    cfg = Table(read_toml(path), str(path), TOP_KEYS)
+    cfg = Table(_extended(path), str(path), TOP_KEYS)
     timing = cfg.table("timing", TIMING_KEYS)
     stack = stack_from_toml(cfg.table("stack", STACK_KEYS, required=True),
                             Table(cfg.data.get("tasks", {}), f"{path}.tasks", set(cfg.data.get("tasks", {}))))
@@ -174,4 +183,45 @@ def load_scenario(name_or_path: str | Path | None = None) -> Scenario:
         faults=faults_from_table(cfg.table("faults", FAULT_KEYS)),
         velocity_saturation=cfg.table("plant", PLANT_KEYS).boolean("velocity_saturation", True),
         expect=expect_from_table(cfg.table("expect", EXPECT_KEYS)),
+        feedforward=feedforward_from_table(cfg.table("feedforward", FEEDFORWARD_KEYS)),
+        estimation=estimation_from_table(cfg.table("estimation", ESTIMATION_KEYS)),
     )
+
+
+def _extended(path: Path) -> dict:
+    """The scenario file at `path` merged over the scenarios it extends (`extends = NAME|FILE`,
+    a file relative to this one): tables key by key, any other value replaced; a motion (or a
+    task) of another type replaces the base's whole; the name and description are never
+    inherited."""
+    chain, data = [path], read_toml(path)
+    layers = [data]
+    while "extends" in data:
+        base = data["extends"]
+        if not isinstance(base, str):
+            raise InputError(f"{chain[-1]}: extends = {base!r}: expected a scenario name or file")
+        candidate = chain[-1].parent / base
+        base_path = candidate if candidate.suffix == ".toml" else scenario_path(base)
+        if base_path.resolve() in {p.resolve() for p in chain}:
+            raise InputError(f"{chain[-1]}: extends = '{base}': a cycle through {', '.join(p.name for p in chain)}")
+        if len(chain) > MAX_EXTENDS:
+            raise InputError(f"{path}: extends {len(chain)} scenarios deep: expected at most {MAX_EXTENDS}")
+        chain.append(base_path)
+        data = read_toml(base_path)
+        layers.append(data)
+    merged: dict = {}
+    for depth, layer in reversed(list(enumerate(layers))):   # a base's name and description are its own
+        merged = _merge(merged, {k: v for k, v in layer.items()
+                                 if k != "extends" and (depth == 0 or k not in ("name", "description"))})
+    return merged
+
+
+def _merge(base: dict, over: dict) -> dict:
+    out = dict(base)
+    for key, value in over.items():
+        same_motion = key != "motion" or (isinstance(value, dict) and isinstance(base.get(key), dict)
+                                          and value.get("type", "sway") == base[key].get("type", "sway"))
+        if isinstance(value, dict) and isinstance(base.get(key), dict) and same_motion:
+            out[key] = _merge(base[key], value)
+        else:
+            out[key] = value
+    return out

@@ -32,6 +32,8 @@ from .controller import Controller, StepState
 from .errors import InputError, SolverError, WbcError
 from .log import RunResult, check_log_size, log_layout
 from .faults import check_faults, law_model
+from .estimation import OnlineJacobian, relative_error
+from .feedforward import TargetMotionFilter, check_feedforward, measurement_sigma
 from .kinematics import Kinematics, base_pose
 from .robot import Robot
 from .scenario import Scenario
@@ -83,10 +85,13 @@ class StepRecord:
     met: np.ndarray          # (L,) bool
     damped: np.ndarray       # (n,) bool
     xdot: np.ndarray         # (m,) px/s, the feature rates J_xr J_rtheta u the law predicts
-    seconds: float           # wall time of snapshot + sensing + tasks + solve
+    seconds: float           # wall time of snapshot + sensing + (feed-forward) + tasks + solve
     q: np.ndarray | None = None             # (nq,) the configuration the step was solved at
     state: StepState | None = None          # the solver's inputs (a step asked for its context)
     solution: StackSolution | None = None   # the same: the solution with its level reports
+    ff_velocity: np.ndarray | None = None   # (m,) px/s, the target's image velocity fed forward
+    jacobian: np.ndarray | None = None      # (m, 6) the estimated J_xp the law used (estimation)
+    jacobian_error: float | None = None     # its relative error against the truth's J_xp now
 
 
 Observer = Callable[[int, StepRecord], None]
@@ -131,6 +136,17 @@ class Simulation:
         self.gate = Gate(scenario.sensing, self.x_d.size)
         self.slides = sorted(scenario.faults.foot_slides, key=lambda s: s.time)
         self.measured: list[np.ndarray] = []   # the last latency + 1 measurements
+        ff = scenario.feedforward
+        self.ff = self.ff_gain = None
+        if ff.enabled:   # wbc.feedforward: the target's image motion, predicted across the latency
+            self.ff_gain = check_feedforward(scenario.stack, ff)
+            self.ff = TargetMotionFilter(self.x_d.size, scenario.dt, scenario.latency_frames, ff.acceleration_px_s2,
+                                         measurement_sigma(ff, scenario.sensing.noise_px, scenario.sensing.round_pixels))
+        self.estimation = None
+        if scenario.estimation.enabled:   # wbc.estimation: the image Jacobian learnt on line
+            J_model = self.kin.snapshot(self.q, self.target(0.0))["J_xp"]
+            self.estimation = OnlineJacobian(scenario.estimation, J_model, scenario.latency_frames, scenario.dt)
+            self.controller.set_image_jacobian(np.ascontiguousarray(self.estimation.J_law))
         self.controller.set_references(self.x_d, self.l_d, self.state.footholds, scenario.dt)
 
     @property
@@ -197,19 +213,39 @@ class Simulation:
         ctl.sense(self.q, targets)
         image = self._image(ctl.x_model, targets)
         x_used = self._sense(t, image)
-        if self.sliding:   # a foot free to slide moves its foothold every step
-            ctl.set_references(self.x_d, self.l_d, self.state.footholds, self.scenario.dt)
+        exploring = self.estimation is not None and self.estimation.exploring(t)
+        if self.estimation is not None:
+            self.estimation.observe(x_used, self.q)
+        x_d, ff_velocity = self.x_d, None
+        if self.ff is not None and not exploring:   # predicted for now, the target's velocity fed forward
+            # (not while the estimation explores: the filter starts when the estimate is there)
+            x_used, ff_velocity = self.ff.estimate(x_used)
+            x_d = self.x_d - ff_velocity / self.ff_gain
+        if self.sliding or ff_velocity is not None:   # a sliding foot moves its foothold every step
+            ctl.set_references(x_d, self.l_d, self.state.footholds, self.scenario.dt)
         ctl.solve(x_used)
-        u = ctl.u.copy()
+        u, xdot = ctl.u.copy(), ctl.xdot.copy()
+        if exploring:   # small body motions, the feet kept
+            snap = ctl.snapshot()
+            u_e = self.estimation.exploration_rates(t, snap["J_rtheta"], snap["J_rp"])
+            u, xdot = u + u_e, xdot + snap["J_xr"] @ (snap["J_rtheta"] @ u_e)
+        if self.ff is not None:
+            self.ff.commanded(xdot)
         seconds = time.perf_counter() - tic
+        jacobian = jacobian_error = None
+        if self.estimation is not None:
+            jacobian = self.estimation.J.copy()
+            jacobian_error = relative_error(jacobian, self.truth.snapshot(self.q, targets)["J_xp"])
+            ctl.set_image_jacobian(np.ascontiguousarray(self.estimation.J_law))   # for the next step
         self._check(u, t)
         state = sol = None
         if context:
-            state = StepState(self.controller.robot, self.q.copy(), targets, x_used, self.x_d, self.l_d,
+            state = StepState(self.controller.robot, self.q.copy(), targets, x_used, x_d, self.l_d,
                               self.state.footholds.copy(), self.scenario.dt)
             sol = ctl.solution()
         return StepRecord(u, image, x_used, ctl.l.copy(), targets, ctl.residual.copy(), ctl.violation.copy(),
-                          ctl.met.copy(), ctl.damped.copy(), ctl.xdot.copy(), seconds, self.q.copy(), state, sol)
+                          ctl.met.copy(), ctl.damped.copy(), xdot, seconds, self.q.copy(), state, sol,
+                          ff_velocity, jacobian, jacobian_error)
 
     def saturated(self, u: np.ndarray) -> np.ndarray:
         """The joints whose |u| exceeds the velocity limit (none without velocity_saturation)."""
@@ -254,6 +290,10 @@ def run(robot: Robot, scenario: Scenario, solver: str = "analytic", observe: Obs
             log["targets"][k], log["at_limit"][k] = st.points, at_limit
             log["level_residual"][k], log["level_violation"][k], log["level_met"][k] = st.residual, st.violation, st.met
             log["damped"][k], log["saturated"][k] = st.damped, sim.saturated(st.u)
+            if st.ff_velocity is not None:
+                log["ff_velocity"][k] = st.ff_velocity
+            if st.jacobian is not None:
+                log["jacobian"][k], log["jacobian_error"][k] = st.jacobian, st.jacobian_error
             done = k + 1
             if observe is not None:
                 observe(k, st)

@@ -49,7 +49,16 @@ class Controller {
     Snapshot& s = kin_.compute(q, points);
     l = s.l;
     x_model = s.x;
+    if (J_xp_given_.size()) {   // an estimate instead of the model's image Jacobian
+      s.J_xp = J_xp_given_;
+      s.J_xr.noalias() = s.J_xp * s.J_rp_pinv;
+    }
   }
+
+  /// An image Jacobian J_xp (m x 6: px/s per base velocity [p-dot; omega] in the ground frame,
+  /// m/s and rad/s) that replaces the model's from the next sense on, J_xr = J_xp J_rp^+ with
+  /// it (an on-line estimate); an empty matrix goes back to the model's.
+  void set_image_jacobian(const Eigen::Ref<const Mat>& J) { J_xp_given_ = J; }
 
   /// What the law servoes to, kept until changed: x_d desired features (px), l_d desired
   /// distances (m), holds the footholds (n x 3 row-major, ground frame, m), dt the period (s).
@@ -123,6 +132,7 @@ class Controller {
   std::vector<char> damped_;
   Vec q_, x_d_, l_d_, holds_;
   double dt_ = 0.0;
+  Mat J_xp_given_;                       // set_image_jacobian (empty: the model's)
 };
 
 /// The closed-chain step of wbc.sim.ClosedChain: theta += u dt (stopped at the joint limits),

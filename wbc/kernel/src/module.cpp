@@ -195,6 +195,17 @@ NB_MODULE(_kernel, m) {
              needs_references(c);
              c.step(vec(q), points(pts, "points"), x.data());
            })
+      .def("set_image_jacobian",
+           [](Controller& c, std::optional<In2> J) {
+             if (!J) return c.set_image_jacobian(Mat());
+             check(J->shape(0), c.kinematics().n_features(), "J_xp rows");
+             check(J->shape(1), 6, "J_xp columns");
+             const Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, 6, Eigen::RowMajor>> m(
+                 J->data(), static_cast<Eigen::Index>(J->shape(0)), 6);
+             if (!m.allFinite()) throw std::invalid_argument("J_xp has non-finite entries");
+             c.set_image_jacobian(m);
+           },
+           "J_xp"_a.none())
       .def("level_rows",
            [](Controller& c, int level, const In1& x) {
              needs_references(c);

@@ -1,0 +1,40 @@
+"""One scenario run in several variants of its law, for their error curves on one plot (`wbc variants`).
+
+The variants are the scenario's law with the moving-target feed-forward off ("feedback") and
+on ("feed-forward", wbc.feedforward), whatever the scenario itself says; where the law's camera
+model is off (its [faults] miscalibrate the rig) also with the image Jacobian estimated on line
+(wbc.estimation): "Broyden" and "RLS" from the wrong model, "RLS from exploration" from none.
+Each is a full run (wbc.run) of the same robot, solver and target, its other settings the
+scenario's (an [estimation] table's, where it has one) and the defaults otherwise.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+from .estimation import Estimation
+from .feedforward import check_feedforward
+from .log import RunResult
+from .robot import Robot
+from .scenario import Scenario
+from .sim import run
+
+
+def variant_scenarios(scenario: Scenario) -> dict[str, Scenario]:
+    """The scenario's variants by label (module doc)."""
+    check_feedforward(scenario.stack, scenario.feedforward)
+    fixed = replace(scenario, estimation=Estimation())
+    out = {"feedback": replace(fixed, feedforward=replace(scenario.feedforward, enabled=False)),
+           "feed-forward": replace(fixed, feedforward=replace(scenario.feedforward, enabled=True))}
+    if scenario.faults.miscalibrated:
+        own = scenario.estimation
+        for label, method, start in (("Broyden", "broyden", "model"), ("RLS", "rls", "model"),
+                                     ("RLS from exploration", "rls", "exploration")):
+            est = replace(own, method=method, start=start) if own.enabled else Estimation(method=method, start=start)
+            out[label] = replace(out["feedback"], estimation=est)
+    return out
+
+
+def run_variants(robot: Robot, scenario: Scenario, solver: str = "analytic", progress=None) -> dict[str, RunResult]:
+    """Every variant run (see the module doc), by label; `progress(k)` after every step of each."""
+    return {label: run(robot, sc, solver, progress=progress) for label, sc in variant_scenarios(scenario).items()}
