@@ -9,7 +9,7 @@
     wbc soak    [--steps N] [--robot ...] [--scenario ...] [--json]   memory and stance over N steps
     wbc bench   [--calls N] [--rounds R] [--no-peers] [--out DIR] [--json]  step cost, peers, scaling
     wbc plot    RUN [--out DIR]                    a saved run's figures
-    wbc variants [--scenario ...] [--robot ...] [--solver ...] [--out DIR] [--json]
+    wbc variants [--scenario ...] [--robot ...] [--solver ...] [--duration S] [--out DIR] [--json]
                                                    the law's variants (feed-forward, estimation), one plot
     wbc rig     URDF [--out FILE] [--package-dir DIR]... [--srdf FILE] [--feet A,B,..] [--name N] [--force]
                                                    propose a rig file for a robot of one's own
@@ -52,14 +52,11 @@ def _parser() -> argparse.ArgumentParser:
                            description="Compute a run, then replay it in the browser view at real time, "
                                        "in a loop, until Ctrl-C or SIGTERM.")
     serve.add_argument("scenario_pos", nargs="?", metavar="SCENARIO", help="scenario name or TOML file")
-    serve.add_argument("--solver", default="analytic", choices=["analytic", "hqp"],
-                       help="analytic (closed form, eq. 14; default) or hqp (the hierarchical QP)")
     soak = sub.add_parser("soak", help="many control steps without a log: memory and stance over time",
                           description="Run the scenario's motion, repeated, for --steps control steps "
                                       "keeping no log; print the resident memory at the start and the end "
                                       "and the largest stance error, foot slip and |u|.")
     soak.add_argument("--steps", type=int, default=1_000_000, help="control steps (default 1000000, at most 10^9)")
-    soak.add_argument("--solver", default="analytic", choices=["analytic", "hqp"])
     soak.add_argument("--json", action="store_true", help="print the result as JSON on stdout, nothing else")
     plot = sub.add_parser("plot", help="draw a saved run's figures (fig4, every point, stance, joint rates, levels)",
                           description="Load a run.npz (or a folder holding one) and draw fig4.png, points.png, "
@@ -87,9 +84,6 @@ def _parser() -> argparse.ArgumentParser:
                                           "also the image Jacobian estimated by Broyden, by RLS, and by RLS from "
                                           "exploration); print their figures; write variants.json and "
                                           "variants.png (point 1's error in each).")
-    variants.add_argument("--solver", default="analytic", choices=["analytic", "hqp"])
-    variants.add_argument("--out", default="out", help="output folder (default: out)")
-    variants.add_argument("--json", action="store_true", help="print the result as JSON on stdout, nothing else")
     rig = sub.add_parser("rig", help="propose a rig file (feet, cameras, neutral pose) for a URDF of your own",
                          description="List a URDF's joint order and leaf frames, propose its feet (the leaf "
                                      "frames lowest at the neutral pose, one per leg), its cameras, package_dirs "
@@ -109,12 +103,13 @@ def _parser() -> argparse.ArgumentParser:
         p.add_argument("--rig", help="rig file (TOML: feet, cameras, intrinsics) for a URDF given with --robot")
         p.add_argument("--scenario", help="shipped scenario name or TOML file (default: sway_horizontal)")
         p.add_argument("--debug", action="store_true", help="show tracebacks")
-    for p in (sway, comp):
+    for p in (sway, comp, variants):
         p.add_argument("--out", default="out", help="output folder (default: out)")
         p.add_argument("--duration", type=float, help="run length in s (default: the scenario's)")
         p.add_argument("--json", action="store_true", help="print the result as JSON on stdout, nothing else")
-    sway.add_argument("--solver", default="analytic", choices=["analytic", "hqp"],
-                      help="analytic: eq. 14 (default); hqp: the strict hierarchical QP")
+    for p in (sway, serve, soak, variants):
+        p.add_argument("--solver", default="analytic", choices=["analytic", "hqp"],
+                       help="analytic: the closed form, eq. 14 (default); hqp: the strict hierarchical QP")
     sway.add_argument("--check", action="store_true",
                       help="exit 1 if the run fails its verdict (the scenario's [expect] bounds)")
     for p in (sway, comp):
