@@ -47,7 +47,7 @@ def compare(robot: Robot, scenario: Scenario, observe=None, progress=None) -> Co
 
     def lockstep(k, step):
         other = hqp.solve(stack, step.state)
-        du.append(np.abs(step.u - other.u).max())
+        du.append(np.abs(step.solution.u - other.u).max())   # the laws' (an exploration adds to both)
         res_hqp.append([r.residual for r in other.levels])
         if fixed_stack is not None:
             du_fixed.append(np.abs(other.u - hqp.solve(fixed_stack, step.state).u).max())

@@ -191,7 +191,8 @@ class Controller:
 class StepState:
     """One control step's inputs: the configuration q (nq), the target points (p, 3) in the
     ground frame (m), the features x the law uses (m,) px (NaN: not measured), and the
-    references x_d (px), l_d (m), the footholds (n, 3) m and the period dt (s)."""
+    references x_d (px), l_d (m), the footholds (n, 3) m and the period dt (s); J_xp (m, 6):
+    an estimated image Jacobian the law used instead of its model's (None: the model's)."""
 
     robot: Robot
     q: np.ndarray
@@ -201,6 +202,7 @@ class StepState:
     l_d: np.ndarray
     footholds: np.ndarray
     dt: float
+    J_xp: np.ndarray | None = None
 
 
 _CACHE: OrderedDict = OrderedDict()   # (solver, stack, robot, n_points) ids -> (the keys, Controller)
@@ -219,6 +221,8 @@ def solve_at(solver, stack: Stack, state) -> StackSolution:
             _CACHE.popitem(last=False)
     _CACHE.move_to_end(key)
     ctl = hit[1]
+    J_xp = getattr(state, "J_xp", None)
+    ctl.set_image_jacobian(None if J_xp is None else np.ascontiguousarray(J_xp, float))
     ctl.set_references(np.asarray(state.x_d, float), np.asarray(state.l_d, float),
                        np.ascontiguousarray(state.footholds, float), float(state.dt))
     ctl.sense_and_solve(np.asarray(state.q, float), points, np.asarray(state.x, float))

@@ -75,7 +75,7 @@ class RunStopped(WbcError):
 class StepRecord:
     """One control step (its arrays are its own)."""
 
-    u: np.ndarray            # (nj,) rad/s
+    u: np.ndarray            # (nj,) rad/s, the command (the law's, plus an estimation's exploration)
     image: np.ndarray        # (m,) px, the image taken at this step
     x_used: np.ndarray       # (m,) px, the features the law used (NaN: not measured)
     l: np.ndarray            # (nC2,) m
@@ -146,7 +146,8 @@ class Simulation:
         if scenario.estimation.enabled:   # wbc.estimation: the image Jacobian learnt on line
             J_model = self.kin.snapshot(self.q, self.target(0.0))["J_xp"]
             self.estimation = OnlineJacobian(scenario.estimation, J_model, scenario.latency_frames, scenario.dt)
-            self.controller.set_image_jacobian(np.ascontiguousarray(self.estimation.J_law))
+            self.law_J = np.ascontiguousarray(self.estimation.J_law)
+            self.controller.set_image_jacobian(self.law_J)
         self.controller.set_references(self.x_d, self.l_d, self.state.footholds, scenario.dt)
 
     @property
@@ -209,6 +210,7 @@ class Simulation:
         inputs (a StepState) and the solution with its level reports, built after the timed step."""
         ctl = self.controller
         t, targets = self._targets(k)
+        used_J = None if self.estimation is None else self.law_J.copy()   # what this step's sense takes
         tic = time.perf_counter()
         ctl.sense(self.q, targets)
         image = self._image(ctl.x_model, targets)
@@ -236,12 +238,13 @@ class Simulation:
         if self.estimation is not None:
             jacobian = self.estimation.J.copy()
             jacobian_error = relative_error(jacobian, self.truth.snapshot(self.q, targets)["J_xp"])
-            ctl.set_image_jacobian(np.ascontiguousarray(self.estimation.J_law))   # for the next step
+            self.law_J = np.ascontiguousarray(self.estimation.J_law)
+            ctl.set_image_jacobian(self.law_J)   # for the next step
         self._check(u, t)
         state = sol = None
         if context:
             state = StepState(self.controller.robot, self.q.copy(), targets, x_used, x_d, self.l_d,
-                              self.state.footholds.copy(), self.scenario.dt)
+                              self.state.footholds.copy(), self.scenario.dt, used_J)
             sol = ctl.solution()
         return StepRecord(u, image, x_used, ctl.l.copy(), targets, ctl.residual.copy(), ctl.violation.copy(),
                           ctl.met.copy(), ctl.damped.copy(), xdot, seconds, self.q.copy(), state, sol,
