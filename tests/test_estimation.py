@@ -215,3 +215,26 @@ def test_wbc_variants_of_a_miscalibrated_rig_compares_the_estimators(tmp_path):
     assert v["feedback"]["jacobian_error_end"] is None and v["RLS"]["jacobian_error_end"] <= 0.15
     assert v["RLS"]["peak_ratio"] < v["feedback"]["peak_ratio"]
     assert (tmp_path / "variants.png").is_file()
+
+
+def test_a_step_state_carries_the_estimated_jacobian_the_law_used():
+    """Solving a logged step again (solver.solve(stack, state), as `wbc compare` does) gives the
+    law's own command: the state carries the estimate, and without it the model's is used."""
+    from dataclasses import replace
+
+    import wbc
+    from wbc.scenario import load_scenario
+    from wbc.sim import Simulation
+    from wbc.solvers import ClosedForm
+
+    sc = load_scenario("sway_miscalibrated_rls")
+    sim = Simulation(wbc.load_robot("titan8"), sc, "analytic")
+    for k in range(40):
+        st = sim.step(k, context=True)
+        sim.advance(st)
+    assert st.state.J_xp is not None and not np.allclose(st.state.J_xp, st.jacobian * 0)
+    law = ClosedForm(rtol=sc.rank_rtol, leg_singular_rtol=sc.leg_singular_rtol)
+    again = law.solve(sc.stack, st.state).u
+    np.testing.assert_allclose(again, st.solution.u, atol=1e-12 * max(1.0, np.abs(st.solution.u).max()))
+    model = law.solve(sc.stack, replace(st.state, J_xp=None)).u
+    assert np.abs(model - st.solution.u).max() > 1e-3
