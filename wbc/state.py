@@ -14,6 +14,7 @@ features the cameras measured.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -102,7 +103,7 @@ class State:
     @property
     def feet(self) -> np.ndarray:
         """The feet (n, 3) in the ground frame at q, m."""
-        if self._feet_at is not None and np.array_equal(self._feet_at, self.q):
+        if self._feet_at is not None and (self._feet_at == self.q).all():
             return self._chain.feet.copy()   # the last fit's, at this q
         if self._kin is None:
             self._kin = Kinematics(self.robot, 0)
@@ -140,10 +141,11 @@ class State:
         onto the footholds, t += dt. In place; returns self. The rates are applied as given (a
         plant that saturates clips them first)."""
         u = np.asarray(u, dtype=float)
-        if u.shape != (self.robot.n_joints,) or not np.all(np.isfinite(u)):
+        # a sum is finite only if every term is (or the terms overflow it: rates of 1e308 rad/s)
+        if u.shape != (self.robot.n_joints,) or not math.isfinite(u.sum()):
             raise InputError(f"integrate: u of shape {u.shape}: expected {self.robot.n_joints} finite joint "
                              "rates in rad/s")
-        if not (np.isfinite(dt) and dt > 0):
+        if not (math.isfinite(dt) and dt > 0):
             raise InputError(f"integrate: dt = {dt!r}: expected a positive number of seconds")
         chain = self._kernel_chain()
         chain.step(self.q, u, float(dt), np.ascontiguousarray(self.footholds, float))
