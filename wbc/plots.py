@@ -156,15 +156,8 @@ def write_compare(analytic: SavedRun, hqp: SavedRun, du: np.ndarray, fh) -> None
     """compare.png: point 1's error in both free runs (and the still robot's), and the lockstep
     |u_analytic - u_hqp| per step (rad/s, log scale)."""
     fig, (top, bottom) = plt.subplots(2, 1, figsize=(7.0, 5.6), sharex=True)
-    e_a, e_h = _errors(analytic, analytic.x_image)[:, 0], _errors(hqp, hqp.x_image)[:, 0]
-    e_still = _errors(analytic, analytic.x_still)[:, 0]
-    top.plot(analytic.t, e_still, color="0.55", lw=1.4, ls="--", label="robot not moving")
-    top.plot(analytic.t, e_a, color="tab:red", lw=1.8, label=solver_label("analytic"))
-    top.plot(hqp.t, e_h, color="tab:blue", lw=1.0, ls="-.", label=solver_label("hqp"))
-    top.set_ylabel(r"$\|x - x_d\|$ of point 1, left [px]")
-    top.set_ylim(0, _top(e_a, e_h, e_still))
-    top.grid(alpha=0.3)
-    top.legend(loc="upper right", fontsize=8)
+    _point1_errors(top, {solver_label("analytic"): analytic, solver_label("hqp"): hqp},
+                   [("tab:red", "-", 1.8), ("tab:blue", "-.", 1.0)])
     top.set_title(f"{analytic.robot.item()}, {analytic.scenario_name.item()}: closed form against the HQP",
                   fontsize=10)
     bottom.semilogy(analytic.t[:du.size], np.maximum(du, 1e-18), color="black", lw=1.0)
@@ -172,6 +165,22 @@ def write_compare(analytic: SavedRun, hqp: SavedRun, du: np.ndarray, fh) -> None
     bottom.set_ylabel(r"lockstep $|u_{cf} - u_{hqp}|$ [rad/s]")
     bottom.grid(alpha=0.3, which="both")
     _save(fig, fh)
+
+
+def _point1_errors(ax, runs: dict[str, SavedRun], styles) -> None:
+    """On `ax`: ||x - x_d|| of point 1 in the left image over time in each run (label: run, each
+    with its style (colour, line style, width)), and with the robot not moving (the first run's)."""
+    first = next(iter(runs.values()))
+    e_still = _errors(first, first.x_still)[:, 0]
+    ax.plot(first.t, e_still, color="0.55", lw=1.4, ls="--", label="robot not moving")
+    curves = [e_still]
+    for (label, r), (color, ls, lw) in zip(runs.items(), styles):
+        curves.append(_errors(r, r.x_image)[:, 0])
+        ax.plot(r.t, curves[-1], color=color, ls=ls, lw=lw, label=label)
+    ax.set_ylabel(r"$\|x - x_d\|$ of point 1, left [px]")
+    ax.set_ylim(0, _top(*curves))
+    ax.grid(alpha=0.3)
+    ax.legend(loc="upper right", fontsize=8)
 
 
 VARIANT_STYLES = [("tab:red", "-", 1.8), ("tab:blue", "-", 1.4), ("tab:green", "-.", 1.2), ("tab:purple", ":", 1.6),
@@ -183,20 +192,13 @@ def write_variants(runs: dict[str, SavedRun], fh) -> None:
     run), with the robot still, and each variant's peak ratio in its label."""
     fig, ax = plt.subplots(figsize=(7.0, 3.8))
     first = next(iter(runs.values()))
-    e_still = _errors(first, first.x_still)[:, 0]
-    ax.plot(first.t, e_still, color="0.55", lw=1.4, ls="--", label="robot not moving")
-    curves = [e_still]
-    for (label, r), (color, ls, lw) in zip(runs.items(), VARIANT_STYLES * len(runs)):
-        e = _errors(r, r.x_image)[:, 0]
-        peak = np.nanmax(e_still)
-        ratio = f", peak ratio {np.nanmax(e) / peak:.3f}" if peak > 0 else ""
-        ax.plot(r.t, e, color=color, ls=ls, lw=lw, label=f"{label}{ratio}")
-        curves.append(e)
+    peak = np.nanmax(_errors(first, first.x_still)[:, 0])
+
+    def labelled(label, r):
+        return f"{label}, peak ratio {np.nanmax(_errors(r, r.x_image)[:, 0]) / peak:.3f}" if peak > 0 else label
+
+    _point1_errors(ax, {labelled(label, r): r for label, r in runs.items()}, VARIANT_STYLES * len(runs))
     ax.set_xlabel("time [s]")
-    ax.set_ylabel(r"$\|x - x_d\|$ of point 1, left [px]")
-    ax.set_ylim(0, _top(*curves))
-    ax.grid(alpha=0.3)
-    ax.legend(loc="upper right", fontsize=8)
     ax.set_title(f"{first.robot.item()}, {first.scenario_name.item()}, {solver_label(first.solver.item())}: "
                  "the law's variants", fontsize=10)
     _save(fig, fh)
