@@ -9,7 +9,7 @@ from hypothesis import strategies as st
 
 from conftest import random_state, robot
 from oracles import Kinematics
-from wbc.estimation import EXPLORATION_RATES, JacobianEstimator, base_motion, exploration_twist, relative_error
+from wbc.estimation import JacobianEstimator, base_motion, exploration_twist, relative_error
 from wbc.kinematics import with_base_pose
 
 
@@ -106,13 +106,52 @@ def test_J_xp_predicts_the_image_change_of_a_base_motion(name, seed):
     assert np.abs(dx - 2 * snap.J_xp @ dp).max() <= 1e-5 * scale
 
 
-def test_the_exploration_moves_every_base_direction_at_its_own_rate_then_stops():
-    dt, T, a = 0.033, 0.5, 0.002
-    twist = np.array([exploration_twist(k * dt, dt, T, a) for k in range(16)])
-    assert np.abs(twist[0]) == pytest.approx(a * EXPLORATION_RATES / dt)
-    assert sorted(EXPLORATION_RATES) == pytest.approx([1.02, 1.06, 1.18, 1.31, 1.39, 1.47])   # 0.16 .. 0.23 of the rate
-    assert not twist[int(np.ceil(T / dt)):].any()
-    assert np.linalg.matrix_rank(twist[:15]) == 6      # six independent directions: full-rank excitation
+def exploration_path(dt, duration, amplitude, steps):
+    """The base's displacement (steps + 1, 6) under the exploration alone, m and rad."""
+    twist = np.array([exploration_twist(k * dt, dt, duration, amplitude) for k in range(steps)])
+    return np.vstack((np.zeros(6), np.cumsum(twist * dt, axis=0)))
+
+
+def test_the_exploration_moves_one_base_direction_out_and_back_at_a_time_then_stops():
+    dt, T, a = 0.033, 1.0, 0.001
+    p = exploration_path(dt, T, a, 40)
+    np.testing.assert_allclose(p[1:31:2], a * np.eye(6)[np.arange(15) % 6], atol=1e-15)   # out
+    np.testing.assert_allclose(p[0:31:2], 0.0, atol=1e-15)   # and back, at every test motion's end
+    assert not np.diff(p[30:], axis=0).any()            # fifteen whole test motions in 1 s, then nothing
+    d2p = np.diff(p, 2, axis=0)
+    assert np.linalg.matrix_rank(d2p[:11]) == 6         # one cycle excites every base direction
+    assert np.abs(d2p[:28]).max(axis=1).min() >= a - 1e-15   # every second difference of it counts
+    # a duration that ends inside a test motion ends with the last whole one: the base left in place
+    np.testing.assert_allclose(exploration_path(dt, 3 * dt, a, 6)[-1], 0.0, atol=1e-15)
+
+
+@settings(max_examples=25, deadline=None)
+@given(seed=st.integers(0, 10_000), amplitude=st.floats(1e-4, 1e-2))
+def test_broyden_on_the_exploration_converges_to_a_linear_map(seed, amplitude):
+    """The exploration's own regressors (its second differences, repeated cycles of it) excite
+    every direction often enough for Broyden's secant steps to converge to a linear map."""
+    rng, theta = linear_map(seed)
+    est = JacobianEstimator(theta * rng.uniform(-1.0, 3.0, theta.shape), "broyden",
+                            min_excitation=0.0, gate_px=np.inf)
+    d2p = np.diff(exploration_path(0.033, 100.0, amplitude, 400), 2, axis=0)
+    for phi in d2p:
+        assert est.update(theta @ phi, phi)
+    assert relative_error(est.theta, theta) <= 1e-9
+
+
+def test_an_estimate_counts_as_excited_once_every_direction_was():
+    rng, theta = linear_map(4)
+    est = JacobianEstimator(np.zeros_like(theta), "rls", min_excitation=1e-3, gate_px=np.inf)
+    for i in range(6):
+        assert not est.excited
+        phi = 2e-3 * np.eye(6)[i] + 1e-4 * rng.normal(size=6)
+        est.update(theta @ phi, phi)
+    assert est.excited
+    weak = JacobianEstimator(np.zeros_like(theta), "rls", min_excitation=1e-3, gate_px=np.inf)
+    for phi in 1.5e-3 * np.eye(6)[:5]:
+        weak.update(theta @ phi, phi)
+    weak.update(theta @ np.full(6, 5e-4), np.full(6, 5e-4))   # |phi| above the guard, little along the sixth
+    assert weak.updates == 6 and not weak.excited
 
 
 def test_the_controller_uses_the_image_jacobian_it_is_given():
@@ -148,26 +187,24 @@ def miscalibrated():
     from wbc.sim import run
 
     rob = wbc.load_robot("titan8")
-    from wbc.variants import variant_scenarios
-
-    runs = {name: run(rob, load_scenario(name), "analytic")
+    return {name: run(rob, load_scenario(name), "analytic")
             for name in ("sway_horizontal", "sway_miscalibrated", "sway_miscalibrated_rls",
-                         "sway_miscalibrated_exploration")}
-    runs["broyden"] = run(rob, variant_scenarios(load_scenario("sway_miscalibrated"))["Broyden"], "analytic")
-    return runs
+                         "sway_miscalibrated_broyden", "sway_miscalibrated_exploration")}
 
 
 @pytest.mark.slow
-def test_on_a_badly_calibrated_rig_rls_restores_the_sway(miscalibrated):
+def test_on_a_badly_calibrated_rig_the_estimators_restore_the_sway(miscalibrated):
     """Focal x 2, cameras turned 15 deg and moved 3 cm: the fixed model's ratio is twice the
-    calibrated one's; RLS from the wrong model brings it to <= 0.15 with J_xp within 15 % of the
-    truth's after two sway cycles; from no model at all (exploration) to <= 0.2, converged."""
+    calibrated one's; RLS and Broyden from the wrong model bring it to <= 0.15 with J_xp within
+    15 % of the truth's after two sway cycles; from no model at all (exploration) to <= 0.2,
+    converged."""
     import wbc
 
     calibrated = wbc.summarize(miscalibrated["sway_horizontal"])["peak_ratio"]
     fixed = wbc.summarize(miscalibrated["sway_miscalibrated"])
     assert fixed["peak_ratio"] > 2 * calibrated and fixed["verdict"]["passed"]
-    for name, bar in (("sway_miscalibrated_rls", 0.15), ("sway_miscalibrated_exploration", 0.2)):
+    for name, bar in (("sway_miscalibrated_rls", 0.15), ("sway_miscalibrated_broyden", 0.15),
+                      ("sway_miscalibrated_exploration", 0.2)):
         res = miscalibrated[name]
         s = wbc.summarize(res)
         assert s["peak_ratio"] <= bar and s["verdict"]["passed"], name   # the feet within 1 mm
@@ -177,15 +214,6 @@ def test_on_a_badly_calibrated_rig_rls_restores_the_sway(miscalibrated):
         e = np.linalg.norm(res.x_image[late, :2] - res.x_d[:2], axis=1).max()
         e_cal = np.linalg.norm(miscalibrated["sway_horizontal"].x_image[late, :2] - res.x_d[:2], axis=1).max()
         assert e <= 1.1 * e_cal, name
-
-
-@pytest.mark.slow
-def test_broyden_is_logged_and_its_estimate_moves(miscalibrated):
-    """Broyden's rank-one steps from the wrong model: measured (README), not up to the bars in
-    0.5 s of exploration; what is checked is that it learns from the exploration and is logged."""
-    res = miscalibrated["broyden"]
-    assert res.jacobian_error[0, 0] > 1.0 and res.jacobian_error[-1, 0] < res.jacobian_error[0, 0]
-    assert not np.allclose(res.jacobian[0], res.jacobian[-1])
 
 
 def test_estimation_keys_are_checked():
@@ -198,7 +226,7 @@ def test_estimation_keys_are_checked():
     with pytest.raises(InputError, match="e.forgetting = 1.5: expected a number in"):
         estimation_from_table(Table({"method": "rls", "forgetting": 1.5}, "e", ESTIMATION_KEYS))
     cfg = estimation_from_table(Table({"method": "rls", "start": "exploration"}, "e", ESTIMATION_KEYS))
-    assert cfg.exploration == (1.0, 0.001) and cfg.enabled
+    assert (cfg.exploration_s, cfg.exploration_amplitude) == (1.0, 0.001) and cfg.enabled
 
 
 def test_wbc_variants_of_a_miscalibrated_rig_compares_the_estimators(tmp_path):
@@ -212,8 +240,9 @@ def test_wbc_variants_of_a_miscalibrated_rig_compares_the_estimators(tmp_path):
         assert main(["variants", "--scenario", "sway_miscalibrated", "--out", str(tmp_path)]) == 0
     v = json.loads((tmp_path / "variants.json").read_text())["variants"]
     assert list(v) == ["feedback", "feed-forward", "Broyden", "RLS", "RLS from exploration"]
-    assert v["feedback"]["jacobian_error_end"] is None and v["RLS"]["jacobian_error_end"] <= 0.15
-    assert v["RLS"]["peak_ratio"] < v["feedback"]["peak_ratio"]
+    assert v["feedback"]["jacobian_error_end"] is None
+    for label in ("Broyden", "RLS"):
+        assert v[label]["jacobian_error_end"] <= 0.15 and v[label]["peak_ratio"] < v["feedback"]["peak_ratio"]
     assert (tmp_path / "variants.png").is_file()
 
 

@@ -10,11 +10,18 @@ target's direction does not change the image, and the law diverges. So:
 - **second differences**: the estimate is fitted to d2y = dy_k - dy_{k-1} against
   d2p = dp_k - dp_{k-1}, in which a target of constant image velocity cancels exactly and a
   smooth one leaves c-dot dt^2;
-- **excitation of its own**: for `exploration_s` after the start, the law adds small rigid
-  body motions (a sine per base direction, at 0.16 .. 0.23 of the control rate, displacement
-  amplitude `exploration_amplitude` in m and rad) that keep the feet where they are (the feet's
-  rates J_rp p-dot_e in the base frame, through the legs); their second differences are ten
-  times those of the following motion;
+- **excitation of its own**: for `exploration_s` after the start, the law adds small test
+  motions of the body that keep the feet where they are (the feet's rates J_rp p-dot_e in the
+  base frame, through the legs), one base direction at a time (orthogonal test movements, as
+  uncalibrated visual servoing initialises a Jacobian): the base moves out by
+  `exploration_amplitude` (m or rad) along one direction in one control period and back in the
+  next, then along the next direction (x, y, z, then rotations about them; a cycle of twelve
+  periods). The second differences of the base's path are -2a along one direction and a along
+  two where test motions meet (plus what the law does meanwhile): six of them span every
+  direction, and they are 8 to 15 times those of the following motion (at most 0.13 mm on the
+  sway). We tried a rest between test motions, which puts every second difference along one
+  direction (on a linear map Broyden is then exact after one cycle), and sines of six
+  frequencies at once (the first version): in the loop both did worse (measured in the README);
 - **a guard**: an update is skipped when |d2p| < `min_excitation` (m and rad: the following
   motion's second differences stay below it, so they never bias the estimate), and a feature's
   row is left out when its prediction error exceeds `gate_px` (an outlier, a feature lost) or
@@ -33,11 +40,12 @@ reproduced here (we have not checked it against their text): these are the two s
 
 Starts (`start`): "model" (the law's own, calibrated-but-wrong J_xp at the first step),
 "identity" (J_xp = `identity_scale` x the m x 6 identity), or "exploration" (J_xp = 0: no
-knowledge, the exploration alone; the law's vision waits for MIN_UPDATES updates, an estimate
-of full rank, before it uses one). The exploration lasts 0.5 s at 2 mm / 2 mrad from a model,
-1 s at 1 mm / 1 mrad from none, unless the scenario says otherwise. The estimate replaces the law's image Jacobian at every
-step (wbc.controller.Controller.set_image_jacobian) and is logged with its error against the
-truth's.
+knowledge, the exploration alone; the law's vision waits until the updates so far have excited
+every base direction — the smallest eigenvalue of their sum of phi phi^T at least
+min_excitation^2 — before it uses the estimate). The exploration lasts 1 s (fifteen test
+motions at 33 ms) at 1 mm / 1 mrad unless the scenario says otherwise. The estimate replaces the
+law's image Jacobian at every step (wbc.controller.Controller.set_image_jacobian) and is logged
+with its error against the truth's.
 
 Configured by a scenario's [estimation] table: `method` ("broyden" | "rls"), `start`,
 `step`, `forgetting`, `min_excitation`, `gate_px`, `identity_scale`, `exploration_s`,
@@ -59,8 +67,7 @@ ESTIMATION_KEYS = {"method", "start", "step", "forgetting", "min_excitation", "g
 METHODS = ("broyden", "rls")
 STARTS = ("model", "identity", "exploration")
 INITIAL_COVARIANCE = 1e10  # RLS's P at the start: a prior as strong as 1e-10 of excitation (m², rad²)
-MIN_UPDATES = 6           # from no model, the law waits for this many updates (one per base direction)
-EXPLORATION_RATES = np.array([1.06, 1.31, 1.47, 1.18, 1.39, 1.02])   # omega dt of each base direction's sine
+TEST_MOTION = 2           # control periods of one test motion: out, then back
 
 
 @dataclass(frozen=True)
@@ -75,19 +82,12 @@ class Estimation:
     min_excitation: float = 1e-3
     gate_px: float = 50.0
     identity_scale: float = 100.0
-    exploration_s: float | None = None          # None: 1.0 s from no model ("exploration"), else 0.5 s
-    exploration_amplitude: float | None = None  # None: 0.001 from no model, else 0.002 (m and rad)
+    exploration_s: float = 1.0           # s of test motions from the start: fifteen at 33 ms
+    exploration_amplitude: float = 0.001  # m and rad of each test motion
 
     @property
     def enabled(self) -> bool:
         return self.method is not None
-
-    @property
-    def exploration(self) -> tuple[float, float]:
-        """(duration s, amplitude m and rad) of the exploratory motions, defaults resolved."""
-        blind = self.start == "exploration"
-        return (self.exploration_s if self.exploration_s is not None else (1.0 if blind else 0.5),
-                self.exploration_amplitude if self.exploration_amplitude is not None else (0.001 if blind else 0.002))
 
 
 def estimation_from_table(t: Table) -> Estimation:
@@ -104,8 +104,8 @@ def estimation_from_table(t: Table) -> Estimation:
         min_excitation=t.number("min_excitation", 1e-3, nonnegative=True, within=(0.0, 1.0), unit="m, rad"),
         gate_px=t.number("gate_px", 50.0, positive=True, within=(0.0, 1e6), unit="px"),
         identity_scale=t.number("identity_scale", 100.0, within=(-1e6, 1e6), unit="px/m"),
-        exploration_s=t.number("exploration_s", None, nonnegative=True, within=(0.0, 60.0), unit="s"),
-        exploration_amplitude=t.number("exploration_amplitude", None, positive=True, within=(0.0, 0.1),
+        exploration_s=t.number("exploration_s", 1.0, nonnegative=True, within=(0.0, 60.0), unit="s"),
+        exploration_amplitude=t.number("exploration_amplitude", 0.001, positive=True, within=(0.0, 0.1),
                                        unit="m, rad"),
     )
 
@@ -129,6 +129,8 @@ class JacobianEstimator:
         self.method, self.step, self.rho = method, step, forgetting
         self.min_excitation, self.gate_px = min_excitation, gate_px
         self.P = INITIAL_COVARIANCE * np.eye(self.theta.shape[1])
+        self.information = np.zeros((self.theta.shape[1],) * 2)   # sum of the updates' phi phi^T
+        self.excited = False   # the updates so far have excited every direction of the regressor
         self.updates = self.skipped = 0
 
     def update(self, y: np.ndarray, phi: np.ndarray) -> bool:
@@ -150,6 +152,10 @@ class JacobianEstimator:
             self.theta[rows] += np.outer(err[rows], gain)
             self.P = (self.P - np.outer(gain, Pphi)) / self.rho
             self.P = 0.5 * (self.P + self.P.T)
+        self.information += np.outer(phi, phi)
+        if not self.excited:   # the smallest eigenvalue of the information positive, >= min_excitation^2
+            low = np.linalg.eigvalsh(self.information)[0]
+            self.excited = bool(low > 0.0 and low >= self.min_excitation ** 2)
         self.updates += 1
         return True
 
@@ -160,13 +166,16 @@ def relative_error(J: np.ndarray, J_true: np.ndarray) -> float:
 
 
 def exploration_twist(t: float, dt: float, duration: float, amplitude: float) -> np.ndarray:
-    """The exploratory base velocity (6,) at t (s): base direction i moves by amplitude
-    sin(w_i t), w_i dt = EXPLORATION_RATES[i] (m or rad; 0.16 .. 0.23 of the control rate), so
-    its velocity is amplitude w_i cos(w_i t); zero from `duration` on."""
-    if not 0.0 <= t < duration:
+    """The exploratory base velocity (6,) at t (s), m/s and rad/s: control period k = round(t/dt)
+    moves base direction (k // 2) mod 6 by +amplitude (k even), then by -amplitude (k odd), m
+    or rad, so that each test motion leaves the base where it found it; zero from the first test
+    motion that would not end within `duration`."""
+    k = int(np.floor(t / dt + 0.5))
+    if not 0 <= k < TEST_MOTION * int(np.floor(duration / (TEST_MOTION * dt) + 1e-9)):
         return np.zeros(6)
-    w = EXPLORATION_RATES / dt
-    return amplitude * w * np.cos(w * t)
+    twist = np.zeros(6)
+    twist[(k // TEST_MOTION) % 6] = (amplitude if k % TEST_MOTION == 0 else -amplitude) / dt
+    return twist
 
 
 class OnlineJacobian:
@@ -191,9 +200,10 @@ class OnlineJacobian:
 
     @property
     def J_law(self) -> np.ndarray:
-        """What the law uses: the estimate, except from no model (start "exploration") before
-        MIN_UPDATES updates — zeros then, so that vision waits for an estimate of full rank."""
-        if self.config.start == "exploration" and self.estimator.updates < MIN_UPDATES:
+        """What the law uses: the estimate, except from no model (start "exploration") before the
+        updates have excited every base direction — zeros then, so that vision waits for an
+        estimate of full rank."""
+        if self.config.start == "exploration" and not self.estimator.excited:
             return np.zeros_like(self.estimator.theta)
         return self.estimator.theta
 
@@ -212,11 +222,11 @@ class OnlineJacobian:
             self.estimator.update((y2 - y1) - (y1 - y0), d2p)
 
     def exploring(self, t: float) -> bool:
-        return t < self.config.exploration[0]
+        return t < self.config.exploration_s
 
     def exploration_rates(self, t: float, J_rtheta: np.ndarray, J_rp: np.ndarray) -> np.ndarray:
         """The joint rates (nj,) rad/s of the exploratory body motion at t: the feet's rates
         r-dot = J_rp p-dot_e in the base frame that move the base by p-dot_e with the feet still,
         through the legs (least squares of J_rtheta u = r-dot)."""
-        twist = exploration_twist(t, self.dt, *self.config.exploration)
+        twist = exploration_twist(t, self.dt, self.config.exploration_s, self.config.exploration_amplitude)
         return np.linalg.lstsq(J_rtheta, J_rp @ twist, rcond=None)[0]
