@@ -142,6 +142,31 @@ def test_names_from_a_file_cannot_drive_the_terminal(tmp_path):
     assert "\x1b" not in out and "evil\\x1b[2J\\nnext [bold red]loud[/]" in out
 
 
+def test_names_from_a_file_are_drawn_as_written_in_every_figure(tmp_path):
+    """Dollar signs would make matplotlib parse a name as mathtext (and '$\\frac$' fail to
+    draw, losing the run's files); ESC has no glyph. Scenario, task and level names in every
+    figure of `wbc sway` and `wbc plot` are drawn as text, with no warning."""
+    import warnings
+
+    data = copy.deepcopy(SCENARIO)
+    data["name"] = "cost $\\frac$ \x1b[2J"
+    data["tasks"]["vi$ion"] = data["tasks"].pop("vision")
+    data["stack"]["levels"] = [["stance"], ["vi$ion"], ["smallest_feet_motion"]]
+    path = tmp_path / "dollars.toml"
+    path.write_text(tomli_w.dumps(data))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", UserWarning)   # matplotlib's "Glyph ... missing"
+        code, out, err = cli("sway", "--scenario", str(path), "--duration", "0.3", "--out", str(tmp_path / "o"))
+        assert code == 0, err
+        code, out, err = cli("plot", str(tmp_path / "o" / "run.npz"))
+        assert code == 0, err
+    for png in ("fig4", "points", "stance", "rates", "levels"):
+        assert (tmp_path / "o" / f"{png}.png").stat().st_size > 0
+    from wbc.plots import _plain
+
+    assert _plain("cost $\\frac$ \x1b") == "cost \\$\\frac\\$ \\x1b"
+
+
 # -- 4. nothing computed is lost ----------------------------------------------------------
 def through_the_plane(tmp_path) -> str:
     """The target flies at the cameras and through their image plane at ~7.8 s."""

@@ -26,6 +26,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from .log import SavedRun  # noqa: E402
+from .text import one_line  # noqa: E402
 
 DPI = 200
 SOLVER_LABELS = {"analytic": "closed form (eq. 14)", "hqp": "hierarchical QP"}
@@ -35,8 +36,18 @@ def solver_label(solver: str) -> str:
     return SOLVER_LABELS.get(solver, solver)
 
 
+def _plain(text) -> str:
+    """A name from a user's file as matplotlib text: one printable line (wbc.text.one_line), its
+    dollar signs escaped, so that it is drawn as written and never parsed as mathtext."""
+    return one_line(text).replace("$", r"\$")
+
+
+def _run_name(run: SavedRun) -> str:
+    return f"{_plain(run.robot.item())}, {_plain(run.scenario_name.item())}"
+
+
 def _title(run: SavedRun, what: str) -> str:
-    return f"{run.robot.item()}, {run.scenario_name.item()}, {solver_label(run.solver.item())}: {what}"
+    return f"{_run_name(run)}, {solver_label(run.solver.item())}: {what}"
 
 
 def _save(fig, fh) -> None:
@@ -67,7 +78,7 @@ def write_fig4(run: SavedRun, fh) -> None:
     ax.plot(run.t, e, color="tab:red", lw=1.8, label=f"with the controller ({solver_label(run.solver.item())})")
     ax.set_xlabel("time [s]")
     ax.set_ylabel(r"$\|x - x_d\|$ of point 1, left image [px]")
-    ax.set_title(f"{run.robot.item()}, {run.scenario_name.item()}: visual error (cf. the paper's Fig. 4)")
+    ax.set_title(f"{_run_name(run)}: visual error (cf. the paper's Fig. 4)")
     if run.t.size > 1:
         ax.set_xlim(run.t[0], run.t[-1])
     ax.set_ylim(0, _top(e, e_still))
@@ -79,7 +90,7 @@ def write_fig4(run: SavedRun, fh) -> None:
 def write_points(run: SavedRun, fh) -> None:
     """Fig. 4 for every point (columns) in every camera (rows)."""
     e, e_still = _errors(run, run.x_image), _errors(run, run.x_still)
-    cams = [str(c) for c in run.camera_names]
+    cams = [_plain(c) for c in run.camera_names]
     p = e.shape[1] // len(cams)
     fig, axes = plt.subplots(len(cams), p, figsize=(3.2 * p, 2.4 * len(cams)), squeeze=False, sharex=True)
     top = _top(e, e_still)
@@ -134,7 +145,7 @@ def write_levels(run: SavedRun, fh) -> None:
     fig, ax = plt.subplots(figsize=(7.0, 3.8))
     floor = 1e-18   # zero drawn at the floor of the log scale
     for i, name in enumerate(run.level_names):
-        line, = ax.semilogy(run.t, np.maximum(run.level_residual[:, i], floor), lw=1.2, label=f"{i}: {name}")
+        line, = ax.semilogy(run.t, np.maximum(run.level_residual[:, i], floor), lw=1.2, label=f"{i}: {_plain(name)}")
         if np.any(run.level_violation[:, i] > 0):
             ax.semilogy(run.t, np.maximum(run.level_violation[:, i], floor), lw=1.0, ls=":", color=line.get_color(),
                         label=f"{i}: violation")
@@ -158,7 +169,7 @@ def write_compare(analytic: SavedRun, hqp: SavedRun, du: np.ndarray, fh) -> None
     fig, (top, bottom) = plt.subplots(2, 1, figsize=(7.0, 5.6), sharex=True)
     _point1_errors(top, {solver_label("analytic"): analytic, solver_label("hqp"): hqp},
                    [("tab:red", "-", 1.8), ("tab:blue", "-.", 1.0)])
-    top.set_title(f"{analytic.robot.item()}, {analytic.scenario_name.item()}: closed form against the HQP",
+    top.set_title(f"{_run_name(analytic)}: closed form against the HQP",
                   fontsize=10)
     bottom.semilogy(analytic.t[:du.size], np.maximum(du, 1e-18), color="black", lw=1.0)
     bottom.set_xlabel("time [s]")
@@ -199,6 +210,6 @@ def write_variants(runs: dict[str, SavedRun], fh) -> None:
 
     _point1_errors(ax, {labelled(label, r): r for label, r in runs.items()}, VARIANT_STYLES * len(runs))
     ax.set_xlabel("time [s]")
-    ax.set_title(f"{first.robot.item()}, {first.scenario_name.item()}, {solver_label(first.solver.item())}: "
+    ax.set_title(f"{_run_name(first)}, {solver_label(first.solver.item())}: "
                  "the law's variants", fontsize=10)
     _save(fig, fh)
