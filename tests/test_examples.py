@@ -18,6 +18,9 @@ EXPECT = {
                          r"State\(titan8 at t = 6\.600 s", r"wrote .*loop\.npz"],
     "own_robot.py": [r"feet: lf_foot, lh_foot, rf_foot, rh_foot \| neutral pose: standing",
                      r"Robot\(hyq: 12 joints", r"verdict passed", r"wrote .*hyq\.toml"],
+    "uncalibrated_loop.py": [r"J_xp error at the end: the model's 1[0-9]{2}\.[0-9]%, the estimate's [0-9]\.[0-9]% \([1-9][0-9] updates\)",
+                             r"largest feature error after 2 s: 0\.[0-4][0-9] px estimated and fed forward, [2-9]\.[0-9]{2} px with the wrong model alone",
+                             r"wrote .*uncalibrated\.npz"],
     "moving_target.py": [r"peak error 1\.[0-9]{2} px controlled, 9\.[0-9]{2} px with the robot still", r"wrote .*fig4\.png"],
 }
 

@@ -32,8 +32,9 @@ from .controller import Controller, StepState
 from .errors import InputError, SolverError, WbcError
 from .log import RunResult, check_log_size, log_layout
 from .faults import check_faults, law_model
-from .estimation import OnlineJacobian, relative_error
-from .feedforward import TargetMotionFilter, check_feedforward, measurement_sigma
+from .aids import ImageAids
+from .estimation import relative_error
+from .feedforward import measurement_sigma
 from .kinematics import Kinematics, base_pose
 from .robot import Robot
 from .scenario import Scenario
@@ -136,18 +137,12 @@ class Simulation:
         self.gate = Gate(scenario.sensing, self.x_d.size)
         self.slides = sorted(scenario.faults.foot_slides, key=lambda s: s.time)
         self.measured: list[np.ndarray] = []   # the last latency + 1 measurements
-        ff = scenario.feedforward
-        self.ff = self.ff_gain = None
-        if ff.enabled:   # wbc.feedforward: the target's image motion, predicted across the latency
-            self.ff_gain = check_feedforward(scenario.stack, ff)
-            self.ff = TargetMotionFilter(self.x_d.size, scenario.dt, scenario.latency_frames, ff.acceleration_px_s2,
-                                         measurement_sigma(ff, scenario.sensing.noise_px, scenario.sensing.round_pixels))
-        self.estimation = None
-        if scenario.estimation.enabled:   # wbc.estimation: the image Jacobian learnt on line
-            J_model = self.kin.snapshot(self.q, self.target(0.0))["J_xp"]
-            self.estimation = OnlineJacobian(scenario.estimation, J_model, scenario.latency_frames, scenario.dt)
-            self.law_J = np.ascontiguousarray(self.estimation.J_law)
-            self.controller.set_image_jacobian(self.law_J)
+        # wbc.aids: the target's image motion fed forward, the image Jacobian learnt on line
+        est = scenario.estimation
+        self.aids = ImageAids(self.controller, self.x_d, scenario.dt, scenario.latency_frames, scenario.feedforward,
+                              est, self.kin.snapshot(self.q, self.target(0.0))["J_xp"] if est.enabled else None,
+                              measurement_sigma(scenario.feedforward, scenario.sensing.noise_px,
+                                                scenario.sensing.round_pixels))
         self.controller.set_references(self.x_d, self.l_d, self.state.footholds, scenario.dt)
 
     @property
@@ -210,36 +205,21 @@ class Simulation:
         inputs (a StepState) and the solution with its level reports, built after the timed step."""
         ctl = self.controller
         t, targets = self._targets(k)
-        used_J = None if self.estimation is None else self.law_J.copy()   # what this step's sense takes
+        aids = self.aids
+        used_J = None if aids.J_law is None else aids.J_law.copy()   # what this step's sense takes
         tic = time.perf_counter()
         ctl.sense(self.q, targets)
         image = self._image(ctl.x_model, targets)
-        x_used = self._sense(t, image)
-        exploring = self.estimation is not None and self.estimation.exploring(t)
-        if self.estimation is not None:
-            self.estimation.observe(x_used, self.q)
-        x_d, ff_velocity = self.x_d, None
-        if self.ff is not None and not exploring:   # predicted for now, the target's velocity fed forward
-            # (not while the estimation explores: the filter starts when the estimate is there)
-            x_used, ff_velocity = self.ff.estimate(x_used)
-            x_d = self.x_d - ff_velocity / self.ff_gain
-        if self.sliding or ff_velocity is not None:   # a sliding foot moves its foothold every step
+        x_used, x_d = aids.prepare(t, self._sense(t, image), self.q)
+        if self.sliding or aids.velocity is not None:   # a sliding foot moves its foothold every step
             ctl.set_references(x_d, self.l_d, self.state.footholds, self.scenario.dt)
         ctl.solve(x_used)
-        u, xdot = ctl.u.copy(), ctl.xdot.copy()
-        if exploring:   # small body motions, the feet kept
-            snap = ctl.snapshot()
-            u_e = self.estimation.exploration_rates(t, snap["J_rtheta"], snap["J_rp"])
-            u, xdot = u + u_e, xdot + snap["J_xr"] @ (snap["J_rtheta"] @ u_e)
-        if self.ff is not None:
-            self.ff.commanded(xdot)
+        u, xdot = aids.finish(t)
         seconds = time.perf_counter() - tic
         jacobian = jacobian_error = None
-        if self.estimation is not None:
-            jacobian = self.estimation.J.copy()
+        if aids.estimation is not None:
+            jacobian = aids.estimation.J.copy()
             jacobian_error = relative_error(jacobian, self.truth.snapshot(self.q, targets)["J_xp"])
-            self.law_J = np.ascontiguousarray(self.estimation.J_law)
-            ctl.set_image_jacobian(self.law_J)   # for the next step
         self._check(u, t)
         state = sol = None
         if context:
@@ -248,7 +228,7 @@ class Simulation:
             sol = ctl.solution()
         return StepRecord(u, image, x_used, ctl.l.copy(), targets, ctl.residual.copy(), ctl.violation.copy(),
                           ctl.met.copy(), ctl.damped.copy(), xdot, seconds, self.q.copy(), state, sol,
-                          ff_velocity, jacobian, jacobian_error)
+                          aids.velocity, jacobian, jacobian_error)
 
     def saturated(self, u: np.ndarray) -> np.ndarray:
         """The joints whose |u| exceeds the velocity limit (none without velocity_saturation)."""
