@@ -92,6 +92,29 @@ def test_wbc_plot_draws_every_figure_at_200_dpi(sway_dir, tmp_path):
             assert round(img.info["dpi"][0]) == 200
 
 
+def test_wbc_plot_draws_the_aids_of_a_run_that_had_them_and_only_then(sway_dir, tmp_path, monkeypatch):
+    """aids.png: the estimate's error and the fed-forward velocity, for a run with both; a run
+    without either gets none, and a stale one from an earlier run in its folder is removed."""
+    sc = load_scenario("sway_miscalibrated_rls").with_duration(1.5)
+    sc = replace(sc, feedforward=replace(sc.feedforward, enabled=True))
+    res = run(robot("titan8"), sc)
+    saved(res).save(tmp_path / "run.npz")
+    code, out, err = cli("plot", str(tmp_path))
+    assert code == 0, err
+    assert f"wrote {tmp_path / 'aids.png'}" in out
+    with Image.open(tmp_path / "aids.png") as img:
+        assert img.size == (1400, 1160) and round(img.info["dpi"][0]) == 200   # two panels
+    seen = []
+    monkeypatch.setattr(wbc.plots, "_save", lambda fig, fh: seen.append(fig))
+    wbc.plots.write_aids(load_run(tmp_path), None)
+    top, bottom = seen[0].axes
+    np.testing.assert_array_equal(top.lines[0].get_ydata(), 100.0 * res.jacobian_error[:, 0])
+    np.testing.assert_array_equal(bottom.lines[1].get_ydata(), res.ff_velocity[:, 0])
+    code, out, err = cli("plot", str(sway_dir), "--out", str(tmp_path))     # no aids in sway_noisy
+    assert code == 0, err
+    assert "aids.png" not in out and not (tmp_path / "aids.png").exists()
+
+
 def test_the_figures_name_the_solver_that_ran(sway_dir, monkeypatch):
     seen = []
     monkeypatch.setattr(wbc.plots, "_save", lambda fig, fh: seen.append(fig))

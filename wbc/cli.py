@@ -387,14 +387,14 @@ def _soak(args) -> int:
 def _plot(args) -> int:
     from .files import check_output_folder, write_set
     from .log import load_run
-    from .plots import FIGURES
+    from .plots import FIGURES, figures_of
 
     run = load_run(args.run)
     source = Path(args.run)
     out = Path(args.out) if args.out else (source if source.is_dir() else source.parent)
     check_output_folder(out)
     with _DeferredSignals():
-        paths = write_set(out, {name: (lambda fh, draw=draw: draw(run, fh)) for name, draw in FIGURES.items()},
+        paths = write_set(out, {name: (lambda fh, draw=draw: draw(run, fh)) for name, draw in figures_of(run).items()},
                           family=tuple(FIGURES))
     print(f"{run!r}")
     for path in paths.values():

@@ -6,6 +6,8 @@ run.npz holds it (wbc.log.SavedRun), so that `wbc sway` and `wbc plot RUN` draw 
     stance.png    the stance: max |l - l_d| and the largest foot slip over time
     rates.png     every joint's |u| as a share of its velocity limit, and the largest
     levels.png    each level's residual (and violation) over time
+    aids.png      a run with feed-forward or estimation (wbc.aids): the estimated J_xp's error
+                  over time, the target's image velocity fed forward against the still robot's view
     compare.png   closed form against the HQP (wbc compare): the error of point 1 in both free
                   runs, and the lockstep difference |u_analytic - u_hqp| step by step
     variants.png  a scenario's variants (wbc variants: feedback, feed-forward, estimated
@@ -157,10 +159,44 @@ def write_levels(run: SavedRun, fh) -> None:
     _save(fig, fh)
 
 
+def write_aids(run: SavedRun, fh) -> None:
+    """What the image task got beyond feedback (wbc.aids), one panel each where the run had it:
+    the estimated J_xp's relative error against the truth's over time (log scale), and the
+    fed-forward image velocity of point 1 in the left image (u and v, px/s) beside the target's
+    own image velocity as the robot standing still would see it (finite differences of the
+    still robot's features: the filter's quarry, up to the robot's small motion)."""
+    panels = [p for p, there in (("estimation", run.jacobian_error.size > 0),
+                                 ("feedforward", run.ff_velocity.size > 0)) if there]
+    fig, axes = plt.subplots(len(panels), 1, figsize=(7.0, 2.9 * len(panels)), sharex=True, squeeze=False)
+    for ax, panel in zip(axes[:, 0], panels):
+        if panel == "estimation":
+            ax.semilogy(run.t, 100.0 * run.jacobian_error[:, 0], color="black", lw=1.4)
+            ax.set_ylabel(r"$\|\hat J_{xp} - J_{xp}\|_F / \|J_{xp}\|_F$ [%]", fontsize=9)
+            ax.set_title(_title(run, "the image Jacobian estimated on line"), fontsize=10)
+        else:
+            still = np.gradient(run.x_still[:, :2], run.t, axis=0) if run.t.size > 1 else np.zeros((run.t.size, 2))
+            for i, (axis, color) in enumerate((("u", "tab:blue"), ("v", "tab:orange"))):
+                ax.plot(run.t, still[:, i], color=color, lw=1.0, ls="--", label=f"target, robot still ({axis})")
+                ax.plot(run.t, run.ff_velocity[:, i], color=color, lw=1.4, label=f"fed forward ({axis})")
+            ax.set_ylabel("point 1, left image [px/s]", fontsize=9)
+            ax.set_title(_title(run, "the target's image velocity fed forward"), fontsize=10)
+            ax.legend(loc="upper right", fontsize=7, ncol=2)
+        ax.grid(alpha=0.3, which="both")
+    axes[-1, 0].set_xlabel("time [s]")
+    _save(fig, fh)
+
+
 FIGURES: dict[str, Callable[[SavedRun, object], None]] = {
     "fig4.png": write_fig4, "points.png": write_points, "stance.png": write_stance, "rates.png": write_rates,
-    "levels.png": write_levels}
-"""The figures `wbc plot` draws, by file name."""
+    "levels.png": write_levels, "aids.png": write_aids}
+"""The figures `wbc plot` draws, by file name (aids.png only for a run with feed-forward or
+estimation: `figures_of`)."""
+
+
+def figures_of(run: SavedRun) -> dict[str, Callable[[SavedRun, object], None]]:
+    """The figures of FIGURES this run has something to draw in."""
+    aided = run.jacobian_error.size > 0 or run.ff_velocity.size > 0
+    return {name: draw for name, draw in FIGURES.items() if name != "aids.png" or aided}
 
 
 def write_compare(analytic: SavedRun, hqp: SavedRun, du: np.ndarray, fh) -> None:
