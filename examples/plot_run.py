@@ -11,7 +11,7 @@ import numpy as np
 
 import wbc
 from wbc.log import load_run, saved
-from wbc.plots import FIGURES
+from wbc.plots import figures_of
 
 out = Path(sys.argv[1] if len(sys.argv) > 1 else "out")
 out.mkdir(parents=True, exist_ok=True)
@@ -24,7 +24,7 @@ else:                                           # make one: a short run, saved a
 
 print(run)
 print(f"largest stance error {1e3 * np.abs(run.l - run.l_d).max():.4f} mm over {run.t.size} steps")
-for name, draw in FIGURES.items():
+for name, draw in figures_of(run).items():       # every figure this run has something to draw in
     with open(out / name, "wb") as fh:
         draw(run, fh)
     print(f"wrote {out / name}")

@@ -113,6 +113,8 @@ def test_wbc_plot_draws_the_aids_of_a_run_that_had_them_and_only_then(sway_dir, 
     code, out, err = cli("plot", str(sway_dir), "--out", str(tmp_path))     # no aids in sway_noisy
     assert code == 0, err
     assert "aids.png" not in out and not (tmp_path / "aids.png").exists()
+    with pytest.raises(InputError, match=r"aids.png: the run SavedRun\(titan8, sway_noisy, hqp: .* had neither"):
+        wbc.plots.write_aids(load_run(sway_dir), None)
 
 
 def test_the_figures_name_the_solver_that_ran(sway_dir, monkeypatch):

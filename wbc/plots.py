@@ -27,6 +27,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from .errors import InputError  # noqa: E402
 from .log import SavedRun  # noqa: E402
 from .text import one_line  # noqa: E402
 
@@ -167,6 +168,8 @@ def write_aids(run: SavedRun, fh) -> None:
     still robot's features: the filter's quarry, up to the robot's small motion)."""
     panels = [p for p, there in (("estimation", run.jacobian_error.size > 0),
                                  ("feedforward", run.ff_velocity.size > 0)) if there]
+    if not panels:
+        raise InputError(f"aids.png: the run {run!r} had neither feed-forward nor estimation: nothing to draw")
     fig, axes = plt.subplots(len(panels), 1, figsize=(7.0, 2.9 * len(panels)), sharex=True, squeeze=False)
     for ax, panel in zip(axes[:, 0], panels):
         if panel == "estimation":
