@@ -121,7 +121,8 @@ class ImageAids:
         """One step of the controller at `state` (wbc.State) for `measurement`
         (wbc.Measurement, its features those the law receives) at t (s), aided: a StackSolution
         whose u and xdot include the exploration's test motion (its level reports are the
-        law's)."""
+        law's). The controller's x_d is set to this step's reference (the aids keep the
+        unshifted one)."""
         ctl = self.controller
         x = measurement.features
         if x is None:
