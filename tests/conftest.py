@@ -68,6 +68,16 @@ def random_state(rob: wbc.Robot, seed: int, joint_spread: float = 0.3, n_points:
     return q, points
 
 
+def measured_state(rob: wbc.Robot, seed: int, noise_px: float):
+    """A random state of `rob` (random_state) and its target points measured with features off
+    the model's by Gaussian noise of noise_px: (the oracle's snapshot, wbc.State,
+    wbc.Measurement)."""
+    q, pts = random_state(rob, seed)
+    snap = Kinematics(rob).snapshot(q, pts)
+    x = snap.x + np.random.default_rng(seed).normal(scale=noise_px, size=snap.x.size)
+    return snap, wbc.State(rob, q, snap.feet_world), wbc.Measurement(pts, features=x)
+
+
 def task_context(name: str, seed: int, stance_error: float = 0.0) -> TaskContext:
     """The oracle's context at a random state of robot `name` (centre of mass included), the
     features measured as the model predicts them, the distances asked off by `stance_error` (m)."""

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import wbc
-from conftest import PAPER, random_state, robot
+from conftest import PAPER, measured_state, random_state, robot
 from oracles import Kinematics
 from wbc.aids import ImageAids
 from wbc.errors import InputError
@@ -55,12 +55,9 @@ def test_a_loop_of_ones_own_with_image_aids_is_the_simulation_step_for_step(name
 
 def test_image_aids_without_settings_leave_the_controller_as_it_is():
     rob = robot("titan8")
-    q, pts = random_state(rob, 2)
-    snap = Kinematics(rob).snapshot(q, pts)
-    x = snap.x + np.random.default_rng(2).normal(scale=2.0, size=snap.x.size)
-    state, meas = wbc.State(rob, q, snap.feet_world), wbc.Measurement(pts, features=x)
+    snap, state, meas = measured_state(rob, 2, noise_px=2.0)
     plain = wbc.Controller(rob, PAPER, "hqp", x_d=snap.x, l_d=snap.l * 1.001)
-    aided = wbc.Controller(rob, PAPER, "hqp", x_d=snap.x, l_d=snap.l * 1.001, n_points=pts.shape[0])
+    aided = wbc.Controller(rob, PAPER, "hqp", x_d=snap.x, l_d=snap.l * 1.001, n_points=meas.points.shape[0])
     aids = ImageAids(aided, snap.x, 0.033)
     solution = aids.step(0.0, state, meas)
     np.testing.assert_array_equal(solution.u, plain.step(state, meas).u)

@@ -158,16 +158,13 @@ def test_the_controller_uses_the_image_jacobian_it_is_given():
     """Given the model's own J_xp the command is the model's; given another, the vision rows are
     the other's (J_xr = J_xp J_rp^+) and the stance rows are untouched."""
     import wbc
-    from conftest import PAPER
+    from conftest import PAPER, measured_state
 
     rob = robot("titan8")
-    q, pts = random_state(rob, 3)
-    snap = Kinematics(rob).snapshot(q, pts)
-    x = snap.x + np.random.default_rng(3).normal(scale=3.0, size=snap.x.size)
-    state, meas = wbc.State(rob, q, snap.feet_world), wbc.Measurement(pts, features=x)
+    snap, state, meas = measured_state(rob, 3, noise_px=3.0)
     plain = wbc.Controller(rob, PAPER, "hqp", x_d=snap.x, l_d=snap.l * 1.001)
     u_model = plain.step(state, meas).u
-    given = wbc.Controller(rob, PAPER, "hqp", x_d=snap.x, l_d=snap.l * 1.001, n_points=pts.shape[0])
+    given = wbc.Controller(rob, PAPER, "hqp", x_d=snap.x, l_d=snap.l * 1.001, n_points=meas.points.shape[0])
     given.set_image_jacobian(np.ascontiguousarray(snap.J_xp))
     np.testing.assert_allclose(given.step(state, meas).u, u_model, atol=1e-10 * max(1.0, np.abs(u_model).max()))
     given.set_image_jacobian(np.ascontiguousarray(2.0 * snap.J_xp))
