@@ -27,6 +27,7 @@ stack = (StanceDistances(name="stance", gain=5.0)        # K_l (1/s)
          / Regularization(name="reg"))
 dt = 0.033                                               # s, the control period (the camera's frame period)
 camera = Kinematics(robot, n_points=3)                   # the true cameras: what the robot sees
+model = Kinematics(believed, n_points=3)                 # the cameras as the law believes them
 
 
 def loop(aided: bool):
@@ -40,7 +41,7 @@ def loop(aided: bool):
     controller = wbc.Controller(believed, stack, "hqp", n_points=3, dt=dt, x_d=x_d)
     aids = None
     if aided:
-        J_model = Kinematics(believed, n_points=3).snapshot(state.q, plate)["J_xp"]   # the wrong model's
+        J_model = model.snapshot(state.q, plate)["J_xp"]                        # the wrong model's
         aids = ImageAids(controller, x_d, dt, feedforward=FeedForward(enabled=True),
                          estimation=Estimation(method="rls"), J_model=J_model)
     errors = []
@@ -58,7 +59,7 @@ def loop(aided: bool):
 errors, state, aids, points = loop(aided=True)
 errors_fixed, _, _, _ = loop(aided=False)
 J_true = camera.snapshot(state.q, points)["J_xp"]
-J_model = Kinematics(believed, n_points=3).snapshot(state.q, points)["J_xp"]
+J_model = model.snapshot(state.q, points)["J_xp"]
 print(f"J_xp error at the end: the model's {relative_error(J_model, J_true):.1%}, "
       f"the estimate's {relative_error(aids.estimation.J, J_true):.1%} "
       f"({aids.estimation.estimator.updates} updates)")

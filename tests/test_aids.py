@@ -7,13 +7,12 @@ import numpy as np
 import pytest
 
 import wbc
-from conftest import PAPER, measured_state, random_state, robot
-from oracles import Kinematics
+from conftest import PAPER, measured_state, robot
 from wbc.aids import ImageAids
 from wbc.errors import InputError
 from wbc.estimation import Estimation
 from wbc.faults import law_model
-from wbc.feedforward import FeedForward, measurement_sigma
+from wbc.feedforward import FeedForward
 from wbc.scenario import load_scenario
 from wbc.sim import Simulation
 from wbc.solvers import make_solver
@@ -40,7 +39,7 @@ def test_a_loop_of_ones_own_with_image_aids_is_the_simulation_step_for_step(name
     state = wbc.State.standing(rob).refit()
     J_model = wbc.kinematics.Kinematics(believed, 3).snapshot(state.q, world.target(0.0))["J_xp"]
     aids = ImageAids(controller, world.x_d, sc.dt, 0, sc.feedforward, sc.estimation, J_model,
-                     measurement_sigma(sc.feedforward, sc.sensing.noise_px, sc.sensing.round_pixels))
+                     sc.sensing.noise_px, sc.sensing.round_pixels)
     for k in range(logged.t.size):
         t = k * sc.dt
         points = world.target(t)
@@ -66,9 +65,8 @@ def test_image_aids_without_settings_leave_the_controller_as_it_is():
 
 def test_image_aids_refuse_what_they_cannot_use():
     rob = robot("titan8")
-    q, pts = random_state(rob, 4)
-    snap = Kinematics(rob).snapshot(q, pts)
-    ctl = wbc.Controller(rob, PAPER, "hqp", x_d=snap.x, n_points=pts.shape[0])
+    snap, state, meas = measured_state(rob, 4, noise_px=0.0)
+    ctl = wbc.Controller(rob, PAPER, "hqp", x_d=snap.x, n_points=meas.points.shape[0])
     with pytest.raises(InputError, match=r"an estimation from the model needs J_model.*shape \(12, 6\)"):
         ImageAids(ctl, snap.x, 0.033, estimation=Estimation(method="rls"))
     with pytest.raises(InputError, match=r"J_model has shape \(12, 3\): expected \(12, 6\)"):
@@ -79,4 +77,4 @@ def test_image_aids_refuse_what_they_cannot_use():
     with pytest.raises(InputError, match=r"\[feedforward\] enabled: the stack has 0 image_points gain"):
         ImageAids(no_image, snap.x, 0.033, feedforward=FeedForward(enabled=True))
     with pytest.raises(InputError, match="the measurement has no features"):
-        ImageAids(ctl, snap.x, 0.033).step(0.0, wbc.State(rob, q, snap.feet_world), wbc.Measurement(pts))
+        ImageAids(ctl, snap.x, 0.033).step(0.0, state, wbc.Measurement(meas.points))

@@ -32,7 +32,7 @@ import numpy as np
 
 from .errors import InputError
 from .estimation import Estimation, OnlineJacobian
-from .feedforward import MIN_MEASUREMENT_PX, FeedForward, TargetMotionFilter, check_feedforward
+from .feedforward import FeedForward, TargetMotionFilter, check_feedforward, measurement_sigma
 
 
 class ImageAids:
@@ -48,21 +48,22 @@ class ImageAids:
         estimation: the estimation's settings (off by default).
         J_model: the law's own J_xp (m x 6) px/s per (m/s, rad/s) at the start; needed by an
             estimation that starts from the model.
-        measurement_px: the filter's measurement noise sigma_y (px) when `feedforward` does
-            not give one.
+        noise_px, round_pixels: the camera's noise (px) and whether it gives whole pixels, from
+            which the filter's measurement noise sigma_y comes when `feedforward` does not give
+            one (wbc.feedforward.measurement_sigma).
     """
 
     def __init__(self, controller, x_d: np.ndarray, dt: float, latency: int = 0,
                  feedforward: FeedForward = FeedForward(), estimation: Estimation = Estimation(),
-                 J_model: np.ndarray | None = None, measurement_px: float = MIN_MEASUREMENT_PX):
-        self.controller, self.dt = controller, float(dt)
+                 J_model: np.ndarray | None = None, noise_px: float = 0.0, round_pixels: bool = False):
+        self.controller = controller
         self.x_d = np.array(x_d, dtype=float)
         m = self.x_d.size
         self.filter = self.gain = None
         if feedforward.enabled:
             self.gain = check_feedforward(controller.stack, feedforward)
-            sigma = feedforward.measurement_px if feedforward.measurement_px is not None else measurement_px
-            self.filter = TargetMotionFilter(m, dt, latency, feedforward.acceleration_px_s2, sigma)
+            self.filter = TargetMotionFilter(m, dt, latency, feedforward.acceleration_px_s2,
+                                             measurement_sigma(feedforward, noise_px, round_pixels))
         self.estimation = None
         if estimation.enabled:
             if J_model is None:

@@ -160,14 +160,18 @@ def write_levels(run: SavedRun, fh) -> None:
     _save(fig, fh)
 
 
+def _aids_of(run: SavedRun) -> list[str]:
+    """What the run had beyond feedback: "estimation" and/or "feedforward" (their logs not empty)."""
+    return [name for name, log in (("estimation", run.jacobian_error), ("feedforward", run.ff_velocity)) if log.size]
+
+
 def write_aids(run: SavedRun, fh) -> None:
     """What the image task got beyond feedback (wbc.aids), one panel each where the run had it:
     the estimated J_xp's relative error against the truth's over time (log scale), and the
     fed-forward image velocity of point 1 in the left image (u and v, px/s) beside the target's
     own image velocity as the robot standing still would see it (finite differences of the
     still robot's features: the filter's quarry, up to the robot's small motion)."""
-    panels = [p for p, there in (("estimation", run.jacobian_error.size > 0),
-                                 ("feedforward", run.ff_velocity.size > 0)) if there]
+    panels = _aids_of(run)
     if not panels:
         raise InputError(f"aids.png: the run {run!r} had neither feed-forward nor estimation: nothing to draw")
     fig, axes = plt.subplots(len(panels), 1, figsize=(7.0, 2.9 * len(panels)), sharex=True, squeeze=False)
@@ -198,7 +202,7 @@ estimation: `figures_of`)."""
 
 def figures_of(run: SavedRun) -> dict[str, Callable[[SavedRun, object], None]]:
     """The figures of FIGURES this run has something to draw in."""
-    aided = run.jacobian_error.size > 0 or run.ff_velocity.size > 0
+    aided = bool(_aids_of(run))
     return {name: draw for name, draw in FIGURES.items() if name != "aids.png" or aided}
 
 

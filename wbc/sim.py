@@ -34,7 +34,6 @@ from .log import RunResult, check_log_size, log_layout
 from .faults import check_faults, law_model
 from .aids import ImageAids
 from .estimation import relative_error
-from .feedforward import measurement_sigma
 from .kinematics import Kinematics, base_pose
 from .robot import Robot
 from .scenario import Scenario
@@ -141,8 +140,7 @@ class Simulation:
         est = scenario.estimation
         self.aids = ImageAids(self.controller, self.x_d, scenario.dt, scenario.latency_frames, scenario.feedforward,
                               est, self.kin.snapshot(self.q, self.target(0.0))["J_xp"] if est.enabled else None,
-                              measurement_sigma(scenario.feedforward, scenario.sensing.noise_px,
-                                                scenario.sensing.round_pixels))
+                              scenario.sensing.noise_px, scenario.sensing.round_pixels)
         self.controller.set_references(self.x_d, self.l_d, self.state.footholds, scenario.dt)
 
     @property
