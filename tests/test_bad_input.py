@@ -91,6 +91,16 @@ SCENARIO_CASES = [
     ("rank_rtol 2", setter(["numerics", "rank_rtol"], 2.0), "numerics.rank_rtol = 2.0: expected a number in (0, 0.5]"),
     ("unknown expect key", setter(["expect", "stance"], 1.0), "expect: unknown key 'stance'"),
     ("plant switch not a bool", setter(["plant", "velocity_saturation"], 1), "plant.velocity_saturation = 1: expected true or false"),
+    # hardening, second round: input errors that were internal errors, unbounded sizes
+    ("motion a number", setter(["motion"], 3), "motion = 3: expected a table"),
+    ("motion a string", setter(["motion"], "sway"), "motion = 'sway': expected a table"),
+    ("forgetting 1e-300", setter(["estimation"], {"method": "rls", "forgetting": 1e-300}),
+     "estimation.forgetting = 1e-300: expected a number in [0.5, 1]"),
+    ("1000 target points", setter(["target", "points"], [[0.0001 * i, 0.0] for i in range(1000)]),
+     "1000 target points: expected 1 .. 300 per camera"),
+    ("spline waypoints 1e-12 s apart", setter(["motion"], {"type": "spline", "times": [1.0, 1.0 + 1e-12],
+                                                         "waypoints": [[0.0, 0.05, 0.0], [0.0, -0.05, 0.0]]}),
+     "in steps of at least 0.01 s"),
 ]
 
 

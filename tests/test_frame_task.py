@@ -135,7 +135,7 @@ def test_under_the_stance_the_hqp_moves_the_base_as_asked(name, seed):
 
 def test_toml_and_bad_frames_are_clear_errors():
     task = task_from_table("f", {"type": "frame_task", "frame": "base_link", "position": [0, 0, 0.3]}, "tasks.f")
-    assert isinstance(task, FrameTask) and task.position == [0.0, 0.0, 0.3] and task.rpy is None
+    assert isinstance(task, FrameTask) and task.position == (0.0, 0.0, 0.3) and task.rpy is None
     with pytest.raises(InputError, match="neither position nor rpy"):
         task_from_table("f", {"type": "frame_task", "frame": "base_link"}, "tasks.f")
     with pytest.raises(InputError, match="frame is missing"):

@@ -24,7 +24,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from conftest import random_state, robot
-from wbc.cli import _DeferredSignals, _Terminated, main
+from wbc.cli import _Signals, _Terminated, main
 from wbc.errors import InputError
 from wbc.files import atomic_write, write_set
 from wbc.jsonio import strict_json
@@ -205,18 +205,37 @@ def test_a_bad_output_folder_is_refused_before_the_run(tmp_path, where, message)
     assert (tmp_path / "a_file").read_text() == "a file"
 
 
-def test_signals_during_the_write_wait_for_it():
-    """Two SIGTERMs while the files are written: the write finishes, then one stop is raised."""
-    wrote = []
+def test_signals_after_the_first_only_count_and_a_held_write_waits():
+    """The first signal stops (raised); every later one is counted, never raised; after hold()
+    (a completed run being written) even the first waits, and hurries the write."""
     before = signal.getsignal(signal.SIGINT)
-    with pytest.raises(_Terminated):
-        with _DeferredSignals():
+    guard = _Signals()
+    guard.install()
+    try:
+        with pytest.raises(_Terminated):
             os.kill(os.getpid(), signal.SIGTERM)
-            os.kill(os.getpid(), signal.SIGTERM)
-            os.kill(os.getpid(), signal.SIGINT)
-            wrote.append("done")
-    assert wrote == ["done"]
+            for _ in range(100):
+                pass
+        assert guard.first == signal.SIGTERM and not guard.hurried()
+        os.kill(os.getpid(), signal.SIGINT)
+        os.kill(os.getpid(), signal.SIGTERM)
+        done = "written"                                   # not interrupted
+        assert done and guard.later == 2 and guard.hurried()
+        held = _Signals()
+        held.holding = True
+        held._on_signal(signal.SIGINT, None)               # no raise while held
+        assert held.first == signal.SIGINT and held.hurried() and isinstance(held.stop(), KeyboardInterrupt)
+    finally:
+        guard.restore()
     assert signal.getsignal(signal.SIGINT) is before                      # handlers put back
+
+
+def test_a_hurried_write_leaves_the_optional_files_out_and_the_old_ones_gone(tmp_path):
+    (tmp_path / "fig4.png").write_text("an old figure")
+    paths = write_set(tmp_path, {"run.npz": lambda fh: fh.write(b"log"), "fig4.png": lambda fh: fh.write(b"new")},
+                      optional=("fig4.png",), hurried=lambda: True)
+    assert set(paths) == {"run.npz"} and (tmp_path / "run.npz").read_bytes() == b"log"
+    assert not (tmp_path / "fig4.png").exists()                           # no figure of another run
 
 
 def test_a_failed_write_leaves_the_old_file_whole(tmp_path):

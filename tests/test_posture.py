@@ -54,7 +54,7 @@ def test_set_target_and_the_law_under_the_stance():
 
 def test_toml_and_bad_names_are_clear_errors():
     task = task_from_table("p", {"type": "posture", "joints": ["LF_knee"], "target": [-1.2]}, "tasks.p")
-    assert isinstance(task, Posture) and task.target == [-1.2]
+    assert isinstance(task, Posture) and task.target == (-1.2,)
     with pytest.raises(InputError, match="has no joint 'LF_kne'; did you mean 'LF_knee'"):
         Posture(name="p", joints=["LF_kne"]).columns(robot("titan8"))
     with pytest.raises(InputError, match="2 target angles, expected 1"):

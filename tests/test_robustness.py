@@ -193,6 +193,33 @@ def test_a_signal_mid_run_leaves_every_completed_step(tmp_path, sig, status, rea
 
 
 @pytest.mark.slow
+@pytest.mark.parametrize("first, second, gap", [(signal.SIGINT, signal.SIGINT, 0.1), (signal.SIGINT, signal.SIGINT, 0.2),
+                                                (signal.SIGINT, signal.SIGINT, 0.5), (signal.SIGTERM, signal.SIGINT, 0.2)])
+def test_a_second_signal_soon_after_the_first_loses_nothing(tmp_path, first, second, gap):
+    """Ctrl-C twice (or SIGTERM then Ctrl-C): the second signal lands while the stopped run is
+    summarised and written, and must only wait for it."""
+    proc = _sway_process(tmp_path)
+    try:
+        time.sleep(4.0)
+        assert proc.poll() is None, proc.stderr.read()
+        proc.send_signal(first)
+        time.sleep(gap)
+        if proc.poll() is None:
+            proc.send_signal(second)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == (130 if first == signal.SIGINT else 143), err
+    with np.load(tmp_path / "run.npz", allow_pickle=False) as log:
+        steps = log["t"].size
+        assert steps > 10 and log["q"].shape[0] == steps and np.all(np.isfinite(log["u"]))
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["steps"] == steps
+    assert not list(tmp_path.glob(".*"))
+
+
+@pytest.mark.slow
 def test_soak_a_hundred_thousand_steps_with_flat_memory():
     """CI's version of `wbc soak` (10^6 steps: see the README)."""
     result = soak(robot("titan8"), BASE, 100_000)

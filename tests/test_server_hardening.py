@@ -145,24 +145,28 @@ def test_stop_returns_promptly_whatever_the_clients_do():
             sock.close()
 
 
-def test_a_message_from_a_browser_is_one_line_on_stderr(tmp_path):
-    """Run in a child process so that its stderr is the server's own."""
+def test_messages_from_browsers_are_logged_once_each_and_counted(tmp_path):
+    """Two browsers send 1 000 messages each: one line for each browser's first and one with its
+    count when it goes, not a line per message (a flood must not flood stderr). Run in a child
+    process so that its stderr is the server's own."""
     code = (
         "import socket, sys, time\n"
         "sys.path.insert(0, %r)\n"
         "from test_server_hardening import ws_handshake, ws_frame, free_port\n"
         "from wbc.server import ViewServer\n"
         "s = ViewServer('127.0.0.1', free_port())\n"
-        "sock, head = ws_handshake(s.port)\n"
-        "sock.sendall(ws_frame('hello'))\n"
-        "sock.sendall(ws_frame('\\x1b[2Jagain'))\n"
-        "time.sleep(1.0)\n"
+        "socks = [ws_handshake(s.port)[0] for _ in range(2)]\n"
+        "for sock in socks:\n"
+        "    sock.sendall(ws_frame('\\x1b[2Jhello') * 1000)\n"
+        "time.sleep(2.0)\n"
         "s.stop()\n"
-        "sock.close()\n" % os.path.dirname(__file__))
+        "for sock in socks:\n"
+        "    sock.close()\n" % os.path.dirname(__file__))
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert proc.returncode == 0, proc.stderr
     lines = proc.stderr.strip().splitlines()
-    assert len(lines) == 2 and all("ignored a" in line and "message from 127.0.0.1" in line for line in lines), lines
+    assert len(lines) == 4 and sum("ignored a 9-byte message" in line for line in lines) == 2, lines
+    assert sum("ignored 1000 messages in all from 127.0.0.1" in line for line in lines) == 2, lines
     assert "Traceback" not in proc.stderr and "NotImplementedError" not in proc.stderr
     assert "Task was destroyed" not in proc.stderr and "\x1b" not in proc.stderr
 

@@ -83,7 +83,7 @@ def test_stack_builders_insert_add_and_remove_tasks():
     reg, vmax = Regularization(name="reg"), JointVelocityLimits(name="vmax", limit=1.0)
     base = stance / vision
     assert [lvl.name() for lvl in base.with_level(reg).levels][-1] == reg.describe()
-    assert base.with_constraints(vmax).levels[0].tasks == [vmax]
+    assert base.with_constraints(vmax).levels[0].tasks == (vmax,)
     assert [t.name for t in base.with_level(reg, at=1).levels[1].tasks] == ["reg"]
     assert [t.name for t in base.with_task(reg, 1).levels[1].tasks] == ["vision", "reg"]
     assert [t.name for t in base.with_task(reg, 1).without("vision").tasks] == ["stance", "reg"]

@@ -31,6 +31,7 @@ from dataclasses import replace
 import numpy as np
 
 from .errors import InputError
+from .limits import DT_RANGE, MAX_LATENCY, MAX_NOISE_PX, check_number
 from .estimation import Estimation, OnlineJacobian
 from .feedforward import FeedForward, TargetMotionFilter, check_feedforward, measurement_sigma
 
@@ -57,8 +58,16 @@ class ImageAids:
                  feedforward: FeedForward = FeedForward(), estimation: Estimation = Estimation(),
                  J_model: np.ndarray | None = None, noise_px: float = 0.0, round_pixels: bool = False):
         self.controller = controller
-        self.x_d = np.array(x_d, dtype=float)
+        self.x_d = np.array(x_d, dtype=float).ravel()
         m = self.x_d.size
+        if not np.all(np.isfinite(self.x_d)) or (controller.n_points is not None and m != controller.x_model.size):
+            want = "" if controller.n_points is None else f"{controller.x_model.size} "
+            raise InputError(f"ImageAids: x_d of {m} values: expected {want}finite desired features in px")
+        dt = check_number("ImageAids", "dt", dt, *DT_RANGE, open_low=False)
+        if isinstance(latency, bool) or not isinstance(latency, int) or not 0 <= latency <= MAX_LATENCY:
+            raise InputError(f"ImageAids: latency = {latency!r}: expected an integer number of frames in "
+                             f"0 .. {MAX_LATENCY}")
+        check_number("ImageAids", "noise_px", noise_px, 0.0, MAX_NOISE_PX, open_low=False)
         self.filter = self.gain = None
         if feedforward.enabled:
             self.gain = check_feedforward(controller.stack, feedforward)

@@ -140,8 +140,61 @@ def _reason(exc: BaseException) -> str:
     return f"error: {exc}"
 
 
-def _on_sigterm(signum, frame):
-    raise _Terminated()
+class _Signals:
+    """SIGINT and SIGTERM for the length of one command (installed by `main`).
+
+    The first signal stops what runs: KeyboardInterrupt (SIGINT) or _Terminated (SIGTERM) is
+    raised in the main thread, so every `with` block cleans up and a run's completed steps are
+    kept. From then on nothing is raised again: the command goes on to put its files in place,
+    and every later signal is only counted; it hurries the write (the figures and the recording,
+    not yet written, are left out: run.npz and summary.json always come). After `hold()` (a
+    completed run about to be written) the first signal is not raised either: the files are
+    written, then the command exits 130 / 143. A signal the process ignores (SIGINT under nohup
+    or in a background job) stays ignored."""
+
+    def __init__(self):
+        self.first: int | None = None
+        self.later = 0
+        self.holding = False
+        self._saved: dict = {}
+
+    def install(self) -> None:
+        import threading
+
+        if threading.current_thread() is not threading.main_thread():
+            return
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            handler = signal.getsignal(sig)
+            if handler is not signal.SIG_IGN:
+                self._saved[sig] = handler
+                signal.signal(sig, self._on_signal)
+
+    def restore(self) -> None:
+        for sig, handler in self._saved.items():
+            signal.signal(sig, handler)
+
+    def _on_signal(self, signum, frame):
+        if self.first is not None:
+            self.later += 1
+            return
+        self.first = signum
+        if not self.holding:
+            raise self.stop()
+
+    def stop(self) -> BaseException:
+        """The exception the first signal stands for."""
+        return KeyboardInterrupt() if self.first == signal.SIGINT else _Terminated()
+
+    def hold(self) -> None:
+        """From now until the command ends, a signal waits for the files to be in place."""
+        self.holding = True
+
+    def hurried(self) -> bool:
+        """A signal came while the files were being written (or a second one after a stop)."""
+        return self.later > 0 or (self.holding and self.first is not None)
+
+
+_SIGNALS = _Signals()
 
 
 MAX_WAIT = 3600.0            # s, --wait
@@ -164,47 +217,23 @@ def _check_view_flags(args) -> None:
         raise InputError(f"--wait {wait!r}: expected a number of seconds in 0 .. {MAX_WAIT:g}")
 
 
-class _DeferredSignals:
-    """While writing a run's files, SIGINT and SIGTERM wait: the write finishes, then the
-    first signal that came is raised (a second one changes nothing). A signal the process
-    ignores (SIGINT under nohup or in a background job) stays ignored."""
-
-    def __enter__(self):
-        self.pending = None
-        self.saved = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)
-                      if signal.getsignal(sig) is not signal.SIG_IGN}
-        for sig in self.saved:
-            signal.signal(sig, self._note)
-        return self
-
-    def _note(self, signum, frame):
-        if self.pending is None:
-            self.pending = signum
-
-    def __exit__(self, *exc):
-        for sig, handler in self.saved.items():
-            signal.signal(sig, handler)
-        if self.pending is not None and exc[0] is None:
-            raise KeyboardInterrupt() if self.pending == signal.SIGINT else _Terminated()
-        return False
-
-
 def _write_outputs(result, out: Path, figures: bool) -> tuple[dict, dict]:
     """The run's summary, and its files written as a set (run.npz, summary.json and, with
-    `figures`, fig4.png and sway.html) with the signals deferred; (summary, paths)."""
+    `figures`, fig4.png and sway.html; a signal from here on waits for them, and leaves the
+    figures not yet written out); (summary, paths)."""
     from .export import write_html
     from .files import write_set
     from . import plots
     from .log import run_writers, saved, summarize
 
+    _SIGNALS.hold()
     summary = summarize(result)
     writers = run_writers(result, summary)
-    if figures:
+    if figures and not _SIGNALS.hurried():
         run = saved(result)
         writers["fig4.png"] = lambda fh: plots.write_fig4(run, fh)
         writers["sway.html"] = lambda fh: write_html(result, fh)
-    with _DeferredSignals():
-        paths = write_set(out, writers)
+    paths = write_set(out, writers, optional=("fig4.png", "sway.html"), hurried=_SIGNALS.hurried)
     return summary, paths
 
 
@@ -267,6 +296,7 @@ def _sway(args) -> int:
             with server:
                 server.wait_for_browser(args.wait)
                 result = run(robot, scenario, args.solver, observe=view.observe, stop_reason=_reason)
+                _SIGNALS.hold()   # stopping the server and writing: a signal waits for the files
         else:
             with Progress(f"{scenario.name}, {args.solver}", scenario.steps + 1) as tick:
                 result = run(robot, scenario, args.solver, stop_reason=_reason, progress=tick)
@@ -300,18 +330,19 @@ def _compare(args) -> int:
         with server:
             server.wait_for_browser(args.wait)
             comparison = compare(robot, scenario, observe=view.observe)
+            _SIGNALS.hold()
     else:
         with Progress(f"compare {scenario.name}: lockstep, then both free runs", 3 * (scenario.steps + 1)) as tick:
             comparison = compare(robot, scenario, progress=tick)
+    _SIGNALS.hold()
     result = comparison.summary
     text = strict_json(result)
     out = Path(args.out)
     path, figure = out / "compare.json", out / "compare.png"
     analytic, hqp = saved(comparison.analytic), saved(comparison.hqp)
-    with _DeferredSignals():
-        write_set(out, {"compare.json": lambda fh: fh.write((text + "\n").encode()),
-                        "compare.png": lambda fh: write_compare(analytic, hqp, comparison.lockstep_du, fh)},
-                  family=("compare.json", "compare.png"))
+    write_set(out, {"compare.json": lambda fh: fh.write((text + "\n").encode()),
+                    "compare.png": lambda fh: write_compare(analytic, hqp, comparison.lockstep_du, fh)},
+              family=("compare.json", "compare.png"))
     if args.json:
         print(text)
         return 0
@@ -393,9 +424,8 @@ def _plot(args) -> int:
     source = Path(args.run)
     out = Path(args.out) if args.out else (source if source.is_dir() else source.parent)
     check_output_folder(out)
-    with _DeferredSignals():
-        paths = write_set(out, {name: (lambda fh, draw=draw: draw(run, fh)) for name, draw in figures_of(run).items()},
-                          family=tuple(FIGURES))
+    paths = write_set(out, {name: (lambda fh, draw=draw: draw(run, fh)) for name, draw in figures_of(run).items()},
+                      family=tuple(FIGURES))
     print(f"{run!r}")
     for path in paths.values():
         print(f"wrote {path}")
@@ -466,6 +496,7 @@ def _variants(args) -> int:
     n = len(variant_scenarios(scenario))
     with Progress(f"variants of {scenario.name}, {args.solver}", n * (scenario.steps + 1)) as tick:
         runs = run_variants(robot, scenario, args.solver, progress=tick)
+    _SIGNALS.hold()
     keys = ("peak_ratio", "error_peak_px", "error_rms_px", "stance_error_max_m", "foot_slip_max_m", "u_max_rad_s")
     result = {"robot": robot.name, "scenario": scenario.name, "solver": args.solver,
               "variants": {label: {**{k: summarize(r)[k] for k in keys},
@@ -473,10 +504,9 @@ def _variants(args) -> int:
                            for label, r in runs.items()}}
     text = strict_json(result)
     shown = {label: saved(r) for label, r in runs.items()}
-    with _DeferredSignals():
-        write_set(out, {"variants.json": lambda fh: fh.write((text + "\n").encode()),
-                        "variants.png": lambda fh: write_variants(shown, fh)},
-                  family=("variants.json", "variants.png"))
+    write_set(out, {"variants.json": lambda fh: fh.write((text + "\n").encode()),
+                    "variants.png": lambda fh: write_variants(shown, fh)},
+              family=("variants.json", "variants.png"))
     if args.json:
         print(text)
         return 0
@@ -503,16 +533,22 @@ def _rig(args) -> int:
     from rich.console import Console
     from rich.table import Table
 
-    from .files import atomic_write
-    from .rig import propose
-    from .robot import load_robot
+    from .rig import propose, write_rig
+
+    from .files import check_output_folder
+    from .limits import MAX_NAME
 
     urdf = Path(args.urdf)
     out = Path(args.out) if args.out else Path(f"{urdf.stem}.toml")
-    if out.suffix != ".toml":
-        raise InputError(f"--out {out}: expected a rig file name ending in .toml")
+    if out.suffix != ".toml" or (args.out or "").endswith("/"):
+        raise InputError(f"--out {_one_line(args.out or out)}: expected a rig file name ending in .toml")
+    if out.is_dir():
+        raise InputError(f"--out {out}: a folder: expected a rig file name ending in .toml")
     if out.exists() and not args.force:
         raise InputError(f"{out} exists: expected a new file (--force replaces it)")
+    check_output_folder(out.parent, "--out")
+    if args.name is not None and not 0 < len(args.name) <= MAX_NAME:
+        raise InputError(f"--name of {len(args.name)} characters: expected 1 .. {MAX_NAME}")
     feet = [f.strip() for f in args.feet.split(",") if f.strip()] if args.feet else None
     proposal = propose(urdf, args.package_dir, args.srdf, feet, args.name)
     console = Console(width=None if sys.stdout.isatty() else 120)
@@ -535,8 +571,7 @@ def _rig(args) -> int:
         console.print("package_dirs: " + _text(", ".join(str(d) for d in proposal.package_dirs)))
     for note in proposal.notes:
         console.print("note: " + _text(note))
-    atomic_write(out, lambda fh: fh.write(proposal.toml(out).encode()))
-    robot = load_robot(str(out))
+    robot = write_rig(proposal, out)
     console.print(_text(f"wrote {out}: {robot!r}"))
     console.print(_text(f"next: wbc sway --robot {out} --check"))
     return 0
@@ -614,12 +649,25 @@ def _print_summary(s: dict, files: dict) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
+    global _SIGNALS
     args = _parser().parse_args(argv)
-    signal.signal(signal.SIGTERM, _on_sigterm)
+    _SIGNALS = _Signals()
+    _SIGNALS.install()
     try:
-        return {"sway": _sway, "compare": _compare, "stack": _stack, "serve": _serve,
-                "soak": _soak, "bench": _bench, "plot": _plot, "rig": _rig,
-                "variants": _variants}[args.command](args)
+        return _command(args)
+    finally:
+        _SIGNALS.restore()
+
+
+def _command(args) -> int:
+    """The command's exit status; every error as one line (the traceback with --debug)."""
+    try:
+        status = {"sway": _sway, "compare": _compare, "stack": _stack, "serve": _serve,
+                  "soak": _soak, "bench": _bench, "plot": _plot, "rig": _rig,
+                  "variants": _variants}[args.command](args)
+        if _SIGNALS.first is not None:   # came while the files were written: they are complete
+            raise _SIGNALS.stop()
+        return status
     except RunStopped as stopped:
         cause, note = stopped.cause, getattr(stopped, "note", "")
         if isinstance(cause, KeyboardInterrupt):

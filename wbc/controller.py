@@ -28,6 +28,7 @@ or, for one state, `solver.solve(stack, state)` (wbc.solvers) with a StepState.
 
 from __future__ import annotations
 
+import threading
 from collections import OrderedDict
 from dataclasses import dataclass
 
@@ -36,6 +37,7 @@ import numpy as np
 from . import _kernel
 from .errors import InputError
 from .kinematics import Unsupported, kernel_robot
+from .limits import check_points
 from .robot import Robot
 from .solvers import make_solver
 from .solvers.report import LevelReport, StackSolution
@@ -83,17 +85,33 @@ class Controller:
                  dt: float = DEFAULT_DT, x_d: np.ndarray | None = None, l_d: np.ndarray | None = None):
         if isinstance(solver, str):
             solver = make_solver(solver)
-        if not (np.isfinite(dt) and dt > 0):
+        if not (isinstance(dt, (int, float)) and np.isfinite(dt) and dt > 0):
             raise InputError(f"Controller: dt = {dt!r}: expected a positive number of seconds")
         self.robot, self.stack, self.solver, self.dt = robot, stack, solver, float(dt)
-        self.x_d = None if x_d is None else np.array(x_d, dtype=float)
-        self.l_d = None if l_d is None else np.array(l_d, dtype=float)
+        self.x_d = x_d
+        self.l_d = _finite_or_none(l_d, "l_d", "m")
         self.n_points: int | None = None
         self._names = [lvl.name() for lvl in stack.levels]
+        self._lock = threading.Lock()
         if n_points is not None:
             self._compile(n_points)
 
+    @property
+    def x_d(self) -> np.ndarray | None:
+        """The desired features (px), camera, then point, then (u, v); None until the first step
+        sets them to its features (unless given). Settable between steps (`set_target`)."""
+        return self._x_d
+
+    @x_d.setter
+    def x_d(self, value) -> None:
+        self._x_d = _finite_or_none(value, "x_d", "px")
+
+    def set_target(self, x_d) -> None:
+        """New desired features x_d (px) from the next step on."""
+        self.x_d = x_d
+
     def _compile(self, n_points: int) -> None:
+        check_points(n_points, "Controller")
         robot = self.robot
         kr = kernel_robot(robot)
         levels = [[build_task(t, robot, n_points) for t in lvl.tasks] for lvl in self.stack.levels]
@@ -128,7 +146,16 @@ class Controller:
         rates u (rad/s), a LevelReport per level and the feature rates J_xr J_rtheta u (px/s) the
         law predicts, as a StackSolution (copies). The references are the controller's x_d and
         l_d (the first step's features and stance distances unless given) and the state's
-        footholds."""
+        footholds.
+
+        A controller may be shared between threads: a step holds the controller's lock (an
+        uncontended lock costs ~0.1 us), so concurrent steps run one after the other and each
+        gets its own answer. The raw compiled calls (sense, solve, sense_and_solve) take no
+        lock: a second thread entering one while another runs is refused with InputError."""
+        with self._lock:
+            return self._step(state, measurement)
+
+    def _step(self, state, measurement) -> StackSolution:
         points = measurement.points
         if self.n_points is None:
             self._compile(points.shape[0])
@@ -174,7 +201,11 @@ class Controller:
     @property
     def form(self) -> str:
         """How the solve runs: "eq14", "recursive null space" or "hqp" (decided once, from the
-        solver and the stack's flags)."""
+        solver and the stack's flags, when the stack is compiled: at construction with n_points,
+        else at the first step)."""
+        if self.n_points is None:
+            raise InputError("form: this controller is compiled at its first step (its number of target "
+                             "points is not known yet): expected Controller(..., n_points=N) or a step first")
         return FORMS[self._c.form]
 
     def level_rows(self, level: int, x: np.ndarray):
@@ -185,6 +216,17 @@ class Controller:
     def ranks(self) -> tuple[int, int]:
         """(rank of J_lr, rank of J_xr N) of the last eq. 14 step; (-1, -1) for other forms."""
         return self._c.ranks
+
+
+def _finite_or_none(value, name: str, unit: str) -> np.ndarray | None:
+    """`value` as a float array, None kept; InputError unless every entry is finite."""
+    if value is None:
+        return None
+    a = np.array(value, dtype=float).ravel()
+    bad = np.flatnonzero(~np.isfinite(a))
+    if bad.size:
+        raise InputError(f"Controller: {name}[{bad[0]}] = {float(a[bad[0]])!r}: expected finite values in {unit}")
+    return a
 
 
 @dataclass
@@ -222,11 +264,12 @@ def solve_at(solver, stack: Stack, state) -> StackSolution:
     _CACHE.move_to_end(key)
     ctl = hit[1]
     J_xp = getattr(state, "J_xp", None)
-    ctl.set_image_jacobian(None if J_xp is None else np.ascontiguousarray(J_xp, float))
-    ctl.set_references(np.asarray(state.x_d, float), np.asarray(state.l_d, float),
-                       np.ascontiguousarray(state.footholds, float), float(state.dt))
-    ctl.sense_and_solve(np.asarray(state.q, float), points, np.asarray(state.x, float))
-    return ctl.solution()
+    with ctl._lock:
+        ctl.set_image_jacobian(None if J_xp is None else np.ascontiguousarray(J_xp, float))
+        ctl.set_references(np.asarray(state.x_d, float), np.asarray(state.l_d, float),
+                           np.ascontiguousarray(state.footholds, float), float(state.dt))
+        ctl.sense_and_solve(np.asarray(state.q, float), points, np.asarray(state.x, float))
+        return ctl.solution()
 
 
 class Chain:

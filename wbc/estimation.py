@@ -61,10 +61,16 @@ import pinocchio as pin
 
 from .config import Table
 from .errors import InputError
+from .limits import check_number
 
 ESTIMATION_KEYS = {"method", "start", "step", "forgetting", "min_excitation", "gate_px", "identity_scale",
                    "exploration_s", "exploration_amplitude"}
 METHODS = ("broyden", "rls")
+MIN_FORGETTING = 0.5   # RLS divides its covariance by the forgetting factor every step: below this it overflows
+# (setting, lower, upper, lower end open): the ranges of the [estimation] keys
+RANGES = (("step", 0.0, 1.0, True), ("forgetting", MIN_FORGETTING, 1.0, False),
+          ("min_excitation", 0.0, 1.0, False), ("gate_px", 0.0, 1e6, True), ("identity_scale", -1e6, 1e6, False),
+          ("exploration_s", 0.0, 60.0, False), ("exploration_amplitude", 0.0, 0.1, True))
 STARTS = ("model", "identity", "exploration")
 INITIAL_COVARIANCE = 1e10  # RLS's P at the start: a prior as strong as 1e-10 of excitation (m², rad²)
 TEST_MOTION = 2           # control periods of one test motion: out, then back
@@ -85,6 +91,14 @@ class Estimation:
     exploration_s: float = 1.0           # s of test motions from the start: fifteen at 33 ms
     exploration_amplitude: float = 0.001  # m and rad of each test motion
 
+    def __post_init__(self):
+        if self.method is not None and self.method not in METHODS:
+            raise InputError(f"Estimation: method = {self.method!r}: expected one of {list(METHODS)} or None")
+        if self.start not in STARTS:
+            raise InputError(f"Estimation: start = {self.start!r}: expected one of {list(STARTS)}")
+        for name, lo, hi, open_low in RANGES:
+            check_number("Estimation", name, getattr(self, name), lo, hi, open_low)
+
     @property
     def enabled(self) -> bool:
         return self.method is not None
@@ -100,7 +114,7 @@ def estimation_from_table(t: Table) -> Estimation:
     return Estimation(
         method=method, start=start,
         step=t.number("step", 1.0, positive=True, within=(0.0, 1.0)),
-        forgetting=t.number("forgetting", 1.0, positive=True, within=(0.0, 1.0)),
+        forgetting=t.number("forgetting", 1.0, nonnegative=True, within=(MIN_FORGETTING, 1.0)),
         min_excitation=t.number("min_excitation", 1e-3, nonnegative=True, within=(0.0, 1.0), unit="m, rad"),
         gate_px=t.number("gate_px", 50.0, positive=True, within=(0.0, 1e6), unit="px"),
         identity_scale=t.number("identity_scale", 100.0, within=(-1e6, 1e6), unit="px/m"),

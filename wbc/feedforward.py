@@ -32,6 +32,7 @@ import numpy as np
 
 from .config import Table
 from .errors import InputError
+from .limits import check_number
 
 FEEDFORWARD_KEYS = {"enabled", "acceleration_px_s2", "measurement_px"}
 MIN_MEASUREMENT_PX = 0.1
@@ -48,6 +49,13 @@ class FeedForward:
     enabled: bool = False
     acceleration_px_s2: float = 100.0
     measurement_px: float | None = None
+
+    def __post_init__(self):
+        if not isinstance(self.enabled, bool):
+            raise InputError(f"FeedForward: enabled = {self.enabled!r}: expected true or false")
+        check_number("FeedForward", "acceleration_px_s2", self.acceleration_px_s2, 0.0, MAX_ACCELERATION)
+        if self.measurement_px is not None:
+            check_number("FeedForward", "measurement_px", self.measurement_px, 0.0, MAX_MEASUREMENT)
 
 
 def feedforward_from_table(t: Table) -> FeedForward:

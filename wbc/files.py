@@ -60,15 +60,21 @@ def atomic_write(path: Path, write: Callable) -> None:
 RUN_FILES = ("run.npz", "summary.json", "fig4.png", "sway.html")   # the outputs of one `wbc sway`
 
 
-def write_set(out: Path, writers: dict[str, Callable], family: tuple[str, ...] = RUN_FILES) -> dict[str, Path]:
+def write_set(out: Path, writers: dict[str, Callable], family: tuple[str, ...] = RUN_FILES,
+              optional: tuple[str, ...] = (), hurried: Callable[[], bool] = lambda: False) -> dict[str, Path]:
     """Write the files of one run as a set: each `writers[name](file)` into a temporary folder
     inside `out`, and only when all are written, every file of `family` that is not in the set
     is removed (a stopped run leaves no figure of the previous run beside its log) and the new
-    ones are renamed into place. A failure leaves `out` as it was; an OSError names the file."""
+    ones are renamed into place. A writer named in `optional` is skipped once `hurried()` (a
+    signal asks the command to end). A failure leaves `out` as it was; an OSError names the file."""
     out.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=".wbc-", dir=out))
+    writers = dict(writers)
     try:
-        for name, write in writers.items():
+        for name, write in list(writers.items()):
+            if name in optional and hurried():
+                del writers[name]
+                continue
             try:
                 fd = os.open(tmp / name, os.O_WRONLY | os.O_CREAT | os.O_EXCL, FILE_MODE)
                 os.fchmod(fd, FILE_MODE)

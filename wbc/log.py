@@ -9,7 +9,6 @@ names it with its value.
 
 from __future__ import annotations
 
-import zipfile
 from collections.abc import Callable
 from dataclasses import dataclass, field, fields, make_dataclass
 from pathlib import Path
@@ -21,6 +20,7 @@ from . import __version__
 from .errors import InputError
 from .jsonio import strict_json
 from .robot import Robot
+from .runfile import RUN_SCHEMA, read_run
 from .scenario import Scenario
 from .verdict import verdict
 
@@ -103,12 +103,7 @@ def check_log_size(robot: Robot, scenario: Scenario) -> int:
 
 
 
-RUN_KEYS = ("t", "q", "u", "x", "x_image", "x_still", "x_d", "ff_velocity", "jacobian", "jacobian_error", "targets", "l", "l_d", "slip", "footholds",
-            "level_names", "level_residual", "level_violation", "level_met", "damped", "at_limit", "saturated",
-            "valid", "stop_reason", "step_seconds", "velocity_limit", "camera_names", "camera_in_base",
-            "intrinsics", "intrinsics_columns", "foot_frames", "gains", "gains_columns", "solver", "stack",
-            "latency_frames", "dt", "robot", "robot_source", "scenario", "scenario_name", "wbc_version",
-            "pin_version")
+RUN_KEYS = tuple(RUN_SCHEMA)
 """The arrays of run.npz, in order (the README, "run.npz", says what each holds)."""
 
 
@@ -164,22 +159,9 @@ def saved(res: RunResult) -> SavedRun:
 
 def load_run(path) -> SavedRun:
     """The run in `path` (a run.npz, or a folder holding one), every array of the file as a field
-    (wbc.log.RUN_KEYS); an InputError names a file that is missing, not a run, or lacks a key."""
-    p = Path(path)
-    if p.is_dir():
-        p = p / "run.npz"
-    try:
-        with np.load(p, allow_pickle=False) as npz:
-            arrays = {key: npz[key] for key in npz.files}
-    except FileNotFoundError:
-        raise InputError(f"{p}: no such file, expected a run.npz written by wbc sway") from None
-    except (OSError, ValueError, zipfile.BadZipFile) as exc:
-        raise InputError(f"{p}: not a run.npz ({type(exc).__name__}: {exc})") from None
-    missing = [key for key in RUN_KEYS if key not in arrays]
-    if missing:
-        raise InputError(f"{p}: a run.npz without {', '.join(missing)} (written by another version of wbc?), "
-                         f"expected the keys {', '.join(RUN_KEYS)}")
-    return SavedRun(**{key: arrays[key] for key in RUN_KEYS})
+    (wbc.log.RUN_KEYS); an InputError names a file that is missing, not a run, lacks a key or
+    holds an array of another type or shape (wbc.runfile: it is read as an untrusted file)."""
+    return SavedRun(**read_run(path))
 
 
 def _max(a) -> float | None:

@@ -28,6 +28,8 @@ from .text import did_you_mean
 MAX_AMPLITUDE = 10.0     # m
 MAX_PATTERN = 100.0      # multiples of the amplitude
 MAX_TIME = 1e6           # s
+MIN_WAYPOINT_GAP = 0.01  # s between a spline's waypoints (a third of the paper's control period)
+MAX_SPLINE_REACH = 2 * MAX_AMPLITUDE   # m: a spline's overshoot between its waypoints
 
 
 def _unit(v: np.ndarray, where: str) -> np.ndarray:
@@ -152,6 +154,19 @@ class SplineMotion:
     waypoints: np.ndarray
     periodic: bool = False
 
+    def __post_init__(self):
+        times, points = np.asarray(self.times, float), np.asarray(self.waypoints, float)
+        gaps = np.diff(np.concatenate(([0.0], times)))
+        if times.ndim != 1 or points.shape != (times.size, 3) or not np.all(gaps >= MIN_WAYPOINT_GAP):
+            raise InputError(f"spline: times = {times.tolist()}: expected one time per waypoint, increasing from "
+                             f"0 s in steps of at least {MIN_WAYPOINT_GAP:g} s")
+        knots = np.concatenate(([0.0], times))
+        fine = np.linspace(0.0, knots[-1], 50 * knots.size)
+        reach = np.abs(CubicSpline(knots, np.vstack((np.zeros(3), points)), bc_type="clamped")(fine)).max()
+        if not reach <= MAX_SPLINE_REACH:
+            raise InputError(f"spline: the curve through the waypoints reaches {reach:.3g} m from rest: expected at "
+                             f"most {MAX_SPLINE_REACH:g} m (waypoints too close in time for their distance)")
+
     @property
     def duration(self) -> float:
         return float(self.times[-1])
@@ -231,6 +246,8 @@ MOTION_TYPES = {
 
 def motion_from_table(data: dict, where: str):
     """A scenario's [motion] table: `type` (default "sway") and that type's keys."""
+    if not isinstance(data, dict):
+        raise InputError(f"{where} = {data!r}: expected a table ([motion] with a type and its keys)")
     kind = data.get("type", "sway")
     if kind not in MOTION_TYPES:
         raise InputError(f"{where}.type = {kind!r}: unknown motion{did_you_mean(kind, sorted(MOTION_TYPES))}")

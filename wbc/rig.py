@@ -24,8 +24,9 @@ is there, then loaded back as `wbc.load_robot` would.
 
 from __future__ import annotations
 
-import json
+import os
 import re
+import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -34,6 +35,7 @@ import pinocchio as pin
 
 from .config import read_regular_file
 from .errors import InputError
+from .limits import check_feet
 from .robot import MAX_URDF_BYTES, load_urdf, reference_poses
 from .text import did_you_mean
 
@@ -96,24 +98,24 @@ class RigProposal:
             p = p.resolve()
             return _string(p.relative_to(here) if p.is_relative_to(here) else p)
 
-        lines = [f"# A rig for {self.urdf.name}, proposed by `wbc rig`; check the feet and the cameras.",
+        lines = [f"# A rig for {_comment(self.urdf.name)}, proposed by `wbc rig`; check the feet and the cameras.",
                  f"name = {_string(self.name)}", f"urdf = {rel(self.urdf)}"]
         if self.package_dirs:
             lines.append(f"package_dirs = [{', '.join(rel(d) for d in self.package_dirs)}]   # package:// meshes")
         if self.srdf is not None:
-            lines.append(f"srdf = {rel(self.srdf)}   # reference poses: {', '.join(self.references)}")
-        leaves = ", ".join(f"{n} ({z:+.3f} m)" for n, z in self.leaves)
+            lines.append(f"srdf = {rel(self.srdf)}   # reference poses: {_comment(', '.join(self.references))}")
+        leaves = _comment(", ".join(f"{n} ({z:+.3f} m)" for n, z in self.leaves))
         lines += ["# one foot frame per leg; the leaf frames and their heights at the neutral pose:",
                   f"# {leaves}", f"feet = [{', '.join(_string(f) for f in self.feet)}]", "", "[neutral]"]
         if self.reference is not None:
             lines.append(f"reference = {_string(self.reference)}   # from the SRDF; or joints = [...]")
         else:
-            lines.append("# joint order: " + ", ".join(j.name for j in self.joints))
+            lines.append("# joint order: " + _comment(", ".join(j.name for j in self.joints)))
             lines.append(f"joints = [{', '.join(_number(v) for v in self.q[7:])}]   # rad")
         lines += ["", "[intrinsics]   # every camera's, unless [cameras.intrinsics] says otherwise",
                   "width = 256", "height = 256", "fx = 280.0", "fy = 280.0"]
         for cam in self.cameras:
-            origin = f"frame '{cam.frame}'" if cam.frame else "proposed at the front of the base"
+            origin = f"frame '{_comment(cam.frame)}'" if cam.frame else "proposed at the front of the base"
             lines += ["", f"[[cameras]]   # {origin}", f"name = {_string(cam.name)}",
                       f"position = {_vector(cam.position)}   # m, in the base frame",
                       f"optical_axis = {_vector(cam.optical_axis)}",
@@ -121,8 +123,29 @@ class RigProposal:
         return "\n".join(lines) + "\n"
 
 
-def _string(s: str) -> str:
-    return json.dumps(str(s))   # a TOML basic string
+def _escaped(text) -> str:
+    """`text` with backslashes, quotes and every control character escaped as TOML 1.0 says
+    (a name from a URDF can hold any of them, and must neither end a string nor a comment)."""
+    out = []
+    for ch in str(text):
+        code = ord(ch)
+        if ch in '"\\':
+            out.append("\\" + ch)
+        elif code < 0x20 or code == 0x7F:
+            out.append(f"\\u{code:04x}")
+        else:
+            out.append(ch)
+    return "".join(out)
+
+
+def _string(s) -> str:
+    """A TOML basic string holding `s` exactly."""
+    return f'"{_escaped(s)}"'
+
+
+def _comment(text) -> str:
+    """Text for a TOML comment: one line, control characters shown as escapes."""
+    return _escaped(text)
 
 
 def _number(v: float) -> str:
@@ -132,6 +155,26 @@ def _number(v: float) -> str:
 
 def _vector(v) -> str:
     return "[" + ", ".join(_number(0.0 if abs(x) < 1e-12 else x) for x in v) + "]"
+
+
+def write_rig(proposal: RigProposal, out: Path):
+    """Write the proposal's rig file to `out` only if it loads back (as wbc.load_robot loads it,
+    from a temporary name beside `out`, so its relative paths hold); returns the loaded Robot.
+    A rig that does not load is never left: the loader's one-line error is raised instead."""
+    from .files import atomic_write
+    from .robot import load_robot
+
+    fd, name = tempfile.mkstemp(prefix=f".{out.stem}.", suffix=".toml", dir=out.parent)
+    tmp = Path(name)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(proposal.toml(out).encode())
+        robot = load_robot(str(tmp))
+        text = tmp.read_bytes()
+    finally:
+        tmp.unlink(missing_ok=True)
+    atomic_write(out, lambda fh: fh.write(text))
+    return robot
 
 
 def propose(urdf: str | Path, package_dirs: list[str | Path] | None = None, srdf: str | Path | None = None,
@@ -168,6 +211,7 @@ def propose(urdf: str | Path, package_dirs: list[str | Path] | None = None, srdf
         for f in feet:
             if f not in names:
                 raise InputError(f"--feet {','.join(feet)}: '{f}' is not a frame of {urdf}{did_you_mean(f, names)}")
+    check_feet(len(feet), str(urdf))
     if len(feet) < 3:
         raise InputError(f"{urdf}: found {len(feet)} feet ({', '.join(feet) or 'none'}) among the leaf frames "
                          "lowest at the neutral pose: expected at least 3 (give them with --feet A,B,C,...)")

@@ -24,6 +24,7 @@ import pinocchio as pin
 from .camera import Intrinsics
 from .config import Table, read_regular_file, read_toml
 from .errors import InputError, ModelError
+from .limits import check_cameras, check_feet, check_joints, check_names
 from .resources import shipped_dir
 from .text import did_you_mean
 
@@ -143,6 +144,7 @@ def _from_rig(rig_path: Path, urdf_override: Path | None = None) -> Robot:
     feet = cfg.strings("feet", required=True)
     if len(feet) < 3:
         raise ModelError(f"{rig_path}: feet = {feet}: expected at least 3 foot frames")
+    check_feet(len(feet), str(rig_path))
     foot_ids = []
     for f in feet:
         if not model.existFrame(f):
@@ -162,6 +164,7 @@ def _from_rig(rig_path: Path, urdf_override: Path | None = None) -> Robot:
         ))
     if not cams:
         raise ModelError(f"{rig_path}: no [[cameras]]: expected at least one camera")
+    check_cameras(len(cams), str(rig_path))
     names = [c.name for c in cams]
     if len(set(names)) != len(names):
         raise InputError(f"{rig_path}: camera names {names} are not unique")
@@ -224,7 +227,7 @@ def load_urdf(path: Path, package_dirs: list[Path] = ()) -> tuple[pin.Model, pin
     """A URDF's model on a free-flyer base and its visual geometry; `package://PKG/...` meshes
     are looked for in `package_dirs` (folders holding PKG), the URDF's folder, ROS_PACKAGE_PATH.
     A file Pinocchio cannot read, or a mesh not found, is a one-line ModelError."""
-    read_regular_file(path, MAX_URDF_BYTES, "URDF file")   # a regular file of a sane size, before the parser
+    _utf8(read_regular_file(path, MAX_URDF_BYTES, "URDF file"), path, "URDF")   # before the parser
     dirs = [str(d) for d in package_dirs] + [str(path.parent)]
     with _native_stderr() as said:
         try:
@@ -234,23 +237,25 @@ def load_urdf(path: Path, package_dirs: list[Path] = ()) -> tuple[pin.Model, pin
             failure = exc
         else:
             failure = None
-    if failure is not None:
-        text = str(failure)
-        if text.startswith("Mesh ") and text.endswith("could not be found."):
-            uri = text[len("Mesh "):-len(" could not be found.")]
-            package = uri[len("package://"):].split("/")[0] if uri.startswith("package://") else None
-            where = f"the folder holding the package '{package}'" if package else "the mesh's folder"
-            raise ModelError(f"{path}: mesh '{uri}' not found: expected {where} in the rig's package_dirs "
-                             "(wbc rig: --package-dir) or in ROS_PACKAGE_PATH")
-        raise ModelError(f"{path}: not a URDF Pinocchio can read ({_why(text, said())})")
-    return model, visual
+    if failure is None:
+        check_joints(model.nv - 6, str(path))
+        check_names([*model.names, *(f.name for f in model.frames)], str(path))
+        return model, visual
+    text = str(failure)
+    if text.startswith("Mesh ") and text.endswith("could not be found."):
+        uri = text[len("Mesh "):-len(" could not be found.")]
+        package = uri[len("package://"):].split("/")[0] if uri.startswith("package://") else None
+        where = f"the folder holding the package '{package}'" if package else "the mesh's folder"
+        raise ModelError(f"{path}: mesh '{uri}' not found: expected {where} in the rig's package_dirs "
+                         "(wbc rig: --package-dir) or in ROS_PACKAGE_PATH")
+    raise ModelError(f"{path}: not a URDF Pinocchio can read ({_why(text, said())})")
 
 
 def reference_poses(model: pin.Model, srdf: Path, where: str) -> dict[str, np.ndarray]:
     """The reference configurations (the ``<group_state>`` elements) of an SRDF file, by name."""
     if not srdf.is_file():
         raise InputError(f"{where}: no such file {srdf}")
-    read_regular_file(srdf, MAX_URDF_BYTES, "SRDF file")
+    _utf8(read_regular_file(srdf, MAX_URDF_BYTES, "SRDF file"), srdf, "SRDF")
     with _native_stderr() as said:
         try:
             pin.loadReferenceConfigurations(model, str(srdf))
@@ -261,6 +266,15 @@ def reference_poses(model: pin.Model, srdf: Path, where: str) -> dict[str, np.nd
     if failure is not None:
         raise ModelError(f"{where}: not an SRDF Pinocchio can read ({_why(str(failure), said())})")
     return {e.key(): np.array(e.data()) for e in model.referenceConfigurations}
+
+
+def _utf8(data: bytes, path: Path, what: str) -> str:
+    """The text of a robot description: UTF-8 (the names it holds become Python strings)."""
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise InputError(f"{path}: byte 0x{data[exc.start]:02x} at offset {exc.start} is not UTF-8: expected a "
+                         f"UTF-8 {what} file") from None
 
 
 def _why(message: str, native: str) -> str:
@@ -297,6 +311,7 @@ def _native_stderr():
 
 def _check_joints(model: pin.Model, source: str) -> None:
     """wbc's joints are one-DOF (revolute or prismatic, nq = nv = 1) with a positive velocity limit."""
+    check_joints(model.nv - 6, source)
     for j in range(2, model.njoints):
         jm = model.joints[j]
         if jm.nq != 1 or jm.nv != 1:

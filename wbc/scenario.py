@@ -30,6 +30,7 @@ import numpy as np
 
 from .config import Table, read_toml
 from .errors import InputError
+from .limits import DT_RANGE, MAX_LATENCY, check_points
 from .text import did_you_mean
 from .resources import shipped_dir
 from .faults import FAULT_KEYS, Faults, faults_from_table
@@ -76,6 +77,9 @@ class Scenario:
     feedforward: FeedForward = FeedForward()
     estimation: Estimation = Estimation()
 
+    def __post_init__(self):
+        check_points(int(np.shape(self.target_points)[0]), f"{self.source}: target.points")
+
     @property
     def steps(self) -> int:
         """Number of control periods: the run logs steps + 1 samples, t = 0 .. steps * dt."""
@@ -118,8 +122,6 @@ class Scenario:
 
 # The physical range of every number of a scenario (README, "Faults and bad input"). A run's
 # length is bounded again by the memory of its log (wbc.log.MAX_LOG_BYTES).
-MAX_LATENCY = 3                 # frames
-DT_RANGE = (1e-5, 1.0)          # s: 100 kHz .. 1 Hz control
 MAX_DURATION = 1e6              # s (11.6 days)
 MAX_TARGET_DISTANCE = 100.0     # m
 MAX_PLATE = 10.0                # m, template offsets on the plate
@@ -144,9 +146,14 @@ def scenario_path(name_or_path: str | Path | None) -> Path:
     path = Path(name_or_path)
     if path.suffix == ".toml" or path.exists():
         return path
-    shipped = shipped_dir("tasks") / f"{name_or_path}.toml"
-    if not shipped.is_file():
-        raise InputError(f"unknown scenario '{name_or_path}'{did_you_mean(name_or_path, shipped_scenarios())} "
+    return shipped_scenario(str(name_or_path))
+
+
+def shipped_scenario(name: str) -> Path:
+    """The shipped scenario NAME (tasks/NAME.toml): a name is resolved inside tasks/ only."""
+    shipped = shipped_dir("tasks") / f"{name}.toml"
+    if name not in shipped_scenarios() or not shipped.is_file():
+        raise InputError(f"unknown scenario '{name}'{did_you_mean(name, shipped_scenarios())} "
                          "(a shipped scenario's name, or a .toml file)")
     return shipped
 
@@ -197,10 +204,9 @@ def _extended(path: Path) -> dict:
     layers = [data]
     while "extends" in data:
         base = data["extends"]
-        if not isinstance(base, str):
+        if not isinstance(base, str) or not base.strip():
             raise InputError(f"{chain[-1]}: extends = {base!r}: expected a scenario name or file")
-        candidate = chain[-1].parent / base
-        base_path = candidate if candidate.suffix == ".toml" else scenario_path(base)
+        base_path = chain[-1].parent / base if base.endswith(".toml") else shipped_scenario(base)
         if base_path.resolve() in {p.resolve() for p in chain}:
             raise InputError(f"{chain[-1]}: extends = '{base}': a cycle through {', '.join(p.name for p in chain)}")
         if len(chain) > MAX_EXTENDS:
@@ -215,13 +221,20 @@ def _extended(path: Path) -> dict:
     return merged
 
 
-def _merge(base: dict, over: dict) -> dict:
+def _merge(base: dict, over: dict, top: bool = True) -> dict:
     out = dict(base)
     for key, value in over.items():
-        same_motion = key != "motion" or (isinstance(value, dict) and isinstance(base.get(key), dict)
-                                          and value.get("type", "sway") == base[key].get("type", "sway"))
-        if isinstance(value, dict) and isinstance(base.get(key), dict) and same_motion:
-            out[key] = _merge(base[key], value)
+        old = base.get(key)
+        if isinstance(value, dict) and isinstance(old, dict) and _same_type(key, old, value, top):
+            out[key] = _merge(old, value, top=False)
         else:
             out[key] = value
     return out
+
+
+def _same_type(key: str, old: dict, new: dict, top: bool) -> bool:
+    """Whether table `new` changes `old` key by key: a table with a `type` (the motion, whose
+    type defaults to "sway"; a task) that names another type replaces the base's whole."""
+    if top and key == "motion":
+        return new.get("type", "sway") == old.get("type", "sway")
+    return "type" not in new or new["type"] == old.get("type")

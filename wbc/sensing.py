@@ -29,6 +29,7 @@ import numpy as np
 
 from .config import Table
 from .errors import InputError
+from .limits import MAX_NOISE_PX
 from .text import did_you_mean
 from .robot import Robot
 
@@ -86,7 +87,7 @@ def sensing_from_table(t: Table) -> SensingModel:
         drops.append(ScheduledDropout(start, end, tuple(pts) if pts is not None else None,
                                       tuple(cams) if cams is not None else None))
     model = SensingModel(
-        noise_px=t.number("noise_px", 0.0, within=(0.0, 1e3), unit="px"),
+        noise_px=t.number("noise_px", 0.0, within=(0.0, MAX_NOISE_PX), unit="px"),
         round_pixels=t.boolean("round_pixels", False),
         dropout=t.number("dropout", 0.0, nonnegative=True),
         outlier_rate=t.number("outlier_rate", 0.0, nonnegative=True),

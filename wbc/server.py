@@ -19,7 +19,8 @@ resolves its name to 127.0.0.1 cannot read the view); at most MAX_CLIENTS browse
 updates go out coalesced, at most once a frame (FRAME_SECONDS); a browser more than
 BEHIND_BYTES behind gets no frames and is cut off after STALL_SECONDS, or at once past its
 backlog + MAX_PENDING_BYTES (one that never reads cannot grow the server); messages from
-browsers are ignored with one line on stderr; `stop` returns within about STOP_SECONDS
+browsers are ignored, the first with one line on stderr and the rest counted (one line when the
+browser goes); `stop` returns within about STOP_SECONDS
 whatever the clients do. Everything logged is escaped to one printable line (a request path
 cannot write to the terminal).
 """
@@ -141,13 +142,20 @@ class _Socket(_Guarded, tornado.websocket.WebSocketHandler):
         for message in backlog:
             _send(self, message, self.binary)
 
+    ignored = 0   # messages from this browser, ignored (the first is logged, the rest counted)
+
     def on_message(self, message):
-        size = len(message)
-        print(one_line(f"wbc view: ignored a {size}-byte message from {self.request.remote_ip} on "
-                       f"{self.request.path} (the view only sends)"), file=sys.stderr, flush=True)
+        self.ignored += 1
+        if self.ignored == 1:
+            print(one_line(f"wbc view: ignored a {len(message)}-byte message from {self.request.remote_ip} on "
+                           f"{self.request.path} (the view only sends; more are counted, not logged)"),
+                  file=sys.stderr, flush=True)
 
     def on_close(self):
         self.clients().discard(self)
+        if self.ignored > 1:
+            print(one_line(f"wbc view: ignored {self.ignored} messages in all from {self.request.remote_ip} on "
+                           f"{self.request.path}"), file=sys.stderr, flush=True)
 
 
 class _MeshcatSocket(_Socket):

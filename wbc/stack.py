@@ -20,7 +20,7 @@ A level entry may also be a table {task = "name", weight = 0.1}.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 from .config import Table
 from .errors import InputError
@@ -28,11 +28,15 @@ from .text import did_you_mean
 from .tasks import TASK_TYPES, Task, toml_fields
 
 
-@dataclass
+@dataclass(frozen=True)
 class Level:
-    """Tasks sharing one priority level; their weighted rows are stacked."""
+    """Tasks sharing one priority level; their weighted rows are stacked. Frozen (a tuple of
+    frozen tasks): a controller compiled from it never goes stale."""
 
-    tasks: list[Task]
+    tasks: tuple[Task, ...]
+
+    def __post_init__(self):
+        object.__setattr__(self, "tasks", tuple(self.tasks))
 
     def __add__(self, other) -> "Level":
         if isinstance(other, Task):
@@ -77,14 +81,15 @@ def _as_level(item) -> Level:
     raise TypeError(f"cannot make a priority level of {item!r}")
 
 
-@dataclass
+@dataclass(frozen=True)
 class Stack:
-    """Levels in priority order (index 0 first)."""
+    """Levels in priority order (index 0 first). Frozen: `with_level`, `with_task`,
+    `with_constraints`, `without` and `replace` give changed copies."""
 
-    levels: list[Level] = field(default_factory=list)
+    levels: tuple[Level, ...] = ()
 
     def __post_init__(self):
-        self.levels = [_as_level(item) for item in self.levels]
+        object.__setattr__(self, "levels", tuple(_as_level(item) for item in self.levels))
 
     def __truediv__(self, other) -> "Stack":
         if isinstance(other, Stack):

@@ -43,18 +43,34 @@ from .robot import Robot
 
 
 def param(default, kind: str = "number", *, within: tuple[float, float] | None = None, unit: str = "",
-          open_low: bool = True, what: str = "", toml: bool = True):
+          open_low: bool = True, what: str = "", toml: bool = True, target: bool = False):
     """A task parameter: its default, and how its TOML key is read and checked (wbc.stack):
     kind "number" (within = (lo, hi) in `unit`, lower end open unless `open_low` is False),
     "optional number", "bool", "string" (checked by the task), "names" (non-empty strings),
     "indices" (non-empty integers >= 0), "vector3" (3 numbers, within = (-b, b)), "angles" (any
     number of numbers within (-b, b)); `what` names
     one item of "names" and "indices" in messages. toml=False: not a TOML key (set from Python
-    only)."""
-    meta = {"kind": kind, "within": within, "unit": unit, "open_low": open_low, "what": what, "toml": toml}
+    only). A task built from Python is checked against the same ranges, except a `target` (a
+    position in a ground frame of the user's own), which needs only be finite."""
+    meta = {"kind": kind, "within": within, "unit": unit, "open_low": open_low, "what": what, "toml": toml,
+            "target": target}
     if isinstance(default, (list, dict)):
         return field(default_factory=lambda: copy.deepcopy(default), metadata=meta)
     return field(default=default, metadata=meta)
+
+
+def _real(value) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and bool(np.isfinite(value))
+
+
+def _check_range(task: str, f, value) -> None:
+    """A number parameter within the range its `param` states (the same range TOML is read with)."""
+    lo, hi = (-np.inf, np.inf) if f.metadata["target"] else f.metadata["within"]
+    low_ok = value > lo if f.metadata["open_low"] else value >= lo
+    if not (_real(value) and low_ok and value <= hi):
+        bracket = "(" if f.metadata["open_low"] else "["
+        unit = f" {f.metadata['unit']}" if f.metadata["unit"] else ""
+        raise InputError(f"task '{task}': {f.name} = {value!r}, expected a number in {bracket}{lo:g}, {hi:g}]{unit}")
 
 
 def toml_fields(cls) -> list:
@@ -84,9 +100,15 @@ class Rows:
         return Rows(*(e if A is None else (A, b)), *(e if C is None else (C, d)), unreachable)
 
 
-@dataclass
+@dataclass(frozen=True)
 class Task:
-    """Base class: `name`, `gain` (1/s), `weight` (share of its level's cost)."""
+    """Base class: `name`, `gain` (1/s), `weight` (share of its level's cost).
+
+    A task is frozen once built: its parameters are checked against their ranges here, and a
+    controller compiled from it can never go stale. Change a task by making a new one
+    (`dataclasses.replace(task, gain=20)`, `Stack.replace`), or move its target with
+    `set_target` where the type has one (every controller built from it follows). List
+    parameters are kept as tuples."""
 
     name: str = ""
     gain: float = param(1.0, within=(0.0, 1e4), unit="1/s")
@@ -98,11 +120,28 @@ class Task:
 
     def __post_init__(self):
         if not self.name:
-            self.name = self.kind
+            self._set(name=self.kind)
         for attr in ("gain", "weight"):
             value = getattr(self, attr)
-            if not isinstance(value, (int, float)) or not np.isfinite(value) or value <= 0:
+            if not _real(value) or value <= 0:
                 raise InputError(f"task '{self.name}': {attr} = {value!r}, expected a positive number")
+        for f in fields(self):
+            value, kind = getattr(self, f.name), f.metadata.get("kind")
+            if value is None:
+                continue
+            if kind in ("angles", "vector3"):
+                value = _finite_tuple(self.name, f.name, value, f.metadata["unit"], 3 if kind == "vector3" else None,
+                                      bound=f.metadata["within"][1])
+            elif isinstance(value, list):
+                value = tuple(value)
+            elif kind in ("number", "optional number") and f.metadata["within"] and f.name not in ("gain", "weight"):
+                _check_range(self.name, f, value)
+            self._set(**{f.name: value})
+
+    def _set(self, **values) -> None:
+        """Set fields of this frozen task (its own construction and set_target only)."""
+        for key, value in values.items():
+            object.__setattr__(self, key, value)
 
     def build(self, robot: Robot, n_points: int) -> "_kernel.Task":
         """The task's compiled form for `robot` with n_points target points per camera (the
@@ -118,7 +157,7 @@ class Task:
         if not isinstance(w, (int, float)) or w <= 0:
             raise InputError(f"task '{self.name}': weight {w!r}, expected a positive number")
         out = copy.copy(self)
-        out.weight = self.weight * float(w)
+        out._set(weight=self.weight * float(w))
         return out
 
     def __add__(self, other):
@@ -145,7 +184,7 @@ class Task:
         return f"{self.name} row {i}"
 
 
-@dataclass
+@dataclass(frozen=True)
 class StanceDistances(Task):
     """Task 1, the stance servo (eq. 5): l-dot = J_lr J_rtheta u = K_l (l_d - l). gain = K_l (1/s).
 
@@ -196,7 +235,7 @@ def feature_indices(robot: Robot, n_points: int, cameras, points) -> np.ndarray:
     return np.array([2 * (c * n_points + p) + k for c in cams for p in pts for k in (0, 1)], dtype=int)
 
 
-@dataclass
+@dataclass(frozen=True)
 class ImagePoints(Task):
     """Task 2, image-based visual servoing through the closed loop (eq. 13):
     x-dot = J_xr r-dot = K_x (x_d - x) for the chosen cameras (names) and points (0-based);
@@ -218,7 +257,7 @@ class ImagePoints(Task):
         return feature_indices(robot, n_points, self.cameras, self.points).size, 0
 
 
-@dataclass
+@dataclass(frozen=True)
 class FixedFeet(Task):
     """The modern contact formulation, for comparison: the feet do not move in the world.
 
@@ -239,7 +278,7 @@ class FixedFeet(Task):
         return 3 * robot.n_feet - 6, 0
 
 
-@dataclass
+@dataclass(frozen=True)
 class JointPositionLimits(Task):
     """lo + margin <= theta + u dt <= hi - margin (rad), the model's limits; 2 nj rows."""
 
@@ -265,7 +304,7 @@ def joint_bound_name(task: str, i: int, robot: Robot) -> str:
     return f"{task}: {robot.model.names[2 + i % nj]} {'upper' if i < nj else 'lower'} bound"
 
 
-@dataclass
+@dataclass(frozen=True)
 class JointVelocityLimits(Task):
     """|u_j| <= limit (rad/s) for every joint; limit = None takes scale x the model's limits."""
 
@@ -291,7 +330,7 @@ class JointVelocityLimits(Task):
         return joint_bound_name(self.name, i, robot)
 
 
-@dataclass
+@dataclass(frozen=True)
 class FieldOfView(Task):
     """Every feature stays inside the image, `margin` px from its border, over the next step:
     margin <= x + J_xr J_rtheta u dt <= (width | height) - margin, with x the model's features
@@ -316,7 +355,7 @@ class FieldOfView(Task):
         return f"{self.name}: camera {cam}, point {point}, {coord} {'far' if i < n_features else 'near'} border"
 
 
-@dataclass
+@dataclass(frozen=True)
 class StaticBalance(Task):
     """The centre of mass, after one step, projects inside the support polygon of the feet
     shrunk by `margin` (m): N (c_xy + J_com,xy u dt) >= h + margin, with J_com through the
@@ -336,7 +375,7 @@ class StaticBalance(Task):
         return 0, robot.n_feet
 
 
-@dataclass
+@dataclass(frozen=True)
 class Regularization(Task):
     """The lowest level: min ||r-dot||^2 (space = "feet", what eq. 14's pseudo-inverses pick)
     or min ||u||^2 (space = "joints")."""
@@ -360,14 +399,14 @@ class Regularization(Task):
         return (3 * robot.n_feet if self.space == "feet" else robot.n_joints), 0
 
 
-@dataclass
+@dataclass(frozen=True)
 class ComHeight(Task):
     """The height of the centre of mass: c-dot_z = J_com,z u = K (height - c_z), with J_com
     through the closed chain (the base moves as the fixed feet allow). gain = K (1/s), height
     in m (ground frame). One row; its rows are compiled only (src/tasks/com_height.cpp)."""
 
     gain: float = param(2.0, within=(0.0, 1e4), unit="1/s")
-    height: float | None = param(None, "optional number", within=(0.0, 10.0), unit="m")
+    height: float | None = param(None, "optional number", within=(0.0, 10.0), unit="m", target=True)
     kind = "com_height"
     needs_com = True
 
@@ -384,7 +423,9 @@ class ComHeight(Task):
 
     def set_target(self, height: float) -> None:
         """A new target height (m), in every controller built from this task."""
-        self.height = float(height)
+        value = float(height)
+        _check_range(self.name, _field(self, "height"), value)
+        self._set(height=value)
         for t in _live(self):
             t.height = self.height
 
@@ -392,12 +433,30 @@ class ComHeight(Task):
         return 1, 0
 
 
+def _field(task, name: str):
+    return next(f for f in fields(task) if f.name == name)
+
+
+def _finite_tuple(task: str, name: str, values, unit: str, length: int | None = None,
+                  bound: float = np.inf) -> tuple:
+    """A vector parameter or target: finite numbers within +-bound (and `length` of them, where given)."""
+    try:
+        a = np.asarray(values, dtype=float).ravel()
+    except (TypeError, ValueError):
+        a = np.array([np.nan])
+    if (length is not None and a.size != length) or not np.all(np.abs(a) <= bound):
+        n = f"{length} " if length is not None else ""
+        within = f" within +-{bound:g}" if np.isfinite(bound) else ""
+        raise InputError(f"task '{task}': {name} = {values!r}: expected {n}finite numbers{within} {unit}".rstrip())
+    return tuple(float(v) for v in a)
+
+
 def _live(task) -> list:
     """The compiled copies of `task` that its set_target moves (kept on the builder)."""
     return task.__dict__.setdefault("_built", [])
 
 
-@dataclass
+@dataclass(frozen=True)
 class Posture(Task):
     """Joint angles servoed to a posture: u_j = K (theta_d,j - theta_j) (rad/s) for the chosen
     `joints` (names; None: every joint) towards `target` (rad, one per joint; None: the robot's
@@ -435,17 +494,19 @@ class Posture(Task):
 
     def set_target(self, angles) -> None:
         """New target angles (rad, one per joint of the task), in every controller built from it."""
-        self.target = [float(a) for a in angles]
+        target = _finite_tuple(self.name, "target", angles, "rad", bound=2 * np.pi)
         for t in _live(self):
-            if len(self.target) != t.target.size:
-                raise InputError(f"task '{self.name}': {len(self.target)} target angles, expected {t.target.size}")
-            t.target = np.asarray(self.target)
+            if len(target) != t.target.size:
+                raise InputError(f"task '{self.name}': {len(target)} target angles, expected {t.target.size}")
+        self._set(target=target)
+        for t in _live(self):
+            t.target = np.asarray(target)
 
     def counts(self, robot, n_features):
         return len(self.columns(robot)), 0
 
 
-@dataclass
+@dataclass(frozen=True)
 class ComPosition(Task):
     """The centre of mass servoed to `position` (m, ground frame) along `axes` ("xy": over the
     support, "xyz", any of x, y, z): J_com,axes u = K (c_d - c)_axes, J_com through the closed
@@ -472,7 +533,7 @@ class ComPosition(Task):
 
     def set_target(self, position) -> None:
         """A new target position (m, ground frame), in every controller built from this task."""
-        self.position = [float(v) for v in position]
+        self._set(position=_finite_tuple(self.name, "position", position, "m", 3, bound=100.0))
         for t in _live(self):
             t.target = np.asarray(self.position)
 
@@ -490,7 +551,7 @@ def frame_placement(robot: Robot, frame: str) -> tuple[int, pin.SE3]:
     return int(f.parentJoint), f.placement
 
 
-@dataclass
+@dataclass(frozen=True)
 class FrameTask(Task):
     """The position and/or orientation of any frame of the robot, servoed to a target through
     the closed chain: J_p u = K (p_d - p) (3 rows, m/s) for `position` = p_d (m, ground frame)
@@ -519,9 +580,9 @@ class FrameTask(Task):
     def set_target(self, position=None, rpy=None) -> None:
         """New targets (None: keep that part's); the part servoed stays as built."""
         if position is not None:
-            self.position = [float(v) for v in position]
+            self._set(position=_finite_tuple(self.name, "position", position, "m", 3, bound=100.0))
         if rpy is not None:
-            self.rpy = [float(v) for v in rpy]
+            self._set(rpy=_finite_tuple(self.name, "rpy", rpy, "rad", 3, bound=2 * np.pi))
         p, R = self._target()
         for t in _live(self):
             t.target_position, t.target_rotation = p, R
@@ -540,7 +601,7 @@ class FrameTask(Task):
         return 3 * (self.position is not None) + 3 * (self.rpy is not None), 0
 
 
-@dataclass
+@dataclass(frozen=True)
 class PythonTask(Task):
     """A task whose rows come from a Python function, run with the compiled solvers:
     `rows_fn(ctx) -> Rows` is called at every step with the step's context, a wbc._kernel
@@ -562,7 +623,7 @@ class PythonTask(Task):
         super().__post_init__()
         if not callable(self.rows_fn):
             raise InputError(f"task '{self.name}': rows_fn = {self.rows_fn!r}, expected a function ctx -> Rows")
-        self.is_constraint, self.is_objective, self.needs_com = self.constraint, self.objective, self.com
+        self._set(is_constraint=self.constraint, is_objective=self.objective, needs_com=self.com)
 
 
     def build(self, robot, n_points):

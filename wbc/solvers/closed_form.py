@@ -20,12 +20,17 @@ would be ("ignored").
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 from .. import _kernel
+from ..limits import check_number as check_setting
 from .report import StackSolution
 
 
+@dataclass(frozen=True)
 class ClosedForm:
-    """The closed-form solver's settings.
+    """The closed-form solver's settings (frozen: a controller compiled with them never goes
+    stale; `dataclasses.replace` gives changed ones).
 
     Args:
         rtol: the relative rank tolerance of eq. 14's vision term and of the null-space form.
@@ -34,9 +39,15 @@ class ClosedForm:
         use_eq14: False always takes the recursive null space (for comparison).
     """
 
-    def __init__(self, rtol: float = 1e-6, tol: float = 1e-6, leg_singular_rtol: float = 0.1,
-                 use_eq14: bool = True):
-        self.rtol, self.tol, self.leg_singular_rtol, self.use_eq14 = rtol, tol, leg_singular_rtol, use_eq14
+    rtol: float = 1e-6
+    tol: float = 1e-6
+    leg_singular_rtol: float = 0.1
+    use_eq14: bool = True
+
+    def __post_init__(self):
+        check_setting("ClosedForm", "rtol", self.rtol, 0.0, 0.5)
+        check_setting("ClosedForm", "tol", self.tol, 0.0, 1.0, open_low=False)
+        check_setting("ClosedForm", "leg_singular_rtol", self.leg_singular_rtol, 0.0, 1.0, open_low=False)
 
     def kernel_settings(self) -> dict:
         """The kernel controller's solver arguments (wbc.controller)."""

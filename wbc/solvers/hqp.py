@@ -26,12 +26,15 @@ Units: u in rad/s; rows in their tasks' units.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 import proxsuite
 import scipy.optimize
 
 from .. import _kernel
 from ..errors import InputError
+from ..limits import check_number as check_setting
 from .report import StackSolution
 
 INF = 1e20
@@ -99,8 +102,10 @@ def polish(H, g, C, upper, z, dual=None, active_tol: float = 1e-7) -> np.ndarray
     return z
 
 
+@dataclass(frozen=True)
 class HierarchicalQP:
-    """The strict hierarchical QP's settings (see module doc).
+    """The strict hierarchical QP's settings (see module doc; frozen: a controller compiled with
+    them never goes stale; `dataclasses.replace` gives changed ones).
 
     Args:
         rtol: default relative rank tolerance of a level's equality rows (ViSP's 1e-6).
@@ -111,11 +116,22 @@ class HierarchicalQP:
         eps_abs, max_iter: proxsuite's absolute accuracy and iteration cap (backend "proxsuite").
     """
 
-    def __init__(self, rtol: float = 1e-6, tol: float = 1e-6, eps_abs: float = 1e-9,
-                 max_iter: int = 1000, backend: str = "active-set"):
-        if backend not in ("active-set", "proxsuite") and not backend.startswith("qpsolvers:"):
+    rtol: float = 1e-6
+    tol: float = 1e-6
+    eps_abs: float = 1e-9
+    max_iter: int = 1000
+    backend: str = "active-set"
+
+    def __post_init__(self):
+        backend = self.backend
+        if not isinstance(backend, str) or (backend not in ("active-set", "proxsuite")
+                                            and not backend.startswith("qpsolvers:")):
             raise InputError(f"HQP backend '{backend}': expected 'active-set', 'proxsuite' or 'qpsolvers:NAME'")
-        self.rtol, self.tol, self.eps_abs, self.max_iter, self.backend = rtol, tol, eps_abs, max_iter, backend
+        check_setting("HierarchicalQP", "rtol", self.rtol, 0.0, 0.5)
+        check_setting("HierarchicalQP", "tol", self.tol, 0.0, 1.0, open_low=False)
+        check_setting("HierarchicalQP", "eps_abs", self.eps_abs, 0.0, 1.0)
+        if isinstance(self.max_iter, bool) or not isinstance(self.max_iter, int) or not 1 <= self.max_iter <= 10**6:
+            raise InputError(f"HierarchicalQP: max_iter = {self.max_iter!r}: expected an integer in 1 .. 1000000")
 
     def kernel_settings(self) -> dict:
         """The kernel controller's solver arguments (wbc.controller)."""

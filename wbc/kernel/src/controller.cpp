@@ -56,6 +56,8 @@ Controller::Controller(std::shared_ptr<const Robot> robot, std::vector<Level> le
 }
 
 void Controller::solve(const double* x) {
+  const InUse busy(busy_);
+  require_features(x, x_model.size(), "x");
   Snapshot& s = kin_.snapshot();
   Context ctx{&s, rob_.get(), x, x_d_.data(), l_d_.data(), holds_.data(), q_.data(), dt_};
   const bool eq = form_ == Form::Eq14;
@@ -107,6 +109,12 @@ void Controller::solve(const double* x) {
   }
   for (std::size_t i = 0; i < damped_.size(); ++i) damped[i] = damped_[i];
   xdot.noalias() = s.J_xr * rdot_;
+  // the last guard: every input and row was checked, so this names what is left (the snapshot)
+  for (Eigen::Index j = 0; j < u.size(); ++j)
+    if (!std::isfinite(u[j]))
+      throw SolveFailure("the command " + entry_text("u", j, u[j]) + " rad/s is not finite (the kinematics at q: " +
+                         (s.J_rtheta.allFinite() && s.J_xr.allFinite() ? "finite" : "non-finite") +
+                         "): expected a finite command");
 }
 
 }  // namespace wbc

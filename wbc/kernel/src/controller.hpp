@@ -2,6 +2,7 @@
 // wbc.sim, with their outputs in buffers allocated once (Python reads them as numpy views).
 #pragma once
 
+#include "checks.hpp"
 #include "kinematics.hpp"
 #include "solvers.hpp"
 
@@ -45,6 +46,9 @@ class Controller {
   /// The kinematics at configuration q with target points (p x 3, ground frame, m): the
   /// snapshot, the model's features x_model (px) and the distances l (m).
   void sense(const Eigen::Ref<const Vec>& q, const Eigen::Ref<const RowPoints>& points) {
+    const InUse busy(busy_);
+    require_finite(q.data(), q.size(), "q");
+    require_coordinates(points.data(), points.size(), "points");
     q_ = q;
     Snapshot& s = kin_.compute(q, points);
     l = s.l;
@@ -63,6 +67,11 @@ class Controller {
   /// What the law servoes to, kept until changed: x_d desired features (px), l_d desired
   /// distances (m), holds the footholds (n x 3 row-major, ground frame, m), dt the period (s).
   void set_references(const double* x_d, const double* l_d, const double* holds, double dt) {
+    const InUse busy(busy_);
+    require_finite(x_d, x_model.size(), "x_d");
+    require_finite(l_d, l.size(), "l_d");
+    require_coordinates(holds, 3 * rob_->n_feet(), "footholds");
+    if (!(dt > 0 && std::isfinite(dt))) throw BadInput("dt = " + std::to_string(dt) + " s: expected a positive period");
     x_d_ = Eigen::Map<const Vec>(x_d, x_model.size());
     l_d_ = Eigen::Map<const Vec>(l_d, l.size());
     holds_ = Eigen::Map<const Vec>(holds, 3 * rob_->n_feet());
@@ -74,6 +83,17 @@ class Controller {
   Controller& operator=(const Controller&) = delete;
 
   bool has_references() const { return dt_ > 0; }
+
+  /// Marks a controller busy for the length of a call: a second caller while it is (another
+  /// thread entering during a Python task's callback) is refused, never served half a step.
+  struct InUse {
+    explicit InUse(bool& flag) : flag_(flag) {
+      if (flag_) throw BadInput("this controller is in use by another call (another thread?): expected one caller at a time");
+      flag_ = true;
+    }
+    ~InUse() { flag_ = false; }
+    bool& flag_;
+  };
 
   /// sense, then solve: one full control step for features x measured at q.
   void step(const Eigen::Ref<const Vec>& q, const Eigen::Ref<const RowPoints>& points, const double* x) {
@@ -133,6 +153,7 @@ class Controller {
   Vec q_, x_d_, l_d_, holds_;
   double dt_ = 0.0;
   Mat J_xp_given_;                       // set_image_jacobian (empty: the model's)
+  bool busy_ = false;                    // a call is under way (InUse)
 };
 
 /// The closed-chain step of wbc.sim.ClosedChain: theta += u dt (stopped at the joint limits),
@@ -150,6 +171,10 @@ class Chain {
   void step(const Eigen::Ref<const Vec>& q_in, const Eigen::Ref<const Vec>& u, double dt,
             const Eigen::Ref<const RowPoints>& holds) {
     const int nj = rob_->nj;
+    require_finite(q_in.data(), q_in.size(), "q");
+    require_finite(u.data(), u.size(), "u");
+    if (!(dt > 0 && std::isfinite(dt))) throw BadInput("dt = " + std::to_string(dt) + " s: expected a positive period");
+    require_coordinates(holds.data(), holds.size(), "footholds");
     q = q_in;
     for (int j = 0; j < nj; ++j) {
       double th = q_in[7 + j] + u[j] * dt;

@@ -84,6 +84,7 @@ struct PythonQP : ExternalQP {
     if (sol.size() != x.size())
       throw std::invalid_argument("a level QP's solution has " + std::to_string(sol.size()) + " values, expected " +
                                   std::to_string(x.size()));
+    if (!sol.allFinite()) throw SolveFailure("the level QP solver returned non-finite values: expected a finite solution");
     x = sol;
     return true;
   }
@@ -94,12 +95,21 @@ struct PythonQP : ExternalQP {
 NB_MODULE(_kernel, m) {
   m.doc() = "wbc's compiled control step (see wbc/controller.py)";
   // a point behind a camera raises wbc's own CameraError, as wbc's Python code does
-  static nb::object camera_error = nb::module_::import_("wbc.errors").attr("CameraError");
+  // the kernel's refusals (checks.hpp) raise wbc's own InputError and SolverError; the classes
+  // are kept for the life of the process (released, never decref'd after the interpreter ends)
+  nb::module_ errors = nb::module_::import_("wbc.errors");
+  static PyObject* camera_error = nb::object(errors.attr("CameraError")).release().ptr();
+  static PyObject* input_error = nb::object(errors.attr("InputError")).release().ptr();
+  static PyObject* solver_error = nb::object(errors.attr("SolverError")).release().ptr();
   nb::register_exception_translator([](const std::exception_ptr& p, void*) {
     try {
       std::rethrow_exception(p);
     } catch (const CameraDepthError& e) {
-      PyErr_SetString(camera_error.ptr(), e.what());
+      PyErr_SetString(camera_error, e.what());
+    } catch (const BadInput& e) {
+      PyErr_SetString(input_error, e.what());
+    } catch (const SolveFailure& e) {
+      PyErr_SetString(solver_error, e.what());
     }
   });
 
@@ -177,7 +187,6 @@ NB_MODULE(_kernel, m) {
              check(x_d.shape(0), k.n_features(), "x_d");
              check(l_d.shape(0), k.robot().pairs.size(), "l_d");
              check(holds.shape(0), k.robot().n_feet(), "footholds");
-             if (!(dt > 0)) throw std::invalid_argument("dt = " + std::to_string(dt) + " s, expected a positive period");
              c.set_references(x_d.data(), l_d.data(), points(holds, "footholds").data(), dt);
            })
       .def("solve",

@@ -1,13 +1,30 @@
 // A level's rows and the registry of the task types' bindings (task.hpp, bind.hpp).
 #include "bind.hpp"
+#include "checks.hpp"
 
 namespace wbc {
+
+void require_rows(const Rows& r, const std::string& task) {
+  auto bad = [&](const char* what, Eigen::Index i, double v) {
+    throw SolveFailure("task '" + task + "' gave " + entry_text(what, i, v) +
+                       ": expected finite rows (A, b, C finite; d finite or +inf)");
+  };
+  for (Eigen::Index i = 0; i < r.A.size(); ++i)
+    if (!std::isfinite(r.A.data()[i])) bad("A", i, r.A.data()[i]);
+  for (Eigen::Index i = 0; i < r.b.size(); ++i)
+    if (!std::isfinite(r.b[i])) bad("b", i, r.b[i]);
+  for (Eigen::Index i = 0; i < r.C.size(); ++i)
+    if (!std::isfinite(r.C.data()[i])) bad("C", i, r.C.data()[i]);
+  for (Eigen::Index i = 0; i < r.d.size(); ++i)
+    if (std::isnan(r.d[i]) || r.d[i] == -std::numeric_limits<double>::infinity()) bad("d", i, r.d[i]);
+}
 
 void level_rows(const Level& level, Context& ctx, Rows& out, Rows& work) {
   const int nj = ctx.robot->nj;
   if (level.tasks.size() == 1 && level.tasks[0]->weight == 1.0) {
     out.clear(nj);
     level.tasks[0]->rows(ctx, out);
+    require_rows(out, level.tasks[0]->name);
     out.task_inequalities.assign(1, static_cast<int>(out.d.size()));
     return;
   }
@@ -17,6 +34,7 @@ void level_rows(const Level& level, Context& ctx, Rows& out, Rows& work) {
   for (const auto& t : level.tasks) {
     work.clear(nj);
     t->rows(ctx, work);
+    require_rows(work, t->name);
     const double w = std::sqrt(t->weight);
     const Eigen::Index r0 = out.A.rows(), c0 = out.C.rows();
     out.A.conservativeResize(r0 + work.A.rows(), nj);
