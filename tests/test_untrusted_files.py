@@ -81,13 +81,26 @@ def bomb(zf, name="bomb.npy", mib=512):
             fh.write(chunk)
 
 
-def test_a_zip_bomb_under_an_unused_key_is_never_inflated(good_run, tmp_path):
+def test_a_zip_bomb_under_an_unknown_key_is_refused_never_inflated(good_run, tmp_path):
     path = rewritten(good_run, tmp_path / "run.npz", extra=bomb)
     assert path.stat().st_size < 4 << 20                       # half a GiB inside a few MB
     code, err, rss = peak_rss_mib(["plot", str(path), "--out", str(tmp_path / "figs")])
-    assert code == 0, err
+    one_line_exit_2(code, err, "a member 'bomb.npy' that wbc does not write")
     assert rss <= 300, f"peak RSS {rss:.0f} MiB"
-    assert (tmp_path / "figs" / "fig4.png").is_file()
+    assert not (tmp_path / "figs").exists()
+
+
+def test_a_zip_bomb_in_a_known_key_is_refused_by_its_header(good_run, tmp_path):
+    """The bomb as `q`: its header's shape disagrees with the file's samples: refused before
+    its data is read."""
+    path = tmp_path / "run.npz"
+    with np.load(good_run) as npz:
+        np.savez_compressed(path, **{k: npz[k] for k in npz.files if k != "q"})
+    with zipfile.ZipFile(path, "a", zipfile.ZIP_DEFLATED) as zf:
+        bomb(zf, "q.npy", mib=64)
+    code, err, rss = peak_rss_mib(["plot", str(path)])
+    one_line_exit_2(code, err, "q: shape (8388608,): expected 2 dimension(s)")
+    assert rss <= 300, f"peak RSS {rss:.0f} MiB"
 
 
 def test_a_header_claiming_a_trillion_samples_is_refused_before_reading(good_run, tmp_path):

@@ -5,7 +5,8 @@ decompresses whatever it holds: a megabyte-sized member that inflates to gigabyt
 unused key, or a header claiming 10^12 elements. Here:
 
 - the path must be a regular file (a FIFO would block, a device never end);
-- only the members named in RUN_SCHEMA are opened; any other is never decompressed;
+- only the members named in RUN_SCHEMA are opened; a file holding any other is refused by the
+  member's name, never decompressed (wbc writes none);
 - each member's .npy header (dtype, shape, order) is read first and checked against the
   schema: the dtype's kind (f float64, b bool, i integer, U text), the number of dimensions,
   and the sizes, whose names (T the samples, nq, nj, m the features, p the points, n the feet,
@@ -95,7 +96,12 @@ def read_run(path: str | Path) -> dict[str, np.ndarray]:
         raise InputError(f"{p}: not a regular file: expected a run.npz written by wbc sway")
     try:
         with zipfile.ZipFile(p) as zf:
-            members = {name[:-4]: name for name in zf.namelist() if name.endswith(".npy")}
+            names = zf.namelist()
+            members = {name[:-4]: name for name in names if name.endswith(".npy")}
+            unknown = [name for name in names if name[:-4] not in RUN_SCHEMA or not name.endswith(".npy")]
+            if unknown:   # refused by name: never decompressed
+                raise InputError(f"{p}: a member '{unknown[0]}' that wbc does not write: expected only the keys "
+                                 f"of a run (wbc.log.RUN_KEYS)")
             missing = [key for key in RUN_SCHEMA if key not in members]
             if missing:
                 raise InputError(f"{p}: a run.npz without {', '.join(missing)} (written by another version of "
