@@ -83,3 +83,12 @@ def test_console_script_is_installed():
     exe = Path(sys.executable).parent / "wbc"
     proc = subprocess.run([str(exe), "--version"], capture_output=True, text=True)
     assert proc.returncode == 0 and proc.stdout.startswith("wbc ")
+
+
+def test_a_stdout_closed_by_its_reader_ends_quietly_with_the_files_written(tmp_path):
+    """`wbc sway --json | true`: the reader is gone before the summary is printed."""
+    done = subprocess.run(f"'{sys.executable}' -m wbc.cli sway --json --duration 0.3 --out '{tmp_path}' | true; "
+                          "exit ${PIPESTATUS[0]}", shell=True, executable="/bin/bash", capture_output=True,
+                          text=True, timeout=300)
+    assert done.returncode == 141 and done.stderr == "", done.stderr
+    assert {p.name for p in tmp_path.iterdir()} == {"run.npz", "summary.json", "fig4.png", "sway.html"}

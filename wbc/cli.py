@@ -17,14 +17,17 @@
 Ctrl-C and SIGTERM stop a run or a server cleanly (exit status 130 / 143): the view's server
 runs on a thread of this process, so no server outlives it.
 
-Exit status: 0 on success, 2 for usage and input errors, 1 for failures at run time. Errors
-are one line on stderr (`wbc: error: ...`); --debug shows the traceback instead.
+Exit status: 0 on success, 2 for usage and input errors, 1 for failures at run time, 141
+(128 + SIGPIPE) without a word when stdout is closed by its reader (`wbc sway --json | head`:
+the files are written first). Errors are one line on stderr (`wbc: error: ...`); --debug shows
+the traceback instead.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import signal
 import sys
 from pathlib import Path
@@ -692,6 +695,9 @@ def _command(args) -> int:
             raise
         print(_one_line(f"wbc: error: {exc}"), file=sys.stderr)
         return 2 if isinstance(exc, InputError) else 1
+    except BrokenPipeError:   # stdout closed by its reader (`wbc sway --json | head -1`): end quietly
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())   # no second error at exit's flush
+        return 128 + signal.SIGPIPE
     except OSError as exc:   # an output folder that cannot be written, a full disk
         if args.debug:
             raise
