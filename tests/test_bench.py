@@ -2,6 +2,8 @@
 
 import json
 
+import pytest
+
 from wbc.bench import _grid, octopod_rig, stats
 from wbc.cli import main
 from wbc.robot import load_robot
@@ -32,3 +34,13 @@ def test_synthetic_octopod_and_template_grid(tmp_path):
     g = _grid(30)
     assert g.shape == (30, 2) and len({tuple(p) for p in g}) == 30 and abs(g).max() <= 0.1 + 1e-12
     assert stats([1.0, 2.0, 3.0])["median_us"] == 2.0
+
+
+def test_a_power_law_is_reported_only_where_it_fits():
+    from wbc.bench import exponents
+
+    straight = exponents({4: 10.0, 6: 22.5, 8: 40.0})        # exactly quadratic
+    assert straight["exponent"] == pytest.approx(2.0) and straight["segment_exponents"]["4-6"] == pytest.approx(2.0)
+    bent = exponents({3: 8.9, 30: 16.6, 300: 93.0})          # the feature points' curve: flat, then steep
+    assert bent["exponent"] is None
+    assert bent["segment_exponents"]["3-30"] < 0.5 < bent["segment_exponents"]["30-300"]

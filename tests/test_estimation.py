@@ -237,7 +237,9 @@ def test_wbc_variants_of_a_miscalibrated_rig_compares_the_estimators(tmp_path):
         assert main(["variants", "--scenario", "sway_miscalibrated", "--out", str(tmp_path)]) == 0
     v = json.loads((tmp_path / "variants.json").read_text())["variants"]
     assert list(v) == ["feedback", "feed-forward", "Broyden", "RLS", "RLS from exploration"]
-    assert v["feedback"]["jacobian_error_end"] is None
+    # the fixed wrong model's error is the model's (README: 117.8 %), not left out
+    assert v["feedback"]["jacobian_of"] == "model" and v["feedback"]["jacobian_error_end"] > 0.5
+    assert v["RLS"]["jacobian_of"] == "estimate"
     for label in ("Broyden", "RLS"):
         assert v[label]["jacobian_error_end"] <= 0.15 and v[label]["peak_ratio"] < v["feedback"]["peak_ratio"]
     assert (tmp_path / "variants.png").is_file()

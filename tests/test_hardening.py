@@ -483,3 +483,11 @@ def test_compare_runs_on_the_kernel_in_lockstep(tmp_path):
     result = json.loads(out)
     assert code == 0 and err == ""
     assert result["lockstep_u_diff_max_rad_s"] <= 1e-8 * 1.0   # of max |u| (~0.3 rad/s), floor 1 rad/s
+
+
+def test_the_library_warns_where_the_cli_notes_that_the_closed_form_ignores_inequalities():
+    from wbc.errors import WbcWarning
+
+    sc = load_scenario("sway_limits").with_duration(0.2)
+    with pytest.warns(WbcWarning, match="the closed form ignores the inequality tasks"):
+        run(robot("titan8"), sc, "analytic")

@@ -180,3 +180,33 @@ def test_help_and_names_a_new_user_meets(tmp_path):
     with pytest.raises(SystemExit), redirect_stdout(io.StringIO()) as help_text:
         main(["serve", "--help"])
     assert "hierarchical QP" in help_text.getvalue()
+
+
+def test_figures_take_what_wbc_run_returns_and_labels_follow_the_rig_and_the_motion(tmp_path):
+    import matplotlib.pyplot as plt
+
+    from wbc.log import summarize
+    from wbc.motion import CircleMotion
+    from wbc.plots import write_fig4
+
+    rob = robot("titan8")
+    rob = replace(rob, cameras=tuple(replace(c, name=f"eye{i}") for i, c in enumerate(rob.cameras)))
+    sc = load_scenario().with_motion(CircleMotion(np.array([1.0, 0.0, 0.0]), 0.02, 0.3))
+    assert sc.name == "sway_horizontal (circle motion)" and sc.duration == pytest.approx(0.3)
+    res = run(rob, sc)
+    assert summarize(res)["error_camera"] == "eye0"
+    texts = []
+    original = plt.Figure.savefig
+
+    def capture(fig, *a, **k):
+        texts.extend(t.get_text() for ax in fig.axes for t in (ax.title, ax.yaxis.label))
+        return original(fig, *a, **k)
+
+    plt.Figure.savefig = capture
+    try:
+        with open(tmp_path / "fig4.png", "wb") as fh:
+            write_fig4(res, fh)                       # a RunResult, as wbc.run returns it
+    finally:
+        plt.Figure.savefig = original
+    assert (tmp_path / "fig4.png").read_bytes()[:4] == b"\x89PNG"
+    assert any("camera eye0" in t for t in texts) and not any("left" in t or "Fig. 4" in t for t in texts), texts

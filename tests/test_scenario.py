@@ -24,7 +24,11 @@ def test_a_motion_of_another_type_replaces_the_bases(tmp_path):
     (tmp_path / "turn.toml").write_text('extends = "sway_horizontal"\n[motion]\ntype = "rotation"\n'
                                         "angle = 0.1\nperiod = 2.0\n")
     turn = load_scenario(tmp_path / "turn.toml")
-    assert isinstance(turn.motion, RotationMotion) and turn.duration == 14.0   # [timing] is the base's
+    # one rule, as with_motion's: a file that sets a motion runs for the motion's duration ...
+    assert isinstance(turn.motion, RotationMotion) and turn.duration == 2.0
+    assert load_scenario().with_motion(turn.motion).duration == 2.0
+    (tmp_path / "long.toml").write_text('extends = "turn.toml"\n[timing]\nduration = 5.0\n')
+    assert load_scenario(tmp_path / "long.toml").duration == 5.0   # ... unless its own [timing] says otherwise
 
 
 def test_chains_and_files_relative_to_the_extending_one(tmp_path):

@@ -267,7 +267,6 @@ def scaling(tmp: Path, calls: int = 300) -> dict:
                       ((4, load_robot("titan8")), (6, load_robot("hexapod")), (8, load_robot(str(octopod_rig(tmp)))))],
              "points_per_camera": [(p, load_robot("titan8"), replace(scenario, target_points=_grid(p)))
                                    for p in (3, 30, 300)]}
-    slope = lambda d: float(np.polyfit(np.log(list(d)), np.log(list(d.values())), 1)[0])
     out = {}
     for axis, rows in cases.items():
         out[axis] = {}
@@ -277,8 +276,23 @@ def scaling(tmp: Path, calls: int = 300) -> dict:
                 fn = _step(rob, sc, solver, sc.stack)
                 _times(fn, 50)
                 medians[n] = float(np.median(_times(fn, calls)))
-            out[axis][label] = {"median_us": medians, "exponent": slope(medians)}
+            out[axis][label] = {"median_us": medians, **exponents(medians)}
     return out
+
+
+FIT_TOLERANCE = np.log(1.1)   # a power law "fits" when every point is within 10 % of it
+
+
+def exponents(medians: dict) -> dict:
+    """How the cost grows with the size: the exponent of each segment between consecutive sizes
+    (log-log slope), and one power law's only where it fits every point within 10 % (None
+    where the curve bends: the segments tell its shape)."""
+    x, y = np.log([float(k) for k in medians]), np.log(list(medians.values()))
+    segments = {f"{a}-{b}": float((y[i + 1] - y[i]) / (x[i + 1] - x[i]))
+                for i, (a, b) in enumerate(zip(list(medians)[:-1], list(medians)[1:]))}
+    slope, intercept = np.polyfit(x, y, 1)
+    fits = bool(np.abs(y - (slope * x + intercept)).max() <= FIT_TOLERANCE)
+    return {"segment_exponents": segments, "exponent": float(slope) if fits else None}
 
 
 def runs(repeats: int = 10) -> dict:
@@ -308,20 +322,34 @@ def plot_scaling(result: dict, path: Path) -> Path:
 
     from .files import atomic_write
 
-    fig, axes = plt.subplots(1, 2, figsize=(9, 3.6), dpi=120)
+    from matplotlib.ticker import NullFormatter, ScalarFormatter
+
+    fig, axes = plt.subplots(1, 2, figsize=(9, 3.9), dpi=120)
     for ax, key, label in ((axes[0], "legs", "legs"), (axes[1], "points_per_camera", "feature points per camera")):
         for (solver, d), color in zip(result[key].items(), ("tab:blue", "tab:orange")):
             x = np.array([float(k) for k in d["median_us"]])
-            ax.loglog(x, list(d["median_us"].values()), "o-", color=color,
-                      label=f"{solver} (exponent {d['exponent']:.2f})")
+            ax.loglog(x, list(d["median_us"].values()), "o-", color=color, label=f"{solver}: {growth(d)}")
+            ax.set_xticks(x)
+        for axis in (ax.xaxis, ax.yaxis):
+            axis.set_major_formatter(ScalarFormatter())
+            axis.set_minor_formatter(NullFormatter())
         ax.set_xlabel(label)
         ax.set_ylabel("control step, median [µs]")
-        ax.legend()
+        ax.set_title(f"step cost against {label}", fontsize=10)
+        ax.legend(fontsize=8)
         ax.grid(alpha=0.3, which="both")
+    fig.suptitle("wbc's compiled control step (default stack, this machine), log-log", fontsize=11)
     fig.tight_layout()
     atomic_write(path, lambda fh: fig.savefig(fh, format="png"))
     plt.close(fig)
     return path
+
+
+def growth(d: dict) -> str:
+    """'exponent 2.06', or the segments' where one power law does not fit: 'exponents 0.27, 0.75'."""
+    if d["exponent"] is not None:
+        return f"exponent {d['exponent']:.2f}"
+    return "exponents " + ", ".join(f"{e:.2f} ({k})" for k, e in d["segment_exponents"].items())
 
 
 def machine() -> dict:

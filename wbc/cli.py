@@ -30,10 +30,11 @@ import json
 import os
 import signal
 import sys
+import warnings
 from pathlib import Path
 
 from . import __version__
-from .errors import InputError, WbcError
+from .errors import InputError, WbcError, WbcWarning
 from .sim import RunStopped
 from .progress import Progress
 from .text import one_line as _one_line
@@ -240,16 +241,6 @@ def _write_outputs(result, out: Path, figures: bool) -> tuple[dict, dict]:
     return summary, paths
 
 
-def _ignored_constraints_note(scenario, solver: str) -> None:
-    """The closed form cannot honour inequality tasks: say so in one line (stderr)."""
-    if solver != "analytic":
-        return
-    ignored = [t.name for t in scenario.stack.tasks if t.is_constraint]
-    if ignored:
-        print(_one_line(f"wbc: note: the closed form ignores the inequality tasks {', '.join(ignored)} "
-                        "(their violation is reported; --solver hqp honours them)"), file=sys.stderr)
-
-
 def _view(args, robot, scenario, solver):
     """A started ViewServer and LiveView for --view / serve, with the URL printed (stderr if --json)."""
     from .server import ViewServer
@@ -292,7 +283,6 @@ def _sway(args) -> int:
     check_output_folder(out)
     robot, scenario = _load(args)
     check_log_size(robot, scenario)
-    _ignored_constraints_note(scenario, args.solver)
     try:
         if args.view:
             server, view = _view(args, robot, scenario, args.solver)
@@ -476,7 +466,7 @@ def _bench(args) -> int:
     for axis, label in (("legs", "legs"), ("points_per_camera", "feature points per camera")):
         for solver, d in result["scaling"][axis].items():
             console.print(f"{solver} step against {label}: " + ", ".join(
-                f"{k}: {v:.1f} µs" for k, v in d["median_us"].items()) + f" (exponent {d['exponent']:.2f})")
+                f"{k}: {v:.1f} µs" for k, v in d["median_us"].items()) + f" ({bench.growth(d)})")
     for label, r in result["runs"].items():
         console.print(f"{label} ({r['steps']} steps): median {r['median_ms']:.1f} ms over {r['runs']} runs")
     for label in peers:
@@ -490,7 +480,7 @@ def _variants(args) -> int:
     from .jsonio import strict_json
     from .log import check_log_size, saved, summarize
     from .plots import write_variants
-    from .variants import run_variants, variant_scenarios
+    from .variants import jacobian_error_end, run_variants, variant_scenarios
 
     out = Path(args.out)
     check_output_folder(out)
@@ -501,10 +491,12 @@ def _variants(args) -> int:
         runs = run_variants(robot, scenario, args.solver, progress=tick)
     _SIGNALS.hold()
     keys = ("peak_ratio", "error_peak_px", "error_rms_px", "stance_error_max_m", "foot_slip_max_m", "u_max_rad_s")
-    result = {"robot": robot.name, "scenario": scenario.name, "solver": args.solver,
-              "variants": {label: {**{k: summarize(r)[k] for k in keys},
-                                   "jacobian_error_end": float(r.jacobian_error[-1, 0]) if r.jacobian_error.size else None}
-                           for label, r in runs.items()}}
+    scenarios = variant_scenarios(scenario)
+    result = {"robot": robot.name, "scenario": scenario.name, "solver": args.solver, "variants": {}}
+    for label, r in runs.items():
+        error, whose = jacobian_error_end(robot, scenarios[label], r)
+        result["variants"][label] = {**{k: summarize(r)[k] for k in keys}, "jacobian_error_end": error,
+                                     "jacobian_of": whose}
     text = strict_json(result)
     shown = {label: saved(r) for label, r in runs.items()}
     write_set(out, {"variants.json": lambda fh: fh.write((text + "\n").encode()),
@@ -524,7 +516,7 @@ def _variants(args) -> int:
         table.add_row(label, _figure(v["peak_ratio"], ".4f"), _figure(v["error_peak_px"], ".3f"),
                       _figure(v["error_rms_px"], ".3f"), _figure(v["stance_error_max_m"], ".4f", 1e3),
                       _figure(v["u_max_rad_s"], ".4f"),
-                      "—" if v["jacobian_error_end"] is None else f"{100 * v['jacobian_error_end']:.1f} %")
+                      f"{100 * v['jacobian_error_end']:.1f} % ({'the estimate' if v['jacobian_of'] == 'estimate' else 'the model'})")
     console = Console(width=None if sys.stdout.isatty() else 120)
     console.print(table)
     console.print(f"wrote {_text(out / 'variants.json')} and {_text(out / 'variants.png')}")
@@ -602,6 +594,8 @@ def _level_row(lv: dict, steps: int) -> str:
         return f"[bold red]ignored by the closed form[/]: max violation {lv['violation_max']:.2g}" \
             if lv["violation_max"] else "ignored by the closed form, never violated"
     text = f"met {lv['met_steps']}/{steps} steps, max residual {lv['residual_max']:.2g}"
+    if lv["active_steps"]:
+        text += f", a bound active on {lv['active_steps']} steps"
     return text + (f", max violation {lv['violation_max']:.2g}" if lv["violation_max"] else "")
 
 
@@ -618,17 +612,18 @@ def _print_summary(s: dict, files: dict) -> None:
                         f"latency {s['latency_frames']} frame)")
     table.add_column("figure")
     table.add_column("value", justify="right")
+    image = f"point 1, camera {_text(s['error_camera'])}"
     rows = [
-        ("point 1, left image: peak |x - x_d|, controlled", _figure(s["error_peak_px"], ".3f") + " px"),
-        ("point 1, left image: RMS |x - x_d|, controlled", _figure(s["error_rms_px"], ".3f") + " px"),
-        ("point 1, left image: peak |x - x_d|, robot not moving", _figure(s["still_error_peak_px"], ".3f") + " px"),
-        ("point 1, left image: RMS |x - x_d|, robot not moving", _figure(s["still_error_rms_px"], ".3f") + " px"),
+        (f"{image}: peak |x - x_d|, controlled", _figure(s["error_peak_px"], ".3f") + " px"),
+        (f"{image}: RMS |x - x_d|, controlled", _figure(s["error_rms_px"], ".3f") + " px"),
+        (f"{image}: peak |x - x_d|, robot not moving", _figure(s["still_error_peak_px"], ".3f") + " px"),
+        (f"{image}: RMS |x - x_d|, robot not moving", _figure(s["still_error_rms_px"], ".3f") + " px"),
         ("peak ratio controlled / not moving", _figure(s["peak_ratio"], ".4f")),
         ("largest stance-distance error |l - l_d|", _figure(s["stance_error_max_m"], ".4f", 1e3) + " mm"),
         ("largest foot slip", _figure(s["foot_slip_max_m"], ".4f", 1e3) + " mm"),
         ("largest |u| commanded", f"{_figure(s['u_max_rad_s'], '.4f')} rad/s "
                                   f"({_figure(s['u_over_limit_max'], '.1f', 100)} % of the model's limit)"),
-        ("steps with a joint at its velocity limit (applied rate clipped)",
+        ("steps with a joint at the model's velocity limit (applied rate clipped)",
          str(s["saturated_steps"]) if s["velocity_saturation"] else "saturation off"),
         ("steps with a joint stopped at its position limit", str(s["joint_limit_steps"])),
         ("steps with a damped (near-singular) leg", str(s["damped_steps"])),
@@ -651,13 +646,27 @@ def _print_summary(s: dict, files: dict) -> None:
         console.print(f"wrote {_text(path)}")
 
 
+def _note(message, category, filename, lineno, file=None, line=None) -> None:
+    """wbc's own warnings (WbcWarning) as one `wbc: note: ...` line on stderr; others as Python shows them."""
+    if issubclass(category, WbcWarning):
+        print(_one_line(f"wbc: note: {message}"), file=sys.stderr, flush=True)
+    else:
+        _show_warning(message, category, filename, lineno, file, line)
+
+
+_show_warning = warnings.showwarning
+
+
 def main(argv: list[str] | None = None) -> int:
     global _SIGNALS
     args = _parser().parse_args(argv)
     _SIGNALS = _Signals()
     _SIGNALS.install()
     try:
-        return _command(args)
+        with warnings.catch_warnings():   # filters and showwarning put back after the command
+            warnings.simplefilter("always", WbcWarning)
+            warnings.showwarning = _note
+            return _command(args)
     finally:
         _SIGNALS.restore()
 

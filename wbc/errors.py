@@ -24,3 +24,8 @@ class CameraError(InputError):
 
 class SolverError(WbcError):
     """A solver failed at run time (a non-finite command, a backend that is not there)."""
+
+
+class WbcWarning(UserWarning):
+    """Something a run does that its user may not expect (the closed form leaving inequality
+    tasks out); the CLI shows each as one `wbc: note: ...` line."""

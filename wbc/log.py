@@ -67,6 +67,7 @@ class RunResult:
     level_residual: np.ndarray = logged("L")        # (K, L) residual of each level's equalities
     level_violation: np.ndarray = logged("L")       # (K, L) violation of each level's inequalities
     level_met: np.ndarray = logged("L", dtype=bool)   # (K, L) bool
+    level_active: np.ndarray = logged("L", dtype=int)  # (K, L) inequality rows active (at their bound)
     damped: np.ndarray = logged("n", dtype=bool)    # (K, n) bool: leg inverse damped near a singularity
     at_limit: np.ndarray = logged("nj", dtype=bool)   # (K, nj) bool: joint stopped at a position limit on the step into t_k
     saturated: np.ndarray = logged("nj", dtype=bool)  # (K, nj) bool: u[k] clipped to the joint's velocity limit when applied
@@ -117,7 +118,8 @@ def log_arrays(res: RunResult) -> dict[str, np.ndarray]:
         jacobian=res.jacobian, jacobian_error=res.jacobian_error,
         targets=res.targets, l=res.l, l_d=res.l_d, slip=res.slip, footholds=res.footholds,
         level_names=np.array(res.level_names), level_residual=res.level_residual,
-        level_violation=res.level_violation, level_met=res.level_met, damped=res.damped,
+        level_violation=res.level_violation, level_met=res.level_met, level_active=res.level_active,
+        damped=res.damped,
         at_limit=res.at_limit, saturated=res.saturated, valid=res.valid, stop_reason=np.array(res.stop_reason),
         step_seconds=res.step_seconds, velocity_limit=np.asarray(robot.velocity_limit, float),
         camera_names=np.array([c.name for c in cams]),
@@ -185,7 +187,7 @@ def _rms_seen(a) -> float | None:
 
 
 def summarize(res: RunResult) -> dict:
-    """The figures `wbc sway` prints: error of point 1 in the first (left) camera, stance, slip, u,
+    """The figures `wbc sway` prints: error of point 1 in the rig's first camera, stance, slip, u,
     and the verdict against the scenario's [expect] bounds (wbc.verdict). `steps` counts the
     control steps (solves) logged, one per sample t_k. A run stopped early is summarised over
     its completed steps (None where there are none)."""
@@ -205,6 +207,7 @@ def summarize(res: RunResult) -> dict:
         "dt_s": sc.dt,
         "duration_s": float(res.t[-1]) if res.t.size else 0.0,
         "latency_frames": sc.latency_frames,
+        "error_camera": res.robot.cameras[0].name,   # the figures below are of point 1 in this camera
         "error_peak_px": peak,
         "error_rms_px": _rms(e),
         "still_error_peak_px": peak_still,
@@ -224,7 +227,8 @@ def summarize(res: RunResult) -> dict:
                     "ignored": ignores and any(t.is_constraint for t in lvl.tasks),
                     "residual_max": _max(res.level_residual[:, i]),
                     "violation_max": _max(res.level_violation[:, i]),
-                    "met_steps": int(res.level_met[:, i].sum())}
+                    "met_steps": int(res.level_met[:, i].sum()),
+                    "active_steps": int((res.level_active[:, i] > 0).sum())}
                    for i, (name, lvl) in enumerate(zip(res.level_names, sc.stack.levels))],
         "all_finite": bool(finite),
         "step_us_median": float(np.median(res.step_seconds) * 1e6) if res.step_seconds.size else None,

@@ -1,7 +1,7 @@
 """Figures of a run (matplotlib, Agg backend: no display needed), drawn from the run as its
 run.npz holds it (wbc.log.SavedRun), so that `wbc sway` and `wbc plot RUN` draw the same::
 
-    fig4.png      the paper's Fig. 4: ||x - x_d|| of point 1 in the left image, controlled and still
+    fig4.png      the paper's Fig. 4: ||x - x_d|| of point 1 in the first camera, controlled and still
     points.png    the same for every point in every camera
     stance.png    the stance: max |l - l_d| and the largest foot slip over time
     rates.png     every joint's |u| as a share of its velocity limit, and the largest
@@ -13,7 +13,8 @@ run.npz holds it (wbc.log.SavedRun), so that `wbc sway` and `wbc plot RUN` draw 
     variants.png  a scenario's variants (wbc variants: feedback, feed-forward, estimated
                   Jacobians): the error of point 1 in each, and the robot still
 
-Figures are 200 dpi and name the solver that ran. Values that are not finite (no image: the
+Every function takes a run as wbc.run returns it (RunResult) or as wbc.load_run does
+(SavedRun). Figures are 200 dpi and name the solver that ran. Values that are not finite (no image: the
 target behind a camera; a diverged run) leave gaps in the curves.
 """
 
@@ -28,7 +29,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from .errors import InputError  # noqa: E402
-from .log import SavedRun  # noqa: E402
+from .log import RunResult, SavedRun, saved  # noqa: E402
 from .text import one_line  # noqa: E402
 
 DPI = 200
@@ -43,6 +44,16 @@ def _plain(text) -> str:
     """A name from a user's file as matplotlib text: one printable line (wbc.text.one_line), its
     dollar signs escaped, so that it is drawn as written and never parsed as mathtext."""
     return one_line(text).replace("$", r"\$")
+
+
+def as_saved(run: SavedRun | RunResult) -> SavedRun:
+    """The run as its run.npz holds it: a SavedRun (wbc.load_run) as it is, a RunResult (wbc.run)
+    converted; every figure function takes either."""
+    if isinstance(run, SavedRun):
+        return run
+    if isinstance(run, RunResult):
+        return saved(run)
+    raise InputError(f"{type(run).__name__}: expected a run (wbc.run's RunResult or wbc.load_run's SavedRun)")
 
 
 def _run_name(run: SavedRun) -> str:
@@ -72,16 +83,21 @@ def _top(*curves) -> float:
     return 1.3 * max(shown.max(initial=0.0), 1e-9)
 
 
-def write_fig4(run: SavedRun, fh) -> None:
-    """The paper's Fig. 4 as PNG into the binary file `fh`: ||x - x_d|| of point 1 in the left
-    image versus time, with the controller and with the robot not moving."""
+PAPER_SCENARIO = "sway_horizontal"   # the paper's experiment: its fig4.png is the paper's Fig. 4
+
+
+def write_fig4(run: SavedRun | RunResult, fh) -> None:
+    """The paper's Fig. 4 as PNG into the binary file `fh`: ||x - x_d|| of point 1 in the rig's
+    first camera versus time, with the controller and with the robot not moving."""
+    run = as_saved(run)
     e, e_still = _errors(run, run.x_image)[:, 0], _errors(run, run.x_still)[:, 0]
     fig, ax = plt.subplots(figsize=(7.0, 3.6))
     ax.plot(run.t, e_still, color="0.55", lw=1.6, ls="--", label="robot not moving")
     ax.plot(run.t, e, color="tab:red", lw=1.8, label=f"with the controller ({solver_label(run.solver.item())})")
     ax.set_xlabel("time [s]")
-    ax.set_ylabel(r"$\|x - x_d\|$ of point 1, left image [px]")
-    ax.set_title(f"{_run_name(run)}: visual error (cf. the paper's Fig. 4)")
+    ax.set_ylabel(rf"$\|x - x_d\|$ of point 1, camera {_plain(run.camera_names[0])} [px]")
+    paper = " (cf. the paper's Fig. 4)" if run.scenario_name.item() == PAPER_SCENARIO else ""
+    ax.set_title(f"{_run_name(run)}: visual error{paper}")
     if run.t.size > 1:
         ax.set_xlim(run.t[0], run.t[-1])
     ax.set_ylim(0, _top(e, e_still))
@@ -90,8 +106,9 @@ def write_fig4(run: SavedRun, fh) -> None:
     _save(fig, fh)
 
 
-def write_points(run: SavedRun, fh) -> None:
+def write_points(run: SavedRun | RunResult, fh) -> None:
     """Fig. 4 for every point (columns) in every camera (rows)."""
+    run = as_saved(run)
     e, e_still = _errors(run, run.x_image), _errors(run, run.x_still)
     cams = [_plain(c) for c in run.camera_names]
     p = e.shape[1] // len(cams)
@@ -114,8 +131,9 @@ def write_points(run: SavedRun, fh) -> None:
     _save(fig, fh)
 
 
-def write_stance(run: SavedRun, fh) -> None:
+def write_stance(run: SavedRun | RunResult, fh) -> None:
     """The stance over time: the largest |l - l_d| (mm) and the largest foot slip (mm)."""
+    run = as_saved(run)
     fig, ax = plt.subplots(figsize=(7.0, 3.4))
     ax.plot(run.t, 1e3 * np.abs(run.l - run.l_d).max(axis=1), label=r"max $|l - l_d|$ (stance distances)")
     ax.plot(run.t, 1e3 * np.linalg.norm(run.slip, axis=2).max(axis=1), label="largest foot slip")
@@ -127,8 +145,9 @@ def write_stance(run: SavedRun, fh) -> None:
     _save(fig, fh)
 
 
-def write_rates(run: SavedRun, fh) -> None:
+def write_rates(run: SavedRun | RunResult, fh) -> None:
     """Every joint's commanded |u_j| as a share of its velocity limit (%), and the largest."""
+    run = as_saved(run)
     share = 100.0 * np.abs(run.u) / run.velocity_limit
     fig, ax = plt.subplots(figsize=(7.0, 3.4))
     ax.plot(run.t, share, color="tab:blue", lw=0.6, alpha=0.45)
@@ -143,8 +162,9 @@ def write_rates(run: SavedRun, fh) -> None:
     _save(fig, fh)
 
 
-def write_levels(run: SavedRun, fh) -> None:
+def write_levels(run: SavedRun | RunResult, fh) -> None:
     """Each level's residual (and, for levels with inequalities, its violation) over time."""
+    run = as_saved(run)
     fig, ax = plt.subplots(figsize=(7.0, 3.8))
     floor = 1e-18   # zero drawn at the floor of the log scale
     for i, name in enumerate(run.level_names):
@@ -165,12 +185,13 @@ def _aids_of(run: SavedRun) -> list[str]:
     return [name for name, log in (("estimation", run.jacobian_error), ("feedforward", run.ff_velocity)) if log.size]
 
 
-def write_aids(run: SavedRun, fh) -> None:
+def write_aids(run: SavedRun | RunResult, fh) -> None:
     """What the image task got beyond feedback (wbc.aids), one panel each where the run had it:
     the estimated J_xp's relative error against the truth's over time (log scale), and the
-    fed-forward image velocity of point 1 in the left image (u and v, px/s) beside the target's
+    fed-forward image velocity of point 1 in the first camera (u and v, px/s) beside the target's
     own image velocity as the robot standing still would see it (finite differences of the
     still robot's features: the filter's quarry, up to the robot's small motion)."""
+    run = as_saved(run)
     panels = _aids_of(run)
     if not panels:
         raise InputError(f"aids.png: the run {run!r} had neither feed-forward nor estimation: nothing to draw")
@@ -185,7 +206,7 @@ def write_aids(run: SavedRun, fh) -> None:
             for i, (axis, color) in enumerate((("u", "tab:blue"), ("v", "tab:orange"))):
                 ax.plot(run.t, still[:, i], color=color, lw=1.0, ls="--", label=f"target, robot still ({axis})")
                 ax.plot(run.t, run.ff_velocity[:, i], color=color, lw=1.4, label=f"fed forward ({axis})")
-            ax.set_ylabel("point 1, left image [px/s]", fontsize=9)
+            ax.set_ylabel(f"point 1, camera {_plain(run.camera_names[0])} [px/s]", fontsize=9)
             ax.set_title(_title(run, "the target's image velocity fed forward"), fontsize=10)
             ax.legend(loc="upper right", fontsize=7, ncol=2)
         ax.grid(alpha=0.3, which="both")
@@ -200,15 +221,17 @@ FIGURES: dict[str, Callable[[SavedRun, object], None]] = {
 estimation: `figures_of`)."""
 
 
-def figures_of(run: SavedRun) -> dict[str, Callable[[SavedRun, object], None]]:
+def figures_of(run: SavedRun | RunResult) -> dict[str, Callable[[SavedRun, object], None]]:
     """The figures of FIGURES this run has something to draw in."""
+    run = as_saved(run)
     aided = bool(_aids_of(run))
     return {name: draw for name, draw in FIGURES.items() if name != "aids.png" or aided}
 
 
-def write_compare(analytic: SavedRun, hqp: SavedRun, du: np.ndarray, fh) -> None:
+def write_compare(analytic: SavedRun | RunResult, hqp: SavedRun | RunResult, du: np.ndarray, fh) -> None:
     """compare.png: point 1's error in both free runs (and the still robot's), and the lockstep
     |u_analytic - u_hqp| per step (rad/s, log scale)."""
+    analytic, hqp = as_saved(analytic), as_saved(hqp)
     fig, (top, bottom) = plt.subplots(2, 1, figsize=(7.0, 5.6), sharex=True)
     _point1_errors(top, {solver_label("analytic"): analytic, solver_label("hqp"): hqp},
                    [("tab:red", "-", 1.8), ("tab:blue", "-.", 1.0)])
@@ -222,7 +245,7 @@ def write_compare(analytic: SavedRun, hqp: SavedRun, du: np.ndarray, fh) -> None
 
 
 def _point1_errors(ax, runs: dict[str, SavedRun], styles) -> None:
-    """On `ax`: ||x - x_d|| of point 1 in the left image over time in each run (label: run, each
+    """On `ax`: ||x - x_d|| of point 1 in the first camera over time in each run (label: run, each
     with its style (colour, line style, width)), and with the robot not moving (the first run's)."""
     first = next(iter(runs.values()))
     e_still = _errors(first, first.x_still)[:, 0]
@@ -231,7 +254,7 @@ def _point1_errors(ax, runs: dict[str, SavedRun], styles) -> None:
     for (label, r), (color, ls, lw) in zip(runs.items(), styles):
         curves.append(_errors(r, r.x_image)[:, 0])
         ax.plot(r.t, curves[-1], color=color, ls=ls, lw=lw, label=label)
-    ax.set_ylabel(r"$\|x - x_d\|$ of point 1, left [px]")
+    ax.set_ylabel(rf"$\|x - x_d\|$ of point 1, camera {_plain(first.camera_names[0])} [px]")
     ax.set_ylim(0, _top(*curves))
     ax.grid(alpha=0.3)
     ax.legend(loc="upper right", fontsize=8)
@@ -241,9 +264,10 @@ VARIANT_STYLES = [("tab:red", "-", 1.8), ("tab:blue", "-", 1.4), ("tab:green", "
                   ("tab:orange", "--", 1.2)]
 
 
-def write_variants(runs: dict[str, SavedRun], fh) -> None:
-    """variants.png: ||x - x_d|| of point 1 in the left image over time in every variant (label:
+def write_variants(runs: dict[str, SavedRun | RunResult], fh) -> None:
+    """variants.png: ||x - x_d|| of point 1 in the first camera over time in every variant (label:
     run), with the robot still, and each variant's peak ratio in its label."""
+    runs = {label: as_saved(r) for label, r in runs.items()}
     fig, ax = plt.subplots(figsize=(7.0, 3.8))
     first = next(iter(runs.values()))
     peak = np.nanmax(_errors(first, first.x_still)[:, 0])

@@ -38,7 +38,7 @@ RUN_SCHEMA: dict[str, tuple[str, tuple]] = {
     "targets": ("f", ("T", "p", 3)), "l": ("f", ("T", "pairs")), "l_d": ("f", ("pairs",)),
     "slip": ("f", ("T", "n", 3)), "footholds": ("f", ("n", 3)),
     "level_names": ("U", ("L",)), "level_residual": ("f", ("T", "L")), "level_violation": ("f", ("T", "L")),
-    "level_met": ("b", ("T", "L")), "damped": ("b", ("T", "n")), "at_limit": ("b", ("T", "nj")),
+    "level_met": ("b", ("T", "L")), "level_active": ("i", ("T", "L")), "damped": ("b", ("T", "n")), "at_limit": ("b", ("T", "nj")),
     "saturated": ("b", ("T", "nj")), "valid": ("i", ("T",)), "stop_reason": ("U", ()),
     "step_seconds": ("f", ("T",)), "velocity_limit": ("f", ("nj",)), "camera_names": ("U", ("cams",)),
     "camera_in_base": ("f", ("cams", 4, 4)), "intrinsics": ("f", ("cams", 6)), "intrinsics_columns": ("U", (6,)),

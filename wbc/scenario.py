@@ -95,10 +95,12 @@ class Scenario:
         return f"Scenario({self.name}: {self.duration:g} s at {self.dt * 1e3:g} ms on {self.robot}, stack {levels})"
 
     def with_motion(self, motion) -> "Scenario":
-        """This scenario with another target motion (wbc.motion), its duration the motion's."""
+        """This scenario with another target motion (wbc.motion), its duration the motion's (as in
+        a file that sets a [motion]), named for it: "sway_horizontal (circle motion)"."""
         if not callable(getattr(motion, "points", None)):
             raise InputError(f"with_motion: {motion!r} is not a motion, expected one of wbc.motion's")
-        return replace(self, motion=motion, duration=float(motion.duration))
+        kind = type(motion).__name__.removesuffix("Motion").lower() or "own"
+        return replace(self, motion=motion, duration=float(motion.duration), name=f"{self.name} ({kind} motion)")
 
     def with_stack(self, stack: Stack) -> "Scenario":
         """This scenario with another task stack (e.g. `sc.with_stack(sc.stack << limits)`)."""
@@ -199,7 +201,8 @@ def _extended(path: Path) -> dict:
     """The scenario file at `path` merged over the scenarios it extends (`extends = NAME|FILE`,
     a file relative to this one): tables key by key, any other value replaced; a motion (or a
     task) of another type replaces the base's whole; the name and description are never
-    inherited."""
+    inherited. The duration follows one rule, here as in `Scenario.with_motion`: a file that
+    sets a [motion] runs for that motion's duration unless its own [timing] says otherwise."""
     chain, data = [path], read_toml(path)
     layers = [data]
     while "extends" in data:
@@ -216,6 +219,10 @@ def _extended(path: Path) -> dict:
         layers.append(data)
     merged: dict = {}
     for depth, layer in reversed(list(enumerate(layers))):   # a base's name and description are its own
+        own_timing, timing = layer.get("timing"), merged.get("timing")
+        if "motion" in layer and not (isinstance(own_timing, dict) and "duration" in own_timing) \
+                and isinstance(timing, dict):
+            timing.pop("duration", None)   # a new motion brings its own duration
         merged = _merge(merged, {k: v for k, v in layer.items()
                                  if k != "extends" and (depth == 0 or k not in ("name", "description"))})
     return merged

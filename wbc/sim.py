@@ -23,13 +23,14 @@ exceed MAX_LOG_BYTES is refused before it starts (`wbc soak` keeps no log).
 from __future__ import annotations
 
 import time
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
 from .controller import Controller, StepState
-from .errors import InputError, SolverError, WbcError
+from .errors import InputError, SolverError, WbcError, WbcWarning
 from .log import RunResult, check_log_size, log_layout
 from .faults import check_faults, law_model
 from .aids import ImageAids
@@ -83,6 +84,7 @@ class StepRecord:
     residual: np.ndarray     # (L,) each level's residual
     violation: np.ndarray    # (L,)
     met: np.ndarray          # (L,) bool
+    active: np.ndarray       # (L,) the inequality rows active at each level (at their bound)
     damped: np.ndarray       # (n,) bool
     xdot: np.ndarray         # (m,) px/s, the feature rates J_xr J_rtheta u the law predicts
     seconds: float           # wall time of snapshot + sensing + (feed-forward) + tasks + solve
@@ -225,7 +227,7 @@ class Simulation:
                               self.state.footholds.copy(), self.scenario.dt, used_J)
             sol = ctl.solution()
         return StepRecord(u, image, x_used, ctl.l.copy(), targets, ctl.residual.copy(), ctl.violation.copy(),
-                          ctl.met.copy(), ctl.damped.copy(), xdot, seconds, self.q.copy(), state, sol,
+                          ctl.met.copy(), ctl.active.copy(), ctl.damped.copy(), xdot, seconds, self.q.copy(), state, sol,
                           aids.velocity, jacobian, jacobian_error)
 
     def saturated(self, u: np.ndarray) -> np.ndarray:
@@ -256,6 +258,10 @@ def run(robot: Robot, scenario: Scenario, solver: str = "analytic", observe: Obs
     """
     K = scenario.steps + 1
     check_log_size(robot, scenario)
+    ignored = [t.name for t in scenario.stack.tasks if t.is_constraint]
+    if solver == "analytic" and ignored:
+        warnings.warn(f"the closed form ignores the inequality tasks {', '.join(ignored)} (their violation is "
+                      "reported; the HQP, solver 'hqp' or --solver hqp, honours them)", WbcWarning, stacklevel=2)
     sim = Simulation(robot, scenario, solver)
     stack = scenario.stack
     t = np.arange(K) * scenario.dt
@@ -270,6 +276,7 @@ def run(robot: Robot, scenario: Scenario, solver: str = "analytic", observe: Obs
             log["q"][k], log["u"][k], log["l"][k], log["slip"][k] = q, st.u, st.l, slip
             log["targets"][k], log["at_limit"][k] = st.points, at_limit
             log["level_residual"][k], log["level_violation"][k], log["level_met"][k] = st.residual, st.violation, st.met
+            log["level_active"][k] = st.active
             log["damped"][k], log["saturated"][k] = st.damped, sim.saturated(st.u)
             if st.ff_velocity is not None:
                 log["ff_velocity"][k] = st.ff_velocity

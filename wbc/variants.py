@@ -12,8 +12,10 @@ from __future__ import annotations
 
 from dataclasses import replace
 
-from .estimation import Estimation
+from .estimation import Estimation, relative_error
+from .faults import law_model
 from .feedforward import check_feedforward
+from .kinematics import Kinematics
 from .log import RunResult
 from .robot import Robot
 from .scenario import Scenario
@@ -38,3 +40,15 @@ def variant_scenarios(scenario: Scenario) -> dict[str, Scenario]:
 def run_variants(robot: Robot, scenario: Scenario, solver: str = "analytic", progress=None) -> dict[str, RunResult]:
     """Every variant run (see the module doc), by label; `progress(k)` after every step of each."""
     return {label: run(robot, sc, solver, progress=progress) for label, sc in variant_scenarios(scenario).items()}
+
+
+def jacobian_error_end(robot: Robot, scenario: Scenario, res: RunResult) -> tuple[float, str]:
+    """(||J - J_true||_F / ||J_true||_F at the run's last step, whose J): the estimate's where the
+    run estimated it, else the law's own model's (0 on a calibrated rig, the miscalibration's
+    size on a wrong one)."""
+    if res.jacobian_error.size:
+        return float(res.jacobian_error[-1, 0]), "estimate"
+    n = res.targets.shape[1]
+    q, points = res.q[-1], res.targets[-1]
+    model = Kinematics(law_model(robot, scenario.faults), n).snapshot(q, points)["J_xp"]
+    return relative_error(model, Kinematics(robot, n).snapshot(q, points)["J_xp"]), "model"
