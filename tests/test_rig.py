@@ -65,23 +65,49 @@ def test_a_bare_example_robot_data_urdf_sways_with_the_rig_as_written(tmp_path, 
 
 
 @pytest.mark.slow
-def test_an_a1_urdf_alone_needs_its_package_dir_and_one_edited_line(tmp_path):
+def test_an_a1_urdf_alone_loads_without_its_meshes_and_needs_one_edited_line(tmp_path):
     shutil.copy(A1, tmp_path / "a1.urdf")   # no SRDF, no meshes beside it
     proc = wbc_cli("rig", "a1.urdf", cwd=tmp_path)
-    assert proc.returncode == 2 and not (tmp_path / "a1.toml").exists()
-    assert "mesh 'package://example-robot-data/robots/a1_description/meshes/trunk.dae' not found" in proc.stderr
-    assert "package 'example-robot-data'" in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
-    proc = wbc_cli("rig", "a1.urdf", "--package-dir", str(ERD.parent.parent), cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
+    notes = proc.stderr.strip().splitlines()     # the missing meshes: one note, not an error
+    assert len(notes) == 1 and "mesh 'package://example-robot-data/robots/a1_description/meshes/trunk.dae' not " \
+        "found: the kinematics are loaded and the view draws the robot as primitives" in notes[0], notes
     assert "note: no SRDF" in proc.stdout and "outside its limits" in proc.stdout
     rig = tmp_path / "a1.toml"
     written = rig.read_text()
     cfg = tomllib.loads(written)
-    assert cfg["urdf"] == "a1.urdf"    # inside the rig's folder: relative
+    assert cfg["urdf"] == "a1.urdf" and "package_dirs" not in cfg    # inside the rig's folder: relative
     edited = re.sub(r"^joints = \[.*$", STANDING_A1, written, flags=re.M)
     assert edited_lines(written, edited) == 1
     rig.write_text(edited)
     sway_verdict(rig, tmp_path / "out")
+    assert wbc.load_robot(str(rig)).visual_model.ngeoms > 12       # the primitives the view draws
+
+
+def test_a_leg_the_law_would_damp_is_bent_in_the_proposed_pose(tmp_path):
+    """anymal_c's URDF alone (no SRDF): at q = 0 its legs are straight to the law (s_min / s_max
+    0.046 < leg_singular_rtol 0.1); the proposal bends every knee until none is, and says so."""
+    urdf = ERD / "anymal_c_simple_description" / "urdf" / "anymal.urdf"
+    shutil.copy(urdf, tmp_path / "anymal.urdf")
+    proposal = propose(tmp_path / "anymal.urdf")
+    bent = [n for n in proposal.notes if "near-singular at q = 0" in n and "knee is bent" in n]
+    assert len(bent) == 4, proposal.notes
+    rig = tmp_path / "anymal.toml"
+    rig.write_text(proposal.toml(rig))
+    rob = wbc.load_robot(str(rig))
+    snap = wbc.kinematics.Kinematics(rob, 0).snapshot(rob.q_neutral, np.zeros((0, 3)))
+    for cols, k in zip(rob.leg_joints, range(rob.n_feet)):
+        s = np.linalg.svd(snap["J_rtheta"][3 * k:3 * k + 3, cols], compute_uv=False)
+        assert s[-1] / s[0] >= 0.1
+
+
+def test_one_camera_device_is_one_camera_and_the_frame_taken_is_named():
+    """anymal_c's front depth camera has five frames: one camera, its colour optical frame."""
+    proposal = propose(ERD / "anymal_c_simple_description" / "urdf" / "anymal.urdf")
+    assert [c.name for c in proposal.cameras] == ["depth_camera_front", "wide_angle_camera_front"]
+    assert proposal.cameras[0].frame == "depth_camera_front_color_optical_frame"
+    assert any("camera 'depth_camera_front': took frame depth_camera_front_color_optical_frame of its 5 frames" in n
+               for n in proposal.notes)
 
 
 def test_the_shipped_urdfs_feet_are_found_in_their_rigs_order():
@@ -105,8 +131,8 @@ def test_only_the_lowest_leaf_of_each_leg_is_a_foot(tmp_path):
     (tmp_path / "toes.urdf").write_text(text.replace("</robot>", extra + "</robot>"))
     proposal = propose(tmp_path / "toes.urdf")
     assert sorted(proposal.feet) == ["LF_toe", "LH_toe", "RF_toe", "RH_toe"]
-    heights = dict(proposal.leaves)   # at q = 0 titan8's legs stretch out level with the hips
-    assert heights["LF_toe"] == pytest.approx(heights["LF_sensor"] - 0.02, abs=1e-12)
+    heights = dict(proposal.leaves)   # at the proposed pose (titan8's knees bent: straight at q = 0)
+    assert heights["LF_toe"] < heights["LF_sensor"] - 0.1
     assert "LF_foot" not in heights   # a toe hangs below it: not a leaf
 
 

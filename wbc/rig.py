@@ -27,6 +27,7 @@ from __future__ import annotations
 import os
 import re
 import tempfile
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -34,8 +35,9 @@ import numpy as np
 import pinocchio as pin
 
 from .config import read_regular_file
-from .errors import InputError
+from .errors import InputError, WbcError, WbcWarning
 from .limits import check_feet
+from .solvers import ClosedForm
 from .robot import MAX_URDF_BYTES, load_urdf, reference_poses
 from .text import did_you_mean
 
@@ -44,7 +46,9 @@ FOOT_TOLERANCE_REL = 0.02    # of the base's height above the lowest leaf frame
 CAMERA_AHEAD_M = 0.05        # m, a proposed camera ahead of the front hips
 CAMERA_UP_M = 0.05           # m, and above them
 CAMERA_CONE_DEG = 45.0       # a URDF camera within this angle of +x looks forward
-STRAIGHT_LEG_RTOL = 1e-3     # a leg's smallest / largest singular value below this: singular
+LEG_SINGULAR_RTOL = ClosedForm().leg_singular_rtol   # the law damps a leg below this s_min / s_max
+BEND_MARGIN = 1.5            # a bent leg clears the law's threshold by this factor
+BEND_STEP, MAX_BEND = 0.1, 1.5   # rad: the knee is bent in these steps, at most this far
 LIMIT_MARGIN = 0.05          # q = 0 outside a joint's limits goes this fraction of the range inside
 
 
@@ -169,8 +173,13 @@ def write_rig(proposal: RigProposal, out: Path):
     try:
         with os.fdopen(fd, "wb") as fh:
             fh.write(proposal.toml(out).encode())
-        robot = load_robot(str(tmp))
+        with warnings.catch_warnings():   # what loading says, the proposal said
+            warnings.simplefilter("ignore", WbcWarning)
+            robot = load_robot(str(tmp))
         text = tmp.read_bytes()
+    except WbcError as exc:
+        why = str(exc).replace(f"{tmp}: ", "").replace(str(tmp), str(out))
+        raise type(exc)(f"{out}: not written, the rig would not load: {why}") from None
     finally:
         tmp.unlink(missing_ok=True)
     atomic_write(out, lambda fh: fh.write(text))
@@ -215,7 +224,8 @@ def propose(urdf: str | Path, package_dirs: list[str | Path] | None = None, srdf
     if len(feet) < 3:
         raise InputError(f"{urdf}: found {len(feet)} feet ({', '.join(feet) or 'none'}) among the leaf frames "
                          "lowest at the neutral pose: expected at least 3 (give them with --feet A,B,C,...)")
-    _check_legs(model, data, q, feet, notes)
+    q = _stand_on_bent_legs(model, data, q, feet, reference is None, notes)
+    pin.framesForwardKinematics(model, data, q)
     return RigProposal(name or urdf.stem, urdf, dirs, srdf, reference, list(refs), q, joints,
                        [(model.frames[i].name, float(data.oMf[i].translation[2])) for i in leaves],
                        feet, _cameras(model, data, feet, notes), notes)
@@ -303,17 +313,77 @@ def _feet(model: pin.Model, data: pin.Data, leaves: list[int]) -> list[str]:
     return [model.frames[per_leg[leg]].name for leg in sorted(per_leg)]
 
 
-def _check_legs(model: pin.Model, data: pin.Data, q: np.ndarray, feet: list[str], notes: list[str]) -> None:
-    """Notes on legs that are straight (singular) at the neutral pose."""
+def _leg_conditioning(model: pin.Model, data: pin.Data, q: np.ndarray, foot: str) -> tuple[float, list[int]]:
+    """(s_min / s_max of the foot's position Jacobian over its leg's joints at q, the joints' q
+    indices from the hip down): the ratio the law damps below (leg_singular_rtol)."""
     pin.computeJointJacobians(model, data, q)
-    for f in feet:
-        fid = model.getFrameId(f)
-        J = pin.getFrameJacobian(model, data, fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)[:3, 6:]
-        cols = [model.joints[j].idx_v - 6 for j in model.supports[model.frames[fid].parentJoint] if j > 1]
-        s = np.linalg.svd(J[:, cols], compute_uv=False)
-        if len(cols) >= 3 and s[-1] < STRAIGHT_LEG_RTOL * s[0]:
-            notes.append(f"the leg of '{f}' is straight (singular) at the neutral pose: bend it in "
-                         "neutral.joints (or give an SRDF with a standing pose)")
+    pin.updateFramePlacements(model, data)
+    fid = model.getFrameId(foot)
+    joints = [j for j in model.supports[model.frames[fid].parentJoint] if j > 1]
+    J = pin.getFrameJacobian(model, data, fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)[:3]
+    s = np.linalg.svd(J[:, [model.joints[j].idx_v for j in joints]], compute_uv=False)
+    return float(s[-1] / s[0]) if s[0] > 0 else 0.0, [model.joints[j].idx_q for j in joints]
+
+
+def _stand_on_bent_legs(model: pin.Model, data: pin.Data, q: np.ndarray, feet: list[str], bend: bool,
+                        notes: list[str]) -> np.ndarray:
+    """q with every leg that the law would damp (s_min / s_max below LEG_SINGULAR_RTOL) bent,
+    where `bend` (no SRDF pose): its knee (the leg's last joint) by a and its hip (the one
+    above) back by a / 2, the smallest a in steps of BEND_STEP that clears the threshold with
+    the foot below the hip, and of the two directions the one that keeps the foot nearest
+    under the hip; a note either way."""
+    q = q.copy()
+    for foot in feet:
+        ratio, cols = _leg_conditioning(model, data, q, foot)
+        if len(cols) < 3 or ratio >= LEG_SINGULAR_RTOL * BEND_MARGIN:
+            continue
+        found = None
+        if bend:
+            hip_joint = _leg(model, model.getFrameId(foot))
+            for a in np.arange(1, int(MAX_BEND / BEND_STEP) + 1) * BEND_STEP:
+                tries = []
+                for sign in (1.0, -1.0):
+                    trial = q.copy()
+                    trial[cols[-1]] += sign * a
+                    trial[cols[-2]] -= sign * a / 2
+                    trial[7:] = np.clip(trial[7:], model.lowerPositionLimit[7:], model.upperPositionLimit[7:])
+                    r, _ = _leg_conditioning(model, data, trial, foot)
+                    hip, tip = data.oMi[hip_joint].translation, data.oMf[model.getFrameId(foot)].translation
+                    if r >= LEG_SINGULAR_RTOL * BEND_MARGIN and tip[2] < hip[2]:
+                        tries.append((float(np.linalg.norm(tip[:2] - hip[:2])), trial))
+                if tries:
+                    found = (a, min(tries, key=lambda t: t[0])[1])
+                    break
+        if found is not None:
+            q = found[1]
+            notes.append(f"the leg of '{foot}' was near-singular at q = 0 (s_min / s_max {ratio:.2g}, the law damps "
+                         f"below {LEG_SINGULAR_RTOL:g}): its knee is bent by {found[0]:.1f} rad in neutral.joints")
+        else:
+            notes.append(f"the leg of '{foot}' is near-singular at the neutral pose (s_min / s_max {ratio:.2g}, the law "
+                         f"damps below {LEG_SINGULAR_RTOL:g}): bend it in neutral.joints (or give an SRDF with a "
+                         "standing pose)")
+    return q
+
+
+GENERIC_CAMERA_WORDS = {"camera", "link", "frame", "optical", "color", "depth", "parent", "rgb", "ir", "infra1",
+                        "infra2", "aligned", "mount", "base"}
+
+
+def camera_device(frame: str) -> str:
+    """The camera device a frame belongs to, from its name: everything up to the first
+    "camera" and the one word after it unless that word names a frame of the device
+    (depth_camera_front_color_optical_frame and depth_camera_front_camera: depth_camera_front)."""
+    words = frame.lower().split("_")
+    at = next(i for i, w in enumerate(words) if "camera" in w)
+    keep = at + 1 + (at + 1 < len(words) and words[at + 1] not in GENERIC_CAMERA_WORDS)
+    return "_".join(frame.split("_")[:keep])
+
+
+def _frame_rank(frame: str) -> int:
+    """Which of a device's frames images what the law assumes (z forward, y down): a colour
+    optical frame first, then any optical frame, then the rest."""
+    name = frame.lower()
+    return 0 if "color_optical" in name or "rgb_optical" in name else 1 if "optical" in name else 2
 
 
 def _cameras(model: pin.Model, data: pin.Data, feet: list[str], notes: list[str]) -> list[CameraProposal]:
@@ -329,15 +399,23 @@ def _cameras(model: pin.Model, data: pin.Data, feet: list[str], notes: list[str]
         if axis[0] < np.cos(np.radians(CAMERA_CONE_DEG)):
             aside.append(f.name)
             continue
-        same = [c for c in found if np.linalg.norm(c.position - M.translation) < 1e-3]
-        if same and not optical:   # a camera link and its optical frame: the optical frame
-            continue
-        found = [c for c in found if c not in same] + [
-            CameraProposal(f.name, M.translation.copy(), axis.copy(), down.copy(), f.name)]
+        device = camera_device(f.name)
+        found.append((device, _frame_rank(f.name),
+                      CameraProposal(device, M.translation.copy(), axis.copy(), down.copy(), f.name)))
     if aside:
         notes.append(f"camera frames not looking forward, left out: {', '.join(aside)}")
-    if found:
-        return found
+    devices: dict[str, list] = {}
+    for device, rank, cam in found:   # one camera per device: its best-ranked frame
+        devices.setdefault(device, []).append((rank, cam))
+    chosen = []
+    for device, frames in devices.items():
+        best = min(frames, key=lambda rc: rc[0])[1]
+        chosen.append(best)
+        if len(frames) > 1:
+            notes.append(f"camera '{device}': took frame {best.frame} of its {len(frames)} frames "
+                         f"({', '.join(c.frame for _, c in frames)})")
+    if chosen:
+        return chosen
     hips = np.array([base.actInv(data.oMi[_leg(model, model.getFrameId(f))]).translation for f in feet])
     front = hips[:, 0].max() + CAMERA_AHEAD_M
     up = hips[:, 2].max() + CAMERA_UP_M

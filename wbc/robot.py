@@ -15,6 +15,7 @@ from __future__ import annotations
 import contextlib
 import io
 import os
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -23,7 +24,7 @@ import pinocchio as pin
 
 from .camera import Intrinsics
 from .config import Table, read_regular_file, read_toml
-from .errors import InputError, ModelError
+from .errors import InputError, ModelError, WbcWarning
 from .limits import check_cameras, check_feet, check_joints, check_names
 from .resources import shipped_dir
 from .text import did_you_mean
@@ -229,26 +230,66 @@ def load_urdf(path: Path, package_dirs: list[Path] = ()) -> tuple[pin.Model, pin
     A file Pinocchio cannot read, or a mesh not found, is a one-line ModelError."""
     _utf8(read_regular_file(path, MAX_URDF_BYTES, "URDF file"), path, "URDF")   # before the parser
     dirs = [str(d) for d in package_dirs] + [str(path.parent)]
+    model = visual = None
     with _native_stderr() as said:
         try:
             model = pin.buildModelFromUrdf(str(path), pin.JointModelFreeFlyer())
+            check_joints(model.nv - 6, str(path))
+            check_names([*model.names, *(f.name for f in model.frames)], str(path))
             visual = pin.buildGeomFromUrdf(model, str(path), pin.GeometryType.VISUAL, None, dirs)
         except (RuntimeError, ValueError) as exc:
             failure = exc
         else:
             failure = None
     if failure is None:
-        check_joints(model.nv - 6, str(path))
-        check_names([*model.names, *(f.name for f in model.frames)], str(path))
         return model, visual
     text = str(failure)
-    if text.startswith("Mesh ") and text.endswith("could not be found."):
+    if model is not None and text.startswith("Mesh ") and text.endswith("could not be found."):
+        # the kinematics need no mesh: load them, and draw the robot as primitives
         uri = text[len("Mesh "):-len(" could not be found.")]
         package = uri[len("package://"):].split("/")[0] if uri.startswith("package://") else None
         where = f"the folder holding the package '{package}'" if package else "the mesh's folder"
-        raise ModelError(f"{path}: mesh '{uri}' not found: expected {where} in the rig's package_dirs "
-                         "(wbc rig: --package-dir) or in ROS_PACKAGE_PATH")
+        warnings.warn(f"{path}: mesh '{uri}' not found: the kinematics are loaded and the view draws the robot as "
+                      f"primitives (for its meshes: {where} in the rig's package_dirs, wbc rig --package-dir, "
+                      "or ROS_PACKAGE_PATH)", WbcWarning, stacklevel=2)
+        return model, primitive_visuals(model)
+    if isinstance(failure, ModelError):
+        raise failure
     raise ModelError(f"{path}: not a URDF Pinocchio can read ({_why(text, said())})")
+
+
+PRIMITIVE_RADIUS = 0.015   # m, the links of a robot drawn without its meshes
+
+
+def primitive_visuals(model: pin.Model) -> pin.GeometryModel:
+    """A robot without its meshes drawn as a stick figure: a sphere at every joint and a
+    capsule along every link, from a joint to each joint it carries (and to each leaf frame)."""
+    import coal
+
+    geom = pin.GeometryModel()
+
+    def capsule(name: str, joint: int, tip: np.ndarray) -> None:
+        length = float(np.linalg.norm(tip))
+        if length < 1e-6:
+            return
+        z = tip / length
+        helper = np.array([1.0, 0.0, 0.0]) if abs(z[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+        x = np.cross(helper, z)
+        x /= np.linalg.norm(x)
+        R = np.column_stack((x, np.cross(z, x), z))
+        geom.addGeometryObject(pin.GeometryObject(name, joint, pin.SE3(R, tip / 2),
+                                                  coal.Capsule(PRIMITIVE_RADIUS, length / 2)))
+
+    for j in range(1, model.njoints):
+        geom.addGeometryObject(pin.GeometryObject(f"joint_{j}", j, pin.SE3.Identity(),
+                                                  coal.Sphere(1.5 * PRIMITIVE_RADIUS)))
+        if j > 1:   # joint 1 is the free flyer: its "link" is the base, drawn by the capsules to the hips
+            capsule(f"link_{model.parents[j]}_{j}", model.parents[j], model.jointPlacements[j].translation)
+    parents = {f.parentFrame for f in model.frames}
+    for i, f in enumerate(model.frames):
+        if i not in parents and f.parentJoint > 1 and f.type in (pin.FrameType.BODY, pin.FrameType.OP_FRAME):
+            capsule(f"tip_{f.name}", f.parentJoint, f.placement.translation)
+    return geom
 
 
 def reference_poses(model: pin.Model, srdf: Path, where: str) -> dict[str, np.ndarray]:
