@@ -226,3 +226,21 @@ def test_a_rig_naming_another_urdf_than_the_one_given_is_refused(tmp_path):
 def test_unknown_robot_name_gets_a_suggestion():
     with pytest.raises(InputError, match=r"unknown robot 'titan9'; did you mean 'titan8'\?"):
         wbc.load_robot("titan9")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("urdf, passes", [
+    ("anymal_c_simple_description/urdf/anymal.urdf", True), ("go2_description/urdf/go2.urdf", True),
+    ("b1_description/urdf/b1.urdf", True), ("solo_description/robots/solo.urdf", False)])
+def test_example_robot_data_quadrupeds_get_a_rig_that_sways_or_none_and_one_line(tmp_path, urdf, passes):
+    """As written by `wbc rig`, 0 edited lines: the rig passes `wbc sway --check`; solo8's
+    two-joint legs get no rig and one line saying why."""
+    proc = wbc_cli("rig", str(ERD / urdf), "--out", "rig.toml", cwd=tmp_path)
+    if not passes:
+        assert proc.returncode == 2 and not (tmp_path / "rig.toml").exists() and list(tmp_path.iterdir()) == []
+        assert "rig.toml: not written, the rig would not load: foot 'FL_FOOT' is moved by 2 joint velocities" \
+            in proc.stderr and len(proc.stderr.strip().splitlines()) == 1, proc.stderr
+        return
+    assert proc.returncode == 0, proc.stderr
+    summary = sway_verdict(tmp_path / "rig.toml", tmp_path / "out")
+    assert summary["verdict"]["passed"] and summary["damped_steps"] == 0

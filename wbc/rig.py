@@ -47,8 +47,8 @@ CAMERA_AHEAD_M = 0.05        # m, a proposed camera ahead of the front hips
 CAMERA_UP_M = 0.05           # m, and above them
 CAMERA_CONE_DEG = 45.0       # a URDF camera within this angle of +x looks forward
 LEG_SINGULAR_RTOL = ClosedForm().leg_singular_rtol   # the law damps a leg below this s_min / s_max
-BEND_MARGIN = 1.5            # a bent leg clears the law's threshold by this factor
-BEND_STEP, MAX_BEND = 0.1, 1.5   # rad: the knee is bent in these steps, at most this far
+BEND_MARGIN = 1.5            # a bent leg clears the law's threshold by at least this factor
+BEND_STEP, MAX_BEND = 0.1, 2.5   # rad: the hip and knee angles searched, in these steps, at most this far
 LIMIT_MARGIN = 0.05          # q = 0 outside a joint's limits goes this fraction of the range inside
 
 
@@ -328,41 +328,47 @@ def _leg_conditioning(model: pin.Model, data: pin.Data, q: np.ndarray, foot: str
 def _stand_on_bent_legs(model: pin.Model, data: pin.Data, q: np.ndarray, feet: list[str], bend: bool,
                         notes: list[str]) -> np.ndarray:
     """q with every leg that the law would damp (s_min / s_max below LEG_SINGULAR_RTOL) bent,
-    where `bend` (no SRDF pose): its knee (the leg's last joint) by a and its hip (the one
-    above) back by a / 2, the smallest a in steps of BEND_STEP that clears the threshold with
-    the foot below the hip, and of the two directions the one that keeps the foot nearest
-    under the hip; a note either way."""
+    where `bend` (no SRDF pose): over a grid of its knee (the leg's last joint) and hip (the one
+    above it) angles, BEND_STEP apart within the limits, the best-conditioned pose (largest
+    s_min / s_max, at least BEND_MARGIN times the threshold) with the foot below the leg's root
+    by at least half their distance and within half of it of the vertical; a note either way."""
     q = q.copy()
     for foot in feet:
         ratio, cols = _leg_conditioning(model, data, q, foot)
         if len(cols) < 3 or ratio >= LEG_SINGULAR_RTOL * BEND_MARGIN:
             continue
-        found = None
-        if bend:
-            hip_joint = _leg(model, model.getFrameId(foot))
-            for a in np.arange(1, int(MAX_BEND / BEND_STEP) + 1) * BEND_STEP:
-                tries = []
-                for sign in (1.0, -1.0):
-                    trial = q.copy()
-                    trial[cols[-1]] += sign * a
-                    trial[cols[-2]] -= sign * a / 2
-                    trial[7:] = np.clip(trial[7:], model.lowerPositionLimit[7:], model.upperPositionLimit[7:])
-                    r, _ = _leg_conditioning(model, data, trial, foot)
-                    hip, tip = data.oMi[hip_joint].translation, data.oMf[model.getFrameId(foot)].translation
-                    if r >= LEG_SINGULAR_RTOL * BEND_MARGIN and tip[2] < hip[2]:
-                        tries.append((float(np.linalg.norm(tip[:2] - hip[:2])), trial))
-                if tries:
-                    found = (a, min(tries, key=lambda t: t[0])[1])
-                    break
+        found = _bent_pose(model, data, q, foot, cols[-2], cols[-1]) if bend else None
         if found is not None:
-            q = found[1]
+            q = found
             notes.append(f"the leg of '{foot}' was near-singular at q = 0 (s_min / s_max {ratio:.2g}, the law damps "
-                         f"below {LEG_SINGULAR_RTOL:g}): its knee is bent by {found[0]:.1f} rad in neutral.joints")
+                         f"below {LEG_SINGULAR_RTOL:g}): its knee is bent in neutral.joints")
         else:
             notes.append(f"the leg of '{foot}' is near-singular at the neutral pose (s_min / s_max {ratio:.2g}, the law "
                          f"damps below {LEG_SINGULAR_RTOL:g}): bend it in neutral.joints (or give an SRDF with a "
                          "standing pose)")
     return q
+
+
+def _bent_pose(model: pin.Model, data: pin.Data, q: np.ndarray, foot: str, hip: int, knee: int) -> np.ndarray | None:
+    """The search of _stand_on_bent_legs for one leg (hip, knee: q indices), or None."""
+    fid = model.getFrameId(foot)
+    root = _leg(model, fid)
+    lo, hi = model.lowerPositionLimit, model.upperPositionLimit
+    grid = lambda i: np.round(np.arange(max(lo[i], q[i] - MAX_BEND), min(hi[i], q[i] + MAX_BEND) + 1e-9, BEND_STEP), 9) + 0.0
+    best, best_key = None, None
+    for h in grid(hip):
+        for k in grid(knee):
+            trial = q.copy()
+            trial[hip], trial[knee] = h, k
+            r, _ = _leg_conditioning(model, data, trial, foot)
+            top, tip = data.oMi[root].translation, data.oMf[fid].translation
+            reach = float(np.linalg.norm(top - tip))
+            if r < LEG_SINGULAR_RTOL * BEND_MARGIN or top[2] - tip[2] < 0.5 * reach \
+                    or np.linalg.norm(tip[:2] - top[:2]) > 0.5 * reach:
+                continue
+            if best_key is None or r > best_key:
+                best, best_key = trial, r
+    return best
 
 
 GENERIC_CAMERA_WORDS = {"camera", "link", "frame", "optical", "color", "depth", "parent", "rgb", "ir", "infra1",
