@@ -75,13 +75,20 @@ def test_rays_join_each_camera_to_each_point(short_run):
     np.testing.assert_allclose(ray[:3, :3] @ [1, 0, 0] + ray[:3, 3], short_run.targets[5][1], atol=1e-12)  # ends at point 1
 
 
-def test_animation_covers_the_whole_run(short_run):
+def test_each_step_message_places_every_moving_object(short_run):
+    """The messages the live view and the recording share: the header lists the moving objects,
+    each step carries their matrices, in that order, as the scene computes them."""
     scene = RunScene(short_run.robot, short_run.footholds, 3)
-    anim = scene.animation(short_run.q, short_run.targets, short_run.scenario.dt)
-    clip = next(c for c in anim["animations"] if c["path"] == "/meshcat/robot/visuals/LF_foot_0")["clip"]
-    track = next(t for t in clip["tracks"] if t["name"] == ".position")
-    assert len(track["keys"]) == short_run.t.size
-    assert track["keys"][-1]["time"] == short_run.t.size - 1 and clip["fps"] == pytest.approx(1 / 0.033)
+    meta = scene.meta_message(short_run.scenario, "analytic", short_run.x_d)
+    k = 7
+    step = scene.step_message(k, short_run.t[k], short_run.q[k], short_run.x_image[k], short_run.targets[k],
+                              short_run.x_d, short_run.x_image[0])
+    mats = dict(scene.state_matrices(short_run.q[k], short_run.targets[k]))
+    assert len(step["m"]) == 16 * len(meta["moving"]) and meta["camera_label"] == "left"
+    i = meta["moving"].index("/meshcat/robot/visuals/LF_foot_0")
+    np.testing.assert_allclose(np.reshape(step["m"][16 * i:16 * i + 16], (4, 4)).T, mats["robot/visuals/LF_foot_0"],
+                               atol=1e-5)
+    assert step["e"] == pytest.approx(float(np.linalg.norm(short_run.x_image[k][:2] - short_run.x_d[:2])))
 
 
 def free_port() -> int:
@@ -174,15 +181,18 @@ def _scene_names(page):
     return page.evaluate(WALK)
 
 
-def test_live_page_in_a_real_browser(browser, tmp_path):
+READY = "() => document.documentElement.dataset.wbcReady === '1'"
+
+
+def test_live_page_in_a_real_browser_with_its_player(browser, tmp_path):
     proc, url = _start_serve("--port", str(free_port()), "--speed", "4")
     try:
         page = browser.new_page(viewport={"width": 1280, "height": 720})
+        errors = []
+        page.on("pageerror", lambda e: errors.append(str(e)))
         page.goto(url)
-        page.wait_for_function("() => { const m = window.viewer && window.viewer.scene_tree.children.meshcat;"
-                               " return m && m.children.robot && m.children.robot.children.visuals &&"
-                               " Object.keys(m.children.robot.children.visuals.children).length >= 17; }",
-                               timeout=30000)
+        page.wait_for_function(READY, timeout=60000)          # the scene in, a frame drawn
+        assert page.title().endswith("ready")
         page.wait_for_function("() => window.wbc && window.wbc.steps.length > 20", timeout=30000)
         names = _scene_names(page)
         for want in ["/meshcat/robot/visuals/base_link_0", "/meshcat/target/plate", "/meshcat/cameras/left",
@@ -191,28 +201,44 @@ def test_live_page_in_a_real_browser(browser, tmp_path):
         planes = page.query_selector_all("#images canvas")
         assert [p.get_attribute("data-camera") for p in planes] == ["left", "right"]
         assert page.evaluate("document.querySelector('#images canvas').width") == 256
+        # the player: paused, the shown step stays while steps come; the slider seeks; speeds
+        page.click("#play")
+        held = page.evaluate("wbc.shown")
+        page.wait_for_timeout(1000)
+        assert page.evaluate("wbc.shown") == held and page.evaluate("wbc.steps.length") > held + 1
+        page.fill("#seek", "3")
+        page.dispatch_event("#seek", "input")
+        assert page.evaluate("wbc.shown") == 3 and page.text_content("#clock").startswith("0.10 /")
+        assert page.evaluate("[...document.querySelectorAll('#speed option')].map(o => o.value)") == \
+            ["0.1", "0.25", "0.5", "1", "2", "4", "10"]
+        page.click("#play")                                    # playing again, it catches up with the run
+        page.wait_for_function("() => wbc.follow && wbc.shown === wbc.steps.length - 1", timeout=30000)
+        # meshcat's controls sit over the 3-D view, not over the panel's title
+        gui = page.evaluate("document.querySelector('.dg.main').getBoundingClientRect().right")
+        panel = page.evaluate("document.getElementById('panel').getBoundingClientRect().left")
+        assert gui <= panel + 1
         shot = page.screenshot()
         empty = browser.new_page(viewport={"width": 1280, "height": 720})
         empty.goto(url + "static/index.html")     # meshcat's own page: no scene sent to it
         empty.wait_for_timeout(1500)
         base = empty.screenshot()
-        assert nonblank(shot, base) > 20000
+        assert nonblank(shot, base) > 20000 and errors == []
         (tmp_path / "live.png").write_bytes(shot)
     finally:
         assert _stop(proc) == 143
 
 
-def test_static_export_opens_offline_and_seeking_moves_a_foot(browser, short_run, tmp_path):
+def test_the_recording_opens_offline_and_seeking_moves_a_foot(browser, short_run, tmp_path):
     path = export_html(short_run, tmp_path / "sway.html")
     page = browser.new_page(viewport={"width": 1000, "height": 700})
     page.route("http*://**", lambda route: route.abort())   # offline: any network request fails
     page.goto(path.as_uri())
-    page.wait_for_function("() => window.wbc_loaded === true", timeout=30000)
+    page.wait_for_function(READY, timeout=30000)
     names = _scene_names(page)
     assert "/meshcat/robot/visuals/LF_foot_0" in names and "/meshcat/target/p0" in names
-    duration = page.evaluate("window.viewer.animator.actions.map(a => a._clip.duration).reduce((a, b) => Math.max(a, b))")
-    assert duration == pytest.approx(short_run.t[-1], abs=1e-6)
-    where = """([t, name]) => { viewer.animator.seek(t);
+    assert page.evaluate("wbc.steps.length") == short_run.t.size and not page.evaluate("wbc.playing")
+    assert len(page.query_selector_all("#images canvas")) == 2           # the image planes, as live
+    where = """([t, name]) => { wbc.seek(t);
         const n = viewer.scene_tree.children.meshcat.children.robot.children.visuals.children[name];
         n.object.updateMatrixWorld(true); return n.object.matrixWorld.elements; }"""
     pose = lambda t, name: np.array(page.evaluate(where, [t, name])).reshape(4, 4).T
@@ -224,7 +250,49 @@ def test_static_export_opens_offline_and_seeking_moves_a_foot(browser, short_run
     assert np.linalg.norm(body1[:3, 3] - body0[:3, 3]) > 0.02
     assert np.abs(foot1[:3, :3] - foot0[:3, :3]).max() > 1e-2
     assert np.linalg.norm(foot1[:3, 3] - foot0[:3, 3]) < 1e-3
+    page.click("#play")                                     # plays to the end, then stops there
+    page.wait_for_function("() => !wbc.playing && wbc.shown === wbc.steps.length - 1", timeout=30000)
     assert page.evaluate("document.title").startswith("wbc")
+
+
+def robot_pixels(page) -> int:
+    """Pixels the robot covers: a screenshot with it against one with it hidden."""
+    shown = page.screenshot()
+    page.evaluate("() => { viewer.set_property(['meshcat', 'robot'], 'visible', false); viewer.render(); }")
+    page.wait_for_timeout(300)
+    hidden = page.screenshot()
+    page.evaluate("() => { viewer.set_property(['meshcat', 'robot'], 'visible', true); viewer.render(); }")
+    return nonblank(shown, hidden)
+
+
+@pytest.fixture(scope="module")
+def every_robot_run():
+    from wbc.robot import shipped_robots
+
+    return {name: run(robot(name), load_scenario().with_duration(0.5)) for name in shipped_robots()}
+
+
+@pytest.mark.parametrize("name", ["titan8", "solo12", "go1", "anymal", "hexapod"])
+def test_every_shipped_robot_is_drawn_live_and_in_its_recording(browser, every_robot_run, tmp_path, name):
+    from wbc.export import MAX_RECORDING_BYTES
+    from wbc.view import LiveView
+
+    res = every_robot_run[name]
+    path = export_html(res, tmp_path / "sway.html")
+    assert path.stat().st_size <= MAX_RECORDING_BYTES
+    with ViewServer("127.0.0.1", free_port()) as server:
+        view = LiveView(server, res.robot, res.scenario, "analytic", speed=1000.0)
+        view.replay(res)
+        for url in (path.as_uri(), server.url):
+            page = browser.new_page(viewport={"width": 1280, "height": 720})
+            errors = []
+            page.on("pageerror", lambda e: errors.append(str(e)))
+            page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
+            page.goto(url)
+            page.wait_for_function(READY, timeout=60000)
+            page.wait_for_timeout(500)
+            assert robot_pixels(page) > 500 and errors == [], (url, errors)   # solo12, the smallest: ~1 500
+            page.close()
 
 
 INJECTED = "</script><script>alert(1)</script><b onmouseover=alert(2)>"
@@ -243,7 +311,7 @@ def test_names_in_the_export_are_text_not_markup(browser, short_run, tmp_path):
     page.on("dialog", lambda d: (dialogs.append(d.message), d.dismiss()))
     page.route("http*://**", lambda route: route.abort())
     page.goto(path.as_uri())
-    page.wait_for_function("() => window.wbc_loaded === true", timeout=30000)
+    page.wait_for_function(READY, timeout=30000)
     assert dialogs == []
     assert INJECTED in page.evaluate("document.getElementById('caption').textContent")
     assert INJECTED in page.evaluate("document.title")

@@ -29,12 +29,14 @@ def main(out: str) -> None:
                                         args=["--no-sandbox", "--disable-gpu", "--disable-background-networking"])
             page = browser.new_page(viewport={"width": 1400, "height": 800})
             page.goto(server.url)
-            threading.Thread(target=view.replay, args=(result,), daemon=True).start()
-            page.wait_for_function(f"() => window.wbc && window.wbc.steps.length > {result.t.size // 2}",
-                                   timeout=60000)
+            replay = threading.Thread(target=view.replay, args=(result,))
+            replay.start()
+            page.wait_for_function(f"() => document.documentElement.dataset.wbcReady === '1' && "
+                                   f"window.wbc.steps.length > {result.t.size // 2}", timeout=60000)
             page.wait_for_timeout(500)
             page.screenshot(path=out)
             browser.close()
+            replay.join()
     print(f"wrote {Path(out)}")
 
 

@@ -13,14 +13,16 @@ by wbc.server to live browsers or written by wbc.export into a self-contained HT
 from __future__ import annotations
 
 import contextlib
+import functools
 import io
+import os
+from xml.etree import ElementTree
 
 import meshcat
 import meshcat.geometry as g
 import numpy as np
 import pinocchio as pin
-from meshcat.animation import Animation, AnimationClip
-from meshcat.commands import SetAnimation, SetTransform
+from meshcat.commands import SetTransform
 from pinocchio.visualize import MeshcatVisualizer
 
 from . import _kernel
@@ -80,6 +82,61 @@ def _ray_matrix(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return M
 
 
+MAX_MESH_BYTES = 16 << 20   # the meshes a scene sends (and a recording holds): heavier files become boxes
+
+
+@functools.lru_cache(maxsize=256)
+def viewer_can_draw(mesh_path: str) -> bool:
+    """Whether meshcat's viewer draws this mesh file. Its COLLADA loader merges a file's
+    geometries into one, which fails (nothing drawn, then a page error) when some carry texture
+    coordinates and others do not (anymal's base): such a file is refused here."""
+    if not mesh_path.lower().endswith(".dae"):
+        return True
+    try:
+        root = ElementTree.parse(mesh_path).getroot()
+    except (OSError, ElementTree.ParseError):
+        return False
+    kinds = {"triangles", "polylist", "polygons", "tristrips", "trifans", "lines", "linestrips"}
+    with_uv = {any(i.tag.endswith("input") and i.get("semantic") == "TEXCOORD" for i in prim)
+               for prim in root.iter() if prim.tag.rsplit("}", 1)[-1] in kinds}
+    return len(with_uv) <= 1
+
+
+def drawable_visuals(visual: pin.GeometryModel) -> tuple[pin.GeometryModel, list[str]]:
+    """The visual model as the viewer will draw it, and the names of the objects replaced: a mesh
+    the viewer cannot draw (viewer_can_draw), and the heaviest mesh files (all their objects)
+    while the meshes together pass MAX_MESH_BYTES, become their bounding boxes (same link,
+    placement and colour)."""
+    import coal
+
+    out = pin.GeometryModel()
+    files: dict[str, int] = {}   # each object sends its mesh: a file's bytes times its objects
+    for g in visual.geometryObjects:
+        if g.meshPath and os.path.isfile(g.meshPath):
+            files[g.meshPath] = files.get(g.meshPath, 0) + os.path.getsize(g.meshPath)
+    boxed = {f for f in files if not viewer_can_draw(f)}
+    total = sum(n for f, n in files.items() if f not in boxed)
+    for f in sorted(files, key=files.get, reverse=True):   # the heaviest files first, whole
+        if total <= MAX_MESH_BYTES:
+            break
+        if f not in boxed:
+            boxed.add(f)
+            total -= files[f]
+    replace = []
+    for g in visual.geometryObjects:
+        if g.meshPath in boxed:
+            g.geometry.computeLocalAABB()
+            lo, hi = g.geometry.aabb_local.min_, g.geometry.aabb_local.max_
+            box = pin.GeometryObject(g.name, g.parentJoint, g.parentFrame,
+                                     g.placement * pin.SE3(np.eye(3), (lo + hi) / 2), coal.Box(*(hi - lo)))
+            box.meshColor = g.meshColor
+            out.addGeometryObject(box)
+            replace.append(g.name)
+        else:
+            out.addGeometryObject(g)
+    return out, replace
+
+
 class RunScene:
     """Builds the scene of one robot and target, then the transforms of any state."""
 
@@ -90,10 +147,12 @@ class RunScene:
         self.plate_size = plate_size
         self._window = _Recorder()
         self._vis = meshcat.Visualizer(window=self._window)
+        visuals, self.replaced = drawable_visuals(robot.visual_model)
         with contextlib.redirect_stdout(io.StringIO()):
-            self._robot_viz = MeshcatVisualizer(robot.model, None, robot.visual_model)
+            self._robot_viz = MeshcatVisualizer(robot.model, None, visuals)
             self._robot_viz.initViewer(viewer=self._vis)
         self._com_data = robot.model.createData()
+        self._moving: list[str] | None = None
         self._setup = self._build()
 
     def setup_commands(self) -> list[dict]:
@@ -168,16 +227,36 @@ class RunScene:
         out.append(("com", pin.SE3(upright, ground).homogeneous))
         return out
 
-    def animation(self, qs: np.ndarray, targets: np.ndarray, dt: float) -> dict:
-        """A set_animation command replaying the states qs[k] (one per dt), paused at t = 0."""
-        fps = 1.0 / dt
-        anim = Animation(default_framerate=fps)
-        for k, (q, tg) in enumerate(zip(qs, targets)):
-            for path, M in self.state_matrices(q, tg):
-                key = meshcat.path.Path(("meshcat",)).append(path)
-                clip = anim.clips.setdefault(key, AnimationClip(fps=fps))
-                position, quaternion, scale = _decompose(M)
-                clip.set_property(k, "position", "vector3", position)
-                clip.set_property(k, "quaternion", "quaternion", quaternion)
-                clip.set_property(k, "scale", "vector3", scale)
-        return SetAnimation(anim, play=False, repetitions=1).lower()
+    # -- the run's messages (viz/wbc.js): the same for the live view and the recording ---------
+    def meta_message(self, scenario, solver: str, x_d: np.ndarray) -> dict:
+        """The run's header: names, timing, cameras, desired features and the moving objects."""
+        if self._moving is None:
+            self._moving = [path for path, _ in self.state_matrices(self.robot.q_neutral, np.zeros((self.n_points, 3)))]
+        return {"type": "meta", "robot": self.robot.name, "scenario": scenario.name, "solver": solver,
+                "dt": scenario.dt, "duration": scenario.steps * scenario.dt, "n_points": self.n_points,
+                "cameras": [{"name": c.name, "width": c.intrinsics.width, "height": c.intrinsics.height}
+                            for c in self.robot.cameras],
+                "camera_label": self.robot.cameras[0].name, "x_d": _finite(x_d),
+                "scene_commands": len({(c["type"], c.get("path", ""), c.get("property", "")) for c in self._setup}),
+                "moving": ["/meshcat/" + path for path in self._moving]}
+
+    def step_message(self, k: int, t: float, q: np.ndarray, x: np.ndarray, targets: np.ndarray,
+                     x_d: np.ndarray, x_still: np.ndarray) -> dict:
+        """Step k at t (s): the features x (px), point 1's error with the controller and still,
+        and the moving objects' matrices (column-major, in meta's `moving` order)."""
+        mats = [M for _, M in self.state_matrices(q, targets)]
+        flat = np.concatenate([M.T.ravel() for M in mats]).round(MATRIX_DECIMALS)
+        return {"type": "step", "k": int(k), "t": float(t), "x": _finite(x),
+                "e": _finite(np.linalg.norm(x[:2] - x_d[:2])), "e_still": _finite(np.linalg.norm(x_still[:2] - x_d[:2])),
+                "m": flat.tolist()}
+
+
+MATRIX_DECIMALS = 5   # the matrices sent per step: 10 µm and 1e-5 of a rotation
+
+
+def _finite(v):
+    """A number or an array as JSON values, NaN and infinities as null."""
+    a = np.asarray(v, dtype=float)
+    if a.ndim == 0:
+        return float(a) if np.isfinite(a) else None
+    return [float(x) if np.isfinite(x) else None for x in a]

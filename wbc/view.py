@@ -1,8 +1,9 @@
 """Live view of a run: the scene and the data streamed into wbc.server as steps are computed.
 
 `LiveView.observe` is a wbc.sim.run observer: after every control step it paces the run to
-real time (times `speed`), places the scene and sends the step's features and errors to the
-page. `replay` plays a finished run the same way.
+real time (times `speed`) and sends the step to the page (its features, errors and the moving
+objects' matrices: wbc.scene's messages, the same the recording holds). `replay` plays a
+finished run the same way.
 """
 
 from __future__ import annotations
@@ -31,29 +32,21 @@ class LiveView:
 
     def start(self, x_d: np.ndarray) -> None:
         """Announce a (new) run to the page and reset the clock."""
-        s = self.scenario
         self.x_d = np.asarray(x_d, dtype=float)
-        self.server.publish_data({
-            "type": "meta", "robot": self.robot.name, "scenario": s.name, "solver": self.solver,
-            "dt": s.dt, "duration": s.steps * s.dt, "n_points": int(s.target_points.shape[0]),
-            "cameras": [{"name": c.name, "width": c.intrinsics.width, "height": c.intrinsics.height}
-                        for c in self.robot.cameras],
-            "x_d": self.x_d.tolist()}, reset=True)
+        self.server.publish_data(self.scene.meta_message(self.scenario, self.solver, self.x_d), reset=True)
         self._t0 = time.monotonic()
 
     def show(self, k: int, q: np.ndarray, x_image: np.ndarray, targets: np.ndarray) -> None:
-        """Pace to real time, then show step k (configuration q, its image, the target)."""
+        """Pace to real time, then send step k (configuration q, its image, the target): the page
+        places the scene from the step's matrices (viz/wbc.js)."""
         if self._t0 is None:
             self.start(x_image)
         delay = self._t0 + k * self.scenario.dt / self.speed - time.monotonic()
         if delay > 0:
             time.sleep(delay)
-        self.server.publish(self.scene.state_commands(q, targets))
         x_still = self.kin.image(self.q0, targets)   # NaN: behind a camera
-        self.server.publish_data({
-            "type": "step", "k": k, "t": k * self.scenario.dt, "x": x_image.tolist(),
-            "e": float(np.linalg.norm(x_image[:2] - self.x_d[:2])),
-            "e_still": float(np.linalg.norm(x_still[:2] - self.x_d[:2]))})
+        self.server.publish_data(self.scene.step_message(k, k * self.scenario.dt, q, x_image, targets, self.x_d,
+                                                         x_still))
 
     def observe(self, k, step) -> None:
         """wbc.sim.run observer (step: a StepRecord with its state)."""
