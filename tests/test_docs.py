@@ -20,6 +20,40 @@ def test_sphinx_builds_the_docs_with_warnings_as_errors(tmp_path):
         assert f'id="{name}"' in api, name
     for page in ("index", "tutorial", "method", "adding-a-task"):
         assert (tmp_path / "html" / f"{page}.html").is_file()
+    check_rendered_api(api)
+
+
+def _text(html: str) -> str:
+    import html as h
+
+    return " ".join(h.unescape(re.sub(r"<[^>]+>", " ", html)).split())
+
+
+def _section(api: str, anchor: str) -> str:
+    """The rendered text of the object with id `anchor`, up to the next object."""
+    start = api.index(f'id="{anchor}"')
+    nxt = api.find(' id="wbc.', start + 1)
+    return _text(api[start:nxt if nxt > 0 else None])
+
+
+def check_rendered_api(api: str) -> None:
+    """What Sphinx renders without a warning but wrongly (issue 21, item 9)."""
+    joints = _section(api, "wbc.state.State.joints")
+    assert "Type:" not in joints and "entries of q from index 7 on" in joints, joints
+    form = _section(api, "wbc.controller.Controller.form")
+    assert "Type:" not in form and '"eq14"' in form.replace("“", '"').replace("”", '"'), form
+    run = _section(api, "wbc.sim.run").replace(" ", "")
+    assert "stop_reason=None" in run and "lambda" not in run, run
+    aids = _section(api, "wbc.aids.ImageAids")
+    assert "noise_px ( float ) – the camera’s noise" in aids, aids
+    assert "round_pixels ( bool ) – whether the camera gives whole pixels" in aids, aids
+    for key in ("peak_ratio", "stance_error_max_m", "active_steps", "error_camera", "verdict"):
+        assert key in _section(api, "wbc.log.summarize"), key
+    # a module's code block is a block of code, not a paragraph that runs the lines together
+    blocks = re.findall(r'<div class="highlight[^"]*"><pre>(.*?)</pre>', api, flags=re.S)
+    code = [_text(b).replace(" ", "") for b in blocks]
+    assert any(c.startswith("state=State.standing(robot)") for c in code), code[:5]
+    assert any(c.startswith("ctl=Controller(robot,stack,HierarchicalQP(),n_points=3)") for c in code)
 
 
 def tutorial_blocks() -> list[tuple[str, str]]:

@@ -49,9 +49,10 @@ class ImageAids:
         estimation: the estimation's settings (off by default).
         J_model: the law's own J_xp (m x 6) px/s per (m/s, rad/s) at the start; needed by an
             estimation that starts from the model.
-        noise_px, round_pixels: the camera's noise (px) and whether it gives whole pixels, from
-            which the filter's measurement noise sigma_y comes when `feedforward` does not give
-            one (wbc.feedforward.measurement_sigma).
+        noise_px: the camera's noise (px, standard deviation), from which, with `round_pixels`,
+            the filter's measurement noise sigma_y comes when `feedforward` does not give one
+            (wbc.feedforward.measurement_sigma).
+        round_pixels: whether the camera gives whole pixels (rounding adds 1/12 px^2 to sigma_y^2).
     """
 
     def __init__(self, controller, x_d: np.ndarray, dt: float, latency: int = 0,

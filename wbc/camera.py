@@ -1,7 +1,7 @@
 """Pinhole cameras' intrinsics.
 
 Conventions (README, "Conventions"): the camera frame has z along the optical axis, x to the
-right and y down (ViSP, OpenCV, Corke). Pixel coordinates (u, v) run right and down, in px:
+right and y down (ViSP, OpenCV, Corke). Pixel coordinates (u, v) run right and down, in px::
 
     u = fx X / Z + cx,        v = fy Y / Z + cy,
 

@@ -1,6 +1,6 @@
 """The one control core: a stack compiled for a robot and a solver, stepped in C++.
 
-In one call (wbc.state):
+In one call (wbc.state)::
 
     ctl = Controller(robot, stack, "hqp")          # or "analytic", or a solver's settings
     state = State.standing(robot)
@@ -14,7 +14,7 @@ recursive null space, or the strict HQP cascade (wbc.solvers: their settings). I
 allocated once; the outputs are numpy views of them, overwritten by the next step (copy what
 you keep). The numpy references these are checked against live in tests/oracles.py.
 
-The compiled calls themselves, with no Python in between (the simulation and the benchmark):
+The compiled calls themselves, with no Python in between (the simulation and the benchmark)::
 
     ctl = Controller(robot, stack, HierarchicalQP(), n_points=3)
     ctl.set_references(x_d, l_d, footholds, dt)   # kept until changed
@@ -99,7 +99,7 @@ class Controller:
     @property
     def x_d(self) -> np.ndarray | None:
         """The desired features (px), camera, then point, then (u, v); None until the first step
-        sets them to its features (unless given). Settable between steps (`set_target`)."""
+        sets them to its features (unless given); settable between steps, or `set_target`."""
         return self._x_d
 
     @x_d.setter
@@ -200,9 +200,9 @@ class Controller:
 
     @property
     def form(self) -> str:
-        """How the solve runs: "eq14", "recursive null space" or "hqp" (decided once, from the
-        solver and the stack's flags, when the stack is compiled: at construction with n_points,
-        else at the first step)."""
+        """The form the solve takes, "eq14", "recursive null space" or "hqp", decided once from
+        the solver and the stack's flags when the stack is compiled (at construction with
+        n_points, else at the first step; InputError before)."""
         if self.n_points is None:
             raise InputError("form: this controller is compiled at its first step (its number of target "
                              "points is not known yet): expected Controller(..., n_points=N) or a step first")

@@ -2,7 +2,7 @@
 
 Every quantity that makes a step's work or a run's memory grow is bounded here, so a crafted or
 mistaken file is refused in one line before anything is computed, and memory stays proportional
-to what is used:
+to what is used::
 
     | what                        | at most | why this number                                     |
     |-----------------------------|---------|-----------------------------------------------------|

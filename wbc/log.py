@@ -187,10 +187,25 @@ def _rms_seen(a) -> float | None:
 
 
 def summarize(res: RunResult) -> dict:
-    """The figures `wbc sway` prints: error of point 1 in the rig's first camera, stance, slip, u,
-    and the verdict against the scenario's [expect] bounds (wbc.verdict). `steps` counts the
-    control steps (solves) logged, one per sample t_k. A run stopped early is summarised over
-    its completed steps (None where there are none)."""
+    """The figures `wbc sway` prints, as summary.json holds them: error of point 1 in the rig's
+    first camera, stance, slip, u, and the verdict against the scenario's [expect] bounds
+    (wbc.verdict). A run stopped early is summarised over its completed steps (None where
+    there are none). The keys:
+
+    - robot, scenario, solver, stop_reason ("completed", "interrupted (Ctrl-C)", "SIGTERM",
+      "error: ..."); steps (control steps logged, one per sample t_k), dt_s, duration_s,
+      latency_frames;
+    - error_camera (the camera of the error figures), error_peak_px, error_rms_px,
+      still_error_peak_px, still_error_rms_px (the robot not moving), peak_ratio (controlled
+      over not moving);
+    - stance_error_max_m (largest abs(l - l_d)), foot_slip_max_m, u_max_rad_s,
+      u_over_limit_max (abs(u) over the model's limit), velocity_saturation, saturated_steps
+      (a joint clipped at the model's limit), damped_steps, joint_limit_steps,
+      features_used_min, gate_rejections;
+    - levels: per level, level, objective, ignored (by the closed form), residual_max,
+      violation_max, met_steps, active_steps (a bound active);
+    - all_finite, step_us_median, wbc_version, pin_version, and verdict (passed, checks).
+    """
     sc = res.scenario
     e = np.linalg.norm(res.x_image[:, :2] - res.x_d[:2], axis=1)
     e_still = np.linalg.norm(res.x_still[:, :2] - res.x_d[:2], axis=1)   # NaN: target behind the camera

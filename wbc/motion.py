@@ -1,6 +1,6 @@
 """How the target moves: the target points (p, 3) at time t from where they rest (ground frame,
 m; t in s). Every motion starts at rest (t = 0: the points where they rest) and has a
-`duration`, the scenario's default length; `periodic` repeats it without end (wbc soak).
+`duration`, the scenario's default length; `periodic` repeats it without end (wbc soak). ::
 
     sway      out-and-back raised-cosine moves along a direction (the paper's)
     circle    the plate's translation around a circle of `radius` in the plane normal to `axis`

@@ -2,7 +2,7 @@
 
 wbc does not start meshcat's own server (it listens on every address and outlives its parent
 when that dies by SIGTERM). This one is a tornado application on a thread of the calling
-process, so it stops with it: nothing is left holding a port.
+process, so it stops with it: nothing is left holding a port. ::
 
     GET  /                   the page viz/index.html: meshcat viewer + image planes + error curve
     GET  /viz/wbc.js, .css   the page's assets (nothing else of viz/ is served)

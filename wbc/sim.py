@@ -2,7 +2,7 @@
 
 Joints integrate the commanded rates, theta_{k+1} = theta_k + u_k dt. The base pose is not
 integrated: the feet stand on their footholds f_i, so after every step the base pose is the
-rigid fit of the feet (from the joint angles, r_i in the base frame) onto the footholds,
+rigid fit of the feet (from the joint angles, r_i in the base frame) onto the footholds, ::
 
     (R_R, p_R) = argmin sum_i || p_R + R_R r_i - f_i ||^2      (Kabsch / Procrustes),
 
@@ -245,7 +245,8 @@ class Simulation:
 
 
 def run(robot: Robot, scenario: Scenario, solver: str = "analytic", observe: Observer | None = None,
-        stop_reason=lambda exc: f"error: {exc}", progress: Callable[[int], None] | None = None) -> RunResult:
+        stop_reason: Callable[[BaseException], str] | None = None,
+        progress: Callable[[int], None] | None = None) -> RunResult:
     """The scenario's experiment from the robot's neutral stance, driven by `solver`
     ('analytic': eq. 14 / recursive null space; 'hqp': the strict hierarchical QP).
 
@@ -254,7 +255,7 @@ def run(robot: Robot, scenario: Scenario, solver: str = "analytic", observe: Obs
     lockstep or to stream a live view (built after the step's timed part); `progress(k)`, if
     given, after every step (e.g. wbc.progress.Progress, a progress bar). If anything
     stops the run (an error, Ctrl-C, SIGTERM), RunStopped is raised carrying every completed
-    step, with `stop_reason(exception)` as the reason.
+    step, with `stop_reason(exception)` as the reason (default: "error: " and the exception).
     """
     K = scenario.steps + 1
     check_log_size(robot, scenario)
@@ -290,7 +291,7 @@ def run(robot: Robot, scenario: Scenario, solver: str = "analytic", observe: Obs
             if k + 1 < K:
                 sim.advance(st)
     except BaseException as exc:   # noqa: BLE001 - every cause keeps the completed steps
-        reason, failure = stop_reason(exc), exc
+        reason, failure = (stop_reason(exc) if stop_reason else f"error: {exc}"), exc
     log = {key: value[:done] for key, value in log.items()}
     x_still = sim.truth.images(sim.q0, log["targets"])
     result = RunResult(robot, scenario, solver, t[:done], x_still=x_still, x_d=sim.x_d, l_d=sim.l_d,

@@ -1,11 +1,11 @@
-"""Prioritised task stacks, written as math (after OpenSoT's AutoStack) or in TOML.
+"""Prioritised task stacks, written as math (after OpenSoT's AutoStack) or in TOML. ::
 
     stance / vision / reg            three levels, stance first (highest priority)
     stance / (vision + 0.1 * other)  tasks sharing a level; 0.1 is other's weight
     (stance / vision) << limits      limits constrain every level: they become level 0
 
 Every level is solved as well as possible (least squares, with slack for inequalities)
-without degrading any level above it. In TOML (a scenario's [stack] table):
+without degrading any level above it. In TOML (a scenario's [stack] table)::
 
     [stack]
     levels = [["stance"], ["vision"], ["regularization"]]   # names of [tasks.NAME] tables

@@ -1,4 +1,4 @@
-"""The robot's state and what its cameras measure: the inputs of `Controller.step`.
+"""The robot's state and what its cameras measure: the inputs of `Controller.step`. ::
 
     state = State.standing(robot)                  # the neutral stance, feet on their footholds
     step = controller.step(state, Measurement(points))
@@ -92,7 +92,8 @@ class State:
 
     @property
     def joints(self) -> np.ndarray:
-        """The joint angles q[7:] (rad), in the robot's joint order (a view)."""
+        """The joint angles (rad), the entries of q from index 7 on, in the robot's joint order;
+        a view of q (setting an entry sets q)."""
         return self.q[7:]
 
     @property

@@ -1,5 +1,5 @@
 """The closed-form solver: eq. 14 (Hosoda, Kamado & Asada 1999), rank-robust, or the recursive
-null-space form (docs/method.md states both).
+null-space form (docs/method.md states both). ::
 
     u = J_rtheta^-1 [ J_lr^+ K_l (l_d - l)
           + P { J_xr P }^+ { K_x (x_d - x) - J_xr J_lr^+ K_l (l_d - l) } ],  P = I - J_lr^+ J_lr
