@@ -322,7 +322,7 @@ def plot_scaling(result: dict, path: Path) -> Path:
 
     from .files import atomic_write
 
-    from matplotlib.ticker import NullFormatter, ScalarFormatter
+    from matplotlib.ticker import LogLocator, NullFormatter, ScalarFormatter
 
     fig, axes = plt.subplots(1, 2, figsize=(9, 3.9), dpi=120)
     for ax, key, label in ((axes[0], "legs", "legs"), (axes[1], "points_per_camera", "feature points per camera")):
@@ -330,6 +330,7 @@ def plot_scaling(result: dict, path: Path) -> Path:
             x = np.array([float(k) for k in d["median_us"]])
             ax.loglog(x, list(d["median_us"].values()), "o-", color=color, label=f"{solver}: {growth(d)}")
             ax.set_xticks(x)
+        ax.yaxis.set_major_locator(LogLocator(base=10, subs=(1.0, 2.0, 5.0)))
         for axis in (ax.xaxis, ax.yaxis):
             axis.set_major_formatter(ScalarFormatter())
             axis.set_minor_formatter(NullFormatter())
