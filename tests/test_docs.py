@@ -79,3 +79,13 @@ def test_the_tutorial_runs_verbatim_and_prints_what_it_shows(tmp_path):
     for i, ((code, shown), printed) in enumerate(zip(pairs, outputs)):
         assert printed == shown, f"tutorial block {i}:\n{code}\nprinted:\n{printed}\nthe tutorial shows:\n{shown}"
     assert (tmp_path / "stance.png").is_file() and (tmp_path / "hyq.toml").is_file()
+
+
+def test_the_readme_is_a_newcomers_page_and_no_page_is_a_history():
+    readme = (DOCS.parent / "README.md").read_text()
+    assert len(readme.splitlines()) <= 150
+    for heading in ("## Quick start", "## The paper's Fig. 4, and ours", "## Where to go next"):
+        assert heading in readme
+    assert "make sway" in readme and "make test" in readme and "0.0898" in readme
+    for page in [DOCS.parent / "README.md", *DOCS.glob("*.md")]:
+        assert not re.search(r"\bissues? \d+", page.read_text()), page   # history is in the commits

@@ -12,6 +12,7 @@ import json
 import os
 import signal
 import sys
+import time
 import tomllib
 from contextlib import redirect_stderr, redirect_stdout
 from dataclasses import replace
@@ -122,7 +123,9 @@ def test_the_closed_form_says_it_ignores_inequalities_and_reports_their_violatio
     assert code == 1 and "ignored by the closed form: max violation" in out
     code, out, err = cli("sway", "--scenario", str(path), "--duration", "3", "--solver", "hqp",
                          "--out", str(tmp_path / "h"))
-    assert "ignores" not in err and not json.loads((tmp_path / "h" / "summary.json").read_text())["levels"][0]["ignored"]
+    hqp = json.loads((tmp_path / "h" / "summary.json").read_text())["levels"][0]
+    assert "ignores" not in err and not hqp["ignored"]
+    assert hqp["active_steps"] > 0 and "a bound active on" in out   # the task's 0.2 rad/s limit binds, and says so
 
 
 def test_one_step_count_everywhere(tmp_path):
@@ -219,6 +222,8 @@ def test_signals_after_the_first_only_count_and_a_held_write_waits():
         assert guard.first == signal.SIGTERM and not guard.hurried()
         os.kill(os.getpid(), signal.SIGINT)
         os.kill(os.getpid(), signal.SIGTERM)
+        for _ in range(100):                               # the handlers run between bytecodes
+            time.sleep(0.001)
         done = "written"                                   # not interrupted
         assert done and guard.later == 2 and guard.hurried()
         held = _Signals()

@@ -45,7 +45,7 @@ def test_every_robot_scenario_and_solver_runs_end_to_end(tmp_path, robot, scenar
 
 def scene_paths(html: str) -> set[str]:
     """The paths of the objects the export's meshcat commands create."""
-    start = html.index("window.wbc_commands = ") + len("window.wbc_commands = ")
-    encoded = json.loads(html[start:html.index(";\n", start)])
+    start = html.index("window.wbc_recording = ") + len("window.wbc_recording = ")
+    encoded = json.loads(html[start:html.index(";</script>", start)])["scene"]
     commands = [umsgpack.unpackb(base64.b64decode(c)) for c in encoded]
     return {c["path"] for c in commands if c["type"] == "set_object"}

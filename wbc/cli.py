@@ -228,14 +228,13 @@ def _write_outputs(result, out: Path, figures: bool) -> tuple[dict, dict]:
     from .export import write_html
     from .files import write_set
     from . import plots
-    from .log import run_writers, saved, summarize
+    from .log import run_writers, summarize
 
     _SIGNALS.hold()
     summary = summarize(result)
     writers = run_writers(result, summary)
     if figures and not _SIGNALS.hurried():
-        run = saved(result)
-        writers["fig4.png"] = lambda fh: plots.write_fig4(run, fh)
+        writers["fig4.png"] = lambda fh: plots.write_fig4(result, fh)
         writers["sway.html"] = lambda fh: write_html(result, fh)
     paths = write_set(out, writers, optional=("fig4.png", "sway.html"), hurried=_SIGNALS.hurried)
     return summary, paths

@@ -8,6 +8,7 @@ file and what was expected, instead of a silently ignored setting.
 from __future__ import annotations
 
 import math
+import os
 import stat
 import tomllib
 from pathlib import Path
@@ -23,18 +24,24 @@ MAX_CONFIG_BYTES = 1 << 20   # a scenario or rig file: 1 MiB (the shipped ones a
 MAX_CONFIG_DEPTH = 16        # tables and arrays nested (the schema needs 4)
 
 
-def read_regular_file(path: str | Path, limit: int, what: str = "file") -> bytes:
-    """The bytes of a regular file of at most `limit` bytes. Devices, FIFOs and folders are
-    refused before they are opened for reading (a FIFO would block, /dev/zero never ends)."""
-    path = Path(path)
+def regular_file(path: Path, what: str = "file") -> os.stat_result:
+    """The status of `path`, a regular file; devices, FIFOs and folders are refused before they
+    are opened (a FIFO would block, /dev/zero never ends), in one line naming `what` was expected."""
     try:
         info = path.stat()
     except FileNotFoundError:
-        raise InputError(f"{path}: no such file") from None
+        raise InputError(f"{path}: no such file: expected a {what}") from None
     except OSError as exc:
         raise InputError(f"{path}: cannot read it ({exc.strerror or exc})") from None
     if not stat.S_ISREG(info.st_mode):
         raise InputError(f"{path}: not a regular file: expected a {what}")
+    return info
+
+
+def read_regular_file(path: str | Path, limit: int, what: str = "file") -> bytes:
+    """The bytes of a regular file (regular_file) of at most `limit` bytes."""
+    path = Path(path)
+    info = regular_file(path, what)
     if info.st_size > limit:
         raise InputError(f"{path}: {info.st_size} bytes: expected a {what} of at most {limit} bytes")
     try:

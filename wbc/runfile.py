@@ -17,13 +17,13 @@ unused key, or a header claiming 10^12 elements. Here:
 
 from __future__ import annotations
 
-import stat
 import zipfile
 import zlib
 from pathlib import Path
 
 import numpy as np
 
+from .config import regular_file
 from .errors import InputError
 
 MAX_RUN_BYTES = 2 << 30      # the largest log a run may keep (wbc.log.MAX_LOG_BYTES)
@@ -86,14 +86,7 @@ def read_run(path: str | Path) -> dict[str, np.ndarray]:
     p = Path(path)
     if p.is_dir():
         p = p / "run.npz"
-    try:
-        info = p.stat()
-    except FileNotFoundError:
-        raise InputError(f"{p}: no such file, expected a run.npz written by wbc sway") from None
-    except OSError as exc:
-        raise InputError(f"{p}: cannot read it ({exc.strerror or exc})") from None
-    if not stat.S_ISREG(info.st_mode):
-        raise InputError(f"{p}: not a regular file: expected a run.npz written by wbc sway")
+    regular_file(p, "run.npz written by wbc sway")
     try:
         with zipfile.ZipFile(p) as zf:
             names = zf.namelist()
