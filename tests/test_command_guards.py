@@ -97,6 +97,8 @@ def test_tasks_stacks_and_settings_cannot_change_after_construction():
         JointVelocityLimits(limit=np.nan)
     with pytest.raises(InputError, match="margin = -1"):
         wbc.tasks.FieldOfView(margin=-1.0)
+    with pytest.raises(InputError, match="weight nan, expected a positive number"):
+        float("nan") * ImagePoints(name="vision")
 
 
 def test_a_changed_stack_is_a_new_stack_and_solves_as_one():

@@ -154,8 +154,9 @@ class Task:
 
     # --- the math of tasks (see wbc.stack): a + b same level, w * a weight, a / b priority
     def __rmul__(self, w: float) -> "Task":
-        if not isinstance(w, (int, float)) or w <= 0:
-            raise InputError(f"task '{self.name}': weight {w!r}, expected a positive number")
+        hi = _field(self, "weight").metadata["within"][1]
+        if not _real(w) or w <= 0 or not self.weight * w <= hi:   # NaN fails too
+            raise InputError(f"task '{self.name}': weight {w!r}, expected a positive number (the weight at most {hi:g})")
         out = copy.copy(self)
         out._set(weight=self.weight * float(w))
         return out
