@@ -220,10 +220,12 @@ def test_signals_after_the_first_only_count_and_a_held_write_waits():
             for _ in range(100):
                 pass
         assert guard.first == signal.SIGTERM and not guard.hurried()
-        os.kill(os.getpid(), signal.SIGINT)
-        os.kill(os.getpid(), signal.SIGTERM)
-        for _ in range(100):                               # the handlers run between bytecodes
-            time.sleep(0.001)
+        # SIGTERM twice (a test runner in the background inherits SIGINT ignored, and _Signals
+        # leaves an ignored signal ignored); one at a time, as standard signals do not queue
+        for _ in range(2):
+            os.kill(os.getpid(), signal.SIGTERM)
+            for _ in range(100):                           # the handler runs between bytecodes
+                time.sleep(0.001)
         done = "written"                                   # not interrupted
         assert done and guard.later == 2 and guard.hurried()
         held = _Signals()
