@@ -15,6 +15,7 @@ to what is used::
 
 from __future__ import annotations
 
+import math
 import numbers
 
 from .errors import InputError, ModelError
@@ -60,10 +61,13 @@ def check_names(names, source: str) -> None:
                              f"{MAX_NAME} (wbc.limits)")
 
 
-def check_number(owner: str, name: str, value, lo: float, hi: float, open_low: bool = True) -> float:
-    """A setting that is a real number in (lo, hi] ([lo, hi] with open_low False); InputError
-    naming `owner`, the setting, its value and the range otherwise."""
-    real = isinstance(value, (int, float)) and not isinstance(value, bool)
-    if not (real and (value > lo if open_low else value >= lo) and value <= hi):   # NaN fails too
-        raise InputError(f"{owner}: {name} = {value!r}: expected a number in {'(' if open_low else '['}{lo:g}, {hi:g}]")
+def check_number(owner: str, name: str, value, lo: float, hi: float, open_low: bool = True,
+                 unit: str = "") -> float:
+    """A setting that is a finite real number in (lo, hi] ([lo, hi] with open_low False), in
+    `unit`; InputError naming `owner`, the setting, its value and the range otherwise."""
+    real = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+    if not (real and (value > lo if open_low else value >= lo) and value <= hi):
+        unit = f" {unit}" if unit else ""
+        raise InputError(f"{owner}: {name} = {value!r}: expected a number in {'(' if open_low else '['}{lo:g}, "
+                         f"{hi:g}]{unit}")
     return float(value)

@@ -38,6 +38,7 @@ import pinocchio as pin
 
 from . import _kernel
 from .errors import InputError
+from .limits import check_number
 from .text import did_you_mean
 from .robot import Robot
 
@@ -66,11 +67,7 @@ def _real(value) -> bool:
 def _check_range(task: str, f, value) -> None:
     """A number parameter within the range its `param` states (the same range TOML is read with)."""
     lo, hi = (-np.inf, np.inf) if f.metadata["target"] else f.metadata["within"]
-    low_ok = value > lo if f.metadata["open_low"] else value >= lo
-    if not (_real(value) and low_ok and value <= hi):
-        bracket = "(" if f.metadata["open_low"] else "["
-        unit = f" {f.metadata['unit']}" if f.metadata["unit"] else ""
-        raise InputError(f"task '{task}': {f.name} = {value!r}, expected a number in {bracket}{lo:g}, {hi:g}]{unit}")
+    check_number(f"task '{task}'", f.name, value, lo, hi, f.metadata["open_low"], f.metadata["unit"])
 
 
 def toml_fields(cls) -> list:
