@@ -22,7 +22,6 @@ import umsgpack
 from meshcat.servers.zmqserver import VIEWER_ROOT
 
 from .files import atomic_write
-from .kinematics import Kinematics
 from .log import RunResult
 from .resources import shipped_dir
 from .scene import MAX_MESH_BYTES, RunScene
@@ -49,12 +48,10 @@ def render_html(result: RunResult) -> str:
     n_points = result.targets.shape[1]
     scene = RunScene(result.robot, result.footholds, n_points)
     setup = scene.setup_commands() + scene.state_commands(result.q[0], result.targets[0])
-    still = Kinematics(result.robot, n_points)
-    q0 = result.robot.q_neutral
 
-    def step(k: int) -> dict:
+    def step(k: int) -> dict:   # the still robot's image as the run logged it
         return scene.step_message(k, result.t[k], result.q[k], result.x_image[k], result.targets[k], result.x_d,
-                                  still.image(q0, result.targets[k]))
+                                  result.x_still[k])
 
     n = result.t.size
     per_step = len(_script_json(step(0))) if n else 1
