@@ -32,7 +32,7 @@ q0 = state.q.copy()
 errors, errors_still, rates = [], [], []
 for k in range(200):
     points = plate + [0.0, 0.07 * np.sin(np.pi * k * dt / 3.0), 0.0]    # sways 7 cm, 6 s period
-    step = controller.step(state, wbc.Measurement(points))   # perfect camera: the model's projection
+    step = controller.step(state, wbc.Measurement(points=points))   # perfect camera: the model's projection
     errors.append(np.abs(controller.x_model - controller.x_d).max())
     errors_still.append(np.abs(still.image(q0, points) - controller.x_d).max())
     rates.append(np.abs(step.u).max())

@@ -75,7 +75,7 @@ def measured_state(rob: wbc.Robot, seed: int, noise_px: float):
     q, pts = random_state(rob, seed)
     snap = Kinematics(rob).snapshot(q, pts)
     x = snap.x + np.random.default_rng(seed).normal(scale=noise_px, size=snap.x.size)
-    return snap, wbc.State(rob, q, snap.feet_world), wbc.Measurement(pts, features=x)
+    return snap, wbc.State(rob, q, snap.feet_world), wbc.Measurement(x, points=pts)
 
 
 def task_context(name: str, seed: int, stance_error: float = 0.0) -> TaskContext:

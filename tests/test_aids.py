@@ -44,7 +44,7 @@ def test_a_loop_of_ones_own_with_image_aids_is_the_simulation_step_for_step(name
         t = k * sc.dt
         points = world.target(t)
         x = truth.snapshot(state.q, points)["x"]
-        u = aids.step(t, state, wbc.Measurement(points, features=x)).u
+        u = aids.step(t, state, wbc.Measurement(x, points=points)).u
         scale = np.abs(logged.u).max()
         assert np.abs(u - logged.u[k]).max() <= 1e-9 * scale, (k, t)
         state.integrate(u, sc.dt)
@@ -77,4 +77,4 @@ def test_image_aids_refuse_what_they_cannot_use():
     with pytest.raises(InputError, match=r"\[feedforward\] enabled: the stack has 0 image_points gain"):
         ImageAids(no_image, snap.x, 0.033, feedforward=FeedForward(enabled=True))
     with pytest.raises(InputError, match="the measurement has no features"):
-        ImageAids(ctl, snap.x, 0.033).step(0.0, state, wbc.Measurement(meas.points))
+        ImageAids(ctl, snap.x, 0.033).step(0.0, state, wbc.Measurement(points=meas.points))

@@ -24,7 +24,7 @@ def stepped(solver="analytic", stack=PAPER, **kw):
     """A controller of titan8 and a random state with its measurement (the model's features)."""
     rob = robot("titan8")
     _, state, meas = measured_state(rob, 3, 0.0)
-    return Controller(rob, stack, solver, **kw), state, wbc.Measurement(meas.points)
+    return Controller(rob, stack, solver, **kw), state, wbc.Measurement(points=meas.points)
 
 
 def test_a_good_step_is_finite():   # the baseline every planted fault below departs from
@@ -170,7 +170,7 @@ def test_a_second_caller_inside_a_step_is_refused_not_served_half_a_step():
     holder["ctl"] = ctl
     try:
         with pytest.raises(InputError, match="in use by another call"):
-            ctl.step(wbc.State.standing(rob, q), wbc.Measurement(pts))
+            ctl.step(wbc.State.standing(rob, q), wbc.Measurement(points=pts))
     finally:
         holder.clear()   # the task's function holds the controller: a cycle through the kernel otherwise
 

@@ -76,7 +76,7 @@ def test_met_is_relative_to_the_level_scale_at_every_scale(eps, solver):
     rob = robot("titan8")
     q, pts = random_state(rob, 1)
     ctl = Controller(rob, Stack([_level("up", eps), _level("down", -eps)]), solver, n_points=3)
-    solution = ctl.step(wbc.State.standing(rob, q), wbc.Measurement(pts))
+    solution = ctl.step(wbc.State.standing(rob, q), wbc.Measurement(points=pts))
     assert solution.u[0] == pytest.approx(eps, rel=1e-9)
     assert [lv.met for lv in solution.levels] == [True, False]
 
@@ -132,7 +132,7 @@ def test_finish_adds_the_exploration_and_hands_the_estimate_on():
     t = 0.033 * 4
     x_used, ctl.x_d = aids.prepare(t, meas.features, state.q)
     assert aids.exploring
-    ctl.step(state, wbc.Measurement(meas.points, features=x_used))
+    ctl.step(state, wbc.Measurement(x_used, points=meas.points))
     law_u, law_xdot = ctl.u.copy(), ctl.xdot.copy()
     u, xdot = aids.finish(t)
     oracle = OracleKinematics(rob).snapshot(state.q, meas.points)

@@ -63,7 +63,7 @@ def test_one_step_is_the_oracles_solution_at_the_state(solver):
     l_d = snap.l * 1.001
     ctx = TaskContext(rob, snap, x, snap.x, l_d, snap.feet_world.copy(), 0.033)
     ctl = wbc.Controller(rob, PAPER, solver, x_d=snap.x, l_d=l_d)
-    step = ctl.step(wbc.State(rob, q, ctx.footholds), wbc.Measurement(pts, features=x))
+    step = ctl.step(wbc.State(rob, q, ctx.footholds), wbc.Measurement(x, points=pts))
     expected = closed_form(PAPER, ctx).u if solver == "analytic" else hqp(PAPER, ctx)
     assert within(step.u, expected, 1e-8)
     assert [lv.name for lv in step.levels] == [lvl.name() for lvl in PAPER.levels]
@@ -78,7 +78,7 @@ def test_the_first_step_sets_the_references_to_hold_stance_and_image():
     pts = target_plate(rob, state.q, sc)
     ctl = wbc.Controller(rob, PAPER)
     assert ctl.x_d is None and ctl.l_d is None and ctl.n_points is None
-    step = ctl.step(state, wbc.Measurement(pts))
+    step = ctl.step(state, wbc.Measurement(points=pts))
     np.testing.assert_allclose(ctl.x_d, Kinematics(rob).snapshot(state.q, pts).x, atol=1e-9)
     np.testing.assert_allclose(ctl.l_d, pairwise(state.footholds), atol=1e-12)
     assert ctl.n_points == pts.shape[0]
@@ -98,7 +98,7 @@ def test_a_loop_of_steps_is_the_simulated_run():
     ctl = wbc.Controller(rob, stack, "hqp", dt=sc.dt)
     for k in range(sc.steps + 1):
         np.testing.assert_allclose(state.q, logged.q[k], atol=1e-9)
-        step = ctl.step(state, wbc.Measurement(sc.motion.points(rest, k * sc.dt)))
+        step = ctl.step(state, wbc.Measurement(points=sc.motion.points(rest, k * sc.dt)))
         assert within(step.u, logged.u[k], 1e-8)
         state.integrate(step.u, sc.dt)
     assert np.abs(logged.u).max() > 0.05   # the target moved and the robot followed it
@@ -110,14 +110,14 @@ def test_bad_steps_and_states_are_one_line_errors():
     pts = target_plate(rob, state.q, wbc.load_scenario())
     ctl = wbc.Controller(rob, PAPER)
     with pytest.raises(InputError, match="the first measurement misses features"):
-        ctl.step(state, wbc.Measurement(pts, features=np.full(4 * pts.shape[0], np.nan)))
-    ctl.step(state, wbc.Measurement(pts))
+        ctl.step(state, wbc.Measurement(np.full(4 * pts.shape[0], np.nan), points=pts))
+    ctl.step(state, wbc.Measurement(points=pts))
     with pytest.raises(InputError, match="2 target points: expected 3"):
-        ctl.step(state, wbc.Measurement(pts[:2]))
+        ctl.step(state, wbc.Measurement(points=pts[:2]))
     with pytest.raises(InputError, match="5 measured features: expected 12"):
-        ctl.step(state, wbc.Measurement(pts, features=np.zeros(5)))
+        ctl.step(state, wbc.Measurement(np.zeros(5), points=pts))
     with pytest.raises(InputError, match=r"Measurement.points of shape \(3,\)"):
-        wbc.Measurement(np.zeros(3))
+        wbc.Measurement(points=np.zeros(3))
     with pytest.raises(InputError, match=r"State.q of shape \(5,\): expected 19 finite numbers"):
         wbc.State(rob, np.zeros(5), state.footholds)
     with pytest.raises(InputError, match=r"State.footholds of shape \(3, 3\): expected \(4, 3\)"):
@@ -129,4 +129,4 @@ def test_bad_steps_and_states_are_one_line_errors():
     with pytest.raises(InputError, match="solver 'qp'"):
         wbc.Controller(rob, PAPER, "qp")
     with pytest.raises(InputError, match="a state of robot 'solo12'"):
-        ctl.step(wbc.State.standing(robot("solo12")), wbc.Measurement(pts))
+        ctl.step(wbc.State.standing(robot("solo12")), wbc.Measurement(points=pts))

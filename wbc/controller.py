@@ -4,8 +4,12 @@ In one call (wbc.state)::
 
     ctl = Controller(robot, stack, "hqp")          # or "analytic", or a solver's settings
     state = State.standing(robot)
-    step = ctl.step(state, Measurement(points))    # u (rad/s) and a LevelReport per level
+    step = ctl.step(state, Measurement(features))  # u (rad/s) and a LevelReport per level
     state.integrate(step.u, ctl.dt)
+
+The features are what the cameras measured (px); each target point's depth comes from them
+through the controller's own model cameras (wbc.depth: stereo triangulation, or a depth policy
+for one camera), or from `Measurement(features, points=...)` where a rig knows the points.
 
 Each step (wbc._kernel, wbc/kernel/src: C++ over Pinocchio's and Eigen's C++ APIs, bound with
 nanobind) is the kinematic snapshot at the sensed state, every task's rows (each task type one
@@ -35,6 +39,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import _kernel
+from .depth import PointsFromPixels, check_depth_policy
 from .errors import InputError
 from .kinematics import Unsupported, kernel_robot
 from .limits import check_points
@@ -76,13 +81,18 @@ class Controller:
         dt: the control period (s) the position-limit rows look ahead by.
         x_d: the desired features (px); None: the first step's (hold the target where it is).
         l_d: the desired stance distances (m); None: the first step's (hold the stance).
+        depth: where the depths come from when a measurement has no points (wbc.depth):
+            "triangulated" (two or more cameras), "desired" (depth_d) or a depth in m.
+        depth_d: (cameras, points) the depths at the desired pose, m: the "desired" policy's,
+            and the fallback of a point not triangulated before any good depth.
 
     A bad task parameter or stack raises InputError; a robot the kernel cannot model raises
     Unsupported. The stack is compiled when n_points is known.
     """
 
     def __init__(self, robot: Robot, stack: Stack, solver="analytic", n_points: int | None = None,
-                 dt: float = DEFAULT_DT, x_d: np.ndarray | None = None, l_d: np.ndarray | None = None):
+                 dt: float = DEFAULT_DT, x_d: np.ndarray | None = None, l_d: np.ndarray | None = None,
+                 depth="triangulated", depth_d: np.ndarray | None = None):
         if isinstance(solver, str):
             solver = make_solver(solver)
         if not (isinstance(dt, (int, float)) and np.isfinite(dt) and dt > 0):
@@ -91,6 +101,9 @@ class Controller:
         self.x_d = x_d
         self.l_d = _finite_or_none(l_d, "l_d", "m")
         self.n_points: int | None = None
+        self.depth_policy = check_depth_policy(depth, "Controller: depth")
+        self._depth_d = _finite_or_none(depth_d, "depth_d", "m")
+        self._pixels: PointsFromPixels | None = None
         self._names = [lvl.name() for lvl in stack.levels]
         self._lock = threading.Lock()
         if n_points is not None:
@@ -155,18 +168,43 @@ class Controller:
         with self._lock:
             return self._step(state, measurement)
 
+    def points_from_pixels(self, q: np.ndarray, x: np.ndarray) -> np.ndarray:
+        """The target points (p, 3) m the law takes from its features x (px, NaN: missing) at
+        its configuration q (wbc.depth); their depths (cameras x points, m) in `depth`."""
+        if self._pixels is None:
+            self._pixels = PointsFromPixels(self.robot, self.n_points, self.depth_policy, self._depth_d)
+        return self._pixels.points(q, x)
+
+    @property
+    def depth(self) -> np.ndarray | None:
+        """The depths (cameras x points, m) the last step took from the pixels (None before)."""
+        return None if self._pixels is None else self._pixels.depth
+
+    @property
+    def depth_fallbacks(self) -> dict[str, int]:
+        """Point-steps whose depth fell back on the last good one, by cause (wbc.depth)."""
+        return {} if self._pixels is None else dict(self._pixels.fallbacks)
+
     def _step(self, state, measurement) -> StackSolution:
-        points = measurement.points
+        points, x = measurement.points, measurement.features
+        m_per_point = 2 * len(self.robot.cameras)
+        n = points.shape[0] if points is not None else x.size // m_per_point
         if self.n_points is None:
-            self._compile(points.shape[0])
-        elif points.shape[0] != self.n_points:
-            raise InputError(f"step: {points.shape[0]} target points: expected {self.n_points}, as this "
-                             "controller was compiled for")
+            if points is None and x.size % m_per_point:
+                raise InputError(f"step: {x.size} measured features: expected 2 x {len(self.robot.cameras)} "
+                                 "cameras x points, px")
+            self._compile(n)
+        elif n != self.n_points or (points is None and x.size != m_per_point * self.n_points):
+            what = f"{n} target points" if points is not None else f"{x.size} measured features"
+            raise InputError(f"step: {what}: expected {self.n_points} points ({m_per_point * self.n_points} "
+                             "features), as this controller was compiled for")
         if state.robot is not self.robot and (state.robot.name, state.robot.model.nq) != (self.robot.name,
                                                                                             self.robot.model.nq):
             raise InputError(f"step: a state of robot '{state.robot.name}' for a controller of '{self.robot.name}'")
+        if points is None:
+            points = self.points_from_pixels(state.q, x)
         self.sense(state.q, points)
-        x = self.x_model.copy() if measurement.features is None else measurement.features
+        x = self.x_model.copy() if x is None else x
         if x.shape != self.x_model.shape:
             raise InputError(f"step: {x.size} measured features: expected {self.x_model.size} (2 x "
                              f"{len(self.robot.cameras)} cameras x {self.n_points} points), px")

@@ -82,6 +82,13 @@ class Kinematics:
         J_xr; com and J_com with `com`, else zero). A point behind a camera raises CameraError."""
         return self._k.snapshot(np.asarray(q, float), np.ascontiguousarray(points, float))
 
+    def triangulate(self, q: np.ndarray, x: np.ndarray, min_parallax: float, min_depth: float):
+        """(world (p, 3), base (p, 3), depth (cameras, p), status (p,)): the points triangulated
+        from the features x (px, NaN: not measured) at q, in the ground and base frames (m),
+        their depths in each camera (m), and each point's status (0 triangulated, 1 one camera,
+        2 parallel rays, 3 behind a camera, 4 unseen: its other outputs unset). wbc.depth."""
+        return self._k.triangulate(np.asarray(q, float), np.asarray(x, float), min_parallax, min_depth)
+
     def feet_base(self, q: np.ndarray) -> np.ndarray:
         """r (n, 3): the feet in the base frame from the joint angles of q alone (eq. 1), m."""
         return self._k.feet_in_base(np.ascontiguousarray(q[7:], float))

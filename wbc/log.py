@@ -73,7 +73,20 @@ class RunResult:
     saturated: np.ndarray = logged("nj", dtype=bool)  # (K, nj) bool: u[k] clipped to the joint's velocity limit when applied
     valid: np.ndarray = logged(dtype=int)           # (K,) number of features the law used
     step_seconds: np.ndarray = logged()             # (K,) wall time of snapshot + tasks + solve, s
+    depth: np.ndarray = logged("cams", "p")         # (K, cams, p) m, the depths the law took from its pixels
+    depth_true: np.ndarray = logged("cams", "p")    # (K, cams, p) m, the true depths at t_k
+    feet_true: np.ndarray = logged("n", 3)          # (K, n, 3) m, the true feet (the plant's)
+    contact_force: np.ndarray = logged("n", 3)      # (K, n, 3) N, the floor's force on each foot, ground
+                                                    # frame (zeros on the kinematic plant)
+    base_true: np.ndarray = logged(7)               # (K, 7) the true base pose [p (m), quaternion x y z w]
+    base_estimate: np.ndarray = logged(7)           # (K, 7) the law's estimate of it (leg odometry)
+    detection_error: np.ndarray = logged("mdet")    # (K, m) px, detected minus true projection ((K, 0)
+                                                    # unless rendered)
     gate_rejections: int = 0                        # measurements the outlier gate rejected
+    plant: str = "kinematic"                        # the plant of the run (wbc.plant)
+    depth_fallbacks: dict = field(default_factory=dict)   # point-steps whose depth fell back, by cause
+    frames: np.ndarray = field(default=None)        # (F, cams, h, w, 3) uint8, rendered images kept
+    frame_steps: np.ndarray = field(default=None)   # (F,) the steps they were taken at
     stop_reason: str = "completed"                  # or "interrupted (Ctrl-C)", "SIGTERM", "error: ..."
 
 
@@ -84,7 +97,8 @@ def log_layout(robot: Robot, scenario: Scenario) -> dict[str, tuple[tuple[int, .
             "n": n, "p": p, "L": len(scenario.stack.levels),
             "mff": 2 * len(robot.cameras) * p if scenario.feedforward.enabled else 0,
             "mest": 2 * len(robot.cameras) * p if scenario.estimation.enabled else 0,
-            "est": 1 if scenario.estimation.enabled else 0}
+            "est": 1 if scenario.estimation.enabled else 0, "cams": len(robot.cameras),
+            "mdet": 2 * len(robot.cameras) * p if scenario.sensing.camera == "rendered" else 0}
     return {f.name: (tuple(dims.get(s, s) for s in f.metadata["per_step"]), f.metadata["dtype"])
             for f in fields(RunResult) if "per_step" in f.metadata}
 
@@ -121,7 +135,10 @@ def log_arrays(res: RunResult) -> dict[str, np.ndarray]:
         level_violation=res.level_violation, level_met=res.level_met, level_active=res.level_active,
         damped=res.damped,
         at_limit=res.at_limit, saturated=res.saturated, valid=res.valid, stop_reason=np.array(res.stop_reason),
-        step_seconds=res.step_seconds, velocity_limit=np.asarray(robot.velocity_limit, float),
+        step_seconds=res.step_seconds, plant=np.array(res.plant), depth=res.depth, depth_true=res.depth_true,
+        feet_true=res.feet_true, contact_force=res.contact_force, base_true=res.base_true,
+        base_estimate=res.base_estimate, detection_error=res.detection_error, frames=res.frames,
+        frame_steps=res.frame_steps, friction=np.array(sc.plant.friction), velocity_limit=np.asarray(robot.velocity_limit, float),
         camera_names=np.array([c.name for c in cams]),
         camera_in_base=np.array([c.placement.homogeneous for c in cams]),
         intrinsics=np.array([[c.intrinsics.width, c.intrinsics.height, c.intrinsics.fx, c.intrinsics.fy,

@@ -72,6 +72,10 @@ class SwayMotion:
         s = 0.5 * (1.0 - np.cos(2.0 * np.pi * tau / self.segment))
         return self.pattern[k] * self.amplitude * s * self.direction
 
+    def pose(self, rest: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """(R, p): the plate's rigid motion from rest at t, points = rest R^T + p."""
+        return np.eye(3), self.offset(t)
+
     def points(self, rest: np.ndarray, t: float) -> np.ndarray:
         return rest + self.offset(t)
 
@@ -110,6 +114,10 @@ class CircleMotion:
         e1, e2 = _plane(self.axis)
         return self.radius * ((np.cos(phi) - 1.0) * e1 + np.sin(phi) * e2)
 
+    def pose(self, rest: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """(R, p): the plate's rigid motion from rest at t, points = rest R^T + p."""
+        return np.eye(3), self.offset(t)
+
     def points(self, rest: np.ndarray, t: float) -> np.ndarray:
         return rest + self.offset(t)
 
@@ -138,10 +146,15 @@ class RotationMotion:
             return 0.0
         return self.angle * 0.5 * (1.0 - np.cos(2.0 * np.pi * t / self.period))
 
-    def points(self, rest: np.ndarray, t: float) -> np.ndarray:
+    def pose(self, rest: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """(R, p): the plate's rigid motion from rest at t, points = rest R^T + p."""
         centre = rest.mean(axis=0) + self.pivot
         R = pin.exp3(self.angle_at(t) * self.axis)
-        return centre + (rest - centre) @ R.T
+        return R, centre - R @ centre
+
+    def points(self, rest: np.ndarray, t: float) -> np.ndarray:
+        R, p = self.pose(rest, t)
+        return rest @ R.T + p
 
 
 @dataclass(frozen=True)
@@ -180,6 +193,10 @@ class SplineMotion:
         if t >= times[-1]:
             return points[-1].copy()
         return CubicSpline(times, points, bc_type="clamped")(t)
+
+    def pose(self, rest: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """(R, p): the plate's rigid motion from rest at t, points = rest R^T + p."""
+        return np.eye(3), self.offset(t)
 
     def points(self, rest: np.ndarray, t: float) -> np.ndarray:
         return rest + self.offset(t)

@@ -8,8 +8,8 @@ unused key, or a header claiming 10^12 elements. Here:
 - only the members named in RUN_SCHEMA are opened; a file holding any other is refused by the
   member's name, never decompressed (wbc writes none);
 - each member's .npy header (dtype, shape, order) is read first and checked against the
-  schema: the dtype's kind (f float64, b bool, i integer, U text), the number of dimensions,
-  and the sizes, whose names (T the samples, nq, nj, m the features, p the points, n the feet,
+  schema: the dtype's kind (f float64, b bool, i integer, u uint8, U text), the number of dimensions,
+  and the sizes, whose names (T the samples, nq, nj, m the features, p the points, n the feet, F the kept frames,
   pairs, L the levels, cams) must agree across the file; the data is read only if all the
   members together stay within MAX_RUN_BYTES;
 - a file that breaks any of this is an InputError naming the member and what was expected.
@@ -45,9 +45,12 @@ RUN_SCHEMA: dict[str, tuple[str, tuple]] = {
     "foot_frames": ("U", ("n",)), "gains": ("f", (2,)), "gains_columns": ("U", (2,)), "solver": ("U", ()),
     "stack": ("U", ()), "latency_frames": ("i", ()), "dt": ("f", ()), "robot": ("U", ()),
     "robot_source": ("U", ()), "scenario": ("U", ()), "scenario_name": ("U", ()), "wbc_version": ("U", ()),
-    "pin_version": ("U", ()),
+    "pin_version": ("U", ()), "plant": ("U", ()), "depth": ("f", ("T", "cams", "p")),
+    "depth_true": ("f", ("T", "cams", "p")), "feet_true": ("f", ("T", "n", 3)), "contact_force": ("f", ("T", "n", 3)),
+    "base_true": ("f", ("T", 7)), "base_estimate": ("f", ("T", 7)), "detection_error": ("f", ("T", None)),
+    "frames": ("u", ("F", "cams", None, None, 3)), "frame_steps": ("i", ("F",)), "friction": ("f", ()),
 }
-KINDS = {"f": "float64", "b": "bool", "i": "an integer type", "U": "text"}
+KINDS = {"f": "float64", "b": "bool", "i": "an integer type", "u": "uint8", "U": "text"}
 
 
 def _header(fh, where: str) -> tuple[np.dtype, tuple, bool]:
@@ -65,7 +68,7 @@ def _header(fh, where: str) -> tuple[np.dtype, tuple, bool]:
 
 def _check(key: str, dtype: np.dtype, shape: tuple, sizes: dict, where: str) -> None:
     kind, spec = RUN_SCHEMA[key]
-    ok = {"f": dtype == np.float64, "b": dtype == np.bool_, "i": dtype.kind == "i",
+    ok = {"f": dtype == np.float64, "b": dtype == np.bool_, "i": dtype.kind == "i", "u": dtype == np.uint8,
           "U": dtype.kind == "U" and dtype.itemsize <= 4 * MAX_TEXT_CHARS}[kind]
     if not ok:
         raise InputError(f"{where}: dtype {dtype}: expected {KINDS[kind]}")

@@ -14,7 +14,9 @@ The schema (all lengths in m, times in s, gains in 1/s; see tasks/sway_horizonta
     [tasks.NAME] type = "stance_distances" | "image_points" | ..., gain, weight, ...  (see wbc.tasks)
     [sensing]  noise, rounding, dropouts, outliers and their gate, target loss  (see wbc.sensing)
     [faults]   calibration errors of the law's model, feet sliding  (see wbc.faults)
-    [plant]    velocity_saturation (true: a joint runs at most at its model's velocity limit)
+    [plant]    type = "kinematic" | "mujoco", velocity_saturation (true: a joint runs at most at its
+               model's velocity limit), the physics, the servos, the encoders, the fall bounds (see wbc.plant)
+    [vision]   depth = "triangulated" | "desired" | metres: where the law's depths come from (wbc.depth)
     [feedforward] the target's image velocity estimated and fed forward (see wbc.feedforward)
     [estimation] the image Jacobian estimated on line, Broyden or RLS (see wbc.estimation)
     [expect]   the bounds of the run's verdict (wbc.verdict): stance_error_max_m, foot_slip_max_m,
@@ -39,14 +41,16 @@ from .estimation import ESTIMATION_KEYS, Estimation, estimation_from_table
 from .sensing import SENSING_KEYS, SensingModel, sensing_from_table
 from .motion import CallableMotion, CircleMotion, RotationMotion, SplineMotion, SwayMotion, motion_from_table
 from .stack import Stack, stack_from_toml
+from .plant import PLANT_KEYS, PLANTS, PlantSettings, plant_from_table
+from .depth import check_depth_policy
 
 Motion = SwayMotion | CircleMotion | RotationMotion | SplineMotion | CallableMotion
 from .verdict import EXPECT_KEYS, Expect, expect_from_table
 
 TOP_KEYS = {"extends", "name", "description", "robot", "timing", "numerics", "target", "motion", "stack",
-            "tasks", "sensing", "faults", "plant", "feedforward", "estimation", "expect"}
+            "tasks", "sensing", "faults", "plant", "vision", "feedforward", "estimation", "expect"}
 MAX_EXTENDS = 8                 # scenarios extending scenarios
-PLANT_KEYS = {"velocity_saturation"}
+VISION_KEYS = {"depth"}
 TIMING_KEYS = {"dt", "duration", "latency_frames"}
 NUMERIC_KEYS = {"rank_rtol", "leg_singular_rtol"}
 STACK_KEYS = {"levels", "constraints"}
@@ -72,13 +76,25 @@ class Scenario:
     source: str
     sensing: SensingModel = SensingModel()
     faults: Faults = Faults()
-    velocity_saturation: bool = True
+    plant: PlantSettings = PlantSettings()
+    depth: str | float = "triangulated"
     expect: Expect = Expect()
     feedforward: FeedForward = FeedForward()
     estimation: Estimation = Estimation()
 
     def __post_init__(self):
         check_points(int(np.shape(self.target_points)[0]), f"{self.source}: target.points")
+
+    @property
+    def velocity_saturation(self) -> bool:
+        """Whether a joint runs at most at its model's velocity limit ([plant])."""
+        return self.plant.velocity_saturation
+
+    def with_plant(self, kind: str) -> "Scenario":
+        """This scenario on another plant ("kinematic" or "mujoco", wbc.plant), its settings kept."""
+        if kind not in PLANTS:
+            raise InputError(f"--plant {kind!r}: expected one of {', '.join(PLANTS)}")
+        return replace(self, plant=replace(self.plant, type=kind))
 
     @property
     def steps(self) -> int:
@@ -190,7 +206,9 @@ def load_scenario(name_or_path: str | Path | None = None) -> Scenario:
         source=str(path),
         sensing=sensing_from_table(cfg.table("sensing", SENSING_KEYS)),
         faults=faults_from_table(cfg.table("faults", FAULT_KEYS)),
-        velocity_saturation=cfg.table("plant", PLANT_KEYS).boolean("velocity_saturation", True),
+        plant=plant_from_table(cfg.table("plant", PLANT_KEYS)),
+        depth=check_depth_policy(cfg.table("vision", VISION_KEYS).data.get("depth", "triangulated"),
+                                 f"{path}.vision.depth"),
         expect=expect_from_table(cfg.table("expect", EXPECT_KEYS)),
         feedforward=feedforward_from_table(cfg.table("feedforward", FEEDFORWARD_KEYS)),
         estimation=estimation_from_table(cfg.table("estimation", ESTIMATION_KEYS)),

@@ -1,6 +1,9 @@
 """What the cameras deliver and what the law accepts: the sensing model and the outlier gate.
 
-Measurement of the image taken at step k (features of the true projection, px):
+The image taken at step k is the true projection of the target points (``camera =
+"projected"``, the default) or the features detected in the rig's rendered images (``camera =
+"rendered"``, wbc.render: a dot hidden, cut by the border or merged is not measured). Its
+measurement (px):
 
   1. a feature outside its image (u not in [0, width), v not in [0, height)) is not measured;
   2. the whole target is not seen during a `target_lost` interval;
@@ -33,7 +36,8 @@ from .limits import MAX_NOISE_PX
 from .text import did_you_mean
 from .robot import Robot
 
-SENSING_KEYS = {"noise_px", "round_pixels", "dropout", "outlier_rate", "outlier_px", "gate_px",
+CAMERAS = ("projected", "rendered")
+SENSING_KEYS = {"camera", "noise_px", "round_pixels", "dropout", "outlier_rate", "outlier_px", "gate_px",
                 "gate_reacquire", "seed", "target_lost", "dropouts"}
 DROPOUT_KEYS = {"start", "end", "points", "cameras"}
 
@@ -48,6 +52,7 @@ class ScheduledDropout:
 
 @dataclass(frozen=True)
 class SensingModel:
+    camera: str = "projected"
     noise_px: float = 0.0
     round_pixels: bool = False
     dropout: float = 0.0
@@ -86,7 +91,11 @@ def sensing_from_table(t: Table) -> SensingModel:
         cams = d.strings("cameras")
         drops.append(ScheduledDropout(start, end, tuple(pts) if pts is not None else None,
                                       tuple(cams) if cams is not None else None))
+    camera = t.string("camera", default="projected")
+    if camera not in CAMERAS:
+        raise InputError(f"{t.where}.camera = '{camera}': expected one of {', '.join(CAMERAS)}")
     model = SensingModel(
+        camera=camera,
         noise_px=t.number("noise_px", 0.0, within=(0.0, MAX_NOISE_PX), unit="px"),
         round_pixels=t.boolean("round_pixels", False),
         dropout=t.number("dropout", 0.0, nonnegative=True),

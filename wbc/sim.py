@@ -1,18 +1,25 @@
-"""Closed-chain kinematic simulation of the swaying experiment.
+"""The simulated experiment: the law's control loop in a world it only measures.
 
-Joints integrate the commanded rates, theta_{k+1} = theta_k + u_k dt. The base pose is not
-integrated: the feet stand on their footholds f_i, so after every step the base pose is the
-rigid fit of the feet (from the joint angles, r_i in the base frame) onto the footholds, ::
+The world is a plant (wbc.plant): the **kinematic** one (the default) integrates the commanded
+rates, theta_{k+1} = theta_k + u_k dt, and does not integrate the base: the feet stand on their
+footholds f_i, so after every step the base pose is the rigid fit of the feet (from the joint
+angles, r_i in the base frame) onto the footholds, ::
 
     (R_R, p_R) = argmin sum_i || p_R + R_R r_i - f_i ||^2      (Kabsch / Procrustes),
 
 solved in closed form by an SVD of the 3 x 3 covariance. The residual p_R + R_R r_i - f_i is
 the foot slip: what the legs' stance error forces the feet to do, free of integration drift
-(integrating a least-squares base twist instead drifts by ~2.4 mm over the paper's run).
+(integrating a least-squares base twist instead drifts by ~2.4 mm over the paper's run). The
+**mujoco** plant (wbc.mujoco_plant) is rigid-body dynamics with contact, friction and servos.
 
-The integration and the fit are wbc.State's (in the kernel: wbc.controller.Chain), every
-control step is wbc.Controller's: the simulation is the user's control loop with a simulated
-world around it (its cameras, their faults, feet that slide).
+The law gets what a robot has, nothing else: its encoders and its leg odometry (wbc.plant), and
+its cameras' measured pixels — the true projection of the target, or the features detected in
+rendered images (wbc.render) — delayed, noisy, dropped and gated (wbc.sensing). The target's
+depths come from those pixels (wbc.depth: triangulated through the law's model cameras). The
+truth (the target's points, the base, the feet, the contact forces) reaches the log only.
+
+Every control step is wbc.Controller's: the simulation is the user's control loop with a
+simulated world around it (its plant, its cameras, their faults, feet that slide).
 
 The joints are velocity controlled: a joint runs at most at its model's velocity limit, so the
 applied rate is clip(u, -limit, limit) (`velocity_saturation`, on by default; the log's
@@ -35,12 +42,26 @@ from .log import RunResult, check_log_size, log_layout
 from .faults import check_faults, law_model
 from .aids import ImageAids
 from .estimation import relative_error
+from .depth import camera_depths, camera_poses, mounts
 from .kinematics import Kinematics, base_pose
+from .plant import Fall, Odometry, check_fall, make_plant
 from .robot import Robot
 from .scenario import Scenario
 from .sensing import Camera, Gate
 from .solvers import StackSolution, make_solver
-from .state import State
+
+
+def plate_axes(robot: Robot, q: np.ndarray) -> np.ndarray:
+    """The target plate's axes (3, 3) at rest, as columns: right, up, and its normal towards the
+    cameras (the cameras' mean x, -y and -z axes at q)."""
+    R, _ = base_pose(q)
+    axes = np.mean([R @ c.rotation for c in robot.cameras], axis=0)
+    lengths = np.linalg.norm(axes, axis=0)
+    if lengths.min() < 0.5:   # cameras' axes more than 120 deg apart: no common 'ahead' for the plate
+        raise InputError(f"robot '{robot.name}': its cameras look in directions too far apart (their mean "
+                         f"{('right', 'down', 'optical')[int(lengths.argmin())]} axis has length "
+                         f"{lengths.min():.2g}): expected cameras that look the same way, where the target is")
+    return (axes / lengths) * np.array([1.0, -1.0, -1.0])
 
 
 def target_plate(robot: Robot, q: np.ndarray, scenario: Scenario) -> np.ndarray:
@@ -51,16 +72,10 @@ def target_plate(robot: Robot, q: np.ndarray, scenario: Scenario) -> np.ndarray:
     """
     R, p = base_pose(q)
     centre = np.mean([p + R @ c.position for c in robot.cameras], axis=0)
-    axes = np.mean([R @ c.rotation for c in robot.cameras], axis=0)
-    lengths = np.linalg.norm(axes, axis=0)
-    if lengths.min() < 0.5:   # cameras' axes more than 120 deg apart: no common 'ahead' for the plate
-        raise InputError(f"robot '{robot.name}': its cameras look in directions too far apart (their mean "
-                         f"{('right', 'down', 'optical')[int(lengths.argmin())]} axis has length "
-                         f"{lengths.min():.2g}): expected cameras that look the same way, where the target is")
-    right, down, ahead = (axes[:, i] / lengths[i] for i in range(3))
-    plate = centre + scenario.target_distance * ahead
+    right, up, normal = plate_axes(robot, q).T
+    plate = centre - scenario.target_distance * normal
     pts = scenario.target_points
-    return plate + pts[:, :1] * right - pts[:, 1:2] * down
+    return plate + pts[:, :1] * right + pts[:, 1:2] * up
 
 
 class RunStopped(WbcError):
@@ -80,20 +95,26 @@ class StepRecord:
     image: np.ndarray        # (m,) px, the image taken at this step
     x_used: np.ndarray       # (m,) px, the features the law used (NaN: not measured)
     l: np.ndarray            # (nC2,) m
-    points: np.ndarray       # (p, 3) m, target points
+    points: np.ndarray       # (p, 3) m, the true target points (the log's; the law never sees them)
     residual: np.ndarray     # (L,) each level's residual
     violation: np.ndarray    # (L,)
     met: np.ndarray          # (L,) bool
     active: np.ndarray       # (L,) the inequality rows active at each level (at their bound)
     damped: np.ndarray       # (n,) bool
     xdot: np.ndarray         # (m,) px/s, the feature rates J_xr J_rtheta u the law predicts
-    seconds: float           # wall time of snapshot + sensing + (feed-forward) + tasks + solve
-    q: np.ndarray | None = None             # (nq,) the configuration the step was solved at
+    seconds: float           # wall time of odometry + sensing + depths + (feed-forward) + tasks + solve
+    q: np.ndarray | None = None             # (nq,) the configuration the law solved at (its estimate)
     state: StepState | None = None          # the solver's inputs (a step asked for its context)
     solution: StackSolution | None = None   # the same: the solution with its level reports
     ff_velocity: np.ndarray | None = None   # (m,) px/s, the target's image velocity fed forward
     jacobian: np.ndarray | None = None      # (m, 6) the estimated J_xp the law used (estimation)
     jacobian_error: float | None = None     # its relative error against the truth's J_xp now
+    depth: np.ndarray | None = None         # (cameras, p) m, the depths the law took from its pixels
+    depth_true: np.ndarray | None = None    # (cameras, p) m, the true depths now
+    q_true: np.ndarray | None = None        # (nq,) the plant's true configuration
+    law_points: np.ndarray | None = None    # (p, 3) m, the points the law took from its pixels
+    detection_error: np.ndarray | None = None   # (m,) px, detected minus true projection (rendered)
+    frames: list | None = None              # the rendered images of this step (rendered cameras)
 
 
 Observer = Callable[[int, StepRecord], None]
@@ -102,12 +123,13 @@ Observer = Callable[[int, StepRecord], None]
 class Simulation:
     """One run's state, advanced a control step at a time (see `run`, and `soak` for long runs).
 
-    The simulated truth images the target with the rig's cameras; the law works on its own
-    model (wbc.faults) with the measurements of wbc.sensing, delayed by the latency. Every
-    control step runs in the compiled controller (wbc.controller), built on the law's model;
-    the robot is a wbc.State. A foot in `sliding` is free to slide: after every step its
-    foothold moves to where the foot is (wbc.faults: a foot displaced mid-run); `slip` is
-    measured from each foot's original foothold (`original`).
+    The plant (wbc.plant) is the world; the law works on its own model (wbc.faults) with its
+    encoders and odometry (`state`, a wbc.State it believes) and the measurements of
+    wbc.sensing, delayed by the latency, from the true or rendered images. Every control step
+    runs in the compiled controller (wbc.controller), built on the law's model. A foot in
+    `sliding` is free to slide (kinematic plant): after every step its foothold moves to where
+    the foot is (wbc.faults: a foot displaced mid-run); `slip` is the true feet's displacement
+    from their footholds at the start (`original`).
     """
 
     def __init__(self, robot: Robot, scenario: Scenario, solver: str = "analytic"):
@@ -116,73 +138,104 @@ class Simulation:
         n_features = 2 * len(robot.cameras) * n_points
         for task in scenario.stack.tasks:   # the stack fits this robot (cameras, points) before any step
             task.counts(robot, n_features)
+        settings = scenario.plant
+        if settings.type != "kinematic" and scenario.faults.foot_slides:
+            raise InputError("faults.foot_slides: a push that displaces a foot is modelled on the kinematic plant "
+                             "only: expected [plant] type = \"kinematic\" or no foot_slides")
         self.robot, self.scenario, self.solver = robot, scenario, solver
         self.truth = Kinematics(robot, n_points)
         model_robot = law_model(robot, scenario.faults)
         self.kin = self.truth if model_robot is robot else Kinematics(model_robot, n_points)
         self.law = make_solver(solver, rtol=scenario.rank_rtol, **(
             {"leg_singular_rtol": scenario.leg_singular_rtol} if solver == "analytic" else {}))
-        self.controller = Controller(model_robot, scenario.stack, self.law, n_points)
-        self.state = State.standing(robot).refit()
-        self.original = self.state.footholds.copy()
+        self.plant = make_plant(robot, settings)
+        self.original = self.plant.feet.copy()          # the true feet at the start
+        self.floor_z = float(self.original[:, 2].mean())
+        self.height0 = float(self.plant.q[2] - self.floor_z)
+        self.believed = self.original.copy()            # the footholds the law believes in
+        self.odometry = Odometry(robot, self.plant, settings)
+        self.state = self.odometry.measure(self.believed)
         self.sliding: set[int] = set()
-        self.slip = self.state.feet - self.original
-        self.q0 = self.q.copy()
+        self.slip = self.plant.feet - self.original
+        self.q0 = self.plant.q.copy()
         self.vlimit = robot.velocity_limit if scenario.velocity_saturation else None
-        self.rest = target_plate(robot, self.q, scenario)
-        start = self.truth.snapshot(self.q, self.target(0.0))
-        self.x_d, self.l_d = start["x"], start["l"]
-        if self.kin is not self.truth:   # the law's model sees the target too, before any step
-            self.kin.snapshot(self.q, self.target(0.0))
+        self.rest = target_plate(robot, self.q0, scenario)
+        self.mounts = mounts(robot)
+        self.renderer = None
+        if scenario.sensing.camera == "rendered":
+            from .render import RenderedCameras, check_renderable
+            check_renderable(robot, n_points, scenario.motion)
+            self.renderer = RenderedCameras(robot, settings, self.q0, self.floor_z, self.rest,
+                                            plate_axes(robot, self.q0))
         self.camera = Camera(scenario.sensing, robot, n_points)
+        x_true0 = self.truth.image(self.q0, self.target(0.0))
+        self.x_d = x_true0 if self.renderer is None else self._detect(0.0)[0]   # the image at the start
+        if not np.all(np.isfinite(self.x_d)):
+            raise InputError("the target is not fully seen at the start: expected every point in every camera's "
+                             "image (the desired image is the first one)")
+        law0 = self.kin.snapshot(self.state.q, self.target(0.0))   # the desired pose's depths (taught)
+        self.l_d = law0["l"]
+        self.controller = Controller(model_robot, scenario.stack, self.law, n_points, depth=scenario.depth,
+                                     depth_d=law0["depth"])
         self.gate = Gate(scenario.sensing, self.x_d.size)
         self.slides = sorted(scenario.faults.foot_slides, key=lambda s: s.time)
         self.measured: list[np.ndarray] = []   # the last latency + 1 measurements
         # wbc.aids: the target's image motion fed forward, the image Jacobian learnt on line
         est = scenario.estimation
         self.aids = ImageAids(self.controller, self.x_d, scenario.dt, scenario.latency_frames, scenario.feedforward,
-                              est, self.kin.snapshot(self.q, self.target(0.0))["J_xp"] if est.enabled else None,
+                              est, law0["J_xp"] if est.enabled else None,
                               scenario.sensing.noise_px, scenario.sensing.round_pixels)
-        self.controller.set_references(self.x_d, self.l_d, self.state.footholds, scenario.dt)
+        self.controller.set_references(self.x_d, self.l_d, self.believed, scenario.dt)
 
     @property
     def q(self) -> np.ndarray:
-        """The robot's configuration now (the state's q)."""
+        """The law's configuration now (its encoders and odometry)."""
         return self.state.q
 
     @property
     def at_limit(self) -> np.ndarray:
         """The joints the last step stopped at a position limit."""
-        return self.state.at_limit
+        return self.plant.at_limit
+
+    def close(self) -> None:
+        """Release the renderer's OpenGL context (rendered cameras)."""
+        if self.renderer is not None:
+            self.renderer.close()
+            self.renderer = None
 
     def _moved(self) -> None:
-        """After a fit: the sliding feet's footholds follow them; the slip from the originals."""
-        feet = self.state.feet
-        for i in self.sliding:
-            self.state.footholds[i] = feet[i]
+        """After a step: the sliding feet's footholds follow them (kinematic plant); the law's
+        believed footholds are the world's there; the true slip from the originals."""
+        feet = self.plant.feet
+        if self.plant.name == "kinematic":
+            for i in self.sliding:
+                self.plant.footholds[i] = feet[i]
+            self.believed[:] = self.plant.footholds
         self.slip = feet - self.original
 
     def _slide(self, event) -> None:
         """A push displaces one foot by event.offset (ground frame): its leg gives way (the
         joints move by J_leg^+ R^T offset), its foothold moves with it, and from then on the
         foot is free to slide, so that the stance servo can pull it back (wbc.faults)."""
+        world = self.plant.world
         cols = self.robot.leg_joints[event.foot]
-        snap = self.truth.snapshot(self.q, self.rest)
+        snap = self.truth.snapshot(world.q, self.rest)
         J = snap["J_rtheta"][3 * event.foot:3 * event.foot + 3, cols]
-        self.state.q[7 + cols] += np.linalg.pinv(J) @ (snap["R"].T @ event.offset)
-        self.state.footholds[event.foot] += event.offset
+        world.q[7 + cols] += np.linalg.pinv(J) @ (snap["R"].T @ event.offset)
+        world.footholds[event.foot] += event.offset
         self.sliding.add(event.foot)
-        self.state.refit()
+        world.refit()
         self._moved()
 
     def target(self, t: float) -> np.ndarray:
         """The target points (p, 3) in the ground frame at time t."""
         return self.scenario.motion.points(self.rest, t)
 
-    def _image(self, x_model: np.ndarray, targets: np.ndarray) -> np.ndarray:
-        """The true image at the current state: the law's own predicted features x_model (copied)
-        when its model is the truth, else the truth's projection of the targets."""
-        return x_model.copy() if self.kin is self.truth else self.truth.snapshot(self.q, targets)["x"]
+    def _detect(self, t: float) -> tuple[np.ndarray, list]:
+        """The features detected in the rendered images at t (m,) px, and the images."""
+        from .render import detect
+        frames = self.renderer.render(self.plant.q, self.scenario.motion.pose(self.rest, t))
+        return np.concatenate([detect(f, self.rest.shape[0]).ravel() for f in frames]), frames
 
     def _sense(self, t: float, image: np.ndarray) -> np.ndarray:
         """The measurement of `image` at t, delayed by the latency and gated: what the law uses."""
@@ -205,43 +258,68 @@ class Simulation:
         inputs (a StepState) and the solution with its level reports, built after the timed step."""
         ctl = self.controller
         t, targets = self._targets(k)
+        q_true = self.plant.q
+        x_true = self.truth.image(q_true, targets)
+        detection_error = frames = None
+        if self.renderer is None:
+            image = x_true
+        else:
+            image, frames = self._detect(t)
+            detection_error = image - x_true
         aids = self.aids
         used_J = None if aids.J_law is None else aids.J_law.copy()   # what this step's sense takes
         tic = time.perf_counter()
-        ctl.sense(self.q, targets)
-        image = self._image(ctl.x_model, targets)
-        x_used, x_d = aids.prepare(t, self._sense(t, image), self.q)
+        q = self.odometry.measure(self.believed).q
+        x_used, x_d = aids.prepare(t, self._sense(t, image), q)
+        points = ctl.points_from_pixels(q, x_used)
+        ctl.sense(q, points)
         if self.sliding or aids.velocity is not None:   # a sliding foot moves its foothold every step
-            ctl.set_references(x_d, self.l_d, self.state.footholds, self.scenario.dt)
+            ctl.set_references(x_d, self.l_d, self.believed, self.scenario.dt)
         ctl.solve(x_used)
         u, xdot = aids.finish(t)
         seconds = time.perf_counter() - tic
         jacobian = jacobian_error = None
         if aids.estimation is not None:
             jacobian = aids.estimation.J.copy()
-            jacobian_error = relative_error(jacobian, self.truth.snapshot(self.q, targets)["J_xp"])
+            jacobian_error = relative_error(jacobian, self.truth.snapshot(q_true, targets)["J_xp"])
         self._check(u, t)
         state = sol = None
         if context:
-            state = StepState(self.controller.robot, self.q.copy(), targets, x_used, x_d, self.l_d,
-                              self.state.footholds.copy(), self.scenario.dt, used_J)
+            state = StepState(self.controller.robot, q.copy(), points.copy(), x_used, x_d, self.l_d,
+                              self.believed.copy(), self.scenario.dt, used_J)
             sol = ctl.solution()
+        R_c, o_c = camera_poses(*self.mounts, q_true)[2:]
         return StepRecord(u, image, x_used, ctl.l.copy(), targets, ctl.residual.copy(), ctl.violation.copy(),
-                          ctl.met.copy(), ctl.active.copy(), ctl.damped.copy(), xdot, seconds, self.q.copy(), state, sol,
-                          aids.velocity, jacobian, jacobian_error)
+                          ctl.met.copy(), ctl.active.copy(), ctl.damped.copy(), xdot, seconds, q.copy(), state, sol,
+                          aids.velocity, jacobian, jacobian_error, ctl.depth.copy(),
+                          camera_depths(R_c, o_c, targets), q_true, points.copy(), detection_error, frames)
 
     def saturated(self, u: np.ndarray) -> np.ndarray:
         """The joints whose |u| exceeds the velocity limit (none without velocity_saturation)."""
         return np.zeros(u.size, bool) if self.vlimit is None else np.abs(u) > self.vlimit
 
     def advance(self, step: StepRecord) -> None:
-        """Apply the step's u over one period, clipped to the velocity limits: the joints move,
-        the base follows the closed chain. The gate predicts the motion the law commanded."""
+        """Apply the step's u over one period, clipped to the velocity limits: the plant moves.
+        The gate predicts the motion the law commanded. Fall when the truth passes a bound."""
         dt = self.scenario.dt
         self.gate.predict(step.xdot * dt)
         u = step.u if self.vlimit is None else np.clip(step.u, -self.vlimit, self.vlimit)
-        self.state.integrate(u, dt)
+        self.plant.apply(u, dt)
         self._moved()
+        reason = check_fall(self.plant, self.scenario.plant, self.original, self.floor_z, self.height0,
+                            self.sliding)
+        if reason is not None:
+            raise Fall(reason)
+
+
+KEPT_FRAMES = 6   # rendered images kept with a run (both cameras each), evenly over it
+
+
+def _frames(frames: list, robot: Robot) -> np.ndarray:
+    """The kept rendered images (F, cameras, h, w, 3) uint8 ((0, cameras, 0, 0, 3) for none)."""
+    if frames:
+        return np.stack(frames)
+    return np.zeros((0, len(robot.cameras), 0, 0, 3), np.uint8)
 
 
 def run(robot: Robot, scenario: Scenario, solver: str = "analytic", observe: Observer | None = None,
@@ -268,13 +346,23 @@ def run(robot: Robot, scenario: Scenario, solver: str = "analytic", observe: Obs
     t = np.arange(K) * scenario.dt
     log = {key: np.zeros((K, *shape), dtype) for key, (shape, dtype) in log_layout(robot, scenario).items()}
     done, reason, failure = 0, "completed", None
+    keep = set(np.linspace(0, K - 1, KEPT_FRAMES).round().astype(int).tolist())   # rendered frames kept
+    frames, frame_steps = [], []
     try:
         for k in range(K):
-            q, slip, at_limit = sim.q, sim.slip, sim.at_limit
+            slip, at_limit = sim.slip, sim.at_limit
             st = sim.step(k, context=observe is not None)
             log["step_seconds"][k] = st.seconds
             log["x_image"][k], log["x_used"][k], log["valid"][k] = st.image, st.x_used, np.isfinite(st.x_used).sum()
-            log["q"][k], log["u"][k], log["l"][k], log["slip"][k] = q, st.u, st.l, slip
+            log["q"][k], log["u"][k], log["l"][k], log["slip"][k] = st.q_true, st.u, st.l, slip
+            log["base_true"][k], log["base_estimate"][k] = st.q_true[:7], st.q[:7]
+            log["feet_true"][k], log["contact_force"][k] = sim.plant.feet, sim.plant.contact_force
+            log["depth"][k], log["depth_true"][k] = st.depth, st.depth_true
+            if st.detection_error is not None:
+                log["detection_error"][k] = st.detection_error
+                if k in keep:
+                    frames.append(np.stack(st.frames))
+                    frame_steps.append(k)
             log["targets"][k], log["at_limit"][k] = st.points, at_limit
             log["level_residual"][k], log["level_violation"][k], log["level_met"][k] = st.residual, st.violation, st.met
             log["level_active"][k] = st.active
@@ -292,11 +380,15 @@ def run(robot: Robot, scenario: Scenario, solver: str = "analytic", observe: Obs
                 sim.advance(st)
     except BaseException as exc:   # noqa: BLE001 - every cause keeps the completed steps
         reason, failure = (stop_reason(exc) if stop_reason else f"error: {exc}"), exc
+    finally:
+        sim.close()
     log = {key: value[:done] for key, value in log.items()}
     x_still = sim.truth.images(sim.q0, log["targets"])
     result = RunResult(robot, scenario, solver, t[:done], x_still=x_still, x_d=sim.x_d, l_d=sim.l_d,
                        footholds=sim.original, level_names=[lvl.name() for lvl in stack.levels],
-                       gate_rejections=sim.gate.rejected, stop_reason=reason, **log)
+                       gate_rejections=sim.gate.rejected, stop_reason=reason, plant=sim.plant.name,
+                       depth_fallbacks=sim.controller.depth_fallbacks, frames=_frames(frames, robot),
+                       frame_steps=np.array(frame_steps, int), **log)
     if failure is not None:
         raise RunStopped(result, failure) from failure
     return result

@@ -1,15 +1,15 @@
 """The robot's state and what its cameras measure: the inputs of `Controller.step`. ::
 
     state = State.standing(robot)                  # the neutral stance, feet on their footholds
-    step = controller.step(state, Measurement(points))
+    step = controller.step(state, Measurement(features))
     state.integrate(step.u, dt)                    # joints move, the base follows the feet
 
 A :class:`State` is the configuration q = [p (m), quaternion (x, y, z, w), joint angles (rad)]
 and the footholds f_i (n, 3) in the ground frame (m). It integrates itself as the closed chain
 does: theta <- theta + u dt, stopped at the joints' position limits, then the base pose is the
 rigid fit of the feet onto the footholds, (R, p) = argmin sum_i ||p + R r_i - f_i||^2 (the
-kernel's Chain). A :class:`Measurement` is the target points and, optionally, the image
-features the cameras measured.
+kernel's Chain). A :class:`Measurement` is the image features the cameras measured and,
+optionally, the target points for a rig that knows them.
 """
 
 from __future__ import annotations
@@ -27,26 +27,35 @@ from .robot import Robot
 
 @dataclass
 class Measurement:
-    """One step's measurement.
+    """One step's measurement: what the cameras saw.
 
     Attributes:
-        points: (p, 3) the target points in the ground frame, m: the depths of the interaction
-            matrix come from them (a stereo rig's triangulation, a known plate).
         features: (2 x cameras x p,) the measured image features, px, [u, v] of point 1 in
-            camera 1, point 2 in camera 1, ..., NaN where a feature was not measured; None: the
-            projection of `points` through the controller's model (a perfect camera).
+            camera 1, point 2 in camera 1, ..., NaN where a feature was not measured. The
+            controller takes each point's depth from them (wbc.depth: stereo triangulation
+            through its model cameras, or its depth policy). None: the projection of `points`
+            through the controller's model (a perfect camera).
+        points: (p, 3) the target points in the ground frame, m, for a rig that knows them
+            (motion capture, a known plate): the depths come from them instead. Optional.
     """
 
-    points: np.ndarray
     features: np.ndarray | None = None
+    points: np.ndarray | None = None
 
     def __post_init__(self):
-        self.points = np.ascontiguousarray(self.points, dtype=float)
-        if self.points.ndim != 2 or self.points.shape[1] != 3 or not np.all(np.isfinite(self.points)):
-            raise InputError(f"Measurement.points of shape {self.points.shape}: expected (p, 3) finite "
-                             "positions in m")
+        if self.features is None and self.points is None:
+            raise InputError("Measurement: neither features nor points: expected the measured features (px)")
+        if self.points is not None:
+            self.points = np.ascontiguousarray(self.points, dtype=float)
+            if self.points.ndim != 2 or self.points.shape[1] != 3 or not np.all(np.isfinite(self.points)):
+                raise InputError(f"Measurement.points of shape {self.points.shape}: expected (p, 3) finite "
+                                 "positions in m")
         if self.features is not None:
             self.features = np.ascontiguousarray(self.features, dtype=float).ravel()
+            if np.isinf(self.features).any():
+                bad = int(np.flatnonzero(np.isinf(self.features))[0])
+                raise InputError(f"Measurement.features[{bad}] = {self.features[bad]}: expected finite pixels "
+                                 "(NaN where not measured)")
 
 
 @dataclass

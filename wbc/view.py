@@ -52,7 +52,7 @@ class LiveView:
         """wbc.sim.run observer (step: a StepRecord with its state)."""
         if k == 0:
             self.start(step.state.x_d)
-        self.show(k, step.q, step.image, step.points)
+        self.show(k, step.q_true, step.image, step.points)
 
     def replay(self, result) -> None:
         """Show a finished run once, at real time times `speed`."""

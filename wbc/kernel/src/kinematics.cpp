@@ -9,6 +9,8 @@
 #include <pinocchio/algorithm/joint-configuration.hpp>
 #include <pinocchio/algorithm/kinematics.hpp>
 
+#include <algorithm>
+#include <cmath>
 #include <limits>
 #include <sstream>
 
@@ -165,6 +167,60 @@ void Kinematics::project(const Eigen::Ref<const Vec>& q, const Eigen::Ref<const 
       if (P.z() > 0.0) x.segment<2>(row) = pixel(rob_->cameras[c], P);
       else x.segment<2>(row).setConstant(std::numeric_limits<double>::quiet_NaN());
     }
+  }
+}
+
+void Kinematics::triangulate(const Eigen::Ref<const Vec>& q, const Eigen::Ref<const Vec>& x, double min_parallax,
+                             double min_depth, RowPoints& world, RowPoints& base, Mat& depth,
+                             Eigen::VectorXi& status) const {
+  const Mat3 R = Eigen::Quaterniond(q[6], q[3], q[4], q[5]).normalized().toRotationMatrix();   // XYZQUAT
+  const Vec3 p = q.head<3>();
+  const int nc = static_cast<int>(rob_->cameras.size());
+  const int n = static_cast<int>(x.size()) / (2 * nc);
+  world.resize(n, 3);
+  base.resize(n, 3);
+  depth.resize(nc, n);
+  status.resize(n);
+  std::vector<std::pair<Mat3, Vec3>> poses;
+  for (const Camera& cam : rob_->cameras) poses.push_back(camera_pose(cam, R, p));
+  const double cos_min = std::cos(min_parallax);
+  std::vector<Vec3> rays(nc);
+  std::vector<int> seen;
+  for (int i = 0; i < n; ++i) {
+    seen.clear();
+    for (int c = 0; c < nc; ++c) {
+      const auto& cam = rob_->cameras[c];
+      const Eigen::Vector2d f = x.segment<2>(2 * (c * n + i));
+      if (!f.allFinite()) continue;
+      rays[c] = (poses[c].first * Vec3((f.x() - cam.cx) / cam.fx, (f.y() - cam.cy) / cam.fy, 1.0)).normalized();
+      seen.push_back(c);
+    }
+    if (seen.size() < 2) {
+      status[i] = seen.empty() ? 4 : 1;
+      continue;
+    }
+    double cos_widest = 1.0;
+    Mat3 A = Mat3::Zero();
+    Vec3 b = Vec3::Zero();
+    for (std::size_t a = 0; a < seen.size(); ++a) {
+      const Vec3& d = rays[seen[a]];
+      for (std::size_t k = a + 1; k < seen.size(); ++k) cos_widest = std::min(cos_widest, d.dot(rays[seen[k]]));
+      const Mat3 P = Mat3::Identity() - d * d.transpose();
+      A += P;
+      b += P * poses[seen[a]].second;
+    }
+    if (cos_widest > cos_min) {
+      status[i] = 2;
+      continue;
+    }
+    const Vec3 X = A.ldlt().solve(b);
+    status[i] = 0;
+    for (int c = 0; c < nc; ++c) {
+      depth(c, i) = poses[c].first.col(2).dot(X - poses[c].second);
+      if (depth(c, i) < min_depth && std::find(seen.begin(), seen.end(), c) != seen.end()) status[i] = 3;
+    }
+    world.row(i) = X.transpose();
+    base.row(i) = (R.transpose() * (X - p)).transpose();
   }
 }
 

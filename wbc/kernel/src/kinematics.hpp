@@ -31,6 +31,16 @@ class Kinematics {
   /// records of what a camera would see).
   void project(const Eigen::Ref<const Vec>& q, const Eigen::Ref<const RowPoints>& points, Vec& x) const;
 
+  /// Stereo triangulation (wbc.depth): each point's least-squares meeting point of the rays of
+  /// its measured features x (2 p per camera, px, NaN: not measured) through the cameras at the
+  /// base pose of q, X = (sum_c P_c)^-1 sum_c P_c o_c with P_c = I - d_c d_c^T (d_c the unit
+  /// ray). Into `world` (p x 3, ground frame, m) and `base` (the same in the base frame), the
+  /// depths (cameras x p, m) and each point's status: 0 triangulated, 1 seen by one camera,
+  /// 2 rays within `min_parallax` rad of parallel, 3 less than `min_depth` m in front of a
+  /// camera that sees it, 4 seen by none (for status > 0, world, base and depth are not set).
+  void triangulate(const Eigen::Ref<const Vec>& q, const Eigen::Ref<const Vec>& x, double min_parallax,
+                   double min_depth, RowPoints& world, RowPoints& base, Mat& depth, Eigen::VectorXi& status) const;
+
   /// The feet (n x 3) in the base frame from the joint angles theta (nj) alone (eq. 1).
   void feet_in_base(const Eigen::Ref<const Vec>& theta, Mat& r);
 

@@ -267,6 +267,16 @@ NB_MODULE(_kernel, m) {
              return x;
            },
            "q"_a, "points"_a)
+      .def("triangulate",
+           [](const Kinematics& k, const In1& q, const In1& x, double min_parallax, double min_depth) {
+             check(q.shape(0), k.robot().nq, "q");
+             RowPoints world, base;
+             Mat depth;
+             Eigen::VectorXi status;
+             k.triangulate(vec(q), vec(x), min_parallax, min_depth, world, base, depth, status);
+             return nb::make_tuple(world, base, depth, status);
+           },
+           "q"_a, "x"_a, "min_parallax"_a, "min_depth"_a)
       .def("feet_in_base",
            [](Kinematics& k, const In1& theta) {
              check(theta.shape(0), k.robot().nj, "theta");
