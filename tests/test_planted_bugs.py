@@ -2,7 +2,6 @@
 each pins one behaviour with its own check, not through a comparison that a bug could move on
 both sides."""
 
-from dataclasses import fields
 
 import numpy as np
 import pinocchio as pin
@@ -27,7 +26,8 @@ REST = np.array([[1.0, 0.1, 0.0], [1.0, -0.1, 0.05], [1.0, 0.0, -0.1]])
 def summary_with(figure: str | None, value: float) -> dict:
     """A passing summary, with `figure` (a summary key; None: the levels' violation) set."""
     s = {"stop_reason": "completed", "all_finite": True, "stance_error_max_m": 0.0, "foot_slip_max_m": 0.0,
-         "u_over_limit_max": 0.0, "peak_ratio": 0.0, "error_peak_px": 0.0,
+         "u_over_limit_max": 0.0, "peak_ratio": 0.0, "error_peak_px": 0.0, "foot_lift_steps": 0,
+         "friction_cone_max": 0.0, "base_estimate_error_max_m": 0.0, "detection_error_rms_px": 0.0,
          "levels": [{"violation_max": 0.0}]}
     if figure is None:
         s["levels"][0]["violation_max"] = value
@@ -36,10 +36,10 @@ def summary_with(figure: str | None, value: float) -> dict:
     return s
 
 
-@pytest.mark.parametrize("bound_name", [f.name for f in fields(Expect)])
+@pytest.mark.parametrize("bound_name", list(FIGURES))
 def test_a_figure_exactly_at_its_bound_passes_and_one_ulp_above_fails(bound_name):
     bound = 0.125
-    expect = Expect(**{f.name: (bound if f.name == bound_name else None) for f in fields(Expect)})
+    expect = Expect(**{name: (bound if name == bound_name else None) for name in FIGURES})
     at = verdict(summary_with(FIGURES[bound_name], bound), expect)
     above = verdict(summary_with(FIGURES[bound_name], float(np.nextafter(bound, np.inf))), expect)
     assert at["passed"] and not above["passed"]

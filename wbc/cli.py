@@ -102,16 +102,28 @@ def _parser() -> argparse.ArgumentParser:
     rig.add_argument("--name", help="the rig's name (default: the URDF's stem)")
     rig.add_argument("--force", action="store_true", help="replace an existing rig file")
     rig.add_argument("--debug", action="store_true", help="show tracebacks")
-    for p in (sway, comp, show, serve, soak, variants):
+    plants = sub.add_parser("plants", help="a scenario on the kinematic and the MuJoCo plant, on one figure",
+                            description="Run the scenario on both plants (wbc.plant) and draw both error "
+                                        "curves, stance errors and foot slips on one figure: plants.png and "
+                                        "plants.json in --out.")
+    for p in (sway, comp, show, serve, soak, variants, plants):
         p.add_argument("--robot", help="shipped robot name, rig file (.toml) or URDF (default: the scenario's)")
         p.add_argument("--rig", help="rig file (TOML: feet, cameras, intrinsics) for a URDF given with --robot")
         p.add_argument("--scenario", help="shipped scenario name or TOML file (default: sway_horizontal)")
         p.add_argument("--debug", action="store_true", help="show tracebacks")
-    for p in (sway, comp, variants):
+    for p in (sway, comp, serve, soak, variants):
+        p.add_argument("--plant", choices=["kinematic", "mujoco"],
+                       help="the world: kinematic (the closed chain, exact) or mujoco (physics); default: the "
+                            "scenario's [plant] type")
+    for p in (sway, comp, serve, soak, variants, plants):
+        p.add_argument("--camera", choices=["projected", "rendered"],
+                       help="the features: the true projection, or detected in MuJoCo's rendered images; "
+                            "default: the scenario's [sensing] camera")
+    for p in (sway, comp, variants, plants):
         p.add_argument("--out", default="out", help="output folder (default: out)")
         p.add_argument("--duration", type=float, help="run length in s (default: the scenario's)")
         p.add_argument("--json", action="store_true", help="print the result as JSON on stdout, nothing else")
-    for p in (sway, serve, soak, variants):
+    for p in (sway, serve, soak, variants, plants):
         p.add_argument("--solver", default="analytic", choices=["analytic", "hqp"],
                        help="analytic: the closed form, eq. 14 (default); hqp: the strict hierarchical QP")
     sway.add_argument("--check", action="store_true",
@@ -268,6 +280,10 @@ def _load(args):
     scenario = load_scenario(args.scenario)
     if getattr(args, "duration", None) is not None:
         scenario = scenario.with_duration(args.duration)
+    if getattr(args, "plant", None) is not None:
+        scenario = scenario.with_plant(args.plant)
+    if getattr(args, "camera", None) is not None:
+        scenario = scenario.with_camera(args.camera)
     return load_robot(args.robot or scenario.robot, rig=args.rig), scenario
 
 

@@ -203,6 +203,19 @@ def _rms_seen(a) -> float | None:
     return float(np.sqrt(np.nanmean(np.square(a)))) if np.size(a) and not np.all(np.isnan(a)) else None
 
 
+def cone_use(contact_force: np.ndarray, mu: float) -> np.ndarray:
+    """|f_t| / (mu f_n) of each loaded foot (K, n) from the contact forces (K, n, 3) N, NaN
+    where a foot carries no load (f_n <= 0)."""
+    fn = contact_force[:, :, 2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(fn > 0, np.linalg.norm(contact_force[:, :, :2], axis=2) / (mu * fn), np.nan)
+
+
+def base_estimate_error(base_estimate: np.ndarray, base_true: np.ndarray) -> np.ndarray:
+    """|p_estimate - p_true| (K,) m of the base positions in poses (K, 7)."""
+    return np.linalg.norm(base_estimate[:, :3] - base_true[:, :3], axis=1)
+
+
 def summarize(res: RunResult) -> dict:
     """The figures `wbc sway` prints, as summary.json holds them: error of point 1 in the rig's
     first camera, stance, slip, u, and the verdict against the scenario's [expect] bounds
@@ -221,6 +234,13 @@ def summarize(res: RunResult) -> dict:
       features_used_min, gate_rejections;
     - levels: per level, level, objective, ignored (by the closed form), residual_max,
       violation_max, met_steps, active_steps (a bound active);
+    - plant ("kinematic", "mujoco"), camera ("projected", "rendered"), depth (the law's depth
+      policy), depth_fallbacks (point-steps whose depth fell back, by cause, wbc.depth),
+      foot_lift_steps (steps with a foot off the floor: no normal force, MuJoCo plant),
+      friction_cone_max (largest |f_t| / (mu f_n) of a loaded foot; None on the kinematic
+      plant), base_estimate_error_max_m (the law's odometry against the true base),
+      depth_error_max_rel (largest |depth - depth_true| / depth_true), detection_error_rms_px
+      (rendered cameras; None otherwise);
     - all_finite, step_us_median, wbc_version, pin_version, and verdict (passed, checks).
     """
     sc = res.scenario
@@ -262,6 +282,15 @@ def summarize(res: RunResult) -> dict:
                     "met_steps": int(res.level_met[:, i].sum()),
                     "active_steps": int((res.level_active[:, i] > 0).sum())}
                    for i, (name, lvl) in enumerate(zip(res.level_names, sc.stack.levels))],
+        "plant": res.plant,
+        "camera": sc.sensing.camera,
+        "depth": sc.depth,
+        "depth_fallbacks": dict(res.depth_fallbacks),
+        "foot_lift_steps": int((res.contact_force[:, :, 2] <= 0).any(axis=1).sum()) if res.plant == "mujoco" else 0,
+        "friction_cone_max": _max_seen(cone_use(res.contact_force, sc.plant.friction)) if res.plant == "mujoco" else None,
+        "base_estimate_error_max_m": _max(base_estimate_error(res.base_estimate, res.base_true)),
+        "depth_error_max_rel": _max_seen(np.abs(res.depth - res.depth_true) / res.depth_true),
+        "detection_error_rms_px": _rms_seen(res.detection_error) if res.detection_error.shape[1] else None,
         "all_finite": bool(finite),
         "step_us_median": float(np.median(res.step_seconds) * 1e6) if res.step_seconds.size else None,
         "wbc_version": __version__,

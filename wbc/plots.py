@@ -12,6 +12,12 @@ run.npz holds it (wbc.log.SavedRun), so that `wbc sway` and `wbc plot RUN` draw 
                   runs, and the lockstep difference |u_analytic - u_hqp| step by step
     variants.png  a scenario's variants (wbc variants: feedback, feed-forward, estimated
                   Jacobians): the error of point 1 in each, and the robot still
+    physics.png   a run on the MuJoCo plant: each foot's normal force, its friction-cone use
+                  |f_t| / (mu f_n), and the error of the law's base estimate (leg odometry)
+    detection.png a run with rendered cameras: the detected features' error against the true
+                  projection, and the depths the law took from its pixels against the true ones
+    plants.png    a scenario on both plants (wbc plants): the error of point 1, the stance error
+                  and the largest foot slip on each
 
 Every function takes a run as wbc.run returns it (RunResult) or as wbc.load_run does
 (SavedRun). Figures are 200 dpi and name the solver that ran. Values that are not finite (no image: the
@@ -29,7 +35,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from .errors import InputError  # noqa: E402
-from .log import RunResult, SavedRun, saved  # noqa: E402
+from .log import RunResult, SavedRun, base_estimate_error, cone_use, saved  # noqa: E402
 from .text import one_line  # noqa: E402
 
 DPI = 200
@@ -214,18 +220,87 @@ def write_aids(run: SavedRun | RunResult, fh) -> None:
     _save(fig, fh)
 
 
+
+
+def write_physics(run: SavedRun | RunResult, fh) -> None:
+    """physics.png: each foot's normal force (N), its friction-cone use, and the error of the
+    law's base estimate (mm) over time."""
+    run = as_saved(run)
+    fig, (top, mid, bottom) = plt.subplots(3, 1, figsize=(7.0, 7.0), sharex=True)
+    use = cone_use(run.contact_force, float(run.friction))
+    for i, name in enumerate(run.foot_frames):
+        top.plot(run.t, run.contact_force[:, i, 2], lw=1.0, label=_plain(name))
+        mid.plot(run.t, use[:, i], lw=1.0)
+    top.set_ylabel("normal force [N]")
+    top.legend(loc="upper right", fontsize=8, ncol=min(4, len(run.foot_frames)))
+    top.set_title(_title(run, f"contact on the {_plain(run.plant.item())} plant"), fontsize=10)
+    mid.axhline(1.0, color="0.4", ls="--", lw=1.0)
+    mid.set_ylabel(r"cone use $|f_t| / (\mu f_n)$")
+    mid.set_ylim(0, max(1.1, float(np.nanmax(use, initial=0.0)) * 1.1))
+    bottom.plot(run.t, 1e3 * base_estimate_error(run.base_estimate, run.base_true), color="black", lw=1.0)
+    bottom.set_ylabel("base estimate error [mm]")
+    bottom.set_xlabel("time [s]")
+    for ax in (top, mid, bottom):
+        ax.grid(alpha=0.3)
+    _save(fig, fh)
+
+
+def write_detection(run: SavedRun | RunResult, fh) -> None:
+    """detection.png: |detected - true projection| of every feature point (px), and the law's
+    depths from its pixels against the true depths (m), over time."""
+    run = as_saved(run)
+    fig, (top, bottom) = plt.subplots(2, 1, figsize=(7.0, 5.6), sharex=True)
+    err = np.linalg.norm(run.detection_error.reshape(run.t.size, -1, 2), axis=2)
+    top.plot(run.t, err, lw=0.8)
+    top.set_ylabel("detection error [px]")
+    top.set_title(_title(run, "features detected in rendered images"), fontsize=10)
+    for c in range(run.depth.shape[1]):
+        for j in range(run.depth.shape[2]):
+            line, = bottom.plot(run.t, run.depth[:, c, j], lw=1.0)
+            bottom.plot(run.t, run.depth_true[:, c, j], lw=0.8, ls="--", color=line.get_color())
+    bottom.set_ylabel("depth [m] (dashed: true)")
+    bottom.set_xlabel("time [s]")
+    for ax in (top, bottom):
+        ax.grid(alpha=0.3)
+    _save(fig, fh)
+
+
+def write_plants(runs: dict[str, SavedRun | RunResult], fh) -> None:
+    """plants.png: the same scenario on each plant (label: run): the error of point 1 with the
+    robot still, the largest |l - l_d| and the largest true foot slip over time (mm)."""
+    runs = {label: as_saved(r) for label, r in runs.items()}
+    fig, (top, mid, bottom) = plt.subplots(3, 1, figsize=(7.0, 7.4), sharex=True)
+    _point1_errors(top, runs, VARIANT_STYLES)
+    first = next(iter(runs.values()))
+    top.set_title(f"{_run_name(first)}, {solver_label(first.solver.item())}: kinematic and physics plants",
+                  fontsize=10)
+    for (label, r), (color, ls, lw) in zip(runs.items(), VARIANT_STYLES):
+        mid.plot(r.t, 1e3 * np.abs(r.l - r.l_d).max(axis=1), color=color, ls=ls, lw=lw, label=label)
+        bottom.plot(r.t, 1e3 * np.linalg.norm(r.slip, axis=2).max(axis=1), color=color, ls=ls, lw=lw, label=label)
+    mid.set_ylabel(r"max $|l - l_d|$ [mm]")
+    bottom.set_ylabel("largest foot slip [mm]")
+    bottom.set_xlabel("time [s]")
+    for ax in (mid, bottom):
+        ax.grid(alpha=0.3)
+        ax.legend(loc="upper right", fontsize=8)
+    _save(fig, fh)
+
+
 FIGURES: dict[str, Callable[[SavedRun, object], None]] = {
     "fig4.png": write_fig4, "points.png": write_points, "stance.png": write_stance, "rates.png": write_rates,
-    "levels.png": write_levels, "aids.png": write_aids}
+    "levels.png": write_levels, "aids.png": write_aids, "physics.png": write_physics,
+    "detection.png": write_detection}
 """The figures `wbc plot` draws, by file name (aids.png only for a run with feed-forward or
-estimation: `figures_of`)."""
+estimation, physics.png for a run on the MuJoCo plant, detection.png for rendered cameras:
+`figures_of`)."""
 
 
 def figures_of(run: SavedRun | RunResult) -> dict[str, Callable[[SavedRun, object], None]]:
     """The figures of FIGURES this run has something to draw in."""
     run = as_saved(run)
-    aided = bool(_aids_of(run))
-    return {name: draw for name, draw in FIGURES.items() if name != "aids.png" or aided}
+    has = {"aids.png": bool(_aids_of(run)), "physics.png": run.plant.item() == "mujoco",
+           "detection.png": run.detection_error.shape[1] > 0}
+    return {name: draw for name, draw in FIGURES.items() if has.get(name, True)}
 
 
 def write_compare(analytic: SavedRun | RunResult, hqp: SavedRun | RunResult, du: np.ndarray, fh) -> None:

@@ -38,7 +38,7 @@ from .resources import shipped_dir
 from .faults import FAULT_KEYS, Faults, faults_from_table
 from .feedforward import FEEDFORWARD_KEYS, FeedForward, feedforward_from_table
 from .estimation import ESTIMATION_KEYS, Estimation, estimation_from_table
-from .sensing import SENSING_KEYS, SensingModel, sensing_from_table
+from .sensing import CAMERAS, SENSING_KEYS, SensingModel, sensing_from_table
 from .motion import CallableMotion, CircleMotion, RotationMotion, SplineMotion, SwayMotion, motion_from_table
 from .stack import Stack, stack_from_toml
 from .plant import PLANT_KEYS, PLANTS, PlantSettings, plant_from_table
@@ -94,7 +94,14 @@ class Scenario:
         """This scenario on another plant ("kinematic" or "mujoco", wbc.plant), its settings kept."""
         if kind not in PLANTS:
             raise InputError(f"--plant {kind!r}: expected one of {', '.join(PLANTS)}")
-        return replace(self, plant=replace(self.plant, type=kind))
+        return replace(self, plant=replace(self.plant, type=kind), expect=self.expect.on_plant(kind))
+
+    def with_camera(self, kind: str) -> "Scenario":
+        """This scenario with its features "projected" (the truth's projection) or "rendered"
+        (detected in MuJoCo's images, wbc.render), its other sensing kept."""
+        if kind not in CAMERAS:
+            raise InputError(f"--camera {kind!r}: expected one of {', '.join(CAMERAS)}")
+        return replace(self, sensing=replace(self.sensing, camera=kind))
 
     @property
     def steps(self) -> int:
@@ -188,6 +195,7 @@ def load_scenario(name_or_path: str | Path | None = None) -> Scenario:
     if "motion" not in cfg.data:
         raise InputError(f"{path}: missing key 'motion'")
     sway = motion_from_table(cfg.data["motion"], f"{path}.motion")
+    plant = plant_from_table(cfg.table("plant", PLANT_KEYS))
     return Scenario(
         name=cfg.string("name", default=path.stem),
         description=cfg.string("description", default=""),
@@ -206,10 +214,10 @@ def load_scenario(name_or_path: str | Path | None = None) -> Scenario:
         source=str(path),
         sensing=sensing_from_table(cfg.table("sensing", SENSING_KEYS)),
         faults=faults_from_table(cfg.table("faults", FAULT_KEYS)),
-        plant=plant_from_table(cfg.table("plant", PLANT_KEYS)),
+        plant=plant,
         depth=check_depth_policy(cfg.table("vision", VISION_KEYS).data.get("depth", "triangulated"),
                                  f"{path}.vision.depth"),
-        expect=expect_from_table(cfg.table("expect", EXPECT_KEYS)),
+        expect=expect_from_table(cfg.table("expect", EXPECT_KEYS)).on_plant(plant.type),
         feedforward=feedforward_from_table(cfg.table("feedforward", FEEDFORWARD_KEYS)),
         estimation=estimation_from_table(cfg.table("estimation", ESTIMATION_KEYS)),
     )
