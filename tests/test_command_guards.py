@@ -66,7 +66,7 @@ def test_footholds_changed_in_place_to_nan_are_refused():
 def test_target_points_at_1e300_m_are_refused():
     ctl, state, meas = stepped()
     with pytest.raises(InputError, match=r"points\[0\] = .*expected a finite coordinate within \+-1e6 m"):
-        ctl.step(state, wbc.Measurement(np.full((3, 3), 1e300)))
+        ctl.step(state, wbc.Measurement(points=np.full((3, 3), 1e300)))
 
 
 @pytest.mark.parametrize("what, rows, match", [

@@ -103,7 +103,7 @@ def test_joints_saturate_at_their_velocity_limit_unless_told_not_to():
     assert np.all(applied <= limit * (1 + 1e-9))
     assert s["u_over_limit_max"] > 1.5 and s["saturated_steps"] > 0
     assert np.array_equal(res.saturated, np.abs(res.u) > limit)
-    free = run(rob, replace(sc, velocity_saturation=False))
+    free = run(rob, replace(sc, plant=replace(sc.plant, velocity_saturation=False)))
     assert (np.abs(np.diff(free.q[:, 7:], axis=0)) / sc.dt).max() > 1.5 * limit.max()
     assert summarize(free)["saturated_steps"] == 0
 

@@ -148,9 +148,10 @@ def test_field_of_view_keeps_every_feature_inside_under_the_hqp():
     hqp = run(robot("titan8"), load_scenario("fov_edge"), "hqp")
     margin = load_scenario("fov_edge").stack.find("field_of_view").margin
     assert cf.x_image[:, 0::2].min() < 0.0           # eq. 14 loses a template out of the image
-    # the rows hold the prediction x + J u dt; the target's own motion over a frame (unknown to
-    # the controller) may eat into the margin by at most its per-frame image displacement
-    drift = np.abs(np.diff(hqp.x_still, axis=0)).max()
+    # the rows hold the prediction x + J u dt of the image the law has, one frame old (latency
+    # 1): over that frame the target's own motion (unknown to the controller) and the robot's
+    # last step may eat into the margin, by at most their per-frame image displacements
+    drift = np.abs(np.diff(hqp.x_still, axis=0)).max() + np.abs(np.diff(hqp.x_image, axis=0)).max()
     assert drift < margin
     for res in (hqp,):
         u, v = res.x_image[:, 0::2], res.x_image[:, 1::2]

@@ -264,7 +264,8 @@ def test_closed_chain_step_equals_the_reference(name, seed):
                                              ("sway_noisy", "analytic"), ("balance_forward", "hqp")])
 def test_a_whole_run_steps_as_the_oracles_do(scenario, solver):
     """Every 10th step of a run: its command the oracle's at the logged state (what the law
-    saw: q, the target, the features it used), and the next configuration the oracle chain's."""
+    saw: q, the points it took from its pixels, the features it used), and the next configuration
+    the oracle chain's."""
     sc = load_scenario(scenario)
     sc = replace(sc, duration=min(sc.duration, 6.0))
     rob = robot("titan8")
@@ -272,7 +273,7 @@ def test_a_whole_run_steps_as_the_oracles_do(scenario, solver):
     kin = Kinematics(rob)
     vlimit = rob.velocity_limit if sc.velocity_saturation else np.inf
     for k in range(0, res.t.size - 1, 10):
-        snap = kin.snapshot(res.q[k], res.targets[k], with_com=sc.stack.needs_com)
+        snap = kin.snapshot(res.q[k], res.law_points[k], with_com=sc.stack.needs_com)
         ctx = TaskContext(rob, snap, res.x_used[k], res.x_d, res.l_d, res.footholds, sc.dt)
         if solver == "analytic":
             want = closed_form(sc.stack, ctx, rtol=sc.rank_rtol, leg_singular_rtol=sc.leg_singular_rtol).u

@@ -89,7 +89,7 @@ def test_a_loop_of_steps_is_the_simulated_run():
     """The user's loop (State, Controller, Measurement) reproduces wbc.run with a perfect camera,
     no latency and no saturation, step for step."""
     rob = robot("titan8")
-    sc = replace(wbc.load_scenario(), latency_frames=0, velocity_saturation=False).with_duration(1.0)
+    sc = replace(wbc.load_scenario(), latency_frames=0, plant=replace(wbc.load_scenario().plant, velocity_saturation=False)).with_duration(1.0)
     stack = sc.stack << JointVelocityLimits(name="vmax", limit=0.5)
     sc = sc.with_stack(stack)
     logged = run(rob, sc, "hqp")

@@ -490,6 +490,46 @@ def _bench(args) -> int:
     return 0
 
 
+def _plants(args) -> int:
+    from .files import check_output_folder, write_set
+    from .jsonio import strict_json
+    from .log import check_log_size, saved
+    from .plants import run_plants, plants_summary
+    from .plots import write_plants
+
+    out = Path(args.out)
+    check_output_folder(out)
+    robot, scenario = _load(args)
+    check_log_size(robot, scenario)
+    with Progress(f"{scenario.name} on both plants, {args.solver}", 2 * (scenario.steps + 1)) as tick:
+        runs = run_plants(robot, scenario, args.solver, progress=tick)
+    _SIGNALS.hold()
+    result = plants_summary(robot, scenario, args.solver, runs)
+    text = strict_json(result)
+    shown = {kind: saved(r) for kind, r in runs.items()}
+    write_set(out, {"plants.json": lambda fh: fh.write((text + "\n").encode()),
+                    "plants.png": lambda fh: write_plants(shown, fh)},
+              family=("plants.json", "plants.png"))
+    if args.json:
+        print(text)
+        return 0
+    from rich.console import Console
+    from rich.table import Table
+
+    table = Table(title=_text(f"wbc plants: {robot.name}, {scenario.name}, {args.solver}"))
+    for col in ("plant", "peak ratio", "stance mm", "foot slip mm", "feet off steps", "cone use", "odometry mm",
+                "verdict"):
+        table.add_column(col, justify="left" if col == "plant" else "right")
+    for kind, v in result["plants"].items():
+        table.add_row(kind, _figure(v["peak_ratio"], ".4f"), _figure(v["stance_error_max_m"], ".3f", 1e3),
+                      _figure(v["foot_slip_max_m"], ".3f", 1e3), str(v["foot_lift_steps"]),
+                      _figure(v["friction_cone_max"], ".3f"), _figure(v["base_estimate_error_max_m"], ".3f", 1e3),
+                      "passed" if v["verdict_passed"] else "failed")
+    Console().print(table)
+    print(f"wrote {out / 'plants.json'}\nwrote {out / 'plants.png'}")
+    return 0
+
+
 def _variants(args) -> int:
     from .files import check_output_folder, write_set
     from .jsonio import strict_json
@@ -691,7 +731,7 @@ def _command(args) -> int:
     try:
         status = {"sway": _sway, "compare": _compare, "stack": _stack, "serve": _serve,
                   "soak": _soak, "bench": _bench, "plot": _plot, "rig": _rig,
-                  "variants": _variants}[args.command](args)
+                  "variants": _variants, "plants": _plants}[args.command](args)
         if _SIGNALS.first is not None:   # came while the files were written: they are complete
             raise _SIGNALS.stop()
         return status

@@ -58,7 +58,8 @@ class RunResult:
     jacobian_error: np.ndarray = logged("est")      # (K, 1) its ||J - J_true||_F / ||J_true||_F ((K, 0) without)
     x_still: np.ndarray = field(default=None)       # (K, m) px, the image a robot that does not move would take
     x_d: np.ndarray = field(default=None)           # (m,) px
-    targets: np.ndarray = logged("p", 3)            # (K, p, 3) m, target points in the ground frame
+    targets: np.ndarray = logged("p", 3)            # (K, p, 3) m, the true target points in the ground frame
+    law_points: np.ndarray = logged("p", 3)         # (K, p, 3) m, the points the law took from its pixels
     l: np.ndarray = logged("nl")                    # (K, nC2) m
     l_d: np.ndarray = field(default=None)           # (nC2,) m
     slip: np.ndarray = logged("n", 3)               # (K, n, 3) m, feet's displacement from their footholds
@@ -130,7 +131,7 @@ def log_arrays(res: RunResult) -> dict[str, np.ndarray]:
         t=res.t, q=res.q, u=res.u,
         x=res.x_used, x_image=res.x_image, x_still=res.x_still, x_d=res.x_d, ff_velocity=res.ff_velocity,
         jacobian=res.jacobian, jacobian_error=res.jacobian_error,
-        targets=res.targets, l=res.l, l_d=res.l_d, slip=res.slip, footholds=res.footholds,
+        targets=res.targets, law_points=res.law_points, l=res.l, l_d=res.l_d, slip=res.slip, footholds=res.footholds,
         level_names=np.array(res.level_names), level_residual=res.level_residual,
         level_violation=res.level_violation, level_met=res.level_met, level_active=res.level_active,
         damped=res.damped,

@@ -14,10 +14,11 @@ estimate of the base by leg odometry: the encoder angles' feet fitted onto the f
 believes in (wbc.State's refit). The truth — the base pose, the feet, the contact forces —
 reaches only the logs, the verdict and the view.
 
-A run stops (``fall``: exit 1, the steps so far written) when the base's true height above the
-floor drops below ``base_height_min_m``, or a foot on the ground lifts more than
-``foot_lift_max_m`` above it or slides more than ``foot_slide_max_m`` from its foothold
-(feet that a fault lets slide excepted); the reason names the bound.
+A run on the MuJoCo plant stops (``Fall``: exit 1, the steps so far written) when the base's
+true height above the floor drops below ``base_height_min_m`` (default: half its starting
+height), or a foot lifts more than ``foot_lift_max_m`` above its foothold or slides more than
+``foot_slide_max_m`` from it; the reason names the bound. (The kinematic plant's feet stand on
+their footholds by construction: its slip is the fit's residual, which the verdict bounds.)
 
 [plant] keys (m, s, N, rad): type, velocity_saturation, physics_dt, friction, foot_radius_m,
 contact_time_constant, contact_damping_ratio, kp, kv, armature, encoder_noise_rad,

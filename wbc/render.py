@@ -19,7 +19,13 @@ A dot is **not measured** (NaN) when:
 - its pixels touch the image's border (cut by the border: the centroid would be biased);
 - its pixels form more than one connected piece (split by an occluder);
 - its weight sum a is less than FILL of the area 4 pi sqrt(det C) of the ellipse with its
-  pixels' covariance C (partly covered, e.g. by another dot merged over it).
+  pixels' covariance C, or its pixels' skewness |m_3| / sigma^3 along either principal axis
+  exceeds MAX_SKEW (a disc's image is an ellipse: symmetric about its centre; one more than
+  about a third covered — by another dot merged over it, by anything — is not).
+
+A cover smaller than that is not detected and biases the centroid (measured on a dot of radius
+5 px: 0.25 px with a tenth of its diameter covered, 0.64 px with 15 %: tests/test_render.py
+draws them); a dot under 8 pixels (radius ~1.6 px) is not measured.
 """
 
 from __future__ import annotations
@@ -38,8 +44,9 @@ PALETTE = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [1.0, 0.0
 DOT_RADIUS_M = 0.015   # m: 4.2 px at 1 m with f = 280 px
 PLATE_MARGIN_M = 0.05  # m, the board beyond the outermost dots
 MIN_ALPHA, MAX_RESIDUAL = 0.15, 0.12
-MIN_PIXELS = 3
+MIN_PIXELS = 8
 FILL = 0.75
+MAX_SKEW = 0.15
 OSMESA_PACKAGE = "libosmesa6"
 
 
@@ -158,8 +165,12 @@ def detect(image: np.ndarray, n_points: int) -> np.ndarray:
         weights = a[rows, cols]
         total = weights.sum()
         centre = np.array([(weights * cols).sum(), (weights * rows).sum()]) / total
-        cov = np.cov(np.vstack((cols, rows)), aweights=weights) if rows.size > 2 else np.zeros((2, 2))
-        if total < FILL * 4 * np.pi * np.sqrt(max(np.linalg.det(cov), 0.0)):
+        offsets = np.vstack((cols, rows)) - centre[:, None]
+        cov = (weights * offsets) @ offsets.T / total
+        moments, axes = np.linalg.eigh(cov)
+        along = axes.T @ offsets                                           # principal coordinates
+        skew = np.abs((weights * along ** 3).sum(axis=1) / total) / np.maximum(moments, 1e-12) ** 1.5
+        if total < FILL * 4 * np.pi * np.sqrt(max(np.linalg.det(cov), 0.0)) or skew.max() > MAX_SKEW:
             continue
         out[j] = centre + 0.5
     return out

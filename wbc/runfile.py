@@ -35,7 +35,7 @@ RUN_SCHEMA: dict[str, tuple[str, tuple]] = {
     "t": ("f", ("T",)), "q": ("f", ("T", "nq")), "u": ("f", ("T", "nj")),
     "x": ("f", ("T", "m")), "x_image": ("f", ("T", "m")), "x_still": ("f", ("T", "m")), "x_d": ("f", ("m",)),
     "ff_velocity": ("f", ("T", None)), "jacobian": ("f", ("T", None, 6)), "jacobian_error": ("f", ("T", None)),
-    "targets": ("f", ("T", "p", 3)), "l": ("f", ("T", "pairs")), "l_d": ("f", ("pairs",)),
+    "targets": ("f", ("T", "p", 3)), "law_points": ("f", ("T", "p", 3)), "l": ("f", ("T", "pairs")), "l_d": ("f", ("pairs",)),
     "slip": ("f", ("T", "n", 3)), "footholds": ("f", ("n", 3)),
     "level_names": ("U", ("L",)), "level_residual": ("f", ("T", "L")), "level_violation": ("f", ("T", "L")),
     "level_met": ("b", ("T", "L")), "level_active": ("i", ("T", "L")), "damped": ("b", ("T", "n")), "at_limit": ("b", ("T", "nj")),

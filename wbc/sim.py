@@ -306,10 +306,11 @@ class Simulation:
         u = step.u if self.vlimit is None else np.clip(step.u, -self.vlimit, self.vlimit)
         self.plant.apply(u, dt)
         self._moved()
-        reason = check_fall(self.plant, self.scenario.plant, self.original, self.floor_z, self.height0,
-                            self.sliding)
-        if reason is not None:
-            raise Fall(reason)
+        if self.plant.name == "mujoco":   # the kinematic plant's feet stand on their footholds by construction
+            reason = check_fall(self.plant, self.scenario.plant, self.original, self.floor_z, self.height0,
+                                self.sliding)
+            if reason is not None:
+                raise Fall(reason)
 
 
 KEPT_FRAMES = 6   # rendered images kept with a run (both cameras each), evenly over it
@@ -357,7 +358,7 @@ def run(robot: Robot, scenario: Scenario, solver: str = "analytic", observe: Obs
             log["q"][k], log["u"][k], log["l"][k], log["slip"][k] = st.q_true, st.u, st.l, slip
             log["base_true"][k], log["base_estimate"][k] = st.q_true[:7], st.q[:7]
             log["feet_true"][k], log["contact_force"][k] = sim.plant.feet, sim.plant.contact_force
-            log["depth"][k], log["depth_true"][k] = st.depth, st.depth_true
+            log["depth"][k], log["depth_true"][k], log["law_points"][k] = st.depth, st.depth_true, st.law_points
             if st.detection_error is not None:
                 log["detection_error"][k] = st.detection_error
                 if k in keep:
