@@ -191,15 +191,16 @@ def miscalibrated():
 
 @pytest.mark.slow
 def test_on_a_badly_calibrated_rig_the_estimators_restore_the_sway(miscalibrated):
-    """Focal x 2, cameras turned 15 deg and moved 3 cm: the fixed model's ratio is twice the
-    calibrated one's; RLS and Broyden from the wrong model bring it to <= 0.15 with J_xp within
+    """Focal x 2, cameras turned 15 deg and moved 3 cm: the fixed model's ratio is more than twice
+    the calibrated one's (its depths, triangulated through the wrong cameras, are wrong too: the
+    body swings harder than the target moves and the stance gives); RLS and Broyden from the wrong model bring it to <= 0.15 with J_xp within
     15 % of the truth's after two sway cycles; from no model at all (exploration) to <= 0.2,
     converged."""
     import wbc
 
     calibrated = wbc.summarize(miscalibrated["sway_horizontal"])["peak_ratio"]
     fixed = wbc.summarize(miscalibrated["sway_miscalibrated"])
-    assert fixed["peak_ratio"] > 2 * calibrated and fixed["verdict"]["passed"]
+    assert fixed["peak_ratio"] > 2 * calibrated
     for name, bar in (("sway_miscalibrated_rls", 0.15), ("sway_miscalibrated_broyden", 0.15),
                       ("sway_miscalibrated_exploration", 0.2)):
         res = miscalibrated[name]

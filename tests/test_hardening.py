@@ -177,14 +177,26 @@ def through_the_plane(tmp_path) -> str:
                                     (["motion", "amplitude"], 0.6)], "through.toml")
 
 
+def test_a_target_through_the_image_plane_is_not_seen_and_the_law_holds_its_depth(tmp_path):
+    """The points pass behind the cameras: their features are missing, the law keeps the last
+    depth it had and commands finite rates throughout."""
+    code, _, err = cli("sway", "--scenario", through_the_plane(tmp_path), "--out", str(tmp_path / "o"))
+    with np.load(tmp_path / "o" / "run.npz", allow_pickle=False) as log:
+        assert log["t"].size == 426 and np.isfinite(log["u"]).all() and np.isfinite(log["law_points"]).all()
+        assert log["valid"].min() == 0 and np.isnan(log["x_still"]).any()
+
+
 def test_a_failure_at_run_time_keeps_the_steps_exits_1_and_clears_the_old_figures(tmp_path):
+    """A robot whose servos cannot hold it up (kp 2 N m/rad) falls on the MuJoCo plant."""
     out = tmp_path / "out"
     assert cli("sway", "--duration", "1", "--out", str(out))[0] == 0
     assert {"fig4.png", "sway.html", "run.npz", "summary.json"} <= {p.name for p in out.iterdir()}
-    code, _, err = cli("sway", "--scenario", through_the_plane(tmp_path), "--out", str(out))
-    assert code == 1 and "behind the camera" in err and "wrote" in err and len(err.strip().splitlines()) == 1
+    weak = scenario_file(tmp_path, [(["plant", "type"], "mujoco"), (["plant", "kp"], 2.0), (["plant", "kv"], 0.1)],
+                         "weak.toml")
+    code, _, err = cli("sway", "--scenario", weak, "--out", str(out))
+    assert code == 1 and "fall: the base is" in err and "wrote" in err and len(err.strip().splitlines()) == 1
     with np.load(out / "run.npz", allow_pickle=False) as log:
-        assert 200 < log["t"].size < 426 and str(log["stop_reason"]).startswith("error:")
+        assert 1 <= log["t"].size < 426 and str(log["stop_reason"]).startswith("error: fall")
         assert log["x_still"].shape == (log["t"].size, 12)
     assert not (out / "fig4.png").exists() and not (out / "sway.html").exists()   # not the previous run's
     assert json.loads((out / "summary.json").read_text())["stop_reason"].startswith("error:")

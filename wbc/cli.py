@@ -551,7 +551,7 @@ def _variants(args) -> int:
     for label, r in runs.items():
         error, whose = jacobian_error_end(robot, scenarios[label], r)
         result["variants"][label] = {**{k: summarize(r)[k] for k in keys}, "jacobian_error_end": error,
-                                     "jacobian_of": whose}
+                                     "jacobian_of": whose, "stop_reason": r.stop_reason}
     text = strict_json(result)
     shown = {label: saved(r) for label, r in runs.items()}
     write_set(out, {"variants.json": lambda fh: fh.write((text + "\n").encode()),
@@ -574,6 +574,9 @@ def _variants(args) -> int:
                       f"{100 * v['jacobian_error_end']:.1f} % ({'the estimate' if v['jacobian_of'] == 'estimate' else 'the model'})")
     console = Console(width=None if sys.stdout.isatty() else 120)
     console.print(table)
+    for label, v in result["variants"].items():
+        if v["stop_reason"] != "completed":
+            console.print(_text(f"{label}: stopped, {v['stop_reason']}"))
     console.print(f"wrote {_text(out / 'variants.json')} and {_text(out / 'variants.png')}")
     return 0
 

@@ -19,7 +19,8 @@ from .kinematics import Kinematics
 from .log import RunResult
 from .robot import Robot
 from .scenario import Scenario
-from .sim import run
+from .errors import WbcError
+from .sim import RunStopped, run
 
 
 def variant_scenarios(scenario: Scenario) -> dict[str, Scenario]:
@@ -38,8 +39,19 @@ def variant_scenarios(scenario: Scenario) -> dict[str, Scenario]:
 
 
 def run_variants(robot: Robot, scenario: Scenario, solver: str = "analytic", progress=None) -> dict[str, RunResult]:
-    """Every variant run (see the module doc), by label; `progress(k)` after every step of each."""
-    return {label: run(robot, sc, solver, progress=progress) for label, sc in variant_scenarios(scenario).items()}
+    """Every variant run (see the module doc), by label; `progress(k)` after every step of each.
+    A variant that fails at run time (a law that diverges on a wrong model until a check of
+    the kernel's stops it) is kept with its completed steps and its `stop_reason`; a signal
+    stops them all."""
+    out = {}
+    for label, sc in variant_scenarios(scenario).items():
+        try:
+            out[label] = run(robot, sc, solver, progress=progress)
+        except RunStopped as stopped:
+            if not isinstance(stopped.cause, WbcError):
+                raise
+            out[label] = stopped.result
+    return out
 
 
 def jacobian_error_end(robot: Robot, scenario: Scenario, res: RunResult) -> tuple[float, str]:
