@@ -18,6 +18,19 @@ from wbc.sim import run
 SIZE = (96, 128)
 
 
+@pytest.fixture
+def osmesa():
+    """MuJoCo's CPU renderer needs libOSMesa: skip without it, saying why, but fail under CI."""
+    import ctypes.util
+    import os
+
+    if ctypes.util.find_library("OSMesa") is None:
+        if os.environ.get("CI"):
+            pytest.fail("CI must run the rendered cameras' tests, but libOSMesa is missing (.ci/run installs "
+                        "libosmesa6)")
+        pytest.skip("no libOSMesa on this machine (apt-get install libosmesa6); rendering test skipped")
+
+
 def drawn(dots, size=SIZE, background=(255, 255, 255), covers=()):
     """An image with anti-aliased discs (centre u, v px; radius px; palette index), drawn by 8 x 8
     supersampling of each pixel, and grey rectangles (u0, v0, u1, v1) drawn over them."""
@@ -68,7 +81,7 @@ def test_no_opengl_is_refused_in_one_line_naming_the_package(monkeypatch):
 
 
 @pytest.mark.parametrize("plant", ["kinematic", "mujoco"])
-def test_rendered_features_are_the_true_projection_within_a_third_of_a_pixel(plant):
+def test_rendered_features_are_the_true_projection_within_a_third_of_a_pixel(plant, osmesa):
     sc = wbc.load_scenario().with_plant(plant).with_camera("rendered").with_duration(1.0)
     res = run(robot("titan8"), sc)
     s = summarize(res)
@@ -78,7 +91,7 @@ def test_rendered_features_are_the_true_projection_within_a_third_of_a_pixel(pla
     assert res.frames.dtype == np.uint8 and res.frames.std() > 10  # images, not blanks
 
 
-def test_more_dots_than_colours_are_refused():
+def test_more_dots_than_colours_are_refused(osmesa):
     sc = wbc.load_scenario().with_camera("rendered")
     pts = np.array([[0.01 * i, 0.0] for i in range(len(PALETTE) + 1)])
     with pytest.raises(InputError, match="at most"):

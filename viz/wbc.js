@@ -41,11 +41,22 @@ function makePlanes(meta) {
   });
 }
 
-function drawPlanes(x) {
+// The rendered image a camera took last at or before step k (wbc.render), if the run has any.
+function frameBefore(k, c) {
+  for (let i = Math.min(k, wbc.steps.length - 1); i >= 0; i--) {
+    const f = wbc.steps[i].images;
+    if (f) return f[c];
+  }
+  return null;
+}
+
+function drawPlanes(x, k) {
   const meta = wbc.meta, n = meta.n_points;
   wbc.planes.forEach((canvas, c) => {
     const g = canvas.getContext("2d");
     g.fillStyle = "#1e1e28"; g.fillRect(0, 0, canvas.width, canvas.height);
+    const image = k === undefined ? null : frameBefore(k, c);
+    if (image && image.complete) g.drawImage(image, 0, 0, canvas.width, canvas.height);
     g.strokeStyle = "#555"; g.strokeRect(0.5, 0.5, canvas.width - 1, canvas.height - 1);
     for (let i = 0; i < n; i++) {
       const j = 2 * (c * n + i), col = COLOURS[i % COLOURS.length];
@@ -97,7 +108,7 @@ function show(k) {
     if (s.m) viewer.set_transform(path.split("/").filter((p) => p), s.m.slice(16 * i, 16 * i + 16));
   });
   viewer.set_dirty();
-  drawPlanes(s.x); drawCurve(s.t);
+  drawPlanes(s.x, k); drawCurve(s.t);
   $("status").textContent =
     `t = ${s.t.toFixed(2)} s · |x − x_d| of point 1 = ${fixed(s.e)} px (not moving: ${fixed(s.e_still)} px)`;
   const seek = $("seek");
@@ -121,6 +132,14 @@ function take(msg) {   // one message of the run; true if it is a step
     $("curve-label").textContent = `‖x − x_d‖, point 1, camera ${msg.camera_label} [px]`;
     makePlanes(msg); drawPlanes(null); drawCurve();
   } else if (msg.type === "step" && wbc.meta) {
+    if (msg.frames) {   // rendered images: decoded once, drawn under the features from here on
+      msg.images = msg.frames.map((url) => {
+        const im = new Image();
+        im.onload = () => { if (wbc.shown >= 0) show(wbc.shown); };
+        im.src = url;
+        return im;
+      });
+    }
     wbc.steps.push(msg);
     return true;
   }

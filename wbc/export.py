@@ -24,7 +24,7 @@ from meshcat.servers.zmqserver import VIEWER_ROOT
 from .files import atomic_write
 from .log import RunResult
 from .resources import shipped_dir
-from .scene import MAX_MESH_BYTES, RunScene
+from .scene import MAX_MESH_BYTES, RunScene, forces_of, png_data_url
 
 MAX_FRAMES = 3000              # steps of a recording: longer runs are sampled evenly
 MAX_STEP_BYTES = 8 << 20       # the steps' messages together
@@ -49,14 +49,20 @@ def render_html(result: RunResult) -> str:
     scene = RunScene(result.robot, result.footholds, n_points)
     setup = scene.setup_commands() + scene.state_commands(result.q[0], result.targets[0])
 
+    kept = dict(zip(result.frame_steps.tolist(), result.frames))
+
     def step(k: int) -> dict:   # the still robot's image as the run logged it
         return scene.step_message(k, result.t[k], result.q[k], result.x_image[k], result.targets[k], result.x_d,
-                                  result.x_still[k])
+                                  result.x_still[k], forces_of(result, k))
 
     n = result.t.size
     per_step = len(_script_json(step(0))) if n else 1
     keep = frames(n, max(2, min(MAX_FRAMES, MAX_STEP_BYTES // per_step)))
+    keep = np.union1d(keep, result.frame_steps)   # the steps that carry rendered images are shown
     messages = [scene.meta_message(result.scenario, result.solver, result.x_d)] + [step(int(k)) for k in keep]
+    for msg in messages[1:]:
+        if msg["k"] in kept:
+            msg["frames"] = [png_data_url(im) for im in kept[msg["k"]]]
     sampled = "" if keep.size == n else f", {keep.size} of {n} steps shown"
     boxed = f"; drawn as boxes: {', '.join(scene.replaced)}" if scene.replaced else ""
     caption = (f"recorded by wbc: {result.robot.name}, {result.scenario.name}, {result.solver}, "

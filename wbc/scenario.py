@@ -84,6 +84,8 @@ class Scenario:
 
     def __post_init__(self):
         check_points(int(np.shape(self.target_points)[0]), f"{self.source}: target.points")
+        if self.sensing.camera == "rendered" and self.rank_rtol < RENDERED_RANK_RTOL:
+            object.__setattr__(self, "rank_rtol", RENDERED_RANK_RTOL)
 
     @property
     def velocity_saturation(self) -> bool:
@@ -98,7 +100,8 @@ class Scenario:
 
     def with_camera(self, kind: str) -> "Scenario":
         """This scenario with its features "projected" (the truth's projection) or "rendered"
-        (detected in MuJoCo's images, wbc.render), its other sensing kept."""
+        (detected in MuJoCo's images, wbc.render), its other sensing kept; rendered, its rank
+        cut is at least RENDERED_RANK_RTOL."""
         if kind not in CAMERAS:
             raise InputError(f"--camera {kind!r}: expected one of {', '.join(CAMERAS)}")
         return replace(self, sensing=replace(self.sensing, camera=kind))
@@ -151,6 +154,12 @@ MAX_DURATION = 1e6              # s (11.6 days)
 MAX_TARGET_DISTANCE = 100.0     # m
 MAX_PLATE = 10.0                # m, template offsets on the plate
 MAX_RTOL = 0.5                  # a relative rank cut at or above 1/2 keeps at most the strongest direction
+# Rendered pixels carry the detector's noise (~0.02 px RMS, wbc.render). Two directions of the
+# vision level's J_xr N are weakly observable (on titan8's sway s / s_max = 7e-4 and 6e-4: the
+# body's motion along the optical axes and the stereo disparity), and a pseudo-inverse that keeps
+# them turns that noise into ~2 rad/s of joint rates (measured: feet lift on the MuJoCo plant).
+# A rendered scenario's rank cut is therefore at least this (README, "Physics and pixels").
+RENDERED_RANK_RTOL = 3e-3
 
 
 def _latency(timing: Table) -> int:

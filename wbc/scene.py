@@ -3,8 +3,10 @@
 Objects (paths under /meshcat): the robot's visual meshes (`robot/visuals/...`, placed by
 Pinocchio's MeshcatVisualizer), the target plate and its points (`target/...`), each camera
 as a frustum (`cameras/NAME`), the rays from each camera to the points (`rays/NAME_i`), the
-initial foot positions (`footholds/i`), the support polygon (`support_polygon`) and the
-centre of mass projected on the ground (`com`).
+initial foot positions (`footholds/i`), the support polygon (`support_polygon`), the
+centre of mass projected on the ground (`com`) and each foot's contact force as an arrow from
+the foot (`forces/i`: FORCE_SCALE m per the robot's weight; none on the kinematic plant).
+Rendered camera images (wbc.render) ride on some steps as PNG data URLs (`frames`).
 
 Nothing here talks to a server: commands are meshcat command dicts (``cmd.lower()``), sent
 by wbc.server to live browsers or written by wbc.export into a self-contained HTML file.
@@ -12,6 +14,7 @@ by wbc.server to live browsers or written by wbc.export into a self-contained HT
 
 from __future__ import annotations
 
+import base64
 import contextlib
 import functools
 import io
@@ -26,14 +29,17 @@ from meshcat.commands import SetTransform
 from pinocchio.visualize import MeshcatVisualizer
 
 from . import _kernel
-from .kinematics import base_pose
+from .kinematics import Kinematics, base_pose
 from .robot import Robot
 
 COLOURS = {
     "plate": 0xDDDDDD, "points": (0xE41A1C, 0x4DAF4A, 0x377EB8, 0xFF7F00, 0x984EA3, 0xA65628),
     "frustum": 0x00A0C0, "ray": 0xE6B800, "foothold": 0x222222, "polygon": 0x2CA02C, "com": 0xD62AD6,
+    "force": 0xFF4500,
 }
 FRUSTUM_DEPTH = 0.15  # m, how far each camera's drawn frustum reaches
+FORCE_SCALE = 0.5     # m of arrow per the robot's weight m g
+GRAVITY = 9.81
 
 
 class _Recorder:
@@ -152,6 +158,8 @@ class RunScene:
             self._robot_viz = MeshcatVisualizer(robot.model, None, visuals)
             self._robot_viz.initViewer(viewer=self._vis)
         self._com_data = robot.model.createData()
+        self._feet = Kinematics(robot, 0)
+        self.weight = pin.computeTotalMass(robot.model) * GRAVITY
         self._moving: list[str] | None = None
         self._setup = self._build()
 
@@ -185,6 +193,8 @@ class RunScene:
         v["support_polygon"].set_object(g.Line(g.PointsGeometry(pts.astype(np.float32)),
                                                g.LineBasicMaterial(color=COLOURS["polygon"], linewidth=3)))
         v["com"].set_object(g.Cylinder(0.004, 0.025), g.MeshLambertMaterial(color=COLOURS["com"]))
+        for i in range(self.robot.n_feet):   # unit length along y, scaled by each step's matrix
+            v[f"forces/{i}"].set_object(g.Cylinder(1.0, 0.006), g.MeshLambertMaterial(color=COLOURS["force"]))
         # look at the robot and the target from the robot's left, above; the camera's position
         # is given in meshcat's y-up frame: (x, height, -y). meshcat's grid is hidden: the
         # footholds and the support polygon mark the ground.
@@ -202,13 +212,30 @@ class RunScene:
         return np.array(verts)
 
     # -- per state ------------------------------------------------------------------
-    def state_commands(self, q: np.ndarray, targets: np.ndarray) -> list[dict]:
+    def state_commands(self, q: np.ndarray, targets: np.ndarray, forces: np.ndarray | None = None) -> list[dict]:
         """set_transform commands placing every moving object at configuration q."""
         return [SetTransform(M, meshcat.path.Path(("meshcat",)).append(path)).lower()
-                for path, M in self.state_matrices(q, targets)]
+                for path, M in self.state_matrices(q, targets, forces)]
 
-    def state_matrices(self, q: np.ndarray, targets: np.ndarray) -> list[tuple[str, np.ndarray]]:
-        """(path below /meshcat, 4 x 4 matrix) of every moving object at configuration q."""
+    def _arrow(self, foot: np.ndarray, f: np.ndarray) -> np.ndarray:
+        """The matrix of a force arrow: meshcat's unit cylinder (along y, centred) turned onto f,
+        stretched to FORCE_SCALE |f| / (m g) and set on the foot; shrunk to nothing for f = 0."""
+        n = float(np.linalg.norm(f))
+        if not n > 1e-9 * self.weight:
+            return np.diag([1e-9, 1e-9, 1e-9, 1.0])
+        d = f / n
+        a = np.cross(d, [1.0, 0.0, 0.0] if abs(d[0]) < 0.9 else [0.0, 0.0, 1.0])
+        a /= np.linalg.norm(a)
+        length = FORCE_SCALE * n / self.weight
+        M = np.eye(4)
+        M[:3, :3] = np.column_stack((a, d * length, np.cross(a, d)))
+        M[:3, 3] = foot + 0.5 * length * d
+        return M
+
+    def state_matrices(self, q: np.ndarray, targets: np.ndarray,
+                       forces: np.ndarray | None = None) -> list[tuple[str, np.ndarray]]:
+        """(path below /meshcat, 4 x 4 matrix) of every moving object at configuration q, with the
+        feet's contact forces (n, 3) N (None: no arrows)."""
         self._robot_viz.display(q)
         out = [(c.path.lower().removeprefix("/meshcat/"), c.matrix) for c in self._window.take()]
         R, p = base_pose(q)
@@ -225,6 +252,9 @@ class RunScene:
         upright = np.array([[1.0, 0, 0], [0, 0, -1.0], [0, 1.0, 0]])  # meshcat cylinders run along y
         ground = np.array([com[0], com[1], self.footholds[:, 2].mean() + 0.004])
         out.append(("com", pin.SE3(upright, ground).homogeneous))
+        feet = self._feet.feet_world(q)
+        for i in range(self.robot.n_feet):
+            out.append((f"forces/{i}", self._arrow(feet[i], np.zeros(3) if forces is None else forces[i])))
         return out
 
     # -- the run's messages (viz/wbc.js): the same for the live view and the recording ---------
@@ -241,14 +271,36 @@ class RunScene:
                 "moving": ["/meshcat/" + path for path in self._moving]}
 
     def step_message(self, k: int, t: float, q: np.ndarray, x: np.ndarray, targets: np.ndarray,
-                     x_d: np.ndarray, x_still: np.ndarray) -> dict:
+                     x_d: np.ndarray, x_still: np.ndarray, forces: np.ndarray | None = None,
+                     images: np.ndarray | None = None) -> dict:
         """Step k at t (s): the features x (px), point 1's error with the controller and still,
-        and the moving objects' matrices (column-major, in meta's `moving` order)."""
-        mats = [M for _, M in self.state_matrices(q, targets)]
+        and the moving objects' matrices (column-major, in meta's `moving` order); with the
+        contact forces (n, 3) N, their arrows; with the rendered images (cameras, h, w, 3) uint8,
+        each camera's as a PNG data URL (`frames`)."""
+        mats = [M for _, M in self.state_matrices(q, targets, forces)]
         flat = np.concatenate([M.T.ravel() for M in mats]).round(MATRIX_DECIMALS)
-        return {"type": "step", "k": int(k), "t": float(t), "x": _finite(x),
-                "e": _finite(np.linalg.norm(x[:2] - x_d[:2])), "e_still": _finite(np.linalg.norm(x_still[:2] - x_d[:2])),
-                "m": flat.tolist()}
+        msg = {"type": "step", "k": int(k), "t": float(t), "x": _finite(x),
+               "e": _finite(np.linalg.norm(x[:2] - x_d[:2])), "e_still": _finite(np.linalg.norm(x_still[:2] - x_d[:2])),
+               "m": flat.tolist()}
+        if images is not None:
+            msg["frames"] = [png_data_url(im) for im in images]
+        return msg
+
+
+def forces_of(result, k: int) -> np.ndarray | None:
+    """Step k's contact forces for the view: the MuJoCo plant's, None on the kinematic one (a
+    RunResult's or a SavedRun's)."""
+    plant = result.plant if isinstance(result.plant, str) else result.plant.item()
+    return result.contact_force[k] if plant == "mujoco" else None
+
+
+def png_data_url(image: np.ndarray) -> str:
+    """An image (h, w, 3) uint8 as a data: URL of its PNG (matplotlib's writer)."""
+    import matplotlib.image
+
+    buf = io.BytesIO()
+    matplotlib.image.imsave(buf, image, format="png")
+    return "data:image/png;base64," + base64.b64encode(buf.getvalue()).decode("ascii")
 
 
 MATRIX_DECIMALS = 5   # the matrices sent per step: 10 µm and 1e-5 of a rotation

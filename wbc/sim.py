@@ -115,6 +115,8 @@ class StepRecord:
     law_points: np.ndarray | None = None    # (p, 3) m, the points the law took from its pixels
     detection_error: np.ndarray | None = None   # (m,) px, detected minus true projection (rendered)
     frames: list | None = None              # the rendered images of this step (rendered cameras)
+    feet_true: np.ndarray | None = None     # (n, 3) m, the plant's true feet after the step's sensing
+    contact_force: np.ndarray | None = None  # (n, 3) N, the floor's force on each foot (MuJoCo plant)
 
 
 Observer = Callable[[int, StepRecord], None]
@@ -292,7 +294,8 @@ class Simulation:
         return StepRecord(u, image, x_used, ctl.l.copy(), targets, ctl.residual.copy(), ctl.violation.copy(),
                           ctl.met.copy(), ctl.active.copy(), ctl.damped.copy(), xdot, seconds, q.copy(), state, sol,
                           aids.velocity, jacobian, jacobian_error, ctl.depth.copy(),
-                          camera_depths(R_c, o_c, targets), q_true, points.copy(), detection_error, frames)
+                          camera_depths(R_c, o_c, targets), q_true, points.copy(), detection_error, frames,
+                          self.plant.feet, self.plant.contact_force.copy())
 
     def saturated(self, u: np.ndarray) -> np.ndarray:
         """The joints whose |u| exceeds the velocity limit (none without velocity_saturation)."""
@@ -357,7 +360,7 @@ def run(robot: Robot, scenario: Scenario, solver: str = "analytic", observe: Obs
             log["x_image"][k], log["x_used"][k], log["valid"][k] = st.image, st.x_used, np.isfinite(st.x_used).sum()
             log["q"][k], log["u"][k], log["l"][k], log["slip"][k] = st.q_true, st.u, st.l, slip
             log["base_true"][k], log["base_estimate"][k] = st.q_true[:7], st.q[:7]
-            log["feet_true"][k], log["contact_force"][k] = sim.plant.feet, sim.plant.contact_force
+            log["feet_true"][k], log["contact_force"][k] = st.feet_true, st.contact_force
             log["depth"][k], log["depth_true"][k], log["law_points"][k] = st.depth, st.depth_true, st.law_points
             if st.detection_error is not None:
                 log["detection_error"][k] = st.detection_error

@@ -15,8 +15,11 @@ import numpy as np
 from .kinematics import Kinematics
 from .robot import Robot
 from .scenario import Scenario
-from .scene import RunScene
+from .scene import RunScene, forces_of
 from .server import ViewServer
+
+
+FRAME_EVERY = 15   # a live rendered run sends its images every 15 steps (~0.5 s at 33 ms)
 
 
 class LiveView:
@@ -36,9 +39,11 @@ class LiveView:
         self.server.publish_data(self.scene.meta_message(self.scenario, self.solver, self.x_d), reset=True)
         self._t0 = time.monotonic()
 
-    def show(self, k: int, q: np.ndarray, x_image: np.ndarray, targets: np.ndarray) -> None:
-        """Pace to real time, then send step k (configuration q, its image, the target): the page
-        places the scene from the step's matrices (viz/wbc.js)."""
+    def show(self, k: int, q: np.ndarray, x_image: np.ndarray, targets: np.ndarray,
+             forces: np.ndarray | None = None, images: np.ndarray | None = None) -> None:
+        """Pace to real time, then send step k (the true configuration q, its image, the target,
+        the contact forces, rendered images): the page places the scene from the step's
+        matrices (viz/wbc.js)."""
         if self._t0 is None:
             self.start(x_image)
         delay = self._t0 + k * self.scenario.dt / self.speed - time.monotonic()
@@ -46,16 +51,18 @@ class LiveView:
             time.sleep(delay)
         x_still = self.kin.image(self.q0, targets)   # NaN: behind a camera
         self.server.publish_data(self.scene.step_message(k, k * self.scenario.dt, q, x_image, targets, self.x_d,
-                                                         x_still))
+                                                         x_still, forces, images))
 
     def observe(self, k, step) -> None:
         """wbc.sim.run observer (step: a StepRecord with its state)."""
         if k == 0:
             self.start(step.state.x_d)
-        self.show(k, step.q_true, step.image, step.points)
+        images = np.stack(step.frames) if step.frames is not None and k % FRAME_EVERY == 0 else None
+        self.show(k, step.q_true, step.image, step.points, step.contact_force, images)
 
     def replay(self, result) -> None:
         """Show a finished run once, at real time times `speed`."""
         self.start(result.x_d)
+        kept = dict(zip(result.frame_steps.tolist(), result.frames))
         for k in range(result.t.size):
-            self.show(k, result.q[k], result.x_image[k], result.targets[k])
+            self.show(k, result.q[k], result.x_image[k], result.targets[k], forces_of(result, k), kept.get(k))
