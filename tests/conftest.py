@@ -118,3 +118,16 @@ def usable(ctx) -> bool:
         if s[-1] < 0.1 * s[0]:
             return False
     return True
+
+
+@pytest.fixture
+def osmesa():
+    """MuJoCo's CPU renderer needs libOSMesa: skip without it, saying why, but fail under CI."""
+    import ctypes.util
+    import os
+
+    if ctypes.util.find_library("OSMesa") is None:
+        if os.environ.get("CI"):
+            pytest.fail("CI must run the rendered cameras' tests, but libOSMesa is missing (.ci/run installs "
+                        "libosmesa6)")
+        pytest.skip("no libOSMesa on this machine (apt-get install libosmesa6); rendering test skipped")

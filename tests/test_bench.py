@@ -10,7 +10,8 @@ from wbc.robot import load_robot
 
 
 def test_bench_without_peers_writes_its_json_and_plot(tmp_path, capsys):
-    assert main(["bench", "--no-peers", "--calls", "20", "--rounds", "2", "--out", str(tmp_path), "--json"]) == 0
+    assert main(["bench", "--no-peers", "--calls", "20", "--rounds", "2", "--runs", "0", "--out", str(tmp_path),
+                 "--json"]) == 0
     result = json.loads(capsys.readouterr().out)
     assert json.loads((tmp_path / "bench.json").read_text()) == result
     steps = result["steps"]
@@ -24,7 +25,7 @@ def test_bench_without_peers_writes_its_json_and_plot(tmp_path, capsys):
     for axis, counts in (("legs", {"4", "6", "8"}), ("points_per_camera", {"3", "30", "300"})):
         assert set(result["scaling"][axis]) == {"closed form", "HQP"}
         assert all(set(d["median_us"]) == counts for d in result["scaling"][axis].values())
-    assert {r["steps"] for r in result["runs"].values()} == {426, 14001}   # control steps, t = 0 .. 14 s
+    assert result["runs"] == {}   # the whole runs (--runs N, a rendered one among them) are timed by hand
     assert (tmp_path / "scaling.png").read_bytes()[:4] == b"\x89PNG"
 
 
@@ -44,3 +45,16 @@ def test_a_power_law_is_reported_only_where_it_fits():
     bent = exponents({3: 8.9, 30: 16.6, 300: 93.0})          # the feature points' curve: flat, then steep
     assert bent["exponent"] is None
     assert bent["segment_exponents"]["3-30"] < 0.5 < bent["segment_exponents"]["30-300"]
+
+
+def test_the_whole_run_timings_cover_both_plants_and_rendered_cameras(monkeypatch, osmesa):
+    """bench.runs on a 0.3 s sway (the 14 s ones are timed by hand): each run timed, its steps."""
+    import wbc.bench as bench
+    from wbc.scenario import load_scenario
+
+    monkeypatch.setattr(bench, "load_scenario", lambda: load_scenario().with_duration(0.3))
+    result = bench.runs(1)
+    assert list(result) == ["sway run, 33 ms (paper)", "sway run, 1 kHz", "sway run, MuJoCo plant (1 ms physics)",
+                            "sway run, MuJoCo plant, rendered cameras"]
+    assert [r["steps"] for r in result.values()] == [11, 301, 11, 11]
+    assert all(r["median_ms"] > 0 and r["runs"] == 1 for r in result.values())

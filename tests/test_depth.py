@@ -126,6 +126,10 @@ def test_no_depth_at_the_first_step_is_an_error_naming_the_point():
     x[0:2] = np.nan
     with pytest.raises(InputError, match="target point 0: no depth from the pixels at the first step"):
         PointsFromPixels(rob, pts.shape[0]).points(q, x)
+    # with the desired depths, the point seen by camera 2 alone goes to its desired depth there
+    law = PointsFromPixels(rob, pts.shape[0], depth_d=np.full((2, 3), 1.25))
+    law.points(q, x)
+    assert law.depth[1, 0] == pytest.approx(1.25, rel=1e-12) and law.fallbacks == {"one camera": 1}
 
 
 def test_the_desired_policy_puts_each_point_at_its_desired_depth_on_the_one_camera():

@@ -18,19 +18,6 @@ from wbc.sim import run
 SIZE = (96, 128)
 
 
-@pytest.fixture
-def osmesa():
-    """MuJoCo's CPU renderer needs libOSMesa: skip without it, saying why, but fail under CI."""
-    import ctypes.util
-    import os
-
-    if ctypes.util.find_library("OSMesa") is None:
-        if os.environ.get("CI"):
-            pytest.fail("CI must run the rendered cameras' tests, but libOSMesa is missing (.ci/run installs "
-                        "libosmesa6)")
-        pytest.skip("no libOSMesa on this machine (apt-get install libosmesa6); rendering test skipped")
-
-
 def drawn(dots, size=SIZE, background=(255, 255, 255), covers=()):
     """An image with anti-aliased discs (centre u, v px; radius px; palette index), drawn by 8 x 8
     supersampling of each pixel, and grey rectangles (u0, v0, u1, v1) drawn over them."""

@@ -297,13 +297,20 @@ def exponents(medians: dict) -> dict:
 
 def runs(repeats: int = 10) -> dict:
     """Wall time of whole runs of the default sway (wbc.sim.run, titan8): at the paper's 33 ms
-    (426 control steps: t = 0 .. 14 s) and at 1 kHz (14 001), medians over `repeats` (1 kHz: a
-    third of them)."""
+    (426 control steps: t = 0 .. 14 s) and at 1 kHz (14 001), and on the MuJoCo plant (1 ms
+    physics), medians over `repeats` (1 kHz and MuJoCo: a third of them); with rendered cameras
+    on the MuJoCo plant once. No repeats: none."""
+    if repeats <= 0:
+        return {}
     titan8, scenario = load_robot("titan8"), load_scenario()
+    physics = scenario.with_plant("mujoco")
     out = {}
     for label, sc, n in (("sway run, 33 ms (paper)", scenario, repeats),
-                         ("sway run, 1 kHz", replace(scenario, dt=0.001), max(repeats // 3, 1))):
-        run(titan8, sc)                        # warm-up
+                         ("sway run, 1 kHz", replace(scenario, dt=0.001), max(repeats // 3, 1)),
+                         ("sway run, MuJoCo plant (1 ms physics)", physics, max(repeats // 3, 1)),
+                         ("sway run, MuJoCo plant, rendered cameras", physics.with_camera("rendered"), 1)):
+        if n > 1:
+            run(titan8, sc)                    # warm-up
         seconds = []
         for _ in range(n):
             tic = time.perf_counter()

@@ -78,6 +78,8 @@ def _parser() -> argparse.ArgumentParser:
                                                               f"at most {MAX_CALLS})")
     bench.add_argument("--rounds", type=int, default=8, help=f"alternating rounds (default 8, at most {MAX_ROUNDS})")
     bench.add_argument("--no-peers", action="store_true", help="skip pink and placo")
+    bench.add_argument("--runs", type=int, default=10, help="repeats of the whole-run timings (default 10; "
+                       "0: none; the rendered run is timed once)")
     bench.add_argument("--out", default="out", help="output folder (default: out)")
     bench.add_argument("--json", action="store_true", help="print the result as JSON on stdout, nothing else")
     bench.add_argument("--debug", action="store_true", help="show tracebacks")
@@ -449,6 +451,8 @@ def _bench(args) -> int:
     if not (1 <= args.calls <= MAX_CALLS and 1 <= args.rounds <= MAX_ROUNDS):
         raise InputError(f"--calls {args.calls} --rounds {args.rounds}: expected 1 .. {MAX_CALLS} calls and "
                          f"1 .. {MAX_ROUNDS} rounds")
+    if not 0 <= args.runs <= MAX_ROUNDS:
+        raise InputError(f"--runs {args.runs}: expected 0 .. {MAX_ROUNDS} repeats")
     from .files import check_output_folder
 
     check_output_folder(Path(args.out))
@@ -458,7 +462,7 @@ def _bench(args) -> int:
     result = {"machine": bench.machine(), "steps": steps}
     with tempfile.TemporaryDirectory() as tmp:
         result["scaling"] = bench.scaling(Path(tmp))
-    result["runs"] = bench.runs()
+    result["runs"] = bench.runs(args.runs)
     out = Path(args.out)
     text = json.dumps(result, indent=2)
     atomic_write(out / "bench.json", lambda fh: fh.write((text + "\n").encode()))

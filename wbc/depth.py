@@ -150,8 +150,7 @@ class PointsFromPixels:
             X_last = p_b + R_b @ self.kept[j]
             Z_last = camera_depths(R_c, o_c, X_last[None])[:, 0]
         elif self.depth_d is not None:
-            Z_last = self.depth_d[:, j]
-            X_last = np.mean(o_c + Z_last[:, None] * rays, axis=0) if seen.any() else None
+            Z_last, X_last = self.depth_d[:, j], None
         else:
             raise InputError(f"target point {j}: no depth from the pixels at the first step (seen by "
                              f"{int(seen.sum())} camera(s)) and none to fall back on: expected it seen by two "

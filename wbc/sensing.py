@@ -14,7 +14,10 @@ measurement (px):
   5. Gaussian pixel noise of standard deviation `noise_px`, then rounding to whole pixels
      (`round_pixels`).
 
-A missing feature is NaN. The law at step k uses the measurement of step k - latency_frames.
+A missing feature is NaN. The camera takes an image every control step, or every
+``frame_period`` s where that is longer than the control period (a control loop faster than its
+camera: between images the law keeps the last measurement it had). The law uses the
+measurement of the image taken latency_frames images before the latest.
 
 The gate (on the law's side): a measured point whose distance from its reference exceeds
 `gate_px` is rejected as an outlier (treated as missing). The reference is the last accepted
@@ -37,7 +40,7 @@ from .text import did_you_mean
 from .robot import Robot
 
 CAMERAS = ("projected", "rendered")
-SENSING_KEYS = {"camera", "noise_px", "round_pixels", "dropout", "outlier_rate", "outlier_px", "gate_px",
+SENSING_KEYS = {"camera", "frame_period", "noise_px", "round_pixels", "dropout", "outlier_rate", "outlier_px", "gate_px",
                 "gate_reacquire", "seed", "target_lost", "dropouts"}
 DROPOUT_KEYS = {"start", "end", "points", "cameras"}
 
@@ -53,6 +56,7 @@ class ScheduledDropout:
 @dataclass(frozen=True)
 class SensingModel:
     camera: str = "projected"
+    frame_period: float | None = None   # s between the camera's images; None: every control step
     noise_px: float = 0.0
     round_pixels: bool = False
     dropout: float = 0.0
@@ -96,6 +100,7 @@ def sensing_from_table(t: Table) -> SensingModel:
         raise InputError(f"{t.where}.camera = '{camera}': expected one of {', '.join(CAMERAS)}")
     model = SensingModel(
         camera=camera,
+        frame_period=t.number("frame_period", None, positive=True, within=(0.0, 10.0), unit="s"),
         noise_px=t.number("noise_px", 0.0, within=(0.0, MAX_NOISE_PX), unit="px"),
         round_pixels=t.boolean("round_pixels", False),
         dropout=t.number("dropout", 0.0, nonnegative=True),

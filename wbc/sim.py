@@ -182,6 +182,12 @@ class Simulation:
         self.gate = Gate(scenario.sensing, self.x_d.size)
         self.slides = sorted(scenario.faults.foot_slides, key=lambda s: s.time)
         self.measured: list[np.ndarray] = []   # the last latency + 1 measurements
+        self._used = self._image = None        # the law's measurement and the image, between frames
+        period = scenario.sensing.frame_period
+        aided = scenario.feedforward.enabled or scenario.estimation.enabled
+        if period is not None and period > scenario.dt and aided:
+            raise InputError(f"sensing.frame_period = {period:g} s is longer than dt = {scenario.dt:g} s: the "
+                             "feed-forward and the estimation expect an image every control period")
         # wbc.aids: the target's image motion fed forward, the image Jacobian learnt on line
         est = scenario.estimation
         self.aids = ImageAids(self.controller, self.x_d, scenario.dt, scenario.latency_frames, scenario.feedforward,
@@ -239,11 +245,22 @@ class Simulation:
         frames = self.renderer.render(self.plant.q, self.scenario.motion.pose(self.rest, t))
         return np.concatenate([detect(f, self.rest.shape[0]).ravel() for f in frames]), frames
 
-    def _sense(self, t: float, image: np.ndarray) -> np.ndarray:
-        """The measurement of `image` at t, delayed by the latency and gated: what the law uses."""
-        self.measured.append(self.camera.measure(t, image))
-        del self.measured[:-(self.scenario.latency_frames + 1)]
-        return self.gate.accept(self.measured[0])
+    def _frame_due(self, k: int) -> bool:
+        """Whether the camera takes an image at step k (every step, or every frame_period s)."""
+        period = self.scenario.sensing.frame_period
+        if period is None or period <= self.scenario.dt:
+            return True
+        return k == 0 or int(np.floor(k * self.scenario.dt / period + 1e-9)) > \
+            int(np.floor((k - 1) * self.scenario.dt / period + 1e-9))
+
+    def _sense(self, t: float, image: np.ndarray, new: bool = True) -> np.ndarray:
+        """The measurement of `image` at t, delayed by the latency and gated: what the law uses
+        (between the camera's images, the last one's)."""
+        if new or not self.measured:
+            self.measured.append(self.camera.measure(t, image))
+            del self.measured[:-(self.scenario.latency_frames + 1)]
+            self._used = self.gate.accept(self.measured[0])
+        return self._used
 
     def _targets(self, k: int) -> tuple[float, np.ndarray]:
         t = k * self.scenario.dt
@@ -261,18 +278,22 @@ class Simulation:
         ctl = self.controller
         t, targets = self._targets(k)
         q_true = self.plant.q
-        x_true = self.truth.image(q_true, targets)
+        new = self._frame_due(k)
         detection_error = frames = None
-        if self.renderer is None:
-            image = x_true
-        else:
-            image, frames = self._detect(t)
-            detection_error = image - x_true
+        if new:
+            x_true = self.truth.image(q_true, targets)
+            if self.renderer is None:
+                image = x_true
+            else:
+                image, frames = self._detect(t)
+                detection_error = image - x_true
+            self._image = (image, detection_error)
+        image, detection_error = self._image
         aids = self.aids
         used_J = None if aids.J_law is None else aids.J_law.copy()   # what this step's sense takes
         tic = time.perf_counter()
         q = self.odometry.measure(self.believed).q
-        x_used, x_d = aids.prepare(t, self._sense(t, image), q)
+        x_used, x_d = aids.prepare(t, self._sense(t, image, new), q)
         points = ctl.points_from_pixels(q, x_used)
         ctl.sense(q, points)
         if self.sliding or aids.velocity is not None:   # a sliding foot moves its foothold every step
@@ -350,7 +371,7 @@ def run(robot: Robot, scenario: Scenario, solver: str = "analytic", observe: Obs
     t = np.arange(K) * scenario.dt
     log = {key: np.zeros((K, *shape), dtype) for key, (shape, dtype) in log_layout(robot, scenario).items()}
     done, reason, failure = 0, "completed", None
-    keep = set(np.linspace(0, K - 1, KEPT_FRAMES).round().astype(int).tolist())   # rendered frames kept
+    keep = sorted(set(np.linspace(0, K - 1, KEPT_FRAMES).round().astype(int).tolist()))   # rendered images kept
     frames, frame_steps = [], []
     try:
         for k in range(K):
@@ -364,9 +385,10 @@ def run(robot: Robot, scenario: Scenario, solver: str = "analytic", observe: Obs
             log["depth"][k], log["depth_true"][k], log["law_points"][k] = st.depth, st.depth_true, st.law_points
             if st.detection_error is not None:
                 log["detection_error"][k] = st.detection_error
-                if k in keep:
+                if st.frames is not None and keep and k >= keep[0]:   # the first image at or after each
                     frames.append(np.stack(st.frames))
                     frame_steps.append(k)
+                    keep = [j for j in keep if j > k]
             log["targets"][k], log["at_limit"][k] = st.points, at_limit
             log["level_residual"][k], log["level_violation"][k], log["level_met"][k] = st.residual, st.violation, st.met
             log["level_active"][k] = st.active
