@@ -91,6 +91,17 @@ SCENARIO_CASES = [
     ("rank_rtol 2", setter(["numerics", "rank_rtol"], 2.0), "numerics.rank_rtol = 2.0: expected a number in (0, 0.5]"),
     ("unknown expect key", setter(["expect", "stance"], 1.0), "expect: unknown key 'stance'"),
     ("plant switch not a bool", setter(["plant", "velocity_saturation"], 1), "plant.velocity_saturation = 1: expected true or false"),
+    # the physics plant and the pixels
+    ("unknown plant", setter(["plant", "type"], "bullet"), "plant.type = 'bullet': expected one of kinematic, mujoco"),
+    ("physics step 1 s", setter(["plant", "physics_dt"], 1.0), "plant.physics_dt = 1.0: expected a number in [1e-05, 0.01] s"),
+    ("friction 0", setter(["plant", "friction"], 0.0), "plant.friction = 0.0: expected a number in [0.01, 10]"),
+    ("servo gain nan", setter(["plant", "kp"], float("nan")), "plant.kp = nan: expected a finite number"),
+    ("unknown depth policy", setter(["vision", "depth"], "stereo"),
+     'vision.depth = \'stereo\': expected "triangulated", "desired" or a depth in m in (0, 1000]'),
+    ("depth -1 m", setter(["vision", "depth"], -1.0), "vision.depth = -1.0: expected"),
+    ("unknown camera kind", setter(["sensing", "camera"], "raytraced"),
+     "sensing.camera = 'raytraced': expected one of projected, rendered"),
+    ("frame period 0", setter(["sensing", "frame_period"], 0.0), "sensing.frame_period = 0.0: expected a number in (0, 10] s"),
     # hardening, second round: input errors that were internal errors, unbounded sizes
     ("motion a number", setter(["motion"], 3), "motion = 3: expected a table"),
     ("motion a string", setter(["motion"], "sway"), "motion = 'sway': expected a table"),

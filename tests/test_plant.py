@@ -116,3 +116,37 @@ def test_a_foot_slide_fault_is_refused_on_the_physics_plant():
     sc = replace(sc, faults=replace(sc.faults, foot_slides=(FootSlide(1.0, 0, np.array([0.01, 0.0, 0.0])),)))
     with pytest.raises(InputError, match="kinematic plant only"):
         Simulation(robot("titan8"), sc)
+
+
+def test_a_control_loop_faster_than_its_camera_keeps_the_last_image_between_frames():
+    """11 ms control, 33 ms frames: the law's features change only every third step, and the
+    sway is as good as at one image a step; feed-forward, which needs an image per step, refuses."""
+    sc = wbc.load_scenario()
+    sc = replace(sc, dt=0.011, sensing=replace(sc.sensing, frame_period=0.033)).with_duration(2.0)
+    res = run(robot("titan8"), sc)
+    changed = np.flatnonzero(np.any(np.diff(res.x_used, axis=0) != 0, axis=1)) + 1
+    assert np.all(changed % 3 == 0) and changed.size >= 50
+    assert summarize(res)["peak_ratio"] <= 0.1
+    with pytest.raises(InputError, match="frame_period = 0.033 s is longer than dt = 0.011 s"):
+        Simulation(robot("titan8"), replace(sc, feedforward=replace(sc.feedforward, enabled=True)))
+
+
+def test_the_commands_run_on_the_physics_plant_and_plot_it(tmp_path, capsys):
+    import json
+
+    from wbc.cli import main
+
+    out = tmp_path / "o"
+    assert main(["sway", "--plant", "mujoco", "--duration", "1", "--out", str(out), "--json"]) == 0
+    s = json.loads(capsys.readouterr().out)
+    assert s["plant"] == "mujoco" and s["friction_cone_max"] is not None and s["verdict"]["passed"]
+    with np.load(out / "run.npz", allow_pickle=False) as log:
+        assert str(log["plant"]) == "mujoco" and log["contact_force"].shape == (s["steps"], 4, 3)
+        assert log["contact_force"][:, :, 2].min() > 0
+    assert main(["plot", str(out)]) == 0
+    assert (out / "physics.png").read_bytes()[:4] == b"\x89PNG" and not (out / "detection.png").exists()
+    capsys.readouterr()
+    assert main(["plants", "--duration", "1", "--out", str(tmp_path / "p"), "--json"]) == 0
+    both = json.loads(capsys.readouterr().out)["plants"]
+    assert set(both) == {"kinematic", "mujoco"} and both["kinematic"]["friction_cone_max"] is None
+    assert (tmp_path / "p" / "plants.png").read_bytes()[:4] == b"\x89PNG"

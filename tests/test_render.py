@@ -91,3 +91,25 @@ def test_a_small_cover_is_measured_with_the_bias_the_module_states():
     tenth = detect(drawn([(60.0, 40.0, 5.0, 0)], covers=[(64.0, 30.0, 70.0, 50.0)]), 1)[0]
     more = detect(drawn([(60.0, 40.0, 5.0, 0)], covers=[(63.5, 30.0, 70.0, 50.0)]), 1)[0]
     assert 0.2 <= 60.0 - tenth[0] <= 0.3 and 0.6 <= 60.0 - more[0] <= 0.7
+
+
+def test_the_recording_carries_the_rendered_images_and_the_contact_forces(osmesa):
+    import json
+    import re
+
+    from wbc.export import render_html
+
+    sc = wbc.load_scenario().with_plant("mujoco").with_camera("rendered").with_duration(0.5)
+    res = run(robot("titan8"), sc)
+    page = render_html(res)
+    rec = json.loads(re.search(r"window\.wbc_recording = (\{.*?\});</script>", page, re.S).group(1))
+    meta, steps = rec["messages"][0], rec["messages"][1:]
+    assert [f"/meshcat/forces/{i}" for i in range(4)] == [p for p in meta["moving"] if "forces" in p]
+    with_images = [s for s in steps if "frames" in s]
+    assert [s["k"] for s in with_images] == res.frame_steps.tolist()
+    assert all(len(s["frames"]) == 2 and s["frames"][0].startswith("data:image/png;base64,") for s in with_images)
+    # an arrow's matrix stretches the unit cylinder to 0.5 m per the robot's weight
+    i = meta["moving"].index("/meshcat/forces/0")
+    M = np.array(steps[-1]["m"][16 * i:16 * i + 16]).reshape(4, 4).T
+    weight = float(res.contact_force[-1].sum(axis=0)[2])
+    assert np.linalg.norm(M[:3, 1]) == pytest.approx(0.5 * np.linalg.norm(res.contact_force[-1, 0]) / weight, rel=0.05)
