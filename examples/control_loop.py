@@ -1,5 +1,6 @@
 """The control loop written out: a State that integrates itself and a Controller stepped with
-each Measurement, as one would run it on a robot (wbc.run does the same, with sensing faults).
+each Measurement — the pixels the cameras measured, from which the controller triangulates the
+target's depths — as one would run it on a robot (wbc.run does the same, with sensing faults).
 
     python examples/control_loop.py [OUT]      # prints the loop's figures, writes OUT/loop.npz
 """
@@ -27,14 +28,15 @@ R, p = state.base_pose
 ahead = p + R @ np.mean([c.position for c in robot.cameras], axis=0) + [1.0, 0.0, 0.0]
 plate = ahead + np.array([[0.0, 0.0, 0.05], [0.0, 0.05, -0.03], [0.0, -0.05, -0.03]])
 
-still = Kinematics(robot, n_points=3)                    # what a robot that does not move would see
+camera = Kinematics(robot, n_points=3)                   # stands in for the cameras: the points' image, px
 q0 = state.q.copy()
 errors, errors_still, rates = [], [], []
 for k in range(200):
     points = plate + [0.0, 0.07 * np.sin(np.pi * k * dt / 3.0), 0.0]    # sways 7 cm, 6 s period
-    step = controller.step(state, wbc.Measurement(points=points))   # perfect camera: the model's projection
-    errors.append(np.abs(controller.x_model - controller.x_d).max())
-    errors_still.append(np.abs(still.image(q0, points) - controller.x_d).max())
+    x = camera.image(state.q, points)                    # the measured features, px
+    step = controller.step(state, wbc.Measurement(x))    # depths triangulated from the two cameras
+    errors.append(np.abs(x - controller.x_d).max())
+    errors_still.append(np.abs(camera.image(q0, points) - controller.x_d).max())   # a robot standing still
     rates.append(np.abs(step.u).max())
     state.integrate(step.u, dt)                          # theta += u dt; the base refits onto the feet
 

@@ -49,7 +49,7 @@ def loop(aided: bool):
         t = k * dt
         points = plate + [0.0, 0.07 * np.sin(np.pi * t / 3.0), 0.0]     # sways 7 cm, 6 s period
         x = camera.image(state.q, points)                               # measured now (no latency)
-        measurement = wbc.Measurement(x, points=points)
+        measurement = wbc.Measurement(x)                                # pixels only: depths through the model
         solution = aids.step(t, state, measurement) if aided else controller.step(state, measurement)
         errors.append(np.abs(x - x_d).max())
         state.integrate(solution.u, dt)

@@ -11,6 +11,8 @@ from __future__ import annotations
 import functools
 import os
 
+os.environ.setdefault("MUJOCO_GL", "osmesa")   # as wbc.mujoco_plant sets it, before any test imports mujoco
+
 import numpy as np
 import pinocchio as pin
 import pytest

@@ -326,7 +326,7 @@ def _sway(args) -> int:
 
 def _compare(args) -> int:
     from .compare import compare
-    from .files import check_output_folder, write_set
+    from .files import check_output_folder
     from .jsonio import strict_json
     from .log import check_log_size, saved
     from .plots import write_compare
@@ -350,9 +350,7 @@ def _compare(args) -> int:
     out = Path(args.out)
     path, figure = out / "compare.json", out / "compare.png"
     analytic, hqp = saved(comparison.analytic), saved(comparison.hqp)
-    write_set(out, {"compare.json": lambda fh: fh.write((text + "\n").encode()),
-                    "compare.png": lambda fh: write_compare(analytic, hqp, comparison.lockstep_du, fh)},
-              family=("compare.json", "compare.png"))
+    _write_result(out, "compare", text, lambda fh: write_compare(analytic, hqp, comparison.lockstep_du, fh))
     if args.json:
         print(text)
         return 0
@@ -494,8 +492,16 @@ def _bench(args) -> int:
     return 0
 
 
+def _write_result(out: Path, stem: str, text: str, draw) -> None:
+    """STEM.json (the result's JSON text) and STEM.png (drawn by `draw(fh)`) into `out`, as a set."""
+    from .files import write_set
+
+    write_set(out, {f"{stem}.json": lambda fh: fh.write((text + "\n").encode()), f"{stem}.png": draw},
+              family=(f"{stem}.json", f"{stem}.png"))
+
+
 def _plants(args) -> int:
-    from .files import check_output_folder, write_set
+    from .files import check_output_folder
     from .jsonio import strict_json
     from .log import check_log_size, saved
     from .plants import run_plants, plants_summary
@@ -511,9 +517,7 @@ def _plants(args) -> int:
     result = plants_summary(robot, scenario, args.solver, runs)
     text = strict_json(result)
     shown = {kind: saved(r) for kind, r in runs.items()}
-    write_set(out, {"plants.json": lambda fh: fh.write((text + "\n").encode()),
-                    "plants.png": lambda fh: write_plants(shown, fh)},
-              family=("plants.json", "plants.png"))
+    _write_result(out, "plants", text, lambda fh: write_plants(shown, fh))
     if args.json:
         print(text)
         return 0
@@ -535,7 +539,7 @@ def _plants(args) -> int:
 
 
 def _variants(args) -> int:
-    from .files import check_output_folder, write_set
+    from .files import check_output_folder
     from .jsonio import strict_json
     from .log import check_log_size, saved, summarize
     from .plots import write_variants
@@ -558,9 +562,7 @@ def _variants(args) -> int:
                                      "jacobian_of": whose, "stop_reason": r.stop_reason}
     text = strict_json(result)
     shown = {label: saved(r) for label, r in runs.items()}
-    write_set(out, {"variants.json": lambda fh: fh.write((text + "\n").encode()),
-                    "variants.png": lambda fh: write_variants(shown, fh)},
-              family=("variants.json", "variants.png"))
+    _write_result(out, "variants", text, lambda fh: write_variants(shown, fh))
     if args.json:
         print(text)
         return 0

@@ -85,7 +85,12 @@ class Estimation:
     start: str = "model"
     step: float = 1.0
     forgetting: float = 1.0
-    min_excitation: float = 1e-3
+    # m and rad: at 1e-3, on the MuJoCo plant the exploration from no model never excited its
+    # weakest direction (the smallest eigenvalue of sum phi phi^T 8.2e-7 < 1e-6 after it: the
+    # servos turn part of each test motion into other directions, and two updates more were
+    # skipped), so vision waited for good; at 5e-4 it is excited at step 14 (5.4e-6 after it),
+    # and the following motion (second differences <= 1.3e-4) still stays below
+    min_excitation: float = 5e-4
     gate_px: float = 50.0
     identity_scale: float = 100.0
     exploration_s: float = 1.0           # s of test motions from the start: fifteen at 33 ms
@@ -115,7 +120,8 @@ def estimation_from_table(t: Table) -> Estimation:
         method=method, start=start,
         step=t.number("step", 1.0, positive=True, within=(0.0, 1.0)),
         forgetting=t.number("forgetting", 1.0, nonnegative=True, within=(MIN_FORGETTING, 1.0)),
-        min_excitation=t.number("min_excitation", 1e-3, nonnegative=True, within=(0.0, 1.0), unit="m, rad"),
+        min_excitation=t.number("min_excitation", Estimation.min_excitation, nonnegative=True, within=(0.0, 1.0),
+                                unit="m, rad"),
         gate_px=t.number("gate_px", 50.0, positive=True, within=(0.0, 1e6), unit="px"),
         identity_scale=t.number("identity_scale", 100.0, within=(-1e6, 1e6), unit="px/m"),
         exploration_s=t.number("exploration_s", 1.0, nonnegative=True, within=(0.0, 60.0), unit="s"),

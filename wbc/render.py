@@ -30,6 +30,8 @@ draws them); a dot under 8 pixels (radius ~1.6 px) is not measured.
 
 from __future__ import annotations
 
+import weakref
+
 import numpy as np
 import pinocchio as pin
 from scipy import ndimage
@@ -109,6 +111,9 @@ class RenderedCameras:
         self.model = spec.compile()
         self.data = mujoco.MjData(self.model)
         self.renderers = {}
+        # freed at the latest when the interpreter exits, while OSMesa is still loaded (an
+        # unclosed mujoco.Renderer would free its context during teardown and fail)
+        weakref.finalize(self, _close, self.renderers)
         try:
             for c in robot.cameras:
                 size = (c.intrinsics.height, c.intrinsics.width)
@@ -117,7 +122,8 @@ class RenderedCameras:
         except Exception as exc:   # noqa: BLE001 - no OpenGL: the package it needs, in one line
             self.close()
             raise InputError(f"rendered cameras need OSMesa, Debian's package {OSMESA_PACKAGE} (apt-get install "
-                             f"{OSMESA_PACKAGE}; MUJOCO_GL=osmesa): {type(exc).__name__}: {exc}") from None
+                             f"{OSMESA_PACKAGE}), and MUJOCO_GL=osmesa when mujoco is imported (wbc sets it unless "
+                             f"mujoco was imported first): {type(exc).__name__}: {exc}") from None
 
     def render(self, q: np.ndarray, plate: tuple[np.ndarray, np.ndarray]) -> list[np.ndarray]:
         """Each camera's image (h, w, 3) uint8 at the true configuration q with the plate moved
@@ -137,9 +143,14 @@ class RenderedCameras:
         return images
 
     def close(self) -> None:
-        for r in self.renderers.values():
-            r.close()
-        self.renderers = {}
+        """Free the OpenGL contexts (idempotent)."""
+        _close(self.renderers)
+
+
+def _close(renderers: dict) -> None:
+    for r in renderers.values():
+        r.close()
+    renderers.clear()
 
 
 def detect(image: np.ndarray, n_points: int) -> np.ndarray:
