@@ -62,7 +62,7 @@ def test_standing_the_floor_carries_the_weight(name):
     weight = pin.computeTotalMass(rob.model) * 9.81
     assert total[2] == pytest.approx(weight, rel=1e-3)
     assert abs(total[0]) + abs(total[1]) <= 1e-3 * weight
-    assert plant.in_contact().all()
+    assert (plant.contact_force[:, 2] > 0).all()   # every foot carries load
 
 
 def test_encoders_add_noise_then_quantise():

@@ -177,7 +177,6 @@ class MujocoPlant:
         self.kp, self.kv = servo_gains(robot, settings)
         self._kv_over_kp = self.kv / self.kp
         self.foot_geoms = [self.model.geom(f"foot{k}").id for k in range(robot.n_feet)]
-        self.floor_geom = self.model.geom("floor").id
         self.feet_kin = Kinematics(robot, 0)
         self.at_limit = np.zeros(robot.n_joints, bool)
         self.contact_force = np.zeros((robot.n_feet, 3))
@@ -232,7 +231,3 @@ class MujocoPlant:
             mujoco.mj_contactForce(m, d, c, self._wrench)
             f = con.frame.reshape(3, 3).T @ self._wrench[:3]   # contact frame -> world (on geom2 from geom1)
             self.contact_force[foot] += f if g2 == self.foot_geoms[foot] else -f
-
-    def in_contact(self) -> np.ndarray:
-        """Whether each foot presses on the floor (normal force > 0)."""
-        return self.contact_force[:, 2] > 0.0

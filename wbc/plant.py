@@ -150,9 +150,6 @@ class KinematicPlant:
         """The applied joint rates u (rad/s) over one control period dt (s)."""
         self.world.integrate(u, dt)
 
-    def in_contact(self) -> np.ndarray:
-        return np.ones(self.robot.n_feet, bool)
-
 
 class Odometry:
     """The law's state: its encoders' joint angles with the base fitted onto the footholds it

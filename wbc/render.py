@@ -88,9 +88,11 @@ class RenderedCameras:
         self.robot, self.n_points = robot, rest.shape[0]
         spec = build_spec(robot, settings, q0, floor_z)
         centre = rest.mean(axis=0)
-        self.rest_centre, self.rest_axes = centre, plate_axes
-        plate = spec.worldbody.add_body(name="plate", mocap=True, pos=centre, quat=_quat(plate_axes))
-        local = (rest - centre) @ plate_axes                       # the dots in the plate's frame
+        U, _, Vt = np.linalg.svd(plate_axes)
+        axes = U @ Vt                                              # the nearest rotation (cameras not parallel)
+        self.rest_centre, self.rest_axes = centre, axes
+        plate = spec.worldbody.add_body(name="plate", mocap=True, pos=centre, quat=_quat(axes))
+        local = (rest - centre) @ axes                             # the dots in the plate's frame
         half = np.abs(local[:, :2]).max(axis=0) + PLATE_MARGIN_M
         spec.add_material(name="white", rgba=[1, 1, 1, 1], emission=1.0, specular=0.0)
         plate.add_geom(type=mujoco.mjtGeom.mjGEOM_BOX, size=[half[0], half[1], 0.002], pos=[0, 0, -0.003],
@@ -98,12 +100,12 @@ class RenderedCameras:
         for j, p in enumerate(local):
             spec.add_material(name=f"dot{j}", rgba=[*PALETTE[j], 1.0], emission=1.0, specular=0.0)
             plate.add_geom(type=mujoco.mjtGeom.mjGEOM_CYLINDER, size=[DOT_RADIUS_M, 0.0005, 0],
-                           pos=[p[0], p[1], -0.0005], material=f"dot{j}", contype=0, conaffinity=0)
+                           pos=[p[0], p[1], p[2] - 0.0005], material=f"dot{j}", contype=0, conaffinity=0)
         base = spec.body(robot.model.names[1])
         for c in robot.cameras:
             k = c.intrinsics
-            axes = c.rotation @ np.diag([1.0, -1.0, -1.0])         # MuJoCo's camera: x right, y up, -z ahead
-            base.add_camera(name=c.name, pos=c.position, quat=_quat(axes),
+            cam_axes = c.rotation @ np.diag([1.0, -1.0, -1.0])         # MuJoCo's camera: x right, y up, -z ahead
+            base.add_camera(name=c.name, pos=c.position, quat=_quat(cam_axes),
                             fovy=float(np.degrees(2 * np.arctan2(k.height / 2, k.fy))))
         spec.visual.quality.shadowsize = 0
         spec.visual.global_.offwidth = max(c.intrinsics.width for c in robot.cameras)
