@@ -201,10 +201,17 @@ def test_live_page_in_a_real_browser_with_its_player(browser, tmp_path):
         planes = page.query_selector_all("#images canvas")
         assert [p.get_attribute("data-camera") for p in planes] == ["left", "right"]
         assert page.evaluate("document.querySelector('#images canvas').width") == 256
-        # the player: paused, the shown step stays while steps come; the slider seeks; speeds
-        page.click("#play")
-        held = page.evaluate("wbc.shown")
-        page.wait_for_timeout(1000)
+        # the player: paused, the shown step stays while steps come; the slider seeks; speeds.
+        # `wbc serve` replays in a loop from before the page connects, so a new loop (a new run
+        # header: the page starts over) may begin within the second watched: then watch again
+        for attempt in range(3):
+            page.evaluate("window.watched = wbc.meta")
+            page.click("#play")
+            held = page.evaluate("wbc.shown")
+            page.wait_for_timeout(1000)
+            if page.evaluate("wbc.meta === window.watched"):
+                break
+            page.click("#play")
         assert page.evaluate("wbc.shown") == held and page.evaluate("wbc.steps.length") > held + 1
         page.fill("#seek", "3")
         page.dispatch_event("#seek", "input")
