@@ -42,7 +42,7 @@ Starts (`start`): "model" (the law's own, calibrated-but-wrong J_xp at the first
 "identity" (J_xp = `identity_scale` x the m x 6 identity), or "exploration" (J_xp = 0: no
 knowledge, the exploration alone; the law's vision waits until the updates so far have excited
 every base direction — the smallest eigenvalue of their sum of phi phi^T at least
-min_excitation^2 — before it uses the estimate). The exploration lasts 1 s (fifteen test
+(EXCITED_SHARE min_excitation)^2 — before it uses the estimate). The exploration lasts 1 s (fifteen test
 motions at 33 ms) at 1 mm / 1 mrad unless the scenario says otherwise. The estimate replaces the
 law's image Jacobian at every step (wbc.controller.Controller.set_image_jacobian) and is logged
 with its error against the truth's.
@@ -62,6 +62,14 @@ import pinocchio as pin
 from .config import Table
 from .errors import InputError
 from .limits import check_number
+
+# The estimate counts as excited when the smallest eigenvalue of sum phi phi^T reaches
+# (EXCITED_SHARE min_excitation)^2. On the MuJoCo plant the servos turn part of each test
+# motion into other directions: after the exploration from no model the weakest direction's
+# information is 8.2e-7 (kinematic plant: 1.0e-5), short of min_excitation^2 = 1e-6, and vision
+# never started; at half of it, it is excited at step 14 (step 13 on the kinematic plant).
+EXCITED_SHARE = 0.5
+
 
 ESTIMATION_KEYS = {"method", "start", "step", "forgetting", "min_excitation", "gate_px", "identity_scale",
                    "exploration_s", "exploration_amplitude"}
@@ -85,12 +93,7 @@ class Estimation:
     start: str = "model"
     step: float = 1.0
     forgetting: float = 1.0
-    # m and rad: at 1e-3, on the MuJoCo plant the exploration from no model never excited its
-    # weakest direction (the smallest eigenvalue of sum phi phi^T 8.2e-7 < 1e-6 after it: the
-    # servos turn part of each test motion into other directions, and two updates more were
-    # skipped), so vision waited for good; at 5e-4 it is excited at step 14 (5.4e-6 after it),
-    # and the following motion (second differences <= 1.3e-4) still stays below
-    min_excitation: float = 5e-4
+    min_excitation: float = 1e-3
     gate_px: float = 50.0
     identity_scale: float = 100.0
     exploration_s: float = 1.0           # s of test motions from the start: fifteen at 33 ms
@@ -142,7 +145,7 @@ class JacobianEstimator:
     RLS (module doc); here theta = J_xp, n = 6."""
 
     def __init__(self, theta: np.ndarray, method: str, step: float = 1.0, forgetting: float = 1.0,
-                 min_excitation: float = 1e-3, gate_px: float = 50.0):
+                 min_excitation: float = Estimation.min_excitation, gate_px: float = 50.0):
         if method not in METHODS:
             raise InputError(f"estimation method {method!r}: expected one of {list(METHODS)}")
         self.theta = np.array(theta, dtype=float)
@@ -173,9 +176,9 @@ class JacobianEstimator:
             self.P = (self.P - np.outer(gain, Pphi)) / self.rho
             self.P = 0.5 * (self.P + self.P.T)
         self.information += np.outer(phi, phi)
-        if not self.excited:   # the smallest eigenvalue of the information positive, >= min_excitation^2
+        if not self.excited:   # the information's smallest eigenvalue positive, >= (share x guard)^2
             low = np.linalg.eigvalsh(self.information)[0]
-            self.excited = bool(low > 0.0 and low >= self.min_excitation ** 2)
+            self.excited = bool(low > 0.0 and low >= (EXCITED_SHARE * self.min_excitation) ** 2)
         self.updates += 1
         return True
 
