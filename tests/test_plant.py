@@ -150,3 +150,18 @@ def test_the_commands_run_on_the_physics_plant_and_plot_it(tmp_path, capsys):
     both = json.loads(capsys.readouterr().out)["plants"]
     assert set(both) == {"kinematic", "mujoco"} and both["kinematic"]["friction_cone_max"] is None
     assert (tmp_path / "p" / "plants.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_the_estimation_from_no_model_gets_excited_on_the_physics_plant_too():
+    """The servos turn part of each test motion into other directions: the excitation test at
+    half the guard (wbc.estimation.EXCITED_SHARE) is still met, so vision starts and follows."""
+    sc = wbc.load_scenario("sway_miscalibrated_exploration").with_plant("mujoco").with_duration(2.5)
+    sim = Simulation(robot("titan8"), sc)
+    started = None
+    for k in range(sc.steps):
+        st = sim.step(k)
+        if started is None and sim.aids.estimation.estimator.excited:
+            started = k
+        sim.advance(st)
+    assert started is not None and started <= 20
+    assert np.abs(sim.aids.J_law).max() > 0 and np.abs(st.u).max() > 1e-3   # the law follows the target
