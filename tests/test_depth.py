@@ -81,12 +81,18 @@ def test_features_alone_command_what_the_true_points_do_on_perfect_cameras(solve
     assert worst <= 1e-8, worst
 
 
-def test_a_point_seen_by_one_camera_keeps_its_last_depth_along_its_ray():
+def seen_once(seed: int):
+    """(robot, q, points, their features, a PointsFromPixels that has triangulated them once)."""
     rob = robot("titan8")
-    q, pts = random_state(rob, 7)
+    q, pts = random_state(rob, seed)
     x = Kinematics(rob).snapshot(q, pts).x
     law = PointsFromPixels(rob, pts.shape[0])
     law.points(q, x)
+    return rob, q, pts, x, law
+
+
+def test_a_point_seen_by_one_camera_keeps_its_last_depth_along_its_ray():
+    rob, q, pts, x, law = seen_once(7)
     depth_before = law.depth.copy()
     x1 = x.copy()
     x1[2 * 3 + 2:2 * 3 + 4] = np.nan          # point 1 in camera 2 not measured
@@ -100,11 +106,7 @@ def test_a_point_seen_by_one_camera_keeps_its_last_depth_along_its_ray():
 
 
 def test_parallel_rays_and_a_point_behind_fall_back_and_are_counted():
-    rob = robot("titan8")
-    q, pts = random_state(rob, 8)
-    x = Kinematics(rob).snapshot(q, pts).x
-    law = PointsFromPixels(rob, pts.shape[0])
-    law.points(q, x)
+    rob, q, pts, x, law = seen_once(8)
     # camera 2 sees point 0 where camera 1 does, shifted by the baseline's disparity at infinity:
     # parallel rays (the cameras share their orientation)
     par = x.copy()

@@ -350,9 +350,8 @@ def _compare(args) -> int:
     out = Path(args.out)
     path, figure = out / "compare.json", out / "compare.png"
     analytic, hqp = saved(comparison.analytic), saved(comparison.hqp)
-    _write_result(out, "compare", text, lambda fh: write_compare(analytic, hqp, comparison.lockstep_du, fh))
-    if args.json:
-        print(text)
+    if _write_result(args, out, "compare", text,
+                     lambda fh: write_compare(analytic, hqp, comparison.lockstep_du, fh)):
         return 0
     from rich.console import Console
     from rich.table import Table
@@ -492,12 +491,16 @@ def _bench(args) -> int:
     return 0
 
 
-def _write_result(out: Path, stem: str, text: str, draw) -> None:
-    """STEM.json (the result's JSON text) and STEM.png (drawn by `draw(fh)`) into `out`, as a set."""
+def _write_result(args, out: Path, stem: str, text: str, draw) -> bool:
+    """STEM.json (the result's JSON text) and STEM.png (drawn by `draw(fh)`) into `out`, as a
+    set; with --json the text on stdout too, and True: nothing more is to be printed."""
     from .files import write_set
 
     write_set(out, {f"{stem}.json": lambda fh: fh.write((text + "\n").encode()), f"{stem}.png": draw},
               family=(f"{stem}.json", f"{stem}.png"))
+    if args.json:
+        print(text)
+    return bool(args.json)
 
 
 def _plants(args) -> int:
@@ -517,9 +520,7 @@ def _plants(args) -> int:
     result = plants_summary(robot, scenario, args.solver, runs)
     text = strict_json(result)
     shown = {kind: saved(r) for kind, r in runs.items()}
-    _write_result(out, "plants", text, lambda fh: write_plants(shown, fh))
-    if args.json:
-        print(text)
+    if _write_result(args, out, "plants", text, lambda fh: write_plants(shown, fh)):
         return 0
     from rich.console import Console
     from rich.table import Table
@@ -562,9 +563,7 @@ def _variants(args) -> int:
                                      "jacobian_of": whose, "stop_reason": r.stop_reason}
     text = strict_json(result)
     shown = {label: saved(r) for label, r in runs.items()}
-    _write_result(out, "variants", text, lambda fh: write_variants(shown, fh))
-    if args.json:
-        print(text)
+    if _write_result(args, out, "variants", text, lambda fh: write_variants(shown, fh)):
         return 0
     from rich.console import Console
     from rich.table import Table
