@@ -388,13 +388,13 @@ def test_a_feature_on_the_far_border_is_outside_the_image():
     assert np.isnan(x[:2]).all() and np.isfinite(x[2:]).all()
 
 
-@pytest.mark.parametrize("latency, ok", [(3, True), (4, False)])
-def test_latency_is_at_most_three_frames(tmp_path, latency, ok):
+@pytest.mark.parametrize("latency, ok", [(10, True), (11, False)])
+def test_latency_is_at_most_ten_frames(tmp_path, latency, ok):
     path = scenario_file(tmp_path, [(["timing", "latency_frames"], latency)])
     if ok:
-        assert load_scenario(path).latency_frames == 3
+        assert load_scenario(path).latency_frames == 10
     else:
-        with pytest.raises(InputError, match="latency_frames = 4: expected 0 .. 3 frames"):
+        with pytest.raises(InputError, match="latency_frames = 11: expected 0 .. 10 frames"):
             load_scenario(path)
 
 

@@ -108,6 +108,17 @@ def _parser() -> argparse.ArgumentParser:
                             description="Run the scenario on both plants (wbc.plant) and draw both error "
                                         "curves, stance errors and foot slips on one figure: plants.png and "
                                         "plants.json in --out.")
+    sweep = sub.add_parser("sweep", help="a scenario over many values of its keys, robots, solvers, plants (Dask)",
+                           description="Run a sweep file's runs on Dask (a local cluster, or --scheduler), "
+                                       "writing each run's row to DIR/sweep.sqlite as it finishes; then "
+                                       "DIR/sweep.csv and DIR/sweep.png, and the best and worst rows.")
+    sweep.add_argument("sweep", metavar="SWEEP", help="the sweep file (TOML; see wbc/sweep.py)")
+    sweep.add_argument("--workers", type=int, help="local worker processes (default: the cores)")
+    sweep.add_argument("--scheduler", help="a Dask scheduler's address, tcp://HOST:PORT, instead of local workers")
+    sweep.add_argument("--resume", action="store_true", help="complete DIR's sweep: run only the runs it lacks")
+    sweep.add_argument("--out", default="out", help="output folder (default: out)")
+    sweep.add_argument("--json", action="store_true", help="print the rows as JSON on stdout, nothing else")
+    sweep.add_argument("--debug", action="store_true", help="show tracebacks")
     for p in (sway, comp, show, serve, soak, variants, plants):
         p.add_argument("--robot", help="shipped robot name, rig file (.toml) or URDF (default: the scenario's)")
         p.add_argument("--rig", help="rig file (TOML: feet, cameras, intrinsics) for a URDF given with --robot")
@@ -503,6 +514,55 @@ def _write_result(args, out: Path, stem: str, text: str, draw) -> bool:
     return bool(args.json)
 
 
+def _sweep(args) -> int:
+    from .files import check_output_folder
+    from .plots import write_sweep
+    from .sweep import load_sweep, run_sweep
+
+    if args.workers is not None and not 1 <= args.workers <= 1024:
+        raise InputError(f"--workers {args.workers}: expected 1 .. 1024 worker processes")
+    if args.workers is not None and args.scheduler is not None:
+        raise InputError("--workers and --scheduler: expected one (local workers, or a cluster's scheduler)")
+    out = Path(args.out)
+    check_output_folder(out)
+    sweep = load_sweep(args.sweep)
+    total = len(sweep.runs())
+    failed = [0]
+    with Progress(f"sweep {Path(args.sweep).name}: {total} runs", total) as tick:
+        done = [0]
+
+        def progress(n, n_failed):
+            failed[0] = n_failed
+            for _ in range(n):
+                tick(done[0])
+                done[0] += 1
+
+        rows = run_sweep(sweep, out, args.workers, args.scheduler, args.resume, progress)
+    _SIGNALS.hold()
+    axes = list(sweep.axes)
+    from .files import write_set
+
+    write_set(out, {"sweep.csv": lambda fh: fh.write(rows.to_csv(index=False).encode()),
+                    "sweep.png": lambda fh: write_sweep(rows, axes, fh)}, family=("sweep.csv", "sweep.png"))
+    if args.json:
+        print(rows.to_json(orient="records"))
+        return 0
+    shown = rows.sort_values("peak_ratio", na_position="last")
+    cols = [*axes, "robot", "solver", "plant", "seed", "peak_ratio", "stance_error_max_m", "passed", "error"]
+    ran, seconds, n = rows.attrs["ran"], rows.attrs["seconds"], rows.attrs["workers"]
+    if ran:
+        overhead = seconds * n / ran - rows["seconds"].mean()
+        print(f"{ran} runs in {seconds:.2f} s on {n} worker(s): {1e3 * seconds * n / ran:.1f} ms of worker time a run, "
+              f"{1e3 * rows['seconds'].mean():.1f} ms of it the run itself (overhead {1e3 * overhead:.1f} ms)")
+    print(f"{len(rows)} runs ({int((rows['error'] != '').sum())} stopped, "
+          f"{int((~rows['passed'].astype(bool)).sum())} failed their verdict); best and worst by peak ratio:")
+    for part in (shown[cols].head(5), shown[cols].tail(5)):
+        for line in part.to_string(index=False).splitlines():
+            print(_text(line))
+    print(f"wrote {out / 'sweep.sqlite'}, {out / 'sweep.csv'} and {out / 'sweep.png'}")
+    return 0
+
+
 def _plants(args) -> int:
     from .files import check_output_folder
     from .jsonio import strict_json
@@ -739,7 +799,7 @@ def _command(args) -> int:
     try:
         status = {"sway": _sway, "compare": _compare, "stack": _stack, "serve": _serve,
                   "soak": _soak, "bench": _bench, "plot": _plot, "rig": _rig,
-                  "variants": _variants, "plants": _plants}[args.command](args)
+                  "variants": _variants, "plants": _plants, "sweep": _sweep}[args.command](args)
         if _SIGNALS.first is not None:   # came while the files were written: they are complete
             raise _SIGNALS.stop()
         return status

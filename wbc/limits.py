@@ -28,7 +28,7 @@ MAX_NAME = 256
 
 # the timing and the camera's noise, in a scenario file and in the library alike
 DT_RANGE = (1e-5, 1.0)   # s: 100 kHz .. 1 Hz control
-MAX_LATENCY = 3          # frames between an image and the step that receives it
+MAX_LATENCY = 10         # frames between an image and the step that receives it (a sweep's study goes past 4)
 MAX_NOISE_PX = 1e3       # px, the camera's noise
 
 

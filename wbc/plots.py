@@ -355,3 +355,45 @@ def write_variants(runs: dict[str, SavedRun | RunResult], fh) -> None:
     ax.set_title(f"{_run_name(first)}, {solver_label(first.solver.item())}: "
                  "the law's variants", fontsize=10)
     _save(fig, fh)
+
+
+def write_sweep(rows, axes: list[str], fh) -> None:
+    """sweep.png: the peak ratio over a sweep's axes (wbc.sweep), a panel per solver (and
+    robot and plant): a heat map over two axes (log colours; a run that failed its verdict or
+    stopped marked x), a line over one, the runs in order otherwise."""
+    import matplotlib.colors as mcolors
+
+    groups = list(rows.groupby(["solver", "robot", "plant"], sort=False))
+    fig, panels = plt.subplots(1, len(groups), figsize=(4.6 * len(groups) + 0.8, 3.9), squeeze=False)
+    ratio = rows["peak_ratio"].astype(float)
+    top = float(np.nanmax(ratio)) if np.isfinite(ratio).any() else 1.0
+    norm = mcolors.LogNorm(vmin=max(min(float(np.nanmin(ratio)), 1.0), 1e-3), vmax=max(top, 1.0))
+    image = None
+    for ax, ((solver, robot, plant), g) in zip(panels[0], groups):
+        bad = ~g["passed"].astype(bool) | (g["error"] != "")
+        if len(axes) == 2:
+            xs, ys = sorted(g[axes[0]].unique()), sorted(g[axes[1]].unique())
+            grid = np.full((len(ys), len(xs)), np.nan)
+            for _, r in g.groupby([axes[0], axes[1]]).agg({"peak_ratio": "max"}).reset_index().iterrows():
+                grid[ys.index(r[axes[1]]), xs.index(r[axes[0]])] = r["peak_ratio"]
+            image = ax.imshow(grid, origin="lower", aspect="auto", norm=norm, cmap="viridis")
+            ax.set_xticks(range(len(xs)), [f"{v:.3g}" for v in xs], fontsize=7)
+            ax.set_yticks(range(len(ys)), [f"{v:.3g}" for v in ys], fontsize=7)
+            for _, r in g[bad].iterrows():
+                ax.plot(xs.index(r[axes[0]]), ys.index(r[axes[1]]), "x", color="red", ms=9, mew=2)
+            ax.set_xlabel(_plain(axes[0]))
+            ax.set_ylabel(_plain(axes[1]))
+        else:
+            x = g[axes[0]] if axes else g["run"]
+            ax.semilogy(x, g["peak_ratio"].astype(float), "o-", ms=3)
+            ax.semilogy(x[bad], g["peak_ratio"].astype(float)[bad], "x", color="red", ms=8, mew=2)
+            ax.set_xlabel(_plain(axes[0]) if axes else "run")
+            ax.set_ylabel("peak ratio")
+            ax.grid(alpha=0.3, which="both")
+        ax.set_title(f"{_plain(robot)}, {solver_label(solver)}, {_plain(plant)}", fontsize=9)
+    if image is not None:
+        fig.colorbar(image, ax=panels[0].tolist(), label="peak ratio (x: verdict failed or stopped)")
+    else:
+        fig.tight_layout()
+    fig.savefig(fh, format="png", dpi=DPI)
+    plt.close(fig)

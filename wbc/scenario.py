@@ -195,7 +195,21 @@ def shipped_scenario(name: str) -> Path:
 def load_scenario(name_or_path: str | Path | None = None) -> Scenario:
     """Read and validate a scenario; every error is a one-line InputError naming the key."""
     path = scenario_path(name_or_path)
-    cfg = Table(_extended(path), str(path), TOP_KEYS)
+    return scenario_from_data(_extended(path), path)
+
+
+def scenario_data(name_or_path: str | Path | None = None) -> tuple[dict, Path]:
+    """A scenario's tables as read (merged over the scenarios it extends), and its file: the
+    plain data `scenario_from_data` builds a Scenario from (e.g. with some keys changed)."""
+    path = scenario_path(name_or_path)
+    return _extended(path), path
+
+
+def scenario_from_data(data: dict, path: Path) -> Scenario:
+    """The Scenario of the tables `data` (as a scenario file holds them), validated as
+    load_scenario validates a file; `path` names it in messages and gives its default name."""
+    path = Path(path)
+    cfg = Table(data, str(path), TOP_KEYS)
     timing = cfg.table("timing", TIMING_KEYS)
     stack = stack_from_toml(cfg.table("stack", STACK_KEYS, required=True),
                             Table(cfg.data.get("tasks", {}), f"{path}.tasks", set(cfg.data.get("tasks", {}))))

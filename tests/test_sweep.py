@@ -1,0 +1,173 @@
+"""`wbc sweep` (wbc.sweep): the sweep file's checks, the same rows on one worker, two and a real
+Dask cluster (a scheduler and two workers started here as processes on 127.0.0.1 and stopped by
+their pids), a failing run recorded while the sweep goes on, and a client killed mid-sweep
+resumed with every run exactly once."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import socket
+import sqlite3
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from wbc.cli import main
+from wbc.errors import InputError
+from wbc.sweep import load_sweep, run_sweep
+
+BIN = Path(sys.executable).parent
+SMALL = """
+scenario = "sway_horizontal"
+solvers = ["analytic", "hqp"]
+[axes]
+"timing.latency_frames" = [0, 2]
+"tasks.vision.gain" = { from = 5.0, to = 20.0, n = 2, scale = "log" }
+"timing.duration" = [0.5]
+"""
+
+
+def sweep_file(tmp_path, text: str, name: str = "s.toml") -> Path:
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+def rows_of(db: Path) -> dict[int, dict]:
+    """The store's rows by run, without what differs between machines (wall time, worker)."""
+    con = sqlite3.connect(db)
+    out = {run: json.loads(text) for run, text in con.execute("SELECT run, row FROM runs")}
+    con.close()
+    for r in out.values():
+        r.pop("seconds"), r.pop("worker")
+    return out
+
+
+@pytest.mark.parametrize("text, message", [
+    ('scenario = "sway_horizontal"\nsolver = ["hqp"]', "unknown key 'solver'; did you mean 'solvers'?"),
+    ('scenario = "sway_horizonal"', "did you mean 'sway_horizontal'?"),
+    ('scenario = "sway_horizontal"\n[axes]\n"tasks.vision.gain" = [10.0, -1.0]',
+     "axes.'tasks.vision.gain' = -1.0: "),
+    ('scenario = "sway_horizontal"\n[axes]\n"tasks.vison.gain" = [10.0]', "axes.'tasks.vison.gain' = 10.0"),
+    ('scenario = "sway_horizontal"\nsolvers = ["qp"]', "'qp' is not one of analytic, hqp; did you mean 'hqp'?"),
+    ('scenario = "sway_horizontal"\nmax_runs = 10\n[axes]\n"tasks.vision.gain" = { from = 1.0, to = 9.0, n = 11 }',
+     "11 runs (robots x solvers x plants x axes x repetitions): expected at most max_runs = 10"),
+    ('scenario = "sway_horizontal"\n[axes]\n"sensing.noise_px" = { random = [2.0, 1.0], n = 3 }',
+     "expected [lo, hi] with lo <= hi"),
+])
+def test_a_bad_sweep_file_is_refused_in_one_line_before_any_run(tmp_path, text, message):
+    with pytest.raises(InputError) as info:
+        load_sweep(sweep_file(tmp_path, text))
+    assert message in str(info.value) and "\n" not in str(info.value)
+
+
+def test_the_runs_are_the_product_of_the_axes_in_order(tmp_path):
+    sweep = load_sweep(sweep_file(tmp_path, "repetitions = 2\n" + SMALL))
+    runs = sweep.runs()
+    assert len(runs) == 2 * 2 * 2 * 2 and [r["run"] for r in runs] == list(range(16))
+    assert [r["seed"] for r in runs[:2]] == [0, 1]                   # repetitions over the noise seeds
+    assert {r["solver"] for r in runs} == {"analytic", "hqp"} and runs[0]["values"]["tasks.vision.gain"] == 5.0
+    assert runs[2]["values"]["tasks.vision.gain"] == pytest.approx(20.0)
+
+
+def test_one_worker_and_two_give_the_same_rows_and_a_figure(tmp_path, capsys):
+    path = sweep_file(tmp_path, SMALL)
+    assert main(["sweep", str(path), "--workers", "1", "--out", str(tmp_path / "one")]) == 0
+    assert main(["sweep", str(path), "--workers", "2", "--out", str(tmp_path / "two"), "--json"]) == 0
+    printed = json.loads(capsys.readouterr().out.splitlines()[-1])
+    one, two = rows_of(tmp_path / "one" / "sweep.sqlite"), rows_of(tmp_path / "two" / "sweep.sqlite")
+    assert len(one) == 8 and one == two and len(printed) == 8
+    assert all(r["passed"] and r["error"] == "" and 0 < r["peak_ratio"] < 1 for r in one.values())
+    assert (tmp_path / "two" / "sweep.png").read_bytes()[:4] == b"\x89PNG"
+    assert (tmp_path / "two" / "sweep.csv").read_text().splitlines()[0].startswith("timing.latency_frames,")
+    with pytest.raises(InputError, match="exists: expected --resume"):
+        run_sweep(load_sweep(path), tmp_path / "one")
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_a_real_cluster_of_a_scheduler_and_two_workers_gives_the_same_rows(tmp_path):
+    port = free_port()
+    address = f"tcp://127.0.0.1:{port}"
+    procs = [subprocess.Popen([str(BIN / "dask"), "scheduler", "--host", "127.0.0.1", "--port", str(port),
+                               "--no-dashboard"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
+    try:
+        time.sleep(2.0)
+        procs += [subprocess.Popen([str(BIN / "dask"), "worker", address, "--nthreads", "1", "--host", "127.0.0.1",
+                                    "--no-dashboard", "--name", f"w{i}"],
+                                   stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL) for i in range(2)]
+        path = sweep_file(tmp_path, SMALL)
+        deadline = time.monotonic() + 60
+        from dask.distributed import Client
+        with Client(address, timeout=30) as client:
+            while len(client.scheduler_info()["workers"]) < 2 and time.monotonic() < deadline:
+                time.sleep(0.2)
+            assert len(client.scheduler_info()["workers"]) == 2
+        table = run_sweep(load_sweep(path), tmp_path / "cluster", scheduler=address)
+        assert table.attrs["workers"] == 2 and len(table) == 8
+        assert main(["sweep", str(path), "--workers", "1", "--out", str(tmp_path / "local")]) == 0
+        assert rows_of(tmp_path / "cluster" / "sweep.sqlite") == rows_of(tmp_path / "local" / "sweep.sqlite")
+        assert len(set(table["worker"])) == 2   # both workers ran some
+    finally:
+        for p in reversed(procs):   # stopped by pid: the workers, then the scheduler
+            os.kill(p.pid, signal.SIGTERM)
+        for p in procs:
+            p.wait(timeout=30)
+
+
+def test_a_failing_run_records_its_error_and_the_sweep_goes_on(tmp_path):
+    path = sweep_file(tmp_path, '''
+scenario = "sway_horizontal"
+plants = ["mujoco"]
+[axes]
+"plant.kp" = [2.0, 841.0]
+"timing.duration" = [1.0]
+''')
+    table = run_sweep(load_sweep(path), tmp_path / "o", workers=1)
+    weak, strong = table.iloc[0], table.iloc[1]
+    assert weak["error"].startswith("fall: the base is") and not weak["passed"]
+    assert strong["error"] == "" and strong["passed"]
+
+
+def test_a_client_killed_mid_sweep_resumes_with_every_run_exactly_once(tmp_path):
+    path = sweep_file(tmp_path, '''
+scenario = "sway_horizontal"
+[axes]
+"tasks.vision.gain" = { from = 4.0, to = 20.0, n = 12 }
+"timing.duration" = [3.0]
+''')
+    out = tmp_path / "o"
+    proc = subprocess.Popen([str(BIN / "wbc"), "sweep", str(path), "--workers", "1", "--out", str(out)],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    db = out / "sweep.sqlite"
+    try:
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline:
+            if db.exists():
+                con = sqlite3.connect(db)
+                try:
+                    n = con.execute("SELECT count(*) FROM runs").fetchone()[0]
+                except sqlite3.OperationalError:
+                    n = 0
+                con.close()
+                if n >= 3:
+                    break
+            time.sleep(0.1)
+    finally:
+        os.killpg(proc.pid, signal.SIGKILL)   # the client and its local cluster, at once
+        proc.wait(timeout=30)
+    before = rows_of(db)
+    assert 3 <= len(before) < 12
+    assert main(["sweep", str(path), "--workers", "1", "--out", str(out), "--resume"]) == 0
+    after = rows_of(db)
+    assert sorted(after) == list(range(12))                          # every run, once
+    assert all(after[r] == before[r] for r in before)                # the earlier rows kept as they were
