@@ -143,7 +143,6 @@ def test_a_client_killed_mid_sweep_resumes_with_every_run_exactly_once(tmp_path)
 scenario = "sway_horizontal"
 [axes]
 "tasks.vision.gain" = { from = 4.0, to = 20.0, n = 12 }
-"timing.duration" = [3.0]
 ''')
     out = tmp_path / "o"
     proc = subprocess.Popen([str(BIN / "wbc"), "sweep", str(path), "--workers", "1", "--out", str(out)],
@@ -159,14 +158,14 @@ scenario = "sway_horizontal"
                 except sqlite3.OperationalError:
                     n = 0
                 con.close()
-                if n >= 3:
+                if n >= 6:   # about half the runs
                     break
-            time.sleep(0.1)
+            time.sleep(0.02)
     finally:
         os.killpg(proc.pid, signal.SIGKILL)   # the client and its local cluster, at once
         proc.wait(timeout=30)
     before = rows_of(db)
-    assert 3 <= len(before) < 12
+    assert 6 <= len(before) < 12
     assert main(["sweep", str(path), "--workers", "1", "--out", str(out), "--resume"]) == 0
     after = rows_of(db)
     assert sorted(after) == list(range(12))                          # every run, once

@@ -527,15 +527,14 @@ def _sweep(args) -> int:
     check_output_folder(out)
     sweep = load_sweep(args.sweep)
     total = len(sweep.runs())
-    failed = [0]
-    with Progress(f"sweep {Path(args.sweep).name}: {total} runs", total) as tick:
+    label = f"sweep {Path(args.sweep).name}"
+    with Progress(label, total) as tick:
         done = [0]
 
-        def progress(n, n_failed):
-            failed[0] = n_failed
-            for _ in range(n):
-                tick(done[0])
-                done[0] += 1
+        def progress(n, n_failed):   # runs done and failed (stopped), the time left
+            tick.describe(f"{label}: {n_failed} stopped")
+            done[0] += n
+            tick(done[0])
 
         rows = run_sweep(sweep, out, args.workers, args.scheduler, args.resume, progress)
     _SIGNALS.hold()

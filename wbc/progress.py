@@ -35,6 +35,12 @@ class Progress:
             self._task = self._bar.add_task(self.label, total=self.total)
         self._bar.update(self._task, completed=min(done, self.total))
 
+    def describe(self, label: str) -> None:
+        """A new label (e.g. a count of failures so far), from the next update on."""
+        self.label = label
+        if self._bar is not None:
+            self._bar.update(self._task, description=label)
+
     def __exit__(self, *exc) -> None:
         if self._bar is not None:
             self._bar.stop()
