@@ -54,6 +54,9 @@ def rows_of(db: Path) -> dict[int, dict]:
     ('scenario = "sway_horizontal"\n[axes]\n"tasks.vision.gain" = [10.0, -1.0]',
      "axes.'tasks.vision.gain' = -1.0: "),
     ('scenario = "sway_horizontal"\n[axes]\n"tasks.vison.gain" = [10.0]', "axes.'tasks.vison.gain' = 10.0"),
+    ('scenario = "sway_horizontal"\nrobots = ["titan9"]', "'titan9' is not a shipped robot, a rig (.toml) or a URDF; "
+     "did you mean 'titan8'?"),
+    ('scenario = "sway_horizontal"\nrobots = ["mine.toml"]', "robots: no such file "),
     ('scenario = "sway_horizontal"\nsolvers = ["qp"]', "'qp' is not one of analytic, hqp; did you mean 'hqp'?"),
     ('scenario = "sway_horizontal"\nmax_runs = 10\n[axes]\n"tasks.vision.gain" = { from = 1.0, to = 9.0, n = 11 }',
      "11 runs (robots x solvers x plants x axes x repetitions): expected at most max_runs = 10"),

@@ -30,7 +30,8 @@ one-line error of a run that failed, its wall time and worker — is written to 
 store (SQLite, `DIR/sweep.sqlite`) as its batch returns. `resume` runs only the runs the store
 lacks (after a client or worker was killed); a run that fails records its error and the sweep
 goes on. Each run is deterministic (seeded), so one worker, many and a cluster give bitwise
-the same rows but for wall time and worker.
+the same rows but for wall time and worker. A robot of one's own (a rig or URDF, relative to
+the sweep file) must be at the same path on every worker of a cluster.
 """
 
 from __future__ import annotations
@@ -49,6 +50,7 @@ import numpy as np
 from .config import Table, read_toml
 from .errors import InputError, WbcError
 from .plant import PLANTS
+from .robot import shipped_robots
 from .scenario import scenario_data, scenario_from_data, shipped_scenarios
 from .text import did_you_mean
 
@@ -159,12 +161,17 @@ def load_sweep(path: str | Path) -> Sweep:
                          f"{did_you_mean(name, shipped_scenarios())}")
     data, scenario_path = scenario_data(base)
     scenario = scenario_from_data(data, scenario_path)
-    from .robot import shipped_robots
-    robots = _names(t, "robots", [scenario.robot])
-    for r in robots:
-        if r not in shipped_robots() and not (r.endswith(".toml") or r.endswith(".urdf")):
+    robots = []
+    for r in _names(t, "robots", [scenario.robot]):
+        if r.endswith((".toml", ".urdf")):   # a file of one's own, relative to the sweep file
+            r = str((path.parent / r).resolve())
+            if not Path(r).is_file():
+                raise InputError(f"{path}.robots: no such file {r}")
+        elif r not in shipped_robots():
             raise InputError(f"{path}.robots: '{r}' is not a shipped robot, a rig (.toml) or a URDF"
                              f"{did_you_mean(r, shipped_robots())}")
+        robots.append(r)
+    robots = tuple(robots)
     solvers = _names(t, "solvers", ["analytic"], SOLVERS)
     plants = _names(t, "plants", [scenario.plant.type], PLANTS)
     repetitions = t.integer("repetitions", 1, minimum=1, maximum=MAX_RUNS)
