@@ -173,3 +173,13 @@ scenario = "sway_horizontal"
     after = rows_of(db)
     assert sorted(after) == list(range(12))                          # every run, once
     assert all(after[r] == before[r] for r in before)                # the earlier rows kept as they were
+
+
+def test_a_scheduler_that_does_not_answer_is_one_line_and_leaves_no_store(tmp_path, monkeypatch):
+    import wbc.sweep
+
+    monkeypatch.setattr(wbc.sweep, "CONNECT_SECONDS", 1)
+    address = f"tcp://127.0.0.1:{free_port()}"   # nothing listens there
+    with pytest.raises(InputError, match=f"--scheduler {address}: no Dask scheduler answered within 1 s"):
+        run_sweep(load_sweep(sweep_file(tmp_path, SMALL)), tmp_path / "o", scheduler=address)
+    assert not (tmp_path / "o" / "sweep.sqlite").exists()

@@ -58,6 +58,7 @@ SWEEP_KEYS = {"scenario", "robots", "solvers", "plants", "repetitions", "max_run
 SOLVERS = ("analytic", "hqp")
 MAX_RUNS = 1_000_000
 BATCH_SECONDS = 0.5                 # expected work per Dask task
+CONNECT_SECONDS = 30                # to reach a cluster's scheduler
 FIGURES = ("peak_ratio", "error_peak_px", "stance_error_max_m", "foot_slip_max_m", "u_max_rad_s",
            "friction_cone_max", "foot_lift_steps")
 COLUMNS = ("run", "robot", "solver", "plant", "seed", "values", "passed", "error", "seconds", "worker",
@@ -277,6 +278,7 @@ def run_sweep(sweep: Sweep, out: Path, workers: int | None = None, scheduler: st
     db_path = out / "sweep.sqlite"
     if db_path.exists() and not resume:
         raise InputError(f"{db_path} exists: expected --resume to complete it, or another --out")
+    created = not db_path.exists()
     store = Store(db_path)
     try:
         missing = [s for s in sweep.runs() if s["run"] not in store.done()]
@@ -288,7 +290,14 @@ def run_sweep(sweep: Sweep, out: Path, workers: int | None = None, scheduler: st
                                        processes=True, host="127.0.0.1", dashboard_address=None)
                 client = Client(cluster)
             else:
-                client = Client(scheduler, timeout=30)
+                try:
+                    client = Client(scheduler, timeout=CONNECT_SECONDS)
+                except (OSError, TimeoutError) as exc:
+                    if created:   # nothing ran: no store left behind to --resume
+                        store.close()
+                        db_path.unlink()
+                    raise InputError(f"--scheduler {scheduler}: no Dask scheduler answered within {CONNECT_SECONDS} "
+                                     f"s ({' '.join(str(exc).split())})") from None
             try:
                 per = max(1, int(BATCH_SECONDS / max(expected_seconds, 1e-3)))
                 n_workers = max(1, len(client.scheduler_info()["workers"]))
@@ -314,4 +323,5 @@ def run_sweep(sweep: Sweep, out: Path, workers: int | None = None, scheduler: st
         table.attrs.update(seconds=seconds, workers=n_workers, ran=len(missing))
         return table
     finally:
-        store.close()
+        if db_path.exists():
+            store.close()
