@@ -183,3 +183,12 @@ def test_a_scheduler_that_does_not_answer_is_one_line_and_leaves_no_store(tmp_pa
     with pytest.raises(InputError, match=f"--scheduler {address}: no Dask scheduler answered within 1 s"):
         run_sweep(load_sweep(sweep_file(tmp_path, SMALL)), tmp_path / "o", scheduler=address)
     assert not (tmp_path / "o" / "sweep.sqlite").exists()
+
+
+def test_resuming_another_sweep_in_the_same_store_is_refused(tmp_path):
+    first = sweep_file(tmp_path, SMALL, "a.toml")
+    run_sweep(load_sweep(first), tmp_path / "o", workers=1)
+    other = sweep_file(tmp_path, SMALL.replace("[0, 2]", "[0, 3]"), "b.toml")
+    with pytest.raises(InputError, match="holds the runs of another sweep"):
+        run_sweep(load_sweep(other), tmp_path / "o", workers=1, resume=True)
+    assert len(run_sweep(load_sweep(first), tmp_path / "o", workers=1, resume=True)) == 8   # nothing to run

@@ -36,6 +36,7 @@ the sweep file) must be at the same path on every worker of a cluster.
 
 from __future__ import annotations
 
+import hashlib
 import itertools
 import json
 import os
@@ -236,11 +237,19 @@ def run_batch(data: dict, path: str, specs: list[dict]) -> list[dict]:
 class Store:
     """The sweep's rows in SQLite (`DIR/sweep.sqlite`), one per run, written as they come."""
 
-    def __init__(self, path: Path):
+    def __init__(self, path: Path, key: str):
+        """`key` identifies the sweep (its runs): a store of another sweep is refused."""
         self.path = path
         self.db = sqlite3.connect(path)
         self.db.execute("CREATE TABLE IF NOT EXISTS runs (run INTEGER PRIMARY KEY, row TEXT NOT NULL)")
+        self.db.execute("CREATE TABLE IF NOT EXISTS meta (name TEXT PRIMARY KEY, value TEXT NOT NULL)")
+        self.db.execute("INSERT OR IGNORE INTO meta (name, value) VALUES ('sweep', ?)", (key,))
         self.db.commit()
+        (held,) = self.db.execute("SELECT value FROM meta WHERE name = 'sweep'").fetchone()
+        if held != key:
+            self.db.close()
+            raise InputError(f"{path} holds the runs of another sweep (its file or its base scenario changed): "
+                             "expected the same sweep to --resume, or another --out")
 
     def done(self) -> set[int]:
         return {r for (r,) in self.db.execute("SELECT run FROM runs")}
@@ -279,9 +288,12 @@ def run_sweep(sweep: Sweep, out: Path, workers: int | None = None, scheduler: st
     if db_path.exists() and not resume:
         raise InputError(f"{db_path} exists: expected --resume to complete it, or another --out")
     created = not db_path.exists()
-    store = Store(db_path)
+    runs = sweep.runs()
+    key = hashlib.sha256(json.dumps([sweep.data, runs], sort_keys=True, default=str).encode()).hexdigest()
+    store = Store(db_path, key)
     try:
-        missing = [s for s in sweep.runs() if s["run"] not in store.done()]
+        done = store.done()
+        missing = [s for s in runs if s["run"] not in done]
         seconds, n_workers = 0.0, 0
         if missing:
             cluster = None
