@@ -300,17 +300,25 @@ def _load(args):
     return load_robot(args.robot or scenario.robot, rig=args.rig), scenario
 
 
-def _sway(args) -> int:
+def _load_for_output(args) -> tuple[Path, object, object]:
+    """(the output folder, robot, scenario) of a command that runs and writes: the folder
+    checked writable, the run's log checked against its bound, before any work."""
     from .files import check_output_folder
-    from .jsonio import strict_json
     from .log import check_log_size
-    from .sim import run
 
-    _check_view_flags(args)
     out = Path(args.out)
     check_output_folder(out)
     robot, scenario = _load(args)
     check_log_size(robot, scenario)
+    return out, robot, scenario
+
+
+def _sway(args) -> int:
+    from .jsonio import strict_json
+    from .sim import run
+
+    _check_view_flags(args)
+    out, robot, scenario = _load_for_output(args)
     try:
         if args.view:
             server, view = _view(args, robot, scenario, args.solver)
@@ -337,15 +345,12 @@ def _sway(args) -> int:
 
 def _compare(args) -> int:
     from .compare import compare
-    from .files import check_output_folder
     from .jsonio import strict_json
-    from .log import check_log_size, saved
+    from .log import saved
     from .plots import write_compare
 
     _check_view_flags(args)
-    check_output_folder(Path(args.out))
-    robot, scenario = _load(args)
-    check_log_size(robot, scenario)
+    out, robot, scenario = _load_for_output(args)
     if args.view:
         server, view = _view(args, robot, scenario, "analytic (lockstep with hqp)")
         with server:
@@ -358,7 +363,6 @@ def _compare(args) -> int:
     _SIGNALS.hold()
     result = comparison.summary
     text = strict_json(result)
-    out = Path(args.out)
     path, figure = out / "compare.json", out / "compare.png"
     analytic, hqp = saved(comparison.analytic), saved(comparison.hqp)
     if _write_result(args, out, "compare", text,
@@ -563,16 +567,12 @@ def _sweep(args) -> int:
 
 
 def _plants(args) -> int:
-    from .files import check_output_folder
     from .jsonio import strict_json
-    from .log import check_log_size, saved
+    from .log import saved
     from .plants import run_plants, plants_summary
     from .plots import write_plants
 
-    out = Path(args.out)
-    check_output_folder(out)
-    robot, scenario = _load(args)
-    check_log_size(robot, scenario)
+    out, robot, scenario = _load_for_output(args)
     with Progress(f"{scenario.name} on both plants, {args.solver}", 2 * (scenario.steps + 1)) as tick:
         runs = run_plants(robot, scenario, args.solver, progress=tick)
     _SIGNALS.hold()
@@ -599,16 +599,12 @@ def _plants(args) -> int:
 
 
 def _variants(args) -> int:
-    from .files import check_output_folder
     from .jsonio import strict_json
-    from .log import check_log_size, saved, summarize
+    from .log import saved, summarize
     from .plots import write_variants
     from .variants import jacobian_error_end, run_variants, variant_scenarios
 
-    out = Path(args.out)
-    check_output_folder(out)
-    robot, scenario = _load(args)
-    check_log_size(robot, scenario)
+    out, robot, scenario = _load_for_output(args)
     n = len(variant_scenarios(scenario))
     with Progress(f"variants of {scenario.name}, {args.solver}", n * (scenario.steps + 1)) as tick:
         runs = run_variants(robot, scenario, args.solver, progress=tick)

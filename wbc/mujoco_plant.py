@@ -53,10 +53,16 @@ MIN_INERTIA = 1e-8     # kg m^2
 AXES = {"JointModelRX": (1.0, 0.0, 0.0), "JointModelRY": (0.0, 1.0, 0.0), "JointModelRZ": (0.0, 0.0, 1.0)}
 
 
-def _quat(R: np.ndarray) -> list[float]:
+def mj_quat(R: np.ndarray) -> list[float]:
     """MuJoCo's (w, x, y, z) of a rotation matrix."""
     x, y, z, w = pin.Quaternion(np.asarray(R, float)).coeffs()
     return [float(w), float(x), float(y), float(z)]
+
+
+def set_qpos(data, q: np.ndarray) -> None:
+    """MuJoCo's qpos of a model built by build_spec from Pinocchio's q (the same joints in the
+    same order; the free base's quaternion (x, y, z, w) -> MuJoCo's (w, x, y, z))."""
+    data.qpos[:3], data.qpos[3:7], data.qpos[7:] = q[:3], np.roll(q[3:7], 1), q[7:]
 
 
 def _inertial(body, inertia: pin.Inertia) -> None:
@@ -68,7 +74,7 @@ def _inertial(body, inertia: pin.Inertia) -> None:
     body.explicitinertial = True
     body.mass = max(float(inertia.mass), MIN_MASS)
     body.ipos = np.asarray(inertia.lever, float)
-    body.iquat = _quat(axes)
+    body.iquat = mj_quat(axes)
     body.inertia = np.maximum(moments, MIN_INERTIA)
 
 
@@ -109,7 +115,7 @@ def build_spec(robot: Robot, settings: PlantSettings, q0: np.ndarray, floor_z: f
         if i == 1:
             if kind != "JointModelFreeFlyer":
                 raise InputError(f"robot '{robot.name}': the physics plant needs a free-flyer base, got {kind}")
-            body = spec.worldbody.add_body(name=model.names[i], pos=q0[:3], quat=_quat(pin.XYZQUATToSE3(q0[:7]).rotation))
+            body = spec.worldbody.add_body(name=model.names[i], pos=q0[:3], quat=mj_quat(pin.XYZQUATToSE3(q0[:7]).rotation))
             body.add_freejoint(name="base")
         else:
             if kind in AXES:
@@ -120,7 +126,7 @@ def build_spec(robot: Robot, settings: PlantSettings, q0: np.ndarray, floor_z: f
                 raise InputError(f"robot '{robot.name}': joint {model.names[i]} is a {kind}: the physics plant "
                                  "takes revolute joints")
             body = bodies[int(model.parents[i])].add_body(name=model.names[i], pos=M.translation,
-                                                         quat=_quat(M.rotation))
+                                                         quat=mj_quat(M.rotation))
             iv = model.joints[i].idx_v
             lo, hi = model.lowerPositionLimit[model.joints[i].idx_q], model.upperPositionLimit[model.joints[i].idx_q]
             joint = body.add_joint(name=model.names[i], type=mujoco.mjtJoint.mjJNT_HINGE, axis=axis,
@@ -157,7 +163,8 @@ class MujocoPlant:
     """The robot in MuJoCo (module doc), at its neutral stance with its feet on the floor.
 
     `apply(u, dt)` runs round(dt / physics_dt) physics steps with q_ref advancing by u per
-    step; `q`, `feet` and `contact_force` are the truth after them.
+    step; `q`, `feet` (the foot frames, computed once per apply) and `contact_force` are the
+    truth after them.
     """
 
     name = "mujoco"
@@ -169,9 +176,7 @@ class MujocoPlant:
         self.floor_z = float(self.footholds[:, 2].mean())
         self.model = build_spec(robot, settings, start.q, self.floor_z).compile()
         self.data = mujoco.MjData(self.model)
-        self.data.qpos[:3] = start.q[:3]
-        self.data.qpos[3:7] = np.roll(start.q[3:7], 1)   # Pinocchio's (x, y, z, w) -> MuJoCo's (w, x, y, z)
-        self.data.qpos[7:] = start.q[7:]
+        set_qpos(self.data, start.q)
         self.q_ref = start.q[7:].copy()
         self.lower, self.upper = robot.joint_lower, robot.joint_upper
         self.kp, self.kv = servo_gains(robot, settings)
@@ -181,6 +186,7 @@ class MujocoPlant:
         self.at_limit = np.zeros(robot.n_joints, bool)
         self.contact_force = np.zeros((robot.n_feet, 3))
         self._wrench = np.zeros(6)
+        self.feet = self.feet_kin.feet_world(self.q)   # the true foot frames (n, 3), m, after each apply
         self.settle()
 
     def settle(self, seconds: float = 0.5) -> None:
@@ -198,11 +204,6 @@ class MujocoPlant:
     def joints(self) -> np.ndarray:
         return self.data.qpos[7:].copy()
 
-    @property
-    def feet(self) -> np.ndarray:
-        """The true foot frames (n, 3) in the ground frame, m."""
-        return self.feet_kin.feet_world(self.q)
-
     def apply(self, u: np.ndarray, dt: float) -> None:
         """Servo the joints to q_ref advanced by u (rad/s) over dt (s), then read the contacts."""
         n = max(1, int(round(dt / self.settings.physics_dt)))
@@ -215,6 +216,7 @@ class MujocoPlant:
             d.ctrl[:] = self.q_ref + self._kv_over_kp * u   # kp (ref - q) + kv (u - q_dot)
             mujoco.mj_step(m, d)
         self.at_limit = (self.q_ref <= self.lower) | (self.q_ref >= self.upper)
+        self.feet = self.feet_kin.feet_world(self.q)
         self._contacts()
 
     def _contacts(self) -> None:

@@ -27,7 +27,7 @@ encoder_resolution_rad, seed, base_height_min_m, foot_lift_max_m, foot_slide_max
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 
@@ -38,9 +38,6 @@ from .robot import Robot
 from .state import State
 
 PLANTS = ("kinematic", "mujoco")
-PLANT_KEYS = {"type", "velocity_saturation", "physics_dt", "friction", "foot_radius_m", "contact_time_constant",
-              "contact_damping_ratio", "kp", "kv", "armature", "encoder_noise_rad", "encoder_resolution_rad",
-              "seed", "base_height_min_m", "foot_lift_max_m", "foot_slide_max_m"}
 
 
 class Fall(WbcError):
@@ -67,6 +64,9 @@ class PlantSettings:
     base_height_min_m: float | None = None   # None: half the base's starting height above the floor
     foot_lift_max_m: float = 0.02
     foot_slide_max_m: float = 0.05
+
+
+PLANT_KEYS = {f.name for f in fields(PlantSettings)}   # a [plant] table's keys: the settings' fields
 
 
 def plant_from_table(t: Table) -> PlantSettings:

@@ -33,11 +33,10 @@ from __future__ import annotations
 import weakref
 
 import numpy as np
-import pinocchio as pin
 from scipy import ndimage
 
 from .errors import InputError
-from .mujoco_plant import build_spec, mujoco
+from .mujoco_plant import build_spec, mj_quat, mujoco, set_qpos
 from .robot import Robot
 
 # channels 0 or 1 only: the light adds to a channel in proportion to it, so 0 stays 0 and 1 saturates
@@ -67,11 +66,6 @@ def check_renderable(robot: Robot, n_points: int, motion) -> None:
                          "one of wbc.motion's motions")
 
 
-def _quat(R: np.ndarray) -> list[float]:
-    x, y, z, w = pin.Quaternion(np.asarray(R, float)).coeffs()
-    return [float(w), float(x), float(y), float(z)]
-
-
 class RenderedCameras:
     """The rig's cameras rendered in MuJoCo (module doc).
 
@@ -91,7 +85,7 @@ class RenderedCameras:
         U, _, Vt = np.linalg.svd(plate_axes)
         axes = U @ Vt                                              # the nearest rotation (cameras not parallel)
         self.rest_centre, self.rest_axes = centre, axes
-        plate = spec.worldbody.add_body(name="plate", mocap=True, pos=centre, quat=_quat(axes))
+        plate = spec.worldbody.add_body(name="plate", mocap=True, pos=centre, quat=mj_quat(axes))
         local = (rest - centre) @ axes                             # the dots in the plate's frame
         half = np.abs(local[:, :2]).max(axis=0) + PLATE_MARGIN_M
         spec.add_material(name="white", rgba=[1, 1, 1, 1], emission=1.0, specular=0.0)
@@ -105,7 +99,7 @@ class RenderedCameras:
         for c in robot.cameras:
             k = c.intrinsics
             cam_axes = c.rotation @ np.diag([1.0, -1.0, -1.0])         # MuJoCo's camera: x right, y up, -z ahead
-            base.add_camera(name=c.name, pos=c.position, quat=_quat(cam_axes),
+            base.add_camera(name=c.name, pos=c.position, quat=mj_quat(cam_axes),
                             fovy=float(np.degrees(2 * np.arctan2(k.height / 2, k.fy))))
         spec.visual.quality.shadowsize = 0
         spec.visual.global_.offwidth = max(c.intrinsics.width for c in robot.cameras)
@@ -131,10 +125,10 @@ class RenderedCameras:
         """Each camera's image (h, w, 3) uint8 at the true configuration q with the plate moved
         from rest by the rigid motion plate = (R, p)."""
         d = self.data
-        d.qpos[:3], d.qpos[3:7], d.qpos[7:] = q[:3], np.roll(q[3:7], 1), q[7:]
+        set_qpos(d, q)
         R, p = plate
         d.mocap_pos[0] = R @ self.rest_centre + p
-        d.mocap_quat[0] = _quat(R @ self.rest_axes)
+        d.mocap_quat[0] = mj_quat(R @ self.rest_axes)
         mujoco.mj_kinematics(self.model, d)
         mujoco.mj_camlight(self.model, d)
         images = []

@@ -19,7 +19,7 @@ checked only when given)::
     detection_error_rms_px_max RMS detected - true projection, px   optional
 
 On the MuJoCo plant (wbc.plant) the defaults that the scenario does not set are those of
-PHYSICS_DEFAULTS: a foot slip of 2 mm (MuJoCo's soft contacts let a loaded foot creep
+PLANT_DEFAULTS["mujoco"]: a foot slip of 2 mm (MuJoCo's soft contacts let a loaded foot creep
 elastically; the paper's point feet never do) and half the friction cone.
 
 `wbc sway` prints the verdict under its summary table and `--check` makes a failed one exit 1.
@@ -41,7 +41,6 @@ FIGURES = {"stance_error_max_m": "stance_error_max_m", "foot_slip_max_m": "foot_
 EXPECT_KEYS = set(FIGURES)
 PLANT_DEFAULTS = {"kinematic": {"foot_slip_max_m": 1e-3, "friction_cone_max": None},
                   "mujoco": {"foot_slip_max_m": 2e-3, "friction_cone_max": 0.5}}
-PHYSICS_DEFAULTS = PLANT_DEFAULTS["mujoco"]
 
 
 @dataclass(frozen=True)
