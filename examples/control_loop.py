@@ -11,8 +11,8 @@ from pathlib import Path
 import numpy as np
 
 import wbc
-from wbc.kinematics import Kinematics
-from wbc.tasks import ImagePoints, JointVelocityLimits, Regularization, StanceDistances
+from wbc.core.kinematics import Kinematics
+from wbc.core.tasks import ImagePoints, JointVelocityLimits, Regularization, StanceDistances
 
 robot = wbc.load_robot("titan8")
 stack = (StanceDistances(name="stance", gain=5.0)        # K_l (1/s): hold the pairwise foot distances

@@ -8,7 +8,7 @@ solved by the closed form (which must ignore the inequalities) and by the hierar
 import numpy as np
 
 import wbc
-from wbc.tasks import FieldOfView, ImagePoints, JointVelocityLimits, Regularization, StanceDistances
+from wbc.core.tasks import FieldOfView, ImagePoints, JointVelocityLimits, Regularization, StanceDistances
 
 robot = wbc.load_robot("titan8")
 stance = StanceDistances(name="stance", gain=5.0)                # K_l, 1/s

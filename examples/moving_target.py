@@ -10,9 +10,9 @@ from pathlib import Path
 import numpy as np
 
 import wbc
-from wbc.log import saved
-from wbc.motion import CallableMotion
-from wbc.plots import write_fig4
+from wbc.lab.log import saved
+from wbc.lab.motion import CallableMotion
+from wbc.app.plots import write_fig4
 
 
 def bob_and_drift(t, rest):

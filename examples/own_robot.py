@@ -1,4 +1,4 @@
-"""Your own robot: a bare URDF (HyQ's, from example-robot-data) made into a rig by wbc.rig,
+"""Your own robot: a bare URDF (HyQ's, from example-robot-data) made into a rig by wbc.app.rig,
 then the paper's sway on it and its verdict.
 
     python examples/own_robot.py [OUT]     # prints the proposal and the verdict, writes OUT/hyq.toml
@@ -12,7 +12,7 @@ from pathlib import Path
 from example_robot_data.robots_loader import getModelPath
 
 import wbc
-from wbc.rig import propose
+from wbc.app.rig import propose
 
 urdf = Path(getModelPath("hyq_description/robots/hyq_no_sensors.urdf")) / "hyq_description/robots/hyq_no_sensors.urdf"
 proposal = propose(urdf, name="hyq")      # feet, cameras, package_dirs, the SRDF's standing pose

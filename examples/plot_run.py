@@ -1,4 +1,4 @@
-"""A run to look at again: load a run.npz (written by `wbc sway` or by wbc.log.saved) and draw
+"""A run to look at again: load a run.npz (written by `wbc sway` or by wbc.lab.log.saved) and draw
 its figures, or read its arrays directly.
 
     python examples/plot_run.py [OUT] [RUN.npz]    # default: figures into out/ of a fresh 2 s run
@@ -10,8 +10,8 @@ from pathlib import Path
 import numpy as np
 
 import wbc
-from wbc.log import load_run, saved
-from wbc.plots import figures_of
+from wbc.lab.log import load_run, saved
+from wbc.app.plots import figures_of
 
 out = Path(sys.argv[1] if len(sys.argv) > 1 else "out")
 out.mkdir(parents=True, exist_ok=True)

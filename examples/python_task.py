@@ -9,8 +9,8 @@ p-dot = J_rp^+ J_rtheta u, and the task asks J u = K (z_d - z).
 import numpy as np
 
 import wbc
-from wbc.stack import Stack
-from wbc.tasks import PythonTask, Rows
+from wbc.core.task import Rows, Stack
+from wbc.core.tasks import PythonTask
 
 robot = wbc.load_robot("titan8")
 scenario = wbc.load_scenario().with_duration(3.5)

@@ -7,8 +7,8 @@ import sys
 from pathlib import Path
 
 import wbc
-from wbc.log import saved
-from wbc.plots import write_fig4
+from wbc.lab.log import saved
+from wbc.app.plots import write_fig4
 
 robot = wbc.load_robot("titan8")             # 4 legs x 3 joints, a stereo pair on the body
 scenario = wbc.load_scenario()               # sway_horizontal: the target moves 7 cm left and right

@@ -1,6 +1,6 @@
 """Your own control loop with a camera model that is badly wrong: the image Jacobian estimated
 on line (RLS, after a second of small test motions of the body) and the target's motion fed
-forward, by wbc.aids.ImageAids around a Controller — against the wrong model alone.
+forward, by wbc.lab.aids.ImageAids around a Controller — against the wrong model alone.
 
     python examples/uncalibrated_loop.py [OUT]      # prints both loops' figures, writes OUT/uncalibrated.npz
 """
@@ -11,12 +11,12 @@ from pathlib import Path
 import numpy as np
 
 import wbc
-from wbc.aids import ImageAids
-from wbc.estimation import Estimation, relative_error
-from wbc.faults import Faults, law_model
-from wbc.feedforward import FeedForward
-from wbc.kinematics import Kinematics
-from wbc.tasks import ImagePoints, Regularization, StanceDistances
+from wbc.lab.aids import ImageAids
+from wbc.lab.estimation import Estimation, relative_error
+from wbc.lab.faults import Faults, law_model
+from wbc.lab.feedforward import FeedForward
+from wbc.core.kinematics import Kinematics
+from wbc.core.tasks import ImagePoints, Regularization, StanceDistances
 
 robot = wbc.load_robot("titan8")                         # the robot as it is
 believed = law_model(robot, Faults(focal_scale=2.0,      # the law's model: focal lengths x 2,

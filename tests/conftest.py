@@ -11,7 +11,7 @@ from __future__ import annotations
 import functools
 import os
 
-os.environ.setdefault("MUJOCO_GL", "osmesa")   # as wbc.mujoco_plant sets it, before any test imports mujoco
+os.environ.setdefault("MUJOCO_GL", "osmesa")   # as wbc.lab.mujoco_plant sets it, before any test imports mujoco
 
 import numpy as np
 import pinocchio as pin
@@ -20,11 +20,11 @@ from hypothesis import settings
 
 import wbc
 from oracles import Kinematics, TaskContext, closed_form
-from wbc.controller import Controller
-from wbc.kinematics import with_base_pose
-from wbc.solvers import HierarchicalQP
-from wbc.stack import Stack
-from wbc.tasks import FieldOfView, ImagePoints, JointVelocityLimits, Regularization, StanceDistances
+from wbc.core.controller import Controller
+from wbc.core.kinematics import with_base_pose
+from wbc.core.solvers import HierarchicalQP
+from wbc.core.task import Stack
+from wbc.core.tasks import FieldOfView, ImagePoints, JointVelocityLimits, Regularization, StanceDistances
 
 settings.register_profile("ci", derandomize=True, database=None, print_blob=True)
 settings.register_profile("explore", print_blob=True)

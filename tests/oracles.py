@@ -14,16 +14,15 @@ from itertools import combinations
 import numpy as np
 import pinocchio as pin
 
-from wbc.camera import Intrinsics
-from wbc.errors import CameraError
-from wbc.kinematics import base_pose, with_base_pose
-from wbc.robot import Robot
-from wbc.solvers import LevelReport, StackSolution
-from wbc.stack import Level, Stack
-from wbc.tasks import (FieldOfView, FixedFeet, ImagePoints, JointPositionLimits, JointVelocityLimits, PythonTask,
-                       Regularization, Rows, StanceDistances, StaticBalance, feature_indices)
+from wbc.core.camera import Intrinsics
+from wbc.base.errors import CameraError
+from wbc.core.kinematics import base_pose, with_base_pose
+from wbc.core.robot import Robot
+from wbc.core.solvers import LevelReport, StackSolution
+from wbc.core.task import Level, Rows, Stack
+from wbc.core.tasks import (FieldOfView, FixedFeet, ImagePoints, JointPositionLimits, JointVelocityLimits, PythonTask, Regularization, StanceDistances, StaticBalance, feature_indices)
 
-# --- the pinhole camera (wbc.camera states the conventions) -------------------------------------
+# --- the pinhole camera (wbc.core.camera states the conventions) -------------------------------------
 
 
 def _check_depth(Z: np.ndarray) -> None:
@@ -307,7 +306,7 @@ def damped_leg_inverse(B: np.ndarray, singular_rtol: float) -> tuple[np.ndarray,
     return inv[0], bool(damped[0])
 
 
-# --- the tasks' rows (wbc.tasks documents each) -----------------------------------------------
+# --- the tasks' rows (wbc.core.tasks documents each) -----------------------------------------------
 
 
 @dataclass
@@ -581,7 +580,7 @@ MET_RTOL = 1e-8
 
 def report(index: int, level, rows: Rows, u: np.ndarray, tol: float, status: str = "solved", ctx=None,
            certificate: tuple[float, ...] = ()) -> LevelReport:
-    """The report of `level` (a wbc.stack.Level) whose rows are `rows`, at the solution u.
+    """The report of `level` (a wbc.core.task.Level) whose rows are `rows`, at the solution u.
 
     Met: the residual at most MET_RTOL of the level's own scale, ||b|| + ||A||_F ||u|| (what was
     asked and the size of what the rows carry, in their units: rounding is ~1e-16 of it), and the

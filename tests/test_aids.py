@@ -1,4 +1,4 @@
-"""wbc.aids.ImageAids in a loop of one's own: the simulation's step, step for step; nothing
+"""wbc.lab.aids.ImageAids in a loop of one's own: the simulation's step, step for step; nothing
 without settings; bad input refused."""
 
 from dataclasses import replace
@@ -8,15 +8,15 @@ import pytest
 
 import wbc
 from conftest import PAPER, measured_state, robot
-from wbc.aids import ImageAids
-from wbc.errors import InputError
-from wbc.estimation import Estimation
-from wbc.faults import law_model
-from wbc.feedforward import FeedForward
-from wbc.scenario import load_scenario
-from wbc.sim import Simulation
-from wbc.solvers import make_solver
-from wbc.tasks import Regularization, StanceDistances
+from wbc.lab.aids import ImageAids
+from wbc.base.errors import InputError
+from wbc.lab.estimation import Estimation
+from wbc.lab.faults import law_model
+from wbc.lab.feedforward import FeedForward
+from wbc.lab.scenario import load_scenario
+from wbc.lab.sim import Simulation
+from wbc.core.solvers import make_solver
+from wbc.core.tasks import Regularization, StanceDistances
 
 
 @pytest.mark.parametrize("name", ["sway_miscalibrated_rls", "sway_miscalibrated_exploration"])
@@ -35,9 +35,9 @@ def test_a_loop_of_ones_own_with_image_aids_is_the_simulation_step_for_step(name
     believed = law_model(rob, sc.faults)
     controller = wbc.Controller(believed, sc.stack, make_solver("hqp", rtol=sc.rank_rtol), n_points=3,
                                 dt=sc.dt, x_d=world.x_d, l_d=world.l_d)
-    truth = wbc.kinematics.Kinematics(rob, 3)
+    truth = wbc.core.kinematics.Kinematics(rob, 3)
     state = wbc.State.standing(rob).refit()
-    J_model = wbc.kinematics.Kinematics(believed, 3).snapshot(state.q, world.target(0.0))["J_xp"]
+    J_model = wbc.core.kinematics.Kinematics(believed, 3).snapshot(state.q, world.target(0.0))["J_xp"]
     aids = ImageAids(controller, world.x_d, sc.dt, 0, sc.feedforward, sc.estimation, J_model,
                      sc.sensing.noise_px, sc.sensing.round_pixels)
     for k in range(logged.t.size):

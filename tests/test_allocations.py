@@ -25,12 +25,12 @@ HERE = Path(__file__).parent
 
 CHILD = r"""
 import ctypes, dataclasses, json, sys
-from wbc import bench
-from wbc.robot import load_robot
-from wbc.scenario import load_scenario
-from wbc.sim import Simulation
-from wbc.solvers import HierarchicalQP
-from wbc.tasks import FieldOfView, JointVelocityLimits
+from wbc.app import bench
+from wbc.core.robot import load_robot
+from wbc.lab.scenario import load_scenario
+from wbc.lab.sim import Simulation
+from wbc.core.solvers import HierarchicalQP
+from wbc.core.tasks import FieldOfView, JointVelocityLimits
 
 count = ctypes.CDLL(None).wbc_alloc_count
 count.restype = ctypes.c_long

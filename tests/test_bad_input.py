@@ -12,11 +12,10 @@ from pathlib import Path
 
 import pytest
 import tomli_w
-from hypothesis import HealthCheck, example, given, settings
-from hypothesis import strategies as st
+from hypothesis import HealthCheck, example, given, settings, strategies as st
 
-from wbc.cli import main
-from wbc.resources import shipped_dir
+from wbc.app.cli import main
+from wbc.base.resources import shipped_dir
 
 ROOT = Path(__file__).parents[1]
 SCENARIO = tomllib.loads((shipped_dir("tasks") / "sway_horizontal.toml").read_text())
@@ -233,7 +232,7 @@ def test_bad_command_line(tmp_path, args, message):
     (["sway", "--duration", "soon"], "invalid float value: 'soon'"),
 ])
 def test_usage_errors_exit_2_through_the_console_script(args, message):
-    proc = subprocess.run([sys.executable, "-m", "wbc.cli", *args], capture_output=True, text=True, timeout=120)
+    proc = subprocess.run([sys.executable, "-m", "wbc.app.cli", *args], capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2 and message in proc.stderr and "Traceback" not in proc.stderr
 
 
@@ -241,7 +240,7 @@ def test_usage_errors_exit_2_through_the_console_script(args, message):
 def test_a_broken_urdf_is_one_line_even_from_the_native_parser(tmp_path, urdf):
     """urdfdom writes its own 'Error:' lines to file descriptor 2: they join our one line."""
     rig = write_rig(tmp_path, RIG, urdf)
-    proc = subprocess.run([sys.executable, "-m", "wbc.cli", "sway", "--robot", str(rig), "--out", str(tmp_path / "o")],
+    proc = subprocess.run([sys.executable, "-m", "wbc.app.cli", "sway", "--robot", str(rig), "--out", str(tmp_path / "o")],
                           capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2 and proc.stderr.startswith("wbc: error: ") and "not a URDF Pinocchio can read" in proc.stderr
     assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr

@@ -4,9 +4,9 @@ import json
 
 import pytest
 
-from wbc.bench import _grid, octopod_rig, stats
-from wbc.cli import main
-from wbc.robot import load_robot
+from wbc.app.bench import _grid, octopod_rig, stats
+from wbc.app.cli import main
+from wbc.core.robot import load_robot
 
 
 def test_bench_without_peers_writes_its_json_and_plot(tmp_path, capsys):
@@ -38,7 +38,7 @@ def test_synthetic_octopod_and_template_grid(tmp_path):
 
 
 def test_a_power_law_is_reported_only_where_it_fits():
-    from wbc.bench import exponents
+    from wbc.app.bench import exponents
 
     straight = exponents({4: 10.0, 6: 22.5, 8: 40.0})        # exactly quadratic
     assert straight["exponent"] == pytest.approx(2.0) and straight["segment_exponents"]["4-6"] == pytest.approx(2.0)
@@ -49,8 +49,8 @@ def test_a_power_law_is_reported_only_where_it_fits():
 
 def test_the_whole_run_timings_cover_both_plants_and_rendered_cameras(monkeypatch, osmesa):
     """bench.runs on a 0.3 s sway (the 14 s ones are timed by hand): each run timed, its steps."""
-    import wbc.bench as bench
-    from wbc.scenario import load_scenario
+    import wbc.app.bench as bench
+    from wbc.lab.scenario import load_scenario
 
     monkeypatch.setattr(bench, "load_scenario", lambda: load_scenario().with_duration(0.3))
     result = bench.runs(1)

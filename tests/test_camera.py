@@ -3,12 +3,11 @@
 import numpy as np
 import pinocchio as pin
 import pytest
-from hypothesis import given, settings
-from hypothesis import strategies as st
+from hypothesis import given, settings, strategies as st
 
 from oracles import point_interaction_matrix, project
-from wbc.camera import Intrinsics
-from wbc.errors import CameraError
+from wbc.core.camera import Intrinsics
+from wbc.base.errors import CameraError
 
 
 def test_default_intrinsics_are_the_papers_estimate():

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-WBC = [sys.executable, "-m", "wbc.cli"]
+WBC = [sys.executable, "-m", "wbc.app.cli"]
 ENV = {k: v for k, v in os.environ.items() if k != "COLUMNS"}
 
 NPZ_KEYS = {"t", "q", "u", "x", "x_d", "targets", "l", "l_d", "slip", "camera_in_base", "intrinsics",
@@ -69,7 +69,7 @@ def test_bad_input_is_one_line_exit_2_no_traceback(tmp_path, args, message):
 
 
 def test_bad_scenario_key_names_it_with_a_suggestion(tmp_path):
-    from wbc.resources import shipped_dir
+    from wbc.base.resources import shipped_dir
 
     text = (shipped_dir("tasks") / "sway_horizontal.toml").read_text().replace("latency_frames", "latency_frame")
     (tmp_path / "bad.toml").write_text(text)
@@ -87,7 +87,7 @@ def test_console_script_is_installed():
 
 def test_a_stdout_closed_by_its_reader_ends_quietly_with_the_files_written(tmp_path):
     """`wbc sway --json | true`: the reader is gone before the summary is printed."""
-    done = subprocess.run(f"'{sys.executable}' -m wbc.cli sway --json --duration 0.3 --out '{tmp_path}' | true; "
+    done = subprocess.run(f"'{sys.executable}' -m wbc.app.cli sway --json --duration 0.3 --out '{tmp_path}' | true; "
                           "exit ${PIPESTATUS[0]}", shell=True, executable="/bin/bash", capture_output=True,
                           text=True, timeout=300)
     assert done.returncode == 141 and done.stderr == "", done.stderr

@@ -6,18 +6,18 @@ import copy
 import numpy as np
 import pinocchio as pin
 import pytest
-from hypothesis import example, given, settings
-from hypothesis import strategies as st
+from hypothesis import example, given, settings, strategies as st
 
 from conftest import compiled_task, robot, task_context, within
 from oracles import TaskContext
 from test_jacobians import central, rel_err
-from wbc.controller import Controller
-from wbc.errors import InputError
-from wbc.state import State
-from wbc.solvers import HierarchicalQP
-from wbc.stack import Stack, task_from_table
-from wbc.tasks import ComHeight, Regularization, Rows, StanceDistances
+from wbc.core.controller import Controller, solve_at
+from wbc.base.errors import InputError
+from wbc.core.state import State
+from wbc.core.solvers import HierarchicalQP
+from wbc.core.stack_toml import task_from_table
+from wbc.core.task import Rows, Stack
+from wbc.core.tasks import ComHeight, Regularization, StanceDistances
 
 ROBOTS = ["titan8", "solo12", "hexapod"]
 
@@ -72,8 +72,8 @@ def test_under_the_stance_the_hqp_moves_the_com_as_asked(name, seed, dz):
     ctx = task_context(name, seed, stance_error=1e-3)
     task = ComHeight(name="h", gain=2.0, height=float(ctx.snap.com[2] + dz))
     stack = StanceDistances(name="stance") / task / Regularization(name="reg")
-    sol = HierarchicalQP().solve(stack, ctx)
-    alone = HierarchicalQP().solve(StanceDistances(name="stance") / Regularization(name="reg"), ctx)
+    sol = solve_at(HierarchicalQP(), stack, ctx)
+    alone = solve_at(HierarchicalQP(), StanceDistances(name="stance") / Regularization(name="reg"), ctx)
     assert sol.levels[0].residual <= alone.levels[0].residual * (1 + 1e-9) + 1e-12
     assert sol.levels[1].met, [r.line() for r in sol.levels]
     want = oracle_rows(task, ctx)

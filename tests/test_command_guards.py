@@ -10,14 +10,14 @@ import pytest
 
 import wbc
 from conftest import PAPER, binding, measured_state, random_state, robot, task_context
-from wbc.aids import ImageAids
-from wbc.controller import Controller, StepState
-from wbc.errors import InputError, SolverError
-from wbc.estimation import Estimation
-from wbc.feedforward import FeedForward
-from wbc.solvers import ClosedForm, HierarchicalQP
-from wbc.stack import Stack
-from wbc.tasks import ImagePoints, JointVelocityLimits, PythonTask, Regularization, Rows, StanceDistances
+from wbc.lab.aids import ImageAids
+from wbc.core.controller import Controller, StepState, solve_at
+from wbc.base.errors import InputError, SolverError
+from wbc.lab.estimation import Estimation
+from wbc.lab.feedforward import FeedForward
+from wbc.core.solvers import ClosedForm, HierarchicalQP
+from wbc.core.task import Rows
+from wbc.core.tasks import ImagePoints, JointVelocityLimits, PythonTask, Regularization, StanceDistances
 
 
 def stepped(solver="analytic", stack=PAPER, **kw):
@@ -96,7 +96,7 @@ def test_tasks_stacks_and_settings_cannot_change_after_construction():
     with pytest.raises(InputError, match="limit = nan"):
         JointVelocityLimits(limit=np.nan)
     with pytest.raises(InputError, match="margin = -1"):
-        wbc.tasks.FieldOfView(margin=-1.0)
+        wbc.core.tasks.FieldOfView(margin=-1.0)
     with pytest.raises(InputError, match="weight nan, expected a positive number"):
         float("nan") * ImagePoints(name="vision")
 
@@ -108,10 +108,10 @@ def test_a_changed_stack_is_a_new_stack_and_solves_as_one():
     state = StepState(ctx.robot, ctx.q, ctx.points, ctx.x + 5.0, ctx.x_d, ctx.snap.l, ctx.footholds, 0.033)
     solver = ClosedForm()
     vision = PAPER.levels[1].tasks[0]
-    u1 = solver.solve(PAPER, state).u
+    u1 = solve_at(solver, PAPER, state).u
     doubled = PAPER.replace(vision, dataclasses.replace(vision, gain=2 * vision.gain))
-    u2 = solver.solve(doubled, state).u
-    fresh = ClosedForm().solve(doubled, state).u
+    u2 = solve_at(solver, doubled, state).u
+    fresh = solve_at(ClosedForm(), doubled, state).u
     np.testing.assert_allclose(u2, fresh, rtol=0, atol=1e-12)
     np.testing.assert_allclose(u2, 2 * u1, rtol=1e-9, atol=1e-12)   # l = l_d: only vision moves
 
@@ -126,7 +126,7 @@ def test_a_level_qp_returning_nan_is_a_solver_error():
 
     state = StepState(ctx.robot, ctx.q, ctx.points, ctx.x, ctx.x_d, ctx.l_d, ctx.footholds, 0.033)
     with pytest.raises(SolverError, match="level QP solver returned non-finite values"):
-        NanBackend(backend="proxsuite").solve(stack, state)
+        solve_at(NanBackend(backend="proxsuite"), stack, state)
 
 
 @pytest.mark.parametrize("solver", ["analytic", "hqp"])

@@ -1,4 +1,4 @@
-"""The law's depths from its pixels (wbc.depth): triangulation, the depth policies, the fallbacks.
+"""The law's depths from its pixels (wbc.core.depth): triangulation, the depth policies, the fallbacks.
 
 The oracle of the triangulation is a direct minimisation (scipy) of the summed squared distances
 of a point to the measured rays, written here from the definition; the controller's answer from
@@ -15,10 +15,10 @@ from scipy.optimize import least_squares
 import wbc
 from conftest import random_state, robot, within
 from oracles import Kinematics
-from wbc.controller import Controller
-from wbc.depth import MIN_PARALLAX_RAD, PointsFromPixels
-from wbc.errors import InputError
-from wbc.sim import run
+from wbc.core.controller import Controller
+from wbc.core.depth import MIN_PARALLAX_RAD, PointsFromPixels
+from wbc.base.errors import InputError
+from wbc.lab.sim import run
 
 
 def rays(rob, q, x):

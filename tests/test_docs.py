@@ -15,8 +15,8 @@ def test_sphinx_builds_the_docs_with_warnings_as_errors(tmp_path):
                            str(DOCS), str(tmp_path / "html")], capture_output=True, text=True, timeout=600)
     assert done.returncode == 0, done.stderr
     api = (tmp_path / "html" / "api.html").read_text()
-    for name in ("wbc.state.State.integrate", "wbc.controller.Controller.step", "wbc.rig.propose", "wbc.tasks.FrameTask",
-                 "wbc.load_run", "wbc.motion.SplineMotion"):
+    for name in ("wbc.core.state.State.integrate", "wbc.core.controller.Controller.step", "wbc.app.rig.propose", "wbc.core.tasks.FrameTask",
+                 "wbc.load_run", "wbc.lab.motion.SplineMotion"):
         assert f'id="{name}"' in api, name
     for page in ("index", "tutorial", "method", "adding-a-task"):
         assert (tmp_path / "html" / f"{page}.html").is_file()
@@ -38,17 +38,17 @@ def _section(api: str, anchor: str) -> str:
 
 def check_rendered_api(api: str) -> None:
     """What Sphinx renders without a warning but wrongly (issue 21, item 9)."""
-    joints = _section(api, "wbc.state.State.joints")
+    joints = _section(api, "wbc.core.state.State.joints")
     assert "Type:" not in joints and "entries of q from index 7 on" in joints, joints
-    form = _section(api, "wbc.controller.Controller.form")
+    form = _section(api, "wbc.core.controller.Controller.form")
     assert "Type:" not in form and '"eq14"' in form.replace("“", '"').replace("”", '"'), form
-    run = _section(api, "wbc.sim.run").replace(" ", "")
+    run = _section(api, "wbc.lab.sim.run").replace(" ", "")
     assert "stop_reason=None" in run and "lambda" not in run, run
-    aids = _section(api, "wbc.aids.ImageAids")
+    aids = _section(api, "wbc.lab.aids.ImageAids")
     assert "noise_px ( float ) – the camera’s noise" in aids, aids
     assert "round_pixels ( bool ) – whether the camera gives whole pixels" in aids, aids
     for key in ("peak_ratio", "stance_error_max_m", "active_steps", "error_camera", "verdict"):
-        assert key in _section(api, "wbc.log.summarize"), key
+        assert key in _section(api, "wbc.lab.log.summarize"), key
     # a module's code block is a block of code, not a paragraph that runs the lines together
     blocks = re.findall(r'<div class="highlight[^"]*"><pre>(.*?)</pre>', api, flags=re.S)
     code = [_text(b).replace(" ", "") for b in blocks]

@@ -4,13 +4,13 @@ motion they learn from, and J_xp's convention against finite differences of the 
 import numpy as np
 import pinocchio as pin
 import pytest
-from hypothesis import given, settings
-from hypothesis import strategies as st
+from hypothesis import given, settings, strategies as st
 
 from conftest import random_state, robot
 from oracles import Kinematics
-from wbc.estimation import JacobianEstimator, base_motion, exploration_twist, relative_error
-from wbc.kinematics import with_base_pose
+from wbc.core.controller import solve_at
+from wbc.lab.estimation import JacobianEstimator, base_motion, exploration_twist, relative_error
+from wbc.core.kinematics import with_base_pose
 
 
 def linear_map(seed, m=12):
@@ -180,8 +180,8 @@ def test_the_controller_uses_the_image_jacobian_it_is_given():
 @pytest.fixture(scope="module")
 def miscalibrated():
     import wbc
-    from wbc.scenario import load_scenario
-    from wbc.sim import run
+    from wbc.lab.scenario import load_scenario
+    from wbc.lab.sim import run
 
     rob = wbc.load_robot("titan8")
     return {name: run(rob, load_scenario(name), "analytic")
@@ -215,9 +215,9 @@ def test_on_a_badly_calibrated_rig_the_estimators_restore_the_sway(miscalibrated
 
 
 def test_estimation_keys_are_checked():
-    from wbc.config import Table
-    from wbc.errors import InputError
-    from wbc.estimation import ESTIMATION_KEYS, estimation_from_table
+    from wbc.base.config import Table
+    from wbc.base.errors import InputError
+    from wbc.lab.estimation import ESTIMATION_KEYS, estimation_from_table
 
     with pytest.raises(InputError, match=r"e.method = 'kalman': expected one of \['broyden', 'rls'\]"):
         estimation_from_table(Table({"method": "kalman"}, "e", ESTIMATION_KEYS))
@@ -232,7 +232,7 @@ def test_wbc_variants_of_a_miscalibrated_rig_compares_the_estimators(tmp_path):
     import json
     from contextlib import redirect_stdout
 
-    from wbc.cli import main
+    from wbc.app.cli import main
 
     with redirect_stdout(io.StringIO()):
         assert main(["variants", "--scenario", "sway_miscalibrated", "--out", str(tmp_path)]) == 0
@@ -247,14 +247,14 @@ def test_wbc_variants_of_a_miscalibrated_rig_compares_the_estimators(tmp_path):
 
 
 def test_a_step_state_carries_the_estimated_jacobian_the_law_used():
-    """Solving a logged step again (solver.solve(stack, state), as `wbc compare` does) gives the
+    """Solving a logged step again (solve_at(solver, stack, state), as `wbc compare` does) gives the
     law's own command: the state carries the estimate, and without it the model's is used."""
     from dataclasses import replace
 
     import wbc
-    from wbc.scenario import load_scenario
-    from wbc.sim import Simulation
-    from wbc.solvers import ClosedForm
+    from wbc.lab.scenario import load_scenario
+    from wbc.lab.sim import Simulation
+    from wbc.core.solvers import ClosedForm
 
     sc = load_scenario("sway_miscalibrated_rls")
     sim = Simulation(wbc.load_robot("titan8"), sc, "analytic")
@@ -263,7 +263,7 @@ def test_a_step_state_carries_the_estimated_jacobian_the_law_used():
         sim.advance(st)
     assert st.state.J_xp is not None and not np.allclose(st.state.J_xp, st.jacobian * 0)
     law = ClosedForm(rtol=sc.rank_rtol, leg_singular_rtol=sc.leg_singular_rtol)
-    again = law.solve(sc.stack, st.state).u
+    again = solve_at(law, sc.stack, st.state).u
     np.testing.assert_allclose(again, st.solution.u, atol=1e-12 * max(1.0, np.abs(st.solution.u).max()))
-    model = law.solve(sc.stack, replace(st.state, J_xp=None)).u
+    model = solve_at(law, sc.stack, replace(st.state, J_xp=None)).u
     assert np.abs(model - st.solution.u).max() > 1e-3

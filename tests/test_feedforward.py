@@ -2,16 +2,15 @@
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
-from hypothesis import strategies as st
+from hypothesis import given, settings, strategies as st
 
 import wbc
-from wbc.errors import InputError
-from wbc.feedforward import FeedForward, TargetMotionFilter, check_feedforward, measurement_sigma
-from wbc.scenario import load_scenario
-from wbc.sim import run
-from wbc.stack import Stack
-from wbc.tasks import Regularization, StanceDistances
+from wbc.base.errors import InputError
+from wbc.lab.feedforward import FeedForward, TargetMotionFilter, check_feedforward, measurement_sigma
+from wbc.lab.scenario import load_scenario
+from wbc.lab.sim import run
+from wbc.core.task import Stack
+from wbc.core.tasks import Regularization, StanceDistances
 
 
 def synthetic(m, steps, dt, latency, velocity, rng, noise=0.0, missing=0.0):
@@ -134,7 +133,7 @@ def test_wbc_variants_prints_both_and_draws_them(tmp_path):
 
     from PIL import Image
 
-    from wbc.cli import main
+    from wbc.app.cli import main
 
     out = io.StringIO()
     with redirect_stdout(out):

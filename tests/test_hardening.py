@@ -21,25 +21,26 @@ from pathlib import Path
 import numpy as np
 import pytest
 import tomli_w
-from hypothesis import given, settings
-from hypothesis import strategies as st
+from hypothesis import given, settings, strategies as st
 
 from conftest import random_state, robot
-from wbc.cli import _Signals, _Terminated, main
-from wbc.errors import InputError
-from wbc.files import atomic_write, write_set
-from wbc.jsonio import strict_json
+from wbc.core.controller import solve_at
+from wbc.app.cli import _Signals, _Terminated, main
+from wbc.base.errors import InputError
+from wbc.base.files import atomic_write, write_set
+from wbc.base.jsonio import strict_json
 from oracles import Kinematics, TaskContext, kabsch
-from wbc.log import summarize
-from wbc.resources import shipped_dir
-from wbc.scenario import load_scenario
-from wbc.sensing import Camera, SensingModel
-from wbc.sim import run
-from wbc.solvers import ClosedForm, HierarchicalQP
-from wbc.solvers.hqp import polish
-from wbc.stack import Stack
+from wbc.lab.log import summarize
+from wbc.base.resources import shipped_dir
+from wbc.lab.scenario import load_scenario
+from wbc.lab.sensing import Camera, SensingModel
+from wbc.lab.sim import run
+from wbc.core.solvers import ClosedForm, HierarchicalQP
+from wbc.core.solvers.hqp import polish
+from wbc.core.task import Stack
 from oracles import task_rows
-from wbc.tasks import FieldOfView, PythonTask, Rows
+from wbc.core.task import Rows
+from wbc.core.tasks import FieldOfView, PythonTask
 
 ROOT = Path(__file__).parents[1]
 BASE = load_scenario()
@@ -165,7 +166,7 @@ def test_names_from_a_file_are_drawn_as_written_in_every_figure(tmp_path):
         assert code == 0, err
     for png in ("fig4", "points", "stance", "rates", "levels"):
         assert (tmp_path / "o" / f"{png}.png").stat().st_size > 0
-    from wbc.plots import _plain
+    from wbc.app.plots import _plain
 
     assert _plain("cost $\\frac$ \x1b") == "cost \\$\\frac\\$ \\x1b"
 
@@ -286,12 +287,12 @@ def test_a_full_disk_mid_set_names_the_file_and_changes_nothing(tmp_path):
 
 
 def test_the_cli_names_the_file_a_full_disk_stopped(tmp_path, monkeypatch):
-    import wbc.plots
+    import wbc.app.plots
 
     def full(res, fh):
         raise OSError(errno.ENOSPC, "No space left on device")
 
-    monkeypatch.setattr(wbc.plots, "write_fig4", full)
+    monkeypatch.setattr(wbc.app.plots, "write_fig4", full)
     code, out, err = cli("sway", "--duration", "0.5", "--out", str(tmp_path))
     assert code == 1 and err.strip() == f"wbc: error: {tmp_path / 'fig4.png'}: No space left on device"
 
@@ -374,7 +375,7 @@ def test_the_hqp_decides_rank_the_same_at_any_scale_of_a_level(scale):
     Q, _ = np.linalg.qr(rng.normal(size=(nj, nj)))
     A = np.diag([1.0, 1e-8]) @ Q[:2]
     b = np.array([1.0, 1.0])
-    u = HierarchicalQP(rtol=1e-6).solve(Stack([_Linear("t", scale * A, scale * b)]), ctx).u
+    u = solve_at(HierarchicalQP(rtol=1e-6), Stack([_Linear("t", scale * A, scale * b)]), ctx).u
     np.testing.assert_allclose(u, Q[0], atol=1e-9)       # the strong direction only: |u| = 1, not 1e8
 
 
@@ -447,7 +448,7 @@ def test_task_weights_share_a_level(solver):
     nj = ctx.robot.n_joints
     a, b = np.linspace(-1, 1, nj), np.linspace(2, 0, nj)
     level = _Linear("a", np.eye(nj), a) + 3.0 * _Linear("b", np.eye(nj), b)
-    np.testing.assert_allclose(solver.solve(Stack([level]), ctx).u, (a + 3 * b) / 4, atol=1e-10)
+    np.testing.assert_allclose(solve_at(solver, Stack([level]), ctx).u, (a + 3 * b) / 4, atol=1e-10)
 
 
 def _qp_oracle(H, g, C, upper):
@@ -505,7 +506,7 @@ def test_compare_runs_on_the_kernel_in_lockstep(tmp_path):
 
 
 def test_the_library_warns_where_the_cli_notes_that_the_closed_form_ignores_inequalities():
-    from wbc.errors import WbcWarning
+    from wbc.base.errors import WbcWarning
 
     sc = load_scenario("sway_limits").with_duration(0.2)
     with pytest.warns(WbcWarning, match="the closed form ignores the inequality tasks"):

@@ -4,17 +4,16 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-from hypothesis import assume, example, given, settings
-from hypothesis import strategies as st
+from hypothesis import assume, example, given, settings, strategies as st
 
 from conftest import random_state, robot, within
-from wbc.compare import compare
+from wbc.core.controller import solve_at
+from wbc.app.compare import compare
 from oracles import Kinematics, TaskContext
-from wbc.scenario import load_scenario, shipped_scenarios
-from wbc.sim import run
-from wbc.solvers import ClosedForm, HierarchicalQP
-from wbc.tasks import (FixedFeet, ImagePoints, JointPositionLimits, JointVelocityLimits, Regularization,
-                       StanceDistances)
+from wbc.lab.scenario import load_scenario, shipped_scenarios
+from wbc.lab.sim import run
+from wbc.core.solvers import ClosedForm, HierarchicalQP
+from wbc.core.tasks import (FixedFeet, ImagePoints, JointPositionLimits, JointVelocityLimits, Regularization, StanceDistances)
 
 PAPER = StanceDistances(name="stance", gain=5.0) / ImagePoints(name="vision", gain=10.0) / Regularization(name="reg")
 
@@ -51,8 +50,8 @@ def test_hqp_equals_eq14_on_random_states(name, seed):
     """No inequality: u_hqp = u_analytic to 1e-8 of max |u| (at least 1 rad/s), 200 states per robot."""
     ctx = context(name, seed)
     assume(well_conditioned_legs(ctx))
-    ua = ClosedForm().solve(PAPER, ctx).u
-    uh = HierarchicalQP().solve(PAPER, ctx).u
+    ua = solve_at(ClosedForm(), PAPER, ctx).u
+    uh = solve_at(HierarchicalQP(), PAPER, ctx).u
     assert within(ua, uh, 1e-8)
 
 
@@ -64,10 +63,10 @@ def test_hqp_with_inactive_bounds_goes_through_the_level_qp_and_still_equals_eq1
     ctx = context(name, seed)
     assume(well_conditioned_legs(ctx))
     bounds = JointVelocityLimits(name="vmax", limit=1e3) + JointPositionLimits(name="qlim", margin=0.0)
-    cf = ClosedForm().solve(PAPER << bounds, ctx)
+    cf = solve_at(ClosedForm(), PAPER << bounds, ctx)
     # the property is about bounds that eq. 14's own solution leaves inactive
     assume(all(r.active == 0 and r.violation == 0 for r in cf.levels))
-    sol = HierarchicalQP().solve(PAPER << bounds, ctx)
+    sol = solve_at(HierarchicalQP(), PAPER << bounds, ctx)
     assert within(cf.u, sol.u, 1e-8)
 
 
@@ -75,8 +74,8 @@ def test_hqp_with_inactive_bounds_goes_through_the_level_qp_and_still_equals_eq1
 def test_recursive_null_space_form_equals_eq14(name):
     for seed in range(30):
         ctx = context(name, seed)
-        u14 = ClosedForm().solve(PAPER, ctx).u
-        urec = ClosedForm(use_eq14=False).solve(PAPER, ctx).u
+        u14 = solve_at(ClosedForm(), PAPER, ctx).u
+        urec = solve_at(ClosedForm(use_eq14=False), PAPER, ctx).u
         assert np.abs(u14 - urec).max() <= 1e-9
 
 
@@ -98,21 +97,21 @@ def test_distances_and_fixed_feet_agree_when_the_distances_are_at_l_d(name, flat
     for seed in range(20):
         ctx = context(name, seed, stance_error=0.0, flat=flat)
         for solver in (ClosedForm(), HierarchicalQP()):
-            assert np.abs(solver.solve(PAPER, ctx).u - solver.solve(fixed, ctx).u).max() <= 1e-9
+            assert np.abs(solve_at(solver, PAPER, ctx).u - solve_at(solver, fixed, ctx).u).max() <= 1e-9
 
 
 def test_with_stance_errors_the_formulations_differ():
     """The previous test can fail: off l_d, the fixed-feet rows servo other errors."""
     fixed = FixedFeet(name="feet", gain=5.0) / ImagePoints(name="vision") / Regularization(name="reg")
     ctx = context("titan8", 3, stance_error=0.005)
-    assert np.abs(HierarchicalQP().solve(PAPER, ctx).u - HierarchicalQP().solve(fixed, ctx).u).max() > 1e-4
+    assert np.abs(solve_at(HierarchicalQP(), PAPER, ctx).u - solve_at(HierarchicalQP(), fixed, ctx).u).max() > 1e-4
 
 
 def test_an_infeasible_hard_level_is_met_in_least_squares_and_reported():
     """Hexapod, 15 distance rates of rank 12 asked to follow random errors: no exception, the
     stance level is named as not met, and its residual is the least-squares one."""
     ctx = context("hexapod", 11, stance_error=0.01)
-    sol = HierarchicalQP().solve(PAPER, ctx)
+    sol = solve_at(HierarchicalQP(), PAPER, ctx)
     rep = sol.levels[0]
     assert rep.name.startswith("stance") and not rep.met and "NOT met" in rep.line()
     A = ctx.snap.J_lr @ ctx.snap.J_rtheta
@@ -196,21 +195,21 @@ def test_every_shipped_stack_keeps_the_feet_on_the_ground(scenario, solver):
 
 def test_qpsolvers_backend_gives_the_same_solution():
     ctx = context("titan8", 5)
-    free = np.abs(HierarchicalQP().solve(PAPER, ctx).u).max()
+    free = np.abs(solve_at(HierarchicalQP(), PAPER, ctx).u).max()
     stack = PAPER << JointVelocityLimits(name="vmax", limit=0.5 * free)
-    ref = HierarchicalQP().solve(stack, ctx)
+    ref = solve_at(HierarchicalQP(), stack, ctx)
     assert ref.levels[0].active > 0
-    other = HierarchicalQP(backend="qpsolvers:proxqp").solve(stack, ctx)
+    other = solve_at(HierarchicalQP(backend="qpsolvers:proxqp"), stack, ctx)
     assert np.abs(ref.u - other.u).max() < 1e-5
-    assert np.abs(ref.u - HierarchicalQP(backend="proxsuite").solve(stack, ctx).u).max() < 1e-5
+    assert np.abs(ref.u - solve_at(HierarchicalQP(backend="proxsuite"), stack, ctx).u).max() < 1e-5
     # daqp (an active-set solver, a test dependency) through qpsolvers
-    assert np.abs(ref.u - HierarchicalQP(backend="qpsolvers:daqp").solve(stack, ctx).u).max() < 1e-5
+    assert np.abs(ref.u - solve_at(HierarchicalQP(backend="qpsolvers:daqp"), stack, ctx).u).max() < 1e-5
 
 
 def test_active_bounds_are_reported():
     ctx = context("titan8", 5)
-    limit = 0.5 * np.abs(HierarchicalQP().solve(PAPER, ctx).u).max()
-    sol = HierarchicalQP().solve(PAPER << JointVelocityLimits(name="vmax", limit=limit), ctx)
+    limit = 0.5 * np.abs(solve_at(HierarchicalQP(), PAPER, ctx).u).max()
+    sol = solve_at(HierarchicalQP(), PAPER << JointVelocityLimits(name="vmax", limit=limit), ctx)
     assert np.abs(sol.u).max() <= limit + 1e-8
     assert sol.levels[0].active >= 1 and sol.levels[0].met
     assert "inequalities active" in sol.levels[0].line()

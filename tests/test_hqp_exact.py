@@ -7,15 +7,15 @@ import itertools
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
-from hypothesis import strategies as st
+from hypothesis import given, settings, strategies as st
 
 from conftest import PAPER, binding, usable, within
 from hqp_oracle import cascade, level_optima, level_qp
 from oracles import level_rows
 from test_kernel import kernel_step, state
-from wbc.solvers import HierarchicalQP
-from wbc.tasks import JointPositionLimits, JointVelocityLimits
+from wbc.core.controller import solve_at
+from wbc.core.solvers import HierarchicalQP
+from wbc.core.tasks import JointPositionLimits, JointVelocityLimits
 
 ROBOTS = ["titan8", "solo12", "hexapod"]
 STATES = 300
@@ -61,7 +61,7 @@ def test_binding_levels_match_an_independent_cascade(name, fraction):
         if not usable(ctx):
             continue
         stack = binding(ctx, fraction)
-        ref = HierarchicalQP().solve(stack, ctx)
+        ref = solve_at(HierarchicalQP(), stack, ctx)
         want = assert_matches_the_oracle(stack, ctx, ref.u)
         ctl = kernel_step(ctx, stack, HierarchicalQP())
         assert within(ctl.u, want, 1e-8), (seed, np.abs(ctl.u - want).max())
@@ -81,8 +81,8 @@ def test_a_binding_state_gives_bitwise_the_same_u_a_thousand_times():
         ctl.solve(ctx.x)
         assert np.array_equal(ctl.u, first)
     ref = HierarchicalQP()
-    one = ref.solve(stack, ctx).u
-    assert all(np.array_equal(ref.solve(stack, ctx).u, one) for _ in range(100))
+    one = solve_at(ref, stack, ctx).u
+    assert all(np.array_equal(solve_at(ref, stack, ctx).u, one) for _ in range(100))
 
 
 def test_each_binding_level_carries_its_certificate():
@@ -91,7 +91,7 @@ def test_each_binding_level_carries_its_certificate():
     ctx = state("titan8", 11, feature_error=20.0)
     stack = binding(ctx, 0.2)
     kernel = kernel_step(ctx, stack, HierarchicalQP()).solution().levels
-    reference = HierarchicalQP().solve(stack, ctx).levels
+    reference = solve_at(HierarchicalQP(), stack, ctx).levels
     for levels in (kernel, reference):
         ran = [lv for lv in levels if lv.certificate]
         assert ran, "no level ran its QP"
@@ -143,7 +143,7 @@ def test_an_infeasible_hard_level_is_met_in_least_squares_and_names_its_conflict
     rob = ctx.robot
     margin = float(rob.joint_upper[1] - ctx.snap.q[7 + 1]) + 0.05
     limits = JointPositionLimits(name="qlim", margin=margin) + JointVelocityLimits(name="vmax", limit=0.5)
-    sol = HierarchicalQP().solve(PAPER << limits, ctx)
+    sol = solve_at(HierarchicalQP(), PAPER << limits, ctx)
     top = sol.levels[0]
     assert not top.met and top.violation > 0
     # u_1 <= -0.05 / dt and -u_1 <= 0.5, both violated: the least squares of the two is their midpoint

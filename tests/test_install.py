@@ -23,10 +23,10 @@ def test_wheel_ships_robots_and_tasks_and_runs_from_site_packages(tmp_path):
     code = (
         # the development install's import hook (an editable install) would find the source tree
         "import sys; sys.meta_path[:] = [f for f in sys.meta_path if 'editable' not in type(f).__module__];"
-        "import wbc, wbc.scenario, wbc.robot, wbc.controller;"
+        "import wbc, wbc.lab.scenario, wbc.core.robot, wbc.core.controller;"
         "print(wbc.__file__);"
         "print(wbc.load_robot('titan8').source);"
-        "print(wbc.scenario.load_scenario().source);"
+        "print(wbc.lab.scenario.load_scenario().source);"
         "print(wbc._kernel.__file__)"
     )
     env = {**os.environ, "PYTHONPATH": str(site)}

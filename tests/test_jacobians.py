@@ -11,7 +11,7 @@ import pytest
 
 from conftest import random_state
 from oracles import Kinematics, kabsch, local_from_world
-from wbc.kinematics import base_pose, with_base_pose
+from wbc.core.kinematics import base_pose, with_base_pose
 
 SEEDS = range(50)
 H = 1e-6

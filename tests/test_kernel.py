@@ -1,4 +1,4 @@
-"""The compiled core (wbc.controller) against the tests' oracles, on random states.
+"""The compiled core (wbc.core.controller) against the tests' oracles, on random states.
 
 Every quantity the kernel computes is checked against its numpy oracle (tests/oracles.py):
 the snapshot, the level rows and reports, the command of eq. 14 and of the recursive null
@@ -12,21 +12,20 @@ from dataclasses import replace
 import numpy as np
 import pinocchio as pin
 import pytest
-from hypothesis import assume, given, settings
-from hypothesis import strategies as st
+from hypothesis import assume, given, settings, strategies as st
 
 import oracles
 from conftest import binding, random_state, robot, usable, within
 from oracles import Kinematics, TaskContext, chain_step, closed_form, reports_at
-from wbc.controller import Chain, Controller, Unsupported
-from wbc.state import State
-from wbc.errors import CameraError
-from wbc.kinematics import kernel_robot
-from wbc.scenario import load_scenario
-from wbc.sim import Simulation, run
-from wbc.solvers import ClosedForm, HierarchicalQP
-from wbc.tasks import (FixedFeet, ImagePoints, JointPositionLimits, JointVelocityLimits, Regularization,
-                       StanceDistances, StaticBalance)
+from wbc.core.controller import Controller, Unsupported
+from wbc.core.state import Chain
+from wbc.core.state import State
+from wbc.base.errors import CameraError
+from wbc.core.kinematics import kernel_robot
+from wbc.lab.scenario import load_scenario
+from wbc.lab.sim import Simulation, run
+from wbc.core.solvers import ClosedForm, HierarchicalQP
+from wbc.core.tasks import (FixedFeet, ImagePoints, JointPositionLimits, JointVelocityLimits, Regularization, StanceDistances, StaticBalance)
 
 ROBOTS = ["titan8", "solo12", "hexapod"]
 TOL = 1e-10
@@ -133,7 +132,7 @@ def test_snapshot_equals_the_reference(name, seed):
 def test_the_centre_of_mass_and_its_closed_chain_jacobian_equal_the_reference(name, seed):
     """The kernel's model carries every body's inertia: c and J_com (through the closed chain)
     against the oracle's (Pinocchio's Python API), and against the simulated world's kinematics."""
-    from wbc.kinematics import Kinematics as KernelKinematics
+    from wbc.core.kinematics import Kinematics as KernelKinematics
 
     rob = robot(name)
     q, pts = random_state(rob, seed)

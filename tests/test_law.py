@@ -2,8 +2,7 @@
 
 import numpy as np
 import pytest
-from hypothesis import assume, given, settings
-from hypothesis import strategies as st
+from hypothesis import assume, given, settings, strategies as st
 
 from conftest import random_state, robot
 from oracles import ClosedFormLaw, Kinematics, damped_leg_inverse, rank_pinv

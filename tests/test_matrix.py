@@ -1,5 +1,8 @@
-"""Every shipped robot on every shipped scenario with both solvers, end to end through the CLI:
-a short run, its summary, figure and self-contained export (whose scene is the browser view's)."""
+"""Every shipped robot on every shipped scenario with both solvers, through the library: a short
+run and its summary, log and run.npz; then each robot once end to end through the CLI, with its
+figure and its self-contained export (whose scene is the browser view's). The CLI's flags and
+errors are tested on their own (test_cli, test_bad_input); here the command is run once per robot
+because only a whole run writes a robot's figure and meshes."""
 
 import base64
 import io
@@ -10,9 +13,12 @@ import numpy as np
 import pytest
 import umsgpack
 
-from wbc.cli import main
-from wbc.robot import load_robot, shipped_robots
-from wbc.scenario import shipped_scenarios
+import wbc
+from conftest import robot as load
+from wbc.app.cli import main
+from wbc.core.robot import load_robot, shipped_robots
+from wbc.lab.log import load_run, saved
+from wbc.lab.scenario import shipped_scenarios
 
 
 def test_the_matrix_covers_what_ships():
@@ -20,20 +26,29 @@ def test_the_matrix_covers_what_ships():
     assert len(shipped_scenarios()) >= 6
 
 
-@pytest.mark.slow
 @pytest.mark.parametrize("solver", ["analytic", "hqp"])
 @pytest.mark.parametrize("scenario", shipped_scenarios())
 @pytest.mark.parametrize("robot", shipped_robots())
-def test_every_robot_scenario_and_solver_runs_end_to_end(tmp_path, robot, scenario, solver):
+def test_every_robot_scenario_and_solver_runs(tmp_path, robot, scenario, solver):
+    result = wbc.run(load(robot), wbc.load_scenario(scenario).with_duration(0.3), solver)
+    summary = wbc.summarize(result)
+    assert summary["robot"] == robot and summary["steps"] == 11 and summary["all_finite"]
+    assert summary["stop_reason"] == "completed" and summary["stance_error_max_m"] < 1e-3
+    saved(result).save(tmp_path / "run.npz")
+    log = load_run(tmp_path / "run.npz")
+    assert log.t.size == 11 and np.all(np.isfinite(log.u)) and np.array_equal(log.u, result.u)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("robot", shipped_robots())
+def test_every_robot_runs_end_to_end_through_the_cli(tmp_path, robot):
     out, err = io.StringIO(), io.StringIO()
     with redirect_stdout(out), redirect_stderr(err):
-        code = main(["sway", "--robot", robot, "--scenario", scenario, "--solver", solver, "--duration", "0.3",
-                     "--out", str(tmp_path)])
+        code = main(["sway", "--robot", robot, "--solver", "hqp", "--duration", "0.3", "--out", str(tmp_path)])
     assert code == 0, err.getvalue()
     assert "Traceback" not in err.getvalue() and "internal error" not in err.getvalue()
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert summary["robot"] == robot and summary["steps"] == 11 and summary["all_finite"]
-    assert summary["stop_reason"] == "completed" and summary["stance_error_max_m"] < 1e-3
     with np.load(tmp_path / "run.npz", allow_pickle=False) as log:
         assert log["t"].size == 11 and np.all(np.isfinite(log["u"]))
     assert (tmp_path / "fig4.png").read_bytes()[:4] == b"\x89PNG"

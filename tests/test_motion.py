@@ -1,16 +1,15 @@
-"""Target motions (wbc.motion): each starts at rest and moves as stated, from Python and TOML;
+"""Target motions (wbc.lab.motion): each starts at rest and moves as stated, from Python and TOML;
 a run follows a motion written in Python."""
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
-from hypothesis import strategies as st
+from hypothesis import given, settings, strategies as st
 
 from conftest import robot
-from wbc.errors import InputError
-from wbc.motion import CallableMotion, CircleMotion, RotationMotion, SplineMotion, SwayMotion, motion_from_table
-from wbc.scenario import load_scenario
-from wbc.sim import run
+from wbc.base.errors import InputError
+from wbc.lab.motion import CallableMotion, CircleMotion, RotationMotion, SplineMotion, SwayMotion, motion_from_table
+from wbc.lab.scenario import load_scenario
+from wbc.lab.sim import run
 
 REST = np.array([[0.0, 0.08, 1.0], [-0.07, -0.05, 1.0], [0.07, -0.05, 1.0]])
 AXES = st.lists(st.floats(-1.0, 1.0), min_size=3, max_size=3).filter(lambda v: np.linalg.norm(v) > 0.1)
@@ -28,7 +27,7 @@ def velocity(motion, t, h=1e-6):
 @settings(max_examples=50, deadline=None)
 @given(axis=AXES, radius=st.floats(0.01, 0.5), period=st.floats(0.5, 10.0), s=st.floats(0.0, 1.0))
 def test_a_circle_keeps_its_radius_about_its_centre_in_its_plane(axis, radius, period, s):
-    from wbc.motion import _plane
+    from wbc.lab.motion import _plane
 
     m = CircleMotion(unit(axis), radius, period, turns=2)
     off = m.points(REST, s * m.duration) - REST

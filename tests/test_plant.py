@@ -1,4 +1,4 @@
-"""The plants (wbc.plant, wbc.mujoco_plant): the MuJoCo model against Pinocchio's, the statics
+"""The plants (wbc.lab.plant, wbc.lab.mujoco_plant): the MuJoCo model against Pinocchio's, the statics
 of standing, what the law may read, falls, and short physics runs of both solvers."""
 
 from __future__ import annotations
@@ -12,13 +12,13 @@ import pytest
 
 import wbc
 from conftest import robot, within
-from wbc.errors import InputError
-from wbc.faults import FootSlide
-from wbc.log import summarize
-from wbc.mujoco_plant import MujocoPlant, build_spec
-from wbc.plant import Encoders, Fall, PlantSettings
-from wbc.sim import RunStopped, Simulation, run
-from wbc.state import State
+from wbc.base.errors import InputError
+from wbc.lab.faults import FootSlide
+from wbc.lab.log import summarize
+from wbc.lab.mujoco_plant import MujocoPlant, build_spec
+from wbc.lab.plant import Encoders, Fall, PlantSettings
+from wbc.lab.sim import RunStopped, Simulation, run
+from wbc.core.state import State
 
 SHORT = 2.0   # s of physics in the suite; the 14 s runs are in the README's table (docs/measurements.md)
 
@@ -134,7 +134,7 @@ def test_a_control_loop_faster_than_its_camera_keeps_the_last_image_between_fram
 def test_the_commands_run_on_the_physics_plant_and_plot_it(tmp_path, capsys):
     import json
 
-    from wbc.cli import main
+    from wbc.app.cli import main
 
     out = tmp_path / "o"
     assert main(["sway", "--plant", "mujoco", "--duration", "1", "--out", str(out), "--json"]) == 0
@@ -154,7 +154,7 @@ def test_the_commands_run_on_the_physics_plant_and_plot_it(tmp_path, capsys):
 
 def test_the_estimation_from_no_model_gets_excited_on_the_physics_plant_too():
     """The servos turn part of each test motion into other directions: the excitation test at
-    half the guard (wbc.estimation.EXCITED_SHARE) is still met, so vision starts and follows."""
+    half the guard (wbc.lab.estimation.EXCITED_SHARE) is still met, so vision starts and follows."""
     sc = wbc.load_scenario("sway_miscalibrated_exploration").with_plant("mujoco").with_duration(2.5)
     sim = Simulation(robot("titan8"), sc)
     started = None

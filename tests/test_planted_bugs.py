@@ -4,21 +4,20 @@ both sides."""
 
 
 import numpy as np
-import pinocchio as pin
 import pytest
 
 import wbc
 from conftest import PAPER, measured_state, random_state, robot
 from oracles import Kinematics as OracleKinematics
-from wbc.aids import ImageAids
-from wbc.controller import Controller
-from wbc.estimation import Estimation, exploration_twist
-from wbc.feedforward import FeedForward
-from wbc.kinematics import Kinematics
-from wbc.motion import RotationMotion
-from wbc.stack import Stack
-from wbc.tasks import FieldOfView, PythonTask, Rows
-from wbc.verdict import FIGURES, Expect, verdict
+from wbc.lab.aids import ImageAids
+from wbc.core.controller import Controller
+from wbc.lab.estimation import Estimation, exploration_twist
+from wbc.lab.feedforward import FeedForward
+from wbc.core.kinematics import Kinematics
+from wbc.lab.motion import RotationMotion
+from wbc.core.task import Rows, Stack
+from wbc.core.tasks import FieldOfView, PythonTask
+from wbc.lab.verdict import FIGURES, Expect, verdict
 
 REST = np.array([[1.0, 0.1, 0.0], [1.0, -0.1, 0.05], [1.0, 0.0, -0.1]])
 

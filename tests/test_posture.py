@@ -3,17 +3,17 @@ central differences of the joint angles, set_target, the law under the HQP, TOML
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
-from hypothesis import strategies as st
+from hypothesis import given, settings, strategies as st
 
 from conftest import compiled_task, robot, task_context, within
 from oracles import TaskContext
 from test_jacobians import central, rel_err
-from wbc.controller import Controller
-from wbc.errors import InputError
-from wbc.solvers import HierarchicalQP
-from wbc.stack import Stack, task_from_table
-from wbc.tasks import Posture, Regularization, Rows, StanceDistances
+from wbc.core.controller import Controller, solve_at
+from wbc.base.errors import InputError
+from wbc.core.solvers import HierarchicalQP
+from wbc.core.stack_toml import task_from_table
+from wbc.core.task import Rows, Stack
+from wbc.core.tasks import Posture, Regularization, StanceDistances
 
 
 def oracle_rows(task: Posture, ctx: TaskContext) -> Rows:
@@ -46,8 +46,8 @@ def test_set_target_and_the_law_under_the_stance():
     task.set_target([-1.2])
     assert ctl.level_rows(0, ctx.x)[1][0] == pytest.approx(2.0 * (-1.2 - ctx.q[7:][task.columns(ctx.robot)[0]]))
     stack = StanceDistances(name="stance") / task / Regularization(name="reg")
-    sol = HierarchicalQP().solve(stack, ctx)
-    alone = HierarchicalQP().solve(StanceDistances(name="stance") / Regularization(name="reg"), ctx)
+    sol = solve_at(HierarchicalQP(), stack, ctx)
+    alone = solve_at(HierarchicalQP(), StanceDistances(name="stance") / Regularization(name="reg"), ctx)
     assert sol.levels[0].residual <= alone.levels[0].residual * (1 + 1e-9) + 1e-12
     assert sol.levels[1].met   # one joint of a leg: the other legs and the base take up the stance
 

@@ -1,4 +1,4 @@
-"""Tasks written in Python (wbc.tasks.PythonTask) run inside the compiled solvers: their rows
+"""Tasks written in Python (wbc.core.tasks.PythonTask) run inside the compiled solvers: their rows
 come from a numpy callback at every step, with the step's context."""
 
 from dataclasses import replace
@@ -8,13 +8,13 @@ import pytest
 
 from conftest import random_state, robot, within
 from oracles import Kinematics, TaskContext
-from wbc.controller import Controller
-from wbc.log import summarize
-from wbc.scenario import load_scenario
-from wbc.sim import run
-from wbc.solvers import ClosedForm, HierarchicalQP
-from wbc.stack import Stack
-from wbc.tasks import ImagePoints, PythonTask, Regularization, Rows, StanceDistances
+from wbc.core.controller import Controller, solve_at
+from wbc.lab.log import summarize
+from wbc.lab.scenario import load_scenario
+from wbc.lab.sim import run
+from wbc.core.solvers import ClosedForm, HierarchicalQP
+from wbc.core.task import Rows, Stack
+from wbc.core.tasks import ImagePoints, PythonTask, Regularization, StanceDistances
 
 
 def python_image_points(points, gain=10.0):
@@ -43,9 +43,9 @@ def context(name, seed):
 def test_a_python_task_gives_what_the_compiled_task_gives(name, seed, solver):
     ctx = context(name, seed)
     stance, reg = StanceDistances(name="stance"), Regularization(name="reg")
-    compiled = solver.solve(stance / ImagePoints(name="vision", cameras=[ctx.robot.cameras[0].name], points=[0, 2])
+    compiled = solve_at(solver, stance / ImagePoints(name="vision", cameras=[ctx.robot.cameras[0].name], points=[0, 2])
                             / reg, ctx)
-    python = solver.solve(stance / python_image_points([0, 2]) / reg, ctx)
+    python = solve_at(solver, stance / python_image_points([0, 2]) / reg, ctx)
     assert within(python.u, compiled.u, 1e-12)
     assert [r.met for r in python.levels] == [r.met for r in compiled.levels]
     assert python.levels[1].residual == pytest.approx(compiled.levels[1].residual, rel=1e-9, abs=1e-9)
@@ -69,17 +69,17 @@ def test_a_context_kept_past_its_call_raises_and_bad_rows_are_clear_errors():
     def keep(view):
         kept.append(view)
         return Rows.make(ctx.robot.n_joints, np.zeros((1, ctx.robot.n_joints)), np.zeros(1))
-    HierarchicalQP().solve(StanceDistances(name="s") / PythonTask(name="k", rows_fn=keep), ctx)
+    solve_at(HierarchicalQP(), StanceDistances(name="s") / PythonTask(name="k", rows_fn=keep), ctx)
     with pytest.raises(RuntimeError, match="valid only during the call"):
         kept[0].snap.J_rtheta
     bad = PythonTask(name="bad", rows_fn=lambda c: Rows.make(3, np.zeros((1, 3)), np.zeros(1)))
     with pytest.raises(ValueError, match="task 'bad': rows of shapes A 1x3, b 1.* expected 12 columns"):
-        HierarchicalQP().solve(Stack([bad]), ctx)
+        solve_at(HierarchicalQP(), Stack([bad]), ctx)
 
     def fails(view):
         raise KeyError("from the user's code")
     with pytest.raises(KeyError, match="from the user's code"):
-        HierarchicalQP().solve(Stack([PythonTask(name="f", rows_fn=fails)]), ctx)
+        solve_at(HierarchicalQP(), Stack([PythonTask(name="f", rows_fn=fails)]), ctx)
 
 
 def test_a_python_constraint_is_honoured_by_the_hqp():
@@ -89,9 +89,9 @@ def test_a_python_constraint_is_honoured_by_the_hqp():
     C = np.zeros((2, nj))
     C[0, 0], C[1, 0] = 1.0, -1.0
     box = PythonTask(name="u0", constraint=True, rows_fn=lambda c: Rows.make(nj, C=C, d=np.full(2, 0.01)))
-    free = HierarchicalQP().solve(StanceDistances(name="s") / ImagePoints(name="v") / Regularization(name="r"), ctx)
+    free = solve_at(HierarchicalQP(), StanceDistances(name="s") / ImagePoints(name="v") / Regularization(name="r"), ctx)
     assert abs(free.u[0]) > 0.02
-    sol = HierarchicalQP().solve((StanceDistances(name="s") / ImagePoints(name="v") / Regularization(name="r")) << box,
+    sol = solve_at(HierarchicalQP(), (StanceDistances(name="s") / ImagePoints(name="v") / Regularization(name="r")) << box,
                                  ctx)
     assert abs(sol.u[0]) <= 0.01 + 1e-9 and sol.levels[0].active == 1
     assert Controller(ctx.robot, Stack([box]), ClosedForm(), 3).form == "recursive null space"

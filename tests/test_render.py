@@ -1,4 +1,4 @@
-"""Rendered cameras (wbc.render): the detector on images drawn here, its failure cases, and short
+"""Rendered cameras (wbc.lab.render): the detector on images drawn here, its failure cases, and short
 rendered runs on both plants against the true projection."""
 
 from __future__ import annotations
@@ -10,10 +10,10 @@ import pytest
 
 import wbc
 from conftest import robot
-from wbc.errors import InputError
-from wbc.log import summarize
-from wbc.render import PALETTE, RenderedCameras, detect
-from wbc.sim import run
+from wbc.base.errors import InputError
+from wbc.lab.log import summarize
+from wbc.lab.render import PALETTE, RenderedCameras, detect
+from wbc.lab.sim import run
 
 SIZE = (96, 128)
 
@@ -86,7 +86,7 @@ def test_more_dots_than_colours_are_refused(osmesa):
 
 
 def test_a_small_cover_is_measured_with_the_bias_the_module_states():
-    """wbc.render's doc: a tenth of the diameter covered biases the centroid by ~0.25 px, 15 % by
+    """wbc.lab.render's doc: a tenth of the diameter covered biases the centroid by ~0.25 px, 15 % by
     ~0.64 px (radius 5 px), and both are still measured."""
     tenth = detect(drawn([(60.0, 40.0, 5.0, 0)], covers=[(64.0, 30.0, 70.0, 50.0)]), 1)[0]
     more = detect(drawn([(60.0, 40.0, 5.0, 0)], covers=[(63.5, 30.0, 70.0, 50.0)]), 1)[0]
@@ -97,7 +97,7 @@ def test_the_recording_carries_the_rendered_images_and_the_contact_forces(osmesa
     import json
     import re
 
-    from wbc.export import render_html
+    from wbc.app.export import render_html
 
     sc = wbc.load_scenario().with_plant("mujoco").with_camera("rendered").with_duration(0.5)
     res = run(robot("titan8"), sc)

@@ -15,9 +15,9 @@ import pytest
 from example_robot_data.robots_loader import getModelPath
 
 import wbc
-from wbc.errors import InputError, ModelError
-from wbc.resources import shipped_dir
-from wbc.rig import propose
+from wbc.base.errors import InputError, ModelError
+from wbc.base.resources import shipped_dir
+from wbc.app.rig import propose
 
 ENV = {k: v for k, v in os.environ.items() if k != "COLUMNS"}
 ERD = Path(getModelPath("a1_description/urdf/a1.urdf")).resolve()   # .../share/example-robot-data/robots
@@ -27,7 +27,7 @@ STANDING_A1 = "joints = [0.0, 0.8, -1.6, 0.0, 0.8, -1.6, 0.0, 0.8, -1.6, 0.0, 0.
 
 
 def wbc_cli(*args, cwd=None):
-    return subprocess.run([sys.executable, "-m", "wbc.cli", *args], capture_output=True, text=True, cwd=cwd,
+    return subprocess.run([sys.executable, "-m", "wbc.app.cli", *args], capture_output=True, text=True, cwd=cwd,
                           env=ENV, timeout=600)
 
 
@@ -95,7 +95,7 @@ def test_a_leg_the_law_would_damp_is_bent_in_the_proposed_pose(tmp_path):
     rig = tmp_path / "anymal.toml"
     rig.write_text(proposal.toml(rig))
     rob = wbc.load_robot(str(rig))
-    snap = wbc.kinematics.Kinematics(rob, 0).snapshot(rob.q_neutral, np.zeros((0, 3)))
+    snap = wbc.core.kinematics.Kinematics(rob, 0).snapshot(rob.q_neutral, np.zeros((0, 3)))
     for cols, k in zip(rob.leg_joints, range(rob.n_feet)):
         s = np.linalg.svd(snap["J_rtheta"][3 * k:3 * k + 3, cols], compute_uv=False)
         assert s[-1] / s[0] >= 0.1

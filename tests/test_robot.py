@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 
 import wbc
-from wbc.errors import InputError, ModelError
+from wbc.base.errors import InputError, ModelError
 from oracles import Kinematics
-from wbc.robot import shipped_robots
-from wbc.resources import shipped_dir
+from wbc.core.robot import shipped_robots
+from wbc.base.resources import shipped_dir
 
 
 @pytest.mark.parametrize("name", ["titan8", "solo12", "go1", "anymal"])

@@ -12,12 +12,12 @@ import numpy as np
 import pytest
 
 from conftest import robot
-from wbc.faults import Faults, FootSlide
-from wbc.log import summarize
-from wbc.scenario import load_scenario
-from wbc.sensing import Camera, Gate, SensingModel
-from wbc.sim import run
-from wbc.soak import soak
+from wbc.lab.faults import Faults, FootSlide
+from wbc.lab.log import summarize
+from wbc.lab.scenario import load_scenario
+from wbc.lab.sensing import Camera, Gate, SensingModel
+from wbc.lab.sim import run
+from wbc.app.soak import soak
 
 BASE = load_scenario()
 
@@ -104,7 +104,7 @@ def test_gate_rule():
 
 
 def test_camera_model_drops_what_leaves_the_image_and_schedules():
-    from wbc.sensing import ScheduledDropout
+    from wbc.lab.sensing import ScheduledDropout
 
     rob = robot("titan8")
     model = SensingModel(dropouts=(ScheduledDropout(1.0, 2.0, (1,), ("right",)),))
@@ -162,7 +162,7 @@ def _sway_process(tmp_path, *extra):
     """12 000 s of the paper's motion: 363 636 steps, some 20 s on the compiled kernel. Started
     with SIGINT at its default, as from a terminal: a test runner started in the background
     (CI) inherits SIGINT ignored, and Python then keeps ignoring it."""
-    return subprocess.Popen([sys.executable, "-m", "wbc.cli", "sway", "--duration", "12000", "--out", str(tmp_path),
+    return subprocess.Popen([sys.executable, "-m", "wbc.app.cli", "sway", "--duration", "12000", "--out", str(tmp_path),
                              *extra], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
 

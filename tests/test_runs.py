@@ -1,4 +1,4 @@
-"""Runs to look at again: wbc.log.load_run, `wbc plot`, compare.png, progress bars, and the
+"""Runs to look at again: wbc.lab.log.load_run, `wbc plot`, compare.png, progress bars, and the
 README's commands table as Markdown renders it."""
 
 import io
@@ -12,14 +12,14 @@ from markdown_it import MarkdownIt
 from PIL import Image
 from rich.console import Console
 
-import wbc.plots
+import wbc.app.plots
 from conftest import robot
-from wbc.cli import _parser, main
-from wbc.errors import InputError
-from wbc.log import RUN_KEYS, load_run, saved
-from wbc.progress import Progress
-from wbc.scenario import load_scenario
-from wbc.sim import run
+from wbc.app.cli import _parser, main
+from wbc.base.errors import InputError
+from wbc.lab.log import RUN_KEYS, load_run, saved
+from wbc.app.progress import Progress
+from wbc.lab.scenario import load_scenario
+from wbc.lab.sim import run
 
 README = Path(__file__).parent.parent / "README.md"
 
@@ -105,8 +105,8 @@ def test_wbc_plot_draws_the_aids_of_a_run_that_had_them_and_only_then(sway_dir, 
     with Image.open(tmp_path / "aids.png") as img:
         assert img.size == (1400, 1160) and round(img.info["dpi"][0]) == 200   # two panels
     seen = []
-    monkeypatch.setattr(wbc.plots, "_save", lambda fig, fh: seen.append(fig))
-    wbc.plots.write_aids(load_run(tmp_path), None)
+    monkeypatch.setattr(wbc.app.plots, "_save", lambda fig, fh: seen.append(fig))
+    wbc.app.plots.write_aids(load_run(tmp_path), None)
     top, bottom = seen[0].axes
     np.testing.assert_array_equal(top.lines[0].get_ydata(), 100.0 * res.jacobian_error[:, 0])
     np.testing.assert_array_equal(bottom.lines[1].get_ydata(), res.ff_velocity[:, 0])
@@ -114,15 +114,15 @@ def test_wbc_plot_draws_the_aids_of_a_run_that_had_them_and_only_then(sway_dir, 
     assert code == 0, err
     assert "aids.png" not in out and not (tmp_path / "aids.png").exists()
     with pytest.raises(InputError, match=r"aids.png: the run SavedRun\(titan8, sway_noisy, hqp: .* had neither"):
-        wbc.plots.write_aids(load_run(sway_dir), None)
+        wbc.app.plots.write_aids(load_run(sway_dir), None)
 
 
 def test_the_figures_name_the_solver_that_ran(sway_dir, monkeypatch):
     seen = []
-    monkeypatch.setattr(wbc.plots, "_save", lambda fig, fh: seen.append(fig))
+    monkeypatch.setattr(wbc.app.plots, "_save", lambda fig, fh: seen.append(fig))
     run_ = load_run(sway_dir)
-    wbc.plots.write_fig4(run_, None)
-    wbc.plots.write_levels(run_, None)
+    wbc.app.plots.write_fig4(run_, None)
+    wbc.app.plots.write_levels(run_, None)
     legend = [t.get_text() for t in seen[0].axes[0].get_legend().get_texts()]
     assert "with the controller (hierarchical QP)" in legend
     assert "hierarchical QP" in seen[1].axes[0].get_title()
@@ -186,9 +186,9 @@ def test_help_and_names_a_new_user_meets(tmp_path):
 def test_figures_take_what_wbc_run_returns_and_labels_follow_the_rig_and_the_motion(tmp_path):
     import matplotlib.pyplot as plt
 
-    from wbc.log import summarize
-    from wbc.motion import CircleMotion
-    from wbc.plots import write_fig4
+    from wbc.lab.log import summarize
+    from wbc.lab.motion import CircleMotion
+    from wbc.app.plots import write_fig4
 
     rob = robot("titan8")
     rob = replace(rob, cameras=tuple(replace(c, name=f"eye{i}") for i, c in enumerate(rob.cameras)))

@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from wbc.errors import InputError
-from wbc.motion import RotationMotion
-from wbc.scenario import load_scenario
+from wbc.base.errors import InputError
+from wbc.lab.motion import RotationMotion
+from wbc.lab.scenario import load_scenario
 
 
 def test_an_extending_scenario_changes_only_what_it_says(tmp_path):

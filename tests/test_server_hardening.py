@@ -13,7 +13,7 @@ import urllib.request
 
 import pytest
 
-from wbc.server import BEHIND_BYTES, MAX_CLIENTS, ViewServer, _OneLine, host_allowed, is_loopback
+from wbc.app.server import BEHIND_BYTES, MAX_CLIENTS, ViewServer, _OneLine, host_allowed, is_loopback
 
 
 def free_port() -> int:
@@ -105,9 +105,9 @@ def test_clients_beyond_the_cap_are_turned_away(server):
 def test_a_client_that_never_reads_cannot_grow_the_server_and_is_cut_off(server, monkeypatch):
     """Its frames are dropped once it is BEHIND_BYTES behind (what the server holds for it stays
     bounded), and it is cut off once it has been behind for STALL_SECONDS."""
-    import wbc.server
+    import wbc.app.server
 
-    monkeypatch.setattr(wbc.server, "STALL_SECONDS", 2.0)
+    monkeypatch.setattr(wbc.app.server, "STALL_SECONDS", 2.0)
     sock, head = ws_handshake(server.port)
     sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)
     try:
@@ -153,7 +153,7 @@ def test_messages_from_browsers_are_logged_once_each_and_counted(tmp_path):
         "import socket, sys, time\n"
         "sys.path.insert(0, %r)\n"
         "from test_server_hardening import ws_handshake, ws_frame, free_port\n"
-        "from wbc.server import ViewServer\n"
+        "from wbc.app.server import ViewServer\n"
         "s = ViewServer('127.0.0.1', free_port())\n"
         "socks = [ws_handshake(s.port)[0] for _ in range(2)]\n"
         "for sock in socks:\n"

@@ -8,10 +8,10 @@ import pytest
 
 from conftest import random_state, robot
 from oracles import Kinematics, kabsch, rank_pinv
-from wbc.kinematics import base_pose
-from wbc.scenario import load_scenario
-from wbc.sim import run
-from wbc.state import State
+from wbc.core.kinematics import base_pose
+from wbc.lab.scenario import load_scenario
+from wbc.lab.sim import run
+from wbc.core.state import State
 
 
 @pytest.mark.parametrize("seed", range(20))
@@ -85,7 +85,7 @@ def test_a_thousand_steps_from_flat_ground_without_a_jump_in_u():
 @pytest.mark.parametrize("name", ["titan8", "solo12"])
 def test_sway_meets_the_papers_bars(name):
     """Default scenario, one frame of latency: ratio <= 0.15, stance <= 0.5 mm, slip <= 1 mm."""
-    from wbc.log import summarize
+    from wbc.lab.log import summarize
 
     rob = robot(name)
     s = summarize(run(rob, load_scenario()))
@@ -100,7 +100,7 @@ def test_sway_meets_the_papers_bars(name):
 
 @pytest.mark.parametrize("name", ["go1", "anymal"])
 def test_sway_runs_on_other_quadrupeds(name):
-    from wbc.log import summarize
+    from wbc.lab.log import summarize
 
     s = summarize(run(robot(name), load_scenario()))
     assert s["all_finite"] and s["peak_ratio"] <= 0.15 and s["foot_slip_max_m"] <= 1e-3

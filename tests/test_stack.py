@@ -3,11 +3,12 @@
 import pytest
 
 from conftest import robot
-from wbc.config import Table
-from wbc.errors import InputError
-from wbc.scenario import load_scenario
-from wbc.stack import Level, Stack, stack_from_toml
-from wbc.tasks import ImagePoints, JointVelocityLimits, Regularization, StanceDistances
+from wbc.base.config import Table
+from wbc.base.errors import InputError
+from wbc.lab.scenario import load_scenario
+from wbc.core.stack_toml import stack_from_toml
+from wbc.core.task import Level, Stack
+from wbc.core.tasks import ImagePoints, JointVelocityLimits, Regularization, StanceDistances
 
 
 def shape(stack):

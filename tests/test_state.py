@@ -4,15 +4,14 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
-from hypothesis import strategies as st
+from hypothesis import given, settings, strategies as st
 
 import wbc
 from conftest import PAPER, random_state, robot, within
 from oracles import Kinematics, TaskContext, chain_step, closed_form, hqp
-from wbc.errors import InputError
-from wbc.sim import run, target_plate
-from wbc.tasks import JointVelocityLimits
+from wbc.base.errors import InputError
+from wbc.lab.sim import run, target_plate
+from wbc.core.tasks import JointVelocityLimits
 
 
 def pairwise(f: np.ndarray) -> np.ndarray:

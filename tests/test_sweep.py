@@ -1,4 +1,4 @@
-"""`wbc sweep` (wbc.sweep): the sweep file's checks, the same rows on one worker, two and a real
+"""`wbc sweep` (wbc.app.sweep): the sweep file's checks, the same rows on one worker, two and a real
 Dask cluster (a scheduler and two workers started here as processes on 127.0.0.1 and stopped by
 their pids), a failing run recorded while the sweep goes on, and a client killed mid-sweep
 resumed with every run exactly once."""
@@ -17,9 +17,9 @@ from pathlib import Path
 
 import pytest
 
-from wbc.cli import main
-from wbc.errors import InputError
-from wbc.sweep import load_sweep, run_sweep
+from wbc.app.cli import main
+from wbc.base.errors import InputError
+from wbc.app.sweep import load_sweep, run_sweep
 
 BIN = Path(sys.executable).parent
 SMALL = """
@@ -176,9 +176,9 @@ scenario = "sway_horizontal"
 
 
 def test_a_scheduler_that_does_not_answer_is_one_line_and_leaves_no_store(tmp_path, monkeypatch):
-    import wbc.sweep
+    import wbc.app.sweep
 
-    monkeypatch.setattr(wbc.sweep, "CONNECT_SECONDS", 1)
+    monkeypatch.setattr(wbc.app.sweep, "CONNECT_SECONDS", 1)
     address = f"tcp://127.0.0.1:{free_port()}"   # nothing listens there
     with pytest.raises(InputError, match=f"--scheduler {address}: no Dask scheduler answered within 1 s"):
         run_sweep(load_sweep(sweep_file(tmp_path, SMALL)), tmp_path / "o", scheduler=address)

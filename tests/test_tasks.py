@@ -6,8 +6,8 @@ import pytest
 
 from conftest import random_state, robot
 from oracles import Kinematics, TaskContext, support_polygon, task_rows
-from wbc.state import State
-from wbc.tasks import FixedFeet, ImagePoints, StanceDistances, feature_indices
+from wbc.core.state import State
+from wbc.core.tasks import FixedFeet, ImagePoints, StanceDistances, feature_indices
 
 from test_jacobians import central, rel_err
 

@@ -16,10 +16,10 @@ import numpy as np
 import pytest
 import tomli_w
 
-from wbc.cli import main
-from wbc.log import load_run
-from wbc.resources import shipped_dir
-from wbc.scenario import load_scenario
+from wbc.app.cli import main
+from wbc.lab.log import load_run
+from wbc.base.resources import shipped_dir
+from wbc.lab.scenario import load_scenario
 
 TITAN8_URDF = (shipped_dir("robots") / "titan8.urdf").read_text()
 
@@ -40,7 +40,7 @@ def peak_rss_mib(args) -> tuple[int, str, float]:
     """A `wbc` command in a fresh process: (exit status, stderr, its peak resident memory, MiB)."""
     # VmHWM: the peak of this process's own memory since its exec (ru_maxrss would count the
     # forked parent's, which a test runner's is)
-    code = ("import sys; from wbc.cli import main; status = main(sys.argv[1:]); "
+    code = ("import sys; from wbc.app.cli import main; status = main(sys.argv[1:]); "
             "hwm = [l for l in open('/proc/self/status') if l.startswith('VmHWM:')][0].split()[1]; "
             "print(hwm, file=sys.stderr); sys.exit(status)")
     proc = subprocess.run([sys.executable, "-c", code, *args], capture_output=True, text=True, timeout=300)

@@ -20,11 +20,11 @@ import numpy as np
 import pytest
 
 from conftest import robot
-from wbc.export import export_html
-from wbc.scenario import load_scenario
-from wbc.scene import RunScene
-from wbc.server import ViewServer
-from wbc.sim import run
+from wbc.app.export import export_html
+from wbc.lab.scenario import load_scenario
+from wbc.app.scene import RunScene
+from wbc.app.server import ViewServer
+from wbc.lab.sim import run
 
 CHROMIUM = "/usr/bin/chromium"
 CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking", "--disable-component-update",
@@ -113,7 +113,7 @@ def test_server_binds_localhost_and_moves_to_the_next_free_port():
 
 
 def _start_serve(*args):
-    proc = subprocess.Popen([sys.executable, "-m", "wbc.cli", "serve", *args],
+    proc = subprocess.Popen([sys.executable, "-m", "wbc.app.cli", "serve", *args],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.time() + 60
     while time.time() < deadline:
@@ -274,15 +274,15 @@ def robot_pixels(page) -> int:
 
 @pytest.fixture(scope="module")
 def every_robot_run():
-    from wbc.robot import shipped_robots
+    from wbc.core.robot import shipped_robots
 
     return {name: run(robot(name), load_scenario().with_duration(0.5)) for name in shipped_robots()}
 
 
 @pytest.mark.parametrize("name", ["titan8", "solo12", "go1", "anymal", "hexapod"])
 def test_every_shipped_robot_is_drawn_live_and_in_its_recording(browser, every_robot_run, tmp_path, name):
-    from wbc.export import MAX_RECORDING_BYTES
-    from wbc.view import LiveView
+    from wbc.app.export import MAX_RECORDING_BYTES
+    from wbc.app.view import LiveView
 
     res = every_robot_run[name]
     path = export_html(res, tmp_path / "sway.html")
@@ -326,8 +326,8 @@ def test_names_in_the_export_are_text_not_markup(browser, short_run, tmp_path):
 
 def test_compare_view_streams_the_lockstep_run(short_run):
     """wbc compare --view feeds the page through the same observer; here without a browser."""
-    from wbc.compare import compare
-    from wbc.view import LiveView
+    from wbc.app.compare import compare
+    from wbc.app.view import LiveView
 
     with ViewServer("127.0.0.1", free_port()) as server:
         view = LiveView(server, short_run.robot, short_run.scenario, "analytic", speed=1000.0)

@@ -13,10 +13,10 @@ from pathlib import Path
 from playwright.sync_api import sync_playwright
 
 import wbc
-from wbc.scenario import load_scenario
-from wbc.server import ViewServer
-from wbc.sim import run
-from wbc.view import LiveView
+from wbc.lab.scenario import load_scenario
+from wbc.app.server import ViewServer
+from wbc.lab.sim import run
+from wbc.app.view import LiveView
 
 
 def main(out: str) -> None:

@@ -1,6 +1,6 @@
 // wbc's view of a run: the meshcat scene (left) and, beside it, the image planes, the error
 // curve and the player (pause / play, a time slider, the speed). One page for both uses:
-//   - live (`wbc serve`, `wbc sway --view`): served by wbc.server; the scene comes on
+//   - live (`wbc serve`, `wbc sway --view`): served by wbc.app.server; the scene comes on
 //     /ws/meshcat (meshcat's commands), the run on /ws/data (JSON, below);
 //   - the recording (sway.html): the same page with the scene and the run embedded
 //     (window.wbc_recording = {scene: [base64 msgpack commands], messages: [JSON messages]}),
@@ -41,7 +41,7 @@ function makePlanes(meta) {
   });
 }
 
-// The rendered image a camera took last at or before step k (wbc.render), if the run has any.
+// The rendered image a camera took last at or before step k (wbc.lab.render), if the run has any.
 function frameBefore(k, c) {
   for (let i = Math.min(k, wbc.steps.length - 1); i >= 0; i--) {
     const f = wbc.steps[i].images;

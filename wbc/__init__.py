@@ -4,15 +4,14 @@ Task 1, the stance servo, holds all pairwise foot distances; task 2, image-based
 servoing through the closed leg/ground loop (J_xr = J_xp J_rp^+), runs in its null space.
 """
 
-__version__ = "0.1.0"
-
-from .errors import CameraError, InputError, ModelError, WbcError  # noqa: E402
-from .robot import Robot, load_robot  # noqa: E402
-from .scenario import Scenario, load_scenario  # noqa: E402
-from .sim import run  # noqa: E402
-from .log import load_run, summarize  # noqa: E402
-from .controller import Controller  # noqa: E402
-from .state import Measurement, State  # noqa: E402
+from .base.version import __version__
+from .base.errors import CameraError, InputError, ModelError, WbcError  # noqa: E402
+from .core.robot import Robot, load_robot  # noqa: E402
+from .lab.scenario import Scenario, load_scenario  # noqa: E402
+from .lab.sim import run  # noqa: E402
+from .lab.log import load_run, summarize  # noqa: E402
+from .core.controller import Controller  # noqa: E402
+from .core.state import Measurement, State  # noqa: E402
 
 __all__ = ["CameraError", "Controller", "InputError", "Measurement", "ModelError", "Robot", "Scenario", "State",
            "WbcError", "load_robot", "load_run", "load_scenario", "run", "summarize", "__version__"]

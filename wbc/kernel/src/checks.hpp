@@ -12,12 +12,12 @@
 
 namespace wbc {
 
-/// A value handed to the kernel that it cannot use (wbc.errors.InputError in Python).
+/// A value handed to the kernel that it cannot use (wbc.base.errors.InputError in Python).
 struct BadInput : std::invalid_argument {
   using std::invalid_argument::invalid_argument;
 };
 
-/// A solve that could not give a finite command (wbc.errors.SolverError in Python).
+/// A solve that could not give a finite command (wbc.base.errors.SolverError in Python).
 struct SolveFailure : std::runtime_error {
   using std::runtime_error::runtime_error;
 };

@@ -1,5 +1,5 @@
 // A compiled control step (snapshot + every task's rows + solve) and the closed-chain step of
-// wbc.sim, with their outputs in buffers allocated once (Python reads them as numpy views).
+// wbc.lab.sim, with their outputs in buffers allocated once (Python reads them as numpy views).
 #pragma once
 
 #include "checks.hpp"
@@ -156,7 +156,7 @@ class Controller {
   bool busy_ = false;                    // a call is under way (InUse)
 };
 
-/// The closed-chain step of wbc.sim.ClosedChain: theta += u dt (stopped at the joint limits),
+/// The closed-chain step of wbc.lab.sim.ClosedChain: theta += u dt (stopped at the joint limits),
 /// then the base pose is the Kabsch fit of the feet (from the joint angles) onto the footholds.
 class Chain {
  public:

@@ -31,7 +31,7 @@ class Kinematics {
   /// records of what a camera would see).
   void project(const Eigen::Ref<const Vec>& q, const Eigen::Ref<const RowPoints>& points, Vec& x) const;
 
-  /// Stereo triangulation (wbc.depth): each point's least-squares meeting point of the rays of
+  /// Stereo triangulation (wbc.core.depth): each point's least-squares meeting point of the rays of
   /// its measured features x (2 p per camera, px, NaN: not measured) through the cameras at the
   /// base pose of q, X = (sum_c P_c)^-1 sum_c P_c o_c with P_c = I - d_c d_c^T (d_c the unit
   /// ray). Into `world` (p x 3, ground frame, m) and `base` (the same in the base frame), the

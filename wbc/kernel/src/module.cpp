@@ -97,7 +97,7 @@ NB_MODULE(_kernel, m) {
   // a point behind a camera raises wbc's own CameraError, as wbc's Python code does
   // the kernel's refusals (checks.hpp) raise wbc's own InputError and SolverError; the classes
   // are kept for the life of the process (released, never decref'd after the interpreter ends)
-  nb::module_ errors = nb::module_::import_("wbc.errors");
+  nb::module_ errors = nb::module_::import_("wbc.base.errors");
   static PyObject* camera_error = nb::object(errors.attr("CameraError")).release().ptr();
   static PyObject* input_error = nb::object(errors.attr("InputError")).release().ptr();
   static PyObject* solver_error = nb::object(errors.attr("SolverError")).release().ptr();
@@ -140,7 +140,7 @@ NB_MODULE(_kernel, m) {
       .def_prop_ro("mass", [](const Robot& r) { return r.mass; });
   m.def("make_robot", &make_robot, "joints"_a, "feet"_a, "legs"_a, "cameras"_a, "lower"_a, "upper"_a);
 
-  nb::class_<Task>(m, "Task", "A task type's compiled rows (task.hpp); wbc.tasks builds them.")
+  nb::class_<Task>(m, "Task", "A task type's compiled rows (task.hpp); wbc.core.tasks builds them.")
       .def_ro("name", &Task::name)
       .def_ro("gain", &Task::gain)
       .def_ro("weight", &Task::weight)

@@ -23,7 +23,7 @@ struct Camera {
 
 struct PinocchioModel;   // kinematics.cpp: the model and the feet's frame ids
 
-/// The joint types the kernel builds a model of (wbc.kinematics maps Pinocchio's joint models on them).
+/// The joint types the kernel builds a model of (wbc.core.kinematics maps Pinocchio's joint models on them).
 enum class JointType { FreeFlyer, RX, RY, RZ, RevoluteUnaligned };
 
 /// One joint of the model, in Pinocchio's order: its parent joint (0: the universe), type, axis

@@ -1,4 +1,4 @@
-// The kernel's robot from wbc.kinematics's joint list: its Pinocchio model (joints, bodies'
+// The kernel's robot from wbc.core.kinematics's joint list: its Pinocchio model (joints, bodies'
 // inertias, feet frames) and the rest of Robot (legs, cameras, limits). In a unit of its own,
 // apart from kinematics.cpp's algorithms, so that no unit compiles all of Pinocchio's templates.
 #include "pinocchio_model.hpp"

@@ -18,7 +18,7 @@ namespace wbc {
 /// (the oracle's rank_pinv).
 int rank_pinv(const Mat& A, double rtol, double scale, Mat& pinv);
 
-/// The per-level outcome (wbc.solvers.report.LevelReport, in numbers).
+/// The per-level outcome (wbc.core.solvers.report.LevelReport, in numbers).
 enum LevelStatus { Solved = 0, Ignored = 1, Minimised = 2, Failed = 3 };
 
 struct LevelOutcome {
@@ -83,7 +83,7 @@ bool eq14_law(const std::vector<Level>& levels, int n_features, double vision_rt
 /// The recursive null-space solution of equality levels (Siciliano & Slotine 1991).
 void recursive_null_space(const std::vector<Rows>& rows, double rtol, Vec& u);
 
-/// A level's QP handed to another solver than the active-set method (wbc.solvers.hqp's
+/// A level's QP handed to another solver than the active-set method (wbc.core.solvers.hqp's
 /// proxsuite and qpsolvers backends): min 1/2 ||A x - c||^2 s.t. G x <= h from the feasible x,
 /// which it overwrites with the solution; false (with a message) if it found none.
 struct ExternalQP {
@@ -91,7 +91,7 @@ struct ExternalQP {
   virtual bool solve(const Mat& A, const Vec& c, const Mat& G, const Vec& h, Vec& x, std::string& message) = 0;
 };
 
-/// Settings of the strict hierarchical QP (wbc.solvers.hqp.HierarchicalQP).
+/// Settings of the strict hierarchical QP (wbc.core.solvers.hqp.HierarchicalQP).
 struct HqpSettings {
   double rtol = 1e-6;               // the relative rank tolerance of a level's equality rows
   ExternalQP* external = nullptr;   // the levels' QP solver (nullptr: the active-set method)
@@ -107,7 +107,7 @@ struct LevelWork {
   Vec residual, gap;         // the report's A u - b and C u - d
 };
 
-/// One level's QP in y (wbc.solvers.hqp): min 1/2 ||M y - c||^2 within M's rank (M factorised in
+/// One level's QP in y (wbc.core.solvers.hqp): min 1/2 ||M y - c||^2 within M's rank (M factorised in
 /// `rr`) + 1/2 ||w||^2 s.t. Ca y <= da, Cl y - w <= dl, solved exactly by the
 /// active-set method `as` (warm-started from its last working set), or by `external` if given.
 /// In the least-squares form of ActiveSetLS: x = (y, w), A = [U_r^T M V_r V_r^T, 0; 0, I],
@@ -117,7 +117,7 @@ int level_qp(RankRevealing& rr, const Mat& M, const Vec& c, const Mat& Ca, const
              ActiveSetLS& as, LevelWork& w, Vec& y, Certificate& cert, std::string& message,
              ExternalQP* external = nullptr);
 
-/// The lexicographic cascade (wbc.solvers.hqp.HierarchicalQP.solve); u and one outcome per level.
+/// The lexicographic cascade (wbc.core.solvers.hqp.HierarchicalQP.solve); u and one outcome per level.
 /// `keptC`, `keptd`: the inequalities of the levels solved so far (buffers of the caller).
 void hqp(const HqpSettings& set, const std::vector<Level>& levels, const std::vector<Rows>& rows, int nj,
          std::vector<RankRevealing>& work, std::vector<ActiveSetLS>& qps, std::vector<LevelWork>& lw, Mat& keptC,

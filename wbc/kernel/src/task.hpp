@@ -1,6 +1,6 @@
 // The unit of a stack: a task turns the step's context into equalities A u = b (a least-squares
 // objective at its level) and/or inequalities C u <= d in joint-rate space u (rad/s). Each task
-// type is one class (tasks/*.cpp), bound to Python with named parameters (wbc.tasks builds
+// type is one class (tasks/*.cpp), bound to Python with named parameters (wbc.core.tasks builds
 // them); the solvers read only its rows and its flags (is_constraint, is_objective, eq14_term).
 // docs/adding-a-task.md walks through adding one.
 #pragma once

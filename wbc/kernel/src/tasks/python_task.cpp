@@ -85,7 +85,7 @@ WBC_BIND_TASK(bind_python_task) {
       .def_prop_ro("J_xr", [](const SnapView& v) { return Mat(v.ctx().snap->J_xr); })
       .def_prop_ro("com", [](const SnapView& v) { return Vec3(v.ctx().snap->com); })
       .def_prop_ro("J_com", [](const SnapView& v) { return Mat(v.ctx().snap->J_com); });
-  nb::class_<StepView>(m, "StepView", "What a Python task reads at one step (wbc.tasks.PythonTask).")
+  nb::class_<StepView>(m, "StepView", "What a Python task reads at one step (wbc.core.tasks.PythonTask).")
       .def_prop_ro("snap", [](const StepView& v) { return SnapView{v}; })
       .def_prop_ro("x", [](const StepView& v) {
         return Vec(Eigen::Map<const Vec>(v.ctx().x, v.ctx().snap->x.size()));

@@ -1,5 +1,5 @@
 // Task 1, the stance servo (eq. 5): l-dot = J_lr J_rtheta u = K_l (l_d - l), rank-safe, with
-// the flexes of coplanar feet held (wbc.tasks.StanceDistances states the math).
+// the flexes of coplanar feet held (wbc.core.tasks.StanceDistances states the math).
 #include "../bind.hpp"
 
 namespace wbc {

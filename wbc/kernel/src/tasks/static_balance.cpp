@@ -79,7 +79,7 @@ WBC_BIND_TASK(bind_static_balance) {
   nb::class_<StaticBalance, Task>(m, "StaticBalance")
       .def(nb::init<std::string, double, double>(), "name"_a, "weight"_a, "margin"_a)
       .def_ro("margin", &StaticBalance::margin);
-  // the polygon itself, for the viewer (wbc.scene): (N (e, 2), h (e,)) of points (k, 2)
+  // the polygon itself, for the viewer (wbc.app.scene): (N (e, 2), h (e,)) of points (k, 2)
   m.def("support_polygon", [](const Eigen::Matrix<double, Eigen::Dynamic, 2>& pts) {
     if (pts.rows() < 3) throw std::invalid_argument("a support polygon needs at least 3 points");
     Eigen::Matrix<double, Eigen::Dynamic, 2> N;

@@ -1,0 +1,24 @@
+"""The worker side of wbc.app.peers' protocol: after the setup line, answer {"calls": N} with N
+per-call times (us) of `step`, until {"quit": true}. Imported by the workers from their folder."""
+
+import json
+import sys
+import time
+
+
+def read_setup() -> dict:
+    return json.loads(sys.stdin.readline())
+
+
+def serve(step, name: str) -> None:
+    print(json.dumps({"ready": name}), flush=True)
+    for line in sys.stdin:
+        msg = json.loads(line)
+        if msg.get("quit"):
+            return
+        times = []
+        for _ in range(msg["calls"]):
+            tic = time.perf_counter_ns()
+            step()
+            times.append((time.perf_counter_ns() - tic) / 1e3)
+        print(json.dumps(times), flush=True)

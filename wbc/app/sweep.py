@@ -1,0 +1,339 @@
+"""Sweeps: one scenario over many values of its keys, robots, solvers and plants, run on Dask.
+
+A sweep file (TOML)::
+
+    scenario = "sway_horizontal"            # a shipped scenario's name or a file (relative to this one)
+    robots = ["titan8"]                     # default: the scenario's robot
+    solvers = ["analytic", "hqp"]           # default: ["analytic"]
+    plants = ["kinematic"]                  # default: the scenario's plant
+    repetitions = 1                         # runs of each point with sensing seeds seed, seed + 1, ...
+    max_runs = 10000                        # the product of the axes may not exceed it (<= MAX_RUNS)
+
+    [axes]                                  # any scenario key by its dotted path
+    "timing.latency_frames" = [0, 1, 2, 3, 4]                       # a list of values
+    "tasks.vision.gain" = { from = 2.0, to = 40.0, n = 8, scale = "log" }   # a grid
+    "sensing.noise_px" = { random = [0.0, 2.0], n = 4, seed = 1 }   # seeded uniform samples
+
+Every value of every axis is checked before any run starts: applied alone to the scenario's
+tables, the scenario must load (the same ranges and did-you-mean as a scenario file). The runs
+are the product of robots × solvers × plants × the axes × repetitions, in that order; each has
+an index, its `run` number.
+
+**The engine** is Dask distributed: a LocalCluster of `workers` processes (one thread each) by
+default, or the scheduler at `scheduler` (``dask scheduler`` and ``dask worker ADDRESS`` start
+one). A run is shipped as plain data (the scenario's tables with the run's values, names) and
+built in the worker (nanobind objects do not pickle); runs go in batches of BATCH_SECONDS of
+expected work, so the per-task overhead of Dask (~1 ms) stays small against short runs.
+
+**Nothing lost**: each run's row — its values, seed, the summary's figures, the verdict, the
+one-line error of a run that failed, its wall time and worker — is written to the sweep's
+store (SQLite, `DIR/sweep.sqlite`) as its batch returns. `resume` runs only the runs the store
+lacks (after a client or worker was killed); a run that fails records its error and the sweep
+goes on. Each run is deterministic (seeded), so one worker, many and a cluster give bitwise
+the same rows but for wall time and worker. A robot of one's own (a rig or URDF, relative to
+the sweep file) must be at the same path on every worker of a cluster.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import itertools
+import json
+import os
+import socket
+import sqlite3
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..base.config import Table, read_toml
+from ..base.errors import InputError, WbcError
+from ..lab.plant import PLANTS
+from ..core.robot import shipped_robots
+from ..lab.scenario import scenario_data, scenario_from_data, shipped_scenarios
+from ..base.text import did_you_mean
+
+SWEEP_KEYS = {"scenario", "robots", "solvers", "plants", "repetitions", "max_runs", "axes"}
+SOLVERS = ("analytic", "hqp")
+MAX_RUNS = 1_000_000
+BATCH_SECONDS = 0.5                 # expected work per Dask task
+CONNECT_SECONDS = 30                # to reach a cluster's scheduler
+FIGURES = ("peak_ratio", "error_peak_px", "stance_error_max_m", "foot_slip_max_m", "u_max_rad_s",
+           "friction_cone_max", "foot_lift_steps")
+COLUMNS = ("run", "robot", "solver", "plant", "seed", "values", "passed", "error", "seconds", "worker",
+           *FIGURES)
+
+
+@dataclass(frozen=True)
+class Sweep:
+    """A validated sweep (module doc): the base scenario's tables and its file, the axes
+    (dotted path -> values), robots, solvers, plants and repetitions."""
+
+    data: dict
+    path: Path
+    axes: dict
+    robots: tuple[str, ...]
+    solvers: tuple[str, ...]
+    plants: tuple[str, ...]
+    repetitions: int
+
+    def runs(self) -> list[dict]:
+        """Every run's plain spec, in run order (module doc)."""
+        names = list(self.axes)
+        seed0 = int(self.data.get("sensing", {}).get("seed", 0))
+        out = []
+        for robot, solver, plant, point, rep in itertools.product(
+                self.robots, self.solvers, self.plants, itertools.product(*self.axes.values()),
+                range(self.repetitions)):
+            out.append({"run": len(out), "robot": robot, "solver": solver, "plant": plant, "seed": seed0 + rep,
+                        "values": dict(zip(names, point))})
+        return out
+
+
+def _set(data: dict, dotted: str, value) -> dict:
+    """A copy of the tables `data` with the key at `dotted` (a.b.c) set to value."""
+    out = json.loads(json.dumps(data))
+    node = out
+    keys = dotted.split(".")
+    for key in keys[:-1]:
+        node = node.setdefault(key, {})
+        if not isinstance(node, dict):
+            raise InputError(f"axes.'{dotted}': '{key}' is not a table of the scenario")
+    node[keys[-1]] = value
+    return out
+
+
+def _axis_values(t: Table, name: str) -> list:
+    spec = t.data[name]
+    where = f"{t.where}.'{name}'"
+    if isinstance(spec, list):
+        if not spec:
+            raise InputError(f"{where} = []: expected at least one value")
+        return spec
+    if not isinstance(spec, dict):
+        raise InputError(f"{where} = {spec!r}: expected a list of values, a grid {{ from, to, n }} or samples "
+                         "{ random = [lo, hi], n, seed }")
+    cell = Table(spec, where, {"from", "to", "n", "scale", "random", "seed"})
+    n = cell.integer("n", required=True, minimum=1, maximum=MAX_RUNS)
+    if "random" in spec:
+        lo, hi = _pair(spec["random"], where)
+        rng = np.random.default_rng(cell.integer("seed", 0, minimum=0, maximum=2**63 - 1))
+        return [float(v) for v in rng.uniform(lo, hi, n)]
+    lo, hi = cell.number("from", required=True), cell.number("to", required=True)
+    scale = cell.string("scale", default="linear")
+    if scale not in ("linear", "log"):
+        raise InputError(f"{where}.scale = '{scale}': expected linear or log")
+    if scale == "log":
+        if not (lo > 0 and hi > 0):
+            raise InputError(f"{where}: a log grid from {lo:g} to {hi:g}: expected positive ends")
+        return [float(v) for v in np.geomspace(lo, hi, n)]
+    return [float(v) for v in np.linspace(lo, hi, n)]
+
+
+def _pair(value, where: str) -> tuple[float, float]:
+    if (not isinstance(value, list) or len(value) != 2 or not all(isinstance(v, (int, float)) and
+                                                                  not isinstance(v, bool) for v in value)
+            or not value[0] <= value[1] or not np.all(np.isfinite(value))):
+        raise InputError(f"{where}.random = {value!r}: expected [lo, hi] with lo <= hi")
+    return float(value[0]), float(value[1])
+
+
+def _names(t: Table, key: str, default: list[str], allowed=None) -> tuple[str, ...]:
+    values = t.strings(key)
+    values = default if values is None else values
+    if not values:
+        raise InputError(f"{t.where}.{key} = []: expected at least one")
+    for v in values:
+        if allowed is not None and v not in allowed:
+            raise InputError(f"{t.where}.{key}: '{v}' is not one of {', '.join(allowed)}"
+                             f"{did_you_mean(v, list(allowed))}")
+    return tuple(values)
+
+
+def load_sweep(path: str | Path) -> Sweep:
+    """Read and validate a sweep file (module doc) before any run: every error one line."""
+    path = Path(path)
+    t = Table(read_toml(path), str(path), SWEEP_KEYS)
+    name = t.string("scenario", required=True)
+    base = path.parent / name if name.endswith(".toml") else name
+    if not name.endswith(".toml") and name not in shipped_scenarios():
+        raise InputError(f"{path}: scenario = '{name}' is not a shipped scenario's name or a .toml file"
+                         f"{did_you_mean(name, shipped_scenarios())}")
+    data, scenario_path = scenario_data(base)
+    scenario = scenario_from_data(data, scenario_path)
+    robots = []
+    for r in _names(t, "robots", [scenario.robot]):
+        if r.endswith((".toml", ".urdf")):   # a file of one's own, relative to the sweep file
+            r = str((path.parent / r).resolve())
+            if not Path(r).is_file():
+                raise InputError(f"{path}.robots: no such file {r}")
+        elif r not in shipped_robots():
+            raise InputError(f"{path}.robots: '{r}' is not a shipped robot, a rig (.toml) or a URDF"
+                             f"{did_you_mean(r, shipped_robots())}")
+        robots.append(r)
+    robots = tuple(robots)
+    solvers = _names(t, "solvers", ["analytic"], SOLVERS)
+    plants = _names(t, "plants", [scenario.plant.type], PLANTS)
+    repetitions = t.integer("repetitions", 1, minimum=1, maximum=MAX_RUNS)
+    max_runs = t.integer("max_runs", 10_000, minimum=1, maximum=MAX_RUNS)
+    axes_table = t.table("axes", set(t.data.get("axes", {})))
+    axes = {}
+    for axis in axes_table.data:
+        values = _axis_values(axes_table, axis)
+        for v in values:   # each value alone must give a scenario that loads
+            try:
+                scenario_from_data(_set(data, axis, v), scenario_path)
+            except InputError as exc:
+                raise InputError(f"{path}: axes.'{axis}' = {v!r}: {exc}") from None
+        axes[axis] = values
+    count = len(robots) * len(solvers) * len(plants) * repetitions * int(np.prod([len(v) for v in axes.values()]))
+    if count > max_runs:
+        raise InputError(f"{path}: {count} runs (robots x solvers x plants x axes x repetitions): expected at most "
+                         f"max_runs = {max_runs}")
+    return Sweep(data, scenario_path, axes, robots, solvers, plants, repetitions)
+
+
+# -- in the worker ---------------------------------------------------------------------------------
+def run_batch(data: dict, path: str, specs: list[dict]) -> list[dict]:
+    """Run each spec (plain data) from the scenario's tables: its row (module doc). Built here,
+    in the worker process, from names and tables alone."""
+    from ..lab.log import summarize
+    from ..core.robot import load_robot
+    from ..lab.sim import RunStopped, run
+
+    worker = f"{socket.gethostname()}:{os.getpid()}"
+    rows = []
+    for spec in specs:
+        tic = time.perf_counter()
+        row = {"run": spec["run"], "robot": spec["robot"], "solver": spec["solver"], "plant": spec["plant"],
+               "seed": spec["seed"], "values": spec["values"], "passed": False, "error": "", "worker": worker}
+        try:
+            tables = data
+            for axis, value in spec["values"].items():
+                tables = _set(tables, axis, value)
+            tables = _set(tables, "sensing.seed", spec["seed"])
+            scenario = scenario_from_data(tables, Path(path)).with_plant(spec["plant"])
+            try:
+                result = run(load_robot(spec["robot"]), scenario, spec["solver"])
+            except RunStopped as stopped:
+                if not isinstance(stopped.cause, WbcError):
+                    raise
+                result, row["error"] = stopped.result, " ".join(str(stopped.cause).split())
+            summary = summarize(result)
+            row["passed"] = bool(summary["verdict"]["passed"])
+            row.update({k: summary[k] for k in FIGURES})
+        except WbcError as exc:
+            row["error"] = " ".join(str(exc).split())
+        for k in FIGURES:
+            row.setdefault(k, None)
+        row["seconds"] = time.perf_counter() - tic
+        rows.append(row)
+    return rows
+
+
+# -- the store ------------------------------------------------------------------------------------
+class Store:
+    """The sweep's rows in SQLite (`DIR/sweep.sqlite`), one per run, written as they come."""
+
+    def __init__(self, path: Path, key: str):
+        """`key` identifies the sweep (its runs): a store of another sweep is refused."""
+        self.path = path
+        self.db = sqlite3.connect(path)
+        self.db.execute("CREATE TABLE IF NOT EXISTS runs (run INTEGER PRIMARY KEY, row TEXT NOT NULL)")
+        self.db.execute("CREATE TABLE IF NOT EXISTS meta (name TEXT PRIMARY KEY, value TEXT NOT NULL)")
+        self.db.execute("INSERT OR IGNORE INTO meta (name, value) VALUES ('sweep', ?)", (key,))
+        self.db.commit()
+        (held,) = self.db.execute("SELECT value FROM meta WHERE name = 'sweep'").fetchone()
+        if held != key:
+            self.db.close()
+            raise InputError(f"{path} holds the runs of another sweep (its file or its base scenario changed): "
+                             "expected the same sweep to --resume, or another --out")
+
+    def done(self) -> set[int]:
+        return {r for (r,) in self.db.execute("SELECT run FROM runs")}
+
+    def add(self, rows: list[dict]) -> None:
+        self.db.executemany("INSERT OR REPLACE INTO runs (run, row) VALUES (?, ?)",
+                            [(r["run"], json.dumps(r, allow_nan=True)) for r in rows])
+        self.db.commit()
+
+    def rows(self) -> list[dict]:
+        return [json.loads(text) for (text,) in self.db.execute("SELECT row FROM runs ORDER BY run")]
+
+    def close(self) -> None:
+        self.db.close()
+
+
+def frame(rows: list[dict]):
+    """The rows as a pandas DataFrame: one column per axis (its dotted path), then COLUMNS."""
+    import pandas as pd
+
+    flat = []
+    for r in rows:
+        flat.append({**r["values"], **{k: r.get(k) for k in COLUMNS if k != "values"}})
+    return pd.DataFrame(flat)
+
+
+# -- the client -----------------------------------------------------------------------------------
+def run_sweep(sweep: Sweep, out: Path, workers: int | None = None, scheduler: str | None = None,
+              resume: bool = False, progress=None, expected_seconds: float = 0.1):
+    """Run the sweep's missing runs on Dask and return every row (a pandas DataFrame); the rows
+    go to `out`/sweep.sqlite as they come. `progress(done, failed)` after each batch."""
+    from dask.distributed import Client, LocalCluster, as_completed
+
+    out.mkdir(parents=True, exist_ok=True)
+    db_path = out / "sweep.sqlite"
+    if db_path.exists() and not resume:
+        raise InputError(f"{db_path} exists: expected --resume to complete it, or another --out")
+    created = not db_path.exists()
+    runs = sweep.runs()
+    key = hashlib.sha256(json.dumps([sweep.data, runs], sort_keys=True, default=str).encode()).hexdigest()
+    store = Store(db_path, key)
+    try:
+        done = store.done()
+        missing = [s for s in runs if s["run"] not in done]
+        seconds, n_workers = 0.0, 0
+        if missing:
+            cluster = None
+            if scheduler is None:
+                cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1,
+                                       processes=True, host="127.0.0.1", dashboard_address=None)
+                client = Client(cluster)
+            else:
+                try:
+                    client = Client(scheduler, timeout=CONNECT_SECONDS)
+                except (OSError, TimeoutError) as exc:
+                    if created:   # nothing ran: no store left behind to --resume
+                        store.close()
+                        db_path.unlink()
+                    raise InputError(f"--scheduler {scheduler}: no Dask scheduler answered within {CONNECT_SECONDS} "
+                                     f"s ({' '.join(str(exc).split())})") from None
+            try:
+                per = max(1, int(BATCH_SECONDS / max(expected_seconds, 1e-3)))
+                n_workers = max(1, len(client.scheduler_info()["workers"]))
+                per = max(1, min(per, len(missing) // (4 * n_workers) or 1))
+                batches = [missing[i:i + per] for i in range(0, len(missing), per)]
+                tic = time.perf_counter()
+                futures = [client.submit(run_batch, sweep.data, str(sweep.path), b, pure=False) for b in batches]
+                failed = 0
+                for future in as_completed(futures):
+                    rows = future.result()
+                    store.add(rows)
+                    failed += sum(1 for r in rows if r["error"])
+                    if progress is not None:
+                        progress(len(rows), failed)
+                seconds = time.perf_counter() - tic
+            finally:
+                client.close()
+                if cluster is not None:
+                    cluster.close()
+        table = frame(store.rows())
+        # the runs' wall time from the first submission to the last row (the cluster's start
+        # not included), the workers that ran them, and how many ran now
+        table.attrs.update(seconds=seconds, workers=n_workers, ran=len(missing))
+        return table
+    finally:
+        if db_path.exists():
+            store.close()

@@ -1,0 +1,110 @@
+"""The robot's kinematics as the simulated world needs it, computed by the kernel.
+
+The control step's snapshot (docs/method.md: r, J_rtheta, l, J_lr, J_rp, x, J_xp, J_xr) is the
+kernel's (wbc/kernel/src/kinematics.cpp); this module gives the same code to the rest of wbc:
+the feet, the images of target points and snapshots of the simulated truth (wbc.lab.sim), and the
+configuration's base pose. Notation: p-dot = [p-dot_R; omega_R] is the base twist in the
+ground frame; q is Pinocchio's configuration (base position, XYZQUAT quaternion, joint angles).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from .. import _kernel
+from ..base.errors import InputError
+from .robot import Robot
+
+JOINT_TYPES = {"JointModelFreeFlyer": _kernel.JointType.FreeFlyer, "JointModelRX": _kernel.JointType.RX,
+               "JointModelRY": _kernel.JointType.RY, "JointModelRZ": _kernel.JointType.RZ,
+               "JointModelRevoluteUnaligned": _kernel.JointType.RevoluteUnaligned}
+
+
+class Unsupported(InputError):
+    """The kernel cannot model this robot (the message says why)."""
+
+
+def base_pose(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(R_R, p_R): the base orientation and position in the ground frame from q."""
+    M = pin.XYZQUATToSE3(q[:7])
+    return M.rotation.copy(), M.translation.copy()
+
+
+def with_base_pose(q: np.ndarray, R: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """A copy of q with the base pose set to (R, p) (ground frame)."""
+    out = np.array(q, dtype=float, copy=True)
+    out[:7] = pin.SE3ToXYZQUAT(pin.SE3(R, p))
+    return out
+
+
+def kernel_robot(robot: Robot) -> _kernel.Robot:
+    """The kernel's copy of `robot` (built once per Robot object): the same Pinocchio model
+    (joint by joint, in order, with each body's inertia), feet, legs, cameras and joint limits.
+    Unsupported for joints other than one-DOF revolute ones on a free-flyer base."""
+    cached = robot.__dict__.get("_kernel_robot")
+    if cached is not None:
+        return cached
+    model = robot.model
+    joints = []
+    for i in range(1, model.njoints):
+        name = model.joints[i].shortname()
+        if name not in JOINT_TYPES or (i == 1) != (name == "JointModelFreeFlyer"):
+            raise Unsupported(f"robot '{robot.name}': joint {model.names[i]} is a {name}, expected one-DOF "
+                              "revolute joints (RX, RY, RZ, unaligned) on a free-flyer base")
+        axis = np.asarray(model.joints[i].extract().axis, float) if name == "JointModelRevoluteUnaligned" else np.zeros(3)
+        M, I = model.jointPlacements[i], model.inertias[i]
+        joints.append(_kernel.Joint(parent=int(model.parents[i]), type=JOINT_TYPES[name], axis=axis,
+                                    rotation=M.rotation, translation=M.translation, mass=float(I.mass),
+                                    lever=I.lever, inertia=I.inertia))
+    feet = [_kernel.Foot(joint=int(model.frames[f].parentJoint), translation=model.frames[f].placement.translation)
+            for f in robot.foot_ids]
+    cams = [_kernel.Camera(rotation=c.rotation, position=c.position, fx=c.intrinsics.fx, fy=c.intrinsics.fy,
+                           cx=c.intrinsics.cx, cy=c.intrinsics.cy, width=float(c.intrinsics.width),
+                           height=float(c.intrinsics.height)) for c in robot.cameras]
+    kr = _kernel.make_robot(joints=joints, feet=feet, legs=[list(map(int, cols)) for cols in robot.leg_joints],
+                            cameras=cams, lower=robot.joint_lower, upper=robot.joint_upper)
+    robot.__dict__["_kernel_robot"] = kr
+    return kr
+
+
+class Kinematics:
+    """The kernel's kinematics of one robot seeing n_points target points per camera; with `com`,
+    its snapshots carry the centre of mass and J_com too (one more Pinocchio pass each)."""
+
+    def __init__(self, robot: Robot, n_points: int, com: bool = False):
+        self.robot, self.n_points = robot, n_points
+        self._k = _kernel.Kinematics(kernel_robot(robot), n_points, com=com)
+
+    def snapshot(self, q: np.ndarray, points: np.ndarray) -> dict[str, np.ndarray]:
+        """The snapshot at q with the target points (n_points, 3) (copies, keyed as in
+        wbc/kernel/src/snapshot.hpp: R, p, r, J_rtheta, l, J_lr, J_rp, J_rp_pinv, x, depth, J_xp,
+        J_xr; com and J_com with `com`, else zero). A point behind a camera raises CameraError."""
+        return self._k.snapshot(np.asarray(q, float), np.ascontiguousarray(points, float))
+
+    def triangulate(self, q: np.ndarray, x: np.ndarray, min_parallax: float, min_depth: float):
+        """(world (p, 3), base (p, 3), depth (cameras, p), status (p,)): the points triangulated
+        from the features x (px, NaN: not measured) at q, in the ground and base frames (m),
+        their depths in each camera (m), and each point's status (0 triangulated, 1 one camera,
+        2 parallel rays, 3 behind a camera, 4 unseen: its other outputs unset). wbc.core.depth."""
+        return self._k.triangulate(np.asarray(q, float), np.asarray(x, float), min_parallax, min_depth)
+
+    def feet_base(self, q: np.ndarray) -> np.ndarray:
+        """r (n, 3): the feet in the base frame from the joint angles of q alone (eq. 1), m."""
+        return self._k.feet_in_base(np.ascontiguousarray(q[7:], float))
+
+    def feet_world(self, q: np.ndarray) -> np.ndarray:
+        """The feet (n, 3) in the ground frame at configuration q, m."""
+        R, p = base_pose(q)
+        return self.feet_base(q) @ R.T + p
+
+    def image(self, q: np.ndarray, points: np.ndarray) -> np.ndarray:
+        """Features x (m,) px of the points (p, 3) seen from q (any p); NaN for a point behind a
+        camera (for records of what a camera would see: never raises)."""
+        return self._k.project(np.asarray(q, float), np.ascontiguousarray(points, float).reshape(-1, 3))
+
+    def images(self, q: np.ndarray, point_sets: np.ndarray) -> np.ndarray:
+        """`image` for K sets of points (K, p, 3) from one configuration: (K, m)."""
+        sets = np.asarray(point_sets, float)
+        m = 2 * len(self.robot.cameras) * sets.shape[1]
+        return np.array([self.image(q, pts) for pts in sets]).reshape(sets.shape[0], m)

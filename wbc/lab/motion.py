@@ -1,0 +1,272 @@
+"""How the target moves: the target points (p, 3) at time t from where they rest (ground frame,
+m; t in s). Every motion starts at rest (t = 0: the points where they rest) and has a
+`duration`, the scenario's default length; `periodic` repeats it without end (wbc soak). ::
+
+    sway      out-and-back raised-cosine moves along a direction (the paper's)
+    circle    the plate's translation around a circle of `radius` in the plane normal to `axis`
+    rotation  the plate turned about `axis` through its centre, out to `angle` and back
+    spline    the plate's translation through waypoints (a cubic spline, at rest at both ends)
+    callable  any Python function of (t, rest) (CallableMotion; not a TOML type)
+
+In TOML, `[motion] type = "sway" | "circle" | "rotation" | "spline"` (default "sway") with the
+type's keys (MOTION_TYPES).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+import pinocchio as pin
+from scipy.interpolate import CubicSpline
+
+from ..base.config import Table
+from ..base.errors import InputError
+from ..base.text import did_you_mean
+
+MAX_AMPLITUDE = 10.0     # m
+MAX_PATTERN = 100.0      # multiples of the amplitude
+MAX_TIME = 1e6           # s
+MIN_WAYPOINT_GAP = 0.01  # s between a spline's waypoints (a third of the paper's control period)
+MAX_SPLINE_REACH = 2 * MAX_AMPLITUDE   # m: a spline's overshoot between its waypoints
+
+
+def _unit(v: np.ndarray, where: str) -> np.ndarray:
+    if not np.abs(v).max() > 0:
+        raise InputError(f"{where} = {v.tolist()}: expected a non-zero vector")
+    v = v / np.abs(v).max()   # scaled first: no overflow in the norm
+    return v / np.linalg.norm(v)
+
+
+def _wrap(t: float, duration: float, periodic: bool) -> float:
+    return t % duration if periodic and t >= 0 and duration > 0 else t
+
+
+@dataclass(frozen=True)
+class SwayMotion:
+    """Target translation along `direction`: segments of out-and-back raised-cosine moves.
+
+    Segment k (duration `segment`, s) moves the target by pattern[k] * amplitude (m) and back:
+    d(tau) = pattern[k] * amplitude * (1 - cos(2 pi tau / segment)) / 2, smooth (zero velocity at
+    both ends). After the last segment the target rests where it started.
+    """
+
+    direction: np.ndarray
+    amplitude: float
+    segment: float
+    pattern: tuple[float, ...]
+    periodic: bool = False   # repeat the pattern without end (wbc soak)
+
+    @property
+    def duration(self) -> float:
+        return self.segment * len(self.pattern)
+
+    def offset(self, t: float) -> np.ndarray:
+        """Displacement of the target from its start at time t (s), ground frame, m."""
+        t = _wrap(t, self.duration, self.periodic)
+        k = int(np.floor(t / self.segment))
+        if t < 0 or k >= len(self.pattern):
+            return np.zeros(3)
+        tau = t - k * self.segment
+        s = 0.5 * (1.0 - np.cos(2.0 * np.pi * tau / self.segment))
+        return self.pattern[k] * self.amplitude * s * self.direction
+
+    def pose(self, rest: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """(R, p): the plate's rigid motion from rest at t, points = rest R^T + p."""
+        return np.eye(3), self.offset(t)
+
+    def points(self, rest: np.ndarray, t: float) -> np.ndarray:
+        return rest + self.offset(t)
+
+
+def _plane(axis: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Two unit vectors that make a right-handed frame with `axis` (unit)."""
+    helper = np.array([1.0, 0.0, 0.0]) if abs(axis[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    e1 = np.cross(axis, helper)
+    e1 /= np.linalg.norm(e1)
+    return e1, np.cross(axis, e1)
+
+
+@dataclass(frozen=True)
+class CircleMotion:
+    """The plate translated around a circle of `radius` (m) in the plane normal to `axis`,
+    `turns` turns of `period` s each, starting at rest with zero velocity: the angle follows
+    phi(t) = 2 pi (t / period - sin(2 pi t / period) / (2 pi)) within each turn, and the offset
+    radius ((cos phi - 1) e1 + sin phi e2) (e1, e2 orthonormal, normal to the axis)."""
+
+    axis: np.ndarray
+    radius: float
+    period: float
+    turns: int = 1
+    periodic: bool = False
+
+    @property
+    def duration(self) -> float:
+        return self.period * self.turns
+
+    def offset(self, t: float) -> np.ndarray:
+        t = _wrap(t, self.duration, self.periodic)
+        if t <= 0 or t >= self.duration:
+            return np.zeros(3)
+        s = (t % self.period) / self.period
+        phi = 2.0 * np.pi * s - np.sin(2.0 * np.pi * s)
+        e1, e2 = _plane(self.axis)
+        return self.radius * ((np.cos(phi) - 1.0) * e1 + np.sin(phi) * e2)
+
+    def pose(self, rest: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """(R, p): the plate's rigid motion from rest at t, points = rest R^T + p."""
+        return np.eye(3), self.offset(t)
+
+    def points(self, rest: np.ndarray, t: float) -> np.ndarray:
+        return rest + self.offset(t)
+
+
+@dataclass(frozen=True)
+class RotationMotion:
+    """The plate turned about `axis` through its centre (the rest points' centroid) moved by
+    `pivot` (m, ground frame; e.g. [-d, 0, 0]: an axis through the cameras, d behind the plate,
+    about which the plate swings on an arc, facing them), out to `angle` (rad) and back in each
+    of `cycles` periods of `period` s: theta(t) = angle (1 - cos(2 pi t / period)) / 2."""
+
+    axis: np.ndarray
+    angle: float
+    period: float
+    cycles: int = 1
+    periodic: bool = False
+    pivot: np.ndarray = field(default_factory=lambda: np.zeros(3))
+
+    @property
+    def duration(self) -> float:
+        return self.period * self.cycles
+
+    def angle_at(self, t: float) -> float:
+        t = _wrap(t, self.duration, self.periodic)
+        if t <= 0 or t >= self.duration:
+            return 0.0
+        return self.angle * 0.5 * (1.0 - np.cos(2.0 * np.pi * t / self.period))
+
+    def pose(self, rest: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """(R, p): the plate's rigid motion from rest at t, points = rest R^T + p."""
+        centre = rest.mean(axis=0) + self.pivot
+        R = pin.exp3(self.angle_at(t) * self.axis)
+        return R, centre - R @ centre
+
+    def points(self, rest: np.ndarray, t: float) -> np.ndarray:
+        R, p = self.pose(rest, t)
+        return rest @ R.T + p
+
+
+@dataclass(frozen=True)
+class SplineMotion:
+    """The plate translated through `waypoints` (k, 3) m at `times` (k,) s, from rest at t = 0
+    (a waypoint (0, [0, 0, 0]) is implied), by a cubic spline with zero velocity at both ends;
+    after the last time the plate stays at the last waypoint."""
+
+    times: np.ndarray
+    waypoints: np.ndarray
+    periodic: bool = False
+
+    def __post_init__(self):
+        times, points = np.asarray(self.times, float), np.asarray(self.waypoints, float)
+        gaps = np.diff(np.concatenate(([0.0], times)))
+        if times.ndim != 1 or points.shape != (times.size, 3) or not np.all(gaps >= MIN_WAYPOINT_GAP):
+            raise InputError(f"spline: times = {times.tolist()}: expected one time per waypoint, increasing from "
+                             f"0 s in steps of at least {MIN_WAYPOINT_GAP:g} s")
+        knots = np.concatenate(([0.0], times))
+        fine = np.linspace(0.0, knots[-1], 50 * knots.size)
+        reach = np.abs(CubicSpline(knots, np.vstack((np.zeros(3), points)), bc_type="clamped")(fine)).max()
+        if not reach <= MAX_SPLINE_REACH:
+            raise InputError(f"spline: the curve through the waypoints reaches {reach:.3g} m from rest: expected at "
+                             f"most {MAX_SPLINE_REACH:g} m (waypoints too close in time for their distance)")
+
+    @property
+    def duration(self) -> float:
+        return float(self.times[-1])
+
+    def offset(self, t: float) -> np.ndarray:
+        t = _wrap(t, self.duration, self.periodic)
+        times = np.concatenate(([0.0], self.times))
+        points = np.vstack((np.zeros(3), self.waypoints))
+        if t <= 0:
+            return np.zeros(3)
+        if t >= times[-1]:
+            return points[-1].copy()
+        return CubicSpline(times, points, bc_type="clamped")(t)
+
+    def pose(self, rest: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """(R, p): the plate's rigid motion from rest at t, points = rest R^T + p."""
+        return np.eye(3), self.offset(t)
+
+    def points(self, rest: np.ndarray, t: float) -> np.ndarray:
+        return rest + self.offset(t)
+
+
+@dataclass(frozen=True)
+class CallableMotion:
+    """Any motion written in Python: `fn(t, rest) -> points (p, 3)` (ground frame, m), over
+    `duration` s. Checked at t = 0: it must return the rest points' shape."""
+
+    fn: Callable[[float, np.ndarray], np.ndarray]
+    duration: float = 14.0
+    periodic: bool = False
+
+    def points(self, rest: np.ndarray, t: float) -> np.ndarray:
+        got = np.asarray(self.fn(_wrap(t, self.duration, self.periodic), rest), float)
+        if got.shape != rest.shape or not np.all(np.isfinite(got)):
+            raise InputError(f"the motion's function gave {got.shape} points at t = {t:g} s, expected finite "
+                             f"points of shape {rest.shape}")
+        return got
+
+
+def _sway(m: Table):
+    pattern = m.vector("pattern", default=[1.0, -1.0, 1.0, -1.0], bound=MAX_PATTERN)
+    if pattern.size == 0:
+        raise InputError(f"{m.where}.pattern = []: expected at least one segment")
+    return SwayMotion(_unit(m.vector("direction", 3, default=[0.0, 1.0, 0.0]), f"{m.where}.direction"),
+                      m.number("amplitude", required=True, within=(0.0, MAX_AMPLITUDE), unit="m"),
+                      m.number("segment", required=True, positive=True, within=(0.0, MAX_TIME), unit="s"),
+                      tuple(float(v) for v in pattern))
+
+
+def _circle(m: Table):
+    return CircleMotion(_unit(m.vector("axis", 3, default=[1.0, 0.0, 0.0]), f"{m.where}.axis"),
+                        m.number("radius", required=True, within=(0.0, MAX_AMPLITUDE), unit="m"),
+                        m.number("period", required=True, positive=True, within=(0.0, MAX_TIME), unit="s"),
+                        m.integer("turns", 1, minimum=1, maximum=10**6))
+
+
+def _rotation(m: Table):
+    return RotationMotion(_unit(m.vector("axis", 3, default=[0.0, 0.0, 1.0]), f"{m.where}.axis"),
+                          m.number("angle", required=True, within=(-np.pi, np.pi), unit="rad"),
+                          m.number("period", required=True, positive=True, within=(0.0, MAX_TIME), unit="s"),
+                          m.integer("cycles", 1, minimum=1, maximum=10**6),
+                          pivot=m.vector("pivot", 3, default=[0.0, 0.0, 0.0], bound=MAX_AMPLITUDE, unit="m"))
+
+
+def _spline(m: Table):
+    times = m.vector("times", required=True)
+    waypoints = m.matrix("waypoints", 3, required=True, bound=MAX_AMPLITUDE, unit="m")
+    if times.size != waypoints.shape[0] or not (times[0] > 0 and np.all(np.diff(times) > 0)) or times[-1] > MAX_TIME:
+        raise InputError(f"{m.where}.times = {times.tolist()}: expected one increasing time > 0 s per waypoint "
+                         f"({waypoints.shape[0]}), at most {MAX_TIME:g} s")
+    return SplineMotion(times, waypoints)
+
+
+MOTION_TYPES = {
+    "sway": ({"direction", "amplitude", "segment", "pattern"}, _sway),
+    "circle": ({"axis", "radius", "period", "turns"}, _circle),
+    "rotation": ({"axis", "angle", "period", "cycles", "pivot"}, _rotation),
+    "spline": ({"times", "waypoints"}, _spline),
+}
+
+
+def motion_from_table(data: dict, where: str):
+    """A scenario's [motion] table: `type` (default "sway") and that type's keys."""
+    if not isinstance(data, dict):
+        raise InputError(f"{where} = {data!r}: expected a table ([motion] with a type and its keys)")
+    kind = data.get("type", "sway")
+    if kind not in MOTION_TYPES:
+        raise InputError(f"{where}.type = {kind!r}: unknown motion{did_you_mean(kind, sorted(MOTION_TYPES))}")
+    keys, build = MOTION_TYPES[kind]
+    return build(Table(data, where, keys | {"type"}))

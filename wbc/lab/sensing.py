@@ -1,0 +1,199 @@
+"""What the cameras deliver and what the law accepts: the sensing model and the outlier gate.
+
+The image taken at step k is the true projection of the target points (``camera =
+"projected"``, the default) or the features detected in the rig's rendered images (``camera =
+"rendered"``, wbc.lab.render: a dot hidden, cut by the border or merged is not measured). Its
+measurement (px):
+
+  1. a feature outside its image (u not in [0, width), v not in [0, height)) is not measured;
+  2. the whole target is not seen during a `target_lost` interval;
+  3. scheduled dropouts remove chosen points of chosen cameras over an interval; random
+     dropouts remove each feature point with probability `dropout` at every image;
+  4. an outlier (probability `outlier_rate` per feature point and image) jumps by
+     `outlier_px` px in a random direction;
+  5. Gaussian pixel noise of standard deviation `noise_px`, then rounding to whole pixels
+     (`round_pixels`).
+
+A missing feature is NaN. The camera takes an image every control step, or every
+``frame_period`` s where that is longer than the control period (a control loop faster than its
+camera: between images the law keeps the last measurement it had). The law uses the
+measurement of the image taken latency_frames images before the latest.
+
+The gate (on the law's side): a measured point whose distance from its reference exceeds
+`gate_px` is rejected as an outlier (treated as missing). The reference is the last accepted
+measurement of that point moved by the image motion the model predicts from the commands
+since (J_xr J_rtheta u dt, step by step); a point missing for more than `gate_reacquire`
+images is accepted again as it comes (the target may have moved meanwhile).
+All of this is off by default: noise 0, no rounding, no dropouts, no outliers, no gate.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..base.config import Table
+from ..base.errors import InputError
+from ..base.limits import MAX_NOISE_PX
+from ..base.text import did_you_mean
+from ..core.robot import Robot
+
+CAMERAS = ("projected", "rendered")
+SENSING_KEYS = {"camera", "frame_period", "noise_px", "round_pixels", "dropout", "outlier_rate", "outlier_px", "gate_px",
+                "gate_reacquire", "seed", "target_lost", "dropouts"}
+DROPOUT_KEYS = {"start", "end", "points", "cameras"}
+
+
+@dataclass(frozen=True)
+class ScheduledDropout:
+    start: float
+    end: float
+    points: tuple[int, ...] | None     # None: every point
+    cameras: tuple[str, ...] | None    # None: every camera
+
+
+@dataclass(frozen=True)
+class SensingModel:
+    camera: str = "projected"
+    frame_period: float | None = None   # s between the camera's images; None: every control step
+    noise_px: float = 0.0
+    round_pixels: bool = False
+    dropout: float = 0.0
+    outlier_rate: float = 0.0
+    outlier_px: float = 40.0
+    gate_px: float | None = None
+    gate_reacquire: int = 5
+    seed: int = 0
+    target_lost: tuple[tuple[float, float], ...] = ()
+    dropouts: tuple[ScheduledDropout, ...] = field(default_factory=tuple)
+
+    def lost(self, t: float) -> bool:
+        return any(a <= t < b for a, b in self.target_lost)
+
+
+def _interval(value, where) -> tuple[float, float]:
+    if (not isinstance(value, list) or len(value) != 2
+            or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)
+            or not value[0] < value[1]):
+        raise InputError(f"{where} = {value!r}: expected [start, end] in s with start < end")
+    return float(value[0]), float(value[1])
+
+
+def sensing_from_table(t: Table) -> SensingModel:
+    """Read a scenario's [sensing] table (every key optional)."""
+    lost = t.data.get("target_lost", [])
+    if not isinstance(lost, list):
+        raise InputError(f"{t.where}.target_lost = {lost!r}: expected an array of [start, end] intervals")
+    drops = []
+    for d in t.tables("dropouts", DROPOUT_KEYS):
+        start, end = _interval([d.number("start", required=True), d.number("end", required=True)], d.where)
+        pts = d.data.get("points")
+        if pts is not None and (not isinstance(pts, list) or not all(isinstance(p, int) and not isinstance(p, bool)
+                                                                     and p >= 0 for p in pts)):
+            raise InputError(f"{d.where}.points = {pts!r}: expected an array of point indices")
+        cams = d.strings("cameras")
+        drops.append(ScheduledDropout(start, end, tuple(pts) if pts is not None else None,
+                                      tuple(cams) if cams is not None else None))
+    camera = t.string("camera", default="projected")
+    if camera not in CAMERAS:
+        raise InputError(f"{t.where}.camera = '{camera}': expected one of {', '.join(CAMERAS)}")
+    model = SensingModel(
+        camera=camera,
+        frame_period=t.number("frame_period", None, positive=True, within=(0.0, 10.0), unit="s"),
+        noise_px=t.number("noise_px", 0.0, within=(0.0, MAX_NOISE_PX), unit="px"),
+        round_pixels=t.boolean("round_pixels", False),
+        dropout=t.number("dropout", 0.0, nonnegative=True),
+        outlier_rate=t.number("outlier_rate", 0.0, nonnegative=True),
+        outlier_px=t.number("outlier_px", 40.0, within=(0.0, 1e5), unit="px"),
+        gate_px=t.number("gate_px", None, positive=True, within=(0.0, 1e5), unit="px"),
+        gate_reacquire=t.integer("gate_reacquire", 5, minimum=1, maximum=10**6),
+        seed=t.integer("seed", 0, minimum=0, maximum=2**63 - 1),
+        target_lost=tuple(_interval(v, f"{t.where}.target_lost[{i}]") for i, v in enumerate(lost)),
+        dropouts=tuple(drops),
+    )
+    for key in ("dropout", "outlier_rate"):
+        if getattr(model, key) > 1:
+            raise InputError(f"{t.where}.{key} = {getattr(model, key)!r}: expected a probability in [0, 1]")
+    return model
+
+
+class Camera:
+    """Turns true images into measurements (steps 1-5 of the module doc)."""
+
+    def __init__(self, model: SensingModel, robot: Robot, n_points: int):
+        self.model = model
+        self.rng = np.random.default_rng(model.seed)
+        self.n_points = n_points
+        names = [c.name for c in robot.cameras]
+        self.size = np.concatenate([np.tile([c.intrinsics.width, c.intrinsics.height], n_points)
+                                    for c in robot.cameras]).astype(float)
+        self.names = names
+        for d in model.dropouts:
+            for c in d.cameras or ():
+                if c not in names:
+                    raise InputError(f"sensing.dropouts: camera '{c}' is not in the rig{did_you_mean(c, names)}")
+            for p in d.points or ():
+                if p >= n_points:
+                    raise InputError(f"sensing.dropouts: point {p} does not exist, expected 0 .. {n_points - 1}")
+
+    def measure(self, t: float, x_true: np.ndarray) -> np.ndarray:
+        m = self.model
+        x = np.array(x_true, dtype=float, copy=True)
+        pts = x.reshape(-1, 2)          # rows: (camera, point)
+        n_rows = pts.shape[0]
+        missing = np.zeros(n_rows, bool)
+        missing |= np.any((pts < 0) | (pts >= self.size.reshape(-1, 2)), axis=1)
+        if m.lost(t):
+            missing[:] = True
+        for d in m.dropouts:
+            if d.start <= t < d.end:
+                cams = range(len(self.names)) if d.cameras is None else [self.names.index(c) for c in d.cameras]
+                points = range(self.n_points) if d.points is None else d.points
+                for c in cams:
+                    for p in points:
+                        missing[c * self.n_points + p] = True
+        if m.dropout > 0:
+            missing |= self.rng.random(n_rows) < m.dropout
+        if m.outlier_rate > 0:
+            jump = self.rng.random(n_rows) < m.outlier_rate
+            angle = self.rng.uniform(0, 2 * np.pi, n_rows)
+            pts += jump[:, None] * m.outlier_px * np.column_stack((np.cos(angle), np.sin(angle)))
+        if m.noise_px > 0:
+            pts += self.rng.normal(scale=m.noise_px, size=pts.shape)
+        if m.round_pixels:
+            np.round(pts, out=pts)
+        pts[missing] = np.nan
+        return x
+
+
+class Gate:
+    """The law's outlier gate (module doc). Without gate_px it accepts every measurement."""
+
+    def __init__(self, model: SensingModel, m: int):
+        self.gate = model.gate_px
+        self.reacquire = model.gate_reacquire
+        self.reference = np.full(m, np.nan)
+        self.age = np.zeros(m // 2, int)
+        self.rejected = 0
+
+    def predict(self, dx: np.ndarray) -> None:
+        """Move every reference by the image motion dx (px) predicted for the last step."""
+        self.reference += dx
+
+    def accept(self, x: np.ndarray) -> np.ndarray:
+        if self.gate is None:
+            return x
+        x = np.array(x, dtype=float, copy=True)
+        pts, ref = x.reshape(-1, 2), self.reference.reshape(-1, 2)
+        seen = np.isfinite(pts[:, 0])
+        dist = np.linalg.norm(pts - ref, axis=1)
+        fresh = ~np.isfinite(ref[:, 0]) | (self.age > self.reacquire)
+        bad = seen & ~fresh & (dist > self.gate)
+        pts[bad] = np.nan
+        self.rejected += int(bad.sum())
+        ok = seen & ~bad
+        ref[ok] = pts[ok]
+        self.age[ok] = 0
+        self.age[~ok] += 1
+        return x

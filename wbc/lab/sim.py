@@ -1,0 +1,429 @@
+"""The simulated experiment: the law's control loop in a world it only measures.
+
+The world is a plant (wbc.lab.plant): the **kinematic** one (the default) integrates the commanded
+rates, theta_{k+1} = theta_k + u_k dt, and does not integrate the base: the feet stand on their
+footholds f_i, so after every step the base pose is the rigid fit of the feet (from the joint
+angles, r_i in the base frame) onto the footholds, ::
+
+    (R_R, p_R) = argmin sum_i || p_R + R_R r_i - f_i ||^2      (Kabsch / Procrustes),
+
+solved in closed form by an SVD of the 3 x 3 covariance. The residual p_R + R_R r_i - f_i is
+the foot slip: what the legs' stance error forces the feet to do, free of integration drift
+(integrating a least-squares base twist instead drifts by ~2.4 mm over the paper's run). The
+**mujoco** plant (wbc.lab.mujoco_plant) is rigid-body dynamics with contact, friction and servos.
+
+The law gets what a robot has, nothing else: its encoders and its leg odometry (wbc.lab.plant), and
+its cameras' measured pixels — the true projection of the target, or the features detected in
+rendered images (wbc.lab.render) — delayed, noisy, dropped and gated (wbc.lab.sensing). The target's
+depths come from those pixels (wbc.core.depth: triangulated through the law's model cameras). The
+truth (the target's points, the base, the feet, the contact forces) reaches the log only.
+
+Every control step is wbc.Controller's: the simulation is the user's control loop with a
+simulated world around it (its plant, its cameras, their faults, feet that slide).
+
+The joints are velocity controlled: a joint runs at most at its model's velocity limit, so the
+applied rate is clip(u, -limit, limit) (`velocity_saturation`, on by default; the log's
+`saturated` flags the joints it clipped). A run's log is kept in memory: a run whose log would
+exceed MAX_LOG_BYTES is refused before it starts (`wbc soak` keeps no log).
+"""
+
+from __future__ import annotations
+
+import time
+import warnings
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..core.controller import Controller, StepState
+from ..base.errors import InputError, SolverError, WbcError, WbcWarning
+from .log import RunResult, check_log_size, log_layout
+from .faults import check_faults, law_model
+from .aids import ImageAids
+from .estimation import relative_error
+from ..core.depth import camera_depths, camera_poses, mounts
+from ..core.kinematics import Kinematics, base_pose
+from .plant import Fall, KinematicPlant, Odometry, PlantSettings, check_fall
+from ..core.robot import Robot
+from .scenario import Scenario
+from .sensing import Camera, Gate
+from ..core.solvers import StackSolution, make_solver
+
+
+def plate_axes(robot: Robot, q: np.ndarray) -> np.ndarray:
+    """The target plate's axes (3, 3) at rest, as columns: right, up, and its normal towards the
+    cameras (the cameras' mean x, -y and -z axes at q)."""
+    R, _ = base_pose(q)
+    axes = np.mean([R @ c.rotation for c in robot.cameras], axis=0)
+    lengths = np.linalg.norm(axes, axis=0)
+    if lengths.min() < 0.5:   # cameras' axes more than 120 deg apart: no common 'ahead' for the plate
+        raise InputError(f"robot '{robot.name}': its cameras look in directions too far apart (their mean "
+                         f"{('right', 'down', 'optical')[int(lengths.argmin())]} axis has length "
+                         f"{lengths.min():.2g}): expected cameras that look the same way, where the target is")
+    return (axes / lengths) * np.array([1.0, -1.0, -1.0])
+
+
+def target_plate(robot: Robot, q: np.ndarray, scenario: Scenario) -> np.ndarray:
+    """World positions (p, 3) of the target points at rest.
+
+    The plate centre is `distance` ahead of the cameras' mean optical centre along their mean
+    optical axis, with the plate's 'right' and 'up' axes along the cameras' mean x and -y axes.
+    """
+    R, p = base_pose(q)
+    centre = np.mean([p + R @ c.position for c in robot.cameras], axis=0)
+    right, up, normal = plate_axes(robot, q).T
+    plate = centre - scenario.target_distance * normal
+    pts = scenario.target_points
+    return plate + pts[:, :1] * right + pts[:, 1:2] * up
+
+
+def make_plant(robot: Robot, settings: PlantSettings):
+    """The plant of `settings.type` for `robot` (the truth), standing at its neutral stance."""
+    if settings.type == "kinematic":
+        return KinematicPlant(robot, settings)
+    from .mujoco_plant import MujocoPlant   # imports mujoco: only for a run on it
+
+    return MujocoPlant(robot, settings)
+
+
+class RunStopped(WbcError):
+    """A run that stopped before its end; `result` holds every completed step."""
+
+    def __init__(self, result: RunResult, cause: BaseException):
+        super().__init__(f"run stopped at t = {result.t[-1] if result.t.size else 0:.3f} s: {result.stop_reason}")
+        self.result, self.cause = result, cause
+        self.note = ""   # what the caller did about it (the CLI: the files it wrote)
+
+
+@dataclass(slots=True)
+class StepRecord:
+    """One control step (its arrays are its own)."""
+
+    u: np.ndarray            # (nj,) rad/s, the command (the law's, plus an estimation's exploration)
+    image: np.ndarray        # (m,) px, the image taken at this step
+    x_used: np.ndarray       # (m,) px, the features the law used (NaN: not measured)
+    l: np.ndarray            # (nC2,) m
+    points: np.ndarray       # (p, 3) m, the true target points (the log's; the law never sees them)
+    residual: np.ndarray     # (L,) each level's residual
+    violation: np.ndarray    # (L,)
+    met: np.ndarray          # (L,) bool
+    active: np.ndarray       # (L,) the inequality rows active at each level (at their bound)
+    damped: np.ndarray       # (n,) bool
+    xdot: np.ndarray         # (m,) px/s, the feature rates J_xr J_rtheta u the law predicts
+    seconds: float           # wall time of odometry + sensing + depths + (feed-forward) + tasks + solve
+    q: np.ndarray | None = None             # (nq,) the configuration the law solved at (its estimate)
+    state: StepState | None = None          # the solver's inputs (a step asked for its context)
+    solution: StackSolution | None = None   # the same: the solution with its level reports
+    ff_velocity: np.ndarray | None = None   # (m,) px/s, the target's image velocity fed forward
+    jacobian: np.ndarray | None = None      # (m, 6) the estimated J_xp the law used (estimation)
+    jacobian_error: float | None = None     # its relative error against the truth's J_xp now
+    depth: np.ndarray | None = None         # (cameras, p) m, the depths the law took from its pixels
+    depth_true: np.ndarray | None = None    # (cameras, p) m, the true depths now
+    q_true: np.ndarray | None = None        # (nq,) the plant's true configuration
+    law_points: np.ndarray | None = None    # (p, 3) m, the points the law took from its pixels
+    detection_error: np.ndarray | None = None   # (m,) px, detected minus true projection (rendered)
+    frames: list | None = None              # the rendered images of this step (rendered cameras)
+    feet_true: np.ndarray | None = None     # (n, 3) m, the plant's true feet after the step's sensing
+    contact_force: np.ndarray | None = None  # (n, 3) N, the floor's force on each foot (MuJoCo plant)
+
+
+Observer = Callable[[int, StepRecord], None]
+
+
+class Simulation:
+    """One run's state, advanced a control step at a time (see `run`, and `soak` for long runs).
+
+    The plant (wbc.lab.plant) is the world; the law works on its own model (wbc.lab.faults) with its
+    encoders and odometry (`state`, a wbc.State it believes) and the measurements of
+    wbc.lab.sensing, delayed by the latency, from the true or rendered images. Every control step
+    runs in the compiled controller (wbc.core.controller), built on the law's model. A foot in
+    `sliding` is free to slide (kinematic plant): after every step its foothold moves to where
+    the foot is (wbc.lab.faults: a foot displaced mid-run); `slip` is the true feet's displacement
+    from their footholds at the start (`original`).
+    """
+
+    def __init__(self, robot: Robot, scenario: Scenario, solver: str = "analytic"):
+        check_faults(scenario.faults, robot)
+        n_points = scenario.target_points.shape[0]
+        n_features = 2 * len(robot.cameras) * n_points
+        for task in scenario.stack.tasks:   # the stack fits this robot (cameras, points) before any step
+            task.counts(robot, n_features)
+        settings = scenario.plant
+        if settings.type != "kinematic" and scenario.faults.foot_slides:
+            raise InputError("faults.foot_slides: a push that displaces a foot is modelled on the kinematic plant "
+                             "only: expected [plant] type = \"kinematic\" or no foot_slides")
+        self.robot, self.scenario, self.solver = robot, scenario, solver
+        self.truth = Kinematics(robot, n_points)
+        model_robot = law_model(robot, scenario.faults)
+        self.kin = self.truth if model_robot is robot else Kinematics(model_robot, n_points)
+        self.law = make_solver(solver, rtol=scenario.rank_rtol, **(
+            {"leg_singular_rtol": scenario.leg_singular_rtol} if solver == "analytic" else {}))
+        self.plant = make_plant(robot, settings)
+        self.original = self.plant.feet.copy()          # the true feet at the start
+        self.floor_z = float(self.original[:, 2].mean())
+        self.height0 = float(self.plant.q[2] - self.floor_z)
+        self.believed = self.original.copy()            # the footholds the law believes in
+        self.odometry = Odometry(robot, self.plant, settings)
+        self.state = self.odometry.measure(self.believed)
+        self.sliding: set[int] = set()
+        self.slip = self.plant.feet - self.original
+        self.q0 = self.plant.q.copy()
+        self.vlimit = robot.velocity_limit if scenario.velocity_saturation else None
+        self.rest = target_plate(robot, self.q0, scenario)
+        self.mounts = mounts(robot)
+        self.renderer = None
+        if scenario.sensing.camera == "rendered":
+            from .render import RenderedCameras, check_renderable
+            check_renderable(robot, n_points, scenario.motion)
+            self.renderer = RenderedCameras(robot, settings, self.q0, self.floor_z, self.rest,
+                                            plate_axes(robot, self.q0))
+        self.camera = Camera(scenario.sensing, robot, n_points)
+        x_true0 = self.truth.image(self.q0, self.target(0.0))
+        self.x_d = x_true0 if self.renderer is None else self._detect(0.0)[0]   # the image at the start
+        if not np.all(np.isfinite(self.x_d)):
+            raise InputError("the target is not fully seen at the start: expected every point in every camera's "
+                             "image (the desired image is the first one)")
+        law0 = self.kin.snapshot(self.state.q, self.target(0.0))   # the desired pose's depths (taught)
+        self.l_d = law0["l"]
+        self.controller = Controller(model_robot, scenario.stack, self.law, n_points, depth=scenario.depth,
+                                     depth_d=law0["depth"])
+        self.gate = Gate(scenario.sensing, self.x_d.size)
+        self.slides = sorted(scenario.faults.foot_slides, key=lambda s: s.time)
+        self.measured: list[np.ndarray] = []   # the last latency + 1 measurements
+        self._used = self._image = None        # the law's measurement and the image, between frames
+        period = scenario.sensing.frame_period
+        aided = scenario.feedforward.enabled or scenario.estimation.enabled
+        if period is not None and period > scenario.dt and aided:
+            raise InputError(f"sensing.frame_period = {period:g} s is longer than dt = {scenario.dt:g} s: the "
+                             "feed-forward and the estimation expect an image every control period")
+        # wbc.lab.aids: the target's image motion fed forward, the image Jacobian learnt on line
+        est = scenario.estimation
+        self.aids = ImageAids(self.controller, self.x_d, scenario.dt, scenario.latency_frames, scenario.feedforward,
+                              est, law0["J_xp"] if est.enabled else None,
+                              scenario.sensing.noise_px, scenario.sensing.round_pixels)
+        self.controller.set_references(self.x_d, self.l_d, self.believed, scenario.dt)
+
+    @property
+    def q(self) -> np.ndarray:
+        """The law's configuration now (its encoders and odometry)."""
+        return self.state.q
+
+    @property
+    def at_limit(self) -> np.ndarray:
+        """The joints the last step stopped at a position limit."""
+        return self.plant.at_limit
+
+    def close(self) -> None:
+        """Release the renderer's OpenGL context (rendered cameras)."""
+        if self.renderer is not None:
+            self.renderer.close()
+            self.renderer = None
+
+    def _moved(self) -> None:
+        """After a step: the sliding feet's footholds follow them (kinematic plant); the law's
+        believed footholds are the world's there; the true slip from the originals."""
+        feet = self.plant.feet
+        if self.plant.name == "kinematic":
+            for i in self.sliding:
+                self.plant.footholds[i] = feet[i]
+            self.believed[:] = self.plant.footholds
+        self.slip = feet - self.original
+
+    def _slide(self, event) -> None:
+        """A push displaces one foot by event.offset (ground frame): its leg gives way (the
+        joints move by J_leg^+ R^T offset), its foothold moves with it, and from then on the
+        foot is free to slide, so that the stance servo can pull it back (wbc.lab.faults)."""
+        world = self.plant.world
+        cols = self.robot.leg_joints[event.foot]
+        snap = self.truth.snapshot(world.q, self.rest)
+        J = snap["J_rtheta"][3 * event.foot:3 * event.foot + 3, cols]
+        world.q[7 + cols] += np.linalg.pinv(J) @ (snap["R"].T @ event.offset)
+        world.footholds[event.foot] += event.offset
+        self.sliding.add(event.foot)
+        world.refit()
+        self._moved()
+
+    def target(self, t: float) -> np.ndarray:
+        """The target points (p, 3) in the ground frame at time t."""
+        return self.scenario.motion.points(self.rest, t)
+
+    def _detect(self, t: float) -> tuple[np.ndarray, list]:
+        """The features detected in the rendered images at t (m,) px, and the images."""
+        from .render import detect
+        frames = self.renderer.render(self.plant.q, self.scenario.motion.pose(self.rest, t))
+        return np.concatenate([detect(f, self.rest.shape[0]).ravel() for f in frames]), frames
+
+    def _frame_due(self, k: int) -> bool:
+        """Whether the camera takes an image at step k (every step, or every frame_period s)."""
+        period = self.scenario.sensing.frame_period
+        if period is None or period <= self.scenario.dt:
+            return True
+        return k == 0 or int(np.floor(k * self.scenario.dt / period + 1e-9)) > \
+            int(np.floor((k - 1) * self.scenario.dt / period + 1e-9))
+
+    def _sense(self, t: float, image: np.ndarray, new: bool = True) -> np.ndarray:
+        """The measurement of `image` at t, delayed by the latency and gated: what the law uses
+        (between the camera's images, the last one's)."""
+        if new or not self.measured:
+            self.measured.append(self.camera.measure(t, image))
+            del self.measured[:-(self.scenario.latency_frames + 1)]
+            self._used = self.gate.accept(self.measured[0])
+        return self._used
+
+    def _targets(self, k: int) -> tuple[float, np.ndarray]:
+        t = k * self.scenario.dt
+        while self.slides and self.slides[0].time <= t:
+            self._slide(self.slides.pop(0))
+        return t, self.target(t)
+
+    def _check(self, u: np.ndarray, t: float) -> None:
+        if not np.all(np.isfinite(u)):
+            raise SolverError(f"the {self.solver} solver returned a non-finite command at t = {t:.3f} s")
+
+    def step(self, k: int, context: bool = False) -> StepRecord:
+        """Sense and solve at step k. With `context`, the record also carries the solver's
+        inputs (a StepState) and the solution with its level reports, built after the timed step."""
+        ctl = self.controller
+        t, targets = self._targets(k)
+        q_true = self.plant.q
+        new = self._frame_due(k)
+        detection_error = frames = None
+        if new:
+            x_true = self.truth.image(q_true, targets)
+            if self.renderer is None:
+                image = x_true
+            else:
+                image, frames = self._detect(t)
+                detection_error = image - x_true
+            self._image = (image, detection_error)
+        image, detection_error = self._image
+        aids = self.aids
+        used_J = None if aids.J_law is None else aids.J_law.copy()   # what this step's sense takes
+        tic = time.perf_counter()
+        q = self.odometry.measure(self.believed).q
+        x_used, x_d = aids.prepare(t, self._sense(t, image, new), q)
+        points = ctl.points_from_pixels(q, x_used)
+        ctl.sense(q, points)
+        if self.sliding or aids.velocity is not None:   # a sliding foot moves its foothold every step
+            ctl.set_references(x_d, self.l_d, self.believed, self.scenario.dt)
+        ctl.solve(x_used)
+        u, xdot = aids.finish(t)
+        seconds = time.perf_counter() - tic
+        jacobian = jacobian_error = None
+        if aids.estimation is not None:
+            jacobian = aids.estimation.J.copy()
+            jacobian_error = relative_error(jacobian, self.truth.snapshot(q_true, targets)["J_xp"])
+        self._check(u, t)
+        state = sol = None
+        if context:
+            state = StepState(self.controller.robot, q.copy(), points.copy(), x_used, x_d, self.l_d,
+                              self.believed.copy(), self.scenario.dt, used_J)
+            sol = ctl.solution()
+        R_c, o_c = camera_poses(*self.mounts, q_true)[2:]
+        return StepRecord(u, image, x_used, ctl.l.copy(), targets, ctl.residual.copy(), ctl.violation.copy(),
+                          ctl.met.copy(), ctl.active.copy(), ctl.damped.copy(), xdot, seconds, q.copy(), state, sol,
+                          aids.velocity, jacobian, jacobian_error, ctl.depth.copy(),
+                          camera_depths(R_c, o_c, targets), q_true, points.copy(), detection_error, frames,
+                          self.plant.feet, self.plant.contact_force.copy())
+
+    def saturated(self, u: np.ndarray) -> np.ndarray:
+        """The joints whose |u| exceeds the velocity limit (none without velocity_saturation)."""
+        return np.zeros(u.size, bool) if self.vlimit is None else np.abs(u) > self.vlimit
+
+    def advance(self, step: StepRecord) -> None:
+        """Apply the step's u over one period, clipped to the velocity limits: the plant moves.
+        The gate predicts the motion the law commanded. Fall when the truth passes a bound."""
+        dt = self.scenario.dt
+        self.gate.predict(step.xdot * dt)
+        u = step.u if self.vlimit is None else np.clip(step.u, -self.vlimit, self.vlimit)
+        self.plant.apply(u, dt)
+        self._moved()
+        if self.plant.name == "mujoco":   # the kinematic plant's feet stand on their footholds by construction
+            reason = check_fall(self.plant, self.scenario.plant, self.original, self.floor_z, self.height0,
+                                self.sliding)
+            if reason is not None:
+                raise Fall(reason)
+
+
+KEPT_FRAMES = 6   # rendered images kept with a run (both cameras each), evenly over it
+
+
+def _frames(frames: list, robot: Robot) -> np.ndarray:
+    """The kept rendered images (F, cameras, h, w, 3) uint8 ((0, cameras, 0, 0, 3) for none)."""
+    if frames:
+        return np.stack(frames)
+    return np.zeros((0, len(robot.cameras), 0, 0, 3), np.uint8)
+
+
+def run(robot: Robot, scenario: Scenario, solver: str = "analytic", observe: Observer | None = None,
+        stop_reason: Callable[[BaseException], str] | None = None,
+        progress: Callable[[int], None] | None = None) -> RunResult:
+    """The scenario's experiment from the robot's neutral stance, driven by `solver`
+    ('analytic': eq. 14 / recursive null space; 'hqp': the strict hierarchical QP).
+
+    `observe(k, step)`, if given, is called after every control step with its StepRecord,
+    carrying the solver's inputs (`step.state`) and solution, e.g. to evaluate another solver in
+    lockstep or to stream a live view (built after the step's timed part); `progress(k)`, if
+    given, after every step (e.g. wbc.app.progress.Progress, a progress bar). If anything
+    stops the run (an error, Ctrl-C, SIGTERM), RunStopped is raised carrying every completed
+    step, with `stop_reason(exception)` as the reason (default: "error: " and the exception).
+    """
+    K = scenario.steps + 1
+    check_log_size(robot, scenario)
+    ignored = [t.name for t in scenario.stack.tasks if t.is_constraint]
+    if solver == "analytic" and ignored:
+        warnings.warn(f"the closed form ignores the inequality tasks {', '.join(ignored)} (their violation is "
+                      "reported; the HQP, solver 'hqp' or --solver hqp, honours them)", WbcWarning, stacklevel=2)
+    sim = Simulation(robot, scenario, solver)
+    stack = scenario.stack
+    t = np.arange(K) * scenario.dt
+    log = {key: np.zeros((K, *shape), dtype) for key, (shape, dtype) in log_layout(robot, scenario).items()}
+    done, reason, failure = 0, "completed", None
+    keep = sorted(set(np.linspace(0, K - 1, KEPT_FRAMES).round().astype(int).tolist()))   # rendered images kept
+    frames, frame_steps = [], []
+    try:
+        for k in range(K):
+            slip, at_limit = sim.slip, sim.at_limit
+            st = sim.step(k, context=observe is not None)
+            log["step_seconds"][k] = st.seconds
+            log["x_image"][k], log["x_used"][k], log["valid"][k] = st.image, st.x_used, np.isfinite(st.x_used).sum()
+            log["q"][k], log["u"][k], log["l"][k], log["slip"][k] = st.q_true, st.u, st.l, slip
+            log["base_true"][k], log["base_estimate"][k] = st.q_true[:7], st.q[:7]
+            log["feet_true"][k], log["contact_force"][k] = st.feet_true, st.contact_force
+            log["depth"][k], log["depth_true"][k], log["law_points"][k] = st.depth, st.depth_true, st.law_points
+            if st.detection_error is not None:
+                log["detection_error"][k] = st.detection_error
+                if st.frames is not None and keep and k >= keep[0]:   # the first image at or after each
+                    frames.append(np.stack(st.frames))
+                    frame_steps.append(k)
+                    keep = [j for j in keep if j > k]
+            log["targets"][k], log["at_limit"][k] = st.points, at_limit
+            log["level_residual"][k], log["level_violation"][k], log["level_met"][k] = st.residual, st.violation, st.met
+            log["level_active"][k] = st.active
+            log["damped"][k], log["saturated"][k] = st.damped, sim.saturated(st.u)
+            if st.ff_velocity is not None:
+                log["ff_velocity"][k] = st.ff_velocity
+            if st.jacobian is not None:
+                log["jacobian"][k], log["jacobian_error"][k] = st.jacobian, st.jacobian_error
+            done = k + 1
+            if observe is not None:
+                observe(k, st)
+            if progress is not None:
+                progress(k)
+            if k + 1 < K:
+                sim.advance(st)
+    except BaseException as exc:   # noqa: BLE001 - every cause keeps the completed steps
+        reason, failure = (stop_reason(exc) if stop_reason else f"error: {exc}"), exc
+    finally:
+        sim.close()
+    log = {key: value[:done] for key, value in log.items()}
+    x_still = sim.truth.images(sim.q0, log["targets"])
+    result = RunResult(robot, scenario, solver, t[:done], x_still=x_still, x_d=sim.x_d, l_d=sim.l_d,
+                       footholds=sim.original, level_names=[lvl.name() for lvl in stack.levels],
+                       gate_rejections=sim.gate.rejected, stop_reason=reason, plant=sim.plant.name,
+                       depth_fallbacks=sim.controller.depth_fallbacks, frames=_frames(frames, robot),
+                       frame_steps=np.array(frame_steps, int), **log)
+    if failure is not None:
+        raise RunStopped(result, failure) from failure
+    return result
