@@ -273,7 +273,7 @@ def test_a_whole_run_steps_as_the_oracles_do(scenario, solver):
     vlimit = rob.velocity_limit if sc.velocity_saturation else np.inf
     for k in range(0, res.t.size - 1, 10):
         snap = kin.snapshot(res.q[k], res.law_points[k], with_com=sc.stack.needs_com)
-        ctx = TaskContext(rob, snap, res.x_used[k], res.x_d, res.l_d, res.footholds, sc.dt)
+        ctx = TaskContext(rob, snap, res.x[k], res.x_d, res.l_d, res.footholds, sc.dt)
         if solver == "analytic":
             want = closed_form(sc.stack, ctx, rtol=sc.rank_rtol, leg_singular_rtol=sc.leg_singular_rtol).u
             assert within(res.u[k], want, 1e-10), (k, np.abs(res.u[k] - want).max())

@@ -80,11 +80,11 @@ def test_the_law_reads_its_encoders_and_odometry_not_the_truth():
     sim = Simulation(robot("titan8"), sc)
     for k in range(3):
         st = sim.step(k)
-        fit = State(sim.robot, st.q, sim.believed.copy()).refit()
-        np.testing.assert_allclose(fit.q, st.q, atol=1e-12)                   # an odometry fit
-        assert np.abs(st.q[7:] - st.q_true[7:]).max() > 1e-5                  # of noisy angles
-        assert np.all(st.points == sim.target(k * sc.dt))                      # the log's truth ...
-        assert not np.allclose(st.law_points, st.points, atol=1e-9)            # ... is not the law's
+        fit = State(sim.robot, st.q_estimate, sim.believed.copy()).refit()
+        np.testing.assert_allclose(fit.q, st.q_estimate, atol=1e-12)                   # an odometry fit
+        assert np.abs(st.q_estimate[7:] - st.q[7:]).max() > 1e-5                  # of noisy angles
+        assert np.all(st.targets == sim.target(k * sc.dt))                      # the log's truth ...
+        assert not np.allclose(st.law_points, st.targets, atol=1e-9)            # ... is not the law's
         sim.advance(st)
 
 
@@ -124,7 +124,7 @@ def test_a_control_loop_faster_than_its_camera_keeps_the_last_image_between_fram
     sc = wbc.load_scenario()
     sc = replace(sc, dt=0.011, sensing=replace(sc.sensing, frame_period=0.033)).with_duration(2.0)
     res = run(robot("titan8"), sc)
-    changed = np.flatnonzero(np.any(np.diff(res.x_used, axis=0) != 0, axis=1)) + 1
+    changed = np.flatnonzero(np.any(np.diff(res.x, axis=0) != 0, axis=1)) + 1
     assert np.all(changed % 3 == 0) and changed.size >= 50
     assert summarize(res)["peak_ratio"] <= 0.1
     with pytest.raises(InputError, match="frame_period = 0.033 s is longer than dt = 0.011 s"):

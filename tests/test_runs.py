@@ -63,7 +63,7 @@ def test_load_run_round_trips_every_array_of_run_npz(sway_dir, tmp_path):
 def test_a_run_saved_in_memory_is_the_file(sway_dir):
     res = run(robot("titan8"), replace(load_scenario(), duration=0.3))
     mem = saved(res)
-    assert mem.t.size == res.t.size and same(mem.u, res.u) and same(mem.x, res.x_used)
+    assert mem.t.size == res.t.size and same(mem.u, res.u) and same(mem.x, res.x)
     assert same(mem.velocity_limit, robot("titan8").velocity_limit)
 
 
@@ -211,3 +211,40 @@ def test_figures_take_what_wbc_run_returns_and_labels_follow_the_rig_and_the_mot
         plt.Figure.savefig = original
     assert (tmp_path / "fig4.png").read_bytes()[:4] == b"\x89PNG"
     assert any("camera eye0" in t for t in texts) and not any("left" in t or "Fig. 4" in t for t in texts), texts
+
+
+def test_a_logged_quantity_has_one_name_from_the_step_to_the_file(tmp_path):
+    """Each quantity a step records keeps its name in RunResult, run.npz and SavedRun: the step's
+    fields are the log's (those the run derives named in FROM_STEP's comment), every RunResult
+    array is the run.npz array of its name, and a saved and reloaded run holds the same values."""
+    from dataclasses import fields
+
+    from wbc.lab.log import RunResult
+    from wbc.lab.sim import FROM_STEP, StepRecord
+
+    logged = {f.name for f in fields(RunResult) if "per_step" in f.metadata}
+    derived = {"valid", "slip", "at_limit", "saturated", "base_true", "base_estimate"}
+    assert set(FROM_STEP) == logged - derived
+    assert set(FROM_STEP) <= {f.name for f in fields(StepRecord)}
+    kept = {f.name for f in fields(RunResult)} - {"robot", "scenario", "solver", "depth_fallbacks", "gate_rejections"}
+    assert kept <= set(RUN_KEYS)
+    res = run(robot("titan8"), load_scenario().with_duration(0.2), "hqp")
+    path = tmp_path / "run.npz"
+    saved(res).save(path)
+    back = load_run(path)
+    for name in sorted(kept):
+        assert np.array_equal(np.asarray(getattr(res, name)), getattr(back, name)), name
+    assert back.solver.item() == res.solver and back.robot.item() == res.robot.name
+
+
+@pytest.mark.parametrize("scenario", ["sway_horizontal", "sway_feedforward"])
+def test_every_figure_takes_a_run_result_and_a_saved_run_alike(tmp_path, scenario):
+    res = run(robot("titan8"), load_scenario(scenario).with_duration(0.2), "hqp")
+    saved(res).save(tmp_path / "run.npz")
+    back = load_run(tmp_path / "run.npz")
+    assert set(wbc.app.plots.figures_of(res)) == set(wbc.app.plots.figures_of(back))
+    for name, draw in wbc.app.plots.figures_of(res).items():
+        for r, file in ((res, "result.png"), (back, "saved.png")):
+            with open(tmp_path / file, "wb") as fh:
+                draw(r, fh)
+        assert (tmp_path / "result.png").read_bytes() == (tmp_path / "saved.png").read_bytes(), name

@@ -64,7 +64,7 @@ def test_the_law_sees_the_image_of_latency_frames_ago(latency):
     sc = replace(load_scenario(), latency_frames=latency, duration=1.0)
     res = run(robot("titan8"), sc)
     k = np.arange(res.t.size)
-    np.testing.assert_array_equal(res.x_used, res.x_image[np.maximum(k - latency, 0)])
+    np.testing.assert_array_equal(res.x, res.x_image[np.maximum(k - latency, 0)])
 
 
 def test_a_thousand_steps_from_flat_ground_without_a_jump_in_u():

@@ -1,5 +1,6 @@
 """The one-call API: State integrates itself, Controller(robot, stack).step(state, measurement)."""
 
+import re
 from dataclasses import replace
 
 import numpy as np
@@ -129,3 +130,73 @@ def test_bad_steps_and_states_are_one_line_errors():
         wbc.Controller(rob, PAPER, "qp")
     with pytest.raises(InputError, match="a state of robot 'solo12'"):
         ctl.step(wbc.State.standing(robot("solo12")), wbc.Measurement(points=pts))
+
+
+@pytest.mark.parametrize("solver", ["analytic", "hqp"])
+def test_a_steps_solution_stays_that_steps_after_the_next(solver):
+    """A step's solution is built from copies of that step's outputs (its reports when first
+    read): a later step changes neither its command nor its levels, and each equals a solve of
+    its own state alone."""
+    rob = robot("titan8")
+    q1, pts = random_state(rob, 3)
+    q2 = q1.copy()
+    q2[7:] += np.linspace(-0.05, 0.05, rob.n_joints)
+    ctl = wbc.Controller(rob, PAPER, solver)
+    s1 = wbc.State(rob, q1, Kinematics(rob).feet_world(q1))
+    s2 = wbc.State(rob, q2, Kinematics(rob).feet_world(q2))
+    x1 = Kinematics(rob).snapshot(q1, pts).x + 3.0
+    first = ctl.step(s1, wbc.Measurement(points=pts))   # the references: this state's
+    one = ctl.step(s1, wbc.Measurement(x1, points=pts))
+    u1 = one.u.copy()
+    two = ctl.step(s2, wbc.Measurement(Kinematics(rob).snapshot(q2, pts).x, points=pts))
+    assert not np.allclose(two.u, u1)
+    np.testing.assert_array_equal(one.u, u1)
+    alone = wbc.Controller(rob, PAPER, solver, x_d=ctl.x_d, l_d=ctl.l_d).step(s1, wbc.Measurement(x1, points=pts))
+    np.testing.assert_array_equal(one.u, alone.u)
+    assert [(lv.residual, lv.met, lv.status) for lv in one.levels] == \
+        [(lv.residual, lv.met, lv.status) for lv in alone.levels]
+    assert first.met and np.array_equal(one.xdot, alone.xdot)
+
+
+def test_references_set_between_steps_take_effect_at_the_next_step():
+    """x_d and l_d set on the controller (or by the raw set_references) are those of the next
+    step: a controller stepped once, then given new references, answers as one built with them."""
+    rob = robot("titan8")
+    q, pts = random_state(rob, 5)
+    state, meas = wbc.State(rob, q, Kinematics(rob).feet_world(q)), wbc.Measurement(points=pts)
+    snap = Kinematics(rob).snapshot(q, pts)
+    ctl = wbc.Controller(rob, PAPER)
+    ctl.step(state, meas)
+    ctl.l_d = snap.l * 1.01
+    ctl.set_target(snap.x + 5.0)
+    fresh = wbc.Controller(rob, PAPER, x_d=snap.x + 5.0, l_d=snap.l * 1.01)
+    np.testing.assert_array_equal(ctl.step(state, meas).u, fresh.step(state, meas).u)
+    ctl.set_references(snap.x, snap.l, state.footholds, 0.033)   # raw: the next step sets its own again
+    np.testing.assert_array_equal(ctl.step(state, meas).u, fresh.step(state, meas).u)
+
+
+def test_integrate_works_in_place_and_takes_what_a_user_hands_it():
+    rob = robot("titan8")
+    state = wbc.State.standing(rob)
+    q = state.q
+    u = np.linspace(-0.2, 0.2, 2 * rob.n_joints)[::2]    # a strided view
+    state.integrate(u, 0.01)
+    assert state.q is q and not np.array_equal(q, rob.q_neutral)
+    expected = wbc.State.standing(rob).integrate(u.copy(), 0.01).q
+    np.testing.assert_array_equal(state.q, expected)
+    state.q = list(rob.q_neutral)                        # replaced by a list
+    np.testing.assert_array_equal(state.integrate(u, 0.01).q, expected)
+    before = state.at_limit
+    state.integrate(np.full(rob.n_joints, 1e3), 0.1)
+    assert before.sum() == 0 and state.at_limit.all()    # at_limit is the last step's, copied out
+    with pytest.raises(InputError, match=r"u\[2\] = nan: expected a finite number"):
+        state.integrate(np.where(np.arange(rob.n_joints) == 2, np.nan, 0.0), 0.01)
+
+
+@pytest.mark.parametrize("bad", [np.inf, -np.inf, 1e151, -1e200])
+def test_infinite_and_absurd_features_are_refused_by_name_and_missing_ones_kept(bad):
+    kept = np.array([1e150, 3.0, np.nan, -1e150])
+    np.testing.assert_array_equal(wbc.Measurement(kept).features, kept)
+    with np.errstate(over="ignore"), pytest.raises(InputError, match=rf"Measurement.features\[2\] = {re.escape(str(bad))}: "
+                                                                      r"expected finite pixels within \+-1e\+150"):
+        wbc.Measurement(np.array([np.nan, 1.0, bad, 1.0]))

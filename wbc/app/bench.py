@@ -37,7 +37,7 @@ import numpy as np
 from ..core.robot import load_robot
 from ..lab.scenario import load_scenario
 from ..core.controller import Controller
-from ..core.state import Chain
+from ..core.state import Chain, Measurement
 from ..lab.sim import Simulation, run
 from ..core.solvers import ClosedForm, HierarchicalQP
 from ..core.task import Rows, Stack
@@ -69,6 +69,70 @@ def _step(robot, scenario, solver, stack):
         ctl.sense_and_solve(q, points, x)
         return ctl.u
     return step
+
+
+def _api_step(robot, scenario, solver, stack):
+    """The one-call API's step: `Controller.step(state, Measurement)`, its command read (what a
+    loop does with it), at the state of `_step`."""
+    sim, q, points, x = _state(robot, scenario)
+    ctl = Controller(robot, stack, solver, points.shape[0], dt=scenario.dt, x_d=sim.x_d, l_d=sim.l_d)
+    state, measurement = sim.state.copy(), Measurement(x, points=points)
+    return lambda: ctl.step(state, measurement).u
+
+
+def _loops(robot, scenario, solver):
+    """One period of a user's loop, twice: through the one-call API (a new Measurement, the
+    step, State.integrate) and through the compiled calls alone (sense_and_solve, the chain's
+    step); both start from the same state every call."""
+    sim, q, points, x = _state(robot, scenario)
+    ctl = Controller(robot, scenario.stack, solver, points.shape[0], dt=scenario.dt, x_d=sim.x_d, l_d=sim.l_d)
+    state, dt = sim.state.copy(), scenario.dt
+
+    def api():
+        state.q[:] = q
+        state.integrate(ctl.step(state, Measurement(x, points=points)).u, dt)
+
+    raw_ctl = Controller(robot, scenario.stack, solver, points.shape[0])
+    raw_ctl.set_references(sim.x_d, sim.l_d, sim.state.footholds, dt)
+    chain, q1, holds = Chain(robot), q.copy(), sim.state.footholds.copy()
+
+    def compiled():
+        q1[:] = q
+        raw_ctl.sense_and_solve(q1, points, x)
+        chain.advance(q1, raw_ctl.u, dt, holds)
+    return api, compiled
+
+
+def api_costs(calls: int = 2000) -> dict:
+    """The one-call API against the compiled calls it makes, timed call by call in alternation
+    (so that the machine's slow moments hit both alike; the ratio is of the two medians):
+    Controller.step (its command read) against sense_and_solve, both solvers; and one period of
+    a user's loop (Measurement, step, State.integrate) against sense_and_solve + Chain.advance."""
+    titan8, scenario = load_robot("titan8"), load_scenario()
+    cf, hqp = ClosedForm(rtol=scenario.rank_rtol), HierarchicalQP(rtol=scenario.rank_rtol)
+    pairs = {"Controller.step / sense_and_solve, closed form": (_api_step(titan8, scenario, cf, scenario.stack),
+                                                                _step(titan8, scenario, cf, scenario.stack)),
+             "Controller.step / sense_and_solve, HQP": (_api_step(titan8, scenario, hqp, scenario.stack),
+                                                        _step(titan8, scenario, hqp, scenario.stack)),
+             "loop: Measurement + step + integrate / sense_and_solve + Chain.advance, closed form":
+                 _loops(titan8, scenario, cf)}
+    out = {}
+    for label, (api, compiled) in pairs.items():
+        _times(api, 100), _times(compiled, 100)
+        a, c = [], []
+        for _ in range(calls):
+            a += _times(api, 1)
+            c += _times(compiled, 1)
+        out[label] = {"api_us": float(np.median(a)), "compiled_us": float(np.median(c)),
+                      "ratio": float(np.median(a) / np.median(c))}
+    return out
+
+
+def per_step(runs_: dict, api: dict) -> dict:
+    """The whole runs' wall time per control step (us), and over the compiled loop's period."""
+    loop = next(r["compiled_us"] for label, r in api.items() if label.startswith("loop"))
+    return {label: {"per_step_us": 1e3 * r["median_ms"] / r["steps"],
+                    "ratio_to_compiled_loop": 1e3 * r["median_ms"] / r["steps"] / loop} for label, r in runs_.items()}
 
 
 def _base_height(height: float) -> PythonTask:

@@ -475,6 +475,8 @@ def _bench(args) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         result["scaling"] = bench.scaling(Path(tmp))
     result["runs"] = bench.runs(args.runs)
+    result["api"] = bench.api_costs(args.calls * args.rounds)
+    result["per_step"] = bench.per_step(result["runs"], result["api"])
     out = Path(args.out)
     text = json.dumps(result, indent=2)
     atomic_write(out / "bench.json", lambda fh: fh.write((text + "\n").encode()))
@@ -498,8 +500,12 @@ def _bench(args) -> int:
         for solver, d in result["scaling"][axis].items():
             console.print(f"{solver} step against {label}: " + ", ".join(
                 f"{k}: {v:.1f} µs" for k, v in d["median_us"].items()) + f" ({bench.growth(d)})")
+    for label, r in result["api"].items():
+        console.print(f"{label}: {r['api_us']:.1f} / {r['compiled_us']:.1f} µs = {r['ratio']:.2f} (call by call)")
     for label, r in result["runs"].items():
-        console.print(f"{label} ({r['steps']} steps): median {r['median_ms']:.1f} ms over {r['runs']} runs")
+        each = result["per_step"][label]
+        console.print(f"{label} ({r['steps']} steps): median {r['median_ms']:.1f} ms over {r['runs']} runs, "
+                      f"{each['per_step_us']:.1f} µs a step = {each['ratio_to_compiled_loop']:.1f} x the compiled loop")
     for label in peers:
         console.print(f"{label}: " + ", ".join(f"{d} {v}" for d, v in result["steps"][label]["versions"].items()))
     console.print(f"wrote {out / 'bench.json'} and {out / 'scaling.png'}")

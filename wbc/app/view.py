@@ -58,7 +58,7 @@ class LiveView:
         if k == 0:
             self.start(step.state.x_d)
         images = np.stack(step.frames) if step.frames is not None and k % FRAME_EVERY == 0 else None
-        self.show(k, step.q_true, step.image, step.points, step.contact_force, images)
+        self.show(k, step.q, step.x_image, step.targets, step.contact_force, images)
 
     def replay(self, result) -> None:
         """Show a finished run once, at real time times `speed`."""

@@ -98,8 +98,9 @@ class Controller:
         if not (isinstance(dt, (int, float)) and np.isfinite(dt) and dt > 0):
             raise InputError(f"Controller: dt = {dt!r}: expected a positive number of seconds")
         self.robot, self.stack, self.solver, self.dt = robot, stack, solver, float(dt)
+        self._fresh = False   # the kernel holds this controller's x_d, l_d and dt (set_references)
         self.x_d = x_d
-        self.l_d = _finite_or_none(l_d, "l_d", "m")
+        self.l_d = l_d
         self.n_points: int | None = None
         self.depth_policy = check_depth_policy(depth, "Controller: depth")
         self._depth_d = _finite_or_none(depth_d, "depth_d", "m")
@@ -118,6 +119,18 @@ class Controller:
     @x_d.setter
     def x_d(self, value) -> None:
         self._x_d = _finite_or_none(value, "x_d", "px")
+        self._fresh = False
+
+    @property
+    def l_d(self) -> np.ndarray | None:
+        """The desired stance distances (m), pair by pair; None until the first step sets them to
+        its state's (unless given); settable between steps."""
+        return self._l_d
+
+    @l_d.setter
+    def l_d(self, value) -> None:
+        self._l_d = _finite_or_none(value, "l_d", "m")
+        self._fresh = False
 
     def set_target(self, x_d) -> None:
         """New desired features x_d (px) from the next step on."""
@@ -132,7 +145,7 @@ class Controller:
             c = _kernel.Controller(robot=kr, levels=levels, n_points=n_points, **self.solver.kernel_settings())
         except ValueError as exc:
             raise InputError(str(exc)) from None
-        self._c, self.n_points = c, n_points
+        self._c, self.n_points, self._fresh = c, n_points, False
         # the compiled calls themselves (no Python frame in between; a point behind a camera
         # raises CameraError, a wrong size ValueError):
         #   set_references(x_d (m) px, l_d (nC2) m, footholds (n, 3) m, dt s): kept until changed
@@ -140,8 +153,11 @@ class Controller:
         #   solve(x (m) px, NaN: not measured): the tasks and the solve at the sensed state
         #   sense_and_solve(q, points, x): sense then solve
         # solve and sense_and_solve return None: the command is in the view u (rad/s).
-        self.set_references, self.sense, self.solve = c.set_references, c.sense, c.solve
+        self.sense, self.solve = c.sense, c.solve
         self.sense_and_solve = c.step
+        #   advance(q, points, x, footholds): the footholds set, then sense and solve; the step's
+        #   outputs copied (StepOutputs); outputs(): the last step's
+        self._advance, self._outputs = c.advance, c.outputs
         #   set_image_jacobian(J_xp (m, 6) | None): an estimate instead of the model's, from the next sense
         self.set_image_jacobian = c.set_image_jacobian
         # views of the kernel's output buffers (valid as long as this object lives)
@@ -149,6 +165,12 @@ class Controller:
         self.residual, self.violation, self.active, self.met = c.residual, c.violation, c.active, c.met
         self.status, self.damped, self.certificate = c.status, c.damped, c.certificate
         self.equalities, self.inequalities = c.equalities, c.inequalities
+        self._n_features = self.x_model.size
+
+    def set_references(self, x_d: np.ndarray, l_d: np.ndarray, footholds: np.ndarray, dt: float) -> None:
+        """The compiled set_references (above); `step` sets its own again at its next call."""
+        self._fresh = False
+        self._c.set_references(x_d, l_d, footholds, dt)
 
     def __repr__(self) -> str:
         points = "points from the first step" if self.n_points is None else f"{self.n_points} point(s) per camera"
@@ -157,7 +179,7 @@ class Controller:
     def step(self, state, measurement) -> StackSolution:
         """One control step at `state` (wbc.State) for `measurement` (wbc.Measurement): the joint
         rates u (rad/s), a LevelReport per level and the feature rates J_xr J_rtheta u (px/s) the
-        law predicts, as a StackSolution (copies). The references are the controller's x_d and
+        law predicts, as a StackSolution (copies; the level reports are built when first read). The references are the controller's x_d and
         l_d (the first step's features and stance distances unless given) and the state's
         footholds.
 
@@ -166,7 +188,14 @@ class Controller:
         gets its own answer. The raw compiled calls (sense, solve, sense_and_solve) take no
         lock: a second thread entering one while another runs is refused with InputError."""
         with self._lock:
-            return self._step(state, measurement)
+            points, x = measurement.points, measurement.features
+            if (self._fresh and points is not None and x is not None and state.robot is self.robot
+                    and x.size == self._n_features and points.shape[0] == self.n_points):
+                try:   # compiled, with its references: one compiled call
+                    return StackSolution.of_step(self._advance(state.q, points, x, state.footholds), self._reports)
+                except TypeError:   # a state whose arrays were replaced by other types: converted below
+                    pass
+            return StackSolution.of_step(self._step(state, measurement), self._reports)
 
     def points_from_pixels(self, q: np.ndarray, x: np.ndarray) -> np.ndarray:
         """The target points (p, 3) m the law takes from its features x (px, NaN: missing) at
@@ -185,8 +214,16 @@ class Controller:
         """Point-steps whose depth fell back on the last good one, by cause (wbc.core.depth)."""
         return {} if self._pixels is None else dict(self._pixels.fallbacks)
 
-    def _step(self, state, measurement) -> StackSolution:
+    def _step(self, state, measurement):
+        """The step's outputs (wbc._kernel.StepOutputs) where `step` could not take them in one
+        compiled call: pixels only (the points from the features first), the first step (the
+        checks, the compilation, the references), or new references."""
         points, x = measurement.points, measurement.features
+        if self._fresh and points is None and x is not None and state.robot is self.robot and x.size == self._n_features:
+            try:   # pixels only: the points from the features, then one compiled call
+                return self._advance(state.q, self.points_from_pixels(state.q, x), x, state.footholds)
+            except TypeError:
+                pass
         m_per_point = 2 * len(self.robot.cameras)
         n = points.shape[0] if points is not None else x.size // m_per_point
         if self.n_points is None:
@@ -201,9 +238,10 @@ class Controller:
         if state.robot is not self.robot and (state.robot.name, state.robot.model.nq) != (self.robot.name,
                                                                                             self.robot.model.nq):
             raise InputError(f"step: a state of robot '{state.robot.name}' for a controller of '{self.robot.name}'")
+        q = np.ascontiguousarray(state.q, float)
         if points is None:
-            points = self.points_from_pixels(state.q, x)
-        self.sense(state.q, points)
+            points = self.points_from_pixels(q, x)
+        self.sense(q, points)
         x = self.x_model.copy() if x is None else x
         if x.shape != self.x_model.shape:
             raise InputError(f"step: {x.size} measured features: expected {self.x_model.size} (2 x "
@@ -216,21 +254,25 @@ class Controller:
         if self.l_d is None:
             self.l_d = self.l.copy()
         self.set_references(self.x_d, self.l_d, np.ascontiguousarray(state.footholds, float), self.dt)
+        self._fresh = True
         self.solve(x)
-        return self.solution()
+        return self._outputs()
 
     def solution(self) -> StackSolution:
         """The last step as a StackSolution (copies, with a LevelReport per level)."""
+        return StackSolution.of_step(self._outputs(), self._reports)
+
+    def _reports(self, out) -> list[LevelReport]:
+        """A LevelReport per level of the step whose outputs are `out`."""
         reports = []
-        n_features = self.x_model.size
         for i, (name, level) in enumerate(zip(self._names, self.stack.levels)):
-            status = STATUS.get(_kernel.LevelStatus(int(self.status[i]))) or self._c.message(i)
-            cert = tuple(float(v) for v in self.certificate[i]) if self.certificate[i, 4] > 0 else ()
-            conflicts = tuple(level.tasks[t].row_name(r, self.robot, n_features) for t, r in self._c.conflicts(i))
-            reports.append(LevelReport(i, name, int(self.equalities[i]), int(self.inequalities[i]),
-                                       float(self.residual[i]), float(self.violation[i]), int(self.active[i]),
-                                       bool(self.met[i]), status, conflicts, cert))
-        return StackSolution(self.u.copy(), reports, tuple(np.flatnonzero(self.damped).tolist()), self.xdot.copy())
+            status = STATUS.get(_kernel.LevelStatus(int(out.status[i]))) or out.messages[i]
+            cert = tuple(float(v) for v in out.certificate[i]) if out.certificate[i, 4] > 0 else ()
+            conflicts = tuple(level.tasks[t].row_name(r, self.robot, self._n_features) for t, r in out.conflicts[i])
+            reports.append(LevelReport(i, name, int(out.equalities[i]), int(out.inequalities[i]),
+                                       float(out.residual[i]), float(out.violation[i]), int(out.active[i]),
+                                       bool(out.met[i]), status, conflicts, cert))
+        return reports
 
     def snapshot(self) -> dict:
         """The last snapshot's arrays (copies), keyed as in wbc/kernel/src/snapshot.hpp."""

@@ -15,7 +15,7 @@ optionally, the target points for a rig that knows them.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -23,6 +23,9 @@ from .. import _kernel
 from ..base.errors import InputError
 from .kinematics import Kinematics, base_pose, kernel_robot
 from .robot import Robot
+
+
+MAX_PIXEL = 1e150   # px: the largest feature a Measurement takes (any real one is within 1e5)
 
 
 @dataclass
@@ -43,19 +46,22 @@ class Measurement:
     points: np.ndarray | None = None
 
     def __post_init__(self):
-        if self.features is None and self.points is None:
+        f, p = self.features, self.points
+        if f is None and p is None:
             raise InputError("Measurement: neither features nor points: expected the measured features (px)")
-        if self.points is not None:
-            self.points = np.ascontiguousarray(self.points, dtype=float)
-            if self.points.ndim != 2 or self.points.shape[1] != 3 or not np.all(np.isfinite(self.points)):
-                raise InputError(f"Measurement.points of shape {self.points.shape}: expected (p, 3) finite "
-                                 "positions in m")
-        if self.features is not None:
-            self.features = np.ascontiguousarray(self.features, dtype=float).ravel()
-            if np.isinf(self.features).any():
-                bad = int(np.flatnonzero(np.isinf(self.features))[0])
-                raise InputError(f"Measurement.features[{bad}] = {self.features[bad]}: expected finite pixels "
-                                 "(NaN where not measured)")
+        if p is not None:
+            self.points = p = np.ascontiguousarray(p, dtype=float)
+            if p.ndim != 2 or p.shape[1] != 3:   # (the controller refuses a non-finite entry, naming it)
+                raise InputError(f"Measurement.points of shape {p.shape}: expected (p, 3) finite positions in m")
+        if f is not None:
+            self.features = f = np.ascontiguousarray(f, dtype=float).ravel()
+            # NaN: not measured; inf and |x| > 1e150 px refused (no pixel is that far: below it the
+            # dot product cannot overflow, so it is finite exactly when no feature is NaN or bad)
+            if not math.isfinite(f.dot(f)):
+                bad = np.flatnonzero(~(np.abs(f) <= MAX_PIXEL) & ~np.isnan(f))
+                if bad.size:
+                    raise InputError(f"Measurement.features[{bad[0]}] = {f[bad[0]]}: expected finite pixels "
+                                     f"within +-{MAX_PIXEL:g} (NaN where not measured)")
 
 
 @dataclass
@@ -71,7 +77,6 @@ class State:
     q: np.ndarray
     footholds: np.ndarray
     t: float = 0.0
-    at_limit: np.ndarray = field(init=False)
 
     def __post_init__(self):
         nq, n = self.robot.model.nq, self.robot.n_feet
@@ -83,10 +88,10 @@ class State:
         if self.footholds.shape != (n, 3) or not np.all(np.isfinite(self.footholds)):
             raise InputError(f"State.footholds of shape {self.footholds.shape}: expected ({n}, 3) finite "
                              "positions in m")
-        self.at_limit = np.zeros(self.robot.n_joints, bool)
+        self._at_limit = np.zeros(self.robot.n_joints, bool)
         self._chain: Chain | None = None
         self._kin: Kinematics | None = None
-        self._feet_at: np.ndarray | None = None   # the q the kernel's last fit left its feet for
+        self._fitted = False   # the chain's q and feet are those of the last integrate or refit
 
     @classmethod
     def standing(cls, robot: Robot, q: np.ndarray | None = None) -> "State":
@@ -111,9 +116,18 @@ class State:
         return base_pose(self.q)
 
     @property
+    def at_limit(self) -> np.ndarray:
+        """The joints (nj,) that the last `integrate` stopped at a position limit (a copy)."""
+        return self._at_limit.copy()
+
+    @at_limit.setter
+    def at_limit(self, value) -> None:
+        self._at_limit = np.array(value, dtype=bool)
+
+    @property
     def feet(self) -> np.ndarray:
         """The feet (n, 3) in the ground frame at q, m."""
-        if self._feet_at is not None and (self._feet_at == self.q).all():
+        if self._fitted and (self._chain.q == self.q).all():
             return self._chain.feet.copy()   # the last fit's, at this q
         if self._kin is None:
             self._kin = Kinematics(self.robot, 0)
@@ -126,7 +140,7 @@ class State:
 
     def copy(self) -> "State":
         other = State(self.robot, self.q, self.footholds, self.t)
-        other.at_limit = self.at_limit.copy()
+        other.at_limit = self._at_limit
         return other
 
     def _kernel_chain(self) -> Chain:
@@ -134,36 +148,40 @@ class State:
             self._chain = Chain(self.robot)
         return self._chain
 
-    def _take(self, chain: Chain) -> None:
-        self.q = chain.q.copy()
-        self._feet_at = self.q.copy()
+    def _arrays(self) -> tuple[np.ndarray, np.ndarray]:
+        """q and the footholds as the kernel takes them (float, C order), q kept the same array
+        where it already is one (a user may have replaced either by a list)."""
+        q = self.q
+        if not (type(q) is np.ndarray and q.dtype == np.float64 and q.flags.c_contiguous):
+            self.q = q = np.array(q, dtype=float)
+        return q, np.ascontiguousarray(self.footholds, float)
 
     def refit(self) -> "State":
         """The base pose refitted onto the footholds at the current joint angles, in place (after
         joints or footholds were set by hand); returns self."""
         chain = self._kernel_chain()
-        chain.fit(self.q, np.ascontiguousarray(self.footholds, float))
-        self._take(chain)
+        q, holds = self._arrays()
+        chain.fit(q, holds)
+        q[:] = chain.q
+        self._fitted = True
         return self
 
     def integrate(self, u: np.ndarray, dt: float) -> "State":
         """One period: theta += u dt (rad/s, s) stopped at the position limits, the base refitted
-        onto the footholds, t += dt. In place; returns self. The rates are applied as given (a
-        plant that saturates clips them first)."""
-        u = np.asarray(u, dtype=float)
-        # a sum is finite only if every term is (or the terms overflow it: rates of 1e308 rad/s)
-        if u.shape != (self.robot.n_joints,) or not math.isfinite(u.sum()):
+        onto the footholds, t += dt. In place (q stays the same array); returns self. The rates
+        are applied as given (a plant that saturates clips them first)."""
+        u = np.ascontiguousarray(u, dtype=float)
+        if u.shape != self._at_limit.shape:   # (the kernel refuses a non-finite rate, naming it)
             raise InputError(f"integrate: u of shape {u.shape}: expected {self.robot.n_joints} finite joint "
                              "rates in rad/s")
         if not (math.isfinite(dt) and dt > 0):
             raise InputError(f"integrate: dt = {dt!r}: expected a positive number of seconds")
-        chain = self._kernel_chain()
-        chain.step(self.q, u, float(dt), np.ascontiguousarray(self.footholds, float))
-        self._take(chain)
-        self.at_limit = chain.at_limit.copy()
-        self.t += float(dt)
+        chain = self._chain or self._kernel_chain()
+        q, holds = self._arrays()
+        chain.advance(q, u, dt, holds)
+        self._at_limit, self._fitted = chain.at_limit, True   # the chain's view: at_limit copies it
+        self.t += dt
         return self
-
 
 class Chain:
     """The closed chain (wbc.State.integrate) in the kernel: theta += u dt stopped at the joint
@@ -173,6 +191,8 @@ class Chain:
     def __init__(self, robot: Robot):
         self._c = c = _kernel.Chain(kernel_robot(robot))
         self.q, self.feet, self.at_limit = c.q, c.feet, c.at_limit
+        # advance(q, u, dt, footholds): step, with the next q written back into q (the compiled call)
+        self.advance = c.advance
 
     def step(self, q: np.ndarray, u: np.ndarray, dt: float, footholds: np.ndarray) -> None:
         self._c.step(q, u, dt, footholds)

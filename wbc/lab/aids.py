@@ -141,4 +141,4 @@ class ImageAids:
         x_used, ctl.x_d = self.prepare(t, x, state.q)
         solution = ctl.step(state, replace(measurement, features=x_used))
         u, xdot = self.finish(t)
-        return replace(solution, u=u, xdot=xdot)
+        return solution.with_command(u, xdot)

@@ -38,56 +38,59 @@ class RunResult:
     """Everything logged over a run: arrays of K = steps + 1 samples at t = k dt. The fields made
     by `logged` are written at every control step (their per-step shape in symbols: nq, nj, m
     features, nl distances, n feet, p target points, L levels; mff: m with feed-forward, else 0;
-    mest, est: m and 1 with estimation, else 0);
-    `log_layout` reads them here."""
+    mest, est: m and 1 with estimation, else 0; cams cameras; mdet: m with rendered cameras,
+    else 0); `log_layout` reads them here. Every field but gate_rejections and depth_fallbacks
+    (in the summary) is the run.npz array of its name (wbc.lab.log.log_arrays), and so the
+    SavedRun field of that name."""
 
-    robot: Robot
-    scenario: Scenario
-    solver: str
-    t: np.ndarray                                   # (K,) s
-    q: np.ndarray = logged("nq")                    # (K, nq)
-    u: np.ndarray = logged("nj")                    # (K, nj) rad/s; u[k] is applied over [t_k, t_k+1)
-    x_image: np.ndarray = logged("m")               # (K, m) px, the image taken at t_k
-    x_used: np.ndarray = logged("m")                # (K, m) px, the features the law used at t_k (latency;
-                                                    # with feed-forward: predicted for t_k)
-    ff_velocity: np.ndarray = logged("mff")         # (K, m) px/s, the target's estimated image velocity fed
-                                                    # forward at t_k ((K, 0) without feed-forward)
-    jacobian: np.ndarray = logged("mest", 6)        # (K, m, 6) the estimated J_xp at t_k ((K, 0, 6) without
-                                                    # estimation)
-    jacobian_error: np.ndarray = logged("est")      # (K, 1) its ||J - J_true||_F / ||J_true||_F ((K, 0) without)
-    x_still: np.ndarray = field(default=None)       # (K, m) px, the image a robot that does not move would take
-    x_d: np.ndarray = field(default=None)           # (m,) px
-    targets: np.ndarray = logged("p", 3)            # (K, p, 3) m, the true target points in the ground frame
-    law_points: np.ndarray = logged("p", 3)         # (K, p, 3) m, the points the law took from its pixels
-    l: np.ndarray = logged("nl")                    # (K, nC2) m
-    l_d: np.ndarray = field(default=None)           # (nC2,) m
-    slip: np.ndarray = logged("n", 3)               # (K, n, 3) m, feet's displacement from their footholds
-    footholds: np.ndarray = field(default=None)     # (n, 3) m
-    level_names: list[str] = field(default_factory=list)   # (L,) the stack's levels
-    level_residual: np.ndarray = logged("L")        # (K, L) residual of each level's equalities
-    level_violation: np.ndarray = logged("L")       # (K, L) violation of each level's inequalities
-    level_met: np.ndarray = logged("L", dtype=bool)   # (K, L) bool
-    level_active: np.ndarray = logged("L", dtype=int)  # (K, L) inequality rows active (at their bound)
-    damped: np.ndarray = logged("n", dtype=bool)    # (K, n) bool: leg inverse damped near a singularity
-    at_limit: np.ndarray = logged("nj", dtype=bool)   # (K, nj) bool: joint stopped at a position limit on the step into t_k
-    saturated: np.ndarray = logged("nj", dtype=bool)  # (K, nj) bool: u[k] clipped to the joint's velocity limit when applied
-    valid: np.ndarray = logged(dtype=int)           # (K,) number of features the law used
-    step_seconds: np.ndarray = logged()             # (K,) wall time of snapshot + tasks + solve, s
-    depth: np.ndarray = logged("cams", "p")         # (K, cams, p) m, the depths the law took from its pixels
-    depth_true: np.ndarray = logged("cams", "p")    # (K, cams, p) m, the true depths at t_k
-    feet_true: np.ndarray = logged("n", 3)          # (K, n, 3) m, the true feet (the plant's)
-    contact_force: np.ndarray = logged("n", 3)      # (K, n, 3) N, the floor's force on each foot, ground
-                                                    # frame (zeros on the kinematic plant)
-    base_true: np.ndarray = logged(7)               # (K, 7) the true base pose [p (m), quaternion x y z w]
-    base_estimate: np.ndarray = logged(7)           # (K, 7) the law's estimate of it (leg odometry)
-    detection_error: np.ndarray = logged("mdet")    # (K, m) px, detected minus true projection ((K, 0)
-                                                    # unless rendered)
-    gate_rejections: int = 0                        # measurements the outlier gate rejected
-    plant: str = "kinematic"                        # the plant of the run (wbc.lab.plant)
-    depth_fallbacks: dict = field(default_factory=dict)   # point-steps whose depth fell back, by cause
-    frames: np.ndarray = field(default=None)        # (F, cams, h, w, 3) uint8, rendered images kept
-    frame_steps: np.ndarray = field(default=None)   # (F,) the steps they were taken at
-    stop_reason: str = "completed"                  # or "interrupted (Ctrl-C)", "SIGTERM", "error: ..."
+    robot: Robot  #: the robot (run.npz: its name, and its rig file in robot_source)
+    scenario: Scenario  #: the scenario (run.npz: its file in scenario, its name in scenario_name)
+    solver: str  #: "analytic" or "hqp"
+    t: np.ndarray  #: (K,) s
+    q: np.ndarray = logged("nq")  #: (K, nq) the true configuration [p (m), quaternion x y z w, joint angles (rad)]
+    u: np.ndarray = logged("nj")  #: (K, nj) rad/s; u[k] is applied over [t_k, t_k+1)
+    x_image: np.ndarray = logged("m")  #: (K, m) px, the image taken at t_k
+    #: (K, m) px, the features the law used at t_k (latency; with feed-forward: predicted for t_k)
+    x: np.ndarray = logged("m")
+    #: (K, m) px/s, the target's estimated image velocity fed forward at t_k ((K, 0) without feed-forward)
+    ff_velocity: np.ndarray = logged("mff")
+    jacobian: np.ndarray = logged("mest", 6)  #: (K, m, 6) the estimated J_xp at t_k ((K, 0, 6) without estimation)
+    jacobian_error: np.ndarray = logged("est")  #: (K, 1) its ||J - J_true||_F / ||J_true||_F ((K, 0) without)
+    x_still: np.ndarray = field(default=None)  #: (K, m) px, the image a robot that does not move would take
+    x_d: np.ndarray = field(default=None)  #: (m,) px
+    targets: np.ndarray = logged("p", 3)  #: (K, p, 3) m, the true target points in the ground frame
+    law_points: np.ndarray = logged("p", 3)  #: (K, p, 3) m, the points the law took from its pixels
+    l: np.ndarray = logged("nl")  #: (K, nC2) m
+    l_d: np.ndarray = field(default=None)  #: (nC2,) m
+    slip: np.ndarray = logged("n", 3)  #: (K, n, 3) m, feet's displacement from their footholds
+    footholds: np.ndarray = field(default=None)  #: (n, 3) m
+    level_names: list[str] = field(default_factory=list)  #: (L,) the stack's levels
+    level_residual: np.ndarray = logged("L")  #: (K, L) residual of each level's equalities
+    level_violation: np.ndarray = logged("L")  #: (K, L) violation of each level's inequalities
+    level_met: np.ndarray = logged("L", dtype=bool)  #: (K, L) bool
+    level_active: np.ndarray = logged("L", dtype=int)  #: (K, L) inequality rows active (at their bound)
+    damped: np.ndarray = logged("n", dtype=bool)  #: (K, n) bool: leg inverse damped near a singularity
+    #: (K, nj) bool: joint stopped at a position limit on the step into t_k
+    at_limit: np.ndarray = logged("nj", dtype=bool)
+    #: (K, nj) bool: u[k] clipped to the joint's velocity limit when applied
+    saturated: np.ndarray = logged("nj", dtype=bool)
+    valid: np.ndarray = logged(dtype=int)  #: (K,) number of features the law used
+    step_seconds: np.ndarray = logged()  #: (K,) wall time of snapshot + tasks + solve, s
+    depth: np.ndarray = logged("cams", "p")  #: (K, cams, p) m, the depths the law took from its pixels
+    depth_true: np.ndarray = logged("cams", "p")  #: (K, cams, p) m, the true depths at t_k
+    feet_true: np.ndarray = logged("n", 3)  #: (K, n, 3) m, the true feet (the plant's)
+    #: (K, n, 3) N, the floor's force on each foot, ground frame (zeros on the kinematic plant)
+    contact_force: np.ndarray = logged("n", 3)
+    base_true: np.ndarray = logged(7)  #: (K, 7) the true base pose [p (m), quaternion x y z w]
+    base_estimate: np.ndarray = logged(7)  #: (K, 7) the law's estimate of it (leg odometry)
+    #: (K, m) px, detected minus true projection ((K, 0) unless rendered)
+    detection_error: np.ndarray = logged("mdet")
+    gate_rejections: int = 0  #: measurements the outlier gate rejected
+    plant: str = "kinematic"  #: the plant of the run (wbc.lab.plant)
+    depth_fallbacks: dict = field(default_factory=dict)  #: point-steps whose depth fell back, by cause
+    frames: np.ndarray = field(default=None)  #: (F, cams, h, w, 3) uint8, rendered images kept
+    frame_steps: np.ndarray = field(default=None)  #: (F,) the steps they were taken at
+    stop_reason: str = "completed"  #: or "interrupted (Ctrl-C)", "SIGTERM", "error: ..."
 
 
 def log_layout(robot: Robot, scenario: Scenario) -> dict[str, tuple[tuple[int, ...], type]]:
@@ -126,19 +129,11 @@ def log_arrays(res: RunResult) -> dict[str, np.ndarray]:
     """The arrays of run.npz (RUN_KEYS), from a run."""
     robot, sc = res.robot, res.scenario
     cams = robot.cameras
-    arrays = dict(
-        t=res.t, q=res.q, u=res.u,
-        x=res.x_used, x_image=res.x_image, x_still=res.x_still, x_d=res.x_d, ff_velocity=res.ff_velocity,
-        jacobian=res.jacobian, jacobian_error=res.jacobian_error,
-        targets=res.targets, law_points=res.law_points, l=res.l, l_d=res.l_d, slip=res.slip, footholds=res.footholds,
-        level_names=np.array(res.level_names), level_residual=res.level_residual,
-        level_violation=res.level_violation, level_met=res.level_met, level_active=res.level_active,
-        damped=res.damped,
-        at_limit=res.at_limit, saturated=res.saturated, valid=res.valid, stop_reason=np.array(res.stop_reason),
-        step_seconds=res.step_seconds, plant=np.array(res.plant), depth=res.depth, depth_true=res.depth_true,
-        feet_true=res.feet_true, contact_force=res.contact_force, base_true=res.base_true,
-        base_estimate=res.base_estimate, detection_error=res.detection_error, frames=res.frames,
-        frame_steps=res.frame_steps, friction=np.array(sc.plant.friction), velocity_limit=np.asarray(robot.velocity_limit, float),
+    # a run's own fields under their names; then what run.npz adds of its robot and scenario
+    arrays = {f.name: np.asarray(getattr(res, f.name)) for f in fields(RunResult)
+              if f.name in RUN_SCHEMA and f.name not in ("robot", "scenario", "solver")}
+    arrays.update(
+        friction=np.array(sc.plant.friction), velocity_limit=np.asarray(robot.velocity_limit, float),
         camera_names=np.array([c.name for c in cams]),
         camera_in_base=np.array([c.placement.homogeneous for c in cams]),
         intrinsics=np.array([[c.intrinsics.width, c.intrinsics.height, c.intrinsics.fx, c.intrinsics.fy,
@@ -168,7 +163,9 @@ def _saved_save(self, path) -> None:
 SavedRun = make_dataclass("SavedRun", [(key, np.ndarray) for key in RUN_KEYS], frozen=True, eq=False,
                           namespace={"__repr__": _saved_repr, "save": _saved_save, "__doc__":
                                      "A run as run.npz holds it: one numpy array per key of RUN_KEYS "
-                                     "(strings and scalars as 0-d arrays: `run.solver.item()`)."})
+                                     "(strings and scalars as 0-d arrays: `run.solver.item()`). A "
+                                     "RunResult field is the array of its name here, in its unit "
+                                     "(RunResult); the README's run.npz table lists every array."})
 
 
 def saved(res: RunResult) -> SavedRun:

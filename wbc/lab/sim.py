@@ -32,7 +32,7 @@ from __future__ import annotations
 import time
 import warnings
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 
@@ -98,37 +98,43 @@ class RunStopped(WbcError):
 
 @dataclass(slots=True)
 class StepRecord:
-    """One control step (its arrays are its own)."""
+    """One control step (its arrays are its own). A field logged at every step has the name of
+    its RunResult field and its run.npz array (wbc.lab.log), which stack these records."""
 
-    u: np.ndarray            # (nj,) rad/s, the command (the law's, plus an estimation's exploration)
-    image: np.ndarray        # (m,) px, the image taken at this step
-    x_used: np.ndarray       # (m,) px, the features the law used (NaN: not measured)
-    l: np.ndarray            # (nC2,) m
-    points: np.ndarray       # (p, 3) m, the true target points (the log's; the law never sees them)
-    residual: np.ndarray     # (L,) each level's residual
-    violation: np.ndarray    # (L,)
-    met: np.ndarray          # (L,) bool
-    active: np.ndarray       # (L,) the inequality rows active at each level (at their bound)
-    damped: np.ndarray       # (n,) bool
-    xdot: np.ndarray         # (m,) px/s, the feature rates J_xr J_rtheta u the law predicts
-    seconds: float           # wall time of odometry + sensing + depths + (feed-forward) + tasks + solve
-    q: np.ndarray | None = None             # (nq,) the configuration the law solved at (its estimate)
-    state: StepState | None = None          # the solver's inputs (a step asked for its context)
-    solution: StackSolution | None = None   # the same: the solution with its level reports
-    ff_velocity: np.ndarray | None = None   # (m,) px/s, the target's image velocity fed forward
-    jacobian: np.ndarray | None = None      # (m, 6) the estimated J_xp the law used (estimation)
-    jacobian_error: float | None = None     # its relative error against the truth's J_xp now
-    depth: np.ndarray | None = None         # (cameras, p) m, the depths the law took from its pixels
-    depth_true: np.ndarray | None = None    # (cameras, p) m, the true depths now
-    q_true: np.ndarray | None = None        # (nq,) the plant's true configuration
-    law_points: np.ndarray | None = None    # (p, 3) m, the points the law took from its pixels
-    detection_error: np.ndarray | None = None   # (m,) px, detected minus true projection (rendered)
-    frames: list | None = None              # the rendered images of this step (rendered cameras)
-    feet_true: np.ndarray | None = None     # (n, 3) m, the plant's true feet after the step's sensing
-    contact_force: np.ndarray | None = None  # (n, 3) N, the floor's force on each foot (MuJoCo plant)
+    u: np.ndarray  #: (nj,) rad/s, the command (the law's, plus an estimation's exploration)
+    x_image: np.ndarray  #: (m,) px, the image taken at this step
+    x: np.ndarray  #: (m,) px, the features the law used (NaN: not measured)
+    l: np.ndarray  #: (nC2,) m
+    targets: np.ndarray  #: (p, 3) m, the true target points (the log's; the law never sees them)
+    level_residual: np.ndarray  #: (L,) each level's residual
+    level_violation: np.ndarray  #: (L,) each level's violation
+    level_met: np.ndarray  #: (L,) bool
+    level_active: np.ndarray  #: (L,) the inequality rows active at each level (at their bound)
+    damped: np.ndarray  #: (n,) bool
+    xdot: np.ndarray  #: (m,) px/s, the feature rates J_xr J_rtheta u the law predicts
+    step_seconds: float  #: s, wall time of odometry + sensing + depths + (feed-forward) + tasks + solve
+    q: np.ndarray  #: (nq,) the plant's true configuration
+    q_estimate: np.ndarray  #: (nq,) the configuration the law solved at (its encoders and odometry)
+    state: StepState | None = None  #: the solver's inputs (a step asked for its context)
+    solution: StackSolution | None = None  #: the same: the solution with its level reports
+    ff_velocity: np.ndarray | None = None  #: (m,) px/s, the target's image velocity fed forward
+    jacobian: np.ndarray | None = None  #: (m, 6) the estimated J_xp the law used (estimation)
+    jacobian_error: float | None = None  #: its relative error against the truth's J_xp now
+    depth: np.ndarray | None = None  #: (cameras, p) m, the depths the law took from its pixels
+    depth_true: np.ndarray | None = None  #: (cameras, p) m, the true depths now
+    law_points: np.ndarray | None = None  #: (p, 3) m, the points the law took from its pixels
+    detection_error: np.ndarray | None = None  #: (m,) px, detected minus true projection (rendered)
+    frames: list | None = None  #: the rendered images of this step (rendered cameras)
+    feet_true: np.ndarray | None = None  #: (n, 3) m, the plant's true feet after the step's sensing
+    contact_force: np.ndarray | None = None  #: (n, 3) N, the floor's force on each foot (MuJoCo plant)
 
 
 Observer = Callable[[int, StepRecord], None]
+
+# the logged quantities a step records under their log names; the run derives the others
+# (valid, slip, at_limit, saturated, base_true, base_estimate) from the step and the plant
+FROM_STEP = tuple(f.name for f in fields(StepRecord) if f.name in {g.name for g in fields(RunResult)}
+                  and "per_step" in next(g for g in fields(RunResult) if g.name == f.name).metadata)
 
 
 class Simulation:
@@ -321,11 +327,14 @@ class Simulation:
                               self.believed.copy(), self.scenario.dt, used_J)
             sol = ctl.solution()
         R_c, o_c = camera_poses(*self.mounts, q_true)[2:]
-        return StepRecord(u, image, x_used, ctl.l.copy(), targets, ctl.residual.copy(), ctl.violation.copy(),
-                          ctl.met.copy(), ctl.active.copy(), ctl.damped.copy(), xdot, seconds, q.copy(), state, sol,
-                          aids.velocity, jacobian, jacobian_error, ctl.depth.copy(),
-                          camera_depths(R_c, o_c, targets), q_true, points.copy(), detection_error, frames,
-                          self.plant.feet, self.plant.contact_force.copy())
+        return StepRecord(u=u, x_image=image, x=x_used, l=ctl.l.copy(), targets=targets,
+                          level_residual=ctl.residual.copy(), level_violation=ctl.violation.copy(),
+                          level_met=ctl.met.copy(), level_active=ctl.active.copy(), damped=ctl.damped.copy(),
+                          xdot=xdot, step_seconds=seconds, q=q_true, q_estimate=q.copy(), state=state, solution=sol,
+                          ff_velocity=aids.velocity, jacobian=jacobian, jacobian_error=jacobian_error,
+                          depth=ctl.depth.copy(), depth_true=camera_depths(R_c, o_c, targets), law_points=points.copy(),
+                          detection_error=detection_error, frames=frames, feet_true=self.plant.feet,
+                          contact_force=self.plant.contact_force.copy())
 
     def saturated(self, u: np.ndarray) -> np.ndarray:
         """The joints whose |u| exceeds the velocity limit (none without velocity_saturation)."""
@@ -386,26 +395,17 @@ def run(robot: Robot, scenario: Scenario, solver: str = "analytic", observe: Obs
         for k in range(K):
             slip, at_limit = sim.slip, sim.at_limit
             st = sim.step(k, context=observe is not None)
-            log["step_seconds"][k] = st.seconds
-            log["x_image"][k], log["x_used"][k], log["valid"][k] = st.image, st.x_used, np.isfinite(st.x_used).sum()
-            log["q"][k], log["u"][k], log["l"][k], log["slip"][k] = st.q_true, st.u, st.l, slip
-            log["base_true"][k], log["base_estimate"][k] = st.q_true[:7], st.q[:7]
-            log["feet_true"][k], log["contact_force"][k] = st.feet_true, st.contact_force
-            log["depth"][k], log["depth_true"][k], log["law_points"][k] = st.depth, st.depth_true, st.law_points
-            if st.detection_error is not None:
-                log["detection_error"][k] = st.detection_error
-                if st.frames is not None and keep and k >= keep[0]:   # the first image at or after each
-                    frames.append(np.stack(st.frames))
-                    frame_steps.append(k)
-                    keep = [j for j in keep if j > k]
-            log["targets"][k], log["at_limit"][k] = st.points, at_limit
-            log["level_residual"][k], log["level_violation"][k], log["level_met"][k] = st.residual, st.violation, st.met
-            log["level_active"][k] = st.active
-            log["damped"][k], log["saturated"][k] = st.damped, sim.saturated(st.u)
-            if st.ff_velocity is not None:
-                log["ff_velocity"][k] = st.ff_velocity
-            if st.jacobian is not None:
-                log["jacobian"][k], log["jacobian_error"][k] = st.jacobian, st.jacobian_error
+            for name in FROM_STEP:   # the step's fields of the log's names
+                value = getattr(st, name)
+                if value is not None:
+                    log[name][k] = value
+            log["valid"][k], log["slip"][k], log["at_limit"][k] = np.isfinite(st.x).sum(), slip, at_limit
+            log["base_true"][k], log["base_estimate"][k] = st.q[:7], st.q_estimate[:7]
+            log["saturated"][k] = sim.saturated(st.u)
+            if st.frames is not None and keep and k >= keep[0]:   # the first image at or after each
+                frames.append(np.stack(st.frames))
+                frame_steps.append(k)
+                keep = [j for j in keep if j > k]
             done = k + 1
             if observe is not None:
                 observe(k, st)

@@ -40,14 +40,52 @@ class LevelReport:
                 + (f"; violated: {', '.join(self.conflicts)}" if self.conflicts else ""))
 
 
-@dataclass
 class StackSolution:
-    """One step's command and how each level fared."""
+    """One step's command and how each level fared.
 
-    u: np.ndarray                       # (nj,) rad/s, in the robot's joint order
-    levels: list[LevelReport]
-    damped_legs: tuple[int, ...] = ()   # legs whose inverse was damped (closed form, eq. 14)
-    xdot: np.ndarray | None = None      # (m,) px/s, the feature rates J_xr J_rtheta u the law predicts
+    u: (nj,) rad/s, in the robot's joint order; levels: a LevelReport per level, highest
+    priority first; damped_legs: the legs whose inverse was damped (closed form, eq. 14); xdot:
+    (m,) px/s, the feature rates J_xr J_rtheta u the law predicts (None where not known).
+
+    A compiled step's solution (`of_step`) holds that step's outputs, copied out of the kernel:
+    its level reports are built the first time they are read, and stay that step's."""
+
+    __slots__ = ("u", "_levels", "_damped", "_xdot", "_out", "_reports")
+
+    def __init__(self, u: np.ndarray, levels, damped_legs=(), xdot: np.ndarray | None = None):
+        self.u, self._levels, self._damped, self._xdot, self._out = u, list(levels), tuple(damped_legs), xdot, None
+
+    @classmethod
+    def of_step(cls, out, reports) -> "StackSolution":
+        """The solution of a compiled step: `out` its outputs (wbc._kernel.StepOutputs),
+        `reports(out)` the list of its LevelReports, called when `levels` is first read."""
+        self = cls.__new__(cls)
+        self.u, self._out, self._reports = out.u, out, reports
+        self._levels = self._damped = self._xdot = None
+        return self
+
+    @property
+    def levels(self) -> list[LevelReport]:
+        if self._levels is None:
+            self._levels = self._reports(self._out)
+        return self._levels
+
+    @property
+    def damped_legs(self) -> tuple[int, ...]:
+        if self._damped is None:
+            self._damped = tuple(np.flatnonzero(self._out.damped).tolist())
+        return self._damped
+
+    @property
+    def xdot(self) -> np.ndarray | None:
+        if self._xdot is None and self._out is not None:
+            self._xdot = self._out.xdot
+        return self._xdot
+
+    def with_command(self, u: np.ndarray, xdot: np.ndarray | None) -> "StackSolution":
+        """The same levels with another command u (rad/s) and feature rates xdot (px/s): the
+        command a loop sends after adding to the law's (wbc.lab.aids: the exploration)."""
+        return StackSolution(u, self.levels, self.damped_legs, xdot)
 
     @property
     def met(self) -> bool:

@@ -37,6 +37,17 @@ struct ControllerSettings {
   std::shared_ptr<ExternalQP> external;   // Hqp: the levels' QP solver (none: the active-set method)
 };
 
+/// One step's outputs, copied out of the controller (they stay valid after its next step):
+/// what wbc.core.solvers.report.StackSolution reads, its level reports only when asked for.
+struct StepOutputs {
+  Vec u, xdot, residual, violation;
+  Eigen::VectorXi active, status, equalities, inequalities;
+  Eigen::Array<bool, Eigen::Dynamic, 1> met, damped;
+  Eigen::Matrix<double, Eigen::Dynamic, 5, Eigen::RowMajor> certificate;
+  std::vector<std::string> messages;                          // per level: a failed QP's message
+  std::vector<std::vector<std::pair<int, int>>> conflicts;    // per level: (task, row) left violated
+};
+
 class Controller {
  public:
   /// `levels`: the stack, highest priority first; n_points target points per camera. Each task
@@ -83,6 +94,26 @@ class Controller {
   Controller& operator=(const Controller&) = delete;
 
   bool has_references() const { return dt_ > 0; }
+
+  /// The footholds alone (n x 3 row-major, ground frame, m): the references' part a State
+  /// carries, set at every step; x_d, l_d and dt stay as set_references left them.
+  void set_footholds(const double* holds) {
+    require_coordinates(holds, 3 * rob_->n_feet(), "footholds");
+    holds_ = Eigen::Map<const Vec>(holds, 3 * rob_->n_feet());
+  }
+
+  /// The last step's outputs, copied.
+  StepOutputs outputs() const {
+    StepOutputs o{u, xdot, residual, violation, active, status, equalities, inequalities, met, damped, certificate,
+                  {}, {}};
+    o.messages.reserve(outcomes_.size());
+    o.conflicts.reserve(outcomes_.size());
+    for (const auto& oc : outcomes_) {
+      o.messages.push_back(oc.message);
+      o.conflicts.push_back(oc.conflicts);
+    }
+    return o;
+  }
 
   /// Marks a controller busy for the length of a call: a second caller while it is (another
   /// thread entering during a Python task's callback) is refused, never served half a step.

@@ -160,6 +160,22 @@ NB_MODULE(_kernel, m) {
       .value("Minimised", Minimised)
       .value("Failed", Failed);
 
+  nb::class_<StepOutputs>(m, "StepOutputs", "One step's outputs, copied (controller.hpp)")
+      // views of the object's own copies (a view is cheaper to make than a converted copy)
+      .def_prop_ro("u", [](StepOutputs& o) { return view<double>(o.u); }, nb::rv_policy::reference_internal)
+      .def_prop_ro("xdot", [](StepOutputs& o) { return view<double>(o.xdot); }, nb::rv_policy::reference_internal)
+      .def_ro("residual", &StepOutputs::residual)
+      .def_ro("violation", &StepOutputs::violation)
+      .def_ro("active", &StepOutputs::active)
+      .def_ro("status", &StepOutputs::status)
+      .def_ro("equalities", &StepOutputs::equalities)
+      .def_ro("inequalities", &StepOutputs::inequalities)
+      .def_ro("met", &StepOutputs::met)
+      .def_ro("damped", &StepOutputs::damped)
+      .def_ro("certificate", &StepOutputs::certificate)
+      .def_ro("messages", &StepOutputs::messages)
+      .def_ro("conflicts", &StepOutputs::conflicts);
+
   nb::class_<Controller>(m, "Controller")
       .def("__init__",
            [](Controller* self, std::shared_ptr<const Robot> robot, const std::vector<std::vector<TaskPtr>>& levels,
@@ -204,6 +220,20 @@ NB_MODULE(_kernel, m) {
              needs_references(c);
              c.step(vec(q), points(pts, "points"), x.data());
            })
+      .def("advance",
+           [](Controller& c, const In1& q, const In2& pts, const In1& x, const In2& holds) {
+             auto& k = c.kinematics();
+             check(q.shape(0), k.robot().nq, "q");
+             check(pts.shape(0), k.n_points(), "points");
+             check(x.shape(0), k.n_features(), "x");
+             check(holds.shape(0), k.robot().n_feet(), "footholds");
+             needs_references(c);
+             c.set_footholds(points(holds, "footholds").data());
+             c.step(vec(q), points(pts, "points"), x.data());
+             return c.outputs();
+           },
+           "q"_a, "points"_a, "x"_a, "footholds"_a,
+           "set_footholds, then step: one control step with the state's footholds; its outputs, copied")
       .def("set_image_jacobian",
            [](Controller& c, std::optional<In2> J) {
              if (!J) return c.set_image_jacobian(Mat());
@@ -226,6 +256,7 @@ NB_MODULE(_kernel, m) {
              return std::make_tuple(Mat(r.A), Vec(r.b), Mat(r.C), Vec(r.d), r.unreachable);
            },
            "level"_a, "x"_a)
+      .def("outputs", &Controller::outputs)
       .def("message", &Controller::message)
       .def("conflicts", &Controller::conflicts)
       .def("snapshot", [](Controller& c) { return snapshot_dict(c.kinematics().snapshot()); })
@@ -303,6 +334,17 @@ NB_MODULE(_kernel, m) {
              check(holds.shape(0), ch.feet.rows(), "footholds");
              ch.step(vec(q), vec(u), dt, points(holds, "footholds"));
            })
+      .def("advance",
+           [](Chain& ch, nb::ndarray<double, nb::ndim<1>, nb::c_contig, nb::device::cpu> q, const In1& u, double dt,
+              const In2& holds) {
+             check(q.shape(0), ch.q.size(), "q");
+             check(u.shape(0), ch.at_limit.size(), "u");
+             check(holds.shape(0), ch.feet.rows(), "footholds");
+             Eigen::Map<Vec> qm(q.data(), static_cast<Eigen::Index>(q.shape(0)));
+             ch.step(qm, vec(u), dt, points(holds, "footholds"));
+             qm = ch.q;
+           },
+           "q"_a, "u"_a, "dt"_a, "footholds"_a, "step, with q_next written back into q (in place)")
       .def_prop_ro("q", [](Chain& c) { return view<double>(c.q); }, nb::rv_policy::reference_internal)
       .def_prop_ro("feet", [](Chain& c) { return view2<double>(c.feet); }, nb::rv_policy::reference_internal)
       .def_prop_ro("at_limit", [](Chain& c) { return view<bool>(c.at_limit); }, nb::rv_policy::reference_internal);
