@@ -144,3 +144,24 @@ def test_finish_adds_the_exploration_and_hands_the_estimate_on():
     np.testing.assert_array_equal(aids.filter.history[-1], xdot)
     ctl.sense(state.q, meas.points)
     np.testing.assert_array_equal(ctl.snapshot()["J_xp"], aids.estimation.J_law)
+
+
+@pytest.mark.parametrize("eps", [1e-10, 1.0, 1e3])
+@pytest.mark.parametrize("solver", ["hqp", "analytic"])
+def test_the_paper_tasks_met_is_relative_at_every_scale(eps, solver):
+    """The stance and image levels report through their own rates (no rows built, task.hpp's
+    report_at): a hexapod's 15 distance rates of rank 12 asked off by eps * d, and 12 features on
+    6 DOF asked off by eps * d, are not met at any eps (an absolute test would call both met at
+    1e-10), while the distances held as they are stay met."""
+    for name, level, off in (("hexapod", 0, "l_d"), ("titan8", 1, "x_d")):
+        rob = robot(name)
+        q, pts = random_state(rob, 2)
+        snap = OracleKinematics(rob).snapshot(q, pts)
+        d = np.random.default_rng(2).normal(size=(snap.l if off == "l_d" else snap.x).size)
+        refs = {"x_d": snap.x, "l_d": snap.l}
+        refs[off] = refs[off] + eps * d
+        ctl = Controller(rob, PAPER, solver, n_points=pts.shape[0], **refs)
+        solution = ctl.step(wbc.State(rob, q, snap.feet_world), wbc.Measurement(snap.x, points=pts))
+        assert not solution.levels[level].met and solution.levels[level].residual > 0, (name, eps)
+        if off == "x_d":
+            assert solution.levels[0].met

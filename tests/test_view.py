@@ -213,9 +213,16 @@ def test_live_page_in_a_real_browser_with_its_player(browser, tmp_path):
                 break
             page.click("#play")
         assert page.evaluate("wbc.shown") == held and page.evaluate("wbc.steps.length") > held + 1
-        page.fill("#seek", "3")
-        page.dispatch_event("#seek", "input")
-        assert page.evaluate("wbc.shown") == 3 and page.text_content("#clock").startswith("0.10 /")
+        for attempt in range(3):   # the seek, watched the same way (a new loop empties the steps)
+            page.wait_for_function("() => wbc.steps.length > 3", timeout=30000)
+            page.evaluate("window.watched = wbc.meta")
+            page.fill("#seek", "3")
+            page.dispatch_event("#seek", "input")
+            shown, clock, same = page.evaluate(
+                "[wbc.shown, document.getElementById('clock').textContent, wbc.meta === window.watched]")
+            if same:
+                break
+        assert shown == 3 and clock.startswith("0.10 /")
         assert page.evaluate("[...document.querySelectorAll('#speed option')].map(o => o.value)") == \
             ["0.1", "0.25", "0.5", "1", "2", "4", "10"]
         page.click("#play")                                    # playing again, it catches up with the run
