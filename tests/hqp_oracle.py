@@ -109,7 +109,7 @@ def _levels(levels_rows, nj: int, rtol: float, u0: np.ndarray | None = None):
 
 
 def cascade(levels_rows, nj: int, rtol: float) -> np.ndarray:
-    """u of the strict lexicographic cascade of the levels' rows (wbc.core.tasks.Rows, in order)."""
+    """u of the strict lexicographic cascade of the levels' rows (wbc.core.task.Rows, in order)."""
     walk = _levels(levels_rows, nj, rtol)
     problem = next(walk)
     for _ in levels_rows:

@@ -173,6 +173,8 @@ def test_references_set_between_steps_take_effect_at_the_next_step():
     np.testing.assert_array_equal(ctl.step(state, meas).u, fresh.step(state, meas).u)
     ctl.set_references(snap.x, snap.l, state.footholds, 0.033)   # raw: the next step sets its own again
     np.testing.assert_array_equal(ctl.step(state, meas).u, fresh.step(state, meas).u)
+    with pytest.raises(ValueError, match="read-only"):   # an edit in place would never reach the kernel
+        ctl.x_d[0] += 1.0
 
 
 def test_integrate_works_in_place_and_takes_what_a_user_hands_it():

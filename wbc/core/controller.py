@@ -113,7 +113,8 @@ class Controller:
     @property
     def x_d(self) -> np.ndarray | None:
         """The desired features (px), camera, then point, then (u, v); None until the first step
-        sets them to its features (unless given); settable between steps, or `set_target`."""
+        sets them to its features (unless given); settable between steps, or `set_target`
+        (read-only in place: a new x_d is set, and reaches the kernel at the next step)."""
         return self._x_d
 
     @x_d.setter
@@ -299,13 +300,16 @@ class Controller:
 
 
 def _finite_or_none(value, name: str, unit: str) -> np.ndarray | None:
-    """`value` as a float array, None kept; InputError unless every entry is finite."""
+    """`value` as a read-only float array of its own, None kept; InputError unless every entry
+    is finite. Read-only: a reference is changed by setting it (the controller hands it to the
+    kernel then), never in place."""
     if value is None:
         return None
     a = np.array(value, dtype=float).ravel()
     bad = np.flatnonzero(~np.isfinite(a))
     if bad.size:
         raise InputError(f"Controller: {name}[{bad[0]}] = {float(a[bad[0]])!r}: expected finite values in {unit}")
+    a.flags.writeable = False
     return a
 
 

@@ -55,7 +55,7 @@ def _parameter(spec: Table, f, kind: str):
 
 def task_from_table(name: str, data, where: str) -> Task:
     """Build one task from its [tasks.NAME] table: `type` names the task type, every other key
-    one of its parameters (wbc.core.tasks.toml_fields), read and checked as the parameter says."""
+    one of its parameters (wbc.core.task.toml_fields), read and checked as the parameter says."""
     if not isinstance(data, dict):
         raise InputError(f"{where}: expected a table with a 'type', got {data!r}")
     t = Table(data, where, set(data))

@@ -10,7 +10,7 @@ import numpy as np
 @dataclass(frozen=True)
 class LevelReport:
     """How one level fared: residual ||A u - b|| of its equalities (task units/s, weighted; with
-    the part no u can reach, see wbc.core.tasks.Rows),
+    the part no u can reach, see wbc.core.task.Rows),
     violation ||max(0, C u - d)|| of its inequalities, the number of active inequalities
     (within `tol` of their bound), and whether it was met: the residual at most 1e-8 of the
     level's scale ||b|| + ||A||_F ||u|| and the violation at most 1e-8 of ||d|| + ||C||_F ||u||
