@@ -20,7 +20,8 @@ from wbc.core.kinematics import base_pose, with_base_pose
 from wbc.core.robot import Robot
 from wbc.core.solvers import LevelReport, StackSolution
 from wbc.core.task import Level, Rows, Stack
-from wbc.core.tasks import (FieldOfView, FixedFeet, ImagePoints, JointPositionLimits, JointVelocityLimits, PythonTask, Regularization, StanceDistances, StaticBalance, feature_indices)
+from wbc.core.tasks import (FieldOfView, FixedFeet, ImagePoints, JointPositionLimits, JointVelocityLimits, PythonTask,
+                            Regularization, StanceDistances, StaticBalance, feature_indices)
 
 # --- the pinhole camera (wbc.core.camera states the conventions) -------------------------------------
 

@@ -240,8 +240,8 @@ def test_usage_errors_exit_2_through_the_console_script(args, message):
 def test_a_broken_urdf_is_one_line_even_from_the_native_parser(tmp_path, urdf):
     """urdfdom writes its own 'Error:' lines to file descriptor 2: they join our one line."""
     rig = write_rig(tmp_path, RIG, urdf)
-    proc = subprocess.run([sys.executable, "-m", "wbc.app.cli", "sway", "--robot", str(rig), "--out", str(tmp_path / "o")],
-                          capture_output=True, text=True, timeout=120)
+    proc = subprocess.run([sys.executable, "-m", "wbc.app.cli", "sway", "--robot", str(rig), "--out",
+                           str(tmp_path / "o")], capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2 and proc.stderr.startswith("wbc: error: ") and "not a URDF Pinocchio can read" in proc.stderr
     assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
 

@@ -15,8 +15,8 @@ def test_sphinx_builds_the_docs_with_warnings_as_errors(tmp_path):
                            str(DOCS), str(tmp_path / "html")], capture_output=True, text=True, timeout=600)
     assert done.returncode == 0, done.stderr
     api = (tmp_path / "html" / "api.html").read_text()
-    for name in ("wbc.core.state.State.integrate", "wbc.core.controller.Controller.step", "wbc.app.rig.propose", "wbc.core.tasks.FrameTask",
-                 "wbc.load_run", "wbc.lab.motion.SplineMotion"):
+    for name in ("wbc.core.state.State.integrate", "wbc.core.controller.Controller.step", "wbc.app.rig.propose",
+                 "wbc.core.tasks.FrameTask", "wbc.load_run", "wbc.lab.motion.SplineMotion", "wbc.lab.log.RunResult.x"):
         assert f'id="{name}"' in api, name
     for page in ("index", "tutorial", "method", "adding-a-task"):
         assert (tmp_path / "html" / f"{page}.html").is_file()

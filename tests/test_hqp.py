@@ -13,7 +13,8 @@ from oracles import Kinematics, TaskContext
 from wbc.lab.scenario import load_scenario, shipped_scenarios
 from wbc.lab.sim import run
 from wbc.core.solvers import ClosedForm, HierarchicalQP
-from wbc.core.tasks import (FixedFeet, ImagePoints, JointPositionLimits, JointVelocityLimits, Regularization, StanceDistances)
+from wbc.core.tasks import (FixedFeet, ImagePoints, JointPositionLimits, JointVelocityLimits, Regularization,
+                            StanceDistances)
 
 PAPER = StanceDistances(name="stance", gain=5.0) / ImagePoints(name="vision", gain=10.0) / Regularization(name="reg")
 

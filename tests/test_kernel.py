@@ -25,7 +25,8 @@ from wbc.core.kinematics import kernel_robot
 from wbc.lab.scenario import load_scenario
 from wbc.lab.sim import Simulation, run
 from wbc.core.solvers import ClosedForm, HierarchicalQP
-from wbc.core.tasks import (FixedFeet, ImagePoints, JointPositionLimits, JointVelocityLimits, Regularization, StanceDistances, StaticBalance)
+from wbc.core.tasks import (FixedFeet, ImagePoints, JointPositionLimits, JointVelocityLimits, Regularization,
+                            StanceDistances, StaticBalance)
 
 ROBOTS = ["titan8", "solo12", "hexapod"]
 TOL = 1e-10

@@ -130,7 +130,8 @@ def write(root: Path, files: dict[str, str]) -> Path:
 
 
 @pytest.mark.parametrize("files, expected", [
-    ({"wbc/core/a.py": "from ..app import b\n", "wbc/app/b.py": ""}, "wbc.core.a (core) imports wbc.app.b (app): upward"),
+    ({"wbc/core/a.py": "from ..app import b\n", "wbc/app/b.py": ""},
+     "wbc.core.a (core) imports wbc.app.b (app): upward"),
     ({"wbc/core/a.py": "def f():\n    from wbc.lab.c import x\n", "wbc/lab/c.py": "x = 1\n"},
      "wbc.core.a (core) imports wbc.lab.c (lab): upward"),
     ({"wbc/lab/a.py": "from .. import __version__\n"}, "wbc.lab.a imports the package's __init__"),

@@ -43,8 +43,8 @@ def context(name, seed):
 def test_a_python_task_gives_what_the_compiled_task_gives(name, seed, solver):
     ctx = context(name, seed)
     stance, reg = StanceDistances(name="stance"), Regularization(name="reg")
-    compiled = solve_at(solver, stance / ImagePoints(name="vision", cameras=[ctx.robot.cameras[0].name], points=[0, 2])
-                            / reg, ctx)
+    vision = ImagePoints(name="vision", cameras=[ctx.robot.cameras[0].name], points=[0, 2])
+    compiled = solve_at(solver, stance / vision / reg, ctx)
     python = solve_at(solver, stance / python_image_points([0, 2]) / reg, ctx)
     assert within(python.u, compiled.u, 1e-12)
     assert [r.met for r in python.levels] == [r.met for r in compiled.levels]
@@ -91,7 +91,7 @@ def test_a_python_constraint_is_honoured_by_the_hqp():
     box = PythonTask(name="u0", constraint=True, rows_fn=lambda c: Rows.make(nj, C=C, d=np.full(2, 0.01)))
     free = solve_at(HierarchicalQP(), StanceDistances(name="s") / ImagePoints(name="v") / Regularization(name="r"), ctx)
     assert abs(free.u[0]) > 0.02
-    sol = solve_at(HierarchicalQP(), (StanceDistances(name="s") / ImagePoints(name="v") / Regularization(name="r")) << box,
-                                 ctx)
+    stack = (StanceDistances(name="s") / ImagePoints(name="v") / Regularization(name="r")) << box
+    sol = solve_at(HierarchicalQP(), stack, ctx)
     assert abs(sol.u[0]) <= 0.01 + 1e-9 and sol.levels[0].active == 1
     assert Controller(ctx.robot, Stack([box]), ClosedForm(), 3).form == "recursive null space"

@@ -199,6 +199,6 @@ def test_integrate_works_in_place_and_takes_what_a_user_hands_it():
 def test_infinite_and_absurd_features_are_refused_by_name_and_missing_ones_kept(bad):
     kept = np.array([1e150, 3.0, np.nan, -1e150])
     np.testing.assert_array_equal(wbc.Measurement(kept).features, kept)
-    with np.errstate(over="ignore"), pytest.raises(InputError, match=rf"Measurement.features\[2\] = {re.escape(str(bad))}: "
-                                                                      r"expected finite pixels within \+-1e\+150"):
+    message = rf"Measurement.features\[2\] = {re.escape(str(bad))}: expected finite pixels within \+-1e\+150"
+    with np.errstate(over="ignore"), pytest.raises(InputError, match=message):
         wbc.Measurement(np.array([np.nan, 1.0, bad, 1.0]))

@@ -505,7 +505,8 @@ def _bench(args) -> int:
     for label, r in result["runs"].items():
         each = result["per_step"][label]
         console.print(f"{label} ({r['steps']} steps): median {r['median_ms']:.1f} ms over {r['runs']} runs, "
-                      f"{each['per_step_us']:.1f} µs a step = {each['ratio_to_compiled_loop']:.1f} x the compiled loop")
+                      f"{each['per_step_us']:.1f} µs a step = {each['ratio_to_compiled_loop']:.1f} x the "
+                      "compiled loop")
     for label in peers:
         console.print(f"{label}: " + ", ".join(f"{d} {v}" for d, v in result["steps"][label]["versions"].items()))
     console.print(f"wrote {out / 'bench.json'} and {out / 'scaling.png'}")

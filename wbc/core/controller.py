@@ -180,9 +180,9 @@ class Controller:
     def step(self, state, measurement) -> StackSolution:
         """One control step at `state` (wbc.State) for `measurement` (wbc.Measurement): the joint
         rates u (rad/s), a LevelReport per level and the feature rates J_xr J_rtheta u (px/s) the
-        law predicts, as a StackSolution (copies; the level reports are built when first read). The references are the controller's x_d and
-        l_d (the first step's features and stance distances unless given) and the state's
-        footholds.
+        law predicts, as a StackSolution (copies; the level reports are built when first read).
+        The references are the controller's x_d and l_d (the first step's features and stance
+        distances unless given) and the state's footholds.
 
         A controller may be shared between threads: a step holds the controller's lock (an
         uncontended lock costs ~0.1 us), so concurrent steps run one after the other and each
@@ -220,7 +220,8 @@ class Controller:
         compiled call: pixels only (the points from the features first), the first step (the
         checks, the compilation, the references), or new references."""
         points, x = measurement.points, measurement.features
-        if self._fresh and points is None and x is not None and state.robot is self.robot and x.size == self._n_features:
+        if (self._fresh and points is None and x is not None and state.robot is self.robot
+                and x.size == self._n_features):
             try:   # pixels only: the points from the features, then one compiled call
                 return self._advance(state.q, self.points_from_pixels(state.q, x), x, state.footholds)
             except TypeError:
