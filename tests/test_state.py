@@ -202,3 +202,23 @@ def test_infinite_and_absurd_features_are_refused_by_name_and_missing_ones_kept(
     message = rf"Measurement.features\[2\] = {re.escape(str(bad))}: expected finite pixels within \+-1e\+150"
     with np.errstate(over="ignore"), pytest.raises(InputError, match=message):
         wbc.Measurement(np.array([np.nan, 1.0, bad, 1.0]))
+
+
+def test_a_pixels_only_step_takes_its_points_from_the_pixels_once_for_any_state(monkeypatch):
+    """A step from pixels alone triangulates once, also when the state's arrays were replaced by
+    lists (the compiled call refuses those; the step converts them and does not triangulate
+    again: a point's depth fallback would be counted twice); the answer is the array state's."""
+    from wbc.core.depth import PointsFromPixels
+
+    rob = robot("titan8")
+    q, pts = random_state(rob, 6)
+    state = wbc.State(rob, q, Kinematics(rob).feet_world(q))
+    x = Kinematics(rob).snapshot(q, pts).x
+    ctl = wbc.Controller(rob, PAPER, x_d=x + 2.0)
+    expected = ctl.step(state, wbc.Measurement(x)).u.copy()
+    calls = []
+    original = PointsFromPixels.points
+    monkeypatch.setattr(PointsFromPixels, "points", lambda self, q, x: calls.append(1) or original(self, q, x))
+    state.footholds = state.footholds.tolist()
+    np.testing.assert_array_equal(ctl.step(state, wbc.Measurement(x)).u, expected)
+    assert len(calls) == 1

@@ -103,6 +103,9 @@ def _loops(robot, scenario, solver):
     return api, compiled
 
 
+LOOP = "loop: Measurement + step + integrate / sense_and_solve + Chain.advance, closed form"
+
+
 def api_costs(calls: int = 2000) -> dict:
     """The one-call API against the compiled calls it makes, timed call by call in alternation
     (so that the machine's slow moments hit both alike; the ratio is of the two medians):
@@ -114,8 +117,7 @@ def api_costs(calls: int = 2000) -> dict:
                                                                 _step(titan8, scenario, cf, scenario.stack)),
              "Controller.step / sense_and_solve, HQP": (_api_step(titan8, scenario, hqp, scenario.stack),
                                                         _step(titan8, scenario, hqp, scenario.stack)),
-             "loop: Measurement + step + integrate / sense_and_solve + Chain.advance, closed form":
-                 _loops(titan8, scenario, cf)}
+             LOOP: _loops(titan8, scenario, cf)}
     out = {}
     for label, (api, compiled) in pairs.items():
         _times(api, 100), _times(compiled, 100)
@@ -130,7 +132,7 @@ def api_costs(calls: int = 2000) -> dict:
 
 def per_step(runs_: dict, api: dict) -> dict:
     """The whole runs' wall time per control step (us), and over the compiled loop's period."""
-    loop = next(r["compiled_us"] for label, r in api.items() if label.startswith("loop"))
+    loop = api[LOOP]["compiled_us"]
     return {label: {"per_step_us": 1e3 * r["median_ms"] / r["steps"],
                     "ratio_to_compiled_loop": 1e3 * r["median_ms"] / r["steps"] / loop} for label, r in runs_.items()}
 

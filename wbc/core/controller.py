@@ -190,13 +190,15 @@ class Controller:
         lock: a second thread entering one while another runs is refused with InputError."""
         with self._lock:
             points, x = measurement.points, measurement.features
-            if (self._fresh and points is not None and x is not None and state.robot is self.robot
-                    and x.size == self._n_features and points.shape[0] == self.n_points):
+            if (self._fresh and x is not None and state.robot is self.robot and x.size == self._n_features
+                    and (points is None or points.shape[0] == self.n_points)):
+                if points is None:   # pixels only: the points from the features (once: _step takes them)
+                    points = self.points_from_pixels(state.q, x)
                 try:   # compiled, with its references: one compiled call
                     return StackSolution.of_step(self._advance(state.q, points, x, state.footholds), self._reports)
                 except TypeError:   # a state whose arrays were replaced by other types: converted below
                     pass
-            return StackSolution.of_step(self._step(state, measurement), self._reports)
+            return StackSolution.of_step(self._step(state, points, x), self._reports)
 
     def points_from_pixels(self, q: np.ndarray, x: np.ndarray) -> np.ndarray:
         """The target points (p, 3) m the law takes from its features x (px, NaN: missing) at
@@ -215,17 +217,10 @@ class Controller:
         """Point-steps whose depth fell back on the last good one, by cause (wbc.core.depth)."""
         return {} if self._pixels is None else dict(self._pixels.fallbacks)
 
-    def _step(self, state, measurement):
+    def _step(self, state, points, x):
         """The step's outputs (wbc._kernel.StepOutputs) where `step` could not take them in one
-        compiled call: pixels only (the points from the features first), the first step (the
-        checks, the compilation, the references), or new references."""
-        points, x = measurement.points, measurement.features
-        if (self._fresh and points is None and x is not None and state.robot is self.robot
-                and x.size == self._n_features):
-            try:   # pixels only: the points from the features, then one compiled call
-                return self._advance(state.q, self.points_from_pixels(state.q, x), x, state.footholds)
-            except TypeError:
-                pass
+        compiled call (the first step: the checks, the compilation, the references; new
+        references; a state of other types), for the measured points (or None) and features x."""
         m_per_point = 2 * len(self.robot.cameras)
         n = points.shape[0] if points is not None else x.size // m_per_point
         if self.n_points is None:

@@ -131,7 +131,7 @@ def log_arrays(res: RunResult) -> dict[str, np.ndarray]:
     cams = robot.cameras
     # a run's own fields under their names; then what run.npz adds of its robot and scenario
     arrays = {f.name: np.asarray(getattr(res, f.name)) for f in fields(RunResult)
-              if f.name in RUN_SCHEMA and f.name not in ("robot", "scenario", "solver")}
+              if f.name in RUN_SCHEMA and f.name not in ("robot", "scenario")}   # objects: named below
     arrays.update(
         friction=np.array(sc.plant.friction), velocity_limit=np.asarray(robot.velocity_limit, float),
         camera_names=np.array([c.name for c in cams]),
@@ -141,7 +141,7 @@ def log_arrays(res: RunResult) -> dict[str, np.ndarray]:
         intrinsics_columns=np.array(["width", "height", "fx", "fy", "cx", "cy"]),
         foot_frames=np.array(robot.foot_frames),
         gains=np.array([sc.gain("stance_distances") or np.nan, sc.gain("image_points") or np.nan]),
-        gains_columns=np.array(["K_l", "K_x"]), solver=np.array(res.solver),
+        gains_columns=np.array(["K_l", "K_x"]),
         stack=np.array(sc.stack.describe()),
         latency_frames=np.array(sc.latency_frames), dt=np.array(sc.dt),
         robot=np.array(robot.name), robot_source=np.array(robot.source), scenario=np.array(sc.source),

@@ -133,8 +133,8 @@ Observer = Callable[[int, StepRecord], None]
 
 # the logged quantities a step records under their log names; the run derives the others
 # (valid, slip, at_limit, saturated, base_true, base_estimate) from the step and the plant
-FROM_STEP = tuple(f.name for f in fields(StepRecord) if f.name in {g.name for g in fields(RunResult)}
-                  and "per_step" in next(g for g in fields(RunResult) if g.name == f.name).metadata)
+_LOGGED = {f.name for f in fields(RunResult) if "per_step" in f.metadata}
+FROM_STEP = tuple(f.name for f in fields(StepRecord) if f.name in _LOGGED)
 
 
 class Simulation:
