@@ -215,15 +215,17 @@ def test_on_a_badly_calibrated_rig_the_estimators_restore_the_sway(miscalibrated
 
 
 def test_estimation_keys_are_checked():
-    from wbc.base.config import Table
+    from wbc.base import schema
     from wbc.base.errors import InputError
-    from wbc.lab.estimation import ESTIMATION_KEYS, estimation_from_table
+    from wbc.lab.estimation import Estimation
 
-    with pytest.raises(InputError, match=r"e.method = 'kalman': expected one of \['broyden', 'rls'\]"):
-        estimation_from_table(Table({"method": "kalman"}, "e", ESTIMATION_KEYS))
+    with pytest.raises(InputError, match=r"e.method = 'kalman': expected one of broyden, rls"):
+        schema.read(Estimation, {"method": "kalman"}, "e")
     with pytest.raises(InputError, match="e.forgetting = 1.5: expected a number in"):
-        estimation_from_table(Table({"method": "rls", "forgetting": 1.5}, "e", ESTIMATION_KEYS))
-    cfg = estimation_from_table(Table({"method": "rls", "start": "exploration"}, "e", ESTIMATION_KEYS))
+        schema.read(Estimation, {"method": "rls", "forgetting": 1.5}, "e")
+    with pytest.raises(InputError, match=r"Estimation.step = 2.0: expected a number in \(0, 1\]"):
+        Estimation(step=2.0)
+    cfg = schema.read(Estimation, {"method": "rls", "start": "exploration"}, "e")
     assert (cfg.exploration_s, cfg.exploration_amplitude) == (1.0, 0.001) and cfg.enabled
 
 

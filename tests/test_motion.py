@@ -29,7 +29,7 @@ def velocity(motion, t, h=1e-6):
 def test_a_circle_keeps_its_radius_about_its_centre_in_its_plane(axis, radius, period, s):
     from wbc.lab.motion import _plane
 
-    m = CircleMotion(unit(axis), radius, period, turns=2)
+    m = CircleMotion(radius, period, axis=unit(axis), turns=2)
     off = m.points(REST, s * m.duration) - REST
     assert np.allclose(off, off[0], atol=1e-15)                       # a translation of the plate
     assert abs(off[0] @ unit(axis)) <= 1e-12                          # in the plane normal to the axis
@@ -40,7 +40,7 @@ def test_a_circle_keeps_its_radius_about_its_centre_in_its_plane(axis, radius, p
 @settings(max_examples=50, deadline=None)
 @given(axis=AXES, angle=st.floats(-1.0, 1.0), s=st.floats(0.0, 1.0))
 def test_a_rotation_is_rigid_about_the_plate_centre(axis, angle, s):
-    m = RotationMotion(unit(axis), angle, 3.0, cycles=2)
+    m = RotationMotion(angle, 3.0, axis=unit(axis), cycles=2)
     pts = m.points(REST, s * m.duration)
     d = lambda P: np.linalg.norm(P[:, None] - P[None], axis=2)
     assert np.allclose(d(pts), d(REST), atol=1e-12)
@@ -54,9 +54,9 @@ def test_a_rotation_is_rigid_about_the_plate_centre(axis, angle, s):
 
 
 def test_every_motion_starts_at_rest_without_a_jump_and_ends_as_stated():
-    motions = [SwayMotion(np.array([0.0, 1.0, 0.0]), 0.07, 3.5, (1.0, -1.0)),
-               CircleMotion(np.array([1.0, 0.0, 0.0]), 0.05, 4.0),
-               RotationMotion(np.array([0.0, 0.0, 1.0]), 0.3, 4.0),
+    motions = [SwayMotion(0.07, 3.5, direction=np.array([0.0, 1.0, 0.0]), pattern=(1.0, -1.0)),
+               CircleMotion(0.05, 4.0, axis=np.array([1.0, 0.0, 0.0])),
+               RotationMotion(0.3, 4.0, axis=np.array([0.0, 0.0, 1.0])),
                SplineMotion(np.array([1.0, 2.5, 4.0]), np.array([[0.0, 0.05, 0.0], [0.0, 0.05, 0.05], [0.0, 0.0, 0.0]]))]
     for m in motions:
         assert np.array_equal(m.points(REST, 0.0), REST)

@@ -49,7 +49,7 @@ def test_a_rotation_about_a_pivot_moves_the_centroid_on_its_arc(angle):
     """Axis z through centroid + pivot, pivot 1 m away: the centroid moves by
     pivot - R pivot, and every point keeps its distance to the pivot."""
     pivot = np.array([1.0, 0.0, 0.0])
-    m = RotationMotion(np.array([0.0, 0.0, 1.0]), angle, 2.0, pivot=pivot)
+    m = RotationMotion(angle, 2.0, axis=np.array([0.0, 0.0, 1.0]), pivot=pivot)
     pts = m.points(REST, 1.0)                                   # half a period: the full angle
     c = REST.mean(axis=0)
     expected_shift = np.array([1 - np.cos(angle), -np.sin(angle), 0.0])   # pivot - Rz(angle) pivot

@@ -167,7 +167,7 @@ def test_the_readme_commands_table_renders_as_one_table():
             and tokens[i + 1].type == "td_open"]
     commands = [r.split()[1] for r in rows]
     assert commands == ["sway", "compare", "stack", "sway", "serve", "bench", "soak", "variants", "plants",
-                        "sweep", "rig", "plot"], commands
+                        "sweep", "rig", "plot", "schema"], commands
     assert set(commands) == set(_parser()._subparsers._group_actions[0].choices)   # every command, no other
     assert len(rows) == section.count("\n| `wbc ")
 
@@ -192,7 +192,7 @@ def test_figures_take_what_wbc_run_returns_and_labels_follow_the_rig_and_the_mot
 
     rob = robot("titan8")
     rob = replace(rob, cameras=tuple(replace(c, name=f"eye{i}") for i, c in enumerate(rob.cameras)))
-    sc = load_scenario().with_motion(CircleMotion(np.array([1.0, 0.0, 0.0]), 0.02, 0.3))
+    sc = load_scenario().with_motion(CircleMotion(0.02, 0.3, axis=np.array([1.0, 0.0, 0.0])))
     assert sc.name == "sway_horizontal (circle motion)" and sc.duration == pytest.approx(0.3)
     res = run(rob, sc)
     assert summarize(res)["error_camera"] == "eye0"

@@ -3,7 +3,8 @@
 import pytest
 
 from conftest import robot
-from wbc.base.config import Table
+from wbc.base import schema
+from wbc.core.stack_toml import TASKS, StackTable
 from wbc.base.errors import InputError
 from wbc.lab.scenario import load_scenario
 from wbc.core.stack_toml import stack_from_toml
@@ -50,7 +51,8 @@ def test_printing_a_stack_shows_levels_tasks_and_row_counts():
 
 def _stack(levels, tasks, constraints=None):
     data = {"levels": levels} | ({"constraints": constraints} if constraints is not None else {})
-    return stack_from_toml(Table(data, "t.stack", {"levels", "constraints"}), Table(tasks, "t.tasks", set(tasks)))
+    return stack_from_toml(schema.read(StackTable, data, "t.stack"), schema.value({"schema": TASKS}, tasks, "t.tasks"),
+                           "t.stack")
 
 
 def test_toml_weights_and_constraints():

@@ -119,6 +119,12 @@ def _parser() -> argparse.ArgumentParser:
     sweep.add_argument("--out", default="out", help="output folder (default: out)")
     sweep.add_argument("--json", action="store_true", help="print the rows as JSON on stdout, nothing else")
     sweep.add_argument("--debug", action="store_true", help="show tracebacks")
+    schema = sub.add_parser("schema", help="write the JSON Schemas of the scenario, rig and sweep files",
+                            description="Write scenario.schema.json, rig.schema.json and sweep.schema.json "
+                                        "into --out, for TOML editors (taplo, Even Better TOML) to complete "
+                                        "and check those files.")
+    schema.add_argument("--out", default="schemas", help="output folder (default: schemas)")
+    schema.add_argument("--debug", action="store_true", help="show tracebacks")
     for p in (sway, comp, show, serve, soak, variants, plants):
         p.add_argument("--robot", help="shipped robot name, rig file (.toml) or URDF (default: the scenario's)")
         p.add_argument("--rig", help="rig file (TOML: feet, cameras, intrinsics) for a URDF given with --robot")
@@ -697,6 +703,14 @@ def _rig(args) -> int:
     return 0
 
 
+def _schema(args) -> int:
+    from .schemas import write_schemas
+
+    for path in write_schemas(Path(args.out)):
+        print(path)
+    return 0
+
+
 def _stack(args) -> int:
     robot, scenario = _load(args)
     n_features = 2 * len(robot.cameras) * scenario.target_points.shape[0]
@@ -801,7 +815,7 @@ def _command(args) -> int:
     try:
         status = {"sway": _sway, "compare": _compare, "stack": _stack, "serve": _serve,
                   "soak": _soak, "bench": _bench, "plot": _plot, "rig": _rig,
-                  "variants": _variants, "plants": _plants, "sweep": _sweep}[args.command](args)
+                  "variants": _variants, "plants": _plants, "sweep": _sweep, "schema": _schema}[args.command](args)
         if _SIGNALS.first is not None:   # came while the files were written: they are complete
             raise _SIGNALS.stop()
         return status

@@ -45,17 +45,19 @@ import sqlite3
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
-from ..base.config import Table, read_toml
+from ..base import schema
+from ..base.config import read_toml
+from ..base.schema import REQUIRED, choice, integer, names, number, setting, vector
 from ..base.errors import InputError, WbcError
 from ..lab.plant import PLANTS
 from ..core.robot import shipped_robots
 from ..lab.scenario import scenario_data, scenario_from_data, shipped_scenarios
 from ..base.text import did_you_mean
 
-SWEEP_KEYS = {"scenario", "robots", "solvers", "plants", "repetitions", "max_runs", "axes"}
 SOLVERS = ("analytic", "hqp")
 MAX_RUNS = 1_000_000
 BATCH_SECONDS = 0.5                 # expected work per Dask task
@@ -64,6 +66,41 @@ FIGURES = ("peak_ratio", "error_peak_px", "stance_error_max_m", "foot_slip_max_m
            "friction_cone_max", "foot_lift_steps")
 COLUMNS = ("run", "robot", "solver", "plant", "seed", "values", "passed", "error", "seconds", "worker",
            *FIGURES)
+
+
+@dataclass(frozen=True)
+class AxisCells:
+    """An axis' values: a grid {from, to, n, scale} or n samples {random = [lo, hi], n, seed}."""
+
+    n: int = setting(REQUIRED, integer(1, MAX_RUNS), "how many values")
+    from_: float = setting(None, number(), "the grid's first value", key="from")
+    to: float = setting(None, number(), "the grid's last value")
+    scale: str = setting("linear", choice("linear", "log"), "the grid's spacing")
+    random: tuple = setting(None, vector(2), "[lo, hi]: n values drawn uniformly")
+    seed: int = setting(0, integer(0, 2**63 - 1), "the draw's random seed")
+
+
+_AXIS = {"anyOf": [{"type": "array", "minItems": 1}, {"$ref": "#/$defs/AxisCells"}]}
+
+
+@dataclass(frozen=True, kw_only=True)
+class SweepFile:
+    """A sweep (wbc sweep): a scenario run over axes of its keys, robots, solvers and plants."""
+
+    scenario: str = setting(REQUIRED, str, "the base scenario: a shipped name or a file, relative to this one")
+    robots: tuple = setting(None, names("robot", nonempty=True),
+                            "shipped robots, rigs or URDFs (default: the scenario's robot)")
+    solvers: tuple = setting(None, names("solver", nonempty=True), f"any of {', '.join(SOLVERS)} (default: analytic)")
+    plants: tuple = setting(None, names("plant", nonempty=True), "any of kinematic, mujoco (default: the scenario's)")
+    repetitions: int = setting(1, integer(1, MAX_RUNS), "runs of each point, seeds counted up from [sensing].seed")
+    max_runs: int = setting(10_000, integer(1, MAX_RUNS), "the most runs the sweep may make")
+    axes: dict = setting(None, Any, "each scenario key (dotted) and its values",
+                         json={"type": "object", "additionalProperties": _AXIS})
+
+
+def sweep_json_schema() -> dict:
+    """The JSON Schema of a sweep file (`wbc schema`)."""
+    return schema.json_schema(SweepFile, "wbc sweep", " ".join(SweepFile.__doc__.split()), also=(AxisCells,))
 
 
 @dataclass(frozen=True)
@@ -105,9 +142,7 @@ def _set(data: dict, dotted: str, value) -> dict:
     return out
 
 
-def _axis_values(t: Table, name: str) -> list:
-    spec = t.data[name]
-    where = f"{t.where}.'{name}'"
+def _axis_values(spec, where: str) -> list:
     if isinstance(spec, list):
         if not spec:
             raise InputError(f"{where} = []: expected at least one value")
@@ -115,39 +150,29 @@ def _axis_values(t: Table, name: str) -> list:
     if not isinstance(spec, dict):
         raise InputError(f"{where} = {spec!r}: expected a list of values, a grid {{ from, to, n }} or samples "
                          "{ random = [lo, hi], n, seed }")
-    cell = Table(spec, where, {"from", "to", "n", "scale", "random", "seed"})
-    n = cell.integer("n", required=True, minimum=1, maximum=MAX_RUNS)
-    if "random" in spec:
-        lo, hi = _pair(spec["random"], where)
-        rng = np.random.default_rng(cell.integer("seed", 0, minimum=0, maximum=2**63 - 1))
-        return [float(v) for v in rng.uniform(lo, hi, n)]
-    lo, hi = cell.number("from", required=True), cell.number("to", required=True)
-    scale = cell.string("scale", default="linear")
-    if scale not in ("linear", "log"):
-        raise InputError(f"{where}.scale = '{scale}': expected linear or log")
-    if scale == "log":
+    cell = schema.read(AxisCells, spec, where)
+    if cell.random is not None:
+        lo, hi = cell.random
+        if not lo <= hi:
+            raise InputError(f"{where}.random = {spec['random']!r}: expected [lo, hi] with lo <= hi")
+        rng = np.random.default_rng(cell.seed)
+        return [float(v) for v in rng.uniform(lo, hi, cell.n)]
+    for key, value in (("from", cell.from_), ("to", cell.to)):
+        if value is None:
+            raise InputError(f"{where}: missing key '{key}'")
+    lo, hi = cell.from_, cell.to
+    if cell.scale == "log":
         if not (lo > 0 and hi > 0):
             raise InputError(f"{where}: a log grid from {lo:g} to {hi:g}: expected positive ends")
-        return [float(v) for v in np.geomspace(lo, hi, n)]
-    return [float(v) for v in np.linspace(lo, hi, n)]
+        return [float(v) for v in np.geomspace(lo, hi, cell.n)]
+    return [float(v) for v in np.linspace(lo, hi, cell.n)]
 
 
-def _pair(value, where: str) -> tuple[float, float]:
-    if (not isinstance(value, list) or len(value) != 2 or not all(isinstance(v, (int, float)) and
-                                                                  not isinstance(v, bool) for v in value)
-            or not value[0] <= value[1] or not np.all(np.isfinite(value))):
-        raise InputError(f"{where}.random = {value!r}: expected [lo, hi] with lo <= hi")
-    return float(value[0]), float(value[1])
-
-
-def _names(t: Table, key: str, default: list[str], allowed=None) -> tuple[str, ...]:
-    values = t.strings(key)
+def _names(values, where: str, key: str, default: list[str], allowed=None) -> tuple[str, ...]:
     values = default if values is None else values
-    if not values:
-        raise InputError(f"{t.where}.{key} = []: expected at least one")
     for v in values:
         if allowed is not None and v not in allowed:
-            raise InputError(f"{t.where}.{key}: '{v}' is not one of {', '.join(allowed)}"
+            raise InputError(f"{where}.{key}: '{v}' is not one of {', '.join(allowed)}"
                              f"{did_you_mean(v, list(allowed))}")
     return tuple(values)
 
@@ -155,8 +180,8 @@ def _names(t: Table, key: str, default: list[str], allowed=None) -> tuple[str, .
 def load_sweep(path: str | Path) -> Sweep:
     """Read and validate a sweep file (module doc) before any run: every error one line."""
     path = Path(path)
-    t = Table(read_toml(path), str(path), SWEEP_KEYS)
-    name = t.string("scenario", required=True)
+    t = schema.read(SweepFile, read_toml(path), str(path))
+    name = t.scenario
     base = path.parent / name if name.endswith(".toml") else name
     if not name.endswith(".toml") and name not in shipped_scenarios():
         raise InputError(f"{path}: scenario = '{name}' is not a shipped scenario's name or a .toml file"
@@ -164,7 +189,7 @@ def load_sweep(path: str | Path) -> Sweep:
     data, scenario_path = scenario_data(base)
     scenario = scenario_from_data(data, scenario_path)
     robots = []
-    for r in _names(t, "robots", [scenario.robot]):
+    for r in _names(t.robots, str(path), "robots", [scenario.robot]):
         if r.endswith((".toml", ".urdf")):   # a file of one's own, relative to the sweep file
             r = str((path.parent / r).resolve())
             if not Path(r).is_file():
@@ -174,14 +199,15 @@ def load_sweep(path: str | Path) -> Sweep:
                              f"{did_you_mean(r, shipped_robots())}")
         robots.append(r)
     robots = tuple(robots)
-    solvers = _names(t, "solvers", ["analytic"], SOLVERS)
-    plants = _names(t, "plants", [scenario.plant.type], PLANTS)
-    repetitions = t.integer("repetitions", 1, minimum=1, maximum=MAX_RUNS)
-    max_runs = t.integer("max_runs", 10_000, minimum=1, maximum=MAX_RUNS)
-    axes_table = t.table("axes", set(t.data.get("axes", {})))
+    solvers = _names(t.solvers, str(path), "solvers", ["analytic"], SOLVERS)
+    plants = _names(t.plants, str(path), "plants", [scenario.plant.type], PLANTS)
+    repetitions, max_runs = t.repetitions, t.max_runs
+    axes_table = t.axes if t.axes is not None else {}
+    if not isinstance(axes_table, dict):
+        raise InputError(f"{path}.axes = {axes_table!r}: expected a table")
     axes = {}
-    for axis in axes_table.data:
-        values = _axis_values(axes_table, axis)
+    for axis, spec in axes_table.items():
+        values = _axis_values(spec, f"{path}.axes.'{axis}'")
         for v in values:   # each value alone must give a scenario that loads
             try:
                 scenario_from_data(_set(data, axis, v), scenario_path)

@@ -17,6 +17,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..base.errors import CameraError
+from ..base.schema import integer, number, setting
+
+MAX_IMAGE_SIDE = 100_000   # px
+MAX_FOCAL = 1e6            # px
 
 
 @dataclass(frozen=True)
@@ -28,12 +32,14 @@ class Intrinsics:
     The paper gives only the image size.
     """
 
-    width: int = 256
-    height: int = 256
-    fx: float = 280.0
-    fy: float = 280.0
-    cx: float | None = None
-    cy: float | None = None
+    width: int = setting(256, integer(1, MAX_IMAGE_SIDE), "the image's width in px")
+    height: int = setting(256, integer(1, MAX_IMAGE_SIDE), "the image's height in px")
+    fx: float = setting(280.0, number(0.0, MAX_FOCAL, "px", open_low=True), "the horizontal focal length")
+    fy: float = setting(280.0, number(0.0, MAX_FOCAL, "px", open_low=True), "the vertical focal length")
+    cx: float | None = setting(None, number(unit="px"), "the principal point's column, in [0, width] "
+                               "(default: the image's centre)")
+    cy: float | None = setting(None, number(unit="px"), "the principal point's row, in [0, height] "
+                               "(default: the image's centre)")
 
     def __post_init__(self) -> None:
         for name in ("width", "height", "fx", "fy"):

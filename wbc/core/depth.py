@@ -65,13 +65,16 @@ def camera_poses(R_mount: np.ndarray, o_mount: np.ndarray, q: np.ndarray):
     return R_b, p_b, R_b @ R_mount, o_mount @ R_b.T + p_b
 
 
+MAX_DEPTH = 1e3   # m, a fixed depth policy's largest
+
+
 def check_depth_policy(value, where: str):
     """"triangulated", "desired" or a positive number of metres (returned as float)."""
     if isinstance(value, str) and value in DEPTH_POLICIES:
         return value
-    if isinstance(value, (int, float)) and not isinstance(value, bool) and np.isfinite(value) and 0 < value <= 1e3:
+    if isinstance(value, (int, float)) and not isinstance(value, bool) and np.isfinite(value) and 0 < value <= MAX_DEPTH:
         return float(value)
-    raise InputError(f"{where} = {value!r}: expected \"triangulated\", \"desired\" or a depth in m in (0, 1000]")
+    raise InputError(f"{where} = {value!r}: expected \"triangulated\", \"desired\" or a depth in m in (0, {MAX_DEPTH:g}]")
 
 
 class PointsFromPixels:

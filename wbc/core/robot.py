@@ -23,17 +23,55 @@ import numpy as np
 import pinocchio as pin
 
 from .camera import Intrinsics
-from ..base.config import Table, read_regular_file, read_toml
+from ..base import schema
+from ..base.config import read_regular_file, read_toml
+from ..base.schema import REQUIRED, Tables, names, setting, vector
 from ..base.errors import InputError, ModelError, WbcWarning
 from ..base.limits import check_cameras, check_feet, check_joints, check_names
 from ..base.resources import shipped_dir
 from ..base.text import did_you_mean
 
-RIG_KEYS = {"name", "description", "urdf", "example_robot_data", "package_dirs", "srdf", "feet", "neutral",
-            "intrinsics", "cameras"}
-NEUTRAL_KEYS = {"reference", "joints"}
-INTRINSICS_KEYS = {"width", "height", "fx", "fy", "cx", "cy"}
-CAMERA_KEYS = {"name", "position", "optical_axis", "image_down", "intrinsics"}
+
+
+@dataclass(frozen=True)
+class NeutralTable:
+    """[neutral]: the stance the robot starts in."""
+
+    reference: str = setting(None, str, "a reference pose of the SRDF (e.g. standing)")
+    joints: tuple = setting(None, vector(None), "every joint's angle in rad, in the model's joint order")
+
+
+@dataclass(frozen=True)
+class CameraTable:
+    """[[cameras]]: a camera fixed on the base."""
+
+    name: str = setting(REQUIRED, str, "the camera's name")
+    position: tuple = setting(REQUIRED, vector(3, 10.0, "m"), "its optical centre in the base frame")
+    optical_axis: tuple = setting((1.0, 0.0, 0.0), vector(3), "its optical axis in the base frame")
+    image_down: tuple = setting((0.0, 0.0, -1.0), vector(3), "the image's down direction in the base frame")
+    intrinsics: Intrinsics = setting(None, Intrinsics, "its own intrinsics (default: the rig's [intrinsics])")
+
+
+@dataclass(frozen=True, kw_only=True)
+class RigFile:
+    """A rig (robots/NAME.toml): which model, which frames are the feet, where the cameras sit
+    on the base, the neutral stance."""
+
+    name: str = setting(None, str, "the robot's name (default: the file's)")
+    description: str = setting(None, str, "one line on the robot")
+    urdf: str = setting(None, str, "the URDF, relative to this file (or example_robot_data)")
+    example_robot_data: str = setting(None, str, "a robot of example-robot-data (or urdf)")
+    package_dirs: tuple = setting(None, names("folder"), "folders the URDF's package:// meshes are found in")
+    srdf: str = setting(None, str, "an SRDF with reference poses, relative to this file")
+    feet: tuple = setting(REQUIRED, names("foot frame"), "the foot frames, at least three")
+    neutral: NeutralTable = setting(None, NeutralTable)
+    intrinsics: Intrinsics = setting(None, Intrinsics, "every camera's intrinsics unless it gives its own")
+    cameras: tuple = setting((), Tables(CameraTable), "the cameras")
+
+
+def rig_json_schema() -> dict:
+    """The JSON Schema of a rig file (`wbc schema`)."""
+    return schema.json_schema(RigFile, "wbc rig", " ".join(RigFile.__doc__.split()))
 
 
 @dataclass(frozen=True)
@@ -137,12 +175,13 @@ def load_robot(name: str = "titan8", rig: str | Path | None = None) -> Robot:
 
 
 def _from_rig(rig_path: Path, urdf_override: Path | None = None) -> Robot:
-    cfg = Table(read_toml(rig_path), str(rig_path), RIG_KEYS)
-    name = cfg.string("name", default=rig_path.stem)
+    where = str(rig_path)
+    cfg = schema.given(RigFile, read_toml(rig_path), where, keep=("intrinsics", "cameras"))
+    name = cfg.get("name", rig_path.stem)
     model, visual, references, source = _load_model(cfg, rig_path, urdf_override)
     _check_joints(model, source)
 
-    feet = cfg.strings("feet", required=True)
+    feet = list(cfg["feet"])
     if len(feet) < 3:
         raise ModelError(f"{rig_path}: feet = {feet}: expected at least 3 foot frames")
     check_feet(len(feet), str(rig_path))
@@ -154,14 +193,19 @@ def _from_rig(rig_path: Path, urdf_override: Path | None = None) -> Robot:
         foot_ids.append(model.getFrameId(f))
     legs = _leg_joints(model, foot_ids, feet, rig_path)
 
-    default_k = _intrinsics(cfg.table("intrinsics", INTRINSICS_KEYS), Intrinsics())
+    default_k = _intrinsics(cfg.get("intrinsics", {}), Intrinsics(), f"{where}.intrinsics")
     cams = []
-    for cam in cfg.tables("cameras", CAMERA_KEYS):
+    raw_cams = cfg.get("cameras", [])
+    if not isinstance(raw_cams, list):
+        raise InputError(f"{where}.cameras = {raw_cams!r}: expected an array of tables")
+    for i, raw in enumerate(raw_cams):
+        at = f"{where}.cameras[{i}]"
+        cam = schema.given(CameraTable, raw, at, keep=("intrinsics",))
         cams.append(CameraMount(
-            name=cam.string("name", required=True),
-            rotation=_camera_rotation(cam),
-            position=cam.vector("position", 3, required=True, bound=10.0, unit="m"),
-            intrinsics=_intrinsics(cam.table("intrinsics", INTRINSICS_KEYS), default_k),
+            name=cam["name"],
+            rotation=_camera_rotation(cam, at),
+            position=np.asarray(cam["position"], dtype=float),
+            intrinsics=_intrinsics(cam.get("intrinsics", {}), default_k, f"{at}.intrinsics"),
         ))
     if not cams:
         raise ModelError(f"{rig_path}: no [[cameras]]: expected at least one camera")
@@ -170,17 +214,17 @@ def _from_rig(rig_path: Path, urdf_override: Path | None = None) -> Robot:
     if len(set(names)) != len(names):
         raise InputError(f"{rig_path}: camera names {names} are not unique")
 
-    q = _neutral(cfg.table("neutral", NEUTRAL_KEYS), model, references, rig_path)
+    q = _neutral(cfg.get("neutral", NeutralTable()), model, references, rig_path)
     q = _standing(model, q, foot_ids)
     return Robot(name, model, visual, tuple(feet), tuple(foot_ids), legs, tuple(cams), q, source)
 
 
-def _load_model(cfg: Table, rig_path: Path, urdf_override: Path | None):
+def _load_model(cfg: dict, rig_path: Path, urdf_override: Path | None):
     """(model, visual model, reference configurations by name, source) of a rig: its
     example-robot-data robot, or its URDF (meshes found in `package_dirs`, then beside the URDF,
     then ROS_PACKAGE_PATH), with the reference poses of its `srdf` (paths relative to the rig)."""
-    erd_name = cfg.string("example_robot_data")
-    urdf = cfg.string("urdf")
+    erd_name = cfg.get("example_robot_data")
+    urdf = cfg.get("urdf")
     if urdf_override is not None:
         own = rig_path.parent / urdf if urdf is not None else None
         if erd_name is not None or (own is not None and own.resolve() != urdf_override.resolve()):
@@ -196,13 +240,13 @@ def _load_model(cfg: Table, rig_path: Path, urdf_override: Path | None):
         path = Path(urdf) if urdf_override is not None else (rig_path.parent / urdf)
         if not path.exists():
             raise InputError(f"{rig_path}: urdf = '{urdf}': no such file {path}")
-        dirs = [rig_path.parent / d for d in cfg.strings("package_dirs") or []]
-        for d, given in zip(dirs, cfg.strings("package_dirs") or []):
+        dirs = [rig_path.parent / d for d in cfg.get("package_dirs", ())]
+        for d, given in zip(dirs, cfg.get("package_dirs", ())):
             if not d.is_dir():
                 raise InputError(f"{rig_path}: package_dirs entry '{given}': no such folder {d}")
         model, visual = load_urdf(path, dirs)
         refs, source = {}, str(path)
-    srdf = cfg.string("srdf")
+    srdf = cfg.get("srdf")
     if srdf is not None:
         refs.update(reference_poses(model, rig_path.parent / srdf, f"{rig_path}: srdf = '{srdf}'"))
     return model, visual, refs, source
@@ -385,46 +429,40 @@ def _leg_joints(model: pin.Model, foot_ids: list[int], feet: list[str], rig_path
     return tuple(legs)
 
 
-MAX_IMAGE_SIDE = 100_000   # px
-MAX_FOCAL = 1e6            # px
+def _intrinsics(raw, default: Intrinsics, where: str) -> Intrinsics:
+    """Intrinsics of the table `raw`, `default` where it gives none (wbc.core.camera's ranges),
+    the principal point inside the image (at its centre unless given)."""
+    given = schema.given(Intrinsics, raw, where)
+    width, height = given.get("width", default.width), given.get("height", default.height)
+    for key, side, keeps in (("cx", width, "width" not in given), ("cy", height, "height" not in given)):
+        value = given.get(key, getattr(default, key) if keeps else None)
+        if value is not None and not 0.0 <= value <= side:
+            raise InputError(f"{where}.{key} = {value!r}: expected a number in [0, {side:g}] px")
+        given[key] = value
+    return Intrinsics(**{**default.__dict__, **given})
 
 
-def _intrinsics(t: Table, default: Intrinsics) -> Intrinsics:
-    """Intrinsics in their physical ranges: sides 1 .. MAX_IMAGE_SIDE px, focal lengths
-    (0, MAX_FOCAL] px, the principal point inside the image."""
-    width = t.integer("width", default.width, minimum=1, maximum=MAX_IMAGE_SIDE)
-    height = t.integer("height", default.height, minimum=1, maximum=MAX_IMAGE_SIDE)
-    return Intrinsics(
-        width=width,
-        height=height,
-        fx=t.number("fx", default.fx, positive=True, within=(0.0, MAX_FOCAL), unit="px"),
-        fy=t.number("fy", default.fy, positive=True, within=(0.0, MAX_FOCAL), unit="px"),
-        cx=t.number("cx", default.cx if "width" not in t else None, within=(0.0, float(width)), unit="px"),
-        cy=t.number("cy", default.cy if "height" not in t else None, within=(0.0, float(height)), unit="px"),
-    )
-
-
-def _camera_rotation(cam: Table) -> np.ndarray:
+def _camera_rotation(cam: dict, where: str) -> np.ndarray:
     """Camera axes in the base frame from the optical axis (z) and the image's down direction (y)."""
-    z = cam.vector("optical_axis", 3, default=[1.0, 0.0, 0.0])
-    down = cam.vector("image_down", 3, default=[0.0, 0.0, -1.0])
+    z = np.asarray(cam.get("optical_axis", CameraTable.optical_axis), dtype=float)
+    down = np.asarray(cam.get("image_down", CameraTable.image_down), dtype=float)
     nz = np.linalg.norm(z)
     if nz < 1e-9:
-        raise InputError(f"{cam.where}.optical_axis = {z.tolist()}: expected a non-zero vector")
+        raise InputError(f"{where}.optical_axis = {z.tolist()}: expected a non-zero vector")
     z = z / nz
     y = down - z * (down @ z)
     ny = np.linalg.norm(y)
     if ny < 1e-6:
-        raise InputError(f"{cam.where}.image_down = {down.tolist()}: expected a direction not parallel "
+        raise InputError(f"{where}.image_down = {down.tolist()}: expected a direction not parallel "
                          "to the optical axis")
     y = y / ny
     return np.column_stack((np.cross(y, z), y, z))
 
 
-def _neutral(t: Table, model: pin.Model, refs: dict, rig_path: Path) -> np.ndarray:
+def _neutral(t: NeutralTable, model: pin.Model, refs: dict, rig_path: Path) -> np.ndarray:
     q = pin.neutral(model)
-    ref = t.string("reference")
-    joints = t.vector("joints")
+    ref = t.reference
+    joints = None if t.joints is None else np.asarray(t.joints, dtype=float)
     if ref is not None:
         if not refs:
             raise InputError(f"{rig_path}: neutral.reference = '{ref}': the model has no reference poses "

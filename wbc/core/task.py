@@ -18,6 +18,7 @@ from dataclasses import dataclass, field, fields
 import numpy as np
 
 from .. import _kernel
+from ..base import schema
 from ..base.errors import InputError
 from ..base.limits import check_number
 from ..base.text import did_you_mean
@@ -25,7 +26,7 @@ from .robot import Robot
 
 
 def param(default, kind: str = "number", *, within: tuple[float, float] | None = None, unit: str = "",
-          open_low: bool = True, what: str = "", toml: bool = True, target: bool = False):
+          open_low: bool = True, what: str = "", toml: bool = True, target: bool = False, doc: str = ""):
     """A task parameter: its default, and how its TOML key is read and checked (wbc.core.stack_toml):
     kind "number" (within = (lo, hi) in `unit`, lower end open unless `open_low` is False),
     "optional number", "bool", "string" (checked by the task), "names" (non-empty strings),
@@ -36,9 +37,21 @@ def param(default, kind: str = "number", *, within: tuple[float, float] | None =
     position in a ground frame of the user's own), which needs only be finite."""
     meta = {"kind": kind, "within": within, "unit": unit, "open_low": open_low, "what": what, "toml": toml,
             "target": target}
+    if toml:
+        meta.update(schema=_annotation(kind, within, unit, open_low, what), doc=doc, expect="", json=None)
     if isinstance(default, (list, dict)):
         return field(default_factory=lambda: copy.deepcopy(default), metadata=meta)
     return field(default=default, metadata=meta)
+
+
+def _annotation(kind: str, within, unit: str, open_low: bool, what: str):
+    """The schema of a parameter of `kind` (wbc.base.schema): what its TOML key must hold."""
+    if kind in ("number", "optional number"):
+        return schema.number(*within, unit, open_low=open_low)
+    if kind in ("vector3", "angles"):
+        return schema.vector(3 if kind == "vector3" else None, within[1], unit)
+    return {"bool": bool, "string": str, "names": schema.names(what, nonempty=True, every=True),
+            "indices": schema.indices(what, every=True)}[kind]
 
 
 def _real(value) -> bool:

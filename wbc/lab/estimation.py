@@ -59,9 +59,9 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from ..base.config import Table
+from ..base import schema
 from ..base.errors import InputError
-from ..base.limits import check_number
+from ..base.schema import choice, number, setting
 
 # The estimate counts as excited when the smallest eigenvalue of sum phi phi^T reaches
 # (EXCITED_SHARE min_excitation)^2. On the MuJoCo plant the servos turn part of each test
@@ -71,14 +71,8 @@ from ..base.limits import check_number
 EXCITED_SHARE = 0.5
 
 
-ESTIMATION_KEYS = {"method", "start", "step", "forgetting", "min_excitation", "gate_px", "identity_scale",
-                   "exploration_s", "exploration_amplitude"}
 METHODS = ("broyden", "rls")
 MIN_FORGETTING = 0.5   # RLS divides its covariance by the forgetting factor every step: below this it overflows
-# (setting, lower, upper, lower end open): the ranges of the [estimation] keys
-RANGES = (("step", 0.0, 1.0, True), ("forgetting", MIN_FORGETTING, 1.0, False),
-          ("min_excitation", 0.0, 1.0, False), ("gate_px", 0.0, 1e6, True), ("identity_scale", -1e6, 1e6, False),
-          ("exploration_s", 0.0, 60.0, False), ("exploration_amplitude", 0.0, 0.1, True))
 STARTS = ("model", "identity", "exploration")
 INITIAL_COVARIANCE = 1e10  # RLS's P at the start: a prior as strong as 1e-10 of excitation (m², rad²)
 TEST_MOTION = 2           # control periods of one test motion: out, then back
@@ -89,48 +83,24 @@ class Estimation:
     """A scenario's on-line image-Jacobian estimation (module doc); `method` None: the model's
     J_xp, never estimated."""
 
-    method: str | None = None
-    start: str = "model"
-    step: float = 1.0
-    forgetting: float = 1.0
-    min_excitation: float = 1e-3
-    gate_px: float = 50.0
-    identity_scale: float = 100.0
-    exploration_s: float = 1.0           # s of test motions from the start: fifteen at 33 ms
-    exploration_amplitude: float = 0.001  # m and rad of each test motion
+    method: str | None = setting(None, choice(*METHODS), "how J_xp is estimated (default: never, the model's)")
+    start: str = setting("model", choice(*STARTS), "the estimate's start: the model's J_xp, a scaled identity, "
+                         "or test motions from no model")
+    step: float = setting(1.0, number(0.0, 1.0, open_low=True), "Broyden's step")
+    forgetting: float = setting(1.0, number(MIN_FORGETTING, 1.0), "RLS's forgetting factor")
+    min_excitation: float = setting(1e-3, number(0.0, 1.0, "m, rad"), "the motion an update needs")
+    gate_px: float = setting(50.0, number(0.0, 1e6, "px", open_low=True), "an update's largest prediction error")
+    identity_scale: float = setting(100.0, number(-1e6, 1e6, "px/m"), "the scaled identity's scale")
+    exploration_s: float = setting(1.0, number(0.0, 60.0, "s"), "test motions from the start: fifteen at 33 ms")
+    exploration_amplitude: float = setting(0.001, number(0.0, 0.1, "m, rad", open_low=True),
+                                           "each test motion's size")
 
     def __post_init__(self):
-        if self.method is not None and self.method not in METHODS:
-            raise InputError(f"Estimation: method = {self.method!r}: expected one of {list(METHODS)} or None")
-        if self.start not in STARTS:
-            raise InputError(f"Estimation: start = {self.start!r}: expected one of {list(STARTS)}")
-        for name, lo, hi, open_low in RANGES:
-            check_number("Estimation", name, getattr(self, name), lo, hi, open_low)
+        schema.check(self)
 
     @property
     def enabled(self) -> bool:
         return self.method is not None
-
-
-def estimation_from_table(t: Table) -> Estimation:
-    method = t.string("method")
-    if method is not None and method not in METHODS:
-        raise InputError(f"{t.where}.method = {method!r}: expected one of {list(METHODS)}")
-    start = t.string("start", "model")
-    if start not in STARTS:
-        raise InputError(f"{t.where}.start = {start!r}: expected one of {list(STARTS)}")
-    return Estimation(
-        method=method, start=start,
-        step=t.number("step", 1.0, positive=True, within=(0.0, 1.0)),
-        forgetting=t.number("forgetting", 1.0, nonnegative=True, within=(MIN_FORGETTING, 1.0)),
-        min_excitation=t.number("min_excitation", Estimation.min_excitation, nonnegative=True, within=(0.0, 1.0),
-                                unit="m, rad"),
-        gate_px=t.number("gate_px", 50.0, positive=True, within=(0.0, 1e6), unit="px"),
-        identity_scale=t.number("identity_scale", 100.0, within=(-1e6, 1e6), unit="px/m"),
-        exploration_s=t.number("exploration_s", 1.0, nonnegative=True, within=(0.0, 60.0), unit="s"),
-        exploration_amplitude=t.number("exploration_amplitude", 0.001, positive=True, within=(0.0, 0.1),
-                                       unit="m, rad"),
-    )
 
 
 def base_motion(q_prev: np.ndarray, q: np.ndarray) -> np.ndarray:

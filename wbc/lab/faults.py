@@ -23,42 +23,38 @@ import numpy as np
 import pinocchio as pin
 
 from ..core.camera import Intrinsics
-from ..base.config import Table
 from ..base.errors import InputError
+from ..base.schema import REQUIRED, Tables, integer, number, setting, vector
 from ..core.robot import Robot
 
-FAULT_KEYS = {"focal_scale", "camera_offset", "camera_rotation_deg", "foot_slides"}
-SLIDE_KEYS = {"time", "foot", "offset"}
 
 
 @dataclass(frozen=True)
 class FootSlide:
-    time: float
-    foot: int
-    offset: np.ndarray
+    """A foot moved on the ground at `time`, the law not told."""
+
+    time: float = setting(REQUIRED, number(0.0, None, "s"), "when the foot slides")
+    foot: int = setting(REQUIRED, integer(0, None), "the foot's index in the rig's feet")
+    offset: np.ndarray = setting(REQUIRED, vector(3, 1.0, "m"), "how far it slides (ground frame)")
+
+    def __post_init__(self):
+        object.__setattr__(self, "offset", np.asarray(self.offset, dtype=float))
 
 
 @dataclass(frozen=True)
 class Faults:
-    focal_scale: float = 1.0
-    camera_offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    camera_rotation_deg: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    foot_slides: tuple[FootSlide, ...] = ()
+    """[faults]: the law's model of the cameras wrong, feet sliding (module doc)."""
+
+    focal_scale: float = setting(1.0, number(0.0, 100.0, open_low=True), "the law's focal lengths over the true")
+    camera_offset: tuple[float, float, float] = setting((0.0, 0.0, 0.0), vector(3, 10.0, "m"),
+                                                        "the law's cameras moved from the true (base frame)")
+    camera_rotation_deg: tuple[float, float, float] = setting((0.0, 0.0, 0.0), vector(3, 360.0, "deg"),
+                                                              "the law's cameras turned from the true (roll, pitch, yaw)")
+    foot_slides: tuple[FootSlide, ...] = setting((), Tables(FootSlide), "feet sliding during the run")
 
     @property
     def miscalibrated(self) -> bool:
         return self.focal_scale != 1.0 or any(self.camera_offset) or any(self.camera_rotation_deg)
-
-
-def faults_from_table(t: Table) -> Faults:
-    slides = tuple(FootSlide(s.number("time", required=True, nonnegative=True), s.integer("foot", required=True, minimum=0),
-                             s.vector("offset", 3, required=True, bound=1.0, unit="m")) for s in t.tables("foot_slides", SLIDE_KEYS))
-    return Faults(
-        focal_scale=t.number("focal_scale", 1.0, positive=True, within=(0.0, 100.0)),
-        camera_offset=tuple(t.vector("camera_offset", 3, default=[0.0, 0.0, 0.0], bound=10.0, unit="m")),
-        camera_rotation_deg=tuple(t.vector("camera_rotation_deg", 3, default=[0.0, 0.0, 0.0], bound=360.0, unit="deg")),
-        foot_slides=slides,
-    )
 
 
 def check_faults(faults: Faults, robot: Robot) -> None:

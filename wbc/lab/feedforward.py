@@ -30,11 +30,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..base.config import Table
+from ..base import schema
 from ..base.errors import InputError
-from ..base.limits import check_number
+from ..base.schema import number, setting
 
-FEEDFORWARD_KEYS = {"enabled", "acceleration_px_s2", "measurement_px"}
 MIN_MEASUREMENT_PX = 0.1
 MAX_ACCELERATION = 1e7      # px/s^2
 MAX_MEASUREMENT = 1e4       # px
@@ -46,25 +45,14 @@ class FeedForward:
     """A scenario's moving-target feed-forward (module doc); off unless `enabled`.
     `measurement_px` None: from the sensing model."""
 
-    enabled: bool = False
-    acceleration_px_s2: float = 100.0
-    measurement_px: float | None = None
+    enabled: bool = setting(False, bool, "the target's image velocity estimated and fed forward")
+    acceleration_px_s2: float = setting(100.0, number(0.0, MAX_ACCELERATION, "px/s^2", open_low=True),
+                                        "the target's image acceleration the estimator allows")
+    measurement_px: float | None = setting(None, number(0.0, MAX_MEASUREMENT, "px", open_low=True),
+                                           "a feature's measurement noise (default: from [sensing])")
 
     def __post_init__(self):
-        if not isinstance(self.enabled, bool):
-            raise InputError(f"FeedForward: enabled = {self.enabled!r}: expected true or false")
-        check_number("FeedForward", "acceleration_px_s2", self.acceleration_px_s2, 0.0, MAX_ACCELERATION)
-        if self.measurement_px is not None:
-            check_number("FeedForward", "measurement_px", self.measurement_px, 0.0, MAX_MEASUREMENT)
-
-
-def feedforward_from_table(t: Table) -> FeedForward:
-    return FeedForward(
-        enabled=t.boolean("enabled", False),
-        acceleration_px_s2=t.number("acceleration_px_s2", 100.0, positive=True, within=(0.0, MAX_ACCELERATION),
-                                    unit="px/s^2"),
-        measurement_px=t.number("measurement_px", None, positive=True, within=(0.0, MAX_MEASUREMENT), unit="px"),
-    )
+        schema.check(self)
 
 
 def measurement_sigma(config: FeedForward, noise_px: float, round_pixels: bool) -> float:

@@ -15,15 +15,14 @@ type's keys (MOTION_TYPES).
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
 from scipy.interpolate import CubicSpline
 
-from ..base.config import Table
 from ..base.errors import InputError
-from ..base.text import did_you_mean
+from ..base.schema import REQUIRED, Invalid, Tagged, integer, matrix, number, setting, tagged, vector
 
 MAX_AMPLITUDE = 10.0     # m
 MAX_PATTERN = 100.0      # multiples of the amplitude
@@ -32,11 +31,17 @@ MIN_WAYPOINT_GAP = 0.01  # s between a spline's waypoints (a third of the paper'
 MAX_SPLINE_REACH = 2 * MAX_AMPLITUDE   # m: a spline's overshoot between its waypoints
 
 
-def _unit(v: np.ndarray, where: str) -> np.ndarray:
-    if not np.abs(v).max() > 0:
-        raise InputError(f"{where} = {v.tolist()}: expected a non-zero vector")
+def _unit(motion, key: str) -> None:
+    """Make `motion`'s vector `key` a unit numpy vector; a zero vector is refused."""
+    v = np.asarray(getattr(motion, key), dtype=float)
+    if v.shape != (3,) or not np.all(np.isfinite(v)) or not np.abs(v).max() > 0:
+        raise Invalid(motion, key, v.tolist(), "a non-zero vector")
     v = v / np.abs(v).max()   # scaled first: no overflow in the norm
-    return v / np.linalg.norm(v)
+    object.__setattr__(motion, key, v / np.linalg.norm(v))
+
+
+AMPLITUDE = number(0.0, MAX_AMPLITUDE, "m")
+PERIOD = number(0.0, MAX_TIME, "s", open_low=True)
 
 
 def _wrap(t: float, duration: float, periodic: bool) -> float:
@@ -52,11 +57,18 @@ class SwayMotion:
     both ends). After the last segment the target rests where it started.
     """
 
-    direction: np.ndarray
-    amplitude: float
-    segment: float
-    pattern: tuple[float, ...]
+    amplitude: float = setting(REQUIRED, AMPLITUDE, "how far each segment moves the target")
+    segment: float = setting(REQUIRED, PERIOD, "the duration of one out-and-back move")
+    direction: np.ndarray = setting((0.0, 1.0, 0.0), vector(3), "the direction of the moves (any length)")
+    pattern: tuple[float, ...] = setting((1.0, -1.0, 1.0, -1.0), vector(None, MAX_PATTERN, nonempty=True),
+                                         "each segment's move in amplitudes (its sign: the way)")
     periodic: bool = False   # repeat the pattern without end (wbc soak)
+
+    def __post_init__(self):
+        _unit(self, "direction")
+        if len(self.pattern) == 0:
+            raise Invalid(self, "pattern", [], "at least one segment")
+        object.__setattr__(self, "pattern", tuple(float(v) for v in self.pattern))
 
     @property
     def duration(self) -> float:
@@ -95,11 +107,14 @@ class CircleMotion:
     phi(t) = 2 pi (t / period - sin(2 pi t / period) / (2 pi)) within each turn, and the offset
     radius ((cos phi - 1) e1 + sin phi e2) (e1, e2 orthonormal, normal to the axis)."""
 
-    axis: np.ndarray
-    radius: float
-    period: float
-    turns: int = 1
+    radius: float = setting(REQUIRED, AMPLITUDE, "the circle's radius")
+    period: float = setting(REQUIRED, PERIOD, "the duration of one turn")
+    axis: np.ndarray = setting((1.0, 0.0, 0.0), vector(3), "the normal of the circle's plane")
+    turns: int = setting(1, integer(1, 10**6), "how many turns")
     periodic: bool = False
+
+    def __post_init__(self):
+        _unit(self, "axis")
 
     @property
     def duration(self) -> float:
@@ -129,12 +144,17 @@ class RotationMotion:
     about which the plate swings on an arc, facing them), out to `angle` (rad) and back in each
     of `cycles` periods of `period` s: theta(t) = angle (1 - cos(2 pi t / period)) / 2."""
 
-    axis: np.ndarray
-    angle: float
-    period: float
-    cycles: int = 1
+    angle: float = setting(REQUIRED, number(-np.pi, np.pi, "rad"), "how far the plate turns")
+    period: float = setting(REQUIRED, PERIOD, "the duration of one turn out and back")
+    axis: np.ndarray = setting((0.0, 0.0, 1.0), vector(3), "the axis of the turn (ground frame)")
+    cycles: int = setting(1, integer(1, 10**6), "how many turns out and back")
     periodic: bool = False
-    pivot: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    pivot: np.ndarray = setting((0.0, 0.0, 0.0), vector(3, MAX_AMPLITUDE, "m"),
+                                "the axis' offset from the plate's centre (ground frame)")
+
+    def __post_init__(self):
+        _unit(self, "axis")
+        object.__setattr__(self, "pivot", np.asarray(self.pivot, dtype=float))
 
     @property
     def duration(self) -> float:
@@ -163,22 +183,24 @@ class SplineMotion:
     (a waypoint (0, [0, 0, 0]) is implied), by a cubic spline with zero velocity at both ends;
     after the last time the plate stays at the last waypoint."""
 
-    times: np.ndarray
-    waypoints: np.ndarray
+    times: np.ndarray = setting(REQUIRED, vector(None, MAX_TIME, "s", nonempty=True), "the waypoints' times")
+    waypoints: np.ndarray = setting(REQUIRED, matrix(3, MAX_AMPLITUDE, "m"), "the plate's offsets from rest")
     periodic: bool = False
 
     def __post_init__(self):
         times, points = np.asarray(self.times, float), np.asarray(self.waypoints, float)
         gaps = np.diff(np.concatenate(([0.0], times)))
         if times.ndim != 1 or points.shape != (times.size, 3) or not np.all(gaps >= MIN_WAYPOINT_GAP):
-            raise InputError(f"spline: times = {times.tolist()}: expected one time per waypoint, increasing from "
-                             f"0 s in steps of at least {MIN_WAYPOINT_GAP:g} s")
+            raise Invalid(self, "times", times.tolist(), f"one increasing time > 0 s per waypoint ({len(points)}), "
+                          f"in steps of at least {MIN_WAYPOINT_GAP:g} s")
+        object.__setattr__(self, "times", times)
+        object.__setattr__(self, "waypoints", points)
         knots = np.concatenate(([0.0], times))
         fine = np.linspace(0.0, knots[-1], 50 * knots.size)
         reach = np.abs(CubicSpline(knots, np.vstack((np.zeros(3), points)), bc_type="clamped")(fine)).max()
         if not reach <= MAX_SPLINE_REACH:
-            raise InputError(f"spline: the curve through the waypoints reaches {reach:.3g} m from rest: expected at "
-                             f"most {MAX_SPLINE_REACH:g} m (waypoints too close in time for their distance)")
+            raise Invalid(self, "waypoints", points.tolist(), f"a curve within {MAX_SPLINE_REACH:g} m of rest (this "
+                          f"one reaches {reach:.3g} m: waypoints too close in time for their distance)")
 
     @property
     def duration(self) -> float:
@@ -219,54 +241,10 @@ class CallableMotion:
         return got
 
 
-def _sway(m: Table):
-    pattern = m.vector("pattern", default=[1.0, -1.0, 1.0, -1.0], bound=MAX_PATTERN)
-    if pattern.size == 0:
-        raise InputError(f"{m.where}.pattern = []: expected at least one segment")
-    return SwayMotion(_unit(m.vector("direction", 3, default=[0.0, 1.0, 0.0]), f"{m.where}.direction"),
-                      m.number("amplitude", required=True, within=(0.0, MAX_AMPLITUDE), unit="m"),
-                      m.number("segment", required=True, positive=True, within=(0.0, MAX_TIME), unit="s"),
-                      tuple(float(v) for v in pattern))
-
-
-def _circle(m: Table):
-    return CircleMotion(_unit(m.vector("axis", 3, default=[1.0, 0.0, 0.0]), f"{m.where}.axis"),
-                        m.number("radius", required=True, within=(0.0, MAX_AMPLITUDE), unit="m"),
-                        m.number("period", required=True, positive=True, within=(0.0, MAX_TIME), unit="s"),
-                        m.integer("turns", 1, minimum=1, maximum=10**6))
-
-
-def _rotation(m: Table):
-    return RotationMotion(_unit(m.vector("axis", 3, default=[0.0, 0.0, 1.0]), f"{m.where}.axis"),
-                          m.number("angle", required=True, within=(-np.pi, np.pi), unit="rad"),
-                          m.number("period", required=True, positive=True, within=(0.0, MAX_TIME), unit="s"),
-                          m.integer("cycles", 1, minimum=1, maximum=10**6),
-                          pivot=m.vector("pivot", 3, default=[0.0, 0.0, 0.0], bound=MAX_AMPLITUDE, unit="m"))
-
-
-def _spline(m: Table):
-    times = m.vector("times", required=True)
-    waypoints = m.matrix("waypoints", 3, required=True, bound=MAX_AMPLITUDE, unit="m")
-    if times.size != waypoints.shape[0] or not (times[0] > 0 and np.all(np.diff(times) > 0)) or times[-1] > MAX_TIME:
-        raise InputError(f"{m.where}.times = {times.tolist()}: expected one increasing time > 0 s per waypoint "
-                         f"({waypoints.shape[0]}), at most {MAX_TIME:g} s")
-    return SplineMotion(times, waypoints)
-
-
-MOTION_TYPES = {
-    "sway": ({"direction", "amplitude", "segment", "pattern"}, _sway),
-    "circle": ({"axis", "radius", "period", "turns"}, _circle),
-    "rotation": ({"axis", "angle", "period", "cycles", "pivot"}, _rotation),
-    "spline": ({"times", "waypoints"}, _spline),
-}
+MOTION_TYPES = {"sway": SwayMotion, "circle": CircleMotion, "rotation": RotationMotion, "spline": SplineMotion}
+MOTION = Tagged(MOTION_TYPES, default="sway", what="motion")   # a [motion] table's schema
 
 
 def motion_from_table(data: dict, where: str):
     """A scenario's [motion] table: `type` (default "sway") and that type's keys."""
-    if not isinstance(data, dict):
-        raise InputError(f"{where} = {data!r}: expected a table ([motion] with a type and its keys)")
-    kind = data.get("type", "sway")
-    if kind not in MOTION_TYPES:
-        raise InputError(f"{where}.type = {kind!r}: unknown motion{did_you_mean(kind, sorted(MOTION_TYPES))}")
-    keys, build = MOTION_TYPES[kind]
-    return build(Table(data, where, keys | {"type"}))
+    return tagged(MOTION, data, where)

@@ -27,12 +27,12 @@ encoder_resolution_rad, seed, base_height_min_m, foot_lift_max_m, foot_slide_max
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 
 import numpy as np
 
-from ..base.config import Table
-from ..base.errors import InputError, WbcError
+from ..base.errors import WbcError
+from ..base.schema import choice, integer, number, setting
 from ..core.kinematics import base_pose
 from ..core.robot import Robot
 from ..core.state import State
@@ -48,50 +48,25 @@ class Fall(WbcError):
 class PlantSettings:
     """A scenario's [plant] (module doc). kp None: `servo_gains` picks it for the robot."""
 
-    type: str = "kinematic"
-    velocity_saturation: bool = True
-    physics_dt: float = 0.001              # s, MuJoCo's internal step
-    friction: float = 0.8                  # Coulomb coefficient mu of foot and floor
-    foot_radius_m: float = 0.02            # the feet's contact spheres, their soles at the foot frames
-    contact_time_constant: float = 0.005   # s, MuJoCo's contact softness (solref)
-    contact_damping_ratio: float = 1.0
-    kp: float | None = None                # N m / rad, the joints' position servo
-    kv: float | None = None                # N m s / rad, its damping
-    armature: float = 0.01                 # kg m^2, each joint's reflected rotor inertia
-    encoder_noise_rad: float = 0.0
-    encoder_resolution_rad: float = 0.0
-    seed: int = 0
-    base_height_min_m: float | None = None   # None: half the base's starting height above the floor
-    foot_lift_max_m: float = 0.02
-    foot_slide_max_m: float = 0.05
-
-
-PLANT_KEYS = {f.name for f in fields(PlantSettings)}   # a [plant] table's keys: the settings' fields
-
-
-def plant_from_table(t: Table) -> PlantSettings:
-    """Read a scenario's [plant] table (every key optional)."""
-    kind = t.string("type", default="kinematic")
-    if kind not in PLANTS:
-        raise InputError(f"{t.where}.type = '{kind}': expected one of {', '.join(PLANTS)}")
-    return PlantSettings(
-        type=kind,
-        velocity_saturation=t.boolean("velocity_saturation", True),
-        physics_dt=t.number("physics_dt", 0.001, within=(1e-5, 0.01), unit="s"),
-        friction=t.number("friction", 0.8, within=(0.01, 10.0)),
-        foot_radius_m=t.number("foot_radius_m", 0.02, within=(0.001, 0.2), unit="m"),
-        contact_time_constant=t.number("contact_time_constant", 0.005, within=(1e-4, 1.0), unit="s"),
-        contact_damping_ratio=t.number("contact_damping_ratio", 1.0, within=(0.05, 10.0)),
-        kp=t.number("kp", None, within=(1e-3, 1e6), unit="N m/rad"),
-        kv=t.number("kv", None, within=(0.0, 1e5), unit="N m s/rad"),
-        armature=t.number("armature", 0.01, within=(0.0, 10.0), unit="kg m^2"),
-        encoder_noise_rad=t.number("encoder_noise_rad", 0.0, within=(0.0, 0.1), unit="rad"),
-        encoder_resolution_rad=t.number("encoder_resolution_rad", 0.0, within=(0.0, 0.1), unit="rad"),
-        seed=t.integer("seed", 0, minimum=0, maximum=2**63 - 1),
-        base_height_min_m=t.number("base_height_min_m", None, within=(0.0, 10.0), unit="m"),
-        foot_lift_max_m=t.number("foot_lift_max_m", 0.02, within=(1e-4, 1.0), unit="m"),
-        foot_slide_max_m=t.number("foot_slide_max_m", 0.05, within=(1e-4, 10.0), unit="m"),
-    )
+    type: str = setting("kinematic", choice(*PLANTS), "the joints integrated, or MuJoCo's physics")
+    velocity_saturation: bool = setting(True, bool, "a joint runs at most at its model's velocity limit")
+    physics_dt: float = setting(0.001, number(1e-5, 0.01, "s"), "MuJoCo's internal step")
+    friction: float = setting(0.8, number(0.01, 10.0), "Coulomb coefficient mu of foot and floor")
+    foot_radius_m: float = setting(0.02, number(0.001, 0.2, "m"),
+                                   "the feet's contact spheres, their soles at the foot frames")
+    contact_time_constant: float = setting(0.005, number(1e-4, 1.0, "s"), "MuJoCo's contact softness (solref)")
+    contact_damping_ratio: float = setting(1.0, number(0.05, 10.0), "MuJoCo's contact damping (solref)")
+    kp: float | None = setting(None, number(1e-3, 1e6, "N m/rad"),
+                               "the joints' position servo (default: picked for the robot)")
+    kv: float | None = setting(None, number(0.0, 1e5, "N m s/rad"), "its damping (default: picked with kp)")
+    armature: float = setting(0.01, number(0.0, 10.0, "kg m^2"), "each joint's reflected rotor inertia")
+    encoder_noise_rad: float = setting(0.0, number(0.0, 0.1, "rad"), "the encoders' noise, standard deviation")
+    encoder_resolution_rad: float = setting(0.0, number(0.0, 0.1, "rad"), "the encoders' step (0: exact)")
+    seed: int = setting(0, integer(0, 2**63 - 1), "the encoders' random seed")
+    base_height_min_m: float | None = setting(None, number(0.0, 10.0, "m"),
+                                              "a fall below this (default: half the base's starting height)")
+    foot_lift_max_m: float = setting(0.02, number(1e-4, 1.0, "m"), "a fall: a foot lifted more")
+    foot_slide_max_m: float = setting(0.05, number(1e-4, 10.0, "m"), "a fall: a foot slid farther")
 
 
 class Encoders:

@@ -30,34 +30,112 @@ from pathlib import Path
 
 import numpy as np
 
-from ..base.config import Table, read_toml
+from typing import Annotated, Literal
+
+from msgspec import Meta
+
+from ..base import schema
+from ..base.config import read_toml
 from ..base.errors import InputError
 from ..base.limits import DT_RANGE, MAX_LATENCY, check_points
+from ..base.schema import REQUIRED, integer, matrix, number, setting
 from ..base.text import did_you_mean
 from ..base.resources import shipped_dir
-from .faults import FAULT_KEYS, Faults, faults_from_table
-from .feedforward import FEEDFORWARD_KEYS, FeedForward, feedforward_from_table
-from .estimation import ESTIMATION_KEYS, Estimation, estimation_from_table
-from .sensing import CAMERAS, SENSING_KEYS, SensingModel, sensing_from_table
-from .motion import CallableMotion, CircleMotion, RotationMotion, SplineMotion, SwayMotion, motion_from_table
-from ..core.stack_toml import stack_from_toml
+from .faults import Faults
+from .feedforward import FeedForward
+from .estimation import Estimation
+from .sensing import CAMERAS, SensingModel
+from .motion import MOTION, CallableMotion, CircleMotion, RotationMotion, SplineMotion, SwayMotion
+from ..core.stack_toml import TASKS, LevelEntry, StackTable, stack_from_toml
 from ..core.task import Stack
-from .plant import PLANT_KEYS, PLANTS, PlantSettings, plant_from_table
-from ..core.depth import check_depth_policy
+from .plant import PLANTS, PlantSettings
+from ..core.depth import DEPTH_POLICIES, MAX_DEPTH
+from .verdict import Expect
 
 Motion = SwayMotion | CircleMotion | RotationMotion | SplineMotion | CallableMotion
-from .verdict import EXPECT_KEYS, Expect, expect_from_table
 
-TOP_KEYS = {"extends", "name", "description", "robot", "timing", "numerics", "target", "motion", "stack",
-            "tasks", "sensing", "faults", "plant", "vision", "feedforward", "estimation", "expect"}
 MAX_EXTENDS = 8                 # scenarios extending scenarios
-VISION_KEYS = {"depth"}
-TIMING_KEYS = {"dt", "duration", "latency_frames"}
-NUMERIC_KEYS = {"rank_rtol", "leg_singular_rtol"}
-STACK_KEYS = {"levels", "constraints"}
-TARGET_KEYS = {"distance", "points"}
-
 DEFAULT_SCENARIO = "sway_horizontal"
+# The physical range of every number of a scenario (README, "Faults and bad input"). A run's
+# length is bounded again by the memory of its log (wbc.lab.log.MAX_LOG_BYTES).
+MAX_DURATION = 1e6              # s (11.6 days)
+MAX_TARGET_DISTANCE = 100.0     # m
+MAX_PLATE = 10.0                # m, template offsets on the plate
+MAX_RTOL = 0.5                  # a relative rank cut at or above 1/2 keeps at most the strongest direction
+
+
+@dataclass(frozen=True)
+class Timing:
+    """[timing]: the control period, the run's length and the image's latency."""
+
+    dt: float = setting(0.033, number(*DT_RANGE, "s"), "the control period")
+    duration: float | None = setting(None, number(0.0, MAX_DURATION, "s", open_low=True),
+                                     "the run's length (default: the motion's)")
+    latency_frames: int = setting(1, integer(0, MAX_LATENCY, "frames"),
+                                  "control periods between an image and the command computed from it")
+
+
+@dataclass(frozen=True)
+class Numerics:
+    """[numerics]: the rank cuts."""
+
+    rank_rtol: float = setting(1e-6, number(0.0, MAX_RTOL, open_low=True),
+                               "every level's relative rank cut (a level may set its own)")
+    leg_singular_rtol: float = setting(0.1, number(0.0, 1.0, open_low=True),
+                                       "a leg counts as singular below this share of its largest singular value")
+
+
+@dataclass(frozen=True)
+class Target:
+    """[target]: the plate the cameras look at."""
+
+    distance: float = setting(REQUIRED, number(0.0, MAX_TARGET_DISTANCE, "m", open_low=True),
+                              "the plate's centre ahead of the cameras")
+    points: tuple = setting(REQUIRED, matrix(2, MAX_PLATE, "m"), "the target points [right, up] on the plate")
+
+
+@dataclass(frozen=True)
+class Vision:
+    """[vision]: where the law's depths come from (wbc.core.depth)."""
+
+    depth: str | float = setting("triangulated", Literal[DEPTH_POLICIES] | Annotated[float, Meta(gt=0, le=MAX_DEPTH)],
+                                 "triangulated, desired, or a fixed depth in m",
+                                 expect=f'"triangulated", "desired" or a depth in m in (0, {MAX_DEPTH:g}]')
+
+
+@dataclass(frozen=True, kw_only=True)
+class ScenarioFile:
+    """A scenario (tasks/NAME.toml): every number of an experiment. Lengths in m, times in s,
+    gains in 1/s. A file that `extends` another gives only what it changes."""
+
+    extends: str = setting(None, str, "a scenario (a shipped name or a file) this one changes, table by table")
+    name: str = setting(None, str, "the scenario's name (default: the file's)")
+    description: str = setting(None, str, "one line on what the scenario shows")
+    robot: str = setting(None, str, "the scenario's default robot")
+    timing: Timing = setting(None, Timing)
+    numerics: Numerics = setting(None, Numerics)
+    target: Target = setting(REQUIRED, Target)
+    motion: object = setting(REQUIRED, MOTION, "how the target moves: type and that type's keys")
+    stack: StackTable = setting(REQUIRED, StackTable)
+    tasks: dict = setting(None, TASKS, "the tasks the stack names, [tasks.NAME] with a type and its keys")
+    sensing: SensingModel = setting(None, SensingModel)
+    faults: Faults = setting(None, Faults)
+    plant: PlantSettings = setting(None, PlantSettings)
+    vision: Vision = setting(None, Vision)
+    feedforward: FeedForward = setting(None, FeedForward)
+    estimation: Estimation = setting(None, Estimation)
+    expect: Expect = setting(None, Expect)
+
+
+def scenario_json_schema() -> dict:
+    """The JSON Schema of a scenario file (`wbc schema`); a file that `extends` another gives
+    only what it changes (schema.partial: no key required)."""
+    full = schema.json_schema(ScenarioFile, "wbc scenario", " ".join(ScenarioFile.__doc__.split()), also=(LevelEntry,))
+    defs = full.pop("$defs")
+    head = {k: full.pop(k) for k in ("$schema", "title", "description")}
+    changes = schema.partial(full)
+    return {**head, "if": {"required": ["extends"]}, "then": changes, "else": full,
+            "$defs": {**defs, **{f"Partial{name}": schema.partial(d) for name, d in defs.items()}}}
 
 
 @dataclass(frozen=True)
@@ -149,25 +227,12 @@ class Scenario:
         return replace(self, duration=float(duration))
 
 
-# The physical range of every number of a scenario (README, "Faults and bad input"). A run's
-# length is bounded again by the memory of its log (wbc.lab.log.MAX_LOG_BYTES).
-MAX_DURATION = 1e6              # s (11.6 days)
-MAX_TARGET_DISTANCE = 100.0     # m
-MAX_PLATE = 10.0                # m, template offsets on the plate
-MAX_RTOL = 0.5                  # a relative rank cut at or above 1/2 keeps at most the strongest direction
 # Rendered pixels carry the detector's noise (~0.02 px RMS, wbc.lab.render). Two directions of the
 # vision level's J_xr N are weakly observable (on titan8's sway s / s_max = 7e-4 and 6e-4: the
 # body's motion along the optical axes and the stereo disparity), and a pseudo-inverse that keeps
 # them turns that noise into ~2 rad/s of joint rates (measured: feet lift on the MuJoCo plant).
 # A rendered scenario's rank cut is therefore at least this (README, "Physics and pixels").
 RENDERED_RANK_RTOL = 3e-3
-
-
-def _latency(timing: Table) -> int:
-    value = timing.integer("latency_frames", 1, minimum=0)
-    if value > MAX_LATENCY:
-        raise InputError(f"{timing.where}.latency_frames = {value}: expected 0 .. {MAX_LATENCY} frames")
-    return value
 
 
 def shipped_scenarios() -> list[str]:
@@ -210,40 +275,42 @@ def scenario_from_data(data: dict, path: Path) -> Scenario:
     """The Scenario of the tables `data` (as a scenario file holds them), validated as
     load_scenario validates a file; `path` names it in messages and gives its default name."""
     path = Path(path)
-    cfg = Table(data, str(path), TOP_KEYS)
-    timing = cfg.table("timing", TIMING_KEYS)
-    stack = stack_from_toml(cfg.table("stack", STACK_KEYS, required=True),
-                            Table(cfg.data.get("tasks", {}), f"{path}.tasks", set(cfg.data.get("tasks", {}))))
-    num = cfg.table("numerics", NUMERIC_KEYS)
-    target = cfg.table("target", TARGET_KEYS, required=True)
-    if "motion" not in cfg.data:
-        raise InputError(f"{path}: missing key 'motion'")
-    sway = motion_from_table(cfg.data["motion"], f"{path}.motion")
-    plant = plant_from_table(cfg.table("plant", PLANT_KEYS))
+    where = str(path)
+    cfg = schema.check_keys(ScenarioFile, data, where)
+
+    def section(key: str, cls):
+        return schema.read(cls, cfg.get(key, {}), f"{where}.{key}")
+
+    timing, num, target, vision = section("timing", Timing), section("numerics", Numerics), \
+        section("target", Target), section("vision", Vision)
+    tasks = schema.value(schema.settings(ScenarioFile)["tasks"].metadata, cfg.get("tasks", {}), f"{where}.tasks")
+    stack = stack_from_toml(section("stack", StackTable), tasks, f"{where}.stack")
+    motion = schema.value(schema.settings(ScenarioFile)["motion"].metadata, cfg["motion"], f"{where}.motion")
+    plant = section("plant", PlantSettings)
+    expect = replace(section("expect", Expect), given=frozenset(cfg.get("expect", {})))
+    top = {key: schema.value(schema.settings(ScenarioFile)[key].metadata, cfg[key], f"{where}.{key}")
+           for key in ("name", "description", "robot") if key in cfg}
     return Scenario(
-        name=cfg.string("name", default=path.stem),
-        description=cfg.string("description", default=""),
-        robot=cfg.string("robot", default="titan8"),
-        dt=timing.number("dt", 0.033, within=DT_RANGE, unit="s"),
-        duration=timing.number("duration", min(sway.duration, MAX_DURATION), positive=True,
-                               within=(0.0, MAX_DURATION), unit="s"),
-        latency_frames=_latency(timing),
+        name=top.get("name", path.stem),
+        description=top.get("description", ""),
+        robot=top.get("robot", "titan8"),
+        dt=timing.dt,
+        duration=min(motion.duration, MAX_DURATION) if timing.duration is None else timing.duration,
+        latency_frames=timing.latency_frames,
         stack=stack,
-        rank_rtol=num.number("rank_rtol", 1e-6, positive=True, within=(0.0, MAX_RTOL)),
-        leg_singular_rtol=num.number("leg_singular_rtol", 0.1, positive=True, within=(0.0, 1.0)),
-        target_distance=target.number("distance", required=True, positive=True, within=(0.0, MAX_TARGET_DISTANCE),
-                                      unit="m"),
-        target_points=target.matrix("points", 2, required=True, bound=MAX_PLATE, unit="m"),
-        motion=sway,
-        source=str(path),
-        sensing=sensing_from_table(cfg.table("sensing", SENSING_KEYS)),
-        faults=faults_from_table(cfg.table("faults", FAULT_KEYS)),
+        rank_rtol=num.rank_rtol,
+        leg_singular_rtol=num.leg_singular_rtol,
+        target_distance=target.distance,
+        target_points=np.asarray(target.points, dtype=float),
+        motion=motion,
+        source=where,
+        sensing=section("sensing", SensingModel),
+        faults=section("faults", Faults),
         plant=plant,
-        depth=check_depth_policy(cfg.table("vision", VISION_KEYS).data.get("depth", "triangulated"),
-                                 f"{path}.vision.depth"),
-        expect=expect_from_table(cfg.table("expect", EXPECT_KEYS)).on_plant(plant.type),
-        feedforward=feedforward_from_table(cfg.table("feedforward", FEEDFORWARD_KEYS)),
-        estimation=estimation_from_table(cfg.table("estimation", ESTIMATION_KEYS)),
+        depth=vision.depth if isinstance(vision.depth, str) else float(vision.depth),
+        expect=expect.on_plant(plant.type),
+        feedforward=section("feedforward", FeedForward),
+        estimation=section("estimation", Estimation),
     )
 
 

@@ -29,93 +29,66 @@ All of this is off by default: noise 0, no rounding, no dropouts, no outliers, n
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
-from ..base.config import Table
 from ..base.errors import InputError
 from ..base.limits import MAX_NOISE_PX
+from ..base.schema import REQUIRED, Invalid, Tables, choice, indices, integer, matrix, names, number, setting
 from ..base.text import did_you_mean
 from ..core.robot import Robot
 
 CAMERAS = ("projected", "rendered")
-SENSING_KEYS = {"camera", "frame_period", "noise_px", "round_pixels", "dropout", "outlier_rate", "outlier_px", "gate_px",
-                "gate_reacquire", "seed", "target_lost", "dropouts"}
-DROPOUT_KEYS = {"start", "end", "points", "cameras"}
+MAX_TIME = 1e6   # s, a time of the sensing's schedules
+PROBABILITY = number(0.0, 1.0, what="a probability")
+INTERVALS = "[start, end] in s with start < end"
 
 
 @dataclass(frozen=True)
 class ScheduledDropout:
-    start: float
-    end: float
-    points: tuple[int, ...] | None     # None: every point
-    cameras: tuple[str, ...] | None    # None: every camera
+    """Target points hidden from some cameras over [start, end) s."""
+
+    start: float = setting(REQUIRED, number(-MAX_TIME, MAX_TIME, "s"), "when they disappear")
+    end: float = setting(REQUIRED, number(-MAX_TIME, MAX_TIME, "s"), "when they come back")
+    points: tuple[int, ...] | None = setting(None, indices("point"), "the points hidden (default: every point)")
+    cameras: tuple[str, ...] | None = setting(None, names("camera"), "the cameras that lose them (default: every camera)")
+
+    def __post_init__(self):
+        if not self.start < self.end:
+            raise Invalid(self, "end", self.end, f"an end after the start ({self.start:g} s): {INTERVALS}")
 
 
 @dataclass(frozen=True)
 class SensingModel:
-    camera: str = "projected"
-    frame_period: float | None = None   # s between the camera's images; None: every control step
-    noise_px: float = 0.0
-    round_pixels: bool = False
-    dropout: float = 0.0
-    outlier_rate: float = 0.0
-    outlier_px: float = 40.0
-    gate_px: float | None = None
-    gate_reacquire: int = 5
-    seed: int = 0
-    target_lost: tuple[tuple[float, float], ...] = ()
-    dropouts: tuple[ScheduledDropout, ...] = field(default_factory=tuple)
+    """[sensing]: what the cameras deliver to the law (module doc)."""
+
+    camera: str = setting("projected", choice(*CAMERAS), "the truth's projection, or features detected in "
+                          "MuJoCo's images")
+    frame_period: float | None = setting(None, number(0.0, 10.0, "s", open_low=True),
+                                         "time between the camera's images (default: every control step)")
+    noise_px: float = setting(0.0, number(0.0, MAX_NOISE_PX, "px"), "Gaussian pixel noise, standard deviation")
+    round_pixels: bool = setting(False, bool, "features rounded to whole pixels")
+    dropout: float = setting(0.0, PROBABILITY, "the chance a feature is missing from an image")
+    outlier_rate: float = setting(0.0, PROBABILITY, "the chance a feature is an outlier")
+    outlier_px: float = setting(40.0, number(0.0, 1e5, "px"), "an outlier's offset, standard deviation")
+    gate_px: float | None = setting(None, number(0.0, 1e5, "px", open_low=True),
+                                    "features farther than this from their prediction are dropped")
+    gate_reacquire: int = setting(5, integer(1, 10**6), "images of all features gated out before the gate reopens")
+    seed: int = setting(0, integer(0, 2**63 - 1), "the noise's random seed")
+    target_lost: tuple[tuple[float, float], ...] = setting((), matrix(2, MAX_TIME, "s"),
+                                                           "intervals [start, end] in which the target is unseen")
+    dropouts: tuple[ScheduledDropout, ...] = setting((), Tables(ScheduledDropout), "scheduled dropouts")
+
+    def __post_init__(self):
+        lost = [[float(a), float(b)] for a, b in self.target_lost]
+        if not all(a < b for a, b in lost):
+            raise Invalid(self, "target_lost", lost, INTERVALS)
 
     def lost(self, t: float) -> bool:
         return any(a <= t < b for a, b in self.target_lost)
 
 
-def _interval(value, where) -> tuple[float, float]:
-    if (not isinstance(value, list) or len(value) != 2
-            or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)
-            or not value[0] < value[1]):
-        raise InputError(f"{where} = {value!r}: expected [start, end] in s with start < end")
-    return float(value[0]), float(value[1])
-
-
-def sensing_from_table(t: Table) -> SensingModel:
-    """Read a scenario's [sensing] table (every key optional)."""
-    lost = t.data.get("target_lost", [])
-    if not isinstance(lost, list):
-        raise InputError(f"{t.where}.target_lost = {lost!r}: expected an array of [start, end] intervals")
-    drops = []
-    for d in t.tables("dropouts", DROPOUT_KEYS):
-        start, end = _interval([d.number("start", required=True), d.number("end", required=True)], d.where)
-        pts = d.data.get("points")
-        if pts is not None and (not isinstance(pts, list) or not all(isinstance(p, int) and not isinstance(p, bool)
-                                                                     and p >= 0 for p in pts)):
-            raise InputError(f"{d.where}.points = {pts!r}: expected an array of point indices")
-        cams = d.strings("cameras")
-        drops.append(ScheduledDropout(start, end, tuple(pts) if pts is not None else None,
-                                      tuple(cams) if cams is not None else None))
-    camera = t.string("camera", default="projected")
-    if camera not in CAMERAS:
-        raise InputError(f"{t.where}.camera = '{camera}': expected one of {', '.join(CAMERAS)}")
-    model = SensingModel(
-        camera=camera,
-        frame_period=t.number("frame_period", None, positive=True, within=(0.0, 10.0), unit="s"),
-        noise_px=t.number("noise_px", 0.0, within=(0.0, MAX_NOISE_PX), unit="px"),
-        round_pixels=t.boolean("round_pixels", False),
-        dropout=t.number("dropout", 0.0, nonnegative=True),
-        outlier_rate=t.number("outlier_rate", 0.0, nonnegative=True),
-        outlier_px=t.number("outlier_px", 40.0, within=(0.0, 1e5), unit="px"),
-        gate_px=t.number("gate_px", None, positive=True, within=(0.0, 1e5), unit="px"),
-        gate_reacquire=t.integer("gate_reacquire", 5, minimum=1, maximum=10**6),
-        seed=t.integer("seed", 0, minimum=0, maximum=2**63 - 1),
-        target_lost=tuple(_interval(v, f"{t.where}.target_lost[{i}]") for i, v in enumerate(lost)),
-        dropouts=tuple(drops),
-    )
-    for key in ("dropout", "outlier_rate"):
-        if getattr(model, key) > 1:
-            raise InputError(f"{t.where}.{key} = {getattr(model, key)!r}: expected a probability in [0, 1]")
-    return model
 
 
 class Camera:

@@ -30,7 +30,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field, replace
 
-from ..base.config import Table
+from ..base.schema import number, setting
 
 # each bound of [expect] and the summary figure it bounds (None: the levels' largest violation)
 FIGURES = {"stance_error_max_m": "stance_error_max_m", "foot_slip_max_m": "foot_slip_max_m",
@@ -38,7 +38,7 @@ FIGURES = {"stance_error_max_m": "stance_error_max_m", "foot_slip_max_m": "foot_
            "error_peak_px_max": "error_peak_px", "foot_lift_steps_max": "foot_lift_steps",
            "friction_cone_max": "friction_cone_max", "base_estimate_error_max_m": "base_estimate_error_max_m",
            "detection_error_rms_px_max": "detection_error_rms_px"}
-EXPECT_KEYS = set(FIGURES)
+BOUND, BOUND_M = number(0.0, None), number(0.0, None, "m")
 PLANT_DEFAULTS = {"kinematic": {"foot_slip_max_m": 1e-3, "friction_cone_max": None},
                   "mujoco": {"foot_slip_max_m": 2e-3, "friction_cone_max": 0.5}}
 
@@ -47,28 +47,22 @@ PLANT_DEFAULTS = {"kinematic": {"foot_slip_max_m": 1e-3, "friction_cone_max": No
 class Expect:
     """Upper bounds of a run's figures (None: not checked)."""
 
-    stance_error_max_m: float | None = 1e-3
-    foot_slip_max_m: float | None = 1e-3
-    u_over_limit_max: float | None = 1.0
-    violation_max: float | None = 1e-6
-    peak_ratio_max: float | None = None
-    error_peak_px_max: float | None = None
-    foot_lift_steps_max: float | None = 0
-    friction_cone_max: float | None = None
-    base_estimate_error_max_m: float | None = None
-    detection_error_rms_px_max: float | None = None
+    stance_error_max_m: float | None = setting(1e-3, BOUND_M, "the largest stance error")
+    foot_slip_max_m: float | None = setting(1e-3, BOUND_M, "the largest foot slip (default on MuJoCo: 2e-3)")
+    u_over_limit_max: float | None = setting(1.0, BOUND, "the largest joint rate over its limit")
+    violation_max: float | None = setting(1e-6, BOUND, "the levels' largest violation")
+    peak_ratio_max: float | None = setting(None, BOUND, "the largest peak ratio")
+    error_peak_px_max: float | None = setting(None, number(0.0, None, "px"), "the largest image error peak")
+    foot_lift_steps_max: float | None = setting(0, BOUND, "the most steps with a foot lifted")
+    friction_cone_max: float | None = setting(None, BOUND, "the largest friction-cone use (default on MuJoCo: 0.5)")
+    base_estimate_error_max_m: float | None = setting(None, BOUND_M, "the base estimate's largest error")
+    detection_error_rms_px_max: float | None = setting(None, number(0.0, None, "px"),
+                                                       "the detector's largest RMS error")
     given: frozenset = field(default=frozenset(), repr=False)   # the bounds the scenario set itself
 
     def on_plant(self, kind: str) -> "Expect":
         """These bounds with the plant's defaults (PLANT_DEFAULTS) where the scenario set none."""
         return replace(self, **{k: v for k, v in PLANT_DEFAULTS[kind].items() if k not in self.given})
-
-
-def expect_from_table(t: Table) -> Expect:
-    """A scenario's [expect] table; every bound a finite number >= 0."""
-    default = Expect()
-    return Expect(**{name: t.number(name, getattr(default, name), nonnegative=True) for name in FIGURES},
-                  given=frozenset(name for name in FIGURES if name in t.data))
 
 
 def _level_violation(summary: dict) -> float | None:
