@@ -21,7 +21,21 @@ from wbc.core.robot import Robot
 from wbc.core.solvers import LevelReport, StackSolution
 from wbc.core.task import Level, Rows, Stack
 from wbc.core.tasks import (FieldOfView, FixedFeet, ImagePoints, JointPositionLimits, JointVelocityLimits, PythonTask,
-                            Regularization, StanceDistances, StaticBalance, feature_indices)
+                            Regularization, StanceDistances, StaticBalance)
+
+
+def feature_indices(robot: Robot, n_points: int, cameras, points) -> np.ndarray:
+    """Indices into x (camera, then point, then (u, v)) of the chosen cameras (names; None: all)
+    and points (None: all), written here apart from the kernel's."""
+    names = [c.name for c in robot.cameras]
+    cams = range(len(names)) if cameras is None else [names.index(c) for c in cameras]
+    pts = range(n_points) if points is None else points
+    return np.array([2 * (c * n_points + p) + k for c in cams for p in pts for k in (0, 1)], dtype=int)
+
+
+def velocity_bound(task: JointVelocityLimits, robot: Robot) -> np.ndarray:
+    """The bound of each joint: `limit`, or `scale` x the model's velocity limits."""
+    return np.full(robot.n_joints, float(task.limit)) if task.limit is not None else task.scale * robot.velocity_limit
 
 # --- the pinhole camera (wbc.core.camera states the conventions) -------------------------------------
 
@@ -384,7 +398,7 @@ def position_limit_rows(task: JointPositionLimits, ctx: TaskContext) -> Rows:
 
 def velocity_limit_rows(task: JointVelocityLimits, ctx: TaskContext) -> Rows:
     nj = ctx.robot.n_joints
-    v = task.bound(ctx.robot)
+    v = velocity_bound(task, ctx.robot)
     I = np.eye(nj)
     return make_rows(nj, C=np.vstack((I, -I)), d=np.concatenate((v, v)))
 

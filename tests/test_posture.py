@@ -16,9 +16,15 @@ from wbc.core.task import Rows, Stack
 from wbc.core.tasks import Posture, Regularization, StanceDistances
 
 
+def columns(task: Posture, robot) -> list[int]:
+    """The joints' columns in u, from the model's joint names."""
+    names = [robot.model.names[2 + j] for j in range(robot.n_joints)]
+    return list(range(robot.n_joints)) if task.joints is None else [names.index(j) for j in task.joints]
+
+
 def oracle_rows(task: Posture, ctx: TaskContext) -> Rows:
     """u_j = K (theta_d,j - theta_j), in numpy: rows of the identity at the joints' columns."""
-    cols = task.columns(ctx.robot)
+    cols = columns(task, ctx.robot)
     target = ctx.robot.q_neutral[7:][cols] if task.target is None else np.asarray(task.target)
     return Rows.make(ctx.robot.n_joints, np.eye(ctx.robot.n_joints)[cols], task.gain * (target - ctx.q[7:][cols]))
 
@@ -35,7 +41,7 @@ def test_the_rows_equal_the_oracle(name, seed, pick, neutral):
     want = oracle_rows(task, ctx)
     assert within(A, want.A, 0.0) and within(b, want.b, 1e-14) and C.shape[0] == 0
     # A is d theta_chosen / d theta (the angles do not depend on the base)
-    assert rel_err(A, central(lambda th: th[task.columns(ctx.robot)], ctx.q[7:].copy())) < 1e-9
+    assert rel_err(A, central(lambda th: th[columns(task, ctx.robot)], ctx.q[7:].copy())) < 1e-9
 
 
 def test_set_target_and_the_law_under_the_stance():
@@ -44,7 +50,7 @@ def test_set_target_and_the_law_under_the_stance():
     task = Posture(name="knee", joints=[knee], target=[-1.0])
     ctl = compiled_task(task, ctx)
     task.set_target([-1.2])
-    assert ctl.level_rows(0, ctx.x)[1][0] == pytest.approx(2.0 * (-1.2 - ctx.q[7:][task.columns(ctx.robot)[0]]))
+    assert ctl.level_rows(0, ctx.x)[1][0] == pytest.approx(2.0 * (-1.2 - ctx.q[7:][columns(task, ctx.robot)[0]]))
     stack = StanceDistances(name="stance") / task / Regularization(name="reg")
     sol = solve_at(HierarchicalQP(), stack, ctx)
     alone = solve_at(HierarchicalQP(), StanceDistances(name="stance") / Regularization(name="reg"), ctx)
@@ -56,7 +62,7 @@ def test_toml_and_bad_names_are_clear_errors():
     task = task_from_table("p", {"type": "posture", "joints": ["LF_knee"], "target": [-1.2]}, "tasks.p")
     assert isinstance(task, Posture) and task.target == (-1.2,)
     with pytest.raises(InputError, match="has no joint 'LF_kne'; did you mean 'LF_knee'"):
-        Posture(name="p", joints=["LF_kne"]).columns(robot("titan8"))
+        Posture(name="p", joints=["LF_kne"]).counts(robot("titan8"), 12)
     with pytest.raises(InputError, match="2 target angles, expected 1"):
         Controller(robot("titan8"), Stack([Posture(name="p", joints=["LF_knee"], target=[0.0, 1.0])]),
                    HierarchicalQP(), 3)

@@ -71,7 +71,7 @@ def test_toml_weights_and_constraints():
     ([[]], {"a": {"type": "image_points"}}, "levels[0] is empty"),
     ([["a"]], {"a": {"type": "image_points", "gian": 3.0}}, "unknown key 'gian'; did you mean 'gain'?"),
     ([["a"]], {"a": {"type": "image_points", "gain": -3.0}}, "gain = -3.0: expected a number in (0, 10000] 1/s"),
-    ([["a"]], {"a": {"type": "regularization", "space": "hands"}}, "space = 'hands', expected 'feet' or 'joints'"),
+    ([["a"]], {"a": {"type": "regularization", "space": "hands"}}, "space = 'hands': expected one of feet, joints"),
     ([["a"]], {"a": {"type": "image_points", "points": ["one"]}}, "expected an array of point indices"),
     ([["a"]], {"a": "image_points"}, "expected a table with a 'type'"),
 ])

@@ -7,7 +7,7 @@ import pytest
 from conftest import random_state, robot
 from oracles import Kinematics, TaskContext, support_polygon, task_rows
 from wbc.core.state import State
-from wbc.core.tasks import FixedFeet, ImagePoints, StanceDistances, feature_indices
+from wbc.core.tasks import FixedFeet, ImagePoints, StanceDistances
 
 from test_jacobians import central, rel_err
 
@@ -86,8 +86,10 @@ def test_stance_rows_on_flat_ground_hold_exactly_the_flexes(name, flexes):
 
 def test_feature_indices_follow_camera_point_uv_order():
     rob = robot("titan8")
-    np.testing.assert_array_equal(feature_indices(rob, 3, None, None), np.arange(12))
-    np.testing.assert_array_equal(feature_indices(rob, 3, ["right"], [0, 2]), [6, 7, 10, 11])
+    assert ImagePoints().counts(rob, 12) == (12, 0)
+    assert ImagePoints(cameras=["right"], points=[0, 2]).counts(rob, 12) == (4, 0)
     ctx = _ctx("titan8", 1)
+    rows = task_rows(ImagePoints(cameras=["right"], points=[0, 2]), ctx)
+    np.testing.assert_allclose(rows.A, ctx.snap.J_xr[[6, 7, 10, 11]] @ ctx.snap.J_rtheta)
     rows = task_rows(ImagePoints(cameras=["left"], points=[1]), ctx)
     np.testing.assert_allclose(rows.A, ctx.snap.J_xr[[2, 3]] @ ctx.snap.J_rtheta)

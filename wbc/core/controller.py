@@ -57,12 +57,8 @@ __all__ = ["Controller", "StepState", "Unsupported", "build_task", "solve_at"]
 
 
 def build_task(task, robot: Robot, n_points: int) -> _kernel.Task:
-    """The compiled form of `task` (its builder's `build`), its flags checked against the builder's."""
-    built = task.build(robot, n_points)
-    if (built.is_constraint, built.is_objective) != (task.is_constraint, task.is_objective):
-        raise AssertionError(f"task type {type(task).__name__}: the builder's flags (constraint "
-                             f"{task.is_constraint}, objective {task.is_objective}) differ from its compiled form's")
-    return built
+    """The compiled form of `task` for `robot` with n_points target points per camera."""
+    return task.build(robot, n_points)
 
 
 DEFAULT_DT = 0.033   # s, the paper's control period
@@ -146,7 +142,7 @@ class Controller:
             c = _kernel.Controller(robot=kr, levels=levels, n_points=n_points, **self.solver.kernel_settings())
         except ValueError as exc:
             raise InputError(str(exc)) from None
-        self._c, self.n_points, self._fresh = c, n_points, False
+        self._c, self.n_points, self._fresh, self._built = c, n_points, False, levels
         # the compiled calls themselves (no Python frame in between; a point behind a camera
         # raises CameraError, a wrong size ValueError):
         #   set_references(x_d (m) px, l_d (nC2) m, footholds (n, 3) m, dt s): kept until changed
@@ -262,10 +258,11 @@ class Controller:
     def _reports(self, out) -> list[LevelReport]:
         """A LevelReport per level of the step whose outputs are `out`."""
         reports = []
-        for i, (name, level) in enumerate(zip(self._names, self.stack.levels)):
+        for i, name in enumerate(self._names):
             status = STATUS.get(_kernel.LevelStatus(int(out.status[i]))) or out.messages[i]
             cert = tuple(float(v) for v in out.certificate[i]) if out.certificate[i, 4] > 0 else ()
-            conflicts = tuple(level.tasks[t].row_name(r, self.robot, self._n_features) for t, r in out.conflicts[i])
+            conflicts = tuple(self._built[i][t].row_name(r, kernel_robot(self.robot), self._n_features)
+                              for t, r in out.conflicts[i])
             reports.append(LevelReport(i, name, int(out.equalities[i]), int(out.inequalities[i]),
                                        float(out.residual[i]), float(out.violation[i]), int(out.active[i]),
                                        bool(out.met[i]), status, conflicts, cert))

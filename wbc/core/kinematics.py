@@ -40,7 +40,8 @@ def with_base_pose(q: np.ndarray, R: np.ndarray, p: np.ndarray) -> np.ndarray:
 
 def kernel_robot(robot: Robot) -> _kernel.Robot:
     """The kernel's copy of `robot` (built once per Robot object): the same Pinocchio model
-    (joint by joint, in order, with each body's inertia), feet, legs, cameras and joint limits.
+    (joint by joint, in order, with each body's inertia), feet, legs, cameras (with their names),
+    and the joints' names, limits and neutral posture.
     Unsupported for joints other than one-DOF revolute ones on a free-flyer base."""
     cached = robot.__dict__.get("_kernel_robot")
     if cached is not None:
@@ -61,9 +62,11 @@ def kernel_robot(robot: Robot) -> _kernel.Robot:
             for f in robot.foot_ids]
     cams = [_kernel.Camera(rotation=c.rotation, position=c.position, fx=c.intrinsics.fx, fy=c.intrinsics.fy,
                            cx=c.intrinsics.cx, cy=c.intrinsics.cy, width=float(c.intrinsics.width),
-                           height=float(c.intrinsics.height)) for c in robot.cameras]
+                           height=float(c.intrinsics.height), name=c.name) for c in robot.cameras]
     kr = _kernel.make_robot(joints=joints, feet=feet, legs=[list(map(int, cols)) for cols in robot.leg_joints],
-                            cameras=cams, lower=robot.joint_lower, upper=robot.joint_upper)
+                            cameras=cams, joint_names=[model.names[2 + j] for j in range(robot.n_joints)],
+                            lower=robot.joint_lower, upper=robot.joint_upper, velocity=robot.velocity_limit,
+                            neutral=robot.q_neutral[7:])
     robot.__dict__["_kernel_robot"] = kr
     return kr
 

@@ -26,19 +26,22 @@ from .robot import Robot
 
 
 def param(default, kind: str = "number", *, within: tuple[float, float] | None = None, unit: str = "",
-          open_low: bool = True, what: str = "", toml: bool = True, target: bool = False, doc: str = ""):
+          open_low: bool = True, what: str = "", toml: bool = True, target: bool = False, doc: str = "",
+          choices: tuple[str, ...] = ()):
     """A task parameter: its default, and how its TOML key is read and checked (wbc.core.stack_toml):
     kind "number" (within = (lo, hi) in `unit`, lower end open unless `open_low` is False),
     "optional number", "bool", "string" (checked by the task), "names" (non-empty strings),
     "indices" (non-empty integers >= 0), "vector3" (3 numbers, within = (-b, b)), "angles" (any
-    number of numbers within (-b, b)); `what` names
-    one item of "names" and "indices" in messages. toml=False: not a TOML key (set from Python
-    only). A task built from Python is checked against the same ranges, except a `target` (a
-    position in a ground frame of the user's own), which needs only be finite."""
+    number of numbers within (-b, b)); `what` names one item of "names" and "indices" in
+    messages, `choices` the strings a "string" may be, `doc` says what it is. toml=False: not a
+    TOML key (set from Python only). A task built from Python is checked against the same
+    ranges, except a `target` (a position in a ground frame of the user's own), which needs only
+    be finite."""
     meta = {"kind": kind, "within": within, "unit": unit, "open_low": open_low, "what": what, "toml": toml,
             "target": target}
     if toml:
-        meta.update(schema=_annotation(kind, within, unit, open_low, what), doc=doc, expect="", json=None)
+        meta.update(schema=schema.choice(*choices) if choices else _annotation(kind, within, unit, open_low, what),
+                    doc=doc, expect="", json=None)
     if isinstance(default, (list, dict)):
         return field(default_factory=lambda: copy.deepcopy(default), metadata=meta)
     return field(default=default, metadata=meta)

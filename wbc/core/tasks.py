@@ -22,273 +22,148 @@ p-dot = J_rp^+ r-dot (eq. 12). The types::
     | frame_task               | a frame's position and/or orientation servoed to a settable target  |
     | (PythonTask)             | rows from a Python function, run with the compiled solvers           |
 
-Each type is a thin builder of its compiled form (`build`, ``wbc/kernel/src/tasks/*.cpp``), where
-its rows are computed; its fields are its parameters and its TOML keys (`param`).
-docs/adding-a-task.md walks through adding one.
+Each type is stated once, in its C++ file (``wbc/kernel/src/tasks/*.cpp``): its class computes
+its rows, row counts and row names, and its declaration (``WBC_TASK_TYPE``, task_type.hpp) gives
+its TOML type name, Python class name and doc, its flags, and each parameter's kind, default,
+range, unit and doc. The Python classes here are derived from those declarations when wbc is
+imported (`task_class`): their fields are the parameters (`param`: the Python signature, the
+TOML keys and their checks), `build` hands the values over (names resolved on the robot),
+`set_target` moves the declared targets. Only PythonTask, whose rows come from a Python
+function, is written here. docs/adding-a-task.md walks through adding one.
 """
 
 from __future__ import annotations
 
+import inspect
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, make_dataclass
+from typing import ClassVar
 
 import numpy as np
-import pinocchio as pin
 
 from .. import _kernel
 from ..base.errors import InputError
 from ..base.text import did_you_mean
+from .kinematics import kernel_robot
 from .robot import Robot
 from .task import Task, _check_range, _field, _finite_tuple, param
 
 
-@dataclass(frozen=True)
-class StanceDistances(Task):
-    """Task 1, the stance servo (eq. 5): l-dot = J_lr J_rtheta u = K_l (l_d - l). gain = K_l (1/s).
-
-    Rank-safe: J_lr = U S V^T is cut at s_i > rank_rtol * s_max (default 1e-3), the same cut as
-    the closed form's, and the task solves U_r^T J_lr J_rtheta u = U_r^T K_l (l_d - l): the
-    out-of-plane flexes of coplanar feet (J_lr of rank 2n - 3, docs/method.md) and the rounding
-    noise along them are never inverted. With 6 feet the 15 rates are not all reachable: the
-    part of K_l (l_d - l) outside the kept row space is reported as unreachable, and the level
-    as met only in the least-squares sense.
-
-    The flexes change no distance, so the paper's law leaves them free; vision cannot see them
-    (J_xr = J_xp J_rp^+) and eq. 14's minimum norm sets them to zero. A lower level that gains
-    from them through an active bound or a CoM row would lift a foot or push it into the
-    ground. With hold_flexes (the default) the task also holds them: the cut directions of
-    J_lr, less their rigid-motion part, give n - 3 rows F^T J_rtheta u = K_l F^T (r_hold - r)
-    (r_hold: the footholds seen from the base). Without bounds this changes no solution (the
-    flexes are zero anyway); with bounds it keeps the feet on the ground.
-    """
-
-    gain: float = param(5.0, within=(0.0, 1e4), unit="1/s")
-    rank_rtol: float = param(1e-3, within=(0.0, 0.5))
-    hold_flexes: bool = param(True, "bool")
-    kind = "stance_distances"
-
-    def build(self, robot, n_points):
-        return _kernel.StanceDistances(name=self.name, gain=self.gain, weight=self.weight, rank_rtol=self.rank_rtol,
-                                       hold_flexes=self.hold_flexes)
 
 
-    def counts(self, robot, n_features):
-        n = robot.n_feet
-        return n * (n - 1) // 2, 0
+# how each kind of declared parameter (task_type.hpp's ParamKind) is a field: its type, and
+# `param`'s kind and item name (the checks and the TOML key follow from them)
+FIELD_KINDS = {"number": (float, "number", ""), "bool": (bool, "bool", ""), "choice": (str, "string", ""),
+               "axes": (str, "string", ""), "frame": (str, "string", ""),
+               "cameras": (tuple[str, ...], "names", "camera"), "joints": (tuple[str, ...], "names", "joint"),
+               "points": (tuple[int, ...], "indices", "point"), "angles": (tuple[float, ...], "angles", ""),
+               "vector3": (tuple[float, float, float], "vector3", "")}
 
 
-def feature_indices(robot: Robot, n_points: int, cameras, points) -> np.ndarray:
-    """Indices into x (camera, then point, then (u, v)) of the chosen cameras and points."""
-    names = [c.name for c in robot.cameras]
-    cams = range(len(names)) if cameras is None else []
-    if cameras is not None:
-        for c in cameras:
-            if c not in names:
-                raise InputError(f"image_points: camera '{c}' is not in the rig{did_you_mean(c, names)}")
-            cams.append(names.index(c))
-    pts = range(n_points) if points is None else points
-    for p in pts:
-        if not 0 <= p < n_points:
-            raise InputError(f"image_points: point {p} does not exist, expected 0 .. {n_points - 1}")
-    return np.array([2 * (c * n_points + p) + k for c in cams for p in pts for k in (0, 1)], dtype=int)
+def _field_of(p: dict):
+    """(name, type, field) of a declared parameter `p` (wbc._kernel.task_types())."""
+    kind = p["kind"]
+    typ, how, what = FIELD_KINDS[kind]
+    if kind == "number":
+        how = "number" if p["default"] is not None else "optional number"
+        within = (p["lo"], p["hi"])
+    else:
+        within = (p["lo"], p["hi"]) if kind in ("angles", "vector3") else None
+    default = p["default"]
+    typ = typ if default is not None else typ | None
+    return p["name"], typ, param(default, how, within=within, unit=p["unit"], open_low=p["open_low"], what=what,
+                                 target=p["target"], doc=p["doc"], choices=tuple(p["choices"]) if kind == "choice" else ())
 
 
-@dataclass(frozen=True)
-class ImagePoints(Task):
-    """Task 2, image-based visual servoing through the closed loop (eq. 13):
-    x-dot = J_xr r-dot = K_x (x_d - x) for the chosen cameras (names) and points (0-based);
-    None means all. gain = K_x (1/s). Features missing from the measurement (NaN: dropped,
-    out of the image, rejected by the gate, target lost) give no rows at that step."""
+class CompiledTask(Task):
+    """A task type declared by its C++ class (module doc); `declaration` is that declaration."""
 
-    gain: float = param(10.0, within=(0.0, 1e4), unit="1/s")
-    cameras: list[str] | None = param(None, "names", what="camera")
-    points: list[int] | None = param(None, "indices", what="point")
-    kind = "image_points"
-
-    def build(self, robot, n_points):
-        features = feature_indices(robot, n_points, self.cameras, self.points).tolist()
-        return _kernel.ImagePoints(name=self.name, gain=self.gain, weight=self.weight, features=features)
-
-
-    def counts(self, robot, n_features):
-        n_points = n_features // (2 * len(robot.cameras))
-        return feature_indices(robot, n_points, self.cameras, self.points).size, 0
-
-
-@dataclass(frozen=True)
-class FixedFeet(Task):
-    """The modern contact formulation, for comparison: the feet do not move in the world.
-
-    With the base twist eliminated, the feet are fixed iff r-dot = J_rp p-dot for some p-dot,
-    i.e. r-dot lies in range(J_rp). With Q an orthonormal basis of its complement (3n - 6
-    columns): Q^T J_rtheta u = K_f Q^T (r_hold - r), r_hold_i = R^T (f_i - p) the footholds
-    seen from the base. Unlike the distances, this also forbids the flexes of coplanar feet.
-    """
-
-    gain: float = param(5.0, within=(0.0, 1e4), unit="1/s")
-    kind = "fixed_feet"
-
-    def build(self, robot, n_points):
-        return _kernel.FixedFeet(name=self.name, gain=self.gain, weight=self.weight)
-
-
-    def counts(self, robot, n_features):
-        return 3 * robot.n_feet - 6, 0
-
-
-@dataclass(frozen=True)
-class JointPositionLimits(Task):
-    """lo + margin <= theta + u dt <= hi - margin (rad), the model's limits; 2 nj rows."""
-
-    gain: float = param(1.0, toml=False)
-    margin: float = param(0.0, within=(0.0, np.pi), unit="rad", open_low=False)
-    kind = "joint_position_limits"
-    is_constraint = True
-
-    def build(self, robot, n_points):
-        return _kernel.JointPositionLimits(name=self.name, weight=self.weight, margin=self.margin)
-
-
-    def counts(self, robot, n_features):
-        return 0, 2 * robot.n_joints
-
-    def row_name(self, i, robot, n_features):
-        return joint_bound_name(self.name, i, robot)
-
-
-def joint_bound_name(task: str, i: int, robot: Robot) -> str:
-    """Row i of [I; -I] bounds: the joint's upper bound for i < nj, its lower bound after."""
-    nj = robot.n_joints
-    return f"{task}: {robot.model.names[2 + i % nj]} {'upper' if i < nj else 'lower'} bound"
-
-
-@dataclass(frozen=True)
-class JointVelocityLimits(Task):
-    """|u_j| <= limit (rad/s) for every joint; limit = None takes scale x the model's limits."""
-
-    gain: float = param(1.0, toml=False)
-    limit: float | None = param(None, "optional number", within=(0.0, 1e4), unit="rad/s")
-    scale: float = param(1.0, within=(0.0, 1e3))
-    kind = "joint_velocity_limits"
-    is_constraint = True
-
-    def build(self, robot, n_points):
-        return _kernel.JointVelocityLimits(name=self.name, weight=self.weight, bound=self.bound(robot))
-
-    def bound(self, robot: Robot) -> np.ndarray:
-        if self.limit is not None:
-            return np.full(robot.n_joints, float(self.limit))
-        return self.scale * robot.velocity_limit
-
-
-    def counts(self, robot, n_features):
-        return 0, 2 * robot.n_joints
-
-    def row_name(self, i, robot, n_features):
-        return joint_bound_name(self.name, i, robot)
-
-
-@dataclass(frozen=True)
-class FieldOfView(Task):
-    """Every feature stays inside the image, `margin` px from its border, over the next step:
-    margin <= x + J_xr J_rtheta u dt <= (width | height) - margin, with x the model's features
-    at the current state. 2 rows per feature."""
-
-    gain: float = param(1.0, toml=False)
-    margin: float = param(5.0, within=(0.0, 1e4), unit="px", open_low=False)
-    kind = "field_of_view"
-    is_constraint = True
-
-    def build(self, robot, n_points):
-        return _kernel.FieldOfView(name=self.name, weight=self.weight, margin=self.margin)
-
-
-    def counts(self, robot, n_features):
-        return 0, 2 * n_features
-
-    def row_name(self, i, robot, n_features):
-        f = i % n_features
-        per_camera = n_features // len(robot.cameras)
-        cam, point, coord = robot.cameras[f // per_camera].name, (f % per_camera) // 2, "uv"[f % 2]
-        return f"{self.name}: camera {cam}, point {point}, {coord} {'far' if i < n_features else 'near'} border"
-
-
-@dataclass(frozen=True)
-class StaticBalance(Task):
-    """The centre of mass, after one step, projects inside the support polygon of the feet
-    shrunk by `margin` (m): N (c_xy + J_com,xy u dt) >= h + margin, with J_com through the
-    closed chain (wbc.core.kinematics). One row per edge of the polygon."""
-
-    gain: float = param(1.0, toml=False)
-    margin: float = param(0.02, within=(0.0, 10.0), unit="m", open_low=False)
-    kind = "static_balance"
-    is_constraint = True
-    needs_com = True
-
-    def build(self, robot, n_points):
-        return _kernel.StaticBalance(name=self.name, weight=self.weight, margin=self.margin)
-
-
-    def counts(self, robot, n_features):
-        return 0, robot.n_feet
-
-
-@dataclass(frozen=True)
-class Regularization(Task):
-    """The lowest level: min ||r-dot||^2 (space = "feet", what eq. 14's pseudo-inverses pick)
-    or min ||u||^2 (space = "joints")."""
-
-    gain: float = param(1.0, toml=False)
-    space: str = param("feet", "string")
-    kind = "regularization"
-    is_objective = True
-
-    def build(self, robot, n_points):
-        space = _kernel.RegularizationSpace.Feet if self.space == "feet" else _kernel.RegularizationSpace.Joints
-        return _kernel.Regularization(name=self.name, weight=self.weight, space=space)
+    declaration: ClassVar[dict] = {}
 
     def __post_init__(self):
         super().__post_init__()
-        if self.space not in ("feet", "joints"):
-            raise InputError(f"task '{self.name}': space = {self.space!r}, expected 'feet' or 'joints'")
+        for p in self.declaration["params"]:
+            key, value = p["name"], getattr(self, p["name"])
+            if value is None:
+                if p["required"]:
+                    unit = f" in {p['unit']}" if p["unit"] else ""
+                    raise InputError(f"task '{self.name}': {key} is missing, expected {p['doc']}{unit}")
+            elif p["kind"] == "choice" and value not in p["choices"]:
+                raise InputError(f"task '{self.name}': {key} = {value!r}, expected "
+                                 f"{' or '.join(repr(c) for c in p['choices'])}")
+            elif p["kind"] == "axes" and not (value and set(value) <= set(p["choices"][0])
+                                              and len(set(value)) == len(value)):
+                raise InputError(f"task '{self.name}': {key} = {value!r}, expected some of "
+                                 f"{', '.join(repr(a) for a in p['choices'][0])} once each")
+        for group in self.declaration["one_of"]:
+            if all(getattr(self, key) is None for key in group):
+                raise InputError(f"task '{self.name}': neither {' nor '.join(group)}, expected a target for at least one")
 
-
-    def counts(self, robot, n_features):
-        return (3 * robot.n_feet if self.space == "feet" else robot.n_joints), 0
-
-
-@dataclass(frozen=True)
-class ComHeight(Task):
-    """The height of the centre of mass: c-dot_z = J_com,z u = K (height - c_z), with J_com
-    through the closed chain (the base moves as the fixed feet allow). gain = K (1/s), height
-    in m (ground frame). One row; its rows are compiled only (src/tasks/com_height.cpp)."""
-
-    gain: float = param(2.0, within=(0.0, 1e4), unit="1/s")
-    height: float | None = param(None, "optional number", within=(0.0, 10.0), unit="m", target=True)
-    kind = "com_height"
-    needs_com = True
-
-    def __post_init__(self):
-        super().__post_init__()
-        if self.height is None:
-            raise InputError(f"task '{self.name}': height is missing, expected the centre of mass's target "
-                             "height in m")
-
-    def build(self, robot, n_points):
-        built = _kernel.ComHeight(name=self.name, gain=self.gain, weight=self.weight, height=float(self.height))
-        _live(self).append(built)
+    def build(self, robot: Robot, n_points: int) -> "_kernel.Task":
+        given = {"numbers": {}, "flags": {}, "texts": {}, "indices": {}, "vectors": {}, "frames": {}}
+        for p in self.declaration["params"]:
+            key, kind, value = p["name"], p["kind"], getattr(self, p["name"])
+            if value is None:
+                continue
+            if kind == "number":
+                given["numbers"][key] = float(value)
+            elif kind == "bool":
+                given["flags"][key] = bool(value)
+            elif kind in ("choice", "axes"):
+                given["texts"][key] = value
+            elif kind in ("cameras", "joints", "points"):
+                given["indices"][key] = RESOLVE[kind](self.name, robot, value)
+            elif kind in ("angles", "vector3"):
+                given["vectors"][key] = np.asarray(value, dtype=float)
+            else:
+                given["frames"][key] = frame_placement(self.name, robot, value)
+        try:
+            built = _kernel.make_task(self.kind, self.name, float(self.gain), float(self.weight), **given)
+        except ValueError as exc:
+            raise InputError(str(exc)) from None
+        if self.targets:
+            _live(self).append(built)
         return built
 
-    def set_target(self, height: float) -> None:
-        """A new target height (m), in every controller built from this task."""
-        value = float(height)
-        _check_range(self.name, _field(self, "height"), value)
-        self._set(height=value)
-        for t in _live(self):
-            t.height = self.height
+    def counts(self, robot: Robot, n_features: int) -> tuple[int, int]:
+        built = self.build(robot, max(n_features // (2 * len(robot.cameras)), 1))
+        if self.targets:
+            _live(self).remove(built)
+        return tuple(built.counts(kernel_robot(robot), n_features))
 
-    def counts(self, robot, n_features):
-        return 1, 0
+    def row_name(self, i: int, robot: Robot, n_features: int) -> str:
+        built = self.build(robot, max(n_features // (2 * len(robot.cameras)), 1))
+        if self.targets:
+            _live(self).remove(built)
+        return built.row_name(i, kernel_robot(robot), n_features)
+
+    targets: ClassVar[tuple[str, ...]] = ()
+
+    def set_target(self, *values, **named) -> None:
+        """New values of the type's targets (None: keep that one's), in every controller built from
+        this task, from its next step on."""
+        if len(values) > len(self.targets):
+            raise InputError(f"task '{self.name}': {len(values)} targets, expected at most {len(self.targets)} "
+                             f"({', '.join(self.targets)})")
+        named = {**dict(zip(self.targets, values)), **named}
+        for key, value in named.items():
+            if key not in self.targets:
+                raise InputError(f"task '{self.name}': '{key}' is not a target{did_you_mean(key, list(self.targets))}")
+            if value is None:
+                continue
+            f = _field(self, key)
+            if f.metadata["kind"] in ("number", "optional number"):
+                value = float(value)
+                _check_range(self.name, f, value)
+            else:
+                length = 3 if f.metadata["kind"] == "vector3" else None
+                value = _finite_tuple(self.name, key, value, f.metadata["unit"], length, bound=f.metadata["within"][1])
+            for built in _live(self):
+                try:
+                    built.set_target(key, np.atleast_1d(np.asarray(value, dtype=float)))
+                except ValueError as exc:
+                    raise InputError(str(exc)) from None
+            self._set(**{key: value})
 
 
 def _live(task) -> list:
@@ -296,150 +171,68 @@ def _live(task) -> list:
     return task.__dict__.setdefault("_built", [])
 
 
-@dataclass(frozen=True)
-class Posture(Task):
-    """Joint angles servoed to a posture: u_j = K (theta_d,j - theta_j) (rad/s) for the chosen
-    `joints` (names; None: every joint) towards `target` (rad, one per joint; None: the robot's
-    neutral posture). `set_target` moves it between steps. One row per joint."""
-
-    gain: float = param(2.0, within=(0.0, 1e4), unit="1/s")
-    joints: list[str] | None = param(None, "names", what="joint")
-    target: list[float] | None = param(None, "angles", within=(-2 * np.pi, 2 * np.pi), unit="rad")
-    kind = "posture"
-
-    def columns(self, robot: Robot) -> list[int]:
-        """The joints' columns in u."""
-        names = [robot.model.names[2 + j] for j in range(robot.n_joints)]
-        if self.joints is None:
-            return list(range(robot.n_joints))
-        for j in self.joints:
-            if j not in names:
-                raise InputError(f"task '{self.name}': robot '{robot.name}' has no joint '{j}'{did_you_mean(j, names)}")
-        return [names.index(j) for j in self.joints]
-
-    def _angles(self, robot: Robot, cols: list[int]) -> np.ndarray:
-        if self.target is None:
-            return robot.q_neutral[7:][cols].copy()
-        if len(self.target) != len(cols):
-            raise InputError(f"task '{self.name}': {len(self.target)} target angles, expected {len(cols)} "
-                             "(one per joint)")
-        return np.asarray(self.target, float)
-
-    def build(self, robot, n_points):
-        cols = self.columns(robot)
-        built = _kernel.Posture(name=self.name, gain=self.gain, weight=self.weight, joints=cols,
-                                target=self._angles(robot, cols))
-        _live(self).append(built)
-        return built
-
-    def set_target(self, angles) -> None:
-        """New target angles (rad, one per joint of the task), in every controller built from it."""
-        target = _finite_tuple(self.name, "target", angles, "rad", bound=2 * np.pi)
-        for t in _live(self):
-            if len(target) != t.target.size:
-                raise InputError(f"task '{self.name}': {len(target)} target angles, expected {t.target.size}")
-        self._set(target=target)
-        for t in _live(self):
-            t.target = np.asarray(target)
-
-    def counts(self, robot, n_features):
-        return len(self.columns(robot)), 0
+def camera_indices(task: str, robot: Robot, cameras) -> list[int]:
+    """The indices of the cameras named `cameras` in the rig."""
+    names = [c.name for c in robot.cameras]
+    for c in cameras:
+        if c not in names:
+            raise InputError(f"task '{task}': camera '{c}' is not in the rig{did_you_mean(c, names)}")
+    return [names.index(c) for c in cameras]
 
 
-@dataclass(frozen=True)
-class ComPosition(Task):
-    """The centre of mass servoed to `position` (m, ground frame) along `axes` ("xy": over the
-    support, "xyz", any of x, y, z): J_com,axes u = K (c_d - c)_axes, J_com through the closed
-    chain. `set_target` moves it between steps. One row per axis."""
-
-    gain: float = param(2.0, within=(0.0, 1e4), unit="1/s")
-    position: list[float] | None = param(None, "vector3", within=(-100.0, 100.0), unit="m")
-    axes: str = param("xy", "string")
-    kind = "com_position"
-    needs_com = True
-
-    def __post_init__(self):
-        super().__post_init__()
-        if self.position is None:
-            raise InputError(f"task '{self.name}': position is missing, expected the centre of mass's target (m)")
-        if not self.axes or any(a not in "xyz" for a in self.axes) or len(set(self.axes)) != len(self.axes):
-            raise InputError(f"task '{self.name}': axes = {self.axes!r}, expected some of 'x', 'y', 'z' once each")
-
-    def build(self, robot, n_points):
-        built = _kernel.ComPosition(name=self.name, gain=self.gain, weight=self.weight,
-                                    axes=["xyz".index(a) for a in self.axes], target=np.asarray(self.position, float))
-        _live(self).append(built)
-        return built
-
-    def set_target(self, position) -> None:
-        """A new target position (m, ground frame), in every controller built from this task."""
-        self._set(position=_finite_tuple(self.name, "position", position, "m", 3, bound=100.0))
-        for t in _live(self):
-            t.target = np.asarray(self.position)
-
-    def counts(self, robot, n_features):
-        return len(self.axes), 0
+def joint_columns(task: str, robot: Robot, joints) -> list[int]:
+    """The columns in u of the joints named `joints`."""
+    names = [robot.model.names[2 + j] for j in range(robot.n_joints)]
+    for j in joints:
+        if j not in names:
+            raise InputError(f"task '{task}': robot '{robot.name}' has no joint '{j}'{did_you_mean(j, names)}")
+    return [names.index(j) for j in joints]
 
 
-def frame_placement(robot: Robot, frame: str) -> tuple[int, pin.SE3]:
-    """The parent joint and placement of the model's frame named `frame`."""
+def frame_placement(task: str, robot: Robot, frame: str) -> tuple:
+    """(parent joint, rotation, translation) of the model's frame named `frame`."""
     model = robot.model
     if not model.existFrame(frame):
         names = [f.name for f in model.frames]
-        raise InputError(f"frame_task: robot '{robot.name}' has no frame '{frame}'{did_you_mean(frame, names)}")
+        raise InputError(f"task '{task}': robot '{robot.name}' has no frame '{frame}'{did_you_mean(frame, names)}")
     f = model.frames[model.getFrameId(frame)]
-    return int(f.parentJoint), f.placement
+    return int(f.parentJoint), f.placement.rotation, f.placement.translation
 
 
-@dataclass(frozen=True)
-class FrameTask(Task):
-    """The position and/or orientation of any frame of the robot, servoed to a target through
-    the closed chain: J_p u = K (p_d - p) (3 rows, m/s) for `position` = p_d (m, ground frame)
-    and J_w u = K log(R_d R^T) (3 rows, rad/s, ground frame) for `rpy` = R_d as roll, pitch,
-    yaw (rad, R_d = Rz(yaw) Ry(pitch) Rx(roll)); None leaves that part free. `set_target`
-    moves the target between steps, in every controller built from this task."""
+RESOLVE = {"cameras": camera_indices, "joints": joint_columns, "points": lambda task, robot, pts: [int(p) for p in pts]}
 
-    frame: str = param("", "string")
-    gain: float = param(5.0, within=(0.0, 1e4), unit="1/s")
-    position: list[float] | None = param(None, "vector3", within=(-100.0, 100.0), unit="m")
-    rpy: list[float] | None = param(None, "vector3", within=(-2 * np.pi, 2 * np.pi), unit="rad")
-    kind = "frame_task"
 
-    def __post_init__(self):
-        super().__post_init__()
-        if not self.frame:
-            raise InputError(f"task '{self.name}': frame is missing, expected the name of a frame of the model")
-        if self.position is None and self.rpy is None:
-            raise InputError(f"task '{self.name}': neither position nor rpy, expected a target for at least one")
+def task_class(declaration: dict) -> type[Task]:
+    """The Python class of a task type from its C++ declaration (module doc)."""
+    d = declaration
+    gain = (param(d["gain"], within=(0.0, 1e4), unit="1/s", doc="the task's gain")
+            if d["gain"] is not None else param(1.0, toml=False))
+    fields = [("gain", float, gain)] + [_field_of(p) for p in d["params"]]
+    targets = tuple(p["name"] for p in d["params"] if p["target"])
+    args = "\n".join(f"    {p['name']}: {p['doc']}" + (f" ({p['unit']})" if p["unit"] else "") for p in d["params"])
+    doc = d["doc"] + (f"\n\nParameters (wbc/kernel/src/tasks/{d['kind']}.cpp):\n{args}" if args else "")
+    ns = {"kind": d["kind"], "declaration": d, "targets": targets, "is_constraint": d["constraint"],
+          "is_objective": d["objective"], "needs_com": d["com"], "__doc__": doc, "__module__": __name__}
+    cls = make_dataclass(d["class_name"], fields, bases=(CompiledTask,), frozen=True, namespace=ns)
+    if targets:
+        cls.set_target = _set_target_of(targets)
+    return cls
 
-    def _target(self) -> tuple[np.ndarray, np.ndarray]:
-        p = np.zeros(3) if self.position is None else np.asarray(self.position, float)
-        R = np.eye(3) if self.rpy is None else pin.rpy.rpyToMatrix(*np.asarray(self.rpy, float))
-        return p, R
 
-    def set_target(self, position=None, rpy=None) -> None:
-        """New targets (None: keep that part's); the part servoed stays as built."""
-        if position is not None:
-            self._set(position=_finite_tuple(self.name, "position", position, "m", 3, bound=100.0))
-        if rpy is not None:
-            self._set(rpy=_finite_tuple(self.name, "rpy", rpy, "rad", 3, bound=2 * np.pi))
-        p, R = self._target()
-        for t in _live(self):
-            t.target_position, t.target_rotation = p, R
+def _set_target_of(targets: tuple[str, ...]):
+    def set_target(self, *values, **named) -> None:
+        CompiledTask.set_target(self, *values, **named)
+    set_target.__doc__ = (f"New {', '.join(targets)} (None: keep that one's), in every controller built from "
+                          "this task, from its next step on.")
+    set_target.__signature__ = inspect.Signature(
+        [inspect.Parameter("self", inspect.Parameter.POSITIONAL_OR_KEYWORD)]
+        + [inspect.Parameter(t, inspect.Parameter.POSITIONAL_OR_KEYWORD, default=None) for t in targets])
+    return set_target
 
-    def build(self, robot, n_points):
-        joint, M = frame_placement(robot, self.frame)
-        p, R = self._target()
-        t = _kernel.FrameTask(name=self.name, gain=self.gain, weight=self.weight, joint=joint, rotation=M.rotation,
-                              translation=M.translation, position=self.position is not None,
-                              orientation=self.rpy is not None, target_position=p, target_rotation=R)
-        _live(self).append(t)
-        return t
 
-    def counts(self, robot, n_features):
-        frame_placement(robot, self.frame)
-        return 3 * (self.position is not None) + 3 * (self.rpy is not None), 0
-
+TASK_TYPES: dict[str, type[Task]] = {d["kind"]: task_class(d) for d in _kernel.task_types()}
+"""The task types a TOML [tasks.NAME] table may name in its `type` (PythonTask is Python only)."""
+globals().update({cls.__name__: cls for cls in TASK_TYPES.values()})
 
 @dataclass(frozen=True)
 class PythonTask(Task):
@@ -480,9 +273,3 @@ class PythonTask(Task):
 
     def counts(self, robot, n_features):
         return (0, 0) if self.n_rows is None else tuple(self.n_rows(robot, n_features))
-
-
-TASK_TYPES: dict[str, type[Task]] = {t.kind: t for t in (
-    StanceDistances, ImagePoints, FixedFeet, JointPositionLimits, JointVelocityLimits,
-    FieldOfView, StaticBalance, Regularization, ComHeight, ComPosition, FrameTask, Posture)}
-"""The task types a TOML [tasks.NAME] table may name in its `type` (PythonTask is Python only)."""

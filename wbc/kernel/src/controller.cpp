@@ -13,7 +13,7 @@ Needs prepare(const std::vector<Level>& levels, const Robot& robot, int n_points
     if (lvl.tasks.empty()) throw std::invalid_argument("a level without tasks: expected at least one task");
     for (const auto& t : lvl.tasks) {
       if (!t) throw std::invalid_argument("a level holds None: expected tasks");
-      t->prepare(robot, m, needs);
+      t->prepare_for(robot, m, needs);
     }
   }
   return needs;

@@ -3,6 +3,7 @@
 // Each task type binds itself (tasks/*.cpp, bind.hpp) after the Task base class bound here.
 #include "bind.hpp"
 #include "controller.hpp"
+#include "task_type.hpp"
 
 #include <nanobind/eigen/dense.h>
 #include <nanobind/ndarray.h>
@@ -12,6 +13,7 @@
 #include <nanobind/stl/tuple.h>
 #include <nanobind/stl/optional.h>
 #include <nanobind/stl/vector.h>
+#include <nanobind/stl/map.h>
 
 namespace nb = nanobind;
 using namespace nb::literals;
@@ -92,6 +94,56 @@ struct PythonQP : ExternalQP {
 
 }  // namespace
 
+namespace {
+
+const char* kind_name(ParamKind k) {
+  switch (k) {
+    case ParamKind::Number: return "number";
+    case ParamKind::Bool: return "bool";
+    case ParamKind::Choice: return "choice";
+    case ParamKind::Axes: return "axes";
+    case ParamKind::Cameras: return "cameras";
+    case ParamKind::Points: return "points";
+    case ParamKind::Joints: return "joints";
+    case ParamKind::Angles: return "angles";
+    case ParamKind::Vector3: return "vector3";
+    case ParamKind::Frame: return "frame";
+  }
+  return "";
+}
+
+/// The task types' declarations as lists and dicts (wbc.core.tasks derives the classes).
+nb::list declarations() {
+  nb::list out;
+  for (const TaskType& t : task_types()) {
+    nb::list params;
+    for (const Param& p : t.params) {
+      nb::dict d;
+      d["name"] = p.name, d["doc"] = p.doc, d["unit"] = p.unit, d["kind"] = kind_name(p.kind);
+      d["lo"] = p.lo, d["hi"] = p.hi, d["open_low"] = p.open_low, d["choices"] = p.choices;
+      d["required"] = p.required, d["target"] = p.target;
+      if (p.kind == ParamKind::Number)
+        d["default"] = p.number ? nb::cast(*p.number) : nb::none();
+      else if (p.kind == ParamKind::Bool)
+        d["default"] = p.flag;
+      else if (p.kind == ParamKind::Choice || p.kind == ParamKind::Axes)
+        d["default"] = p.text;
+      else
+        d["default"] = nb::none();
+      params.append(d);
+    }
+    nb::dict d;
+    d["kind"] = t.kind, d["class_name"] = t.class_name, d["doc"] = t.doc;
+    d["gain"] = t.gain ? nb::cast(*t.gain) : nb::none();
+    d["constraint"] = t.constraint, d["objective"] = t.objective, d["com"] = t.com;
+    d["params"] = params, d["one_of"] = t.one_of;
+    out.append(d);
+  }
+  return out;
+}
+
+}  // namespace
+
 NB_MODULE(_kernel, m) {
   m.doc() = "wbc's compiled control step (see wbc/controller.py)";
   // a point behind a camera raises wbc's own CameraError, as wbc's Python code does
@@ -129,16 +181,22 @@ NB_MODULE(_kernel, m) {
       "__init__", [](FootSpec* f, int joint, const Vec3& t) { new (f) FootSpec{joint, t}; }, "joint"_a, "translation"_a);
   nb::class_<Camera>(m, "Camera")
       .def("__init__",
-           [](Camera* c, const Mat3& R, const Vec3& p, double fx, double fy, double cx, double cy, double w, double h) {
-             new (c) Camera{R, p, fx, fy, cx, cy, w, h};
-           },
-           "rotation"_a, "position"_a, "fx"_a, "fy"_a, "cx"_a, "cy"_a, "width"_a, "height"_a);
+           [](Camera* c, const Mat3& R, const Vec3& p, double fx, double fy, double cx, double cy, double w, double h,
+              std::string name) { new (c) Camera{R, p, fx, fy, cx, cy, w, h, std::move(name)}; },
+           "rotation"_a, "position"_a, "fx"_a, "fy"_a, "cx"_a, "cy"_a, "width"_a, "height"_a, "name"_a);
   nb::class_<Robot>(m, "Robot")
       .def_prop_ro("n_joints", [](const Robot& r) { return r.nj; })
       .def_prop_ro("n_feet", [](const Robot& r) { return r.n_feet(); })
       .def_prop_ro("nq", [](const Robot& r) { return r.nq; })
       .def_prop_ro("mass", [](const Robot& r) { return r.mass; });
-  m.def("make_robot", &make_robot, "joints"_a, "feet"_a, "legs"_a, "cameras"_a, "lower"_a, "upper"_a);
+  m.def("make_robot",
+        [](const std::vector<JointSpec>& joints, const std::vector<FootSpec>& feet,
+           const std::vector<std::vector<int>>& legs, const std::vector<Camera>& cameras,
+           std::vector<std::string> joint_names, const Vec& lower, const Vec& upper, const Vec& velocity,
+           const Vec& neutral) {
+          return make_robot(joints, feet, legs, cameras, JointColumns{std::move(joint_names), lower, upper, velocity, neutral});
+        },
+        "joints"_a, "feet"_a, "legs"_a, "cameras"_a, "joint_names"_a, "lower"_a, "upper"_a, "velocity"_a, "neutral"_a);
 
   nb::class_<Task>(m, "Task", "A task type's compiled rows (task.hpp); wbc.core.tasks builds them.")
       .def_ro("name", &Task::name)
@@ -146,8 +204,23 @@ NB_MODULE(_kernel, m) {
       .def_ro("weight", &Task::weight)
       .def_prop_ro("is_constraint", &Task::is_constraint)
       .def_prop_ro("is_objective", &Task::is_objective)
-      .def_prop_ro("unit", &Task::unit);
+      .def_prop_ro("unit", &Task::unit)
+      .def("counts", &Task::counts, "robot"_a, "n_features"_a)
+      .def("row_name", &Task::row_name, "i"_a, "robot"_a, "n_features"_a)
+      .def("set_target", &Task::set_target, "key"_a, "value"_a);
   bind_tasks(m);
+  m.def("task_types", &declarations, "Every task type's declaration (task_type.hpp), as plain data.");
+  m.def("make_task",
+        [](const std::string& kind, std::string name, double gain, double weight, std::map<std::string, double> numbers,
+           std::map<std::string, bool> flags, std::map<std::string, std::string> texts,
+           std::map<std::string, std::vector<int>> indices, std::map<std::string, Vec> vectors,
+           const std::map<std::string, std::tuple<int, Mat3, Vec3>>& frames) {
+          Params p{std::move(numbers), std::move(flags), std::move(texts), std::move(indices), std::move(vectors), {}};
+          for (const auto& [key, f] : frames) p.frames[key] = FrameRef{std::get<0>(f), std::get<1>(f), std::get<2>(f)};
+          return task_type(kind).factory(std::move(name), gain, weight, p);
+        },
+        "kind"_a, "name"_a, "gain"_a, "weight"_a, "numbers"_a, "flags"_a, "texts"_a, "indices"_a, "vectors"_a,
+        "frames"_a, "A task of type `kind` from its checked, resolved parameters (wbc.core.tasks).");
 
   nb::enum_<SolverKind>(m, "SolverKind").value("ClosedForm", SolverKind::ClosedForm).value("Hqp", SolverKind::Hqp);
   nb::enum_<Form>(m, "Form")

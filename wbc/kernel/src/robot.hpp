@@ -19,6 +19,7 @@ struct Camera {
   Mat3 R;
   Vec3 p;
   double fx, fy, cx, cy, width, height;
+  std::string name;
 };
 
 struct PinocchioModel;   // kinematics.cpp: the model and the feet's frame ids
@@ -54,16 +55,26 @@ struct Robot {
   std::vector<std::vector<int>> legs;
   std::vector<Camera> cameras;
   Vec lower, upper;   // joint position limits, rad
+  Vec velocity;       // joint velocity limits, rad/s
+  Vec neutral;        // the neutral posture's joint angles, rad
+  std::vector<std::string> joint_names;   // in column order
   double mass = 0.0;  // total, kg
   std::vector<std::pair<int, int>> pairs;   // (i, j), i < j, in combinations() order
   int n_feet() const { return static_cast<int>(legs.size()); }
 };
 
+/// The robot's joints by column: their names, position limits (rad), velocity limits (rad/s)
+/// and neutral posture (rad).
+struct JointColumns {
+  std::vector<std::string> names;
+  Vec lower, upper, velocity, neutral;
+};
+
 /// The kernel's robot from its joints (Pinocchio order, joint 1 the free flyer), feet, legs
-/// (joint columns per foot), cameras and joint limits (rad).
+/// (joint columns per foot), cameras and joint columns.
 std::shared_ptr<const Robot> make_robot(const std::vector<JointSpec>& joints, const std::vector<FootSpec>& feet,
                                         const std::vector<std::vector<int>>& legs,
-                                        const std::vector<Camera>& cameras, const Vec& lower, const Vec& upper);
+                                        const std::vector<Camera>& cameras, const JointColumns& columns);
 
 /// Raised for a target point behind a camera (the Python side turns it into CameraError).
 struct CameraDepthError : std::invalid_argument {

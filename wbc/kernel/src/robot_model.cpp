@@ -33,7 +33,7 @@ void check_size(Eigen::Index got, Eigen::Index want, const char* what) {
 
 std::shared_ptr<const Robot> make_robot(const std::vector<JointSpec>& joints, const std::vector<FootSpec>& feet,
                                         const std::vector<std::vector<int>>& legs,
-                                        const std::vector<Camera>& cameras, const Vec& lower, const Vec& upper) {
+                                        const std::vector<Camera>& cameras, const JointColumns& columns) {
   if (joints.empty() || joints[0].type != JointType::FreeFlyer)
     throw std::invalid_argument("joint 1 must be the free flyer of the base");
   if (feet.size() != legs.size())
@@ -68,10 +68,16 @@ std::shared_ptr<const Robot> make_robot(const std::vector<JointSpec>& joints, co
         throw std::invalid_argument("leg joint column " + std::to_string(c) + ": expected 0 .. " +
                                     std::to_string(rob->nj - 1));
   rob->cameras = cameras;
-  check_size(lower.size(), rob->nj, "joint_lower");
-  check_size(upper.size(), rob->nj, "joint_upper");
-  rob->lower = lower;
-  rob->upper = upper;
+  check_size(columns.lower.size(), rob->nj, "joint_lower");
+  check_size(columns.upper.size(), rob->nj, "joint_upper");
+  check_size(columns.velocity.size(), rob->nj, "velocity_limit");
+  check_size(columns.neutral.size(), rob->nj, "neutral");
+  check_size(static_cast<Eigen::Index>(columns.names.size()), rob->nj, "joint_names");
+  rob->lower = columns.lower;
+  rob->upper = columns.upper;
+  rob->velocity = columns.velocity;
+  rob->neutral = columns.neutral;
+  rob->joint_names = columns.names;
   for (int i = 1; i < model.njoints; ++i) rob->mass += model.inertias[i].mass();
   const int n = static_cast<int>(feet.size());
   for (int i = 0; i < n; ++i)

@@ -1,6 +1,8 @@
-// A level's rows and the registry of the task types' bindings (task.hpp, bind.hpp).
+// A level's rows, the registry of the task types' declarations (task_type.hpp) and of the
+// Python task's binding (bind.hpp).
 #include "bind.hpp"
 #include "checks.hpp"
+#include "task_type.hpp"
 
 namespace wbc {
 
@@ -65,6 +67,33 @@ int register_task_binder(TaskBinder binder) {
 
 void bind_tasks(nanobind::module_& m) {
   for (TaskBinder b : binders()) b(m);
+}
+
+namespace {
+std::vector<TaskTypeFn>& declared() {
+  static std::vector<TaskTypeFn> all;   // a function-local static: safe from any static initialiser
+  return all;
+}
+}  // namespace
+
+int register_task_type(TaskTypeFn declare) {
+  declared().push_back(declare);
+  return static_cast<int>(declared().size());
+}
+
+const std::vector<TaskType>& task_types() {
+  static const std::vector<TaskType> all = [] {
+    std::vector<TaskType> out;
+    for (TaskTypeFn declare : declared()) out.push_back(declare());
+    return out;
+  }();
+  return all;
+}
+
+const TaskType& task_type(const std::string& kind) {
+  for (const TaskType& t : task_types())
+    if (t.kind == kind) return t;
+  throw BadInput("unknown task type '" + kind + "'");
 }
 
 }  // namespace wbc

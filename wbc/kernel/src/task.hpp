@@ -1,8 +1,8 @@
 // The unit of a stack: a task turns the step's context into equalities A u = b (a least-squares
 // objective at its level) and/or inequalities C u <= d in joint-rate space u (rad/s). Each task
-// type is one class (tasks/*.cpp), bound to Python with named parameters (wbc.core.tasks builds
-// them); the solvers read only its rows and its flags (is_constraint, is_objective, eq14_term).
-// docs/adding-a-task.md walks through adding one.
+// type is one class (tasks/*.cpp) that declares itself (task_type.hpp: wbc.core.tasks derives
+// its Python class from the declaration); the solvers read only its rows and its flags
+// (is_constraint, is_objective, eq14_term). docs/adding-a-task.md walks through adding one.
 #pragma once
 
 #include "snapshot.hpp"
@@ -11,6 +11,7 @@
 #include <limits>
 #include <memory>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace wbc {
@@ -80,21 +81,40 @@ class Task {
   std::string name;
   double gain;     // 1/s, where the task servoes an error
   double weight;   // its share of its level's cost, w ||A u - b||^2
+  /// Its type's flags (task_type.hpp: the declaration's, set where the task is made): inequality
+  /// rows only (limits, field of view, balance); a pure cost to minimise (regularization), never
+  /// 'met'; reads the centre of mass and J_com.
+  bool constraint = false, objective = false, com = false;
 
   /// The rows at this step into `out` (sized by the task; nj columns).
   virtual void rows(Context& ctx, Rows& out) = 0;
-  /// Inequality rows only (limits, field of view, balance).
-  virtual bool is_constraint() const { return false; }
-  /// A pure cost to minimise (regularization): never 'met', only minimised.
-  virtual bool is_objective() const { return false; }
+  bool is_constraint() const { return constraint; }
+  bool is_objective() const { return objective; }
   /// The unit of b (or d): what the rows servo.
   virtual const char* unit() const = 0;
   /// Once, when a controller is built for `robot` with n_features features: checks the task's
   /// parameters against them (std::invalid_argument naming the bad value) and asks the
   /// kinematics for what it reads beyond the usual snapshot (the centre of mass, frames).
   virtual void prepare(const Robot& /*robot*/, int /*n_features*/, Needs& /*needs*/) {}
+  /// prepare, the centre of mass asked for first where the task reads it (`com`).
+  void prepare_for(const Robot& robot, int n_features, Needs& needs) {
+    if (com) need_com(robot, needs);
+    prepare(robot, n_features, needs);
+  }
   /// Its part in eq. 14, if any.
   virtual Eq14Term eq14_term() const { return {}; }
+  /// (equality rows, inequality rows) for `robot` with n_features features, before any rank
+  /// compression (`wbc stack`, the reports).
+  virtual std::pair<int, int> counts(const Robot& robot, int n_features) const = 0;
+  /// What inequality row i bounds, for a report of the rows that conflict.
+  virtual std::string row_name(int i, const Robot& /*robot*/, int /*n_features*/) const {
+    return name + " row " + std::to_string(i);
+  }
+  /// A new value of its target parameter `key` (declared target()), from the next step on;
+  /// std::invalid_argument naming a value of the wrong size.
+  virtual void set_target(const std::string& key, const Vec& /*value*/) {
+    throw std::invalid_argument("task '" + name + "': '" + key + "' is not a target of its type");
+  }
   /// The report at u (rdot = J_rtheta u; leg_smin: a lower bound on ||a J_rtheta|| / ||a||)
   /// without the rows, where the task offers one (the closed form's report); false otherwise.
   virtual bool report_at(Context&, const Vec& /*u*/, const Vec& /*rdot*/, double /*leg_smin*/, RateReport&) {
@@ -145,6 +165,12 @@ inline void box_rows(int nj, Rows& out) {
   out.C.topRows(nj).setIdentity();
   out.C.bottomRows(nj) = -Mat::Identity(nj, nj);
   out.d.resize(2 * nj);
+}
+
+/// The name of row i of box_rows: its joint's upper bound for i < nj, its lower bound after.
+inline std::string joint_bound_name(const std::string& task, int i, const Robot& robot) {
+  const int nj = robot.nj;
+  return task + ": " + robot.joint_names[i % nj] + (i < nj ? " upper" : " lower") + " bound";
 }
 
 /// ||Ar J_rtheta||_F^2 for rows Ar in foot-velocity space, from the legs' Gram matrices G_i

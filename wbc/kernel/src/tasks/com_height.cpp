@@ -1,17 +1,21 @@
 // The height of the centre of mass: c-dot_z = J_com,z u = K (height - c_z), J_com through the
 // closed chain (the base moves as the fixed feet allow). One row, in m/s.
-#include "../bind.hpp"
+#include "../task_type.hpp"
 
 namespace wbc {
 namespace {
 
 class ComHeight : public Task {
  public:
-  ComHeight(std::string name, double gain, double weight, double height)
-      : Task(std::move(name), gain, weight), height(height) {}
+  ComHeight(std::string name, double gain, double weight, const Params& p)
+      : Task(std::move(name), gain, weight), height(p.number("height")) {}
   double height;   // m, the centre of mass's target z in the ground frame
   const char* unit() const override { return "m/s"; }
-  void prepare(const Robot& robot, int, Needs& needs) override { need_com(robot, needs); }
+  std::pair<int, int> counts(const Robot&, int) const override { return {1, 0}; }
+  void set_target(const std::string& key, const Vec& v) override {
+    if (key != "height" || v.size() != 1) Task::set_target(key, v);
+    height = v[0];
+  }
 
   void rows(Context& ctx, Rows& out) override {
     const Snapshot& s = *ctx.snap;
@@ -23,12 +27,17 @@ class ComHeight : public Task {
 
 }  // namespace
 
-WBC_BIND_TASK(bind_com_height) {
-  namespace nb = nanobind;
-  using namespace nb::literals;
-  nb::class_<ComHeight, Task>(m, "ComHeight")
-      .def(nb::init<std::string, double, double, double>(), "name"_a, "gain"_a, "weight"_a, "height"_a)
-      .def_rw("height", &ComHeight::height);
+WBC_TASK_TYPE(declare_com_height) {
+  return TaskType("com_height", "ComHeight",
+                  "The height of the centre of mass: c-dot_z = J_com,z u = K (height - c_z), with J_com through the "
+                  "closed chain (the base moves as the fixed feet allow). gain = K (1/s), height in m (ground "
+                  "frame). One row.")
+      .with_gain(2.0)
+      .needs_com()
+      .number("height", "the centre of mass's target height (ground frame)", std::nullopt, 0.0, 10.0, "m")
+      .required()
+      .target()
+      .make<ComHeight>();
 }
 
 }  // namespace wbc

@@ -1,16 +1,22 @@
 // Every feature stays inside the image, `margin` px from its border, over the next step:
 // margin <= x + J_xr J_rtheta u dt <= (width | height) - margin; 2 rows per feature.
-#include "../bind.hpp"
+#include "../task_type.hpp"
 
 namespace wbc {
 namespace {
 
 class FieldOfView : public Task {
  public:
-  FieldOfView(std::string name, double weight, double margin) : Task(std::move(name), 1.0, weight), margin(margin) {}
+  FieldOfView(std::string name, double, double weight, const Params& p)
+      : Task(std::move(name), 1.0, weight), margin(p.number("margin")) {}
   double margin;   // px
-  bool is_constraint() const override { return true; }
   const char* unit() const override { return "px"; }
+  std::pair<int, int> counts(const Robot&, int n_features) const override { return {0, 2 * n_features}; }
+  std::string row_name(int i, const Robot& robot, int n_features) const override {
+    const int f = i % n_features, per_camera = n_features / static_cast<int>(robot.cameras.size());
+    return name + ": camera " + robot.cameras[f / per_camera].name + ", point " + std::to_string((f % per_camera) / 2) +
+           ", " + "uv"[f % 2] + (i < n_features ? " far" : " near") + " border";
+  }
 
   void rows(Context& ctx, Rows& out) override {
     Snapshot& s = *ctx.snap;
@@ -32,12 +38,14 @@ class FieldOfView : public Task {
 
 }  // namespace
 
-WBC_BIND_TASK(bind_field_of_view) {
-  namespace nb = nanobind;
-  using namespace nb::literals;
-  nb::class_<FieldOfView, Task>(m, "FieldOfView")
-      .def(nb::init<std::string, double, double>(), "name"_a, "weight"_a, "margin"_a)
-      .def_ro("margin", &FieldOfView::margin);
+WBC_TASK_TYPE(declare_field_of_view) {
+  return TaskType("field_of_view", "FieldOfView",
+                  "Every feature stays inside the image, `margin` px from its border, over the next step: margin "
+                  "<= x + J_xr J_rtheta u dt <= (width | height) - margin, with x the model's features at the "
+                  "current state. 2 rows per feature.")
+      .is_constraint()
+      .number("margin", "the distance kept from the image's border", 5.0, 0.0, 1e4, "px", false)
+      .make<FieldOfView>();
 }
 
 }  // namespace wbc

@@ -1,17 +1,18 @@
 // The position and/or orientation of any frame of the robot, servoed to a settable target,
 // through the closed chain: J_p u = K (p_d - p) (3 rows, m/s) and J_w u = K log(R_d R^T)
 // (3 rows, rad/s: the rotation vector, ground frame, that takes R to R_d).
-#include "../bind.hpp"
+#include "../task_type.hpp"
 
 namespace wbc {
 namespace {
 
 class FrameTask : public Task {
  public:
-  FrameTask(std::string name, double gain, double weight, int joint, const Mat3& R, const Vec3& t, bool position,
-            bool orientation, const Vec3& target_position, const Mat3& target_rotation)
-      : Task(std::move(name), gain, weight), frame{joint, R, t}, position(position), orientation(orientation),
-        target_position(target_position), target_rotation(target_rotation) {}
+  FrameTask(std::string name, double gain, double weight, const Params& p)
+      : Task(std::move(name), gain, weight), frame(p.frame("frame")), position(p.maybe_vector("position").has_value()),
+        orientation(p.maybe_vector("rpy").has_value()),
+        target_position(p.maybe_vector("position").value_or(Vec::Zero(3))),
+        target_rotation(rotation(p.maybe_vector("rpy").value_or(Vec::Zero(3)))) {}
   FrameRef frame;            // the frame: its joint and placement there
   bool position, orientation;   // which parts are servoed
   Vec3 target_position;      // m, ground frame
@@ -22,6 +23,20 @@ class FrameTask : public Task {
     if (!position && !orientation)
       throw std::invalid_argument("task '" + name + "': neither position nor orientation, expected at least one");
     slot_ = needs.add_frame(frame);
+  }
+  std::pair<int, int> counts(const Robot&, int) const override { return {3 * (position + orientation), 0}; }
+  void set_target(const std::string& key, const Vec& v) override {
+    if (v.size() != 3 || (key != "position" && key != "rpy")) Task::set_target(key, v);
+    if (key == "position")
+      target_position = v;
+    else
+      target_rotation = rotation(v);
+  }
+
+  /// R = Rz(yaw) Ry(pitch) Rx(roll) of rpy = (roll, pitch, yaw), rad.
+  static Mat3 rotation(const Vec& rpy) {
+    return (Eigen::AngleAxisd(rpy[2], Vec3::UnitZ()) * Eigen::AngleAxisd(rpy[1], Vec3::UnitY()) *
+            Eigen::AngleAxisd(rpy[0], Vec3::UnitX())).toRotationMatrix();
   }
 
   void rows(Context& ctx, Rows& out) override {
@@ -48,15 +63,23 @@ class FrameTask : public Task {
 
 }  // namespace
 
-WBC_BIND_TASK(bind_frame_task) {
-  namespace nb = nanobind;
-  using namespace nb::literals;
-  nb::class_<FrameTask, Task>(m, "FrameTask")
-      .def(nb::init<std::string, double, double, int, const Mat3&, const Vec3&, bool, bool, const Vec3&, const Mat3&>(),
-           "name"_a, "gain"_a, "weight"_a, "joint"_a, "rotation"_a, "translation"_a, "position"_a, "orientation"_a,
-           "target_position"_a, "target_rotation"_a)
-      .def_rw("target_position", &FrameTask::target_position)
-      .def_rw("target_rotation", &FrameTask::target_rotation);
+WBC_TASK_TYPE(declare_frame_task) {
+  return TaskType("frame_task", "FrameTask",
+                  "The position and/or orientation of any frame of the robot, servoed to a target through the "
+                  "closed chain: J_p u = K (p_d - p) (3 rows, m/s) for `position` = p_d (m, ground frame) and "
+                  "J_w u = K log(R_d R^T) (3 rows, rad/s, ground frame) for `rpy` = R_d as roll, pitch, yaw (rad, "
+                  "R_d = Rz(yaw) Ry(pitch) Rx(roll)); None leaves that part free. `set_target` moves the target "
+                  "between steps, in every controller built from this task.")
+      .names("frame", "the name of a frame of the model", ParamKind::Frame)
+      .required()
+      .with_gain(5.0)
+      .vector("position", "the frame's target position (ground frame)", ParamKind::Vector3, 100.0, "m")
+      .target()
+      .vector("rpy", "the frame's target orientation: roll, pitch, yaw", ParamKind::Vector3, 2 * 3.141592653589793,
+              "rad")
+      .target()
+      .at_least_one_of({"position", "rpy"})
+      .make<FrameTask>();
 }
 
 }  // namespace wbc

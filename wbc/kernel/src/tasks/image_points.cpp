@@ -1,23 +1,44 @@
 // Task 2, image-based visual servoing through the closed loop (eq. 13):
 // x-dot = J_xr J_rtheta u = K_x (x_d - x) for the chosen features; a feature not measured at
 // this step (NaN) gives no row.
-#include "../bind.hpp"
+#include "../task_type.hpp"
 
 namespace wbc {
 namespace {
 
 class ImagePoints : public Task {
  public:
-  ImagePoints(std::string name, double gain, double weight, std::vector<int> features)
-      : Task(std::move(name), gain, weight), features(std::move(features)) {}
-  std::vector<int> features;   // indices into x (camera, then point, then (u, v))
+  ImagePoints(std::string name, double gain, double weight, const Params& p)
+      : Task(std::move(name), gain, weight), cameras(p.maybe_indices("cameras")), points(p.maybe_indices("points")) {}
+  std::optional<std::vector<int>> cameras, points;   // none: every camera, every point
+  std::vector<int> features;   // indices into x (camera, then point, then (u, v)), set by prepare
 
   const char* unit() const override { return "px/s"; }
-  void prepare(const Robot&, int n_features, Needs&) override {
-    for (int i : features)
-      if (i < 0 || i >= n_features)
-        throw std::invalid_argument("task '" + name + "': feature " + std::to_string(i) + ", expected 0 .. " +
-                                    std::to_string(n_features - 1));
+  void prepare(const Robot& robot, int n_features, Needs&) override { features = chosen(robot, n_features); }
+  std::pair<int, int> counts(const Robot& robot, int n_features) const override {
+    return {static_cast<int>(chosen(robot, n_features).size()), 0};
+  }
+
+  /// The chosen cameras' and points' features among n_features (camera, then point, then u, v).
+  std::vector<int> chosen(const Robot& robot, int n_features) const {
+    const int n_cams = static_cast<int>(robot.cameras.size()), n_points = n_features / (2 * n_cams);
+    std::vector<int> cams, pts, out;
+    for (int c = 0; c < n_cams; ++c) cams.push_back(c);
+    for (int k = 0; k < n_points; ++k) pts.push_back(k);
+    if (cameras) cams = *cameras;
+    if (points) pts = *points;
+    for (int c : cams)
+      if (c < 0 || c >= n_cams)
+        throw std::invalid_argument("task '" + name + "': camera " + std::to_string(c) + ", expected 0 .. " +
+                                    std::to_string(n_cams - 1));
+    for (int k : pts)
+      if (k < 0 || k >= n_points)
+        throw std::invalid_argument("task '" + name + "': point " + std::to_string(k) + " does not exist, expected 0 .. " +
+                                    std::to_string(n_points - 1));
+    for (int c : cams)
+      for (int k : pts)
+        for (int uv = 0; uv < 2; ++uv) out.push_back(2 * (c * n_points + k) + uv);
+    return out;
   }
   Eq14Term eq14_term() const override { return {Eq14Role::Vision, gain, 0.0, &features}; }
 
@@ -71,12 +92,16 @@ class ImagePoints : public Task {
 
 }  // namespace
 
-WBC_BIND_TASK(bind_image_points) {
-  namespace nb = nanobind;
-  using namespace nb::literals;
-  nb::class_<ImagePoints, Task>(m, "ImagePoints")
-      .def(nb::init<std::string, double, double, std::vector<int>>(), "name"_a, "gain"_a, "weight"_a, "features"_a)
-      .def_ro("features", &ImagePoints::features);
+WBC_TASK_TYPE(declare_image_points) {
+  return TaskType("image_points", "ImagePoints",
+                  "Task 2, image-based visual servoing through the closed loop (eq. 13): x-dot = J_xr r-dot = K_x "
+                  "(x_d - x) for the chosen cameras (names) and points (0-based); None means all. gain = K_x "
+                  "(1/s). Features missing from the measurement (NaN: dropped, out of the image, rejected by the "
+                  "gate, target lost) give no rows at that step.")
+      .with_gain(10.0)
+      .names("cameras", "the cameras servoed", ParamKind::Cameras)
+      .names("points", "the target points servoed", ParamKind::Points)
+      .make<ImagePoints>();
 }
 
 }  // namespace wbc

@@ -1,16 +1,17 @@
 // lo + margin <= theta + u dt <= hi - margin (rad), the model's limits; 2 nj rows.
-#include "../bind.hpp"
+#include "../task_type.hpp"
 
 namespace wbc {
 namespace {
 
 class JointPositionLimits : public Task {
  public:
-  JointPositionLimits(std::string name, double weight, double margin)
-      : Task(std::move(name), 1.0, weight), margin(margin) {}
+  JointPositionLimits(std::string name, double, double weight, const Params& p)
+      : Task(std::move(name), 1.0, weight), margin(p.number("margin")) {}
   double margin;   // rad
-  bool is_constraint() const override { return true; }
   const char* unit() const override { return "rad/s"; }
+  std::pair<int, int> counts(const Robot& robot, int) const override { return {0, 2 * robot.nj}; }
+  std::string row_name(int i, const Robot& robot, int) const override { return joint_bound_name(name, i, robot); }
 
   void rows(Context& ctx, Rows& out) override {
     const Robot& rob = *ctx.robot;
@@ -26,12 +27,12 @@ class JointPositionLimits : public Task {
 
 }  // namespace
 
-WBC_BIND_TASK(bind_joint_position_limits) {
-  namespace nb = nanobind;
-  using namespace nb::literals;
-  nb::class_<JointPositionLimits, Task>(m, "JointPositionLimits")
-      .def(nb::init<std::string, double, double>(), "name"_a, "weight"_a, "margin"_a)
-      .def_ro("margin", &JointPositionLimits::margin);
+WBC_TASK_TYPE(declare_joint_position_limits) {
+  return TaskType("joint_position_limits", "JointPositionLimits",
+                  "lo + margin <= theta + u dt <= hi - margin (rad), the model's limits; 2 nj rows.")
+      .is_constraint()
+      .number("margin", "the distance kept from each limit", 0.0, 0.0, 3.141592653589793, "rad", false)
+      .make<JointPositionLimits>();
 }
 
 }  // namespace wbc

@@ -27,18 +27,14 @@ class PythonTask : public Task {
  public:
   PythonTask(std::string name, double gain, double weight, nb::callable rows, bool constraint, bool objective,
              bool needs_com, std::string unit)
-      : Task(std::move(name), gain, weight), callback(std::move(rows)), constraint(constraint), objective(objective),
-        needs_com(needs_com), unit_(std::move(unit)) {}
-  nb::callable callback;
-  bool constraint, objective, needs_com;
-
-  bool is_constraint() const override { return constraint; }
-  bool is_objective() const override { return objective; }
-  const char* unit() const override { return unit_.c_str(); }
-  void prepare(const Robot& robot, int, Needs& needs) override {
-    if (needs_com) need_com(robot, needs);
+      : Task(std::move(name), gain, weight), callback(std::move(rows)), unit_(std::move(unit)) {
+    this->constraint = constraint, this->objective = objective, this->com = needs_com;
   }
+  nb::callable callback;
 
+  /// Its row counts are its Python builder's (wbc.core.tasks.PythonTask.n_rows).
+  std::pair<int, int> counts(const Robot&, int) const override { return {0, 0}; }
+  const char* unit() const override { return unit_.c_str(); }
   void rows(Context& ctx, Rows& out) override {
     const StepView view{&ctx, call_, ++*call_};
     struct Expire {   // the view expires when the call ends, by return or by exception

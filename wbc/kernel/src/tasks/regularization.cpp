@@ -1,6 +1,6 @@
 // The lowest level: min ||r-dot||^2 = ||J_rtheta u||^2 (space Feet, what eq. 14's
 // pseudo-inverses pick) or min ||u||^2 (space Joints).
-#include "../bind.hpp"
+#include "../task_type.hpp"
 
 namespace wbc {
 namespace {
@@ -9,10 +9,13 @@ enum class Space { Feet, Joints };
 
 class Regularization : public Task {
  public:
-  Regularization(std::string name, double weight, Space space) : Task(std::move(name), 1.0, weight), space(space) {}
+  Regularization(std::string name, double, double weight, const Params& p)
+      : Task(std::move(name), 1.0, weight), space(p.text("space") == "feet" ? Space::Feet : Space::Joints) {}
   Space space;
-  bool is_objective() const override { return true; }
   const char* unit() const override { return space == Space::Feet ? "m/s" : "rad/s"; }
+  std::pair<int, int> counts(const Robot& robot, int) const override {
+    return {space == Space::Feet ? 3 * robot.n_feet() : robot.nj, 0};
+  }
   Eq14Term eq14_term() const override {
     return {space == Space::Feet ? Eq14Role::FootRates : Eq14Role::None, 0.0, 0.0, nullptr};
   }
@@ -38,13 +41,14 @@ class Regularization : public Task {
 
 }  // namespace
 
-WBC_BIND_TASK(bind_regularization) {
-  namespace nb = nanobind;
-  using namespace nb::literals;
-  nb::enum_<Space>(m, "RegularizationSpace").value("Feet", Space::Feet).value("Joints", Space::Joints);
-  nb::class_<Regularization, Task>(m, "Regularization")
-      .def(nb::init<std::string, double, Space>(), "name"_a, "weight"_a, "space"_a)
-      .def_ro("space", &Regularization::space);
+WBC_TASK_TYPE(declare_regularization) {
+  return TaskType("regularization", "Regularization",
+                  "The lowest level: min ||r-dot||^2 (space = \"feet\", what eq. 14's pseudo-inverses pick) or "
+                  "min ||u||^2 (space = \"joints\").")
+      .is_objective()
+      .choice("space", "what is kept small: the feet's rates in the base frame, or the joint rates",
+              {"feet", "joints"}, "feet")
+      .make<Regularization>();
 }
 
 }  // namespace wbc

@@ -1,18 +1,22 @@
 // Task 1, the stance servo (eq. 5): l-dot = J_lr J_rtheta u = K_l (l_d - l), rank-safe, with
 // the flexes of coplanar feet held (wbc.core.tasks.StanceDistances states the math).
-#include "../bind.hpp"
+#include "../task_type.hpp"
 
 namespace wbc {
 namespace {
 
 class StanceDistances : public Task {
  public:
-  StanceDistances(std::string name, double gain, double weight, double rank_rtol, bool hold_flexes)
-      : Task(std::move(name), gain, weight), rank_rtol(rank_rtol), hold_flexes(hold_flexes) {}
+  StanceDistances(std::string name, double gain, double weight, const Params& p)
+      : Task(std::move(name), gain, weight), rank_rtol(p.number("rank_rtol")), hold_flexes(p.flag("hold_flexes")) {}
   double rank_rtol;   // J_lr's singular values s_i <= rank_rtol s_max are cut
   bool hold_flexes;   // also hold the flexes: F^T J_rtheta u = K_l F^T (r_hold - r)
 
   const char* unit() const override { return "m/s"; }
+  std::pair<int, int> counts(const Robot& robot, int) const override {
+    const int n = robot.n_feet();
+    return {n * (n - 1) / 2, 0};
+  }
   Eq14Term eq14_term() const override { return {Eq14Role::Stance, gain, rank_rtol, nullptr}; }
 
   void rows(Context& ctx, Rows& out) override {
@@ -119,14 +123,27 @@ class StanceDistances : public Task {
 
 }  // namespace
 
-WBC_BIND_TASK(bind_stance_distances) {
-  namespace nb = nanobind;
-  using namespace nb::literals;
-  nb::class_<StanceDistances, Task>(m, "StanceDistances")
-      .def(nb::init<std::string, double, double, double, bool>(), "name"_a, "gain"_a, "weight"_a, "rank_rtol"_a,
-           "hold_flexes"_a)
-      .def_ro("rank_rtol", &StanceDistances::rank_rtol)
-      .def_ro("hold_flexes", &StanceDistances::hold_flexes);
+WBC_TASK_TYPE(declare_stance_distances) {
+  return TaskType("stance_distances", "StanceDistances", R"(Task 1, the stance servo (eq. 5): l-dot = J_lr J_rtheta u = K_l (l_d - l). gain = K_l (1/s).
+
+Rank-safe: J_lr = U S V^T is cut at s_i > rank_rtol * s_max (default 1e-3), the same cut as
+the closed form's, and the task solves U_r^T J_lr J_rtheta u = U_r^T K_l (l_d - l): the
+out-of-plane flexes of coplanar feet (J_lr of rank 2n - 3, docs/method.md) and the rounding
+noise along them are never inverted. With 6 feet the 15 rates are not all reachable: the
+part of K_l (l_d - l) outside the kept row space is reported as unreachable, and the level
+as met only in the least-squares sense.
+
+The flexes change no distance, so the paper's law leaves them free; vision cannot see them
+(J_xr = J_xp J_rp^+) and eq. 14's minimum norm sets them to zero. A lower level that gains
+from them through an active bound or a CoM row would lift a foot or push it into the
+ground. With hold_flexes (the default) the task also holds them: the cut directions of
+J_lr, less their rigid-motion part, give n - 3 rows F^T J_rtheta u = K_l F^T (r_hold - r)
+(r_hold: the footholds seen from the base). Without bounds this changes no solution (the
+flexes are zero anyway); with bounds it keeps the feet on the ground.)")
+      .with_gain(5.0)
+      .number("rank_rtol", "J_lr's relative rank cut", 1e-3, 0.0, 0.5)
+      .boolean("hold_flexes", "also hold the flexes of coplanar feet", true)
+      .make<StanceDistances>();
 }
 
 }  // namespace wbc

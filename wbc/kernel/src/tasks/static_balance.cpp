@@ -2,6 +2,7 @@
 // `margin` (m): N (c_xy + J_com,xy u dt) >= h + margin, J_com through the closed chain; one row
 // per edge of the polygon (the convex hull of the footholds' xy).
 #include "../bind.hpp"
+#include "../task_type.hpp"
 
 #include <nanobind/stl/pair.h>
 
@@ -47,11 +48,11 @@ void support_polygon(const Eigen::Matrix<double, Eigen::Dynamic, 2>& pts, Eigen:
 
 class StaticBalance : public Task {
  public:
-  StaticBalance(std::string name, double weight, double margin) : Task(std::move(name), 1.0, weight), margin(margin) {}
+  StaticBalance(std::string name, double, double weight, const Params& p)
+      : Task(std::move(name), 1.0, weight), margin(p.number("margin")) {}
   double margin;   // m
-  bool is_constraint() const override { return true; }
   const char* unit() const override { return "m"; }
-  void prepare(const Robot& robot, int, Needs& needs) override { need_com(robot, needs); }
+  std::pair<int, int> counts(const Robot& robot, int) const override { return {0, robot.n_feet()}; }
 
   void rows(Context& ctx, Rows& out) override {
     const Snapshot& s = *ctx.snap;
@@ -73,12 +74,20 @@ class StaticBalance : public Task {
 
 }  // namespace
 
-WBC_BIND_TASK(bind_static_balance) {
+WBC_TASK_TYPE(declare_static_balance) {
+  return TaskType("static_balance", "StaticBalance",
+                  "The centre of mass, after one step, projects inside the support polygon of the feet shrunk by "
+                  "`margin` (m): N (c_xy + J_com,xy u dt) >= h + margin, with J_com through the closed chain "
+                  "(wbc.core.kinematics). One row per edge of the polygon.")
+      .is_constraint()
+      .needs_com()
+      .number("margin", "how far inside the support polygon", 0.02, 0.0, 10.0, "m", false)
+      .make<StaticBalance>();
+}
+
+WBC_BIND_TASK(bind_support_polygon) {
   namespace nb = nanobind;
   using namespace nb::literals;
-  nb::class_<StaticBalance, Task>(m, "StaticBalance")
-      .def(nb::init<std::string, double, double>(), "name"_a, "weight"_a, "margin"_a)
-      .def_ro("margin", &StaticBalance::margin);
   // the polygon itself, for the viewer (wbc.app.scene): (N (e, 2), h (e,)) of points (k, 2)
   m.def("support_polygon", [](const Eigen::Matrix<double, Eigen::Dynamic, 2>& pts) {
     if (pts.rows() < 3) throw std::invalid_argument("a support polygon needs at least 3 points");

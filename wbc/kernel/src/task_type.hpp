@@ -1,0 +1,159 @@
+// A task type stated once: its file in tasks/ declares (WBC_TASK_TYPE) its TOML type name, its
+// Python class name and doc, its flags, and each parameter's kind, default, range, unit and doc.
+// From that declaration wbc.core.tasks derives the Python class (signature, docstring, checks,
+// set_target), the TOML reader and `wbc stack` reads it; the class itself is built from the
+// parameters' values (Params), computes its rows, row counts and the names of its rows.
+// docs/adding-a-task.md walks through adding one.
+#pragma once
+
+#include "checks.hpp"
+#include "task.hpp"
+
+#include <array>
+#include <functional>
+#include <map>
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace wbc {
+
+/// What a parameter holds, and how Python hands it over (wbc.core.tasks): Number (double;
+/// optional when its default is none), Bool, Choice (one of `choices`), Axes (distinct letters of
+/// `choices[0]`), Cameras / Joints (names, handed over as their indices on the robot; none:
+/// every one), Points (point indices; none: every point), Angles (any number of numbers within
+/// +-hi), Vector3 (three numbers within +-hi), Frame (a frame's name, handed over as the frame).
+enum class ParamKind { Number, Bool, Choice, Axes, Cameras, Points, Joints, Angles, Vector3, Frame };
+
+struct Param {
+  std::string name, doc, unit;
+  ParamKind kind = ParamKind::Number;
+  double lo = 0.0, hi = 0.0;   // Number: (lo, hi] (open_low) or [lo, hi]; Angles, Vector3: +-hi
+  bool open_low = true;
+  std::optional<double> number;   // a Number's default (none: None)
+  bool flag = false;              // a Bool's default
+  std::string text;               // a Choice's or Axes' default
+  std::vector<std::string> choices;
+  bool required = false;   // the user must give it
+  bool target = false;     // settable between steps (set_target); from Python only finite
+};
+
+/// A task's parameter values: checked against the declaration and resolved on the robot by
+/// wbc.core.tasks; a value left out is a parameter given as None.
+struct Params {
+  std::map<std::string, double> numbers;
+  std::map<std::string, bool> flags;
+  std::map<std::string, std::string> texts;
+  std::map<std::string, std::vector<int>> indices;
+  std::map<std::string, Vec> vectors;
+  std::map<std::string, FrameRef> frames;
+
+  double number(const std::string& k) const { return at(numbers, k); }
+  bool flag(const std::string& k) const { return at(flags, k); }
+  const std::string& text(const std::string& k) const { return at(texts, k); }
+  const FrameRef& frame(const std::string& k) const { return at(frames, k); }
+  std::optional<double> maybe_number(const std::string& k) const { return maybe(numbers, k); }
+  std::optional<std::vector<int>> maybe_indices(const std::string& k) const { return maybe(indices, k); }
+  std::optional<Vec> maybe_vector(const std::string& k) const { return maybe(vectors, k); }
+
+ private:
+  template <class M>
+  static const typename M::mapped_type& at(const M& m, const std::string& k) {
+    auto it = m.find(k);
+    if (it == m.end()) throw BadInput("parameter '" + k + "' is missing");
+    return it->second;
+  }
+  template <class M>
+  static std::optional<typename M::mapped_type> maybe(const M& m, const std::string& k) {
+    auto it = m.find(k);
+    return it == m.end() ? std::nullopt : std::optional<typename M::mapped_type>(it->second);
+  }
+};
+
+/// A task type's declaration (built in its file by chained calls, the last parameter's
+/// `required()` / `target()` applying to it).
+struct TaskType {
+  using Factory = std::function<TaskPtr(std::string name, double gain, double weight, const Params&)>;
+
+  std::string kind, class_name, doc;
+  std::optional<double> gain;   // the gain's default (1/s); none: the type servoes no error
+  bool constraint = false, objective = false, com = false;
+  std::vector<Param> params;
+  std::vector<std::vector<std::string>> one_of;   // groups of parameters of which one must be given
+  Factory factory;
+
+  TaskType(std::string kind, std::string class_name, std::string doc)
+      : kind(std::move(kind)), class_name(std::move(class_name)), doc(std::move(doc)) {}
+
+  TaskType& with_gain(double d) { gain = d; return *this; }
+  TaskType& is_constraint() { constraint = true; return *this; }
+  TaskType& is_objective() { objective = true; return *this; }
+  TaskType& needs_com() { com = true; return *this; }
+  TaskType& number(std::string n, std::string d, std::optional<double> def, double lo, double hi, std::string unit = "",
+                   bool open_low = true) {
+    Param p = base(std::move(n), std::move(d), ParamKind::Number, std::move(unit));
+    p.number = def, p.lo = lo, p.hi = hi, p.open_low = open_low;
+    return add(std::move(p));
+  }
+  TaskType& boolean(std::string n, std::string d, bool def) {
+    Param p = base(std::move(n), std::move(d), ParamKind::Bool);
+    p.flag = def;
+    return add(std::move(p));
+  }
+  TaskType& choice(std::string n, std::string d, std::vector<std::string> options, std::string def) {
+    Param p = base(std::move(n), std::move(d), ParamKind::Choice);
+    p.choices = std::move(options), p.text = std::move(def);
+    return add(std::move(p));
+  }
+  TaskType& axes(std::string n, std::string d, std::string letters, std::string def) {
+    Param p = base(std::move(n), std::move(d), ParamKind::Axes);
+    p.choices = {std::move(letters)}, p.text = std::move(def);
+    return add(std::move(p));
+  }
+  TaskType& names(std::string n, std::string d, ParamKind kind) { return add(base(std::move(n), std::move(d), kind)); }
+  TaskType& vector(std::string n, std::string d, ParamKind kind, double bound, std::string unit) {
+    Param p = base(std::move(n), std::move(d), kind, std::move(unit));
+    p.lo = -bound, p.hi = bound;
+    return add(std::move(p));
+  }
+  TaskType& required() { params.back().required = true; return *this; }
+  TaskType& target() { params.back().target = true; return *this; }
+  TaskType& at_least_one_of(std::vector<std::string> group) { one_of.push_back(std::move(group)); return *this; }
+  template <class T>
+  TaskType& make() {
+    factory = [flags = std::array<bool, 3>{constraint, objective, com}](std::string n, double g, double w,
+                                                                         const Params& p) -> TaskPtr {
+      auto t = std::make_shared<T>(std::move(n), g, w, p);
+      t->constraint = flags[0], t->objective = flags[1], t->com = flags[2];
+      return t;
+    };
+    return *this;
+  }
+
+ private:
+  static Param base(std::string n, std::string d, ParamKind kind, std::string unit = "") {
+    Param p;
+    p.name = std::move(n), p.doc = std::move(d), p.kind = kind, p.unit = std::move(unit);
+    return p;
+  }
+  TaskType& add(Param p) {
+    params.push_back(std::move(p));
+    return *this;
+  }
+};
+
+using TaskTypeFn = TaskType (*)();
+
+/// Registers a declaration (called from static initialisers); returns the number registered.
+int register_task_type(TaskTypeFn declare);
+/// Every registered type, in registration order (declared on first use).
+const std::vector<TaskType>& task_types();
+/// The type named `kind`, or BadInput.
+const TaskType& task_type(const std::string& kind);
+
+}  // namespace wbc
+
+#define WBC_TASK_TYPE(fn) \
+  static ::wbc::TaskType fn(); \
+  [[maybe_unused]] static const int fn##_registered = ::wbc::register_task_type(&fn); \
+  static ::wbc::TaskType fn()
