@@ -4,23 +4,9 @@ A task returns equalities A u = b (a least-squares objective ||A u - b||^2 at it
 inequalities C u <= d. Every task has a name, a gain (1/s, where it servoes an error) and a
 weight (its share of its level's cost: w ||A u - b||^2). The rows are expressed through the
 closed leg/ground loop: r-dot = J_rtheta u, and the base moves as the feet allow,
-p-dot = J_rp^+ r-dot (eq. 12). The types::
+p-dot = J_rp^+ r-dot (eq. 12). The types (written from their declarations at import)::
 
-    | type (TOML)              | rows                                                                 |
-    |--------------------------|----------------------------------------------------------------------|
-    | stance_distances         | eq. 5: J_lr J_rtheta u = K_l (l_d - l), cut at rank_rtol; flexes held |
-    | image_points             | eq. 13: J_xr J_rtheta u = K_x (x_d - x), chosen cameras and points   |
-    | fixed_feet               | r-dot in range(J_rp): Q^T J_rtheta u = K_f Q^T (r_hold - r)          |
-    | joint_position_limits    | lo + margin <= theta + u dt <= hi - margin                           |
-    | joint_velocity_limits    | |u| <= limit (or scale x the model's limits)                         |
-    | field_of_view            | margin <= x + J_xr J_rtheta u dt <= size - margin, every feature     |
-    | static_balance           | CoM after one step inside the feet's support polygon shrunk by margin|
-    | regularization           | min ||r-dot|| (space = "feet") or min ||u|| (space = "joints")       |
-    | com_height               | J_com,z u = K (height - c_z)                                         |
-    | com_position             | J_com,axes u = K (c_d - c)_axes, axes among x, y, z                  |
-    | posture                  | u_j = K (theta_d,j - theta_j) for the chosen joints                  |
-    | frame_task               | a frame's position and/or orientation servoed to a settable target  |
-    | (PythonTask)             | rows from a Python function, run with the compiled solvers           |
+{types}
 
 Each type is stated once, in its C++ file (``wbc/kernel/src/tasks/*.cpp``): its class computes
 its rows, row counts and row names, and its declaration (``WBC_TASK_TYPE``, task_type.hpp) gives
@@ -233,6 +219,10 @@ def _set_target_of(targets: tuple[str, ...]):
 TASK_TYPES: dict[str, type[Task]] = {d["kind"]: task_class(d) for d in _kernel.task_types()}
 """The task types a TOML [tasks.NAME] table may name in its `type` (PythonTask is Python only)."""
 globals().update({cls.__name__: cls for cls in TASK_TYPES.values()})
+__doc__ = __doc__.replace("{types}", "\n".join(
+    [f"    {kind:24s}  {cls.__name__:20s}  "
+     f"{'inequalities' if cls.is_constraint else 'a cost minimised' if cls.is_objective else 'a servo, gain K'}"
+     for kind, cls in TASK_TYPES.items()] + [f"    {'(Python only)':24s}  {'PythonTask':20s}  rows from a Python function"]))
 
 @dataclass(frozen=True)
 class PythonTask(Task):

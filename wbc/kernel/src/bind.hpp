@@ -1,6 +1,7 @@
-// How each task type's file binds its class to Python: a function registered at load time
-// (WBC_BIND_TASK), run by module.cpp after the Task base class is bound. A new task type
-// therefore touches no shared binding code.
+// Bindings a task file adds beyond its declaration (task_type.hpp), run by module.cpp after the
+// Task base class is bound: the Python task (python_task.cpp), the support polygon the viewer
+// draws (static_balance.cpp). A function registered at load time (WBC_BIND_TASK), so such a file
+// touches no shared binding code either.
 #pragma once
 
 #include "task.hpp"
