@@ -58,6 +58,10 @@ def test_a_bare_example_robot_data_urdf_sways_with_the_rig_as_written(tmp_path, 
     cfg = tomllib.loads(text)
     assert cfg["feet"] == feet and cfg["neutral"] == {"reference": "standing"}
     assert Path(cfg["srdf"]).name.endswith(".srdf") and len(cfg["package_dirs"]) == 1
+    # what `wbc rig` writes is a rig the one schema accepts, by an independent validator too
+    from jsonschema import Draft202012Validator
+    from wbc.core.robot import rig_json_schema
+    assert [e.message for e in Draft202012Validator(rig_json_schema()).iter_errors(cfg)] == []
     for label in ("joint order of", "feet: " + ", ".join(feet), "wrote ", "next: wbc sway --robot"):
         assert label in proc.stdout
     summary = sway_verdict(rig, tmp_path / "out")    # 0 edited lines

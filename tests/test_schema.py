@@ -13,6 +13,7 @@ from pathlib import Path
 
 import jsonschema
 import pytest
+from hypothesis import given, settings, strategies as st
 
 from wbc.app.cli import main
 from wbc.base import schema
@@ -200,3 +201,49 @@ def test_no_module_keeps_its_own_set_of_keys():
             if isinstance(node, ast.Assign) and isinstance(node.value, (ast.Set, ast.SetComp)):
                 found += [f"{path.name}:{t.id}" for t in node.targets if isinstance(t, ast.Name) and t.id.endswith("KEYS")]
     assert found == []
+
+
+# -- a fuzz at the parser: a scenario or one clean line, and the JSON Schema never stricter ---------
+LEAVES = [(section, key) for section, table in SCENARIO.items() if isinstance(table, dict)
+          for key in table if not isinstance(table[key], dict)]
+VALUES = st.one_of(st.integers(-5, 5), st.floats(allow_nan=True, allow_infinity=True), st.text(max_size=6),
+                   st.booleans(), st.lists(st.floats(-2, 2), max_size=4),
+                   st.lists(st.lists(st.floats(-1, 1), min_size=2, max_size=2), max_size=3),
+                   st.lists(st.text(max_size=4), max_size=2), st.dictionaries(st.text(max_size=4), st.integers(), max_size=2))
+
+
+def _near(leaf, factor):
+    """The leaf's shipped value scaled by `factor` (a number, or each number of a flat array):
+    values that are often valid, so that the accepted branch is exercised too."""
+    old = SCENARIO[leaf[0]][leaf[1]]
+    if isinstance(old, bool) or isinstance(old, str):
+        return old
+    if isinstance(old, (int, float)):
+        return type(old)(old * factor) if isinstance(old, float) else int(round(old * factor))
+    if isinstance(old, list) and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in old):
+        return [v * factor for v in old]
+    return old
+
+
+EDITS = st.one_of(st.tuples(st.sampled_from(LEAVES), VALUES),
+                  st.builds(lambda leaf, f: (leaf, _near(leaf, f)), st.sampled_from(LEAVES), st.floats(0.0, 3.0)))
+
+
+@settings(max_examples=400, deadline=None)
+@given(edits=st.lists(EDITS, min_size=1, max_size=3),
+       extra=st.one_of(st.none(), st.tuples(st.sampled_from(sorted(SCENARIO)), st.text(min_size=1, max_size=5), VALUES)))
+def test_fuzzed_scenario_tables_load_or_fail_in_one_line_and_the_json_schema_agrees(schemas, tmp_path_factory, edits,
+                                                                                     extra):
+    from wbc.lab.scenario import scenario_from_data
+
+    data = copy.deepcopy(SCENARIO)
+    for (section, key), value in edits:
+        data[section][key] = value
+    if extra is not None and isinstance(data[extra[0]], dict):
+        data[extra[0]][extra[1]] = extra[2]
+    try:
+        scenario_from_data(data, Path("fuzz.toml"))
+    except InputError as exc:
+        assert "\n" not in str(exc)
+        return
+    assert _errors(schemas["scenario"], data) == [], data   # what the reader takes, an editor takes

@@ -54,7 +54,8 @@ class Measurement:
             if p.ndim != 2 or p.shape[1] != 3:   # (the controller refuses a non-finite entry, naming it)
                 raise InputError(f"Measurement.points of shape {p.shape}: expected (p, 3) finite positions in m")
         if f is not None:
-            self.features = f = np.ascontiguousarray(f, dtype=float).ravel()
+            if not (type(f) is np.ndarray and f.dtype == np.float64 and f.ndim == 1 and f.flags.c_contiguous):
+                self.features = f = np.ascontiguousarray(f, dtype=float).ravel()
             # NaN: not measured; inf and |x| > 1e150 px refused (no pixel is that far: below it the
             # dot product cannot overflow, so it is finite exactly when no feature is NaN or bad)
             if not math.isfinite(f.dot(f)):
@@ -151,10 +152,12 @@ class State:
     def _arrays(self) -> tuple[np.ndarray, np.ndarray]:
         """q and the footholds as the kernel takes them (float, C order), q kept the same array
         where it already is one (a user may have replaced either by a list)."""
-        q = self.q
+        q, holds = self.q, self.footholds
         if not (type(q) is np.ndarray and q.dtype == np.float64 and q.flags.c_contiguous):
             self.q = q = np.array(q, dtype=float)
-        return q, np.ascontiguousarray(self.footholds, float)
+        if not (type(holds) is np.ndarray and holds.dtype == np.float64 and holds.flags.c_contiguous):
+            holds = np.ascontiguousarray(holds, float)
+        return q, holds
 
     def refit(self) -> "State":
         """The base pose refitted onto the footholds at the current joint angles, in place (after
@@ -170,11 +173,12 @@ class State:
         """One period: theta += u dt (rad/s, s) stopped at the position limits, the base refitted
         onto the footholds, t += dt. In place (q stays the same array); returns self. The rates
         are applied as given (a plant that saturates clips them first)."""
-        u = np.ascontiguousarray(u, dtype=float)
+        if not (type(u) is np.ndarray and u.dtype == np.float64 and u.flags.c_contiguous):
+            u = np.ascontiguousarray(u, dtype=float)
         if u.shape != self._at_limit.shape:   # (the kernel refuses a non-finite rate, naming it)
             raise InputError(f"integrate: u of shape {u.shape}: expected {self.robot.n_joints} finite joint "
                              "rates in rad/s")
-        if not (math.isfinite(dt) and dt > 0):
+        if not 0.0 < dt < math.inf:
             raise InputError(f"integrate: dt = {dt!r}: expected a positive number of seconds")
         chain = self._chain or self._kernel_chain()
         q, holds = self._arrays()
