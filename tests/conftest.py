@@ -99,6 +99,17 @@ def compiled_task(task, ctx) -> Controller:
     return ctl
 
 
+def under_the_stance(task, ctx):
+    """stance / task / regularization solved by the HQP at ctx, checked to serve the stance as
+    well as without the task (strict priority); the solution."""
+    from wbc.core.controller import solve_at
+
+    sol = solve_at(HierarchicalQP(), StanceDistances(name="stance") / task / Regularization(name="reg"), ctx)
+    alone = solve_at(HierarchicalQP(), StanceDistances(name="stance") / Regularization(name="reg"), ctx)
+    assert sol.levels[0].residual <= alone.levels[0].residual * (1 + 1e-9) + 1e-12
+    return sol
+
+
 PAPER = StanceDistances(name="stance", gain=5.0) / ImagePoints(name="vision", gain=10.0) / Regularization(name="reg")
 
 

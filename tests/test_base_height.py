@@ -6,16 +6,14 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from conftest import compiled_task, robot, task_context, within
+from conftest import compiled_task, robot, task_context, under_the_stance, within
 from oracles import TaskContext
 from test_jacobians import central, rel_err
 from wbc.base.errors import InputError
-from wbc.core.controller import solve_at
-from wbc.core.solvers import HierarchicalQP
 from wbc.core.stack_toml import task_from_table
 from wbc.core.state import State
 from wbc.core.task import Rows
-from wbc.core.tasks import BaseHeight, Regularization, StanceDistances
+from wbc.core.tasks import BaseHeight
 
 ROBOTS = ["titan8", "solo12", "hexapod"]
 
@@ -66,10 +64,7 @@ def test_under_the_stance_the_hqp_moves_the_base_as_asked(name, seed, dz):
     scale (one row, not in the stance rows' span: the body rises on its legs)."""
     ctx = task_context(name, seed, stance_error=1e-3)
     task = BaseHeight(name="h", gain=2.0, height=float(ctx.snap.p[2] + dz))
-    stack = StanceDistances(name="stance") / task / Regularization(name="reg")
-    sol = solve_at(HierarchicalQP(), stack, ctx)
-    alone = solve_at(HierarchicalQP(), StanceDistances(name="stance") / Regularization(name="reg"), ctx)
-    assert sol.levels[0].residual <= alone.levels[0].residual * (1 + 1e-9) + 1e-12
+    sol = under_the_stance(task, ctx)
     assert sol.levels[1].met, [r.line() for r in sol.levels]
     want = oracle_rows(task, ctx)
     assert abs(float((want.A @ sol.u)[0] - want.b[0])) <= 1e-8 * (abs(want.b[0]) + np.linalg.norm(want.A) * np.linalg.norm(sol.u))

@@ -8,16 +8,16 @@ import pinocchio as pin
 import pytest
 from hypothesis import example, given, settings, strategies as st
 
-from conftest import compiled_task, robot, task_context, within
+from conftest import compiled_task, robot, task_context, under_the_stance, within
 from oracles import TaskContext
 from test_jacobians import central, rel_err
-from wbc.core.controller import Controller, solve_at
+from wbc.core.controller import Controller
 from wbc.base.errors import InputError
 from wbc.core.state import State
 from wbc.core.solvers import HierarchicalQP
 from wbc.core.stack_toml import task_from_table
 from wbc.core.task import Rows, Stack
-from wbc.core.tasks import ComHeight, Regularization, StanceDistances
+from wbc.core.tasks import ComHeight
 
 ROBOTS = ["titan8", "solo12", "hexapod"]
 
@@ -71,10 +71,7 @@ def test_under_the_stance_the_hqp_moves_the_com_as_asked(name, seed, dz):
     level has a scale to be met against (a level is met only relative to its own scale)."""
     ctx = task_context(name, seed, stance_error=1e-3)
     task = ComHeight(name="h", gain=2.0, height=float(ctx.snap.com[2] + dz))
-    stack = StanceDistances(name="stance") / task / Regularization(name="reg")
-    sol = solve_at(HierarchicalQP(), stack, ctx)
-    alone = solve_at(HierarchicalQP(), StanceDistances(name="stance") / Regularization(name="reg"), ctx)
-    assert sol.levels[0].residual <= alone.levels[0].residual * (1 + 1e-9) + 1e-12
+    sol = under_the_stance(task, ctx)
     assert sol.levels[1].met, [r.line() for r in sol.levels]
     want = oracle_rows(task, ctx)
     assert abs(float((want.A @ sol.u)[0] - want.b[0])) <= 1e-8 * (abs(want.b[0]) + np.linalg.norm(want.A) * np.linalg.norm(sol.u))

@@ -6,16 +6,14 @@ import pinocchio as pin
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from conftest import compiled_task, task_context, within
+from conftest import compiled_task, task_context, under_the_stance, within
 from oracles import TaskContext
 from test_jacobians import central, rel_err
-from wbc.core.controller import solve_at
 from wbc.base.errors import InputError
 from wbc.core.state import State
-from wbc.core.solvers import HierarchicalQP
 from wbc.core.stack_toml import task_from_table
 from wbc.core.task import Rows
-from wbc.core.tasks import ComPosition, Regularization, StanceDistances
+from wbc.core.tasks import ComPosition
 
 
 def oracle_rows(task: ComPosition, ctx: TaskContext) -> Rows:
@@ -53,10 +51,7 @@ def test_set_target_and_the_law_under_the_stance():
     ctl = compiled_task(task, ctx)
     task.set_target(ctx.snap.com + [0.02, 0.0, 0.0])
     assert ctl.level_rows(0, ctx.x)[1] == pytest.approx([2.0 * 0.02, 0.0], abs=1e-12)
-    stack = StanceDistances(name="stance") / task / Regularization(name="reg")
-    sol = solve_at(HierarchicalQP(), stack, ctx)
-    alone = solve_at(HierarchicalQP(), StanceDistances(name="stance") / Regularization(name="reg"), ctx)
-    assert sol.levels[0].residual <= alone.levels[0].residual * (1 + 1e-9) + 1e-12
+    sol = under_the_stance(task, ctx)
     assert sol.levels[1].met
 
 

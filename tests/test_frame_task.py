@@ -6,16 +6,16 @@ import pinocchio as pin
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from conftest import compiled_task, robot, task_context, within
+from conftest import compiled_task, robot, task_context, under_the_stance, within
 from oracles import TaskContext, local_from_world
 from test_jacobians import central, rel_err
-from wbc.core.controller import Controller, solve_at
+from wbc.core.controller import Controller
 from wbc.base.errors import InputError
 from wbc.core.state import State
 from wbc.core.solvers import HierarchicalQP
 from wbc.core.stack_toml import task_from_table
 from wbc.core.task import Rows, Stack
-from wbc.core.tasks import FrameTask, Regularization, StanceDistances
+from wbc.core.tasks import FrameTask
 
 FRAMES = {"titan8": ["base_link", "LF_knee", "RH_shank"], "solo12": ["base_link", "FL_KFE"],
           "hexapod": ["base_link"]}
@@ -126,10 +126,7 @@ def test_under_the_stance_the_hqp_moves_the_base_as_asked(name, seed):
     ctx = task_context(name, seed, stance_error=1e-3)
     _, p = frame_pose(ctx.robot, ctx.q, "base_link")
     task = FrameTask(name="up", frame="base_link", position=list(p + [0.0, 0.0, 0.01]))
-    stack = StanceDistances(name="stance") / task / Regularization(name="reg")
-    sol = solve_at(HierarchicalQP(), stack, ctx)
-    alone = solve_at(HierarchicalQP(), StanceDistances(name="stance") / Regularization(name="reg"), ctx)
-    assert sol.levels[0].residual <= alone.levels[0].residual * (1 + 1e-9) + 1e-12
+    sol = under_the_stance(task, ctx)
     assert sol.levels[1].met, [r.line() for r in sol.levels]
 
 

@@ -5,15 +5,15 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from conftest import compiled_task, robot, task_context, within
+from conftest import compiled_task, robot, task_context, under_the_stance, within
 from oracles import TaskContext
 from test_jacobians import central, rel_err
-from wbc.core.controller import Controller, solve_at
+from wbc.core.controller import Controller
 from wbc.base.errors import InputError
 from wbc.core.solvers import HierarchicalQP
 from wbc.core.stack_toml import task_from_table
 from wbc.core.task import Rows, Stack
-from wbc.core.tasks import Posture, Regularization, StanceDistances
+from wbc.core.tasks import Posture
 
 
 def columns(task: Posture, robot) -> list[int]:
@@ -51,10 +51,7 @@ def test_set_target_and_the_law_under_the_stance():
     ctl = compiled_task(task, ctx)
     task.set_target([-1.2])
     assert ctl.level_rows(0, ctx.x)[1][0] == pytest.approx(2.0 * (-1.2 - ctx.q[7:][columns(task, ctx.robot)[0]]))
-    stack = StanceDistances(name="stance") / task / Regularization(name="reg")
-    sol = solve_at(HierarchicalQP(), stack, ctx)
-    alone = solve_at(HierarchicalQP(), StanceDistances(name="stance") / Regularization(name="reg"), ctx)
-    assert sol.levels[0].residual <= alone.levels[0].residual * (1 + 1e-9) + 1e-12
+    sol = under_the_stance(task, ctx)
     assert sol.levels[1].met   # one joint of a leg: the other legs and the base take up the stance
 
 

@@ -54,37 +54,32 @@ void level_rows(const Level& level, Context& ctx, Rows& out, Rows& work) {
 }
 
 namespace {
-std::vector<TaskBinder>& binders() {
-  static std::vector<TaskBinder> all;   // a function-local static: safe from any static initialiser
+/// The functions of kind F registered from the task files' static initialisers (a
+/// function-local static: safe from any of them).
+template <class F>
+std::vector<F>& registered() {
+  static std::vector<F> all;
   return all;
+}
+
+template <class F>
+int add(F f) {
+  registered<F>().push_back(f);
+  return static_cast<int>(registered<F>().size());
 }
 }  // namespace
 
-int register_task_binder(TaskBinder binder) {
-  binders().push_back(binder);
-  return static_cast<int>(binders().size());
-}
+int register_task_binder(TaskBinder binder) { return add(binder); }
+int register_task_type(TaskTypeFn declare) { return add(declare); }
 
 void bind_tasks(nanobind::module_& m) {
-  for (TaskBinder b : binders()) b(m);
-}
-
-namespace {
-std::vector<TaskTypeFn>& declared() {
-  static std::vector<TaskTypeFn> all;   // a function-local static: safe from any static initialiser
-  return all;
-}
-}  // namespace
-
-int register_task_type(TaskTypeFn declare) {
-  declared().push_back(declare);
-  return static_cast<int>(declared().size());
+  for (TaskBinder b : registered<TaskBinder>()) b(m);
 }
 
 const std::vector<TaskType>& task_types() {
   static const std::vector<TaskType> all = [] {
     std::vector<TaskType> out;
-    for (TaskTypeFn declare : declared()) out.push_back(declare());
+    for (TaskTypeFn declare : registered<TaskTypeFn>()) out.push_back(declare());
     return out;
   }();
   return all;

@@ -122,6 +122,13 @@ class Task {
   }
 
  protected:
+  /// For set_target: `v` as the one number of the target `want`; another key or size is refused.
+  double scalar_target(const std::string& key, const Vec& v, const char* want) {
+    if (key != want) Task::set_target(key, v);
+    if (v.size() != 1)
+      throw std::invalid_argument("task '" + name + "': " + want + " takes one number, got " + std::to_string(v.size()));
+    return v[0];
+  }
   /// For prepare: asks for the centre of mass and J_com, which a model without inertias has not.
   void need_com(const Robot& robot, Needs& needs) const {
     if (!(robot.mass > 0))

@@ -13,10 +13,7 @@ class BaseHeight : public Task {
   double height;   // m, the base's target z in the ground frame, settable
   const char* unit() const override { return "m/s"; }
   std::pair<int, int> counts(const Robot&, int) const override { return {1, 0}; }
-  void set_target(const std::string& key, const Vec& v) override {
-    if (key != "height" || v.size() != 1) Task::set_target(key, v);
-    height = v[0];
-  }
+  void set_target(const std::string& key, const Vec& v) override { height = scalar_target(key, v, "height"); }
 
   void rows(Context& ctx, Rows& out) override {
     const Snapshot& s = *ctx.snap;

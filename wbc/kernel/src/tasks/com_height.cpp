@@ -12,10 +12,7 @@ class ComHeight : public Task {
   double height;   // m, the centre of mass's target z in the ground frame
   const char* unit() const override { return "m/s"; }
   std::pair<int, int> counts(const Robot&, int) const override { return {1, 0}; }
-  void set_target(const std::string& key, const Vec& v) override {
-    if (key != "height" || v.size() != 1) Task::set_target(key, v);
-    height = v[0];
-  }
+  void set_target(const std::string& key, const Vec& v) override { height = scalar_target(key, v, "height"); }
 
   void rows(Context& ctx, Rows& out) override {
     const Snapshot& s = *ctx.snap;
