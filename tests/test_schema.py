@@ -13,7 +13,7 @@ from pathlib import Path
 
 import jsonschema
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import example, given, settings, strategies as st
 
 from wbc.app.cli import main
 from wbc.base import schema
@@ -230,6 +230,7 @@ EDITS = st.one_of(st.tuples(st.sampled_from(LEAVES), VALUES),
 
 
 @settings(max_examples=400, deadline=None)
+@example(edits=[(("timing", "dt"), 0.033)], extra=("tasks", "a\nb", {}))   # found by the fuzzer: a name's newline
 @given(edits=st.lists(EDITS, min_size=1, max_size=3),
        extra=st.one_of(st.none(), st.tuples(st.sampled_from(sorted(SCENARIO)), st.text(min_size=1, max_size=5), VALUES)))
 def test_fuzzed_scenario_tables_load_or_fail_in_one_line_and_the_json_schema_agrees(schemas, tmp_path_factory, edits,

@@ -34,7 +34,7 @@ import msgspec
 from msgspec import Meta
 
 from .errors import InputError
-from .text import did_you_mean
+from .text import did_you_mean, one_line
 
 REQUIRED = MISSING   # setting(REQUIRED, ...): the file must give the key
 
@@ -151,7 +151,7 @@ def check_keys(cls, data, where: str) -> dict:
     keys = settings(cls)
     for key in _table(data, where):
         if key not in keys:
-            raise InputError(f"{where}: unknown key '{key}'{did_you_mean(key, sorted(keys), shown=len(keys))}")
+            raise InputError(f"{where}: unknown key '{one_line(key)}'{did_you_mean(key, sorted(keys), shown=len(keys))}")
     for name, f in keys.items():
         if name not in data and f.default is MISSING and f.default_factory is MISSING:
             raise InputError(f"{where}: missing key '{name}'")
@@ -193,14 +193,14 @@ def value(meta: dict, raw, where: str):
     if isinstance(ann, Tagged):
         return tagged(ann, raw, where)
     if isinstance(ann, Named):
-        return {name: tagged(ann.of, item, f"{where}.{name}", **{ann.key: name} if ann.key else {})
+        return {name: tagged(ann.of, item, f"{where}.{one_line(name)}", **{ann.key: name} if ann.key else {})
                 for name, item in _table(raw, where).items()}
     try:
         out = msgspec.convert(raw, ann, strict=True)
     except msgspec.ValidationError:
         out = None
     if out is None or not _finite(out):
-        raise InputError(f"{where} = {raw!r}: expected {meta.get('expect') or expected(ann, raw)}")
+        raise InputError(f"{where} = {one_line(repr(raw))}: expected {meta.get('expect') or expected(ann, raw)}")
     return out
 
 

@@ -17,6 +17,6 @@ def did_you_mean(name, choices, shown: int = 12) -> str:
     choices = [str(c) for c in choices]
     close = difflib.get_close_matches(str(name), choices, n=1)
     if close:
-        return f"; did you mean '{close[0]}'?"
+        return f"; did you mean '{one_line(close[0])}'?"
     more = ", ..." if len(choices) > shown else ""
-    return f"; expected one of [{', '.join(repr(c) for c in choices[:shown])}{more}]"
+    return f"; expected one of [{one_line(', '.join(repr(c) for c in choices[:shown]))}{more}]"

@@ -20,7 +20,7 @@ from typing import Any
 from ..base import schema
 from ..base.errors import InputError
 from ..base.schema import REQUIRED, Named, Tagged, number, setting
-from ..base.text import did_you_mean
+from ..base.text import did_you_mean, one_line
 from .task import Level, Stack, Task
 from .tasks import TASK_TYPES
 
@@ -68,7 +68,7 @@ def stack_from_toml(stack: StackTable, tasks: dict[str, Task], where: str) -> St
         else:
             raise InputError(f"{at} = {item!r}: expected a task name or {{task = NAME, weight = W}}")
         if name not in tasks:
-            raise InputError(f"{at}: no task named '{name}'{did_you_mean(name, sorted(tasks), shown=len(tasks))}")
+            raise InputError(f"{at}: no task named '{one_line(name)}'{did_you_mean(name, sorted(tasks), shown=len(tasks))}")
         task = tasks[name]
         return task if weight == 1.0 else weight * task
 

@@ -174,6 +174,12 @@ inline void box_rows(int nj, Rows& out) {
   out.d.resize(2 * nj);
 }
 
+/// R = Rz(yaw) Ry(pitch) Rx(roll) of rpy = (roll, pitch, yaw), rad (Pinocchio's rpyToMatrix).
+inline Mat3 rpy_rotation(const Vec& rpy) {
+  return (Eigen::AngleAxisd(rpy[2], Vec3::UnitZ()) * Eigen::AngleAxisd(rpy[1], Vec3::UnitY()) *
+          Eigen::AngleAxisd(rpy[0], Vec3::UnitX())).toRotationMatrix();
+}
+
 /// The name of row i of box_rows: its joint's upper bound for i < nj, its lower bound after.
 inline std::string joint_bound_name(const std::string& task, int i, const Robot& robot) {
   const int nj = robot.nj;

@@ -12,7 +12,7 @@ class FrameTask : public Task {
       : Task(std::move(name), gain, weight), frame(p.frame("frame")), position(p.maybe_vector("position").has_value()),
         orientation(p.maybe_vector("rpy").has_value()),
         target_position(p.maybe_vector("position").value_or(Vec::Zero(3))),
-        target_rotation(rotation(p.maybe_vector("rpy").value_or(Vec::Zero(3)))) {}
+        target_rotation(rpy_rotation(p.maybe_vector("rpy").value_or(Vec::Zero(3)))) {}
   FrameRef frame;            // the frame: its joint and placement there
   bool position, orientation;   // which parts are servoed
   Vec3 target_position;      // m, ground frame
@@ -30,13 +30,7 @@ class FrameTask : public Task {
     if (key == "position")
       target_position = v;
     else
-      target_rotation = rotation(v);
-  }
-
-  /// R = Rz(yaw) Ry(pitch) Rx(roll) of rpy = (roll, pitch, yaw), rad.
-  static Mat3 rotation(const Vec& rpy) {
-    return (Eigen::AngleAxisd(rpy[2], Vec3::UnitZ()) * Eigen::AngleAxisd(rpy[1], Vec3::UnitY()) *
-            Eigen::AngleAxisd(rpy[0], Vec3::UnitX())).toRotationMatrix();
+      target_rotation = rpy_rotation(v);
   }
 
   void rows(Context& ctx, Rows& out) override {
