@@ -142,3 +142,53 @@ def test_toml_and_bad_frames_are_clear_errors():
     with pytest.raises(InputError, match="has no frame 'base_lnk'; did you mean 'base_link'"):
         Controller(robot("titan8"), Stack([FrameTask(name="f", frame="base_lnk", position=[0, 0, 0])]),
                    HierarchicalQP(), 3)
+
+
+@pytest.mark.parametrize("name", ["titan8", "solo12"])
+@settings(max_examples=30, deadline=None)
+@given(seed=st.integers(0, 2**31), rpy=st.lists(st.floats(-3.0, 3.0), min_size=3, max_size=3))
+def test_an_orientation_as_rpy_quaternion_or_rotation_gives_the_same_rows(name, seed, rpy):
+    """R_d given three ways (pinocchio's conversions) gives the same rows, to 1e-12 of their scale."""
+    ctx = task_context(name, seed)
+    R = pin.rpy.rpyToMatrix(*rpy)
+    quaternion = pin.Quaternion(R).coeffs().tolist()   # x, y, z, w
+    rows = [compiled_task(FrameTask(name="f", frame="base_link", **target), ctx).level_rows(0, ctx.x)[:2]
+            for target in ({"rpy": rpy}, {"quaternion": quaternion}, {"rotation": R.tolist()})]
+    for A, b in rows[1:]:
+        assert within(A, rows[0][0], 1e-12) and within(b, rows[0][1], 1e-12)
+
+
+def test_a_mask_keeps_only_the_rows_of_its_axes():
+    ctx = task_context("titan8", 3)
+    target = {"position": [0.1, 0.0, 0.3], "rpy": [0.1, 0.0, 0.2]}
+    A, b = compiled_task(FrameTask(name="f", frame="LF_knee", **target), ctx).level_rows(0, ctx.x)[:2]
+    masked = FrameTask(name="f", frame="LF_knee", position_axes="xz", orientation_axes="z", **target)
+    Am, bm = compiled_task(masked, ctx).level_rows(0, ctx.x)[:2]
+    assert np.array_equal(Am, A[[0, 2, 5]]) and np.array_equal(bm, b[[0, 2, 5]])
+    assert masked.counts(ctx.robot, ctx.x.size) == (3, 0)
+
+
+def test_an_orientation_target_set_as_a_quaternion_moves_every_compiled_copy():
+    ctx = task_context("titan8", 2)
+    task = FrameTask(name="f", frame="base_link", rpy=[0.0, 0.0, 0.0])
+    ctl = compiled_task(task, ctx)
+    R = pin.rpy.rpyToMatrix(0.1, -0.2, 0.3)
+    task.set_target(quaternion=pin.Quaternion(R).coeffs().tolist())
+    b = ctl.level_rows(0, ctx.x)[1]
+    R_now, _ = frame_pose(ctx.robot, ctx.q, "base_link")
+    assert np.abs(b / 5.0 - pin.log3(R @ R_now.T)).max() <= 1e-12
+    with pytest.raises(InputError, match=r"expected a unit quaternion x, y, z, w \(norm 0.848528\)"):
+        task.set_target(quaternion=[0.0, 0.0, 0.6, 0.6])
+
+
+def test_orientation_targets_from_toml_and_their_bad_forms():
+    turn = [[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]   # 90 degrees about z
+    task = task_from_table("f", {"type": "frame_task", "frame": "base_link", "rotation": turn,
+                                 "orientation_axes": "z"}, "tasks.f")
+    assert task.rotation == tuple(tuple(r) for r in turn) and task.orientation_axes == "z"
+    with pytest.raises(InputError, match="rpy and quaternion both given, expected at most one of rpy, quaternion, rotation"):
+        FrameTask(name="f", frame="base_link", rpy=[0, 0, 0], quaternion=[0, 0, 0, 1])
+    with pytest.raises(InputError, match=r"expected a rotation matrix \(3 orthonormal rows, det \+1\)"):
+        FrameTask(name="f", frame="base_link", rotation=[[1, 0, 0], [0, 1, 0], [0, 0, -1]])
+    with pytest.raises(InputError, match=r"tasks.f.quaternion = \[0, 0, 1\]: expected 4 numbers"):
+        task_from_table("f", {"type": "frame_task", "frame": "base_link", "quaternion": [0, 0, 1]}, "tasks.f")

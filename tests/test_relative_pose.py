@@ -161,3 +161,12 @@ def test_toml_and_bad_input_are_clear_errors():
     with pytest.raises(InputError, match=r"tasks.r.position = \[0, 0\]: expected 3 numbers"):
         task_from_table("r", {"type": "relative_pose", "frame": "LF_foot", "reference": "base_link",
                               "position": [0, 0]}, "tasks.r")
+
+
+def test_a_relative_orientation_as_a_quaternion_gives_the_rows_of_its_rpy():
+    ctx = task_context("titan8", 5)
+    rpy = [0.3, -0.2, 1.1]
+    quaternion = pin.Quaternion(pin.rpy.rpyToMatrix(*rpy)).coeffs().tolist()
+    a, b = (compiled_task(RelativePose(name="r", frame="LF_foot", reference="RH_foot", **target), ctx).level_rows(0, ctx.x)
+            for target in ({"rpy": rpy}, {"quaternion": quaternion}))
+    assert within(a[0], b[0], 1e-12) and within(a[1], b[1], 1e-12)

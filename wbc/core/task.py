@@ -32,7 +32,8 @@ def param(default, kind: str = "number", *, within: tuple[float, float] | None =
     kind "number" (within = (lo, hi) in `unit`, lower end open unless `open_low` is False),
     "optional number", "bool", "string" (checked by the task), "names" (non-empty strings),
     "indices" (non-empty integers >= 0), "vector3" (3 numbers, within = (-b, b)), "angles" (any
-    number of numbers within (-b, b)); `what` names one item of "names" and "indices" in
+    number of numbers within (-b, b)), "quaternion" (x, y, z, w), "rotation" (a 3 x 3 matrix,
+    row by row); `what` names one item of "names" and "indices" in
     messages, `choices` the strings a "string" may be, `doc` says what it is. toml=False: not a
     TOML key (set from Python only). A task built from Python is checked against the same
     ranges, except a `target` (a position in a ground frame of the user's own), which needs only
@@ -51,8 +52,11 @@ def _annotation(kind: str, within, unit: str, open_low: bool, what: str):
     """The schema of a parameter of `kind` (wbc.base.schema): what its TOML key must hold."""
     if kind in ("number", "optional number"):
         return schema.number(*within, unit, open_low=open_low)
-    if kind in ("vector3", "angles"):
-        return schema.vector(3 if kind == "vector3" else None, within[1], unit)
+    if kind in ("vector3", "angles", "quaternion"):
+        return schema.vector({"vector3": 3, "quaternion": 4}.get(kind), within[1], unit)
+    if kind == "rotation":
+        row = schema.vector(3, within[1], unit)
+        return tuple[row, row, row]
     return {"bool": bool, "string": str, "names": schema.names(what, nonempty=True, every=True),
             "indices": schema.indices(what, every=True)}[kind]
 
@@ -123,9 +127,12 @@ class Task:
             value, kind = getattr(self, f.name), f.metadata.get("kind")
             if value is None:
                 continue
-            if kind in ("angles", "vector3"):
-                value = _finite_tuple(self.name, f.name, value, f.metadata["unit"], 3 if kind == "vector3" else None,
-                                      bound=f.metadata["within"][1])
+            if kind in ("angles", "vector3", "quaternion"):
+                value = _finite_tuple(self.name, f.name, value, f.metadata["unit"],
+                                      {"vector3": 3, "quaternion": 4}.get(kind), bound=f.metadata["within"][1])
+            elif kind == "rotation":
+                flat = _finite_tuple(self.name, f.name, value, "", 9, bound=f.metadata["within"][1])
+                value = tuple(flat[i:i + 3] for i in range(0, 9, 3))
             elif isinstance(value, list):
                 value = tuple(value)
             elif kind in ("number", "optional number") and f.metadata["within"] and f.name not in ("gain", "weight"):

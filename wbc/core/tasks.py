@@ -43,7 +43,10 @@ FIELD_KINDS = {"number": (float, "number", ""), "bool": (bool, "bool", ""), "cho
                "axes": (str, "string", ""), "frame": (str, "string", ""),
                "cameras": (tuple[str, ...], "names", "camera"), "joints": (tuple[str, ...], "names", "joint"),
                "points": (tuple[int, ...], "indices", "point"), "angles": (tuple[float, ...], "angles", ""),
-               "vector3": (tuple[float, float, float], "vector3", "")}
+               "vector3": (tuple[float, float, float], "vector3", ""),
+               "quaternion": (tuple[float, float, float, float], "quaternion", ""),
+               "rotation": (tuple[tuple[float, float, float], ...], "rotation", "")}
+UNIT_RTOL = 1e-3   # a quaternion's norm, a rotation's R^T R - I: within this of a rotation (then made exact)
 
 
 def _field_of(p: dict):
@@ -54,7 +57,7 @@ def _field_of(p: dict):
         how = "number" if p["default"] is not None else "optional number"
         within = (p["lo"], p["hi"])
     else:
-        within = (p["lo"], p["hi"]) if kind in ("angles", "vector3") else None
+        within = (p["lo"], p["hi"]) if kind in ("angles", "vector3", "quaternion", "rotation") else None
     default = p["default"]
     typ = typ if default is not None else typ | None
     return p["name"], typ, param(default, how, within=within, unit=p["unit"], open_low=p["open_low"], what=what,
@@ -81,9 +84,16 @@ class CompiledTask(Task):
                                               and len(set(value)) == len(value)):
                 raise InputError(f"task '{self.name}': {key} = {value!r}, expected some of "
                                  f"{', '.join(repr(a) for a in p['choices'][0])} once each")
+            elif p["kind"] in ("quaternion", "rotation"):
+                check_rotation(self.name, key, value)
         for group in self.declaration["one_of"]:
             if all(getattr(self, key) is None for key in group):
                 raise InputError(f"task '{self.name}': neither {' nor '.join(group)}, expected a target for at least one")
+        for group in self.declaration["at_most_one"]:
+            given = [key for key in group if getattr(self, key) is not None]
+            if len(given) > 1:
+                raise InputError(f"task '{self.name}': {' and '.join(given)} both given, expected at most one of "
+                                 f"{', '.join(group)}")
 
     def build(self, robot: Robot, n_points: int) -> "_kernel.Task":
         given = {"numbers": {}, "flags": {}, "texts": {}, "indices": {}, "vectors": {}, "frames": {}}
@@ -99,8 +109,8 @@ class CompiledTask(Task):
                 given["texts"][key] = value
             elif kind in ("cameras", "joints", "points"):
                 given["indices"][key] = RESOLVE[kind](self.name, robot, value)
-            elif kind in ("angles", "vector3"):
-                given["vectors"][key] = np.asarray(value, dtype=float)
+            elif kind in ("angles", "vector3", "quaternion", "rotation"):
+                given["vectors"][key] = np.asarray(value, dtype=float).ravel()
             else:
                 given["frames"][key] = frame_placement(self.name, robot, value)
         try:
@@ -142,14 +152,33 @@ class CompiledTask(Task):
                 value = float(value)
                 _check_range(self.name, f, value)
             else:
-                length = 3 if f.metadata["kind"] == "vector3" else None
-                value = _finite_tuple(self.name, key, value, f.metadata["unit"], length, bound=f.metadata["within"][1])
+                value = _finite_tuple(self.name, key, value, f.metadata["unit"], LENGTHS.get(f.metadata["kind"]),
+                                      bound=f.metadata["within"][1])
+                if f.metadata["kind"] in ("quaternion", "rotation"):
+                    value = tuple(value[i:i + 3] for i in range(0, 9, 3)) if f.metadata["kind"] == "rotation" else value
+                    check_rotation(self.name, key, value)
             for built in _live(self):
                 try:
-                    built.set_target(key, np.atleast_1d(np.asarray(value, dtype=float)))
+                    built.set_target(key, np.atleast_1d(np.asarray(value, dtype=float)).ravel())
                 except ValueError as exc:
                     raise InputError(str(exc)) from None
             self._set(**{key: value})
+
+
+LENGTHS = {"vector3": 3, "quaternion": 4, "rotation": 9}   # numbers of a vector kind (None: any)
+
+
+def check_rotation(task: str, key: str, value) -> None:
+    """A `quaternion` (x, y, z, w) of unit norm, or a `rotation` matrix with R^T R = I and det R = 1,
+    each to UNIT_RTOL (decimals typed in a file)."""
+    a = np.asarray(value, dtype=float)
+    if a.shape == (4,):
+        if abs(np.linalg.norm(a) - 1.0) > UNIT_RTOL:
+            raise InputError(f"task '{task}': {key} = {list(value)}: expected a unit quaternion x, y, z, w "
+                             f"(norm {np.linalg.norm(a):.6g})")
+    elif a.shape != (3, 3) or np.abs(a.T @ a - np.eye(3)).max() > UNIT_RTOL or np.linalg.det(a) < 0:
+        raise InputError(f"task '{task}': {key} = {[list(r) for r in value]}: expected a rotation matrix "
+                         "(3 orthonormal rows, det +1)")
 
 
 def _live(task) -> list:

@@ -108,6 +108,8 @@ const char* kind_name(ParamKind k) {
     case ParamKind::Angles: return "angles";
     case ParamKind::Vector3: return "vector3";
     case ParamKind::Frame: return "frame";
+    case ParamKind::Quaternion: return "quaternion";
+    case ParamKind::Rotation: return "rotation";
   }
   return "";
 }
@@ -136,7 +138,7 @@ nb::list declarations() {
     d["kind"] = t.kind, d["class_name"] = t.class_name, d["doc"] = t.doc;
     d["gain"] = t.gain ? nb::cast(*t.gain) : nb::none();
     d["constraint"] = t.constraint, d["objective"] = t.objective, d["com"] = t.com;
-    d["params"] = params, d["one_of"] = t.one_of;
+    d["params"] = params, d["one_of"] = t.one_of, d["at_most_one"] = t.at_most_one;
     out.append(d);
   }
   return out;

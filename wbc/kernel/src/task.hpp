@@ -180,6 +180,31 @@ inline Mat3 rpy_rotation(const Vec& rpy) {
           Eigen::AngleAxisd(rpy[0], Vec3::UnitX())).toRotationMatrix();
 }
 
+/// The axes named by letters of "xyz" (x: 0, y: 1, z: 2).
+inline std::vector<int> axes_of(const std::string& letters) {
+  std::vector<int> out;
+  for (char c : letters) out.push_back(c - 'x');
+  return out;
+}
+
+/// The rotation vector log3(R) (rad): the axis times the angle that takes the identity to R.
+inline Vec3 log3(const Mat3& R) {
+  const Eigen::AngleAxisd a(R);
+  return a.angle() * a.axis();
+}
+
+/// A pose servo's rows into `out`: the rows `pos_axes` of J_p u = K e_p, then the rows `rot_axes`
+/// of J_w u = K e_w (J_p, J_w: 3 x nj; e_p in m, e_w the rotation vector in rad).
+template <typename Jp, typename Jw>
+inline void pose_rows(const Jp& J_p, const Vec3& e_p, const std::vector<int>& pos_axes, const Jw& J_w,
+                      const Vec3& e_w, const std::vector<int>& rot_axes, double gain, int nj, Rows& out) {
+  out.A.resize(static_cast<Eigen::Index>(pos_axes.size() + rot_axes.size()), nj);
+  out.b.resize(out.A.rows());
+  int r = 0;
+  for (int a : pos_axes) out.A.row(r) = J_p.row(a), out.b[r++] = gain * e_p[a];
+  for (int a : rot_axes) out.A.row(r) = J_w.row(a), out.b[r++] = gain * e_w[a];
+}
+
 /// The name of row i of box_rows: its joint's upper bound for i < nj, its lower bound after.
 inline std::string joint_bound_name(const std::string& task, int i, const Robot& robot) {
   const int nj = robot.nj;

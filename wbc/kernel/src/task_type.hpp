@@ -22,8 +22,10 @@ namespace wbc {
 /// optional when its default is none), Bool, Choice (one of `choices`), Axes (distinct letters of
 /// `choices[0]`), Cameras / Joints (names, handed over as their indices on the robot; none:
 /// every one), Points (point indices; none: every point), Angles (any number of numbers within
-/// +-hi), Vector3 (three numbers within +-hi), Frame (a frame's name, handed over as the frame).
-enum class ParamKind { Number, Bool, Choice, Axes, Cameras, Points, Joints, Angles, Vector3, Frame };
+/// +-hi), Vector3 (three numbers within +-hi), Frame (a frame's name, handed over as the frame),
+/// Quaternion (x, y, z, w of unit norm), Rotation (a 3 x 3 rotation matrix, handed over row by
+/// row as 9 numbers).
+enum class ParamKind { Number, Bool, Choice, Axes, Cameras, Points, Joints, Angles, Vector3, Frame, Quaternion, Rotation };
 
 struct Param {
   std::string name, doc, unit;
@@ -79,7 +81,8 @@ struct TaskType {
   std::optional<double> gain;   // the gain's default (1/s); none: the type servoes no error
   bool constraint = false, objective = false, com = false;
   std::vector<Param> params;
-  std::vector<std::vector<std::string>> one_of;   // groups of parameters of which one must be given
+  std::vector<std::vector<std::string>> one_of;        // groups of parameters of which one must be given
+  std::vector<std::vector<std::string>> at_most_one;   // groups of which at most one may be given
   Factory factory;
 
   TaskType(std::string kind, std::string class_name, std::string doc)
@@ -119,6 +122,15 @@ struct TaskType {
   TaskType& required() { params.back().required = true; return *this; }
   TaskType& target() { params.back().target = true; return *this; }
   TaskType& at_least_one_of(std::vector<std::string> group) { one_of.push_back(std::move(group)); return *this; }
+  TaskType& at_most_one_of(std::vector<std::string> group) { at_most_one.push_back(std::move(group)); return *this; }
+  /// An orientation target: `rpy` (roll, pitch, yaw), `quaternion` or `rotation`, at most one of
+  /// them (rotation_from reads it), each settable.
+  TaskType& orientation(const std::string& of) {
+    vector("rpy", of + " as roll, pitch, yaw", ParamKind::Vector3, 2 * 3.141592653589793, "rad").target();
+    vector("quaternion", of + " as a unit quaternion x, y, z, w", ParamKind::Quaternion, 1.0, "").target();
+    vector("rotation", of + " as a rotation matrix (its rows)", ParamKind::Rotation, 1.0, "").target();
+    return at_most_one_of({"rpy", "quaternion", "rotation"});
+  }
   template <class T>
   TaskType& make() {
     factory = [flags = std::array<bool, 3>{constraint, objective, com}](std::string n, double g, double w,
@@ -141,6 +153,27 @@ struct TaskType {
     return *this;
   }
 };
+
+/// The rotation that target `key` gives: "rpy" (3 numbers, R = Rz(yaw) Ry(pitch) Rx(roll)),
+/// "quaternion" (x, y, z, w: normalised) or "rotation" (9 numbers, row by row: the nearest
+/// rotation); std::invalid_argument for another key or size.
+inline Mat3 rotation_from(const std::string& key, const Vec& v) {
+  if (key == "rpy" && v.size() == 3) return rpy_rotation(v);
+  if (key == "quaternion" && v.size() == 4) return Eigen::Quaterniond(v[3], v[0], v[1], v[2]).normalized().toRotationMatrix();
+  if (key == "rotation" && v.size() == 9) {
+    const Mat3 m = Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>>(v.data());
+    return Eigen::Quaterniond(m).normalized().toRotationMatrix();
+  }
+  throw std::invalid_argument("an orientation target '" + key + "' of " + std::to_string(v.size()) +
+                              " numbers: expected rpy (3), quaternion (4) or rotation (9)");
+}
+
+/// The orientation target among the parameters (TaskType::orientation), if one is given.
+inline std::optional<Mat3> orientation_target(const Params& p) {
+  for (const char* key : {"rpy", "quaternion", "rotation"})
+    if (auto v = p.maybe_vector(key)) return rotation_from(key, *v);
+  return std::nullopt;
+}
 
 using TaskTypeFn = TaskType (*)();
 

@@ -1,6 +1,7 @@
 // The position and/or orientation of any frame of the robot, servoed to a settable target,
-// through the closed chain: J_p u = K (p_d - p) (3 rows, m/s) and J_w u = K log(R_d R^T)
-// (3 rows, rad/s: the rotation vector, ground frame, that takes R to R_d).
+// through the closed chain: J_p u = K (p_d - p) (m/s) and J_w u = K log3(R_d R^T) (rad/s: the
+// rotation vector, ground frame, that takes R to R_d), the rows of the ground frame's axes asked
+// for in each part.
 #include "../task_type.hpp"
 
 namespace wbc {
@@ -9,46 +10,39 @@ namespace {
 class FrameTask : public Task {
  public:
   FrameTask(std::string name, double gain, double weight, const Params& p)
-      : Task(std::move(name), gain, weight), frame(p.frame("frame")), position(p.maybe_vector("position").has_value()),
-        orientation(p.maybe_vector("rpy").has_value()),
+      : Task(std::move(name), gain, weight), frame(p.frame("frame")),
         target_position(p.maybe_vector("position").value_or(Vec::Zero(3))),
-        target_rotation(rpy_rotation(p.maybe_vector("rpy").value_or(Vec::Zero(3)))) {}
+        target_rotation(orientation_target(p).value_or(Mat3::Identity())) {
+    if (p.maybe_vector("position")) position_axes = axes_of(p.text("position_axes"));
+    if (orientation_target(p)) orientation_axes = axes_of(p.text("orientation_axes"));
+  }
   FrameRef frame;            // the frame: its joint and placement there
-  bool position, orientation;   // which parts are servoed
+  std::vector<int> position_axes, orientation_axes;   // the ground frame's axes servoed (none: free)
   Vec3 target_position;      // m, ground frame
   Mat3 target_rotation;      // the frame's axes as columns, ground frame
-  const char* unit() const override { return position && orientation ? "m/s, rad/s" : position ? "m/s" : "rad/s"; }
+  const char* unit() const override {
+    return position_axes.empty() ? "rad/s" : orientation_axes.empty() ? "m/s" : "m/s, rad/s";
+  }
 
   void prepare(const Robot&, int, Needs& needs) override {
-    if (!position && !orientation)
+    if (position_axes.empty() && orientation_axes.empty())
       throw std::invalid_argument("task '" + name + "': neither position nor orientation, expected at least one");
     slot_ = needs.add_frame(frame);
   }
-  std::pair<int, int> counts(const Robot&, int) const override { return {3 * (position + orientation), 0}; }
+  std::pair<int, int> counts(const Robot&, int) const override {
+    return {static_cast<int>(position_axes.size() + orientation_axes.size()), 0};
+  }
   void set_target(const std::string& key, const Vec& v) override {
-    if (v.size() != 3 || (key != "position" && key != "rpy")) Task::set_target(key, v);
-    if (key == "position")
+    if (key == "position" && v.size() == 3)
       target_position = v;
     else
-      target_rotation = rpy_rotation(v);
+      target_rotation = rotation_from(key, v);
   }
 
   void rows(Context& ctx, Rows& out) override {
     const FrameState& f = ctx.snap->frames[slot_];
-    const int nj = ctx.robot->nj, k = 3 * (position + orientation);
-    out.A.resize(k, nj);
-    out.b.resize(k);
-    int r = 0;
-    if (position) {
-      out.A.topRows(3) = f.J.topRows(3);
-      out.b.head(3) = gain * (target_position - f.p);
-      r = 3;
-    }
-    if (orientation) {
-      const Eigen::AngleAxisd err(target_rotation * f.R.transpose());
-      out.A.middleRows(r, 3) = f.J.bottomRows(3);
-      out.b.segment(r, 3) = gain * err.angle() * err.axis();
-    }
+    pose_rows(f.J.topRows(3), target_position - f.p, position_axes, f.J.bottomRows(3),
+              log3(target_rotation * f.R.transpose()), orientation_axes, gain, ctx.robot->nj, out);
   }
 
  private:
@@ -60,19 +54,21 @@ class FrameTask : public Task {
 WBC_TASK_TYPE(declare_frame_task) {
   return TaskType("frame_task", "FrameTask",
                   "The position and/or orientation of any frame of the robot, servoed to a target through the "
-                  "closed chain: J_p u = K (p_d - p) (3 rows, m/s) for `position` = p_d (m, ground frame) and "
-                  "J_w u = K log(R_d R^T) (3 rows, rad/s, ground frame) for `rpy` = R_d as roll, pitch, yaw (rad, "
-                  "R_d = Rz(yaw) Ry(pitch) Rx(roll)); None leaves that part free. `set_target` moves the target "
+                  "closed chain: J_p u = K (p_d - p) (m/s) for `position` = p_d (m, ground frame) and J_w u = K "
+                  "log3(R_d R^T) (rad/s, ground frame) for an orientation R_d given as `rpy` (roll, pitch, yaw, "
+                  "rad: R_d = Rz(yaw) Ry(pitch) Rx(roll)), `quaternion` (x, y, z, w) or `rotation` (a 3 x 3 "
+                  "matrix); None leaves that part free. `position_axes` and `orientation_axes` (some of x, y, "
+                  "z: the ground frame's axes) choose the rows of each part. `set_target` moves the target "
                   "between steps, in every controller built from this task.")
       .names("frame", "the name of a frame of the model", ParamKind::Frame)
       .required()
       .with_gain(5.0)
       .vector("position", "the frame's target position (ground frame)", ParamKind::Vector3, 100.0, "m")
       .target()
-      .vector("rpy", "the frame's target orientation: roll, pitch, yaw", ParamKind::Vector3, 2 * 3.141592653589793,
-              "rad")
-      .target()
-      .at_least_one_of({"position", "rpy"})
+      .orientation("the frame's target orientation (ground frame)")
+      .axes("position_axes", "the ground frame's axes along which the position is servoed", "xyz", "xyz")
+      .axes("orientation_axes", "the ground frame's axes about which the orientation is servoed", "xyz", "xyz")
+      .at_least_one_of({"position", "rpy", "quaternion", "rotation"})
       .make<FrameTask>();
 }
 
