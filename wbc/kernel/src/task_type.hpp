@@ -131,6 +131,15 @@ struct TaskType {
     vector("rotation", of + " as a rotation matrix (its rows)", ParamKind::Rotation, 1.0, "").target();
     return at_most_one_of({"rpy", "quaternion", "rotation"});
   }
+  /// A pose target (PoseServo), given in `frame`: `position` (m, settable), an orientation, and
+  /// the axes of `frame` each part servoes (`position_axes`, `orientation_axes`); at least one part.
+  TaskType& pose(const std::string& frame) {
+    vector("position", "the target position, in " + frame, ParamKind::Vector3, 100.0, "m").target();
+    orientation("the target orientation, in " + frame + ",");
+    axes("position_axes", "the axes of " + frame + " along which the position is servoed", "xyz", "xyz");
+    axes("orientation_axes", "the axes of " + frame + " about which the orientation is servoed", "xyz", "xyz");
+    return at_least_one_of({"position", "rpy", "quaternion", "rotation"});
+  }
   template <class T>
   TaskType& make() {
     factory = [flags = std::array<bool, 3>{constraint, objective, com}](std::string n, double g, double w,
@@ -174,6 +183,34 @@ inline std::optional<Mat3> orientation_target(const Params& p) {
     if (auto v = p.maybe_vector(key)) return rotation_from(key, *v);
   return std::nullopt;
 }
+
+/// A task that servoes a pose (TaskType::pose): its target and the axes of each part, its row
+/// counts, unit and set_target; a type gives the rows (pose_rows) of its own frames.
+class PoseServo : public Task {
+ public:
+  PoseServo(std::string name, double gain, double weight, const Params& p)
+      : Task(std::move(name), gain, weight), target_position(p.maybe_vector("position").value_or(Vec::Zero(3))),
+        target_rotation(orientation_target(p).value_or(Mat3::Identity())) {
+    if (p.maybe_vector("position")) position_axes = axes_of(p.text("position_axes"));
+    if (orientation_target(p)) orientation_axes = axes_of(p.text("orientation_axes"));
+  }
+  std::vector<int> position_axes, orientation_axes;   // the axes servoed in each part (none: free)
+  Vec3 target_position;   // m
+  Mat3 target_rotation;   // the target's axes as columns
+
+  const char* unit() const override {
+    return position_axes.empty() ? "rad/s" : orientation_axes.empty() ? "m/s" : "m/s, rad/s";
+  }
+  std::pair<int, int> counts(const Robot&, int) const override {
+    return {static_cast<int>(position_axes.size() + orientation_axes.size()), 0};
+  }
+  void set_target(const std::string& key, const Vec& v) override {
+    if (key == "position" && v.size() == 3)
+      target_position = v;
+    else
+      target_rotation = rotation_from(key, v);
+  }
+};
 
 using TaskTypeFn = TaskType (*)();
 

@@ -7,38 +7,17 @@
 namespace wbc {
 namespace {
 
-class FrameTask : public Task {
+class FrameTask : public PoseServo {
  public:
   FrameTask(std::string name, double gain, double weight, const Params& p)
-      : Task(std::move(name), gain, weight), frame(p.frame("frame")),
-        target_position(p.maybe_vector("position").value_or(Vec::Zero(3))),
-        target_rotation(orientation_target(p).value_or(Mat3::Identity())) {
-    if (p.maybe_vector("position")) position_axes = axes_of(p.text("position_axes"));
-    if (orientation_target(p)) orientation_axes = axes_of(p.text("orientation_axes"));
-  }
-  FrameRef frame;            // the frame: its joint and placement there
-  std::vector<int> position_axes, orientation_axes;   // the ground frame's axes servoed (none: free)
-  Vec3 target_position;      // m, ground frame
-  Mat3 target_rotation;      // the frame's axes as columns, ground frame
-  const char* unit() const override {
-    return position_axes.empty() ? "rad/s" : orientation_axes.empty() ? "m/s" : "m/s, rad/s";
-  }
+      : PoseServo(std::move(name), gain, weight, p), frame(p.frame("frame")) {}
+  FrameRef frame;   // the frame: its joint and placement there (its target: in the ground frame)
 
   void prepare(const Robot&, int, Needs& needs) override {
     if (position_axes.empty() && orientation_axes.empty())
       throw std::invalid_argument("task '" + name + "': neither position nor orientation, expected at least one");
     slot_ = needs.add_frame(frame);
   }
-  std::pair<int, int> counts(const Robot&, int) const override {
-    return {static_cast<int>(position_axes.size() + orientation_axes.size()), 0};
-  }
-  void set_target(const std::string& key, const Vec& v) override {
-    if (key == "position" && v.size() == 3)
-      target_position = v;
-    else
-      target_rotation = rotation_from(key, v);
-  }
-
   void rows(Context& ctx, Rows& out) override {
     const FrameState& f = ctx.snap->frames[slot_];
     pose_rows(f.J.topRows(3), target_position - f.p, position_axes, f.J.bottomRows(3),
@@ -63,12 +42,7 @@ WBC_TASK_TYPE(declare_frame_task) {
       .names("frame", "the name of a frame of the model", ParamKind::Frame)
       .required()
       .with_gain(5.0)
-      .vector("position", "the frame's target position (ground frame)", ParamKind::Vector3, 100.0, "m")
-      .target()
-      .orientation("the frame's target orientation (ground frame)")
-      .axes("position_axes", "the ground frame's axes along which the position is servoed", "xyz", "xyz")
-      .axes("orientation_axes", "the ground frame's axes about which the orientation is servoed", "xyz", "xyz")
-      .at_least_one_of({"position", "rpy", "quaternion", "rotation"})
+      .pose("the ground frame")
       .make<FrameTask>();
 }
 

@@ -10,37 +10,16 @@
 namespace wbc {
 namespace {
 
-class RelativePose : public Task {
+class RelativePose : public PoseServo {
  public:
   RelativePose(std::string name, double gain, double weight, const Params& p)
-      : Task(std::move(name), gain, weight), frame(p.frame("frame")), reference(p.frame("reference")),
-        target_position(p.maybe_vector("position").value_or(Vec::Zero(3))),
-        target_rotation(orientation_target(p).value_or(Mat3::Identity())) {
-    if (p.maybe_vector("position")) position_axes = axes_of(p.text("position_axes"));
-    if (orientation_target(p)) orientation_axes = axes_of(p.text("orientation_axes"));
-  }
-  FrameRef frame, reference;              // B and A: joints and placements there
-  std::vector<int> position_axes, orientation_axes;   // A's axes servoed in each part (none: free)
-  Vec3 target_position;                   // m, B's origin in A's frame
-  Mat3 target_rotation;                   // B's axes in A's frame
-  const char* unit() const override {
-    return position_axes.empty() ? "rad/s" : orientation_axes.empty() ? "m/s" : "m/s, rad/s";
-  }
+      : PoseServo(std::move(name), gain, weight, p), frame(p.frame("frame")), reference(p.frame("reference")) {}
+  FrameRef frame, reference;   // B and A: joints and placements there (the target: B's pose in A's frame)
 
   void prepare(const Robot&, int, Needs& needs) override {
     slot_b_ = needs.add_frame(frame);
     slot_a_ = needs.add_frame(reference);
   }
-  std::pair<int, int> counts(const Robot&, int) const override {
-    return {static_cast<int>(position_axes.size() + orientation_axes.size()), 0};
-  }
-  void set_target(const std::string& key, const Vec& v) override {
-    if (key == "position" && v.size() == 3)
-      target_position = v;
-    else
-      target_rotation = rotation_from(key, v);
-  }
-
   void rows(Context& ctx, Rows& out) override {
     const FrameState& b = ctx.snap->frames[slot_b_];
     const FrameState& a = ctx.snap->frames[slot_a_];
@@ -73,12 +52,7 @@ WBC_TASK_TYPE(declare_relative_pose) {
       .names("reference", "the frame it is seen from (A)", ParamKind::Frame)
       .required()
       .with_gain(5.0)
-      .vector("position", "B's target position in A's frame", ParamKind::Vector3, 100.0, "m")
-      .target()
-      .orientation("B's target orientation in A's frame")
-      .axes("position_axes", "A's axes along which the position is servoed", "xyz", "xyz")
-      .axes("orientation_axes", "A's axes about which the orientation is servoed", "xyz", "xyz")
-      .at_least_one_of({"position", "rpy", "quaternion", "rotation"})
+      .pose("the reference's frame (A)")
       .make<RelativePose>();
 }
 
