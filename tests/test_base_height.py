@@ -93,3 +93,23 @@ def test_it_reads_from_toml_and_bad_values_are_clear_errors():
         task_from_table("h", {"type": "base_height", "height": -0.1}, "tasks.h")
     with pytest.raises(InputError, match="tasks.h: unknown key 'hieght'; did you mean 'height'"):
         task_from_table("h", {"type": "base_height", "hieght": 0.3}, "tasks.h")
+
+
+def test_a_compiled_copy_goes_with_the_last_controller_that_holds_it():
+    """set_target reaches every live controller, and a task built into many controllers keeps no
+    copy of those gone (it held all of them once: 50 controllers, 50 copies)."""
+    import gc
+
+    from wbc.core.controller import Controller
+    from wbc.core.solvers import HierarchicalQP
+    from wbc.core.task import Stack
+
+    ctx = task_context("titan8", 1)
+    task = BaseHeight(name="h", height=0.3)
+    kept = compiled_task(task, ctx)
+    for _ in range(50):
+        Controller(ctx.robot, Stack([task]), HierarchicalQP(), ctx.points.shape[0])
+    gc.collect()
+    assert len(task.__dict__["_built"]) == 1
+    task.set_target(0.2)
+    assert kept.level_rows(0, ctx.x)[1][0] == pytest.approx(2.0 * (0.2 - ctx.snap.p[2]), rel=1e-12)

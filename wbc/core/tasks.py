@@ -21,6 +21,7 @@ function, is written here. docs/adding-a-task.md walks through adding one.
 from __future__ import annotations
 
 import inspect
+import weakref
 from collections.abc import Callable
 from dataclasses import dataclass, make_dataclass
 from typing import ClassVar
@@ -118,19 +119,19 @@ class CompiledTask(Task):
         except ValueError as exc:
             raise InputError(str(exc)) from None
         if self.targets:
-            _live(self).append(built)
+            _live(self).add(built)
         return built
 
     def counts(self, robot: Robot, n_features: int) -> tuple[int, int]:
         built = self.build(robot, max(n_features // (2 * len(robot.cameras)), 1))
         if self.targets:
-            _live(self).remove(built)
+            _live(self).discard(built)
         return tuple(built.counts(kernel_robot(robot), n_features))
 
     def row_name(self, i: int, robot: Robot, n_features: int) -> str:
         built = self.build(robot, max(n_features // (2 * len(robot.cameras)), 1))
         if self.targets:
-            _live(self).remove(built)
+            _live(self).discard(built)
         return built.row_name(i, kernel_robot(robot), n_features)
 
     targets: ClassVar[tuple[str, ...]] = ()
@@ -181,9 +182,10 @@ def check_rotation(task: str, key: str, value) -> None:
                          "(3 orthonormal rows, det +1)")
 
 
-def _live(task) -> list:
-    """The compiled copies of `task` that its set_target moves (kept on the builder)."""
-    return task.__dict__.setdefault("_built", [])
+def _live(task) -> weakref.WeakSet:
+    """The compiled copies of `task` that its set_target moves, while a controller holds them
+    (weak references: a copy goes with the last controller that used it)."""
+    return task.__dict__.setdefault("_built", weakref.WeakSet())
 
 
 def camera_indices(task: str, robot: Robot, cameras) -> list[int]:

@@ -200,7 +200,8 @@ NB_MODULE(_kernel, m) {
         },
         "joints"_a, "feet"_a, "legs"_a, "cameras"_a, "joint_names"_a, "lower"_a, "upper"_a, "velocity"_a, "neutral"_a);
 
-  nb::class_<Task>(m, "Task", "A task type's compiled rows (task.hpp); wbc.core.tasks builds them.")
+  nb::class_<Task>(m, "Task", "A task type's compiled rows (task.hpp); wbc.core.tasks builds them.",
+                   nb::is_weak_referenceable())
       .def_ro("name", &Task::name)
       .def_ro("gain", &Task::gain)
       .def_ro("weight", &Task::weight)
