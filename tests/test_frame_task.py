@@ -192,3 +192,49 @@ def test_orientation_targets_from_toml_and_their_bad_forms():
         FrameTask(name="f", frame="base_link", rotation=[[1, 0, 0], [0, 1, 0], [0, 0, -1]])
     with pytest.raises(InputError, match=r"tasks.f.quaternion = \[0, 0, 1\]: expected 4 numbers"):
         task_from_table("f", {"type": "frame_task", "frame": "base_link", "quaternion": [0, 0, 1]}, "tasks.f")
+
+
+def _pose(robot_, q, frame) -> pin.SE3:
+    R, p = frame_pose(robot_, q, frame)
+    return pin.SE3(R, p)
+
+
+@pytest.mark.parametrize("name", ["titan8", "solo12"])
+@pytest.mark.parametrize("seed", range(5))
+def test_the_log6_error_is_pinocchios_and_its_rows_the_spatial_twist(name, seed):
+    """error = "log6": b / K equals pinocchio.log6(M_d M^-1) to 1e-12 of its size, and A is the
+    frame's spatial twist per joint rate: central differences of log6(M(theta + h e) M(theta - h
+    e)^-1) / 2h through the closed chain, to 1e-7 of its norm."""
+    ctx = task_context(name, seed)
+    rob, q = ctx.robot, ctx.q
+    frame = FRAMES[name][seed % len(FRAMES[name])]
+    rng = np.random.default_rng(seed)
+    M_d = pin.exp6(pin.Motion(rng.uniform(-0.3, 0.3, 6))) * _pose(rob, q, frame)
+    task = FrameTask(name="f", frame=frame, gain=2.0, position=M_d.translation.tolist(),
+                     rotation=M_d.rotation.tolist(), error="log6")
+    A, b = compiled_task(task, ctx).level_rows(0, ctx.x)[:2]
+    want = pin.log6(M_d * _pose(rob, q, frame).inverse()).vector
+    assert np.abs(b / 2.0 - want).max() <= 1e-12 * np.linalg.norm(want)
+    fitted = lambda theta: State(rob, np.concatenate((q[:7], theta)), ctx.footholds).refit().q
+    h, cols = 1e-5, []
+    for k in range(rob.n_joints):
+        e = np.zeros(rob.n_joints)
+        e[k] = h
+        cols.append(pin.log6(_pose(rob, fitted(q[7:] + e), frame) * _pose(rob, fitted(q[7:] - e), frame).inverse()).vector
+                    / (2 * h))
+    assert rel_err(A, np.column_stack(cols)) < 1e-7
+
+
+@pytest.mark.parametrize("angle", [0.0, 1e-9, 1e-5, 2e-4, 9e-4, 1.1e-3, 0.01, 1.0, 3.0])
+def test_the_log6_error_near_and_far_from_the_target(angle):
+    """On both sides of the small-angle series of V^-1 (below 1e-3 rad) and far from it, to 1e-12."""
+    ctx = task_context("titan8", 0)
+    M = _pose(ctx.robot, ctx.q, "base_link")
+    M_d = pin.exp6(pin.Motion(np.array([0.02, -0.01, 0.03]), angle * np.array([0.6, 0.0, 0.8]))) * M
+    task = FrameTask(name="f", frame="base_link", position=M_d.translation.tolist(), rotation=M_d.rotation.tolist(),
+                     error="log6")
+    b = compiled_task(task, ctx).level_rows(0, ctx.x)[1]
+    want = pin.log6(M_d * M.inverse()).vector
+    assert np.abs(b / 5.0 - want).max() <= 1e-12 * np.linalg.norm(want)
+    with pytest.raises(InputError, match='error = "log6" needs a position and an orientation target'):
+        FrameTask(name="f", frame="base_link", position=[0, 0, 0], error="log6").counts(ctx.robot, ctx.x.size)

@@ -170,3 +170,16 @@ def test_a_relative_orientation_as_a_quaternion_gives_the_rows_of_its_rpy():
     a, b = (compiled_task(RelativePose(name="r", frame="LF_foot", reference="RH_foot", **target), ctx).level_rows(0, ctx.x)
             for target in ({"rpy": rpy}, {"quaternion": quaternion}))
     assert within(a[0], b[0], 1e-12) and within(a[1], b[1], 1e-12)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_the_relative_log6_error_is_pinocchios(seed):
+    """error = "log6": b / K equals pinocchio.log6(M_d M_AB^-1) (in A) to 1e-12 of its size."""
+    ctx = task_context("titan8", seed)
+    R_ab, p_ab = relative_pose(ctx.robot, ctx.q, "LF_foot", "RH_foot")
+    M_d = pin.exp6(pin.Motion(np.random.default_rng(seed).uniform(-0.3, 0.3, 6))) * pin.SE3(R_ab, p_ab)
+    task = RelativePose(name="r", frame="LF_foot", reference="RH_foot", gain=2.0, position=M_d.translation.tolist(),
+                        quaternion=pin.Quaternion(M_d.rotation).coeffs().tolist(), error="log6")
+    b = compiled_task(task, ctx).level_rows(0, ctx.x)[1]
+    want = pin.log6(M_d * pin.SE3(R_ab, p_ab).inverse()).vector
+    assert np.abs(b / 2.0 - want).max() <= 1e-12 * np.linalg.norm(want)

@@ -193,16 +193,17 @@ inline Vec3 log3(const Mat3& R) {
   return a.angle() * a.axis();
 }
 
-/// A pose servo's rows into `out`: the rows `pos_axes` of J_p u = K e_p, then the rows `rot_axes`
-/// of J_w u = K e_w (J_p, J_w: 3 x nj; e_p in m, e_w the rotation vector in rad).
-template <typename Jp, typename Jw>
-inline void pose_rows(const Jp& J_p, const Vec3& e_p, const std::vector<int>& pos_axes, const Jw& J_w,
-                      const Vec3& e_w, const std::vector<int>& rot_axes, double gain, int nj, Rows& out) {
-  out.A.resize(static_cast<Eigen::Index>(pos_axes.size() + rot_axes.size()), nj);
-  out.b.resize(out.A.rows());
-  int r = 0;
-  for (int a : pos_axes) out.A.row(r) = J_p.row(a), out.b[r++] = gain * e_p[a];
-  for (int a : rot_axes) out.A.row(r) = J_w.row(a), out.b[r++] = gain * e_w[a];
+/// log6 of the rigid motion (R, t): the twist (v, w) with exp6 = (R, t), w = log3(R) and
+/// v = V(w)^-1 t, V^-1 = I - [w]x / 2 + c [w]x^2, c = (1 - (theta / 2) cot(theta / 2)) / theta^2
+/// (written with the half angle, which keeps its rounding at ~1e-16 of t; its series below
+/// 1e-3 rad); Pinocchio's log6.
+inline std::pair<Vec3, Vec3> log6(const Mat3& R, const Vec3& t) {
+  const Vec3 w = log3(R);
+  const double theta = w.norm(), t2 = theta * theta;
+  const double c = theta < 1e-3 ? 1.0 / 12.0 + t2 / 720.0 + t2 * t2 / 30240.0
+                                 : (1.0 - 0.5 * theta / std::tan(0.5 * theta)) / t2;
+  const Mat3 W = skew(w);
+  return {t - 0.5 * (W * t) + c * (W * (W * t)), w};
 }
 
 /// The name of row i of box_rows: its joint's upper bound for i < nj, its lower bound after.

@@ -14,6 +14,7 @@
 #include <map>
 #include <optional>
 #include <string>
+#include <tuple>
 #include <vector>
 
 namespace wbc {
@@ -138,6 +139,9 @@ struct TaskType {
     orientation("the target orientation, in " + frame + ",");
     axes("position_axes", "the axes of " + frame + " along which the position is servoed", "xyz", "xyz");
     axes("orientation_axes", "the axes of " + frame + " about which the orientation is servoed", "xyz", "xyz");
+    choice("error", "separate: p_d - p and log3(R_d R^T); log6: the twist log6(M_d M^-1) that takes the pose "
+                    "to its target (a screw motion; position and orientation both needed)",
+           {"separate", "log6"}, "separate");
     return at_least_one_of({"position", "rpy", "quaternion", "rotation"});
   }
   template <class T>
@@ -190,13 +194,37 @@ class PoseServo : public Task {
  public:
   PoseServo(std::string name, double gain, double weight, const Params& p)
       : Task(std::move(name), gain, weight), target_position(p.maybe_vector("position").value_or(Vec::Zero(3))),
-        target_rotation(orientation_target(p).value_or(Mat3::Identity())) {
+        target_rotation(orientation_target(p).value_or(Mat3::Identity())), screw(p.text("error") == "log6") {
     if (p.maybe_vector("position")) position_axes = axes_of(p.text("position_axes"));
     if (orientation_target(p)) orientation_axes = axes_of(p.text("orientation_axes"));
+    if (screw && (position_axes.empty() || orientation_axes.empty()))
+      throw std::invalid_argument("task '" + this->name + "': error = \"log6\" needs a position and an orientation target");
   }
   std::vector<int> position_axes, orientation_axes;   // the axes servoed in each part (none: free)
   Vec3 target_position;   // m
   Mat3 target_rotation;   // the target's axes as columns
+  bool screw;             // the error is log6(M_d M^-1), the rows the pose's spatial twist
+
+  /// The rows at the pose (R, p) whose velocity is J_p u (of p) and J_w u (angular), in the
+  /// target's frame: J_p u = K (p_d - p), J_w u = K log3(R_d R^T); or, with `screw`, the spatial
+  /// twist (J_p + [p]x J_w, J_w) u = K log6(M_d M^-1), M_d M^-1 = (R_d R^T, p_d - R_d R^T p).
+  /// The axes chosen in each part only.
+  void servo_rows(const Mat& J_p, const Mat& J_w, const Vec3& p, const Mat3& R, int nj, Rows& out) const {
+    const Mat3 R_err = target_rotation * R.transpose();
+    Vec3 e_p = target_position - p, e_w = log3(R_err);
+    const Mat* Jp = &J_p;
+    Mat spatial;
+    if (screw) {
+      std::tie(e_p, e_w) = log6(R_err, target_position - R_err * p);
+      spatial = J_p + skew(p) * J_w;
+      Jp = &spatial;
+    }
+    out.A.resize(static_cast<Eigen::Index>(position_axes.size() + orientation_axes.size()), nj);
+    out.b.resize(out.A.rows());
+    int r = 0;
+    for (int a : position_axes) out.A.row(r) = Jp->row(a), out.b[r++] = gain * e_p[a];
+    for (int a : orientation_axes) out.A.row(r) = J_w.row(a), out.b[r++] = gain * e_w[a];
+  }
 
   const char* unit() const override {
     return position_axes.empty() ? "rad/s" : orientation_axes.empty() ? "m/s" : "m/s, rad/s";

@@ -20,12 +20,13 @@ class FrameTask : public PoseServo {
   }
   void rows(Context& ctx, Rows& out) override {
     const FrameState& f = ctx.snap->frames[slot_];
-    pose_rows(f.J.topRows(3), target_position - f.p, position_axes, f.J.bottomRows(3),
-              log3(target_rotation * f.R.transpose()), orientation_axes, gain, ctx.robot->nj, out);
+    Jp_ = f.J.topRows(3), Jw_ = f.J.bottomRows(3);
+    servo_rows(Jp_, Jw_, f.p, f.R, ctx.robot->nj, out);
   }
 
  private:
   int slot_ = -1;
+  Mat Jp_, Jw_;
 };
 
 }  // namespace
@@ -37,8 +38,9 @@ WBC_TASK_TYPE(declare_frame_task) {
                   "log3(R_d R^T) (rad/s, ground frame) for an orientation R_d given as `rpy` (roll, pitch, yaw, "
                   "rad: R_d = Rz(yaw) Ry(pitch) Rx(roll)), `quaternion` (x, y, z, w) or `rotation` (a 3 x 3 "
                   "matrix); None leaves that part free. `position_axes` and `orientation_axes` (some of x, y, "
-                  "z: the ground frame's axes) choose the rows of each part. `set_target` moves the target "
-                  "between steps, in every controller built from this task.")
+                  "z: the ground frame's axes) choose the rows of each part; `error = \"log6\"` servoes the twist "
+                  "log6(M_d M^-1) with the frame's spatial twist instead (both parts given). `set_target` "
+                  "moves the target between steps, in every controller built from this task.")
       .names("frame", "the name of a frame of the model", ParamKind::Frame)
       .required()
       .with_gain(5.0)

@@ -27,8 +27,7 @@ class RelativePose : public PoseServo {
     const Vec3 d = b.p - a.p;
     Jp_.noalias() = RaT * (b.J.topRows(3) - a.J.topRows(3) + skew(d) * a.J.bottomRows(3));
     Jw_.noalias() = RaT * (b.J.bottomRows(3) - a.J.bottomRows(3));
-    pose_rows(Jp_, target_position - RaT * d, position_axes, Jw_, log3(target_rotation * (RaT * b.R).transpose()),
-              orientation_axes, gain, ctx.robot->nj, out);
+    servo_rows(Jp_, Jw_, RaT * d, RaT * b.R, ctx.robot->nj, out);
   }
 
  private:
@@ -46,7 +45,8 @@ WBC_TASK_TYPE(declare_relative_pose) {
                   "of B in A, rad; R_d = Rz(yaw) Ry(pitch) Rx(roll)), `quaternion` (x, y, z, w) or `rotation` (a "
                   "3 x 3 matrix): J_p u = K (p_d - p_AB) and J_w u = K log3(R_d R_AB^T); `position_axes` and "
                   "`orientation_axes` (some of x, y, z: A's axes) choose the rows of each part, None leaves a "
-                  "part free. `set_target` moves the target between steps.")
+                  "part free; `error = \"log6\"` servoes the twist log6(M_d M_AB^-1) in A instead (both parts "
+                  "given). `set_target` moves the target between steps.")
       .names("frame", "the frame whose pose is servoed (B)", ParamKind::Frame)
       .required()
       .names("reference", "the frame it is seen from (A)", ParamKind::Frame)
