@@ -97,6 +97,12 @@ def test_the_json_schema_refuses_what_the_reader_refuses(schemas, path, value, t
     assert _errors(schemas["scenario"], data), (path, value)
 
 
+def test_the_sweep_json_schema_names_the_solvers_and_plants(schemas):
+    base = {"scenario": "sway_horizontal"}
+    assert _errors(schemas["sweep"], {**base, "solvers": ["hqp"], "plants": ["mujoco"]}) == []
+    assert _errors(schemas["sweep"], {**base, "solvers": ["qp"]}) and _errors(schemas["sweep"], {**base, "plants": []})
+
+
 def test_a_scenario_that_extends_gives_only_what_it_changes(schemas):
     assert _errors(schemas["scenario"], {"extends": "sway_horizontal", "timing": {"dt": 0.01}}) == []
     assert _errors(schemas["scenario"], {"timing": {"dt": 0.01}})   # without extends: target, motion, stack

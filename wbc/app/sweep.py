@@ -90,8 +90,10 @@ class SweepFile:
     scenario: str = setting(REQUIRED, str, "the base scenario: a shipped name or a file, relative to this one")
     robots: tuple = setting(None, names("robot", nonempty=True),
                             "shipped robots, rigs or URDFs (default: the scenario's robot)")
-    solvers: tuple = setting(None, names("solver", nonempty=True), f"any of {', '.join(SOLVERS)} (default: analytic)")
-    plants: tuple = setting(None, names("plant", nonempty=True), "any of kinematic, mujoco (default: the scenario's)")
+    solvers: tuple = setting(None, names("solver", nonempty=True), f"any of {', '.join(SOLVERS)} (default: analytic)",
+                             json={"type": "array", "minItems": 1, "items": {"enum": list(SOLVERS)}})
+    plants: tuple = setting(None, names("plant", nonempty=True), f"any of {', '.join(PLANTS)} (default: the scenario's)",
+                            json={"type": "array", "minItems": 1, "items": {"enum": list(PLANTS)}})
     repetitions: int = setting(1, integer(1, MAX_RUNS), "runs of each point, seeds counted up from [sensing].seed")
     max_runs: int = setting(10_000, integer(1, MAX_RUNS), "the most runs the sweep may make")
     axes: dict = setting(None, Any, "each scenario key (dotted) and its values",
