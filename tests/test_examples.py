@@ -21,6 +21,8 @@ EXPECT = {
     "uncalibrated_loop.py": [r"J_xp error at the end: the model's 1[0-9]{2}\.[0-9]%, the estimate's [0-9]\.[0-9]% \([1-9][0-9] updates\)",
                              r"largest feature error after 2 s: 0\.[0-4][0-9] px estimated and fed forward, [2-9]\.[0-9]{2} px with the wrong model alone",
                              r"wrote .*uncalibrated\.npz"],
+    "level_body.py": [r"the body's largest tilt 0\.000[0-9] deg \(0\.[3-9][0-9]{2} deg without the level\), its height "
+                      r"within 0\.00[0-9] mm", r"level \(frame_task\) \+ height \(base_height\) 214/214"],
     "moving_target.py": [r"peak error 1\.[0-9]{2} px controlled, 9\.[0-9]{2} px with the robot still", r"wrote .*fig4\.png"],
 }
 
