@@ -254,3 +254,28 @@ def test_fuzzed_scenario_tables_load_or_fail_in_one_line_and_the_json_schema_agr
         assert "\n" not in str(exc)
         return
     assert _errors(schemas["scenario"], data) == [], data   # what the reader takes, an editor takes
+
+
+def test_every_declared_task_type_is_complete_in_python_and_in_the_json_schema(schemas):
+    """What a task type's C++ declaration gives (wbc/kernel/src/task_type.hpp) reaches every place
+    it must: a documented Python class whose fields are its parameters (and gain and weight), a
+    TOML key for each, the same keys in the scenario's JSON Schema, and set_target's signature
+    naming its declared targets."""
+    import inspect
+
+    from wbc.core.tasks import FIELD_KINDS, TASK_TYPES
+
+    defs = schemas["scenario"].schema["$defs"]
+    for kind, cls in TASK_TYPES.items():
+        d = cls.declaration
+        params = [p["name"] for p in d["params"]]
+        assert d["doc"] and all(p["doc"] for p in d["params"]) and all(p["kind"] in FIELD_KINDS for p in d["params"])
+        assert cls.kind == kind and cls.__doc__.startswith(d["doc"])
+        keys = set(schema.settings(cls))
+        assert keys == set(params) | {"weight"} | ({"gain"} if d["gain"] is not None else set()), kind
+        assert set(defs[cls.__name__]["properties"]) == keys | {"type"}, kind
+        signature = inspect.signature(cls)
+        assert all(name in signature.parameters for name in params), kind
+        targets = [p["name"] for p in d["params"] if p["target"]]
+        if targets:
+            assert list(inspect.signature(cls.set_target).parameters)[1:] == targets, kind
