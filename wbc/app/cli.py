@@ -13,6 +13,9 @@
                                                    the law's variants (feed-forward, estimation), one plot
     wbc rig     URDF [--out FILE] [--package-dir DIR]... [--srdf FILE] [--feet A,B,..] [--name N] [--force]
                                                    propose a rig file for a robot of one's own
+    wbc plants  [--scenario ...] [--robot ...] [--solver ...] [--camera ...]   the kinematic and MuJoCo plants
+    wbc sweep   SWEEP [--workers N | --scheduler ADDR] [--resume] [--out DIR]   a study of many runs (Dask)
+    wbc schema  [--out DIR]                        the JSON Schemas of scenario, rig and sweep files
 
 Ctrl-C and SIGTERM stop a run or a server cleanly (exit status 130 / 143): the view's server
 runs on a thread of this process, so no server outlives it.

@@ -46,10 +46,16 @@ def setting(default, annotation, doc: str = "", *, expect: str = "", json: dict 
     key whose range a message states better (e.g. "0 .. 10 frames"); `json` replaces the JSON
     Schema of a key read by its own code (annotation Any); `key`: the file's name of the key
     where the field's cannot be it (a Python keyword: `from`)."""
-    meta = {"schema": annotation, "doc": doc, "expect": expect, "json": json, "key": key}
+    meta = key_meta(annotation, doc, expect=expect, json=json, key=key)
     if isinstance(default, (list, dict)):
         raise TypeError("setting: a mutable default; use a tuple")
     return field(default=default, metadata=meta)
+
+
+def key_meta(annotation, doc: str = "", *, expect: str = "", json: dict | None = None, key: str | None = None) -> dict:
+    """The field metadata that makes a dataclass field a key of the schema (setting's; a task's
+    `param` adds it to its own)."""
+    return {"schema": annotation, "doc": doc, "expect": expect, "json": json, "key": key}
 
 
 def settings(cls) -> dict[str, dataclasses.Field]:

@@ -27,7 +27,6 @@ from .tasks import TASK_TYPES
 TASK = Tagged(TASK_TYPES, what="task type")   # a [tasks.NAME] table: its type and the type's parameters
 TASKS = Named(TASK)                            # the [tasks] table
 
-_NAMES = {"type": "array", "items": {"type": "string"}}
 _ENTRY = {"anyOf": [{"type": "string"}, {"$ref": "#/$defs/LevelEntry"}]}
 
 

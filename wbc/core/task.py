@@ -41,8 +41,8 @@ def param(default, kind: str = "number", *, within: tuple[float, float] | None =
     meta = {"kind": kind, "within": within, "unit": unit, "open_low": open_low, "what": what, "toml": toml,
             "target": target}
     if toml:
-        meta.update(schema=schema.choice(*choices) if choices else _annotation(kind, within, unit, open_low, what),
-                    doc=doc, expect="", json=None)
+        meta.update(schema.key_meta(schema.choice(*choices) if choices else _annotation(kind, within, unit, open_low,
+                                                                                        what), doc))
     if isinstance(default, (list, dict)):
         return field(default_factory=lambda: copy.deepcopy(default), metadata=meta)
     return field(default=default, metadata=meta)
@@ -53,7 +53,7 @@ def _annotation(kind: str, within, unit: str, open_low: bool, what: str):
     if kind in ("number", "optional number"):
         return schema.number(*within, unit, open_low=open_low)
     if kind in ("vector3", "angles", "quaternion"):
-        return schema.vector({"vector3": 3, "quaternion": 4}.get(kind), within[1], unit)
+        return schema.vector(VECTOR_KINDS[kind], within[1], unit)
     if kind == "rotation":
         row = schema.vector(3, within[1], unit)
         return tuple[row, row, row]
@@ -69,11 +69,6 @@ def _check_range(task: str, f, value) -> None:
     """A number parameter within the range its `param` states (the same range TOML is read with)."""
     lo, hi = (-np.inf, np.inf) if f.metadata["target"] else f.metadata["within"]
     check_number(f"task '{task}'", f.name, value, lo, hi, f.metadata["open_low"], f.metadata["unit"])
-
-
-def toml_fields(cls) -> list:
-    """The parameters of task type `cls` that a [tasks.NAME] table may set, in declaration order."""
-    return [f for f in fields(cls) if f.name != "name" and f.metadata.get("toml", False)]
 
 
 @dataclass
@@ -127,12 +122,8 @@ class Task:
             value, kind = getattr(self, f.name), f.metadata.get("kind")
             if value is None:
                 continue
-            if kind in ("angles", "vector3", "quaternion"):
-                value = _finite_tuple(self.name, f.name, value, f.metadata["unit"],
-                                      {"vector3": 3, "quaternion": 4}.get(kind), bound=f.metadata["within"][1])
-            elif kind == "rotation":
-                flat = _finite_tuple(self.name, f.name, value, "", 9, bound=f.metadata["within"][1])
-                value = tuple(flat[i:i + 3] for i in range(0, 9, 3))
+            if kind in VECTOR_KINDS:
+                value = vector_value(self.name, f, value)
             elif isinstance(value, list):
                 value = tuple(value)
             elif kind in ("number", "optional number") and f.metadata["within"] and f.name not in ("gain", "weight"):
@@ -182,6 +173,17 @@ class Task:
 
 def _field(task, name: str):
     return next(f for f in fields(task) if f.name == name)
+
+
+VECTOR_KINDS = {"angles": None, "vector3": 3, "quaternion": 4, "rotation": 9}   # their numbers (None: any)
+
+
+def vector_value(task: str, f, value) -> tuple:
+    """A vector parameter or target (VECTOR_KINDS) as the task keeps it: finite numbers within
+    its bound, a rotation as its three rows."""
+    kind = f.metadata["kind"]
+    flat = _finite_tuple(task, f.name, value, f.metadata["unit"], VECTOR_KINDS[kind], bound=f.metadata["within"][1])
+    return tuple(flat[i:i + 3] for i in range(0, 9, 3)) if kind == "rotation" else flat
 
 
 def _finite_tuple(task: str, name: str, values, unit: str, length: int | None = None,

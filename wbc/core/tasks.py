@@ -33,7 +33,7 @@ from ..base.errors import InputError
 from ..base.text import did_you_mean
 from .kinematics import kernel_robot
 from .robot import Robot
-from .task import Task, _check_range, _field, _finite_tuple, param
+from .task import VECTOR_KINDS, Task, _check_range, _field, param, vector_value
 
 
 
@@ -58,7 +58,7 @@ def _field_of(p: dict):
         how = "number" if p["default"] is not None else "optional number"
         within = (p["lo"], p["hi"])
     else:
-        within = (p["lo"], p["hi"]) if kind in ("angles", "vector3", "quaternion", "rotation") else None
+        within = (p["lo"], p["hi"]) if kind in VECTOR_KINDS else None
     default = p["default"]
     typ = typ if default is not None else typ | None
     return p["name"], typ, param(default, how, within=within, unit=p["unit"], open_low=p["open_low"], what=what,
@@ -110,7 +110,7 @@ class CompiledTask(Task):
                 given["texts"][key] = value
             elif kind in ("cameras", "joints", "points"):
                 given["indices"][key] = RESOLVE[kind](self.name, robot, value)
-            elif kind in ("angles", "vector3", "quaternion", "rotation"):
+            elif kind in VECTOR_KINDS:
                 given["vectors"][key] = np.asarray(value, dtype=float).ravel()
             else:
                 given["frames"][key] = frame_placement(self.name, robot, value)
@@ -153,10 +153,8 @@ class CompiledTask(Task):
                 value = float(value)
                 _check_range(self.name, f, value)
             else:
-                value = _finite_tuple(self.name, key, value, f.metadata["unit"], LENGTHS.get(f.metadata["kind"]),
-                                      bound=f.metadata["within"][1])
+                value = vector_value(self.name, f, value)
                 if f.metadata["kind"] in ("quaternion", "rotation"):
-                    value = tuple(value[i:i + 3] for i in range(0, 9, 3)) if f.metadata["kind"] == "rotation" else value
                     check_rotation(self.name, key, value)
             for built in _live(self):
                 try:
@@ -164,9 +162,6 @@ class CompiledTask(Task):
                 except ValueError as exc:
                     raise InputError(str(exc)) from None
             self._set(**{key: value})
-
-
-LENGTHS = {"vector3": 3, "quaternion": 4, "rotation": 9}   # numbers of a vector kind (None: any)
 
 
 def check_rotation(task: str, key: str, value) -> None:

@@ -277,19 +277,17 @@ def scenario_from_data(data: dict, path: Path) -> Scenario:
     path = Path(path)
     where = str(path)
     cfg = schema.check_keys(ScenarioFile, data, where)
+    keys = schema.settings(ScenarioFile)
 
-    def section(key: str, cls):
-        return schema.read(cls, cfg.get(key, {}), f"{where}.{key}")
+    def section(key: str):
+        """The table `key` read as ScenarioFile declares it (an absent table: its defaults)."""
+        return schema.value(keys[key].metadata, cfg.get(key, {}), f"{where}.{key}")
 
-    timing, num, target, vision = section("timing", Timing), section("numerics", Numerics), \
-        section("target", Target), section("vision", Vision)
-    tasks = schema.value(schema.settings(ScenarioFile)["tasks"].metadata, cfg.get("tasks", {}), f"{where}.tasks")
-    stack = stack_from_toml(section("stack", StackTable), tasks, f"{where}.stack")
-    motion = schema.value(schema.settings(ScenarioFile)["motion"].metadata, cfg["motion"], f"{where}.motion")
-    plant = section("plant", PlantSettings)
-    expect = replace(section("expect", Expect), given=frozenset(cfg.get("expect", {})))
-    top = {key: schema.value(schema.settings(ScenarioFile)[key].metadata, cfg[key], f"{where}.{key}")
-           for key in ("name", "description", "robot") if key in cfg}
+    timing, num, target, vision, plant = (section(k) for k in ("timing", "numerics", "target", "vision", "plant"))
+    stack = stack_from_toml(section("stack"), section("tasks"), f"{where}.stack")
+    motion = section("motion")
+    expect = replace(section("expect"), given=frozenset(cfg.get("expect", {})))
+    top = {key: section(key) for key in ("name", "description", "robot") if key in cfg}
     return Scenario(
         name=top.get("name", path.stem),
         description=top.get("description", ""),
@@ -304,13 +302,13 @@ def scenario_from_data(data: dict, path: Path) -> Scenario:
         target_points=np.asarray(target.points, dtype=float),
         motion=motion,
         source=where,
-        sensing=section("sensing", SensingModel),
-        faults=section("faults", Faults),
+        sensing=section("sensing"),
+        faults=section("faults"),
         plant=plant,
         depth=vision.depth if isinstance(vision.depth, str) else float(vision.depth),
         expect=expect.on_plant(plant.type),
-        feedforward=section("feedforward", FeedForward),
-        estimation=section("estimation", Estimation),
+        feedforward=section("feedforward"),
+        estimation=section("estimation"),
     )
 
 
