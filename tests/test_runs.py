@@ -19,7 +19,7 @@ from wbc.base.errors import InputError
 from wbc.lab.log import RUN_KEYS, load_run, saved
 from wbc.app.progress import Progress
 from wbc.lab.scenario import load_scenario
-from wbc.lab.sim import run
+from wbc.lab.sim import Simulation, run
 
 README = Path(__file__).parent.parent / "README.md"
 
@@ -138,8 +138,11 @@ def test_wbc_compare_writes_compare_png(tmp_path):
 
 
 def test_progress_draws_only_on_a_terminal_after_its_delay():
+    ticks = []   # told the last step done, at least every Simulation.CHUNK steps (every step in Python)
+    res = run(robot("titan8"), replace(load_scenario(), dt=0.001, duration=0.6), progress=ticks.append)
+    assert ticks[-1] == res.t.size - 1 and all(a < b <= a + Simulation.CHUNK for a, b in zip([-1] + ticks, ticks))
     ticks = []
-    res = run(robot("titan8"), replace(load_scenario(), duration=0.2), progress=ticks.append)
+    res = run(robot("titan8"), replace(load_scenario(), duration=0.2), observe=lambda k, st: None, progress=ticks.append)
     assert ticks == list(range(res.t.size))
     term = io.StringIO()
     with Progress("a run", 10, after=0.0, console=Console(file=term, force_terminal=True, width=80)) as tick:

@@ -199,9 +199,19 @@ class Controller:
     def points_from_pixels(self, q: np.ndarray, x: np.ndarray) -> np.ndarray:
         """The target points (p, 3) m the law takes from its features x (px, NaN: missing) at
         its configuration q (wbc.core.depth); their depths (cameras x points, m) in `depth`."""
+        return self.pixels.points(q, x)
+
+    @property
+    def pixels(self) -> PointsFromPixels:
+        """The law's points from its pixels (wbc.core.depth), made on first use (the compiled stack first)."""
         if self._pixels is None:
             self._pixels = PointsFromPixels(self.robot, self.n_points, self.depth_policy, self._depth_d)
-        return self._pixels.points(q, x)
+        return self._pixels
+
+    @property
+    def kernel(self) -> _kernel.Controller:
+        """The compiled controller itself (wbc._kernel.Controller), for compiled loops (wbc.lab.sim)."""
+        return self._c
 
     @property
     def depth(self) -> np.ndarray | None:

@@ -92,6 +92,11 @@ class Kinematics:
         2 parallel rays, 3 behind a camera, 4 unseen: its other outputs unset). wbc.core.depth."""
         return self._k.triangulate(np.asarray(q, float), np.asarray(x, float), min_parallax, min_depth)
 
+    def depths(self, q: np.ndarray, points: np.ndarray) -> np.ndarray:
+        """Each point's depth (cameras, p) in each camera at q, m: the optical-axis coordinate
+        e_3^T R_c^T (X - o_c) of the points X (p, 3) in the ground frame."""
+        return self._k.depths(np.asarray(q, float), np.ascontiguousarray(points, float).reshape(-1, 3))
+
     def feet_base(self, q: np.ndarray) -> np.ndarray:
         """r (n, 3): the feet in the base frame from the joint angles of q alone (eq. 1), m."""
         return self._k.feet_in_base(np.ascontiguousarray(q[7:], float))
@@ -107,7 +112,8 @@ class Kinematics:
         return self._k.project(np.asarray(q, float), np.ascontiguousarray(points, float).reshape(-1, 3))
 
     def images(self, q: np.ndarray, point_sets: np.ndarray) -> np.ndarray:
-        """`image` for K sets of points (K, p, 3) from one configuration: (K, m)."""
+        """`image` for K sets of points (K, p, 3) from one configuration: (K, m), in one call."""
         sets = np.asarray(point_sets, float)
-        m = 2 * len(self.robot.cameras) * sets.shape[1]
-        return np.array([self.image(q, pts) for pts in sets]).reshape(sets.shape[0], m)
+        K, p, c = sets.shape[0], sets.shape[1], len(self.robot.cameras)
+        x = self.image(q, sets.reshape(-1, 3))   # camera by camera, every point of every set
+        return x.reshape(c, K, p, 2).transpose(1, 0, 2, 3).reshape(K, 2 * c * p)

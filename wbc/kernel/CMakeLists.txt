@@ -29,7 +29,7 @@ get_filename_component(WBC_PINOCCHIO_LIBDIR "${WBC_PINOCCHIO_LIBRARY}" DIRECTORY
 file(GLOB WBC_TASK_SOURCES CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/src/tasks/*.cpp")
 nanobind_add_module(_kernel NOMINSIZE NOSTRIP   # symbols for profilers (install strips)
                     src/module.cpp src/controller.cpp src/solvers.cpp src/active_set.cpp src/linalg.cpp
-                    src/snapshot.cpp src/kinematics.cpp src/robot_model.cpp src/task.cpp ${WBC_TASK_SOURCES})
+                    src/snapshot.cpp src/kinematics.cpp src/pixels.cpp src/world.cpp src/world_bind.cpp src/robot_model.cpp src/task.cpp ${WBC_TASK_SOURCES})
 
 # at most two of the kernel's units compile at once, whatever the build's parallelism (Ninja's
 # default is the cores + 2): the heaviest take 1.1-1.2 GB each (wbc/kernel/README.md)

@@ -1,6 +1,8 @@
 """How the target moves: the target points (p, 3) at time t from where they rest (ground frame,
 m; t in s). Every motion starts at rest (t = 0: the points where they rest) and has a
-`duration`, the scenario's default length; `periodic` repeats it without end (wbc soak). ::
+`duration`, the scenario's default length; `periodic` repeats it without end (wbc soak).
+`trajectory(rest, times)` gives the points at many times at once (K, p, 3) — a run takes its
+whole target motion so — and `points(rest, t)` at one: the same formula, written once per type. ::
 
     sway      out-and-back raised-cosine moves along a direction (the paper's)
     circle    the plate's translation around a circle of `radius` in the plane normal to `axis`
@@ -18,8 +20,8 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
-import pinocchio as pin
 from scipy.interpolate import CubicSpline
+from scipy.spatial.transform import Rotation
 
 from ..base.errors import InputError
 from ..base.schema import REQUIRED, Invalid, Tagged, integer, matrix, number, setting, tagged, vector
@@ -44,12 +46,35 @@ AMPLITUDE = number(0.0, MAX_AMPLITUDE, "m")
 PERIOD = number(0.0, MAX_TIME, "s", open_low=True)
 
 
-def _wrap(t: float, duration: float, periodic: bool) -> float:
-    return t % duration if periodic and t >= 0 and duration > 0 else t
+def _wrap(t, duration: float, periodic: bool):
+    """The times t (s, a number or an array) within one period where the motion repeats."""
+    t = np.asarray(t, dtype=float)
+    if not (periodic and duration > 0):
+        return t
+    return np.where(t >= 0, t % duration, t)
+
+
+class _Translating:
+    """A motion that translates the plate by `offsets(times)` (K, 3) m, ground frame."""
+
+    def offset(self, t: float) -> np.ndarray:
+        """Displacement of the target from its start at time t (s), ground frame, m."""
+        return self.offsets(np.array([float(t)]))[0]
+
+    def pose(self, rest: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """(R, p): the plate's rigid motion from rest at t, points = rest R^T + p."""
+        return np.eye(3), self.offset(t)
+
+    def points(self, rest: np.ndarray, t: float) -> np.ndarray:
+        return rest + self.offset(t)
+
+    def trajectory(self, rest: np.ndarray, times: np.ndarray) -> np.ndarray:
+        """The points (K, p, 3) at the times (K,) s."""
+        return rest[None, :, :] + self.offsets(np.asarray(times, float))[:, None, :]
 
 
 @dataclass(frozen=True)
-class SwayMotion:
+class SwayMotion(_Translating):
     """Target translation along `direction`: segments of out-and-back raised-cosine moves.
 
     Segment k (duration `segment`, s) moves the target by pattern[k] * amplitude (m) and back:
@@ -74,22 +99,13 @@ class SwayMotion:
     def duration(self) -> float:
         return self.segment * len(self.pattern)
 
-    def offset(self, t: float) -> np.ndarray:
-        """Displacement of the target from its start at time t (s), ground frame, m."""
-        t = _wrap(t, self.duration, self.periodic)
-        k = int(np.floor(t / self.segment))
-        if t < 0 or k >= len(self.pattern):
-            return np.zeros(3)
-        tau = t - k * self.segment
-        s = 0.5 * (1.0 - np.cos(2.0 * np.pi * tau / self.segment))
-        return self.pattern[k] * self.amplitude * s * self.direction
-
-    def pose(self, rest: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray]:
-        """(R, p): the plate's rigid motion from rest at t, points = rest R^T + p."""
-        return np.eye(3), self.offset(t)
-
-    def points(self, rest: np.ndarray, t: float) -> np.ndarray:
-        return rest + self.offset(t)
+    def offsets(self, times: np.ndarray) -> np.ndarray:
+        t = _wrap(times, self.duration, self.periodic)
+        k = np.floor(t / self.segment)
+        moving = (t >= 0) & (k < len(self.pattern))
+        k = np.where(moving, k, 0).astype(int)
+        s = 0.5 * (1.0 - np.cos(2.0 * np.pi * (t - k * self.segment) / self.segment))
+        return np.where(moving, np.asarray(self.pattern)[k] * self.amplitude * s, 0.0)[:, None] * self.direction
 
 
 def _plane(axis: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -101,7 +117,7 @@ def _plane(axis: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 @dataclass(frozen=True)
-class CircleMotion:
+class CircleMotion(_Translating):
     """The plate translated around a circle of `radius` (m) in the plane normal to `axis`,
     `turns` turns of `period` s each, starting at rest with zero velocity: the angle follows
     phi(t) = 2 pi (t / period - sin(2 pi t / period) / (2 pi)) within each turn, and the offset
@@ -120,21 +136,14 @@ class CircleMotion:
     def duration(self) -> float:
         return self.period * self.turns
 
-    def offset(self, t: float) -> np.ndarray:
-        t = _wrap(t, self.duration, self.periodic)
-        if t <= 0 or t >= self.duration:
-            return np.zeros(3)
+    def offsets(self, times: np.ndarray) -> np.ndarray:
+        t = _wrap(times, self.duration, self.periodic)
+        moving = (t > 0) & (t < self.duration)
         s = (t % self.period) / self.period
         phi = 2.0 * np.pi * s - np.sin(2.0 * np.pi * s)
         e1, e2 = _plane(self.axis)
-        return self.radius * ((np.cos(phi) - 1.0) * e1 + np.sin(phi) * e2)
-
-    def pose(self, rest: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray]:
-        """(R, p): the plate's rigid motion from rest at t, points = rest R^T + p."""
-        return np.eye(3), self.offset(t)
-
-    def points(self, rest: np.ndarray, t: float) -> np.ndarray:
-        return rest + self.offset(t)
+        out = self.radius * ((np.cos(phi) - 1.0)[:, None] * e1 + np.sin(phi)[:, None] * e2)
+        return np.where(moving[:, None], out, 0.0)
 
 
 @dataclass(frozen=True)
@@ -160,25 +169,34 @@ class RotationMotion:
     def duration(self) -> float:
         return self.period * self.cycles
 
-    def angle_at(self, t: float) -> float:
-        t = _wrap(t, self.duration, self.periodic)
-        if t <= 0 or t >= self.duration:
-            return 0.0
-        return self.angle * 0.5 * (1.0 - np.cos(2.0 * np.pi * t / self.period))
+    def angles(self, times: np.ndarray) -> np.ndarray:
+        """The plate's angle (K,) rad about the axis at the times (K,) s."""
+        t = _wrap(times, self.duration, self.periodic)
+        moving = (t > 0) & (t < self.duration)
+        return np.where(moving, self.angle * 0.5 * (1.0 - np.cos(2.0 * np.pi * t / self.period)), 0.0)
+
+    def poses(self, rest: np.ndarray, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(R (K, 3, 3), p (K, 3)): the plate's rigid motions from rest, points = rest R^T + p."""
+        centre = rest.mean(axis=0) + self.pivot
+        R = Rotation.from_rotvec(self.angles(np.asarray(times, float))[:, None] * self.axis).as_matrix()
+        return R, centre - R @ centre
 
     def pose(self, rest: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray]:
         """(R, p): the plate's rigid motion from rest at t, points = rest R^T + p."""
-        centre = rest.mean(axis=0) + self.pivot
-        R = pin.exp3(self.angle_at(t) * self.axis)
-        return R, centre - R @ centre
+        R, p = self.poses(rest, np.array([float(t)]))
+        return R[0], p[0]
 
     def points(self, rest: np.ndarray, t: float) -> np.ndarray:
-        R, p = self.pose(rest, t)
-        return rest @ R.T + p
+        return self.trajectory(rest, np.array([float(t)]))[0]
+
+    def trajectory(self, rest: np.ndarray, times: np.ndarray) -> np.ndarray:
+        """The points (K, p, 3) at the times (K,) s."""
+        R, p = self.poses(rest, times)
+        return np.einsum("pj,kij->kpi", rest, R) + p[:, None, :]
 
 
 @dataclass(frozen=True)
-class SplineMotion:
+class SplineMotion(_Translating):
     """The plate translated through `waypoints` (k, 3) m at `times` (k,) s, from rest at t = 0
     (a waypoint (0, [0, 0, 0]) is implied), by a cubic spline with zero velocity at both ends;
     after the last time the plate stays at the last waypoint."""
@@ -206,22 +224,14 @@ class SplineMotion:
     def duration(self) -> float:
         return float(self.times[-1])
 
-    def offset(self, t: float) -> np.ndarray:
-        t = _wrap(t, self.duration, self.periodic)
-        times = np.concatenate(([0.0], self.times))
+    def offsets(self, times: np.ndarray) -> np.ndarray:
+        t = _wrap(times, self.duration, self.periodic)
+        knots = np.concatenate(([0.0], self.times))
         points = np.vstack((np.zeros(3), self.waypoints))
-        if t <= 0:
-            return np.zeros(3)
-        if t >= times[-1]:
-            return points[-1].copy()
-        return CubicSpline(times, points, bc_type="clamped")(t)
-
-    def pose(self, rest: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray]:
-        """(R, p): the plate's rigid motion from rest at t, points = rest R^T + p."""
-        return np.eye(3), self.offset(t)
-
-    def points(self, rest: np.ndarray, t: float) -> np.ndarray:
-        return rest + self.offset(t)
+        out = CubicSpline(knots, points, bc_type="clamped")(np.clip(t, 0.0, knots[-1]))
+        out[t <= 0] = 0.0
+        out[t >= knots[-1]] = points[-1]
+        return out
 
 
 @dataclass(frozen=True)
@@ -234,11 +244,15 @@ class CallableMotion:
     periodic: bool = False
 
     def points(self, rest: np.ndarray, t: float) -> np.ndarray:
-        got = np.asarray(self.fn(_wrap(t, self.duration, self.periodic), rest), float)
+        got = np.asarray(self.fn(float(_wrap(t, self.duration, self.periodic)), rest), float)
         if got.shape != rest.shape or not np.all(np.isfinite(got)):
             raise InputError(f"the motion's function gave {got.shape} points at t = {t:g} s, expected finite "
                              f"points of shape {rest.shape}")
         return got
+
+    def trajectory(self, rest: np.ndarray, times: np.ndarray) -> np.ndarray:
+        """The points (K, p, 3) at the times (K,) s: the function called at each."""
+        return np.stack([self.points(rest, float(t)) for t in times]) if len(times) else np.zeros((0, *rest.shape))
 
 
 MOTION_TYPES = {"sway": SwayMotion, "circle": CircleMotion, "rotation": RotationMotion, "spline": SplineMotion}

@@ -33,6 +33,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .. import _kernel
 from ..base.errors import InputError
 from ..base.limits import MAX_NOISE_PX
 from ..base.schema import REQUIRED, Invalid, Tables, choice, indices, integer, matrix, names, number, setting
@@ -89,19 +90,19 @@ class SensingModel:
         return any(a <= t < b for a, b in self.target_lost)
 
 
-
-
 class Camera:
-    """Turns true images into measurements (steps 1-5 of the module doc)."""
+    """Turns true images into measurements (steps 1-5 of the module doc): the random and
+    scheduled parts drawn here (`draw`), the image's bounds, the rounding and the latency's
+    queue applied in the kernel (wbc/kernel/src/world.hpp, Sensing)."""
 
-    def __init__(self, model: SensingModel, robot: Robot, n_points: int):
+    def __init__(self, model: SensingModel, robot: Robot, n_points: int, latency: int = 0):
         self.model = model
         self.rng = np.random.default_rng(model.seed)
         self.n_points = n_points
         names = [c.name for c in robot.cameras]
-        self.size = np.concatenate([np.tile([c.intrinsics.width, c.intrinsics.height], n_points)
-                                    for c in robot.cameras]).astype(float)
-        self.names = names
+        size = np.concatenate([np.tile([c.intrinsics.width, c.intrinsics.height], n_points)
+                               for c in robot.cameras]).astype(float)
+        self.names, self.rows = names, size.size // 2
         for d in model.dropouts:
             for c in d.cameras or ():
                 if c not in names:
@@ -109,64 +110,74 @@ class Camera:
             for p in d.points or ():
                 if p >= n_points:
                     raise InputError(f"sensing.dropouts: point {p} does not exist, expected 0 .. {n_points - 1}")
+        self.kernel = _kernel.Sensing(size, model.round_pixels, latency)
+        #: whether an image's measurement draws anything (random or scheduled): else `draw` gives (None, None)
+        self.draws = bool(model.dropout > 0 or model.outlier_rate > 0 or model.noise_px > 0 or model.target_lost
+                          or model.dropouts)
+
+    def draw(self, t: float) -> tuple[np.ndarray | None, np.ndarray | None]:
+        """The image at t's offset (m,) px (outliers and noise) and missing points (m / 2,)
+        bool (the target lost, scheduled and random dropouts); None where nothing applies."""
+        m, rows = self.model, self.rows
+        missing = offset = None
+        if m.lost(t) or m.dropout > 0 or any(d.start <= t < d.end for d in m.dropouts):
+            missing = np.full(rows, m.lost(t))
+            for d in m.dropouts:
+                if d.start <= t < d.end:
+                    cams = range(len(self.names)) if d.cameras is None else [self.names.index(c) for c in d.cameras]
+                    points = range(self.n_points) if d.points is None else d.points
+                    for c in cams:
+                        for p in points:
+                            missing[c * self.n_points + p] = True
+            if m.dropout > 0:
+                missing |= self.rng.random(rows) < m.dropout
+        if m.outlier_rate > 0:
+            jump = self.rng.random(rows) < m.outlier_rate
+            angle = self.rng.uniform(0, 2 * np.pi, rows)
+            offset = (jump[:, None] * m.outlier_px * np.column_stack((np.cos(angle), np.sin(angle)))).ravel()
+        if m.noise_px > 0:
+            noise = self.rng.normal(scale=m.noise_px, size=2 * rows)
+            offset = noise if offset is None else offset + noise
+        return offset, missing
+
+    def draws_for(self, times: np.ndarray, due: np.ndarray) -> tuple[np.ndarray | None, np.ndarray | None]:
+        """`draw` for the images of steps at `times` (s) whose `due` is set, row by row (the
+        other rows unused): (offsets (n, m) | None, missing (n, m / 2) | None)."""
+        if not self.draws:
+            return None, None
+        offsets, missing = np.zeros((times.size, 2 * self.rows)), np.zeros((times.size, self.rows), bool)
+        for i in np.flatnonzero(due):
+            offset, miss = self.draw(float(times[i]))
+            if offset is not None:
+                offsets[i] = offset
+            if miss is not None:
+                missing[i] = miss
+        return offsets, missing
 
     def measure(self, t: float, x_true: np.ndarray) -> np.ndarray:
-        m = self.model
-        x = np.array(x_true, dtype=float, copy=True)
-        pts = x.reshape(-1, 2)          # rows: (camera, point)
-        n_rows = pts.shape[0]
-        missing = np.zeros(n_rows, bool)
-        missing |= np.any((pts < 0) | (pts >= self.size.reshape(-1, 2)), axis=1)
-        if m.lost(t):
-            missing[:] = True
-        for d in m.dropouts:
-            if d.start <= t < d.end:
-                cams = range(len(self.names)) if d.cameras is None else [self.names.index(c) for c in d.cameras]
-                points = range(self.n_points) if d.points is None else d.points
-                for c in cams:
-                    for p in points:
-                        missing[c * self.n_points + p] = True
-        if m.dropout > 0:
-            missing |= self.rng.random(n_rows) < m.dropout
-        if m.outlier_rate > 0:
-            jump = self.rng.random(n_rows) < m.outlier_rate
-            angle = self.rng.uniform(0, 2 * np.pi, n_rows)
-            pts += jump[:, None] * m.outlier_px * np.column_stack((np.cos(angle), np.sin(angle)))
-        if m.noise_px > 0:
-            pts += self.rng.normal(scale=m.noise_px, size=pts.shape)
-        if m.round_pixels:
-            np.round(pts, out=pts)
-        pts[missing] = np.nan
-        return x
+        """The measurement (m,) px of the true image x_true at t (NaN: not measured)."""
+        return self.kernel.measure(np.asarray(x_true, float), *self.draw(t))
+
+    def take(self, t: float, x_true: np.ndarray) -> np.ndarray:
+        """`measure`, queued: the measurement of the image `latency` images before this one."""
+        return self.kernel.take(np.asarray(x_true, float), *self.draw(t))
 
 
 class Gate:
-    """The law's outlier gate (module doc). Without gate_px it accepts every measurement."""
+    """The law's outlier gate (module doc; the kernel's, wbc/kernel/src/world.hpp). Without
+    gate_px it accepts every measurement."""
 
     def __init__(self, model: SensingModel, m: int):
-        self.gate = model.gate_px
-        self.reacquire = model.gate_reacquire
-        self.reference = np.full(m, np.nan)
-        self.age = np.zeros(m // 2, int)
-        self.rejected = 0
+        self.kernel = _kernel.Gate(m, model.gate_px or 0.0, model.gate_reacquire)
+
+    @property
+    def rejected(self) -> int:
+        return self.kernel.rejected
 
     def predict(self, dx: np.ndarray) -> None:
         """Move every reference by the image motion dx (px) predicted for the last step."""
-        self.reference += dx
+        self.kernel.predict(np.asarray(dx, float))
 
     def accept(self, x: np.ndarray) -> np.ndarray:
-        if self.gate is None:
-            return x
-        x = np.array(x, dtype=float, copy=True)
-        pts, ref = x.reshape(-1, 2), self.reference.reshape(-1, 2)
-        seen = np.isfinite(pts[:, 0])
-        dist = np.linalg.norm(pts - ref, axis=1)
-        fresh = ~np.isfinite(ref[:, 0]) | (self.age > self.reacquire)
-        bad = seen & ~fresh & (dist > self.gate)
-        pts[bad] = np.nan
-        self.rejected += int(bad.sum())
-        ok = seen & ~bad
-        ref[ok] = pts[ok]
-        self.age[ok] = 0
-        self.age[~ok] += 1
-        return x
+        """The measurement x (m,) px with the points the gate rejects set to NaN (a copy)."""
+        return self.kernel.accept(np.asarray(x, float))

@@ -36,14 +36,14 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
+from .. import _kernel
 from ..core.controller import Controller, StepState
 from ..base.errors import InputError, SolverError, WbcError, WbcWarning
 from .log import RunResult, check_log_size, log_layout
 from .faults import check_faults, law_model
 from .aids import ImageAids
 from .estimation import relative_error
-from ..core.depth import camera_depths, camera_poses, mounts
-from ..core.kinematics import Kinematics, base_pose
+from ..core.kinematics import Kinematics, base_pose, kernel_robot
 from .plant import Fall, KinematicPlant, Odometry, PlantSettings, check_fall
 from ..core.robot import Robot
 from .scenario import Scenario
@@ -131,6 +131,8 @@ class StepRecord:
 
 Observer = Callable[[int, StepRecord], None]
 
+KEPT_FRAMES = 6   # rendered images kept with a run (both cameras each), evenly over it
+
 # the logged quantities a step records under their log names; the run derives the others
 # (valid, slip, at_limit, saturated, base_true, base_estimate) from the step and the plant
 _LOGGED = {f.name for f in fields(RunResult) if "per_step" in f.metadata}
@@ -177,14 +179,13 @@ class Simulation:
         self.q0 = self.plant.q.copy()
         self.vlimit = robot.velocity_limit if scenario.velocity_saturation else None
         self.rest = target_plate(robot, self.q0, scenario)
-        self.mounts = mounts(robot)
         self.renderer = None
         if scenario.sensing.camera == "rendered":
             from .render import RenderedCameras, check_renderable
             check_renderable(robot, n_points, scenario.motion)
             self.renderer = RenderedCameras(robot, settings, self.q0, self.floor_z, self.rest,
                                             plate_axes(robot, self.q0))
-        self.camera = Camera(scenario.sensing, robot, n_points)
+        self.camera = Camera(scenario.sensing, robot, n_points, scenario.latency_frames)
         x_true0 = self.truth.image(self.q0, self.target(0.0))
         self.x_d = x_true0 if self.renderer is None else self._detect(0.0)[0]   # the image at the start
         if not np.all(np.isfinite(self.x_d)):
@@ -196,8 +197,10 @@ class Simulation:
                                      depth_d=law0["depth"])
         self.gate = Gate(scenario.sensing, self.x_d.size)
         self.slides = sorted(scenario.faults.foot_slides, key=lambda s: s.time)
-        self.measured: list[np.ndarray] = []   # the last latency + 1 measurements
         self._used = self._image = None        # the law's measurement and the image, between frames
+        self.done = 0                          # steps recorded by run_steps or run_compiled
+        self.frames: list[np.ndarray] = []     # the rendered images kept (run_steps), and their steps
+        self.frame_steps: list[int] = []
         period = scenario.sensing.frame_period
         aided = scenario.feedforward.enabled or scenario.estimation.enabled
         if period is not None and period > scenario.dt and aided:
@@ -260,21 +263,21 @@ class Simulation:
         frames = self.renderer.render(self.plant.q, self.scenario.motion.pose(self.rest, t))
         return np.concatenate([detect(f, self.rest.shape[0]).ravel() for f in frames]), frames
 
-    def _frame_due(self, k: int) -> bool:
-        """Whether the camera takes an image at step k (every step, or every frame_period s)."""
+    def frames_due(self, steps: np.ndarray) -> np.ndarray:
+        """Whether the camera takes an image at each of the steps (every step, or every
+        frame_period s: at step 0 and where floor(k dt / period) increases)."""
+        steps = np.asarray(steps)
         period = self.scenario.sensing.frame_period
         if period is None or period <= self.scenario.dt:
-            return True
-        return k == 0 or int(np.floor(k * self.scenario.dt / period + 1e-9)) > \
-            int(np.floor((k - 1) * self.scenario.dt / period + 1e-9))
+            return np.ones(steps.shape, bool)
+        frame = np.floor(steps * self.scenario.dt / period + 1e-9)
+        return (steps == 0) | (frame > np.floor((steps - 1) * self.scenario.dt / period + 1e-9))
 
     def _sense(self, t: float, image: np.ndarray, new: bool = True) -> np.ndarray:
         """The measurement of `image` at t, delayed by the latency and gated: what the law uses
         (between the camera's images, the last one's)."""
-        if new or not self.measured:
-            self.measured.append(self.camera.measure(t, image))
-            del self.measured[:-(self.scenario.latency_frames + 1)]
-            self._used = self.gate.accept(self.measured[0])
+        if new or self._used is None:
+            self._used = self.gate.accept(self.camera.take(t, image))
         return self._used
 
     def _targets(self, k: int) -> tuple[float, np.ndarray]:
@@ -293,7 +296,7 @@ class Simulation:
         ctl = self.controller
         t, targets = self._targets(k)
         q_true = self.plant.q
-        new = self._frame_due(k)
+        new = bool(self.frames_due(np.array([k]))[0])
         detection_error = frames = None
         if new:
             x_true = self.truth.image(q_true, targets)
@@ -326,15 +329,88 @@ class Simulation:
             state = StepState(self.controller.robot, q.copy(), points.copy(), x_used, x_d, self.l_d,
                               self.believed.copy(), self.scenario.dt, used_J)
             sol = ctl.solution()
-        R_c, o_c = camera_poses(*self.mounts, q_true)[2:]
         return StepRecord(u=u, x_image=image, x=x_used, l=ctl.l.copy(), targets=targets,
                           level_residual=ctl.residual.copy(), level_violation=ctl.violation.copy(),
                           level_met=ctl.met.copy(), level_active=ctl.active.copy(), damped=ctl.damped.copy(),
                           xdot=xdot, step_seconds=seconds, q=q_true, q_estimate=q.copy(), state=state, solution=sol,
                           ff_velocity=aids.velocity, jacobian=jacobian, jacobian_error=jacobian_error,
-                          depth=ctl.depth.copy(), depth_true=camera_depths(R_c, o_c, targets), law_points=points.copy(),
+                          depth=ctl.depth.copy(), depth_true=self.truth.depths(q_true, targets), law_points=points.copy(),
                           detection_error=detection_error, frames=frames, feet_true=self.plant.feet,
                           contact_force=self.plant.contact_force.copy())
+
+    CHUNK = 256   # steps per compiled call: between calls Ctrl-C and SIGTERM are handled, progress is told
+
+    @property
+    def compiled(self) -> bool:
+        """Whether the kernel runs this world's steps (run_compiled): the kinematic plant seen
+        through projected cameras, with exact encoders and without feed-forward or estimation."""
+        return (self.plant.name == "kinematic" and self.renderer is None and self.odometry.exact
+                and self.aids.filter is None and self.aids.estimation is None)
+
+    def run_compiled(self, log: dict[str, np.ndarray], progress: Callable[[int], None] | None = None) -> None:
+        """Every step of the run in the kernel (wbc/kernel/src/world.hpp, KinematicRun: the same
+        steps as `step` and `advance`), written into the log's arrays (K rows each) in place; a
+        foot slide is applied between two compiled calls, before its step's image. `done`: the
+        steps recorded (also when an exception stops the run)."""
+        K, dt = log["q"].shape[0], self.scenario.dt
+        t = np.arange(K) * dt
+        log["targets"][:] = self.scenario.motion.trajectory(self.rest, t)
+        due = self.frames_due(np.arange(K))
+        log["slip"][0], log["at_limit"][0] = self.slip, self.at_limit
+        feet, sliding = np.ascontiguousarray(self.plant.feet), np.zeros(self.robot.n_feet, bool)
+        ctl = self.controller
+        loop = _kernel.KinematicRun(ctl.kernel, ctl.pixels.kernel, kernel_robot(self.robot), self.camera.kernel,
+                                    self.gate.kernel, dt, self.vlimit, self.solver, {**log, "K": K, "due": due},
+                                    {"q": self.plant.q, "footholds": self.plant.footholds, "believed": self.believed,
+                                     "feet": feet, "original": self.original, "sliding": sliding})
+        k = 0
+        try:
+            while k < K:
+                if self.slides and self.slides[0].time <= t[k]:
+                    self._targets(k)   # the pushes due now (the foot's world moves in place)
+                    sliding[sorted(self.sliding)] = True
+                    feet[:] = self.plant.feet
+                k1 = min(K, k + self.CHUNK)
+                if self.slides:   # the next push starts a new call
+                    later = np.flatnonzero(t[k + 1:k1] >= self.slides[0].time)
+                    k1 = k + 1 + int(later[0]) if later.size else k1
+                loop.run(k, k1, *self.camera.draws_for(t[k:k1], due[k:k1]))
+                k = loop.done
+                if progress is not None:
+                    progress(k - 1)
+        finally:
+            self.done = loop.done
+            self.plant.world.at_limit = loop.at_limit
+            self.slip = feet - self.original
+
+    def run_steps(self, log: dict[str, np.ndarray], observe: Observer | None = None,
+                  progress: Callable[[int], None] | None = None) -> None:
+        """Every step of the run in Python around the compiled law (`step`, `advance`), written
+        into the log's arrays (K rows each); `observe(k, step)` after each, with its context.
+        `done`: the steps recorded; `frames`, `frame_steps`: the rendered images kept."""
+        K = log["q"].shape[0]
+        keep = sorted(set(np.linspace(0, K - 1, KEPT_FRAMES).round().astype(int).tolist()))
+        for k in range(K):
+            slip, at_limit = self.slip, self.at_limit
+            st = self.step(k, context=observe is not None)
+            for name in FROM_STEP:   # the step's fields of the log's names
+                value = getattr(st, name)
+                if value is not None:
+                    log[name][k] = value
+            log["valid"][k], log["slip"][k], log["at_limit"][k] = np.isfinite(st.x).sum(), slip, at_limit
+            log["base_true"][k], log["base_estimate"][k] = st.q[:7], st.q_estimate[:7]
+            log["saturated"][k] = self.saturated(st.u)
+            if st.frames is not None and keep and k >= keep[0]:   # the first image at or after each
+                self.frames.append(np.stack(st.frames))
+                self.frame_steps.append(k)
+                keep = [j for j in keep if j > k]
+            self.done = k + 1
+            if observe is not None:
+                observe(k, st)
+            if progress is not None:
+                progress(k)
+            if k + 1 < K:
+                self.advance(st)
 
     def saturated(self, u: np.ndarray) -> np.ndarray:
         """The joints whose |u| exceeds the velocity limit (none without velocity_saturation)."""
@@ -355,9 +431,6 @@ class Simulation:
                 raise Fall(reason)
 
 
-KEPT_FRAMES = 6   # rendered images kept with a run (both cameras each), evenly over it
-
-
 def _frames(frames: list, robot: Robot) -> np.ndarray:
     """The kept rendered images (F, cameras, h, w, 3) uint8 ((0, cameras, 0, 0, 3) for none)."""
     if frames:
@@ -374,7 +447,9 @@ def run(robot: Robot, scenario: Scenario, solver: str = "analytic", observe: Obs
     `observe(k, step)`, if given, is called after every control step with its StepRecord,
     carrying the solver's inputs (`step.state`) and solution, e.g. to evaluate another solver in
     lockstep or to stream a live view (built after the step's timed part); `progress(k)`, if
-    given, after every step (e.g. wbc.app.progress.Progress, a progress bar). If anything
+    given, with the last step done (e.g. wbc.app.progress.Progress, a progress bar): after every
+    step, or every Simulation.CHUNK steps where the kernel runs them. Without `observe`, a world
+    the kernel can run (Simulation.compiled) runs there, else step by step in Python. If anything
     stops the run (an error, Ctrl-C, SIGTERM), RunStopped is raised carrying every completed
     step, with `stop_reason(exception)` as the reason (default: "error: " and the exception).
     """
@@ -388,35 +463,17 @@ def run(robot: Robot, scenario: Scenario, solver: str = "analytic", observe: Obs
     stack = scenario.stack
     t = np.arange(K) * scenario.dt
     log = {key: np.zeros((K, *shape), dtype) for key, (shape, dtype) in log_layout(robot, scenario).items()}
-    done, reason, failure = 0, "completed", None
-    keep = sorted(set(np.linspace(0, K - 1, KEPT_FRAMES).round().astype(int).tolist()))   # rendered images kept
-    frames, frame_steps = [], []
+    reason, failure = "completed", None
     try:
-        for k in range(K):
-            slip, at_limit = sim.slip, sim.at_limit
-            st = sim.step(k, context=observe is not None)
-            for name in FROM_STEP:   # the step's fields of the log's names
-                value = getattr(st, name)
-                if value is not None:
-                    log[name][k] = value
-            log["valid"][k], log["slip"][k], log["at_limit"][k] = np.isfinite(st.x).sum(), slip, at_limit
-            log["base_true"][k], log["base_estimate"][k] = st.q[:7], st.q_estimate[:7]
-            log["saturated"][k] = sim.saturated(st.u)
-            if st.frames is not None and keep and k >= keep[0]:   # the first image at or after each
-                frames.append(np.stack(st.frames))
-                frame_steps.append(k)
-                keep = [j for j in keep if j > k]
-            done = k + 1
-            if observe is not None:
-                observe(k, st)
-            if progress is not None:
-                progress(k)
-            if k + 1 < K:
-                sim.advance(st)
+        if observe is None and sim.compiled:   # the kernel runs the steps (no Python between them)
+            sim.run_compiled(log, progress)
+        else:
+            sim.run_steps(log, observe, progress)
     except BaseException as exc:   # noqa: BLE001 - every cause keeps the completed steps
         reason, failure = (stop_reason(exc) if stop_reason else f"error: {exc}"), exc
     finally:
         sim.close()
+    done, frames, frame_steps = sim.done, sim.frames, sim.frame_steps
     log = {key: value[:done] for key, value in log.items()}
     x_still = sim.truth.images(sim.q0, log["targets"])
     result = RunResult(robot, scenario, solver, t[:done], x_still=x_still, x_d=sim.x_d, l_d=sim.l_d,

@@ -18,11 +18,6 @@ namespace wbc {
 
 namespace {
 
-/// The camera's orientation and optical centre in the ground frame, for the base at (R, p).
-std::pair<Mat3, Vec3> camera_pose(const Camera& cam, const Mat3& R, const Vec3& p) {
-  return {R * cam.R, p + R * cam.p};
-}
-
 /// The pinhole image (px) of a point P in the camera frame (m, Z > 0).
 Eigen::Vector2d pixel(const Camera& cam, const Vec3& P) {
   return {cam.fx * P.x() / P.z() + cam.cx, cam.fy * P.y() / P.z() + cam.cy};
@@ -155,7 +150,7 @@ Snapshot& Kinematics::compute(const Eigen::Ref<const Vec>& q, const Eigen::Ref<c
 }
 
 void Kinematics::project(const Eigen::Ref<const Vec>& q, const Eigen::Ref<const RowPoints>& points, Vec& x) const {
-  const Mat3 R = Eigen::Quaterniond(q[6], q[3], q[4], q[5]).normalized().toRotationMatrix();   // XYZQUAT
+  const Mat3 R = base_rotation(q);
   const Vec3 p = q.head<3>();
   const int n = static_cast<int>(points.rows());
   x.resize(2 * n * static_cast<int>(rob_->cameras.size()));
@@ -170,10 +165,20 @@ void Kinematics::project(const Eigen::Ref<const Vec>& q, const Eigen::Ref<const 
   }
 }
 
+void Kinematics::depths(const Eigen::Ref<const Vec>& q, const Eigen::Ref<const RowPoints>& points, Mat& out) const {
+  const Mat3 R = base_rotation(q);
+  const Vec3 p = q.head<3>();
+  out.resize(static_cast<Eigen::Index>(rob_->cameras.size()), points.rows());
+  for (std::size_t c = 0; c < rob_->cameras.size(); ++c) {
+    const auto pose = camera_pose(rob_->cameras[c], R, p);
+    for (Eigen::Index i = 0; i < points.rows(); ++i) out(c, i) = depth_in(pose, points.row(i).transpose());
+  }
+}
+
 void Kinematics::triangulate(const Eigen::Ref<const Vec>& q, const Eigen::Ref<const Vec>& x, double min_parallax,
                              double min_depth, RowPoints& world, RowPoints& base, Mat& depth,
                              Eigen::VectorXi& status) const {
-  const Mat3 R = Eigen::Quaterniond(q[6], q[3], q[4], q[5]).normalized().toRotationMatrix();   // XYZQUAT
+  const Mat3 R = base_rotation(q);
   const Vec3 p = q.head<3>();
   const int nc = static_cast<int>(rob_->cameras.size());
   const int n = static_cast<int>(x.size()) / (2 * nc);
@@ -216,7 +221,7 @@ void Kinematics::triangulate(const Eigen::Ref<const Vec>& q, const Eigen::Ref<co
     const Vec3 X = A.ldlt().solve(b);
     status[i] = 0;
     for (int c = 0; c < nc; ++c) {
-      depth(c, i) = poses[c].first.col(2).dot(X - poses[c].second);
+      depth(c, i) = depth_in(poses[c], X);
       if (depth(c, i) < min_depth && std::find(seen.begin(), seen.end(), c) != seen.end()) status[i] = 3;
     }
     world.row(i) = X.transpose();

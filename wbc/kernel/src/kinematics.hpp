@@ -31,6 +31,10 @@ class Kinematics {
   /// records of what a camera would see).
   void project(const Eigen::Ref<const Vec>& q, const Eigen::Ref<const RowPoints>& points, Vec& x) const;
 
+  /// Each point's depth (cameras x p, m) in each camera at the base pose of q: the optical-axis
+  /// coordinate e_3^T R_c^T (X - o_c) of the points (p x 3, ground frame, m).
+  void depths(const Eigen::Ref<const Vec>& q, const Eigen::Ref<const RowPoints>& points, Mat& out) const;
+
   /// Stereo triangulation (wbc.core.depth): each point's least-squares meeting point of the rays of
   /// its measured features x (2 p per camera, px, NaN: not measured) through the cameras at the
   /// base pose of q, X = (sum_c P_c)^-1 sum_c P_c o_c with P_c = I - d_c d_c^T (d_c the unit

@@ -19,6 +19,10 @@ namespace nb = nanobind;
 using namespace nb::literals;
 using namespace wbc;
 
+namespace wbc {
+void bind_world(nb::module_& m);   // world_bind.cpp
+}
+
 namespace {
 
 using In1 = nb::ndarray<const double, nb::ndim<1>, nb::c_contig, nb::device::cpu>;
@@ -384,6 +388,14 @@ NB_MODULE(_kernel, m) {
              return nb::make_tuple(world, base, depth, status);
            },
            "q"_a, "x"_a, "min_parallax"_a, "min_depth"_a)
+      .def("depths",
+           [](const Kinematics& k, const In1& q, const In2& pts) {
+             check(q.shape(0), k.robot().nq, "q");
+             Mat out;
+             k.depths(vec(q), points(pts, "points"), out);
+             return out;
+           },
+           "q"_a, "points"_a, "each point's depth (cameras x p, m) in each camera at q")
       .def("feet_in_base",
            [](Kinematics& k, const In1& theta) {
              check(theta.shape(0), k.robot().nj, "theta");
@@ -424,4 +436,6 @@ NB_MODULE(_kernel, m) {
       .def_prop_ro("q", [](Chain& c) { return view<double>(c.q); }, nb::rv_policy::reference_internal)
       .def_prop_ro("feet", [](Chain& c) { return view2<double>(c.feet); }, nb::rv_policy::reference_internal)
       .def_prop_ro("at_limit", [](Chain& c) { return view<bool>(c.at_limit); }, nb::rv_policy::reference_internal);
+
+  bind_world(m);
 }

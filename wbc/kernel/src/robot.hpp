@@ -76,6 +76,20 @@ std::shared_ptr<const Robot> make_robot(const std::vector<JointSpec>& joints, co
                                         const std::vector<std::vector<int>>& legs,
                                         const std::vector<Camera>& cameras, const JointColumns& columns);
 
+/// The camera's orientation and optical centre in the ground frame, for the base at (R, p).
+inline std::pair<Mat3, Vec3> camera_pose(const Camera& cam, const Mat3& R, const Vec3& p) {
+  return {R * cam.R, p + R * cam.p};
+}
+
+/// The depth (m) of the ground-frame point X in the camera at `pose`: its optical-axis coordinate.
+inline double depth_in(const std::pair<Mat3, Vec3>& pose, const Vec3& X) { return pose.first.col(2).dot(X - pose.second); }
+
+/// The base's rotation from q = [p, quaternion (x, y, z, w), ...] (Pinocchio's XYZQUAT).
+template <typename V>
+Mat3 base_rotation(const V& q) {
+  return Eigen::Quaterniond(q[6], q[3], q[4], q[5]).normalized().toRotationMatrix();
+}
+
 /// Raised for a target point behind a camera (the Python side turns it into CameraError).
 struct CameraDepthError : std::invalid_argument {
   using std::invalid_argument::invalid_argument;
