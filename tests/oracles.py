@@ -678,3 +678,106 @@ def hqp(stack: Stack, ctx: TaskContext, rtol: float = 1e-6) -> np.ndarray:
     from hqp_oracle import cascade
 
     return cascade([level_rows(lvl, ctx) for lvl in stack.levels], ctx.robot.n_joints, rtol)
+
+
+# --- the simulated world's per-step work (wbc/kernel/src/world.hpp, pixels.hpp), in numpy ---
+
+
+def measure_oracle(x_true: np.ndarray, size: np.ndarray, offset, missing, round_pixels: bool) -> np.ndarray:
+    """A camera's measurement (wbc.lab.sensing steps 1 and 5): x_true plus the offset, rounded;
+    a point outside [0, width) x [0, height) of its camera (size (m,): width, height per point)
+    or marked missing is NaN."""
+    pts = np.array(x_true, float).reshape(-1, 2)
+    out = pts + (0.0 if offset is None else np.asarray(offset).reshape(-1, 2))
+    if round_pixels:
+        out = np.round(out)
+    gone = np.any((pts < 0) | (pts >= size.reshape(-1, 2)), axis=1)
+    if missing is not None:
+        gone |= missing
+    out[gone] = np.nan
+    return out.ravel()
+
+
+class GateOracle:
+    """The outlier gate (wbc.lab.sensing's module doc), in numpy."""
+
+    def __init__(self, m: int, gate: float | None, reacquire: int):
+        self.gate, self.reacquire = gate, reacquire
+        self.reference, self.age, self.rejected = np.full(m, np.nan), np.zeros(m // 2, int), 0
+
+    def predict(self, dx):
+        self.reference += dx
+
+    def accept(self, x):
+        x = np.array(x, float)
+        if self.gate is None:
+            return x
+        pts, ref = x.reshape(-1, 2), self.reference.reshape(-1, 2)
+        seen = np.isfinite(pts[:, 0])
+        fresh = ~np.isfinite(ref[:, 0]) | (self.age > self.reacquire)
+        bad = seen & ~fresh & (np.linalg.norm(pts - ref, axis=1) > self.gate)
+        pts[bad] = np.nan
+        self.rejected += int(bad.sum())
+        ok = seen & ~bad
+        ref[ok] = pts[ok]
+        self.age[ok] = 0
+        self.age[~ok] += 1
+        return x
+
+
+class PointsOracle:
+    """The law's points from its pixels (wbc.core.depth's module doc), in numpy: triangulation
+    or a depth policy, and the fallback on each point's last good position."""
+
+    def __init__(self, robot: Robot, n_points: int, policy, depth_d=None):
+        self.robot, self.n, self.policy, self.depth_d = robot, n_points, policy, depth_d
+        self.kept = np.full((n_points, 3), np.nan)
+        self.fallbacks: dict[str, int] = {}
+
+    def _poses(self, q):
+        R, p = base_pose(q)
+        return R, p, [(R @ c.rotation, p + R @ c.position) for c in self.robot.cameras]
+
+    def points(self, q, x, min_parallax=0.01, min_depth=0.01):
+        R, p, poses = self._poses(q)
+        nc, n = len(poses), self.n
+        xs = np.asarray(x, float).reshape(nc, n, 2)
+        K = [c.intrinsics for c in self.robot.cameras]
+        rays = np.array([[Rc @ np.array([(xs[c, j, 0] - K[c].cx) / K[c].fx, (xs[c, j, 1] - K[c].cy) / K[c].fy, 1.0])
+                          for j in range(n)] for c, (Rc, _) in enumerate(poses)])
+        seen = np.isfinite(xs).all(axis=2)
+        out, good, cause = np.zeros((n, 3)), np.zeros(n, bool), [""] * n
+        for j in range(n):
+            cams = np.flatnonzero(seen[:, j])
+            if self.policy == "triangulated":
+                if cams.size < 2:
+                    cause[j] = "one camera" if cams.size else "unseen"
+                    continue
+                d = [rays[c, j] / np.linalg.norm(rays[c, j]) for c in cams]
+                if max(np.arccos(np.clip(a @ b, -1, 1)) for i, a in enumerate(d) for b in d[i + 1:]) < min_parallax:
+                    cause[j] = "parallel"
+                    continue
+                P = [np.eye(3) - np.outer(v, v) for v in d]
+                X = np.linalg.solve(sum(P), sum(Pc @ poses[c][1] for Pc, c in zip(P, cams)))
+                if any((poses[c][0][:, 2] @ (X - poses[c][1])) < min_depth for c in cams):
+                    cause[j] = "behind"
+                    continue
+                out[j], good[j] = X, True
+            elif cams.size:
+                Z = [self.depth_d[c, j] if self.policy == "desired" else self.policy for c in cams]
+                out[j], good[j] = np.mean([poses[c][1] + z * rays[c, j] for c, z in zip(cams, Z)], axis=0), True
+            else:
+                cause[j] = "unseen"
+        for j in np.flatnonzero(~good):
+            if np.all(np.isfinite(self.kept[j])):
+                X_last = p + R @ self.kept[j]
+                Z = np.array([Rc[:, 2] @ (X_last - oc) for Rc, oc in poses])
+            else:
+                X_last, Z = None, self.depth_d[:, j]
+            cams = np.flatnonzero(seen[:, j] & (Z > min_depth))
+            out[j] = np.mean([poses[c][1] + Z[c] * rays[c, j] for c in cams], axis=0) if cams.size else X_last
+            if cause[j] != "unseen":
+                self.fallbacks[cause[j]] = self.fallbacks.get(cause[j], 0) + 1
+        self.kept[good] = (out[good] - p) @ R
+        self.depth = np.array([[Rc[:, 2] @ (X - oc) for X in out] for Rc, oc in poses])
+        return out

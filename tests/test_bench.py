@@ -58,3 +58,7 @@ def test_the_whole_run_timings_cover_both_plants_and_rendered_cameras(monkeypatc
                             "sway run, MuJoCo plant, rendered cameras"]
     assert [r["steps"] for r in result.values()] == [11, 301, 11, 11]
     assert all(r["median_ms"] > 0 and r["runs"] == 1 for r in result.values())
+    # each run's own compiled step: part of its wall time per step
+    assert all(0 < r["step_us"] < 1e3 * r["median_ms"] / r["steps"] for r in result.values())
+    each = bench.per_step(result, {bench.LOOP: {"compiled_us": 10.0}})
+    assert all(e["ratio_to_compiled_step"] > 1 and e["ratio_to_compiled_loop"] > 0 for e in each.values())

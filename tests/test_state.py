@@ -158,6 +158,32 @@ def test_a_steps_solution_stays_that_steps_after_the_next(solver):
     assert first.met and np.array_equal(one.xdot, alone.xdot)
 
 
+@pytest.mark.parametrize("solver", ["analytic", "hqp"])
+def test_a_held_solution_keeps_its_step_through_raw_calls_and_its_controllers_end(solver):
+    """A step's outputs are copied only when read or when the controller is about to overwrite
+    them (wbc/kernel/src/controller.hpp, lazy_outputs): a solution held across raw compiled
+    calls, and one that outlives its controller, still reads its own step; one read first
+    reads the same."""
+    rob = robot("titan8")
+    q1, pts = random_state(rob, 11)
+    q2 = q1.copy()
+    q2[7:] += 0.04
+    state = wbc.State(rob, q1, Kinematics(rob).feet_world(q1))
+    x = Kinematics(rob).snapshot(q1, pts).x + 2.0
+
+    def reading(sol):
+        return sol.u.tolist(), sol.xdot.tolist(), [(lv.residual, lv.violation, lv.met, lv.status) for lv in sol.levels]
+
+    ctl = wbc.Controller(rob, PAPER, solver, x_d=Kinematics(rob).snapshot(q1, pts).x)
+    read_first = reading(ctl.step(state, wbc.Measurement(x, points=pts)))
+    held = ctl.step(state, wbc.Measurement(x, points=pts))
+    ctl.sense_and_solve(q2, pts, x - 5.0)              # a raw call overwrites the buffers
+    assert not np.allclose(ctl.u, held.u) and reading(held) == read_first
+    kept = ctl.step(state, wbc.Measurement(x, points=pts))
+    del ctl                                            # the controller ends before its solution is read
+    assert reading(kept) == read_first
+
+
 def test_references_set_between_steps_take_effect_at_the_next_step():
     """x_d and l_d set on the controller (or by the raw set_references) are those of the next
     step: a controller stepped once, then given new references, answers as one built with them."""
@@ -193,6 +219,23 @@ def test_integrate_works_in_place_and_takes_what_a_user_hands_it():
     assert before.sum() == 0 and state.at_limit.all()    # at_limit is the last step's, copied out
     with pytest.raises(InputError, match=r"u\[2\] = nan: expected a finite number"):
         state.integrate(np.where(np.arange(rob.n_joints) == 2, np.nan, 0.0), 0.01)
+
+
+def test_a_measurement_of_lists_or_other_types_is_converted_and_checked_alike():
+    """Arrays of doubles in C order are checked in one compiled call; lists, float32, 2-D
+    features and strided arrays are converted first and checked the same."""
+    good = wbc.Measurement(np.arange(4.0), points=np.ones((2, 3)))
+    for features, points in (([0.0, 1.0, 2.0, 3.0], [[1.0] * 3] * 2), (np.arange(4, dtype=np.float32), None),
+                             (np.arange(4.0).reshape(2, 2), np.ones((3, 2)).T),
+                             (np.arange(8.0)[::2] * 0 + np.arange(4.0), np.ones((2, 3)))):
+        m = wbc.Measurement(features, points=points)
+        assert m.features.dtype == np.float64 and m.features.flags.c_contiguous and m.features.ndim == 1
+        np.testing.assert_array_equal(m.features, good.features)
+        assert m.points is None or (m.points.shape[1] == 3 and m.points.flags.c_contiguous)
+    with pytest.raises(InputError, match=r"Measurement.features\[1\] = inf"):
+        wbc.Measurement([0.0, np.inf])
+    with pytest.raises(InputError, match=r"Measurement.points of shape \(2, 2\)"):
+        wbc.Measurement(points=[[0.0, 1.0], [2.0, 3.0]])
 
 
 @pytest.mark.parametrize("bad", [np.inf, -np.inf, 1e151, -1e200])

@@ -106,11 +106,13 @@ def _loops(robot, scenario, solver):
 LOOP = "loop: Measurement + step + integrate / sense_and_solve + Chain.advance, closed form"
 
 
-def api_costs(calls: int = 2000) -> dict:
+def api_costs(calls: int = 2000, batches: int = 5) -> dict:
     """The one-call API against the compiled calls it makes, timed call by call in alternation
-    (so that the machine's slow moments hit both alike; the ratio is of the two medians):
-    Controller.step (its command read) against sense_and_solve, both solvers; and one period of
-    a user's loop (Measurement, step, State.integrate) against sense_and_solve + Chain.advance."""
+    (so that the machine's slow moments hit both alike): Controller.step (its command read)
+    against sense_and_solve, both solvers; and one period of a user's loop (Measurement, step,
+    State.integrate) against sense_and_solve + Chain.advance. `batches` batches of `calls`
+    pairs: each batch's ratio is of its two medians; the row gives the median batch (its times)
+    and the batches' range of ratios."""
     titan8, scenario = load_robot("titan8"), load_scenario()
     cf, hqp = ClosedForm(rtol=scenario.rank_rtol), HierarchicalQP(rtol=scenario.rank_rtol)
     pairs = {"Controller.step / sense_and_solve, closed form": (_api_step(titan8, scenario, cf, scenario.stack),
@@ -121,20 +123,31 @@ def api_costs(calls: int = 2000) -> dict:
     out = {}
     for label, (api, compiled) in pairs.items():
         _times(api, 100), _times(compiled, 100)
-        a, c = [], []
-        for _ in range(calls):
-            a += _times(api, 1)
-            c += _times(compiled, 1)
-        out[label] = {"api_us": float(np.median(a)), "compiled_us": float(np.median(c)),
-                      "ratio": float(np.median(a) / np.median(c))}
+        rows = []
+        for _ in range(batches):
+            a, c = [], []
+            for _ in range(calls):
+                a += _times(api, 1)
+                c += _times(compiled, 1)
+            rows.append((float(np.median(a) / np.median(c)), float(np.median(a)), float(np.median(c))))
+        rows.sort()
+        ratio, api_us, compiled_us = rows[len(rows) // 2]
+        out[label] = {"api_us": api_us, "compiled_us": compiled_us, "ratio": ratio,
+                      "ratio_range": [rows[0][0], rows[-1][0]], "batches": batches}
     return out
 
 
 def per_step(runs_: dict, api: dict) -> dict:
-    """The whole runs' wall time per control step (us), and over the compiled loop's period."""
+    """The whole runs' wall time per control step (us, set-up and log included): over the
+    compiled step timed inside the same runs (the mean of their step_seconds: the points from
+    the pixels, the snapshot, the rows, the solve) and over the compiled loop of `api_costs`."""
     loop = api[LOOP]["compiled_us"]
-    return {label: {"per_step_us": 1e3 * r["median_ms"] / r["steps"],
-                    "ratio_to_compiled_loop": 1e3 * r["median_ms"] / r["steps"] / loop} for label, r in runs_.items()}
+    out = {}
+    for label, r in runs_.items():
+        each = 1e3 * r["median_ms"] / r["steps"]
+        out[label] = {"per_step_us": each, "ratio_to_compiled_step": each / r["step_us"],
+                      "ratio_to_compiled_loop": each / loop}
+    return out
 
 
 def _base_height(height: float) -> PythonTask:
@@ -366,7 +379,8 @@ def runs(repeats: int = 10) -> dict:
     """Wall time of whole runs of the default sway (wbc.lab.sim.run, titan8): at the paper's 33 ms
     (426 control steps: t = 0 .. 14 s) and at 1 kHz (14 001), and on the MuJoCo plant (1 ms
     physics), medians over `repeats` (1 kHz and MuJoCo: a third of them); with rendered cameras
-    on the MuJoCo plant once. No repeats: none."""
+    on the MuJoCo plant once; and each one's compiled step (`step_us`: the median over the runs
+    of the mean of their step_seconds). No repeats: none."""
     if repeats <= 0:
         return {}
     titan8, scenario = load_robot("titan8"), load_scenario()
@@ -378,13 +392,14 @@ def runs(repeats: int = 10) -> dict:
                          ("sway run, MuJoCo plant, rendered cameras", physics.with_camera("rendered"), 1)):
         if n > 1:
             run(titan8, sc)                    # warm-up
-        seconds = []
+        seconds, step = [], []
         for _ in range(n):
             tic = time.perf_counter()
-            run(titan8, sc)
+            result = run(titan8, sc)
             seconds.append(time.perf_counter() - tic)
+            step.append(float(np.mean(result.step_seconds)))
         out[label] = {"steps": sc.steps + 1, "median_ms": 1e3 * float(np.median(seconds)),
-                      "min_ms": 1e3 * float(np.min(seconds)), "runs": n}
+                      "min_ms": 1e3 * float(np.min(seconds)), "runs": n, "step_us": 1e6 * float(np.median(step))}
     return out
 
 

@@ -510,12 +510,14 @@ def _bench(args) -> int:
             console.print(f"{solver} step against {label}: " + ", ".join(
                 f"{k}: {v:.1f} µs" for k, v in d["median_us"].items()) + f" ({bench.growth(d)})")
     for label, r in result["api"].items():
-        console.print(f"{label}: {r['api_us']:.1f} / {r['compiled_us']:.1f} µs = {r['ratio']:.2f} (call by call)")
+        lo, hi = r["ratio_range"]
+        console.print(f"{label}: {r['api_us']:.1f} / {r['compiled_us']:.1f} µs = {r['ratio']:.2f} (call by call; "
+                      f"median of {r['batches']} batches, {lo:.2f}–{hi:.2f})")
     for label, r in result["runs"].items():
         each = result["per_step"][label]
         console.print(f"{label} ({r['steps']} steps): median {r['median_ms']:.1f} ms over {r['runs']} runs, "
-                      f"{each['per_step_us']:.1f} µs a step = {each['ratio_to_compiled_loop']:.1f} x the "
-                      "compiled loop")
+                      f"{each['per_step_us']:.1f} µs a step = {each['ratio_to_compiled_step']:.2f} x its compiled "
+                      f"step ({r['step_us']:.1f} µs), {each['ratio_to_compiled_loop']:.2f} x the compiled loop")
     for label in peers:
         console.print(f"{label}: " + ", ".join(f"{d} {v}" for d, v in result["steps"][label]["versions"].items()))
     console.print(f"wrote {out / 'bench.json'} and {out / 'scaling.png'}")

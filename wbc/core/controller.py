@@ -62,6 +62,7 @@ def build_task(task, robot: Robot, n_points: int) -> _kernel.Task:
 
 
 DEFAULT_DT = 0.033   # s, the paper's control period
+_solution = StackSolution.of_step   # a compiled step's solution (bound once: a step calls it)
 
 
 class Controller:
@@ -186,15 +187,17 @@ class Controller:
         lock: a second thread entering one while another runs is refused with InputError."""
         with self._lock:
             points, x = measurement.points, measurement.features
-            if (self._fresh and x is not None and state.robot is self.robot and x.size == self._n_features
-                    and (points is None or points.shape[0] == self.n_points)):
+            if self._fresh and x is not None and state.robot is self.robot:
                 if points is None:   # pixels only: the points from the features (once: _step takes them)
                     points = self.points_from_pixels(state.q, x)
-                try:   # compiled, with its references: one compiled call
-                    return StackSolution.of_step(self._advance(state.q, points, x, state.footholds), self._reports)
+                try:   # compiled, with its references: one compiled call (which checks the sizes)
+                    return _solution(self._advance(state.q, points, x, state.footholds), self._reports, self.u.copy())
                 except TypeError:   # a state whose arrays were replaced by other types: converted below
                     pass
-            return StackSolution.of_step(self._step(state, points, x), self._reports)
+                except ValueError as exc:   # sizes this controller was not compiled for: named below
+                    if isinstance(exc, InputError):   # (the kernel's refusal of a value: as it is)
+                        raise
+            return _solution(self._step(state, points, x), self._reports)
 
     def points_from_pixels(self, q: np.ndarray, x: np.ndarray) -> np.ndarray:
         """The target points (p, 3) m the law takes from its features x (px, NaN: missing) at

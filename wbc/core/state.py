@@ -25,10 +25,10 @@ from .kinematics import Kinematics, base_pose, kernel_robot
 from .robot import Robot
 
 
-MAX_PIXEL = 1e150   # px: the largest feature a Measurement takes (any real one is within 1e5)
+MAX_PIXEL = _kernel.MAX_PIXEL   # px: the largest feature a Measurement takes (any real one is within 1e5)
 
 
-@dataclass
+@dataclass(init=False)
 class Measurement:
     """One step's measurement: what the cameras saw.
 
@@ -45,24 +45,23 @@ class Measurement:
     features: np.ndarray | None = None
     points: np.ndarray | None = None
 
-    def __post_init__(self):
-        f, p = self.features, self.points
+    def __init__(self, features: np.ndarray | None = None, points: np.ndarray | None = None):
+        self.features, self.points = f, p = features, points
         if f is None and p is None:
             raise InputError("Measurement: neither features nor points: expected the measured features (px)")
-        if p is not None:
-            self.points = p = np.ascontiguousarray(p, dtype=float)
-            if p.ndim != 2 or p.shape[1] != 3:   # (the controller refuses a non-finite entry, naming it)
-                raise InputError(f"Measurement.points of shape {p.shape}: expected (p, 3) finite positions in m")
-        if f is not None:
-            if not (type(f) is np.ndarray and f.dtype == np.float64 and f.ndim == 1 and f.flags.c_contiguous):
+        try:   # arrays of doubles in C order, checked in one compiled call
+            fault = _kernel.check_measurement(f, p)
+        except TypeError:   # anything else: converted first
+            if p is not None:
+                self.points = p = np.ascontiguousarray(p, dtype=float)
+            if f is not None:
                 self.features = f = np.ascontiguousarray(f, dtype=float).ravel()
-            # NaN: not measured; inf and |x| > 1e150 px refused (no pixel is that far: below it the
-            # dot product cannot overflow, so it is finite exactly when no feature is NaN or bad)
-            if not math.isfinite(f.dot(f)):
-                bad = np.flatnonzero(~(np.abs(f) <= MAX_PIXEL) & ~np.isnan(f))
-                if bad.size:
-                    raise InputError(f"Measurement.features[{bad[0]}] = {f[bad[0]]}: expected finite pixels "
-                                     f"within +-{MAX_PIXEL:g} (NaN where not measured)")
+            fault = -2 if p is not None and (p.ndim != 2 or p.shape[1] != 3) else _kernel.check_measurement(f, None)
+        if fault == -2:   # (the controller refuses a non-finite point, naming it)
+            raise InputError(f"Measurement.points of shape {p.shape}: expected (p, 3) finite positions in m")
+        if fault >= 0:   # NaN: not measured; inf and |x| > MAX_PIXEL px refused
+            raise InputError(f"Measurement.features[{fault}] = {f[fault]}: expected finite pixels "
+                             f"within +-{MAX_PIXEL:g} (NaN where not measured)")
 
 
 @dataclass
@@ -173,19 +172,29 @@ class State:
         """One period: theta += u dt (rad/s, s) stopped at the position limits, the base refitted
         onto the footholds, t += dt. In place (q stays the same array); returns self. The rates
         are applied as given (a plant that saturates clips them first)."""
+        chain = self._chain or self._kernel_chain()
+        try:   # the compiled call checks the types, the sizes, the period and u's entries
+            chain.advance(self.q, u, dt, self.footholds)
+        except (TypeError, ValueError) as exc:   # named here, or converted (arrays replaced by lists)
+            self._integrate_checked(chain, u, dt, exc)
+        self._at_limit, self._fitted = chain.at_limit, True   # the chain's view: at_limit copies it
+        self.t += dt
+        return self
+
+    def _integrate_checked(self, chain: "Chain", u, dt, exc: Exception) -> None:
+        """`integrate`'s compiled call where the fast one refused its arguments: a bad u or dt
+        named (InputError), other types converted."""
         if not (type(u) is np.ndarray and u.dtype == np.float64 and u.flags.c_contiguous):
             u = np.ascontiguousarray(u, dtype=float)
         if u.shape != self._at_limit.shape:   # (the kernel refuses a non-finite rate, naming it)
             raise InputError(f"integrate: u of shape {u.shape}: expected {self.robot.n_joints} finite joint "
-                             "rates in rad/s")
-        if not 0.0 < dt < math.inf:
-            raise InputError(f"integrate: dt = {dt!r}: expected a positive number of seconds")
-        chain = self._chain or self._kernel_chain()
+                             "rates in rad/s") from None
+        if not (isinstance(dt, (int, float)) and 0.0 < dt < math.inf):
+            raise InputError(f"integrate: dt = {dt!r}: expected a positive number of seconds") from None
+        if isinstance(exc, InputError):   # the kernel's own refusal (a non-finite rate, q or foothold)
+            raise exc
         q, holds = self._arrays()
         chain.advance(q, u, dt, holds)
-        self._at_limit, self._fitted = chain.at_limit, True   # the chain's view: at_limit copies it
-        self.t += dt
-        return self
 
 class Chain:
     """The closed chain (wbc.State.integrate) in the kernel: theta += u dt stopped at the joint

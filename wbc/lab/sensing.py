@@ -100,9 +100,10 @@ class Camera:
         self.rng = np.random.default_rng(model.seed)
         self.n_points = n_points
         names = [c.name for c in robot.cameras]
-        size = np.concatenate([np.tile([c.intrinsics.width, c.intrinsics.height], n_points)
-                               for c in robot.cameras]).astype(float)
-        self.names, self.rows = names, size.size // 2
+        #: (m,) px: the width and height of each feature point's camera
+        self.size = np.concatenate([np.tile([c.intrinsics.width, c.intrinsics.height], n_points)
+                                    for c in robot.cameras]).astype(float)
+        self.names, self.rows = names, self.size.size // 2
         for d in model.dropouts:
             for c in d.cameras or ():
                 if c not in names:
@@ -110,7 +111,7 @@ class Camera:
             for p in d.points or ():
                 if p >= n_points:
                     raise InputError(f"sensing.dropouts: point {p} does not exist, expected 0 .. {n_points - 1}")
-        self.kernel = _kernel.Sensing(size, model.round_pixels, latency)
+        self.kernel = _kernel.Sensing(self.size, model.round_pixels, latency)
         #: whether an image's measurement draws anything (random or scheduled): else `draw` gives (None, None)
         self.draws = bool(model.dropout > 0 or model.outlier_rate > 0 or model.noise_px > 0 or model.target_lost
                           or model.dropouts)

@@ -7,6 +7,9 @@ from dataclasses import dataclass
 import numpy as np
 
 
+_new = object.__new__
+
+
 @dataclass(frozen=True)
 class LevelReport:
     """How one level fared: residual ||A u - b|| of its equalities (task units/s, weighted; with
@@ -56,31 +59,38 @@ class StackSolution:
         self.u, self._levels, self._damped, self._xdot, self._out = u, list(levels), tuple(damped_legs), xdot, None
 
     @classmethod
-    def of_step(cls, out, reports) -> "StackSolution":
+    def of_step(cls, out, reports, u: np.ndarray | None = None) -> "StackSolution":
         """The solution of a compiled step: `out` its outputs (wbc._kernel.StepOutputs),
-        `reports(out)` the list of its LevelReports, called when `levels` is first read."""
-        self = cls.__new__(cls)
-        self.u, self._out, self._reports = out.u, out, reports
-        self._levels = self._damped = self._xdot = None
+        `reports(out)` the list of its LevelReports, called when `levels` is first read (the
+        other fields are left unset until read); `u`: a copy of its command made by the caller
+        (a numpy copy costs less than a view of the outputs' own), else out.u."""
+        self = _new(cls)
+        self.u, self._out, self._reports = out.u if u is None else u, out, reports
         return self
 
     @property
     def levels(self) -> list[LevelReport]:
-        if self._levels is None:
+        try:
+            return self._levels
+        except AttributeError:   # a compiled step's, built now
             self._levels = self._reports(self._out)
-        return self._levels
+            return self._levels
 
     @property
     def damped_legs(self) -> tuple[int, ...]:
-        if self._damped is None:
+        try:
+            return self._damped
+        except AttributeError:
             self._damped = tuple(np.flatnonzero(self._out.damped).tolist())
-        return self._damped
+            return self._damped
 
     @property
     def xdot(self) -> np.ndarray | None:
-        if self._xdot is None and self._out is not None:
+        try:
+            return self._xdot
+        except AttributeError:
             self._xdot = self._out.xdot
-        return self._xdot
+            return self._xdot
 
     def with_command(self, u: np.ndarray, xdot: np.ndarray | None) -> "StackSolution":
         """The same levels with another command u (rad/s) and feature rates xdot (px/s): the

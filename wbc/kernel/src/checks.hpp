@@ -43,10 +43,21 @@ inline void require_coordinates(const double* v, Eigen::Index n, const char* wha
       throw BadInput(entry_text(what, i, v[i]) + " m: expected a finite coordinate within +-1e6 m");
 }
 
-/// Measured features: a number or NaN (not measured), never an infinity.
-inline void require_features(const double* v, Eigen::Index n, const char* what) {
+/// The largest feature (px) a measurement takes: no camera's pixel is that far (any real one is
+/// within 1e5), and below it squares cannot overflow.
+inline constexpr double kMaxPixel = 1e150;
+
+/// The first of v[0 .. n) that is neither NaN (not measured) nor within +-kMaxPixel, or -1.
+inline Eigen::Index first_bad_feature(const double* v, Eigen::Index n) {
   for (Eigen::Index i = 0; i < n; ++i)
-    if (std::isinf(v[i])) throw BadInput(entry_text(what, i, v[i]) + " px: expected a number, or NaN for not measured");
+    if (!(std::abs(v[i]) <= kMaxPixel) && !std::isnan(v[i])) return i;
+  return -1;
+}
+
+/// Measured features: a number within +-kMaxPixel or NaN (not measured), never an infinity.
+inline void require_features(const double* v, Eigen::Index n, const char* what) {
+  const Eigen::Index i = first_bad_feature(v, n);
+  if (i >= 0) throw BadInput(entry_text(what, i, v[i]) + " px: expected a number within +-1e150, or NaN for not measured");
 }
 
 struct Rows;

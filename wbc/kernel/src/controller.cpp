@@ -58,6 +58,7 @@ Controller::Controller(std::shared_ptr<const Robot> robot, std::vector<Level> le
 void Controller::solve(const double* x) {
   const InUse busy(busy_);
   require_features(x, x_model.size(), "x");
+  detach();
   Snapshot& s = kin_.snapshot();
   Context ctx{&s, rob_.get(), x, x_d_.data(), l_d_.data(), holds_.data(), q_.data(), dt_};
   const bool eq = form_ == Form::Eq14;

@@ -37,8 +37,12 @@ struct ControllerSettings {
   std::shared_ptr<ExternalQP> external;   // Hqp: the levels' QP solver (none: the active-set method)
 };
 
+class Controller;
+
 /// One step's outputs, copied out of the controller (they stay valid after its next step):
 /// what wbc.core.solvers.report.StackSolution reads, its level reports only when asked for.
+/// One made by Controller::lazy_outputs holds u and is filled from the controller's buffers on
+/// first read (`ensure`), or by the controller before its next solve overwrites them.
 struct StepOutputs {
   Vec u, xdot, residual, violation;
   Eigen::VectorXi active, status, equalities, inequalities;
@@ -46,6 +50,8 @@ struct StepOutputs {
   Eigen::Matrix<double, Eigen::Dynamic, 5, Eigen::RowMajor> certificate;
   std::vector<std::string> messages;                          // per level: a failed QP's message
   std::vector<std::vector<std::pair<int, int>>> conflicts;    // per level: (task, row) left violated
+  const Controller* source = nullptr;                         // not filled yet: the controller that holds them
+  inline void ensure();
 };
 
 class Controller {
@@ -92,6 +98,7 @@ class Controller {
   // not copied: its solvers hold warm starts and buffers of their own
   Controller(const Controller&) = delete;
   Controller& operator=(const Controller&) = delete;
+  ~Controller() { detach(); }
 
   bool has_references() const { return dt_ > 0; }
 
@@ -113,6 +120,16 @@ class Controller {
       o.conflicts.push_back(oc.conflicts);
     }
     return o;
+  }
+
+  /// The last step's outputs for a caller that may keep them, without copying what it may not
+  /// read: u now, the rest on first read (StepOutputs::ensure) or, while the caller holds them,
+  /// before the next solve; an object no caller holds any more is reused.
+  std::shared_ptr<StepOutputs> lazy_outputs() {
+    if (!lazy_ || lazy_.use_count() > 1) lazy_ = std::make_shared<StepOutputs>();
+    lazy_->u = u;
+    lazy_->source = this;
+    return lazy_;
   }
 
   /// Marks a controller busy for the length of a call: a second caller while it is (another
@@ -185,7 +202,20 @@ class Controller {
   double dt_ = 0.0;
   Mat J_xp_given_;                       // set_image_jacobian (empty: the model's)
   bool busy_ = false;                    // a call is under way (InUse)
+  std::shared_ptr<StepOutputs> lazy_;    // the last lazy_outputs (filled by detach if still held)
+
+  /// Before the buffers change (a solve, the end): the outputs a caller holds are filled.
+  void detach() {
+    if (lazy_ && lazy_->source) {
+      if (lazy_.use_count() > 1) *lazy_ = outputs();   // (outputs() leaves source null: filled)
+      lazy_->source = nullptr;
+    }
+  }
 };
+
+inline void StepOutputs::ensure() {
+  if (source) *this = source->outputs();
+}
 
 /// The closed-chain step of wbc.lab.sim.ClosedChain: theta += u dt (stopped at the joint limits),
 /// then the base pose is the Kabsch fit of the feet (from the joint angles) onto the footholds.

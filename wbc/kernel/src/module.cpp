@@ -241,20 +241,21 @@ NB_MODULE(_kernel, m) {
       .value("Failed", Failed);
 
   nb::class_<StepOutputs>(m, "StepOutputs", "One step's outputs, copied (controller.hpp)")
-      // views of the object's own copies (a view is cheaper to make than a converted copy)
+      // views of the object's own copies (a view is cheaper to make than a converted copy); a
+      // lazily filled object is filled on the first read of anything but u
       .def_prop_ro("u", [](StepOutputs& o) { return view<double>(o.u); }, nb::rv_policy::reference_internal)
-      .def_prop_ro("xdot", [](StepOutputs& o) { return view<double>(o.xdot); }, nb::rv_policy::reference_internal)
-      .def_ro("residual", &StepOutputs::residual)
-      .def_ro("violation", &StepOutputs::violation)
-      .def_ro("active", &StepOutputs::active)
-      .def_ro("status", &StepOutputs::status)
-      .def_ro("equalities", &StepOutputs::equalities)
-      .def_ro("inequalities", &StepOutputs::inequalities)
-      .def_ro("met", &StepOutputs::met)
-      .def_ro("damped", &StepOutputs::damped)
-      .def_ro("certificate", &StepOutputs::certificate)
-      .def_ro("messages", &StepOutputs::messages)
-      .def_ro("conflicts", &StepOutputs::conflicts);
+      .def_prop_ro("xdot", [](StepOutputs& o) { o.ensure(); return view<double>(o.xdot); }, nb::rv_policy::reference_internal)
+      .def_prop_ro("residual", [](StepOutputs& o) { o.ensure(); return o.residual; })
+      .def_prop_ro("violation", [](StepOutputs& o) { o.ensure(); return o.violation; })
+      .def_prop_ro("active", [](StepOutputs& o) { o.ensure(); return o.active; })
+      .def_prop_ro("status", [](StepOutputs& o) { o.ensure(); return o.status; })
+      .def_prop_ro("equalities", [](StepOutputs& o) { o.ensure(); return o.equalities; })
+      .def_prop_ro("inequalities", [](StepOutputs& o) { o.ensure(); return o.inequalities; })
+      .def_prop_ro("met", [](StepOutputs& o) { o.ensure(); return o.met; })
+      .def_prop_ro("damped", [](StepOutputs& o) { o.ensure(); return o.damped; })
+      .def_prop_ro("certificate", [](StepOutputs& o) { o.ensure(); return o.certificate; })
+      .def_prop_ro("messages", [](StepOutputs& o) { o.ensure(); return o.messages; })
+      .def_prop_ro("conflicts", [](StepOutputs& o) { o.ensure(); return o.conflicts; });
 
   nb::class_<Controller>(m, "Controller")
       .def("__init__",
@@ -310,10 +311,11 @@ NB_MODULE(_kernel, m) {
              needs_references(c);
              c.set_footholds(points(holds, "footholds").data());
              c.step(vec(q), points(pts, "points"), x.data());
-             return c.outputs();
+             return c.lazy_outputs();
            },
            "q"_a, "points"_a, "x"_a, "footholds"_a,
-           "set_footholds, then step: one control step with the state's footholds; its outputs, copied")
+           "set_footholds, then step: one control step with the state's footholds; its outputs, "
+           "copied when read or before the next step (lazy_outputs)")
       .def("set_image_jacobian",
            [](Controller& c, std::optional<In2> J) {
              if (!J) return c.set_image_jacobian(Mat());
@@ -432,7 +434,8 @@ NB_MODULE(_kernel, m) {
              ch.step(qm, vec(u), dt, points(holds, "footholds"));
              qm = ch.q;
            },
-           "q"_a, "u"_a, "dt"_a, "footholds"_a, "step, with q_next written back into q (in place)")
+           "q"_a.noconvert(), "u"_a, "dt"_a, "footholds"_a,
+           "step, with q_next written back into q (in place: an array of doubles, never converted)")
       .def_prop_ro("q", [](Chain& c) { return view<double>(c.q); }, nb::rv_policy::reference_internal)
       .def_prop_ro("feet", [](Chain& c) { return view2<double>(c.feet); }, nb::rv_policy::reference_internal)
       .def_prop_ro("at_limit", [](Chain& c) { return view<bool>(c.at_limit); }, nb::rv_policy::reference_internal);

@@ -60,6 +60,15 @@ const double* rows_of(const std::optional<In2>& a, std::size_t rows, std::size_t
 void bind_world(nb::module_& m) {
   m.attr("MIN_PARALLAX_RAD") = kMinParallax;
   m.attr("MIN_DEPTH_M") = kMinDepth;
+  m.attr("MAX_PIXEL") = kMaxPixel;
+  m.def("check_measurement",
+        [](std::optional<In1> x, std::optional<In2> points) -> Eigen::Index {
+          if (points && points->shape(1) != 3) return -2;
+          return x ? first_bad_feature(x->data(), static_cast<Eigen::Index>(x->shape(0))) : -1;
+        },
+        "features"_a.noconvert().none(), "points"_a.noconvert().none(),
+        "for arrays of doubles in C order (else TypeError): -2 for points without 3 columns, else the "
+        "first feature neither NaN nor within +-MAX_PIXEL px, or -1");
   nb::enum_<DepthPolicy>(m, "DepthPolicy")
       .value("Triangulated", DepthPolicy::Triangulated)
       .value("Desired", DepthPolicy::Desired)
