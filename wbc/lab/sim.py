@@ -19,7 +19,12 @@ depths come from those pixels (wbc.core.depth: triangulated through the law's mo
 truth (the target's points, the base, the feet, the contact forces) reaches the log only.
 
 Every control step is wbc.Controller's: the simulation is the user's control loop with a
-simulated world around it (its plant, its cameras, their faults, feet that slide).
+simulated world around it (its plant, its cameras, their faults, feet that slide). The world of
+the kinematic plant seen through projected cameras with exact encoders, without feed-forward or
+estimation, runs in the kernel, many steps a call (`Simulation.run_compiled`:
+wbc/kernel/src/world.hpp); the others, and any run with an observer, step in Python around the
+compiled law (`Simulation.run_steps`). Both take the camera's measurement, the gate and the law's
+points from the kernel, and give the same log (tests/test_world.py).
 
 The joints are velocity controlled: a joint runs at most at its model's velocity limit, so the
 applied rate is clip(u, -limit, limit) (`velocity_saturation`, on by default; the log's
