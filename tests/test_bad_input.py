@@ -140,7 +140,6 @@ def test_bad_scenario(tmp_path, name, edit, message):
 
 TITAN8_URDF = (shipped_dir("robots") / "titan8.urdf").read_text()
 URDF_EDITS = {   # named edits of titan8's URDF (its first joint)
-    "continuous": TITAN8_URDF.replace('type="revolute"', 'type="continuous"', 1),
     "velocity0": TITAN8_URDF.replace('velocity="2.0"', 'velocity="0"', 1),
 }
 
@@ -169,7 +168,6 @@ RIG_CASES = [
      "intrinsics.cx = -5000.0: expected a number in [0, 256] px"),
     ("cameras facing away", lambda t: t.replace("optical_axis = [1.0, 0.0, 0.0]", "optical_axis = [-1.0, 0.0, 0.0]", 1), None,
      "its cameras look in directions too far apart"),
-    ("continuous joint", lambda t: t, "continuous", "joint 'LF_hip_yaw' is a JointModelRUBZ (nq = 2, nv = 1): expected one-DOF"),
     ("zero velocity limit", lambda t: t, "velocity0", "joint 'LF_hip_yaw' has velocity limit 0 rad/s: expected a positive number"),
 ]
 
@@ -183,7 +181,11 @@ def test_bad_rig(tmp_path, name, edit, urdf, message):
 
 CLI_CASES = [
     (["sway", "--robot", "titan9"], "unknown robot 'titan9'"),
-    (["sway", "--robot", "lonely.urdf"], "a URDF needs a rig file"),
+    (["sway", "--robot", "lonely.urdf"], "robot 'lonely': the simulated experiment is a legged robot's"),
+    (["sway", "--robot", "absent.urdf"], "robot 'absent.urdf': no such URDF file"),
+    (["stack", "--robot", "example-robot-data:ur5"],
+     "task 'stance' (stance_distances) needs a robot standing on its feet (at least 3); this one has 0"),
+    (["sway", "--robot", "example-robot-data:talos"], "a floating base stands on its feet: expected a rig naming them"),
     (["sway", "--scenario", "nope"], "unknown scenario 'nope'"),
     (["sway", "--scenario", "missing.toml"], "missing.toml: no such file"),
     (["sway", "--duration", "-1"], "--duration -1.0: expected a positive number"),

@@ -302,8 +302,9 @@ def test_what_the_kernel_cannot_model_is_a_clear_error():
     odd.__dict__.pop("_kernel_robot", None)
     odd.model = pin.Model()
     odd.model.addJoint(0, pin.JointModelFreeFlyer(), pin.SE3.Identity(), "base")
-    odd.model.addJoint(1, pin.JointModelPX(), pin.SE3.Identity(), "slider")
-    with pytest.raises(Unsupported, match="joint slider is a JointModelPX, expected one-DOF revolute joints"):
+    odd.model.addJoint(1, pin.JointModelSpherical(), pin.SE3.Identity(), "ball")
+    with pytest.raises(Unsupported, match="joint ball is a JointModelSpherical, expected one-DOF revolute, continuous "
+                                          "or prismatic joints"):
         kernel_robot(odd)
 
 

@@ -75,5 +75,5 @@ def test_unknown_robot_and_urdf_without_rig(tmp_path):
     with pytest.raises(InputError, match="unknown robot 'titan9'.*titan8"):
         wbc.load_robot("titan9")
     shutil.copy(shipped_dir("robots") / "titan8.urdf", tmp_path / "lonely.urdf")
-    with pytest.raises(InputError, match="needs a rig file"):
-        wbc.load_robot(str(tmp_path / "lonely.urdf"))
+    alone = wbc.load_robot(str(tmp_path / "lonely.urdf"))   # without a rig: the URDF as it is, its root fixed
+    assert not alone.floating and alone.n_joints == 12 and alone.n_feet == 0 and alone.cameras == ()

@@ -683,12 +683,12 @@ def _rig(args) -> int:
     feet = [f.strip() for f in args.feet.split(",") if f.strip()] if args.feet else None
     proposal = propose(urdf, args.package_dir, args.srdf, feet, args.name)
     console = Console(width=None if sys.stdout.isatty() else 120)
-    table = Table(title=_text(f"joint order of {urdf.name}: u[i], q[7 + i], neutral.joints"))
+    table = Table(title=_text(f"joint order of {urdf.name}: u[i], neutral.joints[i]"))
     for col in ("i", "joint", "type", "lower", "upper", "velocity limit", "neutral"):
         table.add_column(col, justify="left" if col in ("joint", "type") else "right")
     for j in proposal.joints:
         table.add_row(str(j.index), _text(j.name), j.kind, f"{j.lower:.4g}", f"{j.upper:.4g}", f"{j.velocity:.4g}",
-                      f"{proposal.q[7 + j.index]:.4g}")
+                      f"{proposal.positions[j.index]:.4g}")
     console.print(table)
     pose = f"SRDF reference '{proposal.reference}'" if proposal.reference else "q = 0 within the limits"
     console.print(f"neutral pose: {_text(pose)}; leaf frames by height there: " + ", ".join(

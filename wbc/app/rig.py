@@ -3,7 +3,7 @@
 From a bare URDF, on a free-flyer base, at its neutral pose (the SRDF's `standing` reference
 when there is an SRDF, else q = 0 moved inside the joint limits), the proposal is:
 
-- **joint order**: the model's joints as they appear in q[7:] and u (the order of
+- **joint order**: the model's joints as they appear in u and q[7:] (the order of
   `neutral.joints`), with their limits;
 - **feet**: the leaf frames (no frame below them) lowest at the neutral pose, within
   FOOT_TOLERANCE_M + FOOT_TOLERANCE_REL x the base's height above them, one per leg (a leg: the
@@ -38,7 +38,7 @@ from ..base.config import read_regular_file
 from ..base.errors import InputError, WbcError, WbcWarning
 from ..base.limits import check_feet
 from ..core.solvers import ClosedForm
-from ..core.robot import MAX_URDF_BYTES, load_urdf, reference_poses
+from ..core.robot import MAX_URDF_BYTES, joint_positions, load_urdf, reference_poses
 from ..base.text import did_you_mean
 
 FOOT_TOLERANCE_M = 0.01      # m, a leaf frame this close to the lowest one touches the ground
@@ -54,7 +54,7 @@ LIMIT_MARGIN = 0.05          # q = 0 outside a joint's limits goes this fraction
 
 @dataclass(frozen=True)
 class JointRow:
-    """One joint of the joint order: its index in u (and q[7 + index]), limits in rad (m for a
+    """One joint of the joint order: its index in u (and in neutral.joints), limits in rad (m for a
     prismatic joint) and its velocity limit in rad/s (m/s)."""
 
     index: int
@@ -93,6 +93,7 @@ class RigProposal:
     feet: list[str]
     cameras: list[CameraProposal]
     notes: list[str] = field(default_factory=list)
+    positions: np.ndarray | None = None             # each joint's neutral angle (rad; neutral.joints)
 
     def toml(self, rig_path: Path) -> str:
         """The rig file, with paths relative to `rig_path`'s folder where they can be."""
@@ -115,7 +116,7 @@ class RigProposal:
             lines.append(f"reference = {_string(self.reference)}   # from the SRDF; or joints = [...]")
         else:
             lines.append("# joint order: " + _comment(", ".join(j.name for j in self.joints)))
-            lines.append(f"joints = [{', '.join(_number(v) for v in self.q[7:])}]   # rad")
+            lines.append(f"joints = [{', '.join(_number(v) for v in self.positions)}]   # rad")
         lines += ["", "[intrinsics]   # every camera's, unless [cameras.intrinsics] says otherwise",
                   "width = 256", "height = 256", "fx = 280.0", "fy = 280.0"]
         for cam in self.cameras:
@@ -228,7 +229,7 @@ def propose(urdf: str | Path, package_dirs: list[str | Path] | None = None, srdf
     pin.framesForwardKinematics(model, data, q)
     return RigProposal(name or urdf.stem, urdf, dirs, srdf, reference, list(refs), q, joints,
                        [(model.frames[i].name, float(data.oMf[i].translation[2])) for i in leaves],
-                       feet, _cameras(model, data, feet, notes), notes)
+                       feet, _cameras(model, data, feet, notes), notes, joint_positions(model, q))
 
 
 def _package_dirs(urdf: Path) -> list[Path]:

@@ -45,6 +45,7 @@ from .kinematics import Unsupported, kernel_robot
 from ..base.limits import check_points
 from .robot import Robot
 from .solvers import make_solver
+from .state import Measurement
 from .solvers.report import LevelReport, StackSolution
 from .task import Stack
 
@@ -63,6 +64,7 @@ def build_task(task, robot: Robot, n_points: int) -> _kernel.Task:
 
 DEFAULT_DT = 0.033   # s, the paper's control period
 _solution = StackSolution.of_step   # a compiled step's solution (bound once: a step calls it)
+_NOTHING_SEEN = Measurement(np.zeros(0), points=np.zeros((0, 3)))   # a robot without cameras' measurement
 
 
 class Controller:
@@ -104,6 +106,8 @@ class Controller:
         self._pixels: PointsFromPixels | None = None
         self._names = [lvl.name() for lvl in stack.levels]
         self._lock = threading.Lock()
+        if n_points is None and not robot.cameras:   # a robot without cameras sees no target point
+            n_points = 0
         if n_points is not None:
             self._compile(n_points)
 
@@ -135,7 +139,8 @@ class Controller:
         self.x_d = x_d
 
     def _compile(self, n_points: int) -> None:
-        check_points(n_points, "Controller")
+        if self.robot.cameras or n_points != 0:   # (a robot without cameras sees none)
+            check_points(n_points, "Controller")
         robot = self.robot
         kr = kernel_robot(robot)
         levels = [[build_task(t, robot, n_points) for t in lvl.tasks] for lvl in self.stack.levels]
@@ -174,17 +179,20 @@ class Controller:
         points = "points from the first step" if self.n_points is None else f"{self.n_points} point(s) per camera"
         return f"Controller({self.robot.name}, {self.stack!r}, {type(self.solver).__name__}, {points})"
 
-    def step(self, state, measurement) -> StackSolution:
-        """One control step at `state` (wbc.State) for `measurement` (wbc.Measurement): the joint
-        rates u (rad/s), a LevelReport per level and the feature rates J_xr J_rtheta u (px/s) the
-        law predicts, as a StackSolution (copies; the level reports are built when first read).
-        The references are the controller's x_d and l_d (the first step's features and stance
-        distances unless given) and the state's footholds.
+    def step(self, state, measurement=None) -> StackSolution:
+        """One control step at `state` (wbc.State) for `measurement` (wbc.Measurement; none for a
+        robot without cameras): the joint rates u (rad/s), a LevelReport per level and the
+        feature rates J_xr J_rtheta u (px/s) the law predicts, as a StackSolution (copies; the
+        level reports are built when first read). The references are the controller's x_d and
+        l_d (the first step's features and stance distances unless given) and the state's
+        footholds.
 
         A controller may be shared between threads: a step holds the controller's lock (an
         uncontended lock costs ~0.1 us), so concurrent steps run one after the other and each
         gets its own answer. The raw compiled calls (sense, solve, sense_and_solve) take no
         lock: a second thread entering one while another runs is refused with InputError."""
+        if measurement is None:
+            measurement = self._nothing_seen()
         with self._lock:
             points, x = measurement.points, measurement.features
             if self._fresh and x is not None and state.robot is self.robot:
@@ -198,6 +206,12 @@ class Controller:
                     if isinstance(exc, InputError):   # (the kernel's refusal of a value: as it is)
                         raise
             return _solution(self._step(state, points, x), self._reports)
+
+    def _nothing_seen(self) -> Measurement:
+        """The measurement of a robot without cameras (none is needed); an InputError for one with cameras."""
+        if self.robot.cameras:
+            raise InputError("step: no measurement: expected wbc.Measurement(features) from this robot's cameras")
+        return _NOTHING_SEEN
 
     def points_from_pixels(self, q: np.ndarray, x: np.ndarray) -> np.ndarray:
         """The target points (p, 3) m the law takes from its features x (px, NaN: missing) at

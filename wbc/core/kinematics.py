@@ -16,9 +16,10 @@ from .. import _kernel
 from ..base.errors import InputError
 from .robot import Robot
 
-JOINT_TYPES = {"JointModelFreeFlyer": _kernel.JointType.FreeFlyer, "JointModelRX": _kernel.JointType.RX,
-               "JointModelRY": _kernel.JointType.RY, "JointModelRZ": _kernel.JointType.RZ,
-               "JointModelRevoluteUnaligned": _kernel.JointType.RevoluteUnaligned}
+JOINT_TYPES = {f"JointModel{name}": getattr(_kernel.JointType, name) for name in (
+    "FreeFlyer", "RX", "RY", "RZ", "RevoluteUnaligned", "RUBX", "RUBY", "RUBZ", "RevoluteUnboundedUnaligned",
+    "PX", "PY", "PZ", "PrismaticUnaligned")}
+UNALIGNED = ("JointModelRevoluteUnaligned", "JointModelRevoluteUnboundedUnaligned", "JointModelPrismaticUnaligned")
 
 
 class Unsupported(InputError):
@@ -41,8 +42,9 @@ def with_base_pose(q: np.ndarray, R: np.ndarray, p: np.ndarray) -> np.ndarray:
 def kernel_robot(robot: Robot) -> _kernel.Robot:
     """The kernel's copy of `robot` (built once per Robot object): the same Pinocchio model
     (joint by joint, in order, with each body's inertia), feet, legs, cameras (with their names),
-    and the joints' names, limits and neutral posture.
-    Unsupported for joints other than one-DOF revolute ones on a free-flyer base."""
+    and the joints' names, limits and neutral posture, column by column.
+    Unsupported for joints other than one-DOF revolute, continuous and prismatic ones on a
+    free-flyer or a fixed base."""
     cached = robot.__dict__.get("_kernel_robot")
     if cached is not None:
         return cached
@@ -50,10 +52,10 @@ def kernel_robot(robot: Robot) -> _kernel.Robot:
     joints = []
     for i in range(1, model.njoints):
         name = model.joints[i].shortname()
-        if name not in JOINT_TYPES or (i == 1) != (name == "JointModelFreeFlyer"):
-            raise Unsupported(f"robot '{robot.name}': joint {model.names[i]} is a {name}, expected one-DOF "
-                              "revolute joints (RX, RY, RZ, unaligned) on a free-flyer base")
-        axis = np.asarray(model.joints[i].extract().axis, float) if name == "JointModelRevoluteUnaligned" else np.zeros(3)
+        if name not in JOINT_TYPES or (name == "JointModelFreeFlyer") != (i == 1 and robot.floating):
+            raise Unsupported(f"robot '{robot.name}': joint {model.names[i]} is a {name}, expected one-DOF revolute, "
+                              "continuous or prismatic joints (on a free-flyer base, or a fixed one)")
+        axis = np.asarray(model.joints[i].extract().axis, float) if name in UNALIGNED else np.zeros(3)
         M, I = model.jointPlacements[i], model.inertias[i]
         joints.append(_kernel.Joint(parent=int(model.parents[i]), type=JOINT_TYPES[name], axis=axis,
                                     rotation=M.rotation, translation=M.translation, mass=float(I.mass),
@@ -64,9 +66,9 @@ def kernel_robot(robot: Robot) -> _kernel.Robot:
                            cx=c.intrinsics.cx, cy=c.intrinsics.cy, width=float(c.intrinsics.width),
                            height=float(c.intrinsics.height), name=c.name) for c in robot.cameras]
     kr = _kernel.make_robot(joints=joints, feet=feet, legs=[list(map(int, cols)) for cols in robot.leg_joints],
-                            cameras=cams, joint_names=[model.names[2 + j] for j in range(robot.n_joints)],
-                            lower=robot.joint_lower, upper=robot.joint_upper, velocity=robot.velocity_limit,
-                            neutral=robot.q_neutral[7:])
+                            cameras=cams, joint_names=list(robot.joint_names), lower=robot.joint_lower,
+                            upper=robot.joint_upper, velocity=robot.velocity_limit,
+                            neutral=robot.positions(robot.q_neutral))
     robot.__dict__["_kernel_robot"] = kr
     return kr
 
@@ -99,10 +101,12 @@ class Kinematics:
 
     def feet_base(self, q: np.ndarray) -> np.ndarray:
         """r (n, 3): the feet in the base frame from the joint angles of q alone (eq. 1), m."""
-        return self._k.feet_in_base(np.ascontiguousarray(q[7:], float))
+        return self._k.feet_in_base(np.ascontiguousarray(q[self.robot.base_q:], float))
 
     def feet_world(self, q: np.ndarray) -> np.ndarray:
-        """The feet (n, 3) in the ground frame at configuration q, m."""
+        """The feet (n, 3) in the ground frame at configuration q, m (none on a fixed base)."""
+        if not self.robot.floating:
+            return np.zeros((0, 3))
         R, p = base_pose(q)
         return self.feet_base(q) @ R.T + p
 

@@ -120,8 +120,20 @@ class Robot:
     source: str
 
     def __repr__(self) -> str:
+        if not self.floating:
+            return f"Robot({self.name}: {self.n_joints} joints, fixed base)"
         return (f"Robot({self.name}: {self.n_joints} joints, feet {', '.join(self.foot_frames)}, cameras "
                 f"{', '.join(c.name for c in self.cameras)})")
+
+    @property
+    def floating(self) -> bool:
+        """Whether the base is a free flyer standing on its feet (else it is fixed in the ground frame)."""
+        return self.model.joints[1].shortname() == "JointModelFreeFlyer"
+
+    @property
+    def base_q(self) -> int:
+        """Where the joints' coordinates start in q: after the free flyer's 7 (x, y, z, quaternion), or 0."""
+        return 7 if self.floating else 0
 
     @property
     def n_feet(self) -> int:
@@ -129,21 +141,70 @@ class Robot:
 
     @property
     def n_joints(self) -> int:
-        """Number of actuated joint velocities nj = nv - 6."""
-        return self.model.nv - 6
+        """Number of actuated joint velocities nj (nv - 6 on a floating base): the columns of u."""
+        return self.model.nv - (6 if self.floating else 0)
+
+    @property
+    def _joints(self) -> range:
+        """The model's joints after the base, one per column of u (one-DOF each: _check_joints)."""
+        return _columns(self.model)
+
+    @property
+    def joint_names(self) -> tuple[str, ...]:
+        """The joints' names, column by column."""
+        return tuple(self.model.names[j] for j in self._joints)
 
     @property
     def velocity_limit(self) -> np.ndarray:
-        """Joint velocity limits (rad/s) from the model, shape (nj,)."""
-        return np.asarray(self.model.velocityLimit[6:], dtype=float)
+        """Joint velocity limits (rad/s or m/s) from the model, shape (nj,)."""
+        return np.asarray(self.model.velocityLimit[6 if self.floating else 0:], dtype=float)
 
     @property
     def joint_lower(self) -> np.ndarray:
-        return np.asarray(self.model.lowerPositionLimit[7:], dtype=float)
+        """Each column's lower position limit (rad or m; -inf for a continuous joint)."""
+        return self._bound(True)
 
     @property
     def joint_upper(self) -> np.ndarray:
-        return np.asarray(self.model.upperPositionLimit[7:], dtype=float)
+        """Each column's upper position limit (rad or m; +inf for a continuous joint)."""
+        return self._bound(False)
+
+    def _bound(self, lower: bool) -> np.ndarray:
+        limits = self.model.lowerPositionLimit if lower else self.model.upperPositionLimit
+        return np.array([(-np.inf if lower else np.inf) if self.model.joints[j].nq == 2
+                         else limits[self.model.joints[j].idx_q] for j in self._joints], dtype=float)
+
+    def positions(self, q: np.ndarray) -> np.ndarray:
+        """Each column's position at q (nj,): its angle (rad; atan2(sin, cos) for a continuous
+        joint) or length (m)."""
+        return joint_positions(self.model, q)
+
+
+def _columns(model: pin.Model) -> range:
+    """The model's joints after the base (a free flyer, or none), one per column of u."""
+    return range(2 if model.joints[1].shortname() == "JointModelFreeFlyer" else 1, model.njoints)
+
+
+def joint_positions(model: pin.Model, q: np.ndarray) -> np.ndarray:
+    """Each column's position at q: its angle (rad; atan2(sin, cos) for a continuous joint,
+    whose q holds (cos, sin)) or length (m)."""
+    out = []
+    for j in _columns(model):
+        i = model.joints[j].idx_q
+        out.append(np.arctan2(q[i + 1], q[i]) if model.joints[j].nq == 2 else q[i])
+    return np.array(out, dtype=float)
+
+
+def with_joint_positions(model: pin.Model, q: np.ndarray, positions) -> np.ndarray:
+    """A copy of q with each column's position set (a continuous joint's (cos, sin) from its angle)."""
+    q = np.array(q, dtype=float)
+    for c, j in enumerate(_columns(model)):
+        i = model.joints[j].idx_q
+        if model.joints[j].nq == 2:
+            q[i:i + 2] = np.cos(positions[c]), np.sin(positions[c])
+        else:
+            q[i] = positions[c]
+    return q
 
 
 def shipped_robots() -> list[str]:
@@ -151,27 +212,86 @@ def shipped_robots() -> list[str]:
     return sorted(p.stem for p in shipped_dir("robots").glob("*.toml"))
 
 
-def load_robot(name: str = "titan8", rig: str | Path | None = None) -> Robot:
-    """Load a robot by shipped name, rig-file path, or URDF path (with `rig` or a same-stem rig).
+ERD = "example-robot-data:"   # a robot of example-robot-data by name, as it is: "example-robot-data:panda"
 
+
+def load_robot(name: str = "titan8", rig: str | Path | None = None) -> Robot:
+    """Load a robot by shipped name, rig-file path, URDF path (with `rig` or a same-stem rig, else
+    the URDF as it is), or ``example-robot-data:NAME``.
+
+    A rig names the feet and cameras of a legged robot on a floating base. A URDF or an
+    example-robot-data robot without a rig is taken as it is: a fixed base (an arm), no feet, no
+    cameras (wbc.core.robot.robot_from_model); a floating one needs a rig naming its feet.
     Raises :class:`InputError` / :class:`ModelError` with a one-line message on bad input.
     """
     if rig is not None:
         return _from_rig(Path(rig), urdf_override=Path(name) if str(name).endswith(".urdf") else None)
+    if str(name).startswith(ERD):
+        return _from_example_robot_data(str(name)[len(ERD):])
     path = Path(name)
     if path.suffix == ".toml":
         return _from_rig(path)
     if path.suffix == ".urdf":
         beside = path.with_suffix(".toml")
-        if not beside.is_file():
-            raise InputError(f"robot '{name}': a URDF needs a rig file (feet, cameras); expected {beside} "
-                             "or --rig FILE")
-        return _from_rig(beside, urdf_override=path)
+        if beside.is_file():
+            return _from_rig(beside, urdf_override=path)
+        if not path.is_file():
+            raise InputError(f"robot '{name}': no such URDF file")
+        model, visual = load_urdf(path, floating=False)
+        return robot_from_model(model, path.stem, visual, source=str(path))
     shipped = shipped_dir("robots") / f"{name}.toml"
     if not shipped.is_file():
         raise InputError(f"unknown robot '{name}'{did_you_mean(name, shipped_robots())} (a shipped robot's "
-                         "name, a rig file (.toml) or a URDF (.urdf); `wbc rig URDF` writes a rig)")
+                         f"name, a rig file (.toml), a URDF (.urdf) or {ERD}NAME; `wbc rig URDF` writes a rig)")
     return _from_rig(shipped)
+
+
+def robot_from_model(model: pin.Model, name: str = "robot", visual_model: pin.GeometryModel | None = None,
+                     q: np.ndarray | None = None, source: str | None = None) -> Robot:
+    """A fixed-base robot from a Pinocchio model as it is (an arm): no feet, no cameras; its
+    neutral configuration `q` (default: Pinocchio's neutral one, each joint moved into its limits:
+    to the middle of them where 0 is outside). A model on a free flyer stands on feet: it needs a
+    rig (`load_robot(rig)`, `wbc rig`). Unsupported joints and bad limits are ModelErrors."""
+    if not isinstance(model, pin.Model):
+        raise InputError(f"robot_from_model: {type(model).__name__}: expected a pinocchio.Model")
+    source = source or f"pinocchio model '{name}'"
+    if model.njoints > 1 and model.joints[1].shortname() == "JointModelFreeFlyer":
+        raise ModelError(f"{source}: a floating base stands on its feet: expected a rig naming them "
+                         "(`wbc rig URDF` proposes one), or a fixed-base model")
+    if model.njoints < 2:
+        raise ModelError(f"{source}: no joint: expected at least one")
+    _check_joints(model, source)
+    robot = Robot(name, model, visual_model, (), (), (), (), pin.neutral(model), source)
+    if q is None:
+        q = pin.neutral(model)
+        lo, hi = robot.joint_lower, robot.joint_upper
+        for c, j in enumerate(robot._joints):
+            i = model.joints[j].idx_q
+            if model.joints[j].nq == 1 and not lo[c] <= q[i] <= hi[c]:
+                q[i] = 0.5 * (lo[c] + hi[c])
+    q = np.array(q, dtype=float)
+    if q.shape != (model.nq,) or not np.all(np.isfinite(q)):
+        raise InputError(f"robot_from_model: q of shape {q.shape}: expected {model.nq} finite numbers")
+    robot.q_neutral = q
+    return robot
+
+
+def _from_example_robot_data(erd_name: str) -> Robot:
+    """An example-robot-data robot as it is (a fixed base: robot_from_model), at its q0."""
+    import example_robot_data as erd
+    from example_robot_data.robots_loader import ROBOTS
+
+    if erd_name not in ROBOTS:
+        raise InputError(f"robot '{ERD}{erd_name}': not a robot that example-robot-data knows"
+                         f"{did_you_mean(erd_name, sorted(ROBOTS))}")
+    with contextlib.redirect_stdout(io.StringIO()):
+        wrapper = erd.load(erd_name)
+    q0 = np.asarray(getattr(wrapper, "q0", pin.neutral(wrapper.model)), dtype=float)
+    robot = robot_from_model(wrapper.model, erd_name, wrapper.visual_model, source=f"{ERD}{erd_name}")
+    inside = np.all((robot.positions(q0) >= robot.joint_lower) & (robot.positions(q0) <= robot.joint_upper))
+    if q0.shape == (wrapper.model.nq,) and inside:
+        robot.q_neutral = q0.copy()
+    return robot
 
 
 def _from_rig(rig_path: Path, urdf_override: Path | None = None) -> Robot:
@@ -268,17 +388,19 @@ def _example_robot_data(erd_name: str, rig_path: Path):
     return model, wrapper.visual_model, refs, f"example-robot-data:{erd_name}"
 
 
-def load_urdf(path: Path, package_dirs: list[Path] = ()) -> tuple[pin.Model, pin.GeometryModel]:
-    """A URDF's model on a free-flyer base and its visual geometry; `package://PKG/...` meshes
-    are looked for in `package_dirs` (folders holding PKG), the URDF's folder, ROS_PACKAGE_PATH.
-    A file Pinocchio cannot read, or a mesh not found, is a one-line ModelError."""
+def load_urdf(path: Path, package_dirs: list[Path] = (), floating: bool = True) -> tuple[pin.Model, pin.GeometryModel]:
+    """A URDF's model on a free-flyer base (or, not `floating`, its root fixed in the ground
+    frame) and its visual geometry; `package://PKG/...` meshes are looked for in `package_dirs`
+    (folders holding PKG), the URDF's folder, ROS_PACKAGE_PATH. A file Pinocchio cannot read, or
+    a mesh not found, is a one-line ModelError."""
     _utf8(read_regular_file(path, MAX_URDF_BYTES, "URDF file"), path, "URDF")   # before the parser
     dirs = [str(d) for d in package_dirs] + [str(path.parent)]
     model = visual = None
     with _native_stderr() as said:
         try:
-            model = pin.buildModelFromUrdf(str(path), pin.JointModelFreeFlyer())
-            check_joints(model.nv - 6, str(path))
+            model = pin.buildModelFromUrdf(str(path), pin.JointModelFreeFlyer()) if floating else \
+                pin.buildModelFromUrdf(str(path))
+            check_joints(model.nv - (6 if floating else 0), str(path))
             check_names([*model.names, *(f.name for f in model.frames)], str(path))
             visual = pin.buildGeomFromUrdf(model, str(path), pin.GeometryType.VISUAL, None, dirs)
         except (RuntimeError, ValueError) as exc:
@@ -395,14 +517,15 @@ def _native_stderr():
 
 
 def _check_joints(model: pin.Model, source: str) -> None:
-    """wbc's joints are one-DOF (revolute or prismatic, nq = nv = 1) with a positive velocity limit."""
-    check_joints(model.nv - 6, source)
-    for j in range(2, model.njoints):
+    """wbc's joints after the base are one-DOF (revolute or prismatic, nq = nv = 1, or continuous,
+    nq = 2, nv = 1) with a positive velocity limit."""
+    floating = model.joints[1].shortname() == "JointModelFreeFlyer"
+    check_joints(model.nv - (6 if floating else 0), source)
+    for j in range(2 if floating else 1, model.njoints):
         jm = model.joints[j]
-        if jm.nq != 1 or jm.nv != 1:
+        if jm.nv != 1 or jm.nq not in (1, 2):
             raise ModelError(f"{source}: joint '{model.names[j]}' is a {jm.shortname()} (nq = {jm.nq}, "
-                             f"nv = {jm.nv}): expected one-DOF revolute or prismatic joints (a continuous "
-                             "joint needs limits: make it revolute)")
+                             f"nv = {jm.nv}): expected one-DOF revolute, continuous or prismatic joints")
         limit = float(model.velocityLimit[jm.idx_v])
         if not (np.isfinite(limit) and limit > 0):
             raise ModelError(f"{source}: joint '{model.names[j]}' has velocity limit {limit:g} rad/s: "
@@ -471,17 +594,19 @@ def _neutral(t: NeutralTable, model: pin.Model, refs: dict, rig_path: Path) -> n
             raise InputError(f"{rig_path}: neutral.reference = '{ref}': no such reference pose"
                              f"{did_you_mean(ref, sorted(refs))}")
         q = refs[ref].copy()
-    if joints is not None:
-        if joints.size != model.nq - 7:
-            raise InputError(f"{rig_path}: neutral.joints has {joints.size} values, expected {model.nq - 7}")
-        q[7:] = joints
+    columns = list(_columns(model))
+    if joints is not None:   # one angle (or length) per joint, a continuous one's too
+        if joints.size != len(columns):
+            raise InputError(f"{rig_path}: neutral.joints has {joints.size} values, expected {len(columns)}")
+        q = with_joint_positions(model, q, joints)
     q[:7] = [0, 0, 0, 0, 0, 0, 1]
-    lo, hi = model.lowerPositionLimit[7:], model.upperPositionLimit[7:]
-    bad = np.flatnonzero((q[7:] < lo) | (q[7:] > hi))
-    if bad.size:
-        j = int(bad[0])
-        raise InputError(f"{rig_path}: neutral joint {j} = {q[7 + j]:.4g} rad is outside the model's "
-                         f"limits [{lo[j]:.4g}, {hi[j]:.4g}]")
+    at = joint_positions(model, q)
+    for c, j in enumerate(columns):
+        i = model.joints[j].idx_q
+        lo, hi = model.lowerPositionLimit[i], model.upperPositionLimit[i]
+        if model.joints[j].nq == 1 and not lo <= at[c] <= hi:
+            raise InputError(f"{rig_path}: neutral joint {c} = {at[c]:.4g} rad is outside the model's "
+                             f"limits [{lo:.4g}, {hi:.4g}]")
     return q
 
 

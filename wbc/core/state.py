@@ -83,8 +83,9 @@ class State:
         self.q = np.array(self.q, dtype=float)
         self.footholds = np.array(self.footholds, dtype=float)
         if self.q.shape != (nq,) or not np.all(np.isfinite(self.q)):
-            raise InputError(f"State.q of shape {self.q.shape}: expected {nq} finite numbers (base pose, "
-                             f"then {self.robot.n_joints} joint angles)")
+            base = "base pose, then " if self.robot.floating else ""
+            raise InputError(f"State.q of shape {self.q.shape}: expected {nq} finite numbers ({base}"
+                             f"{self.robot.n_joints} joint angles)")
         if self.footholds.shape != (n, 3) or not np.all(np.isfinite(self.footholds)):
             raise InputError(f"State.footholds of shape {self.footholds.shape}: expected ({n}, 3) finite "
                              "positions in m")
@@ -100,20 +101,24 @@ class State:
         return cls(robot, q, Kinematics(robot, 0).feet_world(q))
 
     def __repr__(self) -> str:
+        if not self.robot.floating:
+            return f"State({self.robot.name} at t = {self.t:.3f} s: {self.robot.n_joints} joints, fixed base)"
         R, p = self.base_pose
         return (f"State({self.robot.name} at t = {self.t:.3f} s: base at {(np.round(p, 4) + 0.0).tolist()} m, "
                 f"{self.robot.n_feet} footholds)")
 
     @property
     def joints(self) -> np.ndarray:
-        """The joint angles (rad), the entries of q from index 7 on, in the robot's joint order;
-        a view of q (setting an entry sets q)."""
-        return self.q[7:]
+        """The joints' coordinates, the entries of q from index 7 on (all of q on a fixed base),
+        in the robot's joint order; a view of q (setting an entry sets q). A continuous joint
+        has two (cos, sin): robot.positions(q) gives the angles."""
+        return self.q[self.robot.base_q:]
 
     @property
     def base_pose(self) -> tuple[np.ndarray, np.ndarray]:
-        """(R, p): the base's orientation (3 x 3) and position (m) in the ground frame."""
-        return base_pose(self.q)
+        """(R, p): the base's orientation (3 x 3) and position (m) in the ground frame (a fixed
+        base's: the identity and the origin)."""
+        return base_pose(self.q) if self.robot.floating else (np.eye(3), np.zeros(3))
 
     @property
     def at_limit(self) -> np.ndarray:

@@ -65,6 +65,11 @@ def _field_of(p: dict):
                                  target=p["target"], doc=p["doc"], choices=tuple(p["choices"]) if kind == "choice" else ())
 
 
+def _points_of(robot: Robot, n_features: int) -> int:
+    """The target points per camera of n_features features (at least 1; 0 for a robot without cameras)."""
+    return max(n_features // (2 * len(robot.cameras)), 1) if robot.cameras else 0
+
+
 class CompiledTask(Task):
     """A task type declared by its C++ class (module doc); `declaration` is that declaration."""
 
@@ -123,13 +128,16 @@ class CompiledTask(Task):
         return built
 
     def counts(self, robot: Robot, n_features: int) -> tuple[int, int]:
-        built = self.build(robot, max(n_features // (2 * len(robot.cameras)), 1))
+        built = self.build(robot, _points_of(robot, n_features))
         if self.targets:
             _live(self).discard(built)
-        return tuple(built.counts(kernel_robot(robot), n_features))
+        try:
+            return tuple(built.counts(kernel_robot(robot), n_features))
+        except ValueError as exc:   # a robot the task cannot serve
+            raise InputError(str(exc)) from None
 
     def row_name(self, i: int, robot: Robot, n_features: int) -> str:
-        built = self.build(robot, max(n_features // (2 * len(robot.cameras)), 1))
+        built = self.build(robot, _points_of(robot, n_features))
         if self.targets:
             _live(self).discard(built)
         return built.row_name(i, kernel_robot(robot), n_features)

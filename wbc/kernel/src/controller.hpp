@@ -217,8 +217,9 @@ inline void StepOutputs::ensure() {
   if (source) *this = source->outputs();
 }
 
-/// The closed-chain step of wbc.lab.sim.ClosedChain: theta += u dt (stopped at the joint limits),
-/// then the base pose is the Kabsch fit of the feet (from the joint angles) onto the footholds.
+/// The closed-chain step of wbc.State.integrate: each joint moves by u dt (a bounded one stopped at
+/// its limits; a continuous one's (cos, sin) rotated, as Pinocchio's integrate does), then a
+/// floating base's pose is the Kabsch fit of the feet (from the joints) onto the footholds.
 class Chain {
  public:
   explicit Chain(std::shared_ptr<const Robot> robot)
@@ -238,16 +239,30 @@ class Chain {
     require_coordinates(holds.data(), holds.size(), "footholds");
     q = q_in;
     for (int j = 0; j < nj; ++j) {
-      double th = q_in[7 + j] + u[j] * dt;
+      const int i = rob_->column_q[j];
+      if (rob_->continuous[j]) {   // Pinocchio's integrate of a continuous joint, its renormalisation too
+        const double c = std::cos(u[j] * dt), s = std::sin(u[j] * dt);
+        const double ca = q_in[i], sa = q_in[i + 1];
+        q[i] = c * ca - s * sa;
+        q[i + 1] = s * ca + c * sa;
+        const double scale = (3.0 - (q[i] * q[i] + q[i + 1] * q[i + 1])) / 2.0;
+        q[i] *= scale;
+        q[i + 1] *= scale;
+        at_limit[j] = false;
+        continue;
+      }
+      const double th = q_in[i] + u[j] * dt;
       at_limit[j] = th < rob_->lower[j] || th > rob_->upper[j];
-      q[7 + j] = std::min(std::max(th, rob_->lower[j]), rob_->upper[j]);
+      q[i] = std::min(std::max(th, rob_->lower[j]), rob_->upper[j]);
     }
     fit(holds);
   }
 
-  /// The base of `q` refitted onto the footholds (R, p = argmin sum ||p + R r_i - f_i||^2).
+  /// The base of `q` refitted onto the footholds (R, p = argmin sum ||p + R r_i - f_i||^2); a
+  /// fixed base has no feet and nothing to fit.
   void fit(const Eigen::Ref<const RowPoints>& holds) {
-    kin_.feet_in_base(q.tail(rob_->nj), r_);
+    if (!rob_->floating) return;
+    kin_.feet_in_base(q.tail(rob_->nq - 7), r_);
     const Eigen::RowVector3d rc = r_.colwise().mean(), fc = holds.colwise().mean();
     const Mat3 H = (r_.rowwise() - rc).transpose() * (holds.rowwise() - fc);
     Eigen::JacobiSVD<Mat3> svd(H, Eigen::ComputeFullU | Eigen::ComputeFullV);

@@ -64,6 +64,10 @@ Kinematics::Kinematics(std::shared_ptr<const Robot> robot, int n_points, Needs n
 Kinematics::~Kinematics() = default;
 
 void Kinematics::through_chain(const Eigen::Ref<const Mat>& J, Mat& out) {
+  if (!rob_->floating) {   // a fixed base: the joints' own columns
+    out = J;
+    return;
+  }
   const Snapshot& s = snap_;
   const Mat3 Rt = s.R.transpose();
   // J_base [R^T 0; 0 R^T]: the free flyer's velocity is in the base frame
@@ -83,8 +87,13 @@ Snapshot& Kinematics::compute(const Eigen::Ref<const Vec>& q, const Eigen::Ref<c
   Snapshot& s = snap_;
   s.invalidate();
   pinocchio::computeJointJacobians(model, data, q);
-  s.R = data.oMi[1].rotation();
-  s.p = data.oMi[1].translation();
+  if (rob_->floating) {
+    s.R = data.oMi[1].rotation();
+    s.p = data.oMi[1].translation();
+  } else {   // the base is the ground frame
+    s.R.setIdentity();
+    s.p.setZero();
+  }
   const Mat3 Rt = s.R.transpose();
   const int n = rob_->n_feet(), nj = rob_->nj;
   for (int k = 0; k < n; ++k) {
@@ -97,9 +106,12 @@ Snapshot& Kinematics::compute(const Eigen::Ref<const Vec>& q, const Eigen::Ref<c
     s.J_rp.block(3 * k, 0, 3, 3) = -Rt;
     s.J_rp.block(3 * k, 3, 3, 3).noalias() = Rt * skew(s.R * s.r.row(k).transpose());
   }
-  // J_rp has full column rank (n >= 3 feet, not on one line): (J_rp^T J_rp)^-1 J_rp^T
-  const Mat6 G = s.J_rp.transpose() * s.J_rp;
-  s.J_rp_pinv.noalias() = G.partialPivLu().solve(s.J_rp.transpose());
+  // J_rp has full column rank (n >= 3 feet, not on one line): (J_rp^T J_rp)^-1 J_rp^T; without
+  // feet (a fixed base) it is empty, and so are the features' rates through the feet
+  if (n > 0) {
+    const Mat6 G = s.J_rp.transpose() * s.J_rp;
+    s.J_rp_pinv.noalias() = G.partialPivLu().solve(s.J_rp.transpose());
+  }
 
   const int p = n_points_;
   for (std::size_t c = 0; c < rob_->cameras.size(); ++c) {
@@ -250,10 +262,10 @@ void Kinematics::distances(const Mat& r, Vec& l, Mat& J) const {
   }
 }
 
-void Kinematics::feet_in_base(const Eigen::Ref<const Vec>& theta, Mat& r) {
+void Kinematics::feet_in_base(const Eigen::Ref<const Vec>& joints, Mat& r) {
   const pinocchio::Model& model = rob_->model->model;
   pinocchio::Data& data = pin_->data;
-  pin_->q0.tail(rob_->nj) = theta;   // the base at the origin
+  pin_->q0.tail(rob_->nq - rob_->joints_q()) = joints;   // the base at the origin
   pinocchio::forwardKinematics(model, data, pin_->q0);
   const auto& feet = rob_->model->feet;
   for (int k = 0; k < rob_->n_feet(); ++k) r.row(k) = data.oMi[feet[k].joint].act(feet[k].t).transpose();

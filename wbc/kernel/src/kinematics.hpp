@@ -45,8 +45,9 @@ class Kinematics {
   void triangulate(const Eigen::Ref<const Vec>& q, const Eigen::Ref<const Vec>& x, double min_parallax,
                    double min_depth, RowPoints& world, RowPoints& base, Mat& depth, Eigen::VectorXi& status) const;
 
-  /// The feet (n x 3) in the base frame from the joint angles theta (nj) alone (eq. 1).
-  void feet_in_base(const Eigen::Ref<const Vec>& theta, Mat& r);
+  /// The feet (n x 3) in the base frame from the joints' coordinates alone (q after the base:
+  /// nq - 7 of a floating base) (eq. 1).
+  void feet_in_base(const Eigen::Ref<const Vec>& joints, Mat& r);
 
   /// The last computed snapshot (its factorisations are filled in on use).
   Snapshot& snapshot() { return snap_; }

@@ -176,7 +176,15 @@ NB_MODULE(_kernel, m) {
       .value("RX", JointType::RX)
       .value("RY", JointType::RY)
       .value("RZ", JointType::RZ)
-      .value("RevoluteUnaligned", JointType::RevoluteUnaligned);
+      .value("RevoluteUnaligned", JointType::RevoluteUnaligned)
+      .value("RUBX", JointType::RUBX)
+      .value("RUBY", JointType::RUBY)
+      .value("RUBZ", JointType::RUBZ)
+      .value("RevoluteUnboundedUnaligned", JointType::RevoluteUnboundedUnaligned)
+      .value("PX", JointType::PX)
+      .value("PY", JointType::PY)
+      .value("PZ", JointType::PZ)
+      .value("PrismaticUnaligned", JointType::PrismaticUnaligned);
   nb::class_<JointSpec>(m, "Joint")
       .def(nb::init<>())
       .def("__init__",
@@ -194,6 +202,7 @@ NB_MODULE(_kernel, m) {
       .def_prop_ro("n_joints", [](const Robot& r) { return r.nj; })
       .def_prop_ro("n_feet", [](const Robot& r) { return r.n_feet(); })
       .def_prop_ro("nq", [](const Robot& r) { return r.nq; })
+      .def_prop_ro("floating", [](const Robot& r) { return r.floating; })
       .def_prop_ro("mass", [](const Robot& r) { return r.mass; });
   m.def("make_robot",
         [](const std::vector<JointSpec>& joints, const std::vector<FootSpec>& feet,
@@ -212,7 +221,12 @@ NB_MODULE(_kernel, m) {
       .def_prop_ro("is_constraint", &Task::is_constraint)
       .def_prop_ro("is_objective", &Task::is_objective)
       .def_prop_ro("unit", &Task::unit)
-      .def("counts", &Task::counts, "robot"_a, "n_features"_a)
+      .def("counts",
+           [](const Task& t, const Robot& robot, int n_features) {
+             t.require(robot);
+             return t.counts(robot, n_features);
+           },
+           "robot"_a, "n_features"_a, "(equality rows, inequality rows); ValueError for a robot the task cannot serve")
       .def("row_name", &Task::row_name, "i"_a, "robot"_a, "n_features"_a)
       .def("set_target", &Task::set_target, "key"_a, "value"_a);
   bind_tasks(m);
@@ -399,13 +413,13 @@ NB_MODULE(_kernel, m) {
            },
            "q"_a, "points"_a, "each point's depth (cameras x p, m) in each camera at q")
       .def("feet_in_base",
-           [](Kinematics& k, const In1& theta) {
-             check(theta.shape(0), k.robot().nj, "theta");
+           [](Kinematics& k, const In1& joints) {
+             check(joints.shape(0), k.robot().nq - k.robot().joints_q(), "joints");
              Mat r(k.robot().n_feet(), 3);
-             k.feet_in_base(vec(theta), r);
+             k.feet_in_base(vec(joints), r);
              return r;
            },
-           "theta"_a);
+           "joints"_a, "the feet (n, 3) in the base frame from the joints' coordinates (q after the base)");
 
   nb::class_<Chain>(m, "Chain")
       .def(nb::init<std::shared_ptr<const Robot>>())

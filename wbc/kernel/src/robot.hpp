@@ -5,6 +5,7 @@
 
 #include "linalg.hpp"
 
+#include <cmath>
 #include <memory>
 #include <stdexcept>
 #include <string>
@@ -24,8 +25,13 @@ struct Camera {
 
 struct PinocchioModel;   // kinematics.cpp: the model and the feet's frame ids
 
-/// The joint types the kernel builds a model of (wbc.core.kinematics maps Pinocchio's joint models on them).
-enum class JointType { FreeFlyer, RX, RY, RZ, RevoluteUnaligned };
+/// The joint types the kernel builds a model of (wbc.core.kinematics maps Pinocchio's joint models
+/// on them): the free flyer (a floating base's root), revolute, continuous (revolute without
+/// limits: nq = 2, q = (cos, sin)) and prismatic joints.
+enum class JointType {
+  FreeFlyer, RX, RY, RZ, RevoluteUnaligned, RUBX, RUBY, RUBZ, RevoluteUnboundedUnaligned, PX, PY, PZ,
+  PrismaticUnaligned
+};
 
 /// One joint of the model, in Pinocchio's order: its parent joint (0: the universe), type, axis
 /// (RevoluteUnaligned), placement in the parent (R, t, m) and the inertia of the body it carries
@@ -47,11 +53,16 @@ struct FootSpec {
   Vec3 t = Vec3::Zero();
 };
 
-/// The robot: a free-flyer root (joint 1) and one-DOF revolute joints, its feet (in foot order),
-/// the joint columns of each leg, its cameras and joint limits.
+/// The robot: a free-flyer root (joint 1: a floating base) or a base fixed in the ground frame,
+/// and one-DOF joints, each a column of u (its velocity); its feet (in foot order), the joint
+/// columns of each leg, its cameras and joint limits. A floating base stands on its feet (at
+/// least three: the closed chain); a fixed base needs none, and its cameras are fixed in the world.
 struct Robot {
   std::shared_ptr<const PinocchioModel> model;
   int nq = 0, nj = 0;
+  bool floating = true;               // joint 1 is a free flyer
+  std::vector<int> column_q;          // per column: its joint's first entry in q
+  std::vector<char> continuous;       // per column: a continuous joint (q = (cos, sin), no limits)
   std::vector<std::vector<int>> legs;
   std::vector<Camera> cameras;
   Vec lower, upper;   // joint position limits, rad
@@ -61,6 +72,13 @@ struct Robot {
   double mass = 0.0;  // total, kg
   std::vector<std::pair<int, int>> pairs;   // (i, j), i < j, in combinations() order
   int n_feet() const { return static_cast<int>(legs.size()); }
+  /// Where the joints' coordinates start in q (after the free flyer's 7, or 0).
+  int joints_q() const { return floating ? 7 : 0; }
+  /// Column j's position at q: its angle (rad; a continuous joint's atan2(sin, cos)) or length (m).
+  double position(const double* q, int j) const {
+    const double* c = q + column_q[j];
+    return continuous[j] ? std::atan2(c[1], c[0]) : c[0];
+  }
 };
 
 /// The robot's joints by column: their names, position limits (rad), velocity limits (rad/s)

@@ -18,6 +18,16 @@ pinocchio::JointIndex add_joint(pinocchio::Model& model, const JointSpec& j, con
     case JointType::RZ: return model.addJoint(j.parent, pinocchio::JointModelRZ(), placement, name);
     case JointType::RevoluteUnaligned:
       return model.addJoint(j.parent, pinocchio::JointModelRevoluteUnaligned(j.axis), placement, name);
+    case JointType::RUBX: return model.addJoint(j.parent, pinocchio::JointModelRUBX(), placement, name);
+    case JointType::RUBY: return model.addJoint(j.parent, pinocchio::JointModelRUBY(), placement, name);
+    case JointType::RUBZ: return model.addJoint(j.parent, pinocchio::JointModelRUBZ(), placement, name);
+    case JointType::RevoluteUnboundedUnaligned:
+      return model.addJoint(j.parent, pinocchio::JointModelRevoluteUnboundedUnaligned(j.axis), placement, name);
+    case JointType::PX: return model.addJoint(j.parent, pinocchio::JointModelPX(), placement, name);
+    case JointType::PY: return model.addJoint(j.parent, pinocchio::JointModelPY(), placement, name);
+    case JointType::PZ: return model.addJoint(j.parent, pinocchio::JointModelPZ(), placement, name);
+    case JointType::PrismaticUnaligned:
+      return model.addJoint(j.parent, pinocchio::JointModelPrismaticUnaligned(j.axis), placement, name);
   }
   throw std::invalid_argument("unknown joint type");
 }
@@ -34,8 +44,14 @@ void check_size(Eigen::Index got, Eigen::Index want, const char* what) {
 std::shared_ptr<const Robot> make_robot(const std::vector<JointSpec>& joints, const std::vector<FootSpec>& feet,
                                         const std::vector<std::vector<int>>& legs,
                                         const std::vector<Camera>& cameras, const JointColumns& columns) {
-  if (joints.empty() || joints[0].type != JointType::FreeFlyer)
-    throw std::invalid_argument("joint 1 must be the free flyer of the base");
+  if (joints.empty()) throw std::invalid_argument("a robot needs at least one joint");
+  const bool floating = joints[0].type == JointType::FreeFlyer;
+  if (floating && feet.size() < 3)
+    throw std::invalid_argument("a floating base stands on its feet: expected at least 3, got " +
+                                std::to_string(feet.size()) + " (or a fixed base)");
+  if (!floating && !(cameras.empty() && feet.empty()))
+    throw std::invalid_argument("feet and cameras are a floating base's (a fixed base stands on none, and its "
+                                "cameras would never move)");
   if (feet.size() != legs.size())
     throw std::invalid_argument("feet and legs differ in number: " + std::to_string(feet.size()) + " and " +
                                 std::to_string(legs.size()));
@@ -60,7 +76,16 @@ std::shared_ptr<const Robot> make_robot(const std::vector<JointSpec>& joints, co
   }
   auto rob = std::make_shared<Robot>();
   rob->nq = model.nq;
-  rob->nj = model.nv - 6;
+  rob->floating = floating;
+  rob->nj = model.nv - (floating ? 6 : 0);
+  for (int i = floating ? 2 : 1; i < model.njoints; ++i) {   // one column per one-DOF joint
+    const auto& jm = model.joints[i];
+    if (jm.nv() != 1)
+      throw std::invalid_argument("joint " + std::to_string(i) + ": " + std::to_string(jm.nv()) +
+                                  " velocities, expected one-DOF joints after the base");
+    rob->column_q.push_back(jm.idx_q());
+    rob->continuous.push_back(jm.nq() == 2);
+  }
   rob->legs = legs;
   for (const auto& cols : legs)
     for (int c : cols)

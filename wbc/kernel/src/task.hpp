@@ -73,6 +73,11 @@ struct RateReport {
   bool decided = false;
 };
 
+/// What a task type needs of the robot (task_type.hpp's needs_feet, needs_cameras, needs_floating_base).
+struct Requires {
+  bool feet = false, cameras = false, floating = false;
+};
+
 class Task {
  public:
   Task(std::string name, double gain, double weight) : name(std::move(name)), gain(gain), weight(weight) {}
@@ -85,6 +90,8 @@ class Task {
   /// rows only (limits, field of view, balance); a pure cost to minimise (regularization), never
   /// 'met'; reads the centre of mass and J_com.
   bool constraint = false, objective = false, com = false;
+  Requires requires_;   // checked against the robot before prepare
+  std::string kind;     // its type's TOML name (for messages)
 
   /// The rows at this step into `out` (sized by the task; nj columns).
   virtual void rows(Context& ctx, Rows& out) = 0;
@@ -98,8 +105,19 @@ class Task {
   virtual void prepare(const Robot& /*robot*/, int /*n_features*/, Needs& /*needs*/) {}
   /// prepare, the centre of mass asked for first where the task reads it (`com`).
   void prepare_for(const Robot& robot, int n_features, Needs& needs) {
+    require(robot);
     if (com) need_com(robot, needs);
     prepare(robot, n_features, needs);
+  }
+  /// std::invalid_argument unless the robot has what the task's type needs (`requires_`).
+  void require(const Robot& robot) const {
+    const auto refuse = [&](const std::string& want) {
+      throw std::invalid_argument("task '" + name + "' (" + kind + ") needs " + want);
+    };
+    if (requires_.feet && robot.n_feet() < 3)
+      refuse("a robot standing on its feet (at least 3); this one has " + std::to_string(robot.n_feet()));
+    if (requires_.cameras && robot.cameras.empty()) refuse("a robot with cameras; this one has none");
+    if (requires_.floating && !robot.floating) refuse("a floating base; this robot's base is fixed");
   }
   /// Its part in eq. 14, if any.
   virtual Eq14Term eq14_term() const { return {}; }

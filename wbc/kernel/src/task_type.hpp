@@ -81,6 +81,7 @@ struct TaskType {
   std::string kind, class_name, doc;
   std::optional<double> gain;   // the gain's default (1/s); none: the type servoes no error
   bool constraint = false, objective = false, com = false;
+  Requires requires_;   // what the robot must have (feet, cameras, a floating base)
   std::vector<Param> params;
   std::vector<std::vector<std::string>> one_of;        // groups of parameters of which one must be given
   std::vector<std::vector<std::string>> at_most_one;   // groups of which at most one may be given
@@ -93,6 +94,10 @@ struct TaskType {
   TaskType& is_constraint() { constraint = true; return *this; }
   TaskType& is_objective() { objective = true; return *this; }
   TaskType& needs_com() { com = true; return *this; }
+  /// The robot must stand on feet (at least three: the closed chain), have cameras, or a floating base.
+  TaskType& needs_feet() { requires_.feet = true; return *this; }
+  TaskType& needs_cameras() { requires_.cameras = true; return *this; }
+  TaskType& needs_floating_base() { requires_.floating = true; return *this; }
   TaskType& number(std::string n, std::string d, std::optional<double> def, double lo, double hi, std::string unit = "",
                    bool open_low = true) {
     Param p = base(std::move(n), std::move(d), ParamKind::Number, std::move(unit));
@@ -146,10 +151,12 @@ struct TaskType {
   }
   template <class T>
   TaskType& make() {
-    factory = [flags = std::array<bool, 3>{constraint, objective, com}](std::string n, double g, double w,
-                                                                         const Params& p) -> TaskPtr {
+    factory = [flags = std::array<bool, 3>{constraint, objective, com}, req = requires_, kind = kind](
+                  std::string n, double g, double w, const Params& p) -> TaskPtr {
       auto t = std::make_shared<T>(std::move(n), g, w, p);
       t->constraint = flags[0], t->objective = flags[1], t->com = flags[2];
+      t->requires_ = req;
+      t->kind = kind;
       return t;
     };
     return *this;

@@ -34,6 +34,7 @@ WBC_TASK_TYPE(declare_base_height) {
       .number("height", "the base's target height (ground frame)", std::nullopt, 0.0, 10.0, "m")
       .required()
       .target()
+      .needs_floating_base()
       .make<BaseHeight>();
 }
 

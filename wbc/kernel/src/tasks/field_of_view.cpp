@@ -45,6 +45,7 @@ WBC_TASK_TYPE(declare_field_of_view) {
                   "current state. 2 rows per feature.")
       .is_constraint()
       .number("margin", "the distance kept from the image's border", 5.0, 0.0, 1e4, "px", false)
+      .needs_cameras().needs_floating_base()
       .make<FieldOfView>();
 }
 

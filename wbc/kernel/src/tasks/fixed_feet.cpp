@@ -34,6 +34,7 @@ WBC_TASK_TYPE(declare_fixed_feet) {
                   "Q^T J_rtheta u = K_f Q^T (r_hold - r), r_hold_i = R^T (f_i - p) the footholds seen from the "
                   "base. Unlike the distances, this also forbids the flexes of coplanar feet.")
       .with_gain(5.0)
+      .needs_feet()
       .make<FixedFeet>();
 }
 

@@ -101,6 +101,7 @@ WBC_TASK_TYPE(declare_image_points) {
       .with_gain(10.0)
       .names("cameras", "the cameras servoed", ParamKind::Cameras)
       .names("points", "the target points servoed", ParamKind::Points)
+      .needs_cameras().needs_floating_base()
       .make<ImagePoints>();
 }
 

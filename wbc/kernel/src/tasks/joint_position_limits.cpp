@@ -17,8 +17,8 @@ class JointPositionLimits : public Task {
     const Robot& rob = *ctx.robot;
     const int nj = rob.nj;
     box_rows(nj, out);
-    for (int j = 0; j < nj; ++j) {
-      const double theta = ctx.q[7 + j];
+    for (int j = 0; j < nj; ++j) {   // a continuous joint's bounds are infinite: no bound
+      const double theta = rob.position(ctx.q, j);
       out.d[j] = ((rob.upper[j] - margin) - theta) / ctx.dt;
       out.d[nj + j] = (theta - (rob.lower[j] + margin)) / ctx.dt;
     }

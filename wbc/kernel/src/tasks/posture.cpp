@@ -52,7 +52,8 @@ class Posture : public Task {
     out.b.resize(k);
     for (int i = 0; i < k; ++i) {
       out.A(i, joints[i]) = 1.0;
-      out.b[i] = gain * (target[i] - ctx.q[7 + joints[i]]);
+      const double error = target[i] - ctx.robot->position(ctx.q, joints[i]);   // a continuous joint's, wrapped
+      out.b[i] = gain * (ctx.robot->continuous[joints[i]] ? std::remainder(error, 2.0 * M_PI) : error);
     }
   }
 };

@@ -13,6 +13,11 @@ class Regularization : public Task {
       : Task(std::move(name), 1.0, weight), space(p.text("space") == "feet" ? Space::Feet : Space::Joints) {}
   Space space;
   const char* unit() const override { return space == Space::Feet ? "m/s" : "rad/s"; }
+  void prepare(const Robot& robot, int, Needs&) override {
+    if (space == Space::Feet && robot.n_feet() == 0)
+      throw std::invalid_argument("task '" + name + "' (regularization) with space = \"feet\" needs a robot "
+                                  "standing on its feet; this one has none: expected space = \"joints\"");
+  }
   std::pair<int, int> counts(const Robot& robot, int) const override {
     return {space == Space::Feet ? 3 * robot.n_feet() : robot.nj, 0};
   }

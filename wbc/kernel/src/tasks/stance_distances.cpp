@@ -143,6 +143,7 @@ flexes are zero anyway); with bounds it keeps the feet on the ground.)")
       .with_gain(5.0)
       .number("rank_rtol", "J_lr's relative rank cut", 1e-3, 0.0, 0.5)
       .boolean("hold_flexes", "also hold the flexes of coplanar feet", true)
+      .needs_feet()
       .make<StanceDistances>();
 }
 

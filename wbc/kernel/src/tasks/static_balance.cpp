@@ -82,6 +82,7 @@ WBC_TASK_TYPE(declare_static_balance) {
       .is_constraint()
       .needs_com()
       .number("margin", "how far inside the support polygon", 0.02, 0.0, 10.0, "m", false)
+      .needs_feet()
       .make<StaticBalance>();
 }
 
