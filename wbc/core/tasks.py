@@ -202,7 +202,7 @@ def camera_indices(task: str, robot: Robot, cameras) -> list[int]:
 
 def joint_columns(task: str, robot: Robot, joints) -> list[int]:
     """The columns in u of the joints named `joints`."""
-    names = [robot.model.names[2 + j] for j in range(robot.n_joints)]
+    names = list(robot.joint_names)
     for j in joints:
         if j not in names:
             raise InputError(f"task '{task}': robot '{robot.name}' has no joint '{j}'{did_you_mean(j, names)}")
