@@ -52,6 +52,7 @@ def test_an_arm_loads_as_it_is_from_example_robot_data_and_from_its_urdf(name):
     assert from_file.model.nq == rob.model.nq and from_file.joint_names == rob.joint_names
     from_model = robot_from_model(rob.model, name)
     np.testing.assert_array_equal(from_model.velocity_limit, rob.velocity_limit)
+    assert wbc.load_robot(rob.model).joint_names == rob.joint_names   # a pinocchio.Model given as it is
     state = wbc.State.standing(rob)
     assert state.footholds.shape == (0, 3) and repr(state).endswith("fixed base)")
 

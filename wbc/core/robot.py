@@ -215,15 +215,17 @@ def shipped_robots() -> list[str]:
 ERD = "example-robot-data:"   # a robot of example-robot-data by name, as it is: "example-robot-data:panda"
 
 
-def load_robot(name: str = "titan8", rig: str | Path | None = None) -> Robot:
+def load_robot(name: "str | Path | pin.Model" = "titan8", rig: str | Path | None = None) -> Robot:
     """Load a robot by shipped name, rig-file path, URDF path (with `rig` or a same-stem rig, else
-    the URDF as it is), or ``example-robot-data:NAME``.
+    the URDF as it is), ``example-robot-data:NAME``, or a pinocchio.Model (robot_from_model).
 
     A rig names the feet and cameras of a legged robot on a floating base. A URDF or an
     example-robot-data robot without a rig is taken as it is: a fixed base (an arm), no feet, no
     cameras (wbc.core.robot.robot_from_model); a floating one needs a rig naming its feet.
     Raises :class:`InputError` / :class:`ModelError` with a one-line message on bad input.
     """
+    if isinstance(name, pin.Model):
+        return robot_from_model(name)
     if rig is not None:
         return _from_rig(Path(rig), urdf_override=Path(name) if str(name).endswith(".urdf") else None)
     if str(name).startswith(ERD):
