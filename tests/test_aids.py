@@ -63,6 +63,20 @@ def test_image_aids_without_settings_leave_the_controller_as_it_is():
     assert aids.J_law is None and aids.velocity is None and not aids.exploring
 
 
+def test_image_aids_give_the_controller_their_reference_again_after_another_was_set():
+    """The aids' reference is the controller's at every aided step: one set on the controller
+    between two steps is replaced by the aids' (and the step answers as at the aids' reference)."""
+    rob = robot("titan8")
+    snap, state, meas = measured_state(rob, 3, noise_px=1.0)
+    ctl = wbc.Controller(rob, PAPER, "hqp", l_d=snap.l, n_points=meas.points.shape[0])
+    aids = ImageAids(ctl, snap.x, 0.033)
+    first = aids.step(0.0, state, meas).u.copy()
+    ctl.x_d = snap.x + 5.0
+    again = aids.step(0.033, state, meas).u
+    np.testing.assert_array_equal(ctl.x_d, snap.x)
+    np.testing.assert_allclose(again, first, rtol=0, atol=1e-12 * np.abs(first).max())
+
+
 def test_image_aids_refuse_what_they_cannot_use():
     rob = robot("titan8")
     snap, state, meas = measured_state(rob, 4, noise_px=0.0)

@@ -38,6 +38,7 @@ from ..core.robot import load_robot
 from ..lab.scenario import load_scenario
 from ..core.controller import Controller
 from ..core.state import Chain, Measurement
+from ..lab.aids import ImageAids
 from ..lab.sim import Simulation, run
 from ..core.solvers import ClosedForm, HierarchicalQP
 from ..core.task import Rows, Stack
@@ -80,17 +81,23 @@ def _api_step(robot, scenario, solver, stack):
     return lambda: ctl.step(state, measurement).u
 
 
-def _loops(robot, scenario, solver):
+def _loops(robot, scenario, solver, aided: bool = False):
     """One period of a user's loop, twice: through the one-call API (a new Measurement, the
-    step, State.integrate) and through the compiled calls alone (sense_and_solve, the chain's
-    step); both start from the same state every call."""
+    step — `aided`: through ImageAids.step —, State.integrate) and through the compiled calls
+    alone (sense_and_solve, the chain's step); both start from the same state every call."""
     sim, q, points, x = _state(robot, scenario)
     ctl = Controller(robot, scenario.stack, solver, points.shape[0], dt=scenario.dt, x_d=sim.x_d, l_d=sim.l_d)
     state, dt = sim.state.copy(), scenario.dt
 
+    aids, t = ImageAids(ctl, sim.x_d, dt), 0.1
+
     def api():
         state.q[:] = q
         state.integrate(ctl.step(state, Measurement(x, points=points)).u, dt)
+
+    def api_aided():   # a loop of one's own around ImageAids.step, as its module doc writes it
+        state.q[:] = q
+        state.integrate(aids.step(t, state, Measurement(x, points=points)).u, dt)
 
     raw_ctl = Controller(robot, scenario.stack, solver, points.shape[0])
     raw_ctl.set_references(sim.x_d, sim.l_d, sim.state.footholds, dt)
@@ -100,10 +107,11 @@ def _loops(robot, scenario, solver):
         q1[:] = q
         raw_ctl.sense_and_solve(q1, points, x)
         chain.advance(q1, raw_ctl.u, dt, holds)
-    return api, compiled
+    return api_aided if aided else api, compiled
 
 
 LOOP = "loop: Measurement + step + integrate / sense_and_solve + Chain.advance, closed form"
+AIDED_LOOP = "the same loop through ImageAids.step (no aid on) / sense_and_solve + Chain.advance, closed form"
 
 
 def api_costs(calls: int = 2000, batches: int = 5) -> dict:
@@ -119,7 +127,7 @@ def api_costs(calls: int = 2000, batches: int = 5) -> dict:
                                                                 _step(titan8, scenario, cf, scenario.stack)),
              "Controller.step / sense_and_solve, HQP": (_api_step(titan8, scenario, hqp, scenario.stack),
                                                         _step(titan8, scenario, hqp, scenario.stack)),
-             LOOP: _loops(titan8, scenario, cf)}
+             LOOP: _loops(titan8, scenario, cf), AIDED_LOOP: _loops(titan8, scenario, cf, aided=True)}
     out = {}
     for label, (api, compiled) in pairs.items():
         _times(api, 100), _times(compiled, 100)

@@ -89,6 +89,9 @@ class ImageAids:
             self._use_estimate()
         self.exploring = False
         self.velocity: np.ndarray | None = None   # the last step's fed-forward image velocity, px/s
+        # the reference `step` last gave the controller, and the controller's copy of it
+        self._reference = self._given = None
+        self._aided = self.filter is not None or self.estimation is not None
 
     @property
     def J_law(self) -> np.ndarray | None:
@@ -138,7 +141,18 @@ class ImageAids:
         x = measurement.features
         if x is None:
             raise InputError("ImageAids.step: the measurement has no features: expected the measured ones (px)")
-        x_used, ctl.x_d = self.prepare(t, x, state.q)
-        solution = ctl.step(state, replace(measurement, features=x_used))
+        if not self._aided:   # nothing to shift, add to u, nor to tell: the law's step at x_d
+            self._give(self.x_d)
+            return ctl.step(state, measurement)
+        x_used, x_d = self.prepare(t, x, state.q)
+        self._give(x_d)
+        solution = ctl.step(state, measurement if x_used is x else replace(measurement, features=x_used))
         u, xdot = self.finish(t)
         return solution.with_command(u, xdot)
+
+    def _give(self, x_d: np.ndarray) -> None:
+        """The controller's reference set to x_d where it is new (the feed-forward's), or where
+        another was set on the controller since."""
+        if x_d is not self._reference or self.controller.x_d is not self._given:
+            self.controller.x_d = self._reference = x_d
+            self._given = self.controller.x_d

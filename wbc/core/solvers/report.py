@@ -94,8 +94,13 @@ class StackSolution:
 
     def with_command(self, u: np.ndarray, xdot: np.ndarray | None) -> "StackSolution":
         """The same levels with another command u (rad/s) and feature rates xdot (px/s): the
-        command a loop sends after adding to the law's (wbc.lab.aids: the exploration)."""
-        return StackSolution(u, self.levels, self.damped_legs, xdot)
+        command a loop sends after adding to the law's (wbc.lab.aids: the exploration). A
+        compiled step's levels are still built only when read."""
+        if self._out is None:
+            return StackSolution(u, self.levels, self.damped_legs, xdot)
+        other = StackSolution.of_step(self._out, self._reports, u)
+        other._xdot = xdot
+        return other
 
     @property
     def met(self) -> bool:
