@@ -290,8 +290,8 @@ def _from_example_robot_data(erd_name: str) -> Robot:
         wrapper = erd.load(erd_name)
     q0 = np.asarray(getattr(wrapper, "q0", pin.neutral(wrapper.model)), dtype=float)
     robot = robot_from_model(wrapper.model, erd_name, wrapper.visual_model, source=f"{ERD}{erd_name}")
-    inside = np.all((robot.positions(q0) >= robot.joint_lower) & (robot.positions(q0) <= robot.joint_upper))
-    if q0.shape == (wrapper.model.nq,) and inside:
+    at = robot.positions(q0) if q0.shape == (wrapper.model.nq,) else None
+    if at is not None and np.all((robot.joint_lower <= at) & (at <= robot.joint_upper)):
         robot.q_neutral = q0.copy()
     return robot
 

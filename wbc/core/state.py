@@ -56,7 +56,7 @@ class Measurement:
                 self.points = p = np.ascontiguousarray(p, dtype=float)
             if f is not None:
                 self.features = f = np.ascontiguousarray(f, dtype=float).ravel()
-            fault = -2 if p is not None and (p.ndim != 2 or p.shape[1] != 3) else _kernel.check_measurement(f, None)
+            fault = -2 if p is not None and p.ndim != 2 else _kernel.check_measurement(f, p)
         if fault == -2:   # (the controller refuses a non-finite point, naming it)
             raise InputError(f"Measurement.points of shape {p.shape}: expected (p, 3) finite positions in m")
         if fault >= 0:   # NaN: not measured; inf and |x| > MAX_PIXEL px refused

@@ -112,8 +112,8 @@ class Camera:
                 if p >= n_points:
                     raise InputError(f"sensing.dropouts: point {p} does not exist, expected 0 .. {n_points - 1}")
         self.kernel = _kernel.Sensing(self.size, model.round_pixels, latency)
-        #: whether an image's measurement draws anything (random or scheduled): else `draw` gives (None, None)
-        self.draws = bool(model.dropout > 0 or model.outlier_rate > 0 or model.noise_px > 0 or model.target_lost
+        # whether an image's measurement draws anything (random or scheduled): else `draw` gives (None, None)
+        self._draws = bool(model.dropout > 0 or model.outlier_rate > 0 or model.noise_px > 0 or model.target_lost
                           or model.dropouts)
 
     def draw(self, t: float) -> tuple[np.ndarray | None, np.ndarray | None]:
@@ -121,15 +121,15 @@ class Camera:
         bool (the target lost, scheduled and random dropouts); None where nothing applies."""
         m, rows = self.model, self.rows
         missing = offset = None
-        if m.lost(t) or m.dropout > 0 or any(d.start <= t < d.end for d in m.dropouts):
-            missing = np.full(rows, m.lost(t))
-            for d in m.dropouts:
-                if d.start <= t < d.end:
-                    cams = range(len(self.names)) if d.cameras is None else [self.names.index(c) for c in d.cameras]
-                    points = range(self.n_points) if d.points is None else d.points
-                    for c in cams:
-                        for p in points:
-                            missing[c * self.n_points + p] = True
+        lost, scheduled = m.lost(t), [d for d in m.dropouts if d.start <= t < d.end]
+        if lost or scheduled or m.dropout > 0:
+            missing = np.full(rows, lost)
+            for d in scheduled:
+                cams = range(len(self.names)) if d.cameras is None else [self.names.index(c) for c in d.cameras]
+                points = range(self.n_points) if d.points is None else d.points
+                for c in cams:
+                    for p in points:
+                        missing[c * self.n_points + p] = True
             if m.dropout > 0:
                 missing |= self.rng.random(rows) < m.dropout
         if m.outlier_rate > 0:
@@ -144,7 +144,7 @@ class Camera:
     def draws_for(self, times: np.ndarray, due: np.ndarray) -> tuple[np.ndarray | None, np.ndarray | None]:
         """`draw` for the images of steps at `times` (s) whose `due` is set, row by row (the
         other rows unused): (offsets (n, m) | None, missing (n, m / 2) | None)."""
-        if not self.draws:
+        if not self._draws:
             return None, None
         offsets, missing = np.zeros((times.size, 2 * self.rows)), np.zeros((times.size, self.rows), bool)
         for i in np.flatnonzero(due):

@@ -369,7 +369,7 @@ class Simulation:
         feet, sliding = np.ascontiguousarray(self.plant.feet), np.zeros(self.robot.n_feet, bool)
         ctl = self.controller
         loop = _kernel.KinematicRun(ctl.kernel, ctl.pixels.kernel, kernel_robot(self.robot), self.camera.kernel,
-                                    self.gate.kernel, dt, self.vlimit, self.solver, {**log, "K": K, "due": due},
+                                    self.gate.kernel, dt, self.vlimit, {**log, "K": K, "due": due},
                                     {"q": self.plant.q, "footholds": self.plant.footholds, "believed": self.believed,
                                      "feet": feet, "original": self.original, "sliding": sliding})
         k = 0

@@ -2,7 +2,6 @@
 #include "world.hpp"
 
 #include <chrono>
-#include <cstdio>
 #include <limits>
 
 namespace wbc {
@@ -72,10 +71,10 @@ void Gate::accept(const Vec& x, Vec& out) {
 }
 
 KinematicRun::KinematicRun(Controller& law, PixelPoints& pixels, std::shared_ptr<const Robot> truth,
-                           Sensing& sensing, Gate& gate, double dt, const Vec& vlimit, std::string solver, RunLog log,
+                           Sensing& sensing, Gate& gate, double dt, const Vec& vlimit, RunLog log,
                            KinematicWorld world)
     : law_(law), pixels_(pixels), truth_(truth), kin_(truth, law.kinematics().n_points()), chain_(truth),
-      sensing_(sensing), gate_(gate), dt_(dt), vlimit_(vlimit), solver_(std::move(solver)), log_(log),
+      sensing_(sensing), gate_(gate), dt_(dt), vlimit_(vlimit), log_(log),
       world_(world) {
   if (!(dt > 0 && std::isfinite(dt))) throw BadInput("dt = " + std::to_string(dt) + " s: expected a positive period");
   at_limit.setZero(truth_->nj);
@@ -95,7 +94,6 @@ void KinematicRun::run(int k0, int k1, const double* offsets, const bool* missin
   bool sliding = false;
   for (int i = 0; i < n; ++i) sliding = sliding || world_.sliding[i];
   for (int k = k0; k < k1; ++k) {
-    const double t = k * dt_;
     const Eigen::Map<const RowPoints> targets(log_.targets + static_cast<std::ptrdiff_t>(k) * p * 3, p, 3);
     if (log_.due[k]) {   // a new image, measured and gated
       kin_.project(q, targets, image_);
@@ -110,11 +108,6 @@ void KinematicRun::run(int k0, int k1, const double* offsets, const bool* missin
     if (sliding) law_.set_footholds(believed.data());
     law_.solve(used_.data());
     const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - tic).count();
-    if (!law_.u.allFinite()) {
-      char text[160];
-      std::snprintf(text, sizeof text, "the %s solver returned a non-finite command at t = %.3f s", solver_.c_str(), t);
-      throw SolveFailure(text);
-    }
     // the step's record
     const auto put = [k](double* log, const auto& v, int width) {
       std::copy(v.data(), v.data() + width, log + static_cast<std::ptrdiff_t>(k) * width);

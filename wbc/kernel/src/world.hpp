@@ -6,7 +6,6 @@
 #include "controller.hpp"
 #include "pixels.hpp"
 
-#include <string>
 #include <vector>
 
 namespace wbc {
@@ -85,9 +84,10 @@ struct KinematicWorld {
 /// onto the footholds); a sliding foot's foothold follows it.
 class KinematicRun {
  public:
-  /// `vlimit`: the joints' velocity limits (rad/s; empty: no saturation); `solver`: its name, for messages.
+  /// `vlimit`: the joints' velocity limits (rad/s; empty: no saturation). A non-finite command
+  /// cannot reach the world: the law's solve refuses it (SolveFailure naming the entry).
   KinematicRun(Controller& law, PixelPoints& pixels, std::shared_ptr<const Robot> truth, Sensing& sensing,
-               Gate& gate, double dt, const Vec& vlimit, std::string solver, RunLog log, KinematicWorld world);
+               Gate& gate, double dt, const Vec& vlimit, RunLog log, KinematicWorld world);
 
   /// Steps k0 .. k1 - 1; `offsets` ((k1 - k0) x m px) and `missing` ((k1 - k0) x m / 2) the
   /// camera's random part for the images of those steps (null: none). The world's arrays are
@@ -108,7 +108,6 @@ class KinematicRun {
   Gate& gate_;
   double dt_;
   Vec vlimit_;
-  std::string solver_;
   RunLog log_;
   KinematicWorld world_;
   Vec image_, used_, uc_, dx_;

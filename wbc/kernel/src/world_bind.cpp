@@ -39,9 +39,9 @@ T* entry(const nb::dict& d, const char* key, std::size_t size) {
 /// A KinematicRun that keeps the caller's arrays alive.
 struct BoundRun : KinematicRun {
   BoundRun(Controller& law, PixelPoints& pixels, std::shared_ptr<const Robot> truth, Sensing& sensing, Gate& gate,
-           double dt, const Vec& vlimit, std::string solver, RunLog log, KinematicWorld world, nb::dict log_arrays,
+           double dt, const Vec& vlimit, RunLog log, KinematicWorld world, nb::dict log_arrays,
            nb::dict world_arrays)
-      : KinematicRun(law, pixels, std::move(truth), sensing, gate, dt, vlimit, std::move(solver), log, world),
+      : KinematicRun(law, pixels, std::move(truth), sensing, gate, dt, vlimit, log, world),
         log_arrays(std::move(log_arrays)), world_arrays(std::move(world_arrays)) {}
   nb::dict log_arrays, world_arrays;
 };
@@ -122,7 +122,7 @@ void bind_world(nb::module_& m) {
   nb::class_<BoundRun>(m, "KinematicRun")
       .def("__init__",
            [](BoundRun* self, Controller& law, PixelPoints& pixels, std::shared_ptr<const Robot> truth, Sensing& sensing,
-              Gate& gate, double dt, std::optional<Vec> vlimit, std::string solver, nb::dict log, nb::dict world) {
+              Gate& gate, double dt, std::optional<Vec> vlimit, nb::dict log, nb::dict world) {
              const Robot& r = *truth;
              const int K = nb::cast<int>(log["K"]);
              const std::size_t nq = r.nq, nj = r.nj, n = r.n_feet(), m = sensing.size(), L = law.residual.size();
@@ -151,10 +151,10 @@ void bind_world(nb::module_& m) {
              w.original = entry<double>(world, "original", n * 3), w.sliding = entry<bool>(world, "sliding", n);
              if (law.kinematics().n_features() != static_cast<int>(m))
                throw BadInput("the sensing's features do not match the law's");
-             new (self) BoundRun(law, pixels, truth, sensing, gate, dt, vlimit.value_or(Vec()), std::move(solver), g, w,
+             new (self) BoundRun(law, pixels, truth, sensing, gate, dt, vlimit.value_or(Vec()), g, w,
                                  log, world);
            },
-           "law"_a, "pixels"_a, "truth"_a, "sensing"_a, "gate"_a, "dt"_a, "vlimit"_a.none(), "solver"_a, "log"_a,
+           "law"_a, "pixels"_a, "truth"_a, "sensing"_a, "gate"_a, "dt"_a, "vlimit"_a.none(), "log"_a,
            "world"_a, nb::keep_alive<1, 2>(), nb::keep_alive<1, 3>(), nb::keep_alive<1, 5>(), nb::keep_alive<1, 6>())
       .def("run",
            [](BoundRun& r, int k0, int k1, std::optional<In2> offsets, std::optional<Array<const bool>> missing) {
