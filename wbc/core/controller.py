@@ -148,6 +148,7 @@ class Controller:
             c = _kernel.Controller(robot=kr, levels=levels, n_points=n_points, **self.solver.kernel_settings())
         except ValueError as exc:
             raise InputError(str(exc)) from None
+        # the built tasks held: set_target reaches them through weak references (wbc.core.tasks)
         self._c, self.n_points, self._fresh, self._built = c, n_points, False, levels
         # the compiled calls themselves (no Python frame in between; a point behind a camera
         # raises CameraError, a wrong size ValueError):
@@ -288,11 +289,11 @@ class Controller:
         for i, name in enumerate(self._names):
             status = STATUS.get(_kernel.LevelStatus(int(out.status[i]))) or out.messages[i]
             cert = tuple(float(v) for v in out.certificate[i]) if out.certificate[i, 4] > 0 else ()
-            conflicts = tuple(self._built[i][t].row_name(r, kernel_robot(self.robot), self._n_features)
-                              for t, r in out.conflicts[i])
+            conflicts = tuple(out.conflict_names[i])   # named as that step left its tasks
+            proximity = tuple(sorted(((p, float(d)) for p, d in out.proximity[i]), key=lambda pd: pd[1]))
             reports.append(LevelReport(i, name, int(out.equalities[i]), int(out.inequalities[i]),
                                        float(out.residual[i]), float(out.violation[i]), int(out.active[i]),
-                                       bool(out.met[i]), status, conflicts, cert))
+                                       bool(out.met[i]), status, conflicts, cert, proximity))
         return reports
 
     def snapshot(self) -> dict:

@@ -13,7 +13,8 @@ import numpy as np
 import pinocchio as pin
 
 from .. import _kernel
-from ..base.errors import InputError
+from ..base.errors import InputError, ModelError
+from .collision import CONTACT_AT_NEUTRAL, kernel_shapes
 from .robot import Robot
 
 JOINT_TYPES = {f"JointModel{name}": getattr(_kernel.JointType, name) for name in (
@@ -69,8 +70,37 @@ def kernel_robot(robot: Robot) -> _kernel.Robot:
                             cameras=cams, joint_names=list(robot.joint_names), lower=robot.joint_lower,
                             upper=robot.joint_upper, velocity=robot.velocity_limit,
                             neutral=robot.positions(robot.q_neutral))
+    if robot.collision_model is not None or robot.obstacles:
+        kr = _with_collision(robot, kr)
     robot.__dict__["_kernel_robot"] = kr
     return kr
+
+
+def _with_collision(robot: Robot, kr: "_kernel.Robot") -> "_kernel.Robot":
+    """kr with the robot's collision shapes and obstacles (wbc.core.collision), less the robot's
+    own pairs within CONTACT_AT_NEUTRAL of each other at its neutral configuration."""
+    shapes, pairs = kernel_shapes(robot.model, robot.collision_model, robot.obstacles)
+    try:
+        with_all = _kernel.with_collision(kr, shapes, pairs)
+    except ValueError as exc:
+        raise ModelError(f"robot '{robot.name}': {exc}") from None
+    d = _kernel.Kinematics(with_all, 0).collision_distances(robot.q_neutral, CONTACT_AT_NEUTRAL)
+    keep = [p for p, dist in zip(pairs, d) if shapes[p[1]].obstacle or np.isnan(dist)]
+    return with_all if len(keep) == len(pairs) else _kernel.with_collision(kr, shapes, keep)
+
+
+def collision_pairs(robot: Robot) -> tuple[str, ...]:
+    """The robot's watched collision pairs by name ("a - b"): its own, then with each obstacle."""
+    return tuple(kernel_robot(robot).collision_pairs)
+
+
+def collision_distances(robot: Robot, q: np.ndarray) -> np.ndarray:
+    """Each watched collision pair's distance at q (m, negative: overlapping), in the order of
+    collision_pairs(robot), as the kernel measures it (coal, meshes as their hulls)."""
+    k = robot.__dict__.get("_collision_kinematics")
+    if k is None:
+        k = robot.__dict__["_collision_kinematics"] = _kernel.Kinematics(kernel_robot(robot), 0)
+    return k.collision_distances(np.asarray(q, float))
 
 
 class Kinematics:

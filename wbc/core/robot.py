@@ -16,7 +16,7 @@ import contextlib
 import io
 import os
 import warnings
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -107,6 +107,8 @@ class Robot:
         cameras: the camera rig.
         q_neutral: neutral configuration, base level, mean foot height 0 (on the ground z = 0).
         source: the file the model came from (URDF path or example-robot-data name).
+        collision_model: its collision geometry with the pairs to watch (wbc.core.collision), or None.
+        obstacles: the obstacles around it (wbc.core.collision.Obstacle; `with_obstacles`).
     """
 
     name: str
@@ -118,6 +120,16 @@ class Robot:
     cameras: tuple[CameraMount, ...]
     q_neutral: np.ndarray
     source: str
+    collision_model: pin.GeometryModel | None = None
+    obstacles: tuple = ()
+
+    def with_obstacles(self, obstacles) -> "Robot":
+        """This robot among `obstacles` (wbc.core.collision.Obstacle, or tables of their fields):
+        the collision_avoidance task keeps it clear of them too. A new Robot; this one is unchanged."""
+        from .collision import Obstacle
+
+        obs = tuple(o if isinstance(o, Obstacle) else _obstacle(o) for o in obstacles)
+        return replace(self, obstacles=obs)
 
     def __repr__(self) -> str:
         if not self.floating:
@@ -240,7 +252,8 @@ def load_robot(name: "str | Path | pin.Model" = "titan8", rig: str | Path | None
         if not path.is_file():
             raise InputError(f"robot '{name}': no such URDF file")
         model, visual = load_urdf(path, floating=False)
-        return robot_from_model(model, path.stem, visual, source=str(path))
+        return robot_from_model(model, path.stem, visual, source=str(path),
+                                collision_model=load_collision(model, path), srdf=srdf_beside(path))
     shipped = shipped_dir("robots") / f"{name}.toml"
     if not shipped.is_file():
         raise InputError(f"unknown robot '{name}'{did_you_mean(name, shipped_robots())} (a shipped robot's "
@@ -249,13 +262,19 @@ def load_robot(name: "str | Path | pin.Model" = "titan8", rig: str | Path | None
 
 
 def robot_from_model(model: pin.Model, name: str = "robot", visual_model: pin.GeometryModel | None = None,
-                     q: np.ndarray | None = None, source: str | None = None) -> Robot:
+                     q: np.ndarray | None = None, source: str | None = None,
+                     collision_model: pin.GeometryModel | None = None, srdf: str | Path | None = None) -> Robot:
     """A fixed-base robot from a Pinocchio model as it is (an arm): no feet, no cameras; its
     neutral configuration `q` (default: Pinocchio's neutral one, each joint moved into its limits:
-    to the middle of them where 0 is outside). A model on a free flyer stands on feet: it needs a
-    rig (`load_robot(rig)`, `wbc rig`). Unsupported joints and bad limits are ModelErrors."""
+    to the middle of them where 0 is outside); its collision geometry `collision_model`, whose
+    pairs are set by wbc.core.collision's rule (less the pairs `srdf` disables). A model on a free
+    flyer stands on feet: it needs a rig (`load_robot(rig)`, `wbc rig`). Unsupported joints and bad
+    limits are ModelErrors."""
     if not isinstance(model, pin.Model):
         raise InputError(f"robot_from_model: {type(model).__name__}: expected a pinocchio.Model")
+    if collision_model is not None and not isinstance(collision_model, pin.GeometryModel):
+        raise InputError(f"robot_from_model: collision_model {type(collision_model).__name__}: expected a "
+                         "pinocchio.GeometryModel")
     source = source or f"pinocchio model '{name}'"
     if model.njoints > 1 and model.joints[1].shortname() == "JointModelFreeFlyer":
         raise ModelError(f"{source}: a floating base stands on its feet: expected a rig naming them "
@@ -275,32 +294,59 @@ def robot_from_model(model: pin.Model, name: str = "robot", visual_model: pin.Ge
     if q.shape != (model.nq,) or not np.all(np.isfinite(q)):
         raise InputError(f"robot_from_model: q of shape {q.shape}: expected {model.nq} finite numbers")
     robot.q_neutral = q
+    if collision_model is not None:
+        from .collision import collision_geometry
+
+        robot.collision_model = collision_geometry(model, collision_model.copy(),
+                                                   None if srdf is None else Path(srdf), source)
     return robot
+
+
+def _obstacle(table):
+    """An Obstacle from a table of its fields (InputError naming a bad or unknown key)."""
+    from .collision import Obstacle
+
+    if not isinstance(table, dict):
+        raise InputError(f"obstacle {table!r}: expected an Obstacle or a table of its fields")
+    try:
+        return Obstacle(**table)
+    except TypeError as exc:
+        raise InputError(f"obstacle {table.get('name', '?')!r}: {exc}") from None
 
 
 def _from_example_robot_data(erd_name: str) -> Robot:
     """An example-robot-data robot as it is (a fixed base: robot_from_model), at its q0."""
-    import example_robot_data as erd
     from example_robot_data.robots_loader import ROBOTS
 
     if erd_name not in ROBOTS:
         raise InputError(f"robot '{ERD}{erd_name}': not a robot that example-robot-data knows"
                          f"{did_you_mean(erd_name, sorted(ROBOTS))}")
-    with contextlib.redirect_stdout(io.StringIO()):
-        wrapper = erd.load(erd_name)
+    wrapper, srdf = _erd_load(erd_name)
     q0 = np.asarray(getattr(wrapper, "q0", pin.neutral(wrapper.model)), dtype=float)
-    robot = robot_from_model(wrapper.model, erd_name, wrapper.visual_model, source=f"{ERD}{erd_name}")
+    robot = robot_from_model(wrapper.model, erd_name, wrapper.visual_model, source=f"{ERD}{erd_name}",
+                             collision_model=wrapper.collision_model, srdf=srdf)
     at = robot.positions(q0) if q0.shape == (wrapper.model.nq,) else None
     if at is not None and np.all((robot.joint_lower <= at) & (at <= robot.joint_upper)):
         robot.q_neutral = q0.copy()
     return robot
 
 
+def _erd_load(erd_name: str):
+    """(robot wrapper, SRDF path or None) of an example-robot-data robot (a name it knows)."""
+    from example_robot_data.robots_loader import ROBOTS
+
+    with contextlib.redirect_stdout(io.StringIO()):
+        loader = ROBOTS[erd_name]()
+    srdf = (Path(loader.model_path) / loader.path / loader.srdf_subpath / loader.srdf_filename
+            if loader.srdf_filename else None)
+    return loader.robot, srdf
+
+
 def _from_rig(rig_path: Path, urdf_override: Path | None = None) -> Robot:
     where = str(rig_path)
     cfg = schema.given(RigFile, read_toml(rig_path), where, keep=("intrinsics", "cameras"))
     name = cfg.get("name", rig_path.stem)
-    model, visual, references, source = _load_model(cfg, rig_path, urdf_override)
+    model, visual, collision, references, source = _load_model(cfg, rig_path, urdf_override)
     _check_joints(model, source)
 
     feet = list(cfg["feet"])
@@ -338,13 +384,18 @@ def _from_rig(rig_path: Path, urdf_override: Path | None = None) -> Robot:
 
     q = _neutral(cfg.get("neutral", NeutralTable()), model, references, rig_path)
     q = _standing(model, q, foot_ids)
-    return Robot(name, model, visual, tuple(feet), tuple(foot_ids), legs, tuple(cams), q, source)
+    if collision is not None:
+        from .collision import collision_geometry
+
+        collision = collision_geometry(model, collision[0], collision[1], source)
+    return Robot(name, model, visual, tuple(feet), tuple(foot_ids), legs, tuple(cams), q, source, collision)
 
 
 def _load_model(cfg: dict, rig_path: Path, urdf_override: Path | None):
-    """(model, visual model, reference configurations by name, source) of a rig: its
-    example-robot-data robot, or its URDF (meshes found in `package_dirs`, then beside the URDF,
-    then ROS_PACKAGE_PATH), with the reference poses of its `srdf` (paths relative to the rig)."""
+    """(model, visual model, (collision model, SRDF) or None, reference configurations by name,
+    source) of a rig: its example-robot-data robot, or its URDF (meshes found in `package_dirs`,
+    then beside the URDF, then ROS_PACKAGE_PATH), with the reference poses and disabled collision
+    pairs of its `srdf` (paths relative to the rig; an example-robot-data robot's own otherwise)."""
     erd_name = cfg.get("example_robot_data")
     urdf = cfg.get("urdf")
     if urdf_override is not None:
@@ -357,7 +408,7 @@ def _load_model(cfg: dict, rig_path: Path, urdf_override: Path | None):
     elif (erd_name is None) == (urdf is None):
         raise InputError(f"{rig_path}: expected exactly one of 'urdf' or 'example_robot_data'")
     if erd_name is not None:
-        model, visual, refs, source = _example_robot_data(erd_name, rig_path)
+        model, visual, collision, srdf_path, refs, source = _example_robot_data(erd_name, rig_path)
     else:
         path = Path(urdf) if urdf_override is not None else (rig_path.parent / urdf)
         if not path.exists():
@@ -367,27 +418,28 @@ def _load_model(cfg: dict, rig_path: Path, urdf_override: Path | None):
             if not d.is_dir():
                 raise InputError(f"{rig_path}: package_dirs entry '{given}': no such folder {d}")
         model, visual = load_urdf(path, dirs)
+        collision, srdf_path = load_collision(model, path, dirs), srdf_beside(path)
         refs, source = {}, str(path)
     srdf = cfg.get("srdf")
     if srdf is not None:
-        refs.update(reference_poses(model, rig_path.parent / srdf, f"{rig_path}: srdf = '{srdf}'"))
-    return model, visual, refs, source
+        srdf_path = rig_path.parent / srdf
+        refs.update(reference_poses(model, srdf_path, f"{rig_path}: srdf = '{srdf}'"))
+    return model, visual, None if collision is None else (collision, srdf_path), refs, source
 
 
 def _example_robot_data(erd_name: str, rig_path: Path):
-    import example_robot_data as erd
     from example_robot_data.robots_loader import ROBOTS
 
     if erd_name not in ROBOTS:
         raise InputError(f"{rig_path}: example_robot_data = '{erd_name}' is not a robot that example-robot-data "
                          f"knows{did_you_mean(erd_name, sorted(ROBOTS))}")
-    with contextlib.redirect_stdout(io.StringIO()):
-        wrapper = erd.load(erd_name)
+    wrapper, srdf = _erd_load(erd_name)
     model = wrapper.model
     if model.joints[1].shortname() != "JointModelFreeFlyer":
         raise ModelError(f"{rig_path}: example-robot-data robot '{erd_name}' has no free-flyer base")
     refs = {e.key(): np.array(e.data()) for e in model.referenceConfigurations}
-    return model, wrapper.visual_model, refs, f"example-robot-data:{erd_name}"
+    collision = wrapper.collision_model if wrapper.collision_model.ngeoms else None
+    return model, wrapper.visual_model, collision, srdf, refs, f"example-robot-data:{erd_name}"
 
 
 def load_urdf(path: Path, package_dirs: list[Path] = (), floating: bool = True) -> tuple[pin.Model, pin.GeometryModel]:
@@ -424,6 +476,28 @@ def load_urdf(path: Path, package_dirs: list[Path] = (), floating: bool = True) 
     if isinstance(failure, ModelError):
         raise failure
     raise ModelError(f"{path}: not a URDF Pinocchio can read ({_why(text, said())})")
+
+
+def load_collision(model: pin.Model, path: Path, package_dirs: list[Path] = ()) -> pin.GeometryModel | None:
+    """The URDF's collision geometry (its <collision> elements), or None where it has none or a
+    mesh of it is not found (a warning says so: collision avoidance then has nothing to watch)."""
+    dirs = [str(d) for d in package_dirs] + [str(path.parent)]
+    with _native_stderr():
+        try:
+            geometry = pin.buildGeomFromUrdf(model, str(path), pin.GeometryType.COLLISION, None, dirs)
+        except (RuntimeError, ValueError) as exc:
+            warnings.warn(f"{path}: its collision geometry is not loaded ({str(exc).splitlines()[0]}): no "
+                          "collision pair to watch", WbcWarning, stacklevel=3)
+            return None
+    return geometry if geometry.ngeoms else None
+
+
+def srdf_beside(urdf: Path) -> Path | None:
+    """The SRDF of a URDF, where the usual layouts put it: NAME.srdf beside it, or ../srdf/NAME.srdf."""
+    for candidate in (urdf.with_suffix(".srdf"), urdf.parent.parent / "srdf" / f"{urdf.stem}.srdf"):
+        if candidate.is_file():
+            return candidate
+    return None
 
 
 PRIMITIVE_RADIUS = 0.015   # m, the links of a robot drawn without its meshes

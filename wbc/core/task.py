@@ -170,6 +170,11 @@ class Task:
         """What inequality row i of this task bounds, for a report of the rows that conflict."""
         return f"{self.name} row {i}"
 
+    def watched(self, robot: Robot, n_features: int) -> tuple[str, ...]:
+        """What it watches beyond its rows' count, by name (collision_avoidance: the pairs of
+        shapes, one inequality row each while closer than its influence distance)."""
+        return ()
+
 
 def _field(task, name: str):
     return next(f for f in fields(task) if f.name == name)
@@ -330,7 +335,13 @@ class Stack:
             if robot is not None and n_features is not None:
                 for t in lvl.tasks:
                     eq, ineq = t.counts(robot, n_features)
-                    lines.append(f"      {t.name}: {eq} equality rows, {ineq} inequality rows")
+                    watched = t.watched(robot, n_features)
+                    if watched:   # one row per pair while it is close
+                        lines.append(f"      {t.name}: {eq} equality rows, up to {ineq} inequality rows (one per "
+                                     "pair closer than its influence distance), its pairs:")
+                        lines += [f"        {w}" for w in watched]
+                    else:
+                        lines.append(f"      {t.name}: {eq} equality rows, {ineq} inequality rows")
         return "\n".join(lines)
 
     __str__ = describe

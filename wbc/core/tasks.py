@@ -136,6 +136,12 @@ class CompiledTask(Task):
         except ValueError as exc:   # a robot the task cannot serve
             raise InputError(str(exc)) from None
 
+    def watched(self, robot: Robot, n_features: int) -> tuple[str, ...]:
+        built = self.build(robot, _points_of(robot, n_features))
+        if self.targets:
+            _live(self).discard(built)
+        return tuple(built.watched(kernel_robot(robot)))
+
     def row_name(self, i: int, robot: Robot, n_features: int) -> str:
         built = self.build(robot, _points_of(robot, n_features))
         if self.targets:

@@ -13,7 +13,7 @@ execute_process(COMMAND "${Python_EXECUTABLE}" "${CMAKE_CURRENT_SOURCE_DIR}/head
                 OUTPUT_STRIP_TRAILING_WHITESPACE OUTPUT_VARIABLE WBC_HEADER_DIRS
                 RESULT_VARIABLE WBC_HEADERS_FOUND)
 if(NOT WBC_HEADERS_FOUND EQUAL 0)
-  message(FATAL_ERROR "wbc kernel: the C++ headers of Eigen, Pinocchio or Boost were not found")
+  message(FATAL_ERROR "wbc kernel: the C++ headers of Eigen, Pinocchio, coal or Boost were not found")
 endif()
 message(STATUS "wbc kernel headers: ${WBC_HEADER_DIRS}")
 execute_process(COMMAND "${Python_EXECUTABLE}" "${CMAKE_CURRENT_SOURCE_DIR}/headers.py" --library
@@ -23,13 +23,19 @@ if(NOT WBC_LIBRARY_FOUND EQUAL 0)
   message(FATAL_ERROR "wbc kernel: libpinocchio_default.so was not found (the libpinocchio wheel)")
 endif()
 get_filename_component(WBC_PINOCCHIO_LIBDIR "${WBC_PINOCCHIO_LIBRARY}" DIRECTORY)
+execute_process(COMMAND "${Python_EXECUTABLE}" "${CMAKE_CURRENT_SOURCE_DIR}/headers.py" --library libcoal.so
+                OUTPUT_STRIP_TRAILING_WHITESPACE OUTPUT_VARIABLE WBC_COAL_LIBRARY
+                RESULT_VARIABLE WBC_COAL_FOUND)
+if(NOT WBC_COAL_FOUND EQUAL 0)
+  message(FATAL_ERROR "wbc kernel: libcoal.so was not found (the libcoal wheel, a dependency of libpinocchio)")
+endif()
 
 # one unit per piece (kinematics, each solver's algebra, each task type), compiled in parallel;
 # only kinematics.cpp and robot_model.cpp include Pinocchio. A task type's file in src/tasks/ is found here by name.
 file(GLOB WBC_TASK_SOURCES CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/src/tasks/*.cpp")
 nanobind_add_module(_kernel NOMINSIZE NOSTRIP   # symbols for profilers (install strips)
                     src/module.cpp src/controller.cpp src/solvers.cpp src/active_set.cpp src/linalg.cpp
-                    src/snapshot.cpp src/kinematics.cpp src/pixels.cpp src/world.cpp src/world_bind.cpp src/robot_model.cpp src/task.cpp ${WBC_TASK_SOURCES})
+                    src/snapshot.cpp src/kinematics.cpp src/pixels.cpp src/world.cpp src/world_bind.cpp src/robot_model.cpp src/collision.cpp src/task.cpp ${WBC_TASK_SOURCES})
 
 # at most two of the kernel's units compile at once, whatever the build's parallelism (Ninja's
 # default is the cores + 2): the heaviest take 1.1-1.2 GB each (wbc/kernel/README.md)
@@ -48,7 +54,8 @@ target_compile_definitions(_kernel PRIVATE BOOST_MPL_LIMIT_LIST_SIZE=30 BOOST_MP
 # compile 114 -> 79 s, its peak memory 4.0 -> 3.1 GB). Found at run time next to the package:
 # <site-packages>/wbc/_kernel*.so -> <site-packages>/cmeel.prefix/lib.
 target_compile_definitions(_kernel PRIVATE PINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION)
-target_link_libraries(_kernel PRIVATE "${WBC_PINOCCHIO_LIBRARY}")
+# and coal's distances (collision.cpp), from its wheel (found at run time in the same folder)
+target_link_libraries(_kernel PRIVATE "${WBC_PINOCCHIO_LIBRARY}" "${WBC_COAL_LIBRARY}")
 set_target_properties(_kernel PROPERTIES BUILD_RPATH "${WBC_PINOCCHIO_LIBDIR}"
                       INSTALL_RPATH "$ORIGIN/../cmeel.prefix/lib")
 install(TARGETS _kernel LIBRARY DESTINATION wbc)

@@ -34,13 +34,19 @@ class LevelReport:
     # the level QP's certificate where one ran (wbc/kernel/src/active_set.hpp): stationarity,
     # violation, smallest multiplier, complementarity, and the gradient's scale; () otherwise
     certificate: tuple[float, ...] = ()
+    # the collision pairs its tasks watched within their influence distance, and their distances
+    # (m), closest first (collision_avoidance)
+    proximity: tuple[tuple[str, float], ...] = ()
 
     def line(self) -> str:
         state = "minimised" if self.status == "minimised" else ("met" if self.met else "NOT met (least squares)")
         extra = f", {self.active}/{self.inequalities} inequalities active" if self.inequalities else ""
+        near = ", ".join(f"{p} {d * 1e3:.2f} mm" for p, d in self.proximity[:3])
         return (f"level {self.index} [{self.name}]: {state}, residual {self.residual:.3g}, "
                 f"violation {self.violation:.3g}{extra}" + ("" if self.status == "solved" else f" ({self.status})")
-                + (f"; violated: {', '.join(self.conflicts)}" if self.conflicts else ""))
+                + (f"; violated: {', '.join(self.conflicts)}" if self.conflicts else "")
+                + (f"; closest: {near}" + (f" (+{len(self.proximity) - 3} more)" if len(self.proximity) > 3 else "")
+                   if self.proximity else ""))
 
 
 class StackSolution:

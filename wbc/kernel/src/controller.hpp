@@ -50,6 +50,8 @@ struct StepOutputs {
   Eigen::Matrix<double, Eigen::Dynamic, 5, Eigen::RowMajor> certificate;
   std::vector<std::string> messages;                          // per level: a failed QP's message
   std::vector<std::vector<std::pair<int, int>>> conflicts;    // per level: (task, row) left violated
+  std::vector<std::vector<std::string>> conflict_names;       // per level: what each of those rows bounds
+  std::vector<std::vector<std::pair<std::string, double>>> proximity;   // per level: watched pairs, distance (m)
   const Controller* source = nullptr;                         // not filled yet: the controller that holds them
   inline void ensure();
 };
@@ -112,12 +114,20 @@ class Controller {
   /// The last step's outputs, copied.
   StepOutputs outputs() const {
     StepOutputs o{u, xdot, residual, violation, active, status, equalities, inequalities, met, damped, certificate,
-                  {}, {}};
-    o.messages.reserve(outcomes_.size());
-    o.conflicts.reserve(outcomes_.size());
-    for (const auto& oc : outcomes_) {
+                  {}, {}, {}, {}};
+    const std::size_t L = outcomes_.size();
+    o.messages.reserve(L);
+    o.conflicts.reserve(L);
+    o.conflict_names.resize(L);
+    o.proximity.resize(L);
+    for (std::size_t i = 0; i < L; ++i) {   // names from the tasks as this step left them
+      const auto& oc = outcomes_[i];
+      const auto& tasks = levels_spec_[i].tasks;
       o.messages.push_back(oc.message);
       o.conflicts.push_back(oc.conflicts);
+      for (const auto& [t, row] : oc.conflicts)
+        o.conflict_names[i].push_back(tasks[t]->row_name(row, *rob_, static_cast<int>(x_model.size())));
+      for (const auto& t : tasks) t->proximity(*rob_, o.proximity[i]);
     }
     return o;
   }

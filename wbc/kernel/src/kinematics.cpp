@@ -2,6 +2,7 @@
 // units that include Pinocchio: its algorithms for double are linked from libpinocchio_default.so
 // (PINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION).
 #include "kinematics.hpp"
+#include "collision.hpp"
 #include "pinocchio_model.hpp"
 
 #include <pinocchio/algorithm/center-of-mass.hpp>
@@ -260,6 +261,25 @@ void Kinematics::distances(const Mat& r, Vec& l, Mat& J) const {
     J.block<1, 3>(k, 3 * i) = d / l[k];
     J.block<1, 3>(k, 3 * j) = -d / l[k];
   }
+}
+
+void Kinematics::collision_distances(const Eigen::Ref<const Vec>& q, double within, Vec& out) {
+  if (!rob_->collision) {
+    out.resize(0);
+    return;
+  }
+  const CollisionWorld& world = *rob_->collision;
+  const pinocchio::Model& model = rob_->model->model;
+  pinocchio::forwardKinematics(model, pin_->data, q);
+  std::vector<Mat3> R(model.njoints);
+  std::vector<Vec3> p(model.njoints);
+  for (int j = 0; j < model.njoints; ++j) R[j] = pin_->data.oMi[j].rotation(), p[j] = pin_->data.oMi[j].translation();
+  std::vector<int> all(world.pairs().size());
+  for (std::size_t k = 0; k < all.size(); ++k) all[k] = static_cast<int>(k);
+  std::vector<PairDistance> found;
+  world.distances(all, R, p, within, found);
+  out.setConstant(static_cast<Eigen::Index>(all.size()), std::numeric_limits<double>::quiet_NaN());
+  for (const PairDistance& f : found) out[f.pair] = f.distance;
 }
 
 void Kinematics::feet_in_base(const Eigen::Ref<const Vec>& joints, Mat& r) {

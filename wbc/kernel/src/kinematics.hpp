@@ -49,6 +49,11 @@ class Kinematics {
   /// nq - 7 of a floating base) (eq. 1).
   void feet_in_base(const Eigen::Ref<const Vec>& joints, Mat& r);
 
+  /// The distance (m, negative: overlapping) of every watched collision pair at q (nq), in the
+  /// order of the robot's CollisionWorld::pairs (none without collision geometry); NaN for a pair
+  /// at `within` m or more.
+  void collision_distances(const Eigen::Ref<const Vec>& q, double within, Vec& out);
+
   /// The last computed snapshot (its factorisations are filled in on use).
   Snapshot& snapshot() { return snap_; }
 

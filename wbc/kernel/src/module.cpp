@@ -2,6 +2,7 @@
 // builds the robot and the stack from wbc's own objects and reads the outputs as numpy views.
 // Each task type binds itself (tasks/*.cpp, bind.hpp) after the Task base class bound here.
 #include "bind.hpp"
+#include "collision.hpp"
 #include "controller.hpp"
 #include "task_type.hpp"
 
@@ -191,6 +192,21 @@ NB_MODULE(_kernel, m) {
            [](JointSpec* j, int parent, JointType type, const Vec3& axis, const Mat3& R, const Vec3& t, double mass,
               const Vec3& lever, const Mat3& inertia) { new (j) JointSpec{parent, type, axis, R, t, mass, lever, inertia}; },
            "parent"_a, "type"_a, "axis"_a, "rotation"_a, "translation"_a, "mass"_a, "lever"_a, "inertia"_a);
+  nb::class_<ShapeSpec>(m, "Shape", "A collision shape on a joint (collision.hpp)")
+      .def("__init__",
+           [](ShapeSpec* s, std::string name, int joint, const Mat3& R, const Vec3& t, std::string kind, const Vec& size,
+              const RowPoints& points, const Eigen::Matrix<int, Eigen::Dynamic, 3, Eigen::RowMajor>& triangles,
+              bool obstacle) {
+             new (s) ShapeSpec{std::move(name), joint, R, t, std::move(kind), size, points, triangles, obstacle};
+           },
+           "name"_a, "joint"_a, "rotation"_a, "translation"_a, "kind"_a, "size"_a, "points"_a, "triangles"_a,
+           "obstacle"_a)
+      .def_ro("name", &ShapeSpec::name)
+      .def_ro("joint", &ShapeSpec::joint)
+      .def_ro("kind", &ShapeSpec::kind)
+      .def_ro("obstacle", &ShapeSpec::obstacle);
+  m.def("with_collision", &with_collision, "robot"_a, "shapes"_a, "pairs"_a,
+        "A copy of the robot with collision shapes and the pairs of them whose distances are watched.");
   nb::class_<FootSpec>(m, "Foot").def(
       "__init__", [](FootSpec* f, int joint, const Vec3& t) { new (f) FootSpec{joint, t}; }, "joint"_a, "translation"_a);
   nb::class_<Camera>(m, "Camera")
@@ -203,7 +219,16 @@ NB_MODULE(_kernel, m) {
       .def_prop_ro("n_feet", [](const Robot& r) { return r.n_feet(); })
       .def_prop_ro("nq", [](const Robot& r) { return r.nq; })
       .def_prop_ro("floating", [](const Robot& r) { return r.floating; })
-      .def_prop_ro("mass", [](const Robot& r) { return r.mass; });
+      .def_prop_ro("mass", [](const Robot& r) { return r.mass; })
+      .def_prop_ro("collision_pairs",
+                   [](const Robot& r) {
+                     std::vector<std::string> out;
+                     if (r.collision)
+                       for (int k = 0; k < static_cast<int>(r.collision->pairs().size()); ++k)
+                         out.push_back(r.collision->pair_name(k));
+                     return out;
+                   },
+                   "each watched collision pair's name, 'a - b'");
   m.def("make_robot",
         [](const std::vector<JointSpec>& joints, const std::vector<FootSpec>& feet,
            const std::vector<std::vector<int>>& legs, const std::vector<Camera>& cameras,
@@ -228,6 +253,7 @@ NB_MODULE(_kernel, m) {
            },
            "robot"_a, "n_features"_a, "(equality rows, inequality rows); ValueError for a robot the task cannot serve")
       .def("row_name", &Task::row_name, "i"_a, "robot"_a, "n_features"_a)
+      .def("watched", &Task::watched, "robot"_a, "what it watches beyond its rows' count, by name (collision pairs)")
       .def("set_target", &Task::set_target, "key"_a, "value"_a);
   bind_tasks(m);
   m.def("task_types", &declarations, "Every task type's declaration (task_type.hpp), as plain data.");
@@ -269,7 +295,9 @@ NB_MODULE(_kernel, m) {
       .def_prop_ro("damped", [](StepOutputs& o) { o.ensure(); return o.damped; })
       .def_prop_ro("certificate", [](StepOutputs& o) { o.ensure(); return o.certificate; })
       .def_prop_ro("messages", [](StepOutputs& o) { o.ensure(); return o.messages; })
-      .def_prop_ro("conflicts", [](StepOutputs& o) { o.ensure(); return o.conflicts; });
+      .def_prop_ro("conflicts", [](StepOutputs& o) { o.ensure(); return o.conflicts; })
+      .def_prop_ro("conflict_names", [](StepOutputs& o) { o.ensure(); return o.conflict_names; })
+      .def_prop_ro("proximity", [](StepOutputs& o) { o.ensure(); return o.proximity; });
 
   nb::class_<Controller>(m, "Controller")
       .def("__init__",
@@ -404,6 +432,16 @@ NB_MODULE(_kernel, m) {
              return nb::make_tuple(world, base, depth, status);
            },
            "q"_a, "x"_a, "min_parallax"_a, "min_depth"_a)
+      .def("collision_distances",
+           [](Kinematics& k, const In1& q, double within) {
+             check(q.shape(0), k.robot().nq, "q");
+             require_finite(q.data(), q.shape(0), "q");
+             Vec out;
+             k.collision_distances(vec(q), within, out);
+             return out;
+           },
+           "q"_a, "within"_a = std::numeric_limits<double>::infinity(),
+           "each watched collision pair's distance at q (m; NaN: `within` m or more)")
       .def("depths",
            [](const Kinematics& k, const In1& q, const In2& pts) {
              check(q.shape(0), k.robot().nq, "q");

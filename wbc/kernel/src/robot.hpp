@@ -24,6 +24,7 @@ struct Camera {
 };
 
 struct PinocchioModel;   // kinematics.cpp: the model and the feet's frame ids
+class CollisionWorld;    // collision.hpp: the shapes whose distances are watched
 
 /// The joint types the kernel builds a model of (wbc.core.kinematics maps Pinocchio's joint models
 /// on them): the free flyer (a floating base's root), revolute, continuous (revolute without
@@ -71,6 +72,7 @@ struct Robot {
   std::vector<std::string> joint_names;   // in column order
   double mass = 0.0;  // total, kg
   std::vector<std::pair<int, int>> pairs;   // (i, j), i < j, in combinations() order
+  std::shared_ptr<const CollisionWorld> collision;   // none: no collision geometry (with_collision)
   int n_feet() const { return static_cast<int>(legs.size()); }
   /// Where the joints' coordinates start in q (after the free flyer's 7, or 0).
   int joints_q() const { return floating ? 7 : 0; }
@@ -93,6 +95,13 @@ struct JointColumns {
 std::shared_ptr<const Robot> make_robot(const std::vector<JointSpec>& joints, const std::vector<FootSpec>& feet,
                                         const std::vector<std::vector<int>>& legs,
                                         const std::vector<Camera>& cameras, const JointColumns& columns);
+
+struct ShapeSpec;
+
+/// A copy of `robot` with collision geometry: its shapes (each on a joint of the model, 0 the
+/// ground frame) and the pairs of them whose distances are watched (collision.hpp).
+std::shared_ptr<const Robot> with_collision(const Robot& robot, std::vector<ShapeSpec> shapes,
+                                            std::vector<std::pair<int, int>> pairs);
 
 /// The camera's orientation and optical centre in the ground frame, for the base at (R, p).
 inline std::pair<Mat3, Vec3> camera_pose(const Camera& cam, const Mat3& R, const Vec3& p) {

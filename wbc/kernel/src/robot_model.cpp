@@ -1,6 +1,7 @@
 // The kernel's robot from wbc.core.kinematics's joint list: its Pinocchio model (joints, bodies'
 // inertias, feet frames) and the rest of Robot (legs, cameras, limits). In a unit of its own,
 // apart from kinematics.cpp's algorithms, so that no unit compiles all of Pinocchio's templates.
+#include "collision.hpp"
 #include "pinocchio_model.hpp"
 
 #include <string>
@@ -109,6 +110,18 @@ std::shared_ptr<const Robot> make_robot(const std::vector<JointSpec>& joints, co
     for (int j = i + 1; j < n; ++j) rob->pairs.emplace_back(i, j);
   rob->model = std::move(pm);
   return rob;
+}
+
+std::shared_ptr<const Robot> with_collision(const Robot& robot, std::vector<ShapeSpec> shapes,
+                                            std::vector<std::pair<int, int>> pairs) {
+  const int njoints = robot.model->model.njoints;
+  for (const ShapeSpec& s : shapes)
+    if (s.joint < 0 || s.joint >= njoints)
+      throw std::invalid_argument("collision shape '" + s.name + "': joint " + std::to_string(s.joint) +
+                                  ", expected 0 .. " + std::to_string(njoints - 1));
+  auto out = std::make_shared<Robot>(robot);
+  out->collision = std::make_shared<const CollisionWorld>(std::move(shapes), std::move(pairs));
+  return out;
 }
 
 }  // namespace wbc

@@ -128,6 +128,11 @@ class Task {
   virtual std::string row_name(int i, const Robot& /*robot*/, int /*n_features*/) const {
     return name + " row " + std::to_string(i);
   }
+  /// What it watches beyond its rows' count, by name (collision_avoidance: its pairs), for `wbc stack`.
+  virtual std::vector<std::string> watched(const Robot& /*robot*/) const { return {}; }
+  /// The pairs of shapes it watched at the last step and their distances (m), appended to `out`
+  /// (the level reports; collision_avoidance).
+  virtual void proximity(const Robot& /*robot*/, std::vector<std::pair<std::string, double>>& /*out*/) const {}
   /// A new value of its target parameter `key` (declared target()), from the next step on;
   /// std::invalid_argument naming a value of the wrong size.
   virtual void set_target(const std::string& key, const Vec& /*value*/) {
