@@ -259,19 +259,21 @@ def test_a_pair_that_cannot_be_parted_in_time_is_named_in_the_conflicts():
 
 
 @pytest.mark.parametrize("table, message", [
-    (dict(name="b", shape="cone", radius=0.1), "shape 'cone', expected one of sphere, box, capsule, plane"),
-    (dict(name="b", shape="sphere"), "a sphere needs 'radius'"),
-    (dict(name="b", shape="sphere", radius=-1.0), "radius = -1.0 m, expected a positive number"),
-    (dict(name="b", shape="box", size=(1.0, 0.0, 1.0)), "expected positive sides"),
+    (dict(name="b", shape="cone", radius=0.1), ".shape = 'cone': expected one of sphere, box, capsule, plane"),
+    (dict(name="b", shape="sphere"), ": obstacle 'b': a sphere needs 'radius'"),
+    (dict(name="b", shape="sphere", radius=-1.0), ".radius = -1.0: expected a number in (0, 100] m"),
+    (dict(name="b", shape="box", size=(1.0, 0.0, 1.0)), "size = [1.0, 0.0, 1.0] m, expected positive sides"),
     (dict(name="b", shape="sphere", radius=0.1, size=(1.0, 1.0, 1.0)), "a sphere takes no 'size'"),
     (dict(name="b", shape="plane", normal=(0.0, 0.0, 0.0)), "expected a non-zero vector"),
-    (dict(name="b", shape="sphere", radius=0.1, position=(0.0, float("nan"), 0.0)), "expected 3 finite numbers"),
-    (dict(name="b", shape="sphere", radius=0.1, colour="red"), "unexpected keyword argument 'colour'"),
+    (dict(name="b", shape="sphere", radius=0.1, position=(0.0, float("nan"), 0.0)), ".position = (0.0, nan, 0.0)"),
+    (dict(name="b", shape="sphere", radius=0.1, colour="red"), ": unknown key 'colour'"),
+    (dict(shape="sphere", radius=0.1), ": missing key 'name'"),
+    ("ball", " = 'ball': expected a table"),
 ])
 def test_a_bad_obstacle_is_refused_by_name(table, message):
-    with pytest.raises(InputError, match="obstacle 'b'") as err:
-        bare_panda().with_obstacles([table])
-    assert message in str(err.value)
+    with pytest.raises(InputError) as err:
+        bare_panda().with_obstacles([Obstacle(**OBSTACLES[0]), table])
+    assert str(err.value).startswith("obstacles[1]") and message in str(err.value)
 
 
 def test_a_collision_task_is_refused_where_there_is_nothing_to_watch():

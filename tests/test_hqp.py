@@ -180,7 +180,7 @@ def test_static_balance_keeps_the_com_inside_the_shrunk_support_polygon_under_th
     assert np.abs(hqp.slip).max() < 1e-3
 
 
-@pytest.mark.parametrize("scenario", [s for s in shipped_scenarios() if not load_scenario(s).faults.miscalibrated])
+@pytest.mark.parametrize("scenario", [s for s in shipped_scenarios("servo") if not load_scenario(s).faults.miscalibrated])
 @pytest.mark.parametrize("solver", ["analytic", "hqp"])
 def test_every_shipped_stack_keeps_the_feet_on_the_ground(scenario, solver):
     """World foot heights within 0.1 mm over the run. What guarantees it: distances leave the

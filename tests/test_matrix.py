@@ -23,11 +23,11 @@ from wbc.lab.scenario import shipped_scenarios
 
 def test_the_matrix_covers_what_ships():
     assert {"titan8", "solo12", "go1", "anymal", "hexapod"} <= set(shipped_robots())
-    assert len(shipped_scenarios()) >= 6
+    assert len(shipped_scenarios("servo")) >= 6
 
 
 @pytest.mark.parametrize("solver", ["analytic", "hqp"])
-@pytest.mark.parametrize("scenario", shipped_scenarios())
+@pytest.mark.parametrize("scenario", shipped_scenarios("servo"))
 @pytest.mark.parametrize("robot", shipped_robots())
 def test_every_robot_scenario_and_solver_runs(tmp_path, robot, scenario, solver):
     result = wbc.run(load(robot), wbc.load_scenario(scenario).with_duration(0.3), solver)

@@ -7,7 +7,8 @@
 //     opened from file:// with no network.
 // Messages of the run:
 //   {type: "meta", robot, scenario, solver, dt, duration, cameras: [{name, width, height}],
-//    n_points, x_d, moving: [meshcat paths], camera_label, scene_commands}
+//    n_points, x_d, moving: [meshcat paths], camera_label, scene_commands,
+//    curve (a task scenario's): {label, unit, legend: [the solid curve's name (e), the dashed one's (e_still)]}}
 //   {type: "step", k, t, x, e, e_still, m}   x: the features at t (camera, point, (u, v));
 //                                           m: the 4 x 4 matrices (column-major, flat) of the
 //                                           `moving` objects; a value that is not finite is null
@@ -109,8 +110,10 @@ function show(k) {
   });
   viewer.set_dirty();
   drawPlanes(s.x, k); drawCurve(s.t);
-  $("status").textContent =
-    `t = ${s.t.toFixed(2)} s · |x − x_d| of point 1 = ${fixed(s.e)} px (not moving: ${fixed(s.e_still)} px)`;
+  const c = wbc.meta.curve;   // a task scenario's two curves, named by the header
+  $("status").textContent = c
+    ? `t = ${s.t.toFixed(2)} s · ${c.legend[0]} = ${fixed(s.e)} ${c.unit} (${c.legend[1]}: ${fixed(s.e_still)} ${c.unit})`
+    : `t = ${s.t.toFixed(2)} s · |x − x_d| of point 1 = ${fixed(s.e)} px (not moving: ${fixed(s.e_still)} px)`;
   const seek = $("seek");
   seek.max = String(Math.max(wbc.steps.length - 1, 0)); seek.value = String(k);
   $("clock").textContent = `${s.t.toFixed(2)} / ${wbc.meta.duration.toFixed(2)} s`;
@@ -129,7 +132,11 @@ function take(msg) {   // one message of the run; true if it is a step
   if (msg.type === "meta") {
     wbc.meta = msg; wbc.steps = []; wbc.shown = -1; wbc.follow = true; wbc.clock = null;
     $("title").textContent = `wbc — ${msg.robot}, ${msg.scenario} (${msg.solver})`;
-    $("curve-label").textContent = `‖x − x_d‖, point 1, camera ${msg.camera_label} [px]`;
+    $("curve-label").textContent = msg.curve ? msg.curve.label : `‖x − x_d‖, point 1, camera ${msg.camera_label} [px]`;
+    if (msg.curve) {
+      $("legend-solid").textContent = `━ ${msg.curve.legend[0]}`;
+      $("legend-dashed").textContent = `┅ ${msg.curve.legend[1]}`;
+    }
     makePlanes(msg); drawPlanes(null); drawCurve();
   } else if (msg.type === "step" && wbc.meta) {
     if (msg.frames) {   // rendered images: decoded once, drawn under the features from here on

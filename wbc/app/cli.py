@@ -3,6 +3,8 @@
     wbc sway    [--robot NAME|URDF|RIG] [--rig FILE] [--scenario NAME|FILE] [--out DIR]
                 [--duration S] [--solver analytic|hqp] [--json] [--debug]
                 [--view [--speed X] [--host H] [--port P] [--wait S]]
+    wbc run     SCENARIO [--robot ...] [--solver hqp|closed-form] [--out DIR] [--duration S] [--json] [--check]
+                                                   any scenario: a task scenario (an arm among obstacles) or the paper's
     wbc compare [same robot/scenario/out/duration/view flags] [--json] [--debug]
     wbc serve   [SCENARIO] [--robot ...] [--solver ...] [--host H] [--port P] [--speed X]
     wbc stack   [--scenario NAME|FILE] [--robot NAME]     print the scenario's task stack
@@ -54,6 +56,20 @@ def _parser() -> argparse.ArgumentParser:
     comp = sub.add_parser("compare", help="closed form against the hierarchical QP, step by step",
                           description="Run a scenario with both solvers in lockstep and free; print the "
                                       "differences; write compare.json and compare.png.")
+    runp = sub.add_parser("run", help="run any scenario: a task scenario (an arm among obstacles, ...) or the paper's",
+                          description="Run a scenario of either kind. A task scenario (kind = \"tasks\"): print a "
+                                      "summary; write run.npz, summary.json and run.html (the recording in the "
+                                      "browser view). The paper's kind: what `wbc sway --scenario SCENARIO` does.")
+    runp.add_argument("scenario_pos", metavar="SCENARIO", help="scenario name or TOML file")
+    runp.add_argument("--robot", help="the robot (default: the scenario's)")
+    runp.add_argument("--solver", choices=["hqp", "closed-form"],
+                      help="hqp: the strict hierarchical QP; closed-form: the closed form (the paper's kind: "
+                           "eq. 14) (default: the scenario's; the paper's kind: closed-form)")
+    runp.add_argument("--out", default="out", help="output folder (default: out)")
+    runp.add_argument("--duration", type=float, help="run length in s (default: the scenario's)")
+    runp.add_argument("--json", action="store_true", help="print the result as JSON on stdout, nothing else")
+    runp.add_argument("--check", action="store_true", help="exit 1 if the run fails its verdict")
+    runp.add_argument("--debug", action="store_true", help="show tracebacks")
     show = sub.add_parser("stack", help="print a scenario's task stack with its row counts")
     serve = sub.add_parser("serve", help="serve a run in the browser, replayed in a loop until Ctrl-C",
                            description="Compute a run, then replay it in the browser view at real time, "
@@ -716,7 +732,49 @@ def _schema(args) -> int:
     return 0
 
 
+def _run(args) -> int:
+    """`wbc run`: a task scenario here (wbc.app.taskcli), the paper's kind as `wbc sway`."""
+    from ..base.files import check_output_folder
+    from ..core.robot import load_robot
+    from ..lab.scenario import load_any_scenario
+    from ..lab.taskscenario import TaskScenario
+
+    scenario = load_any_scenario(args.scenario_pos)
+    if not isinstance(scenario, TaskScenario):
+        sway = _parser().parse_args(["sway"])
+        for key in ("robot", "out", "duration", "json", "check", "debug"):
+            setattr(sway, key, getattr(args, key))
+        sway.scenario = args.scenario_pos
+        sway.solver = "hqp" if args.solver == "hqp" else "analytic"
+        return _sway(sway)
+    from .taskcli import print_summary, run_and_write
+
+    out = Path(args.out)
+    check_output_folder(out)
+    if args.duration is not None:
+        scenario = scenario.with_duration(args.duration)
+    robot = load_robot(args.robot or scenario.robot)
+    with Progress(f"{scenario.name}, {args.solver or scenario.solver}", scenario.steps + 1) as tick:
+        summary, paths = run_and_write(robot, scenario, args.solver, out, args.json, tick, _SIGNALS.hurried)
+    _SIGNALS.hold()
+    print_summary(summary, paths, args.json)
+    if summary["stop_reason"] != "completed" and _SIGNALS.first is None:
+        raise WbcError(f"the run stopped: {summary['stop_reason']} (its steps are in {paths['run.npz']})")
+    return 1 if args.check and not summary["verdict"]["passed"] else 0
+
+
 def _stack(args) -> int:
+    from ..lab.scenario import load_any_scenario
+    from ..lab.taskscenario import TaskScenario
+
+    if isinstance(load_any_scenario(args.scenario), TaskScenario):
+        from ..core.robot import load_robot
+
+        scenario = load_any_scenario(args.scenario)
+        robot = load_robot(args.robot or scenario.robot).with_obstacles(scenario.obstacles)
+        print(f"{scenario.name} on {robot.name}")
+        print(scenario.stack.describe(robot, 0))
+        return 0
     robot, scenario = _load(args)
     n_features = 2 * len(robot.cameras) * scenario.target_points.shape[0]
     print(f"{scenario.name} on {robot.name}")
@@ -818,7 +876,7 @@ def main(argv: list[str] | None = None) -> int:
 def _command(args) -> int:
     """The command's exit status; every error as one line (the traceback with --debug)."""
     try:
-        status = {"sway": _sway, "compare": _compare, "stack": _stack, "serve": _serve,
+        status = {"sway": _sway, "run": _run, "compare": _compare, "stack": _stack, "serve": _serve,
                   "soak": _soak, "bench": _bench, "plot": _plot, "rig": _rig,
                   "variants": _variants, "plants": _plants, "sweep": _sweep, "schema": _schema}[args.command](args)
         if _SIGNALS.first is not None:   # came while the files were written: they are complete

@@ -63,14 +63,49 @@ def render_html(result: RunResult) -> str:
     for msg in messages[1:]:
         if msg["k"] in kept:
             msg["frames"] = [png_data_url(im) for im in kept[msg["k"]]]
-    sampled = "" if keep.size == n else f", {keep.size} of {n} steps shown"
+    return _page(scene, setup, messages, result.robot.name, result.scenario.name, result.solver,
+                 result.t[-1] if n else 0.0, keep.size, n)
+
+
+def render_task_html(run) -> str:
+    """The recording of a task scenario's run (wbc.lab.taskrun.TaskRun): the robot among its
+    obstacles, a marker at each frame task's target position, and two curves: the first servo
+    task's error (mm, or its own unit) and the closest watched pair's distance (mm)."""
+    goals = [(t.name, t.position) for t in run.scenario.stack.tasks
+             if getattr(t, "kind", "") == "frame_task" and getattr(t, "position", None) is not None]
+    scene = RunScene(run.robot, np.zeros((0, 3)), 0, goals=goals)
+    n = run.t.size
+    setup = scene.setup_commands() + (scene.state_commands(run.q[0], np.zeros((0, 3))) if n else [])
+    first = run.servo_names[0] if run.servo_names else None
+
+    def step(k: int) -> dict:
+        e = run.errors[k, 0] * 1e3 if first else float("nan")
+        return scene.task_step_message(k, run.t[k], run.q[k], e, run.closest[k] * 1e3)
+
+    per_step = len(_script_json(step(0))) if n else 1
+    keep = frames(n, max(2, min(MAX_FRAMES, MAX_STEP_BYTES // per_step)))
+    meta = scene.meta_message(run.scenario, run.solver, np.zeros(0))
+    meta["curve"] = {"label": f"error of {first} and the closest pair's distance [mm]" if first else
+                     "the closest pair's distance [mm]", "unit": "mm",
+                     "legend": [f"{first} error" if first else "(no servo task)", "closest pair"]}
+    messages = [meta] + [step(int(k)) for k in keep]
+    return _page(scene, setup, messages, run.robot.name, run.scenario.name, run.solver,
+                 run.t[-1] if n else 0.0, keep.size, n)
+
+
+def write_task_html(run, fh) -> None:
+    fh.write(render_task_html(run).encode("utf-8"))
+
+
+def _page(scene, setup, messages, robot: str, scenario: str, solver: str, t_end: float, shown: int, n: int) -> str:
+    """viz/index.html with meshcat's viewer, the scene's commands and the run's messages inlined."""
+    sampled = "" if shown == n else f", {shown} of {n} steps shown"
     boxed = f"; drawn as boxes: {', '.join(scene.replaced)}" if scene.replaced else ""
-    caption = (f"recorded by wbc: {result.robot.name}, {result.scenario.name}, {result.solver}, "
-               f"{result.t[-1] if n else 0:.2f} s{sampled}{boxed}")
+    caption = f"recorded by wbc: {robot}, {scenario}, {solver}, {t_end:.2f} s{sampled}{boxed}"
     recording = {"scene": [base64.b64encode(umsgpack.packb(c)).decode("ascii") for c in setup], "messages": messages}
     viz = shipped_dir("viz")
     page = (viz / "index.html").read_text(encoding="utf-8")
-    title = html.escape(f"wbc — {result.robot.name}, {result.scenario.name}")
+    title = html.escape(f"wbc — {robot}, {scenario}")
     inline = {
         '<title>wbc — live view</title>': f"<title>{title}</title>",
         '<link rel="stylesheet" href="/viz/wbc.css">': f"<style>{(viz / 'wbc.css').read_text(encoding='utf-8')}</style>",

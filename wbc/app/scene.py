@@ -35,8 +35,9 @@ from ..core.robot import Robot
 COLOURS = {
     "plate": 0xDDDDDD, "points": (0xE41A1C, 0x4DAF4A, 0x377EB8, 0xFF7F00, 0x984EA3, 0xA65628),
     "frustum": 0x00A0C0, "ray": 0xE6B800, "foothold": 0x222222, "polygon": 0x2CA02C, "com": 0xD62AD6,
-    "force": 0xFF4500,
+    "force": 0xFF4500, "obstacle": 0x8C6D46, "goal": 0x17BECF,
 }
+PLANE_SIDE = 2.0   # m, the square drawn for a plane obstacle
 FRUSTUM_DEPTH = 0.15  # m, how far each camera's drawn frustum reaches
 FORCE_SCALE = 0.5     # m of arrow per the robot's weight m g
 GRAVITY = 9.81
@@ -144,13 +145,17 @@ def drawable_visuals(visual: pin.GeometryModel) -> tuple[pin.GeometryModel, list
 
 
 class RunScene:
-    """Builds the scene of one robot and target, then the transforms of any state."""
+    """Builds the scene of one robot and target, then the transforms of any state. A robot
+    without feet (an arm) gets no footholds, support polygon, centre of mass or forces; without
+    target points no plate; `goals` (name, position m) are marked where a task servoes a frame to;
+    the robot's obstacles (wbc.core.collision) are drawn where they stand (`obstacles/NAME`)."""
 
-    def __init__(self, robot: Robot, footholds: np.ndarray, n_points: int, plate_size=(0.25, 0.2)):
+    def __init__(self, robot: Robot, footholds: np.ndarray, n_points: int, plate_size=(0.25, 0.2), goals=()):
         self.robot = robot
-        self.footholds = np.asarray(footholds, dtype=float)
+        self.footholds = np.asarray(footholds, dtype=float).reshape(-1, 3)
         self.n_points = n_points
         self.plate_size = plate_size
+        self.goals = tuple((name, np.asarray(p, float)) for name, p in goals)
         self._window = _Recorder()
         self._vis = meshcat.Visualizer(window=self._window)
         visuals, self.replaced = drawable_visuals(robot.visual_model)
@@ -170,6 +175,17 @@ class RunScene:
     def _build(self) -> list[dict]:
         self._robot_viz.loadViewerModel(rootNodeName="robot")
         v = self._vis
+        for ob in self.robot.obstacles:
+            draw_obstacle(v[f"obstacles/{ob.name}"], ob)
+        for name, p in self.goals:
+            v[f"goals/{name}"].set_object(g.Sphere(0.01), g.MeshLambertMaterial(color=COLOURS["goal"]))
+            v[f"goals/{name}"].set_transform(pin.SE3(np.eye(3), p).homogeneous)
+        if self.n_feet >= 3:
+            self._feet_objects(v)
+        v["/Grid"].set_property("visible", self.n_feet < 3)   # the footholds and polygon mark a legged robot's ground
+        if self.n_points == 0:
+            v["/Cameras/default/rotated/<object>"].set_property("position", [1.4, 1.0, -1.6])
+            return [c.lower() for c in self._window.take()]
         w, h = self.plate_size
         v["target/plate"].set_object(g.Box([0.005, w, h]), g.MeshLambertMaterial(color=COLOURS["plate"]))
         for i in range(self.n_points):
@@ -183,6 +199,17 @@ class RunScene:
             for i in range(self.n_points):
                 v[f"rays/{cam.name}_{i}"].set_object(
                     g.LineSegments(g.PointsGeometry(np.array([[0, 1], [0, 0], [0, 0]], dtype=np.float32)), line))
+        # look at the robot and the target from the robot's left, above; the camera's position
+        # is given in meshcat's y-up frame: (x, height, -y)
+        v["/Cameras/default/rotated/<object>"].set_property("position", [0.9, 1.1, -2.3])
+        return [c.lower() for c in self._window.take()]
+
+    @property
+    def n_feet(self) -> int:
+        return self.robot.n_feet
+
+    def _feet_objects(self, v) -> None:
+        """The footholds, the support polygon, the centre of mass and the force arrows."""
         for i, f in enumerate(self.footholds):
             v[f"footholds/{i}"].set_object(g.Sphere(0.015), g.MeshLambertMaterial(color=COLOURS["foothold"]))
             v[f"footholds/{i}"].set_transform(pin.SE3(np.eye(3), f).homogeneous)
@@ -195,12 +222,6 @@ class RunScene:
         v["com"].set_object(g.Cylinder(0.004, 0.025), g.MeshLambertMaterial(color=COLOURS["com"]))
         for i in range(self.robot.n_feet):   # unit length along y, scaled by each step's matrix
             v[f"forces/{i}"].set_object(g.Cylinder(1.0, 0.006), g.MeshLambertMaterial(color=COLOURS["force"]))
-        # look at the robot and the target from the robot's left, above; the camera's position
-        # is given in meshcat's y-up frame: (x, height, -y). meshcat's grid is hidden: the
-        # footholds and the support polygon mark the ground.
-        v["/Grid"].set_property("visible", False)
-        v["/Cameras/default/rotated/<object>"].set_property("position", [0.9, 1.1, -2.3])
-        return [c.lower() for c in self._window.take()]
 
     @staticmethod
     def _polygon_vertices(N, h) -> np.ndarray:
@@ -238,6 +259,8 @@ class RunScene:
         feet's contact forces (n, 3) N (None: no arrows)."""
         self._robot_viz.display(q)
         out = [(c.path.lower().removeprefix("/meshcat/"), c.matrix) for c in self._window.take()]
+        if self.n_feet < 3:   # an arm: only its links move
+            return out
         R, p = base_pose(q)
         # the plate faces the robot's start (its normal along the ground x axis), at the points' centre
         out.append(("target/plate", pin.SE3(np.eye(3), targets.mean(axis=0)).homogeneous))
@@ -266,9 +289,16 @@ class RunScene:
                 "dt": scenario.dt, "duration": scenario.steps * scenario.dt, "n_points": self.n_points,
                 "cameras": [{"name": c.name, "width": c.intrinsics.width, "height": c.intrinsics.height}
                             for c in self.robot.cameras],
-                "camera_label": self.robot.cameras[0].name, "x_d": _finite(x_d),
+                "camera_label": self.robot.cameras[0].name if self.robot.cameras else "", "x_d": _finite(x_d),
                 "scene_commands": len({(c["type"], c.get("path", ""), c.get("property", "")) for c in self._setup}),
                 "moving": ["/meshcat/" + path for path in self._moving]}
+
+    def task_step_message(self, k: int, t: float, q: np.ndarray, e: float, e2: float) -> dict:
+        """Step k of a task scenario's run (wbc.lab.taskrun): the two curves' values (the
+        header's `curve` names them) and the moving objects' matrices."""
+        flat = np.concatenate([M.T.ravel() for _, M in self.state_matrices(q, np.zeros((0, 3)))]).round(MATRIX_DECIMALS)
+        return {"type": "step", "k": int(k), "t": float(t), "x": [], "e": _finite(e), "e_still": _finite(e2),
+                "m": flat.tolist()}
 
     def step_message(self, k: int, t: float, q: np.ndarray, x: np.ndarray, targets: np.ndarray,
                      x_d: np.ndarray, x_still: np.ndarray, forces: np.ndarray | None = None,
@@ -285,6 +315,27 @@ class RunScene:
         if images is not None:
             msg["frames"] = [png_data_url(im) for im in images]
         return msg
+
+
+def draw_obstacle(node, ob) -> None:
+    """An obstacle (wbc.core.collision.Obstacle) where it stands: a sphere, a box, a capsule (a
+    cylinder and its two caps; meshcat's cylinders run along y, the capsule along its z) or a
+    plane (a thin square on it, PLANE_SIDE wide)."""
+    material = g.MeshLambertMaterial(color=COLOURS["obstacle"], opacity=0.6, transparent=True)
+    M = ob.placement().homogeneous
+    if ob.shape == "sphere":
+        node.set_object(g.Sphere(ob.radius), material)
+    elif ob.shape == "box":
+        node.set_object(g.Box(list(ob.size)), material)
+    elif ob.shape == "plane":
+        node.set_object(g.Box([PLANE_SIDE, PLANE_SIDE, 0.002]), material)
+    else:
+        node["body"].set_object(g.Cylinder(ob.length, ob.radius), material)
+        node["body"].set_transform(np.array([[1.0, 0, 0, 0], [0, 0, -1.0, 0], [0, 1.0, 0, 0], [0, 0, 0, 1.0]]))
+        for k, z in enumerate((-ob.length / 2, ob.length / 2)):
+            node[f"cap{k}"].set_object(g.Sphere(ob.radius), material)
+            node[f"cap{k}"].set_transform(pin.SE3(np.eye(3), np.array([0.0, 0.0, z])).homogeneous)
+    node.set_transform(M)
 
 
 def forces_of(result, k: int) -> np.ndarray | None:

@@ -22,27 +22,32 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
+from ..base import schema
 from ..base.errors import InputError, ModelError
+from ..base.schema import REQUIRED, choice, number, setting, vector
 
 SHAPES = ("sphere", "box", "capsule", "plane")
+MAX_EXTENT, MAX_SIZE = 1000.0, 100.0   # m: where an obstacle may be, and how large
+SIZE = number(0.0, MAX_SIZE, "m", open_low=True)
 CONTACT_AT_NEUTRAL = 1e-3   # m: without an SRDF, pairs this close at the neutral configuration are not watched
 
 
 @dataclass(frozen=True)
 class Obstacle:
-    """A fixed obstacle in the ground frame: `shape` "sphere" (radius), "box" (size: its full
-    sides x, y, z), "capsule" (radius, length: between the centres of its end caps, along its z
-    axis) or "plane" (the half-space below the plane through `position` with upward `normal`:
-    a floor, a wall). `position` (m) is its centre; `rpy` (rad, R = Rz Ry Rx) its orientation."""
+    """A fixed obstacle in the ground frame (a scenario's ``[[obstacles]]`` table): `shape`
+    "sphere" (radius), "box" (size: its full sides x, y, z), "capsule" (radius, length: between
+    the centres of its end caps, along its z axis) or "plane" (the half-space below the plane
+    through `position` with upward `normal`: a floor, a wall). `position` (m) is its centre; `rpy`
+    (rad, R = Rz Ry Rx) its orientation."""
 
-    name: str
-    shape: str
-    position: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    rpy: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    radius: float | None = None
-    length: float | None = None
-    size: tuple[float, float, float] | None = None
-    normal: tuple[float, float, float] | None = None
+    name: str = setting(REQUIRED, str, "its name in the reports (unique among the robot's shapes)")
+    shape: str = setting(REQUIRED, choice(*SHAPES), "sphere, box, capsule or plane")
+    position: tuple = setting((0.0, 0.0, 0.0), vector(3, MAX_EXTENT, "m"), "its centre (a plane: a point of it)")
+    rpy: tuple = setting((0.0, 0.0, 0.0), vector(3, 2 * np.pi, "rad"), "its orientation, roll, pitch, yaw")
+    radius: float | None = setting(None, SIZE, "a sphere's or capsule's radius")
+    length: float | None = setting(None, SIZE, "a capsule's length between its caps' centres (along its z)")
+    size: tuple | None = setting(None, vector(3, MAX_SIZE, "m"), "a box's full sides x, y, z")
+    normal: tuple | None = setting(None, vector(3, MAX_EXTENT), "a plane's upward normal (default: +z)")
 
     def __post_init__(self):
         where = f"obstacle '{self.name}'"
@@ -58,16 +63,21 @@ class Obstacle:
         for key, n in (("position", 3), ("rpy", 3), ("size", 3), ("normal", 3)):
             v = getattr(self, key)
             if v is not None and (np.shape(v) != (n,) or not np.all(np.isfinite(np.asarray(v, float)))
-                                  or np.max(np.abs(v)) > 1e3):
-                raise InputError(f"{where}: {key} = {v!r}, expected {n} finite numbers (within 1000)")
+                                  or np.max(np.abs(v)) > MAX_EXTENT):
+                raise InputError(f"{where}: {key} = {v!r}, expected {n} finite numbers (within {MAX_EXTENT:g})")
         for key in ("radius", "length"):
             v = getattr(self, key)
-            if v is not None and not (isinstance(v, (int, float)) and 0 < v <= 100):
-                raise InputError(f"{where}: {key} = {v!r} m, expected a positive number (at most 100)")
-        if self.size is not None and not all(0 < s <= 100 for s in self.size):
-            raise InputError(f"{where}: size = {list(self.size)} m, expected positive sides (at most 100)")
+            if v is not None and not (isinstance(v, (int, float)) and 0 < v <= MAX_SIZE):
+                raise InputError(f"{where}: {key} = {v!r} m, expected a positive number (at most {MAX_SIZE:g})")
+        if self.size is not None and not all(0 < s <= MAX_SIZE for s in self.size):
+            raise InputError(f"{where}: size = {list(self.size)} m, expected positive sides (at most {MAX_SIZE:g})")
         if self.normal is not None and np.linalg.norm(self.normal) < 1e-9:
             raise InputError(f"{where}: normal = {list(self.normal)}, expected a non-zero vector")
+
+    @classmethod
+    def from_table(cls, table, where: str = "obstacle") -> "Obstacle":
+        """An obstacle from a table of its fields, read as a scenario's [[obstacles]] are."""
+        return schema.read(cls, table, where)
 
     def placement(self) -> pin.SE3:
         """Its frame in the ground frame (a plane's z axis along its normal)."""

@@ -128,7 +128,8 @@ class Robot:
         the collision_avoidance task keeps it clear of them too. A new Robot; this one is unchanged."""
         from .collision import Obstacle
 
-        obs = tuple(o if isinstance(o, Obstacle) else _obstacle(o) for o in obstacles)
+        obs = tuple(o if isinstance(o, Obstacle) else Obstacle.from_table(o, f"obstacles[{i}]")
+                    for i, o in enumerate(obstacles))
         return replace(self, obstacles=obs)
 
     def __repr__(self) -> str:
@@ -300,18 +301,6 @@ def robot_from_model(model: pin.Model, name: str = "robot", visual_model: pin.Ge
         robot.collision_model = collision_geometry(model, collision_model.copy(),
                                                    None if srdf is None else Path(srdf), source)
     return robot
-
-
-def _obstacle(table):
-    """An Obstacle from a table of its fields (InputError naming a bad or unknown key)."""
-    from .collision import Obstacle
-
-    if not isinstance(table, dict):
-        raise InputError(f"obstacle {table!r}: expected an Obstacle or a table of its fields")
-    try:
-        return Obstacle(**table)
-    except TypeError as exc:
-        raise InputError(f"obstacle {table.get('name', '?')!r}: {exc}") from None
 
 
 def _from_example_robot_data(erd_name: str) -> Robot:

@@ -51,6 +51,7 @@ from ..core.task import Stack
 from .plant import PLANTS, PlantSettings
 from ..core.depth import DEPTH_POLICIES, MAX_DEPTH
 from .verdict import Expect
+from .taskscenario import TaskScenario, is_task_scenario, task_scenario_from_data, task_scenario_json_schema
 
 Motion = SwayMotion | CircleMotion | RotationMotion | SplineMotion | CallableMotion
 
@@ -108,6 +109,8 @@ class ScenarioFile:
     """A scenario (tasks/NAME.toml): every number of an experiment. Lengths in m, times in s,
     gains in 1/s. A file that `extends` another gives only what it changes."""
 
+    kind: str = setting(None, Literal["servo"], 'the paper\'s kind of scenario, "servo" (the default; "tasks": '
+                        'wbc.lab.taskscenario)')
     extends: str = setting(None, str, "a scenario (a shipped name or a file) this one changes, table by table")
     name: str = setting(None, str, "the scenario's name (default: the file's)")
     description: str = setting(None, str, "one line on what the scenario shows")
@@ -134,8 +137,13 @@ def scenario_json_schema() -> dict:
     defs = full.pop("$defs")
     head = {k: full.pop(k) for k in ("$schema", "title", "description")}
     changes = schema.partial(full)
-    return {**head, "if": {"required": ["extends"]}, "then": changes, "else": full,
-            "$defs": {**defs, **{f"Partial{name}": schema.partial(d) for name, d in defs.items()}}}
+    tasks = task_scenario_json_schema()
+    task_defs = tasks.pop("$defs")
+    for k in ("$schema", "title", "description"):
+        tasks.pop(k)
+    servo = {"if": {"required": ["extends"]}, "then": changes, "else": full}
+    return {**head, "if": {"required": ["kind"], "properties": {"kind": {"const": "tasks"}}}, "then": tasks,
+            "else": servo, "$defs": {**task_defs, **defs, **{f"Partial{name}": schema.partial(d) for name, d in defs.items()}}}
 
 
 @dataclass(frozen=True)
@@ -235,8 +243,13 @@ class Scenario:
 RENDERED_RANK_RTOL = 3e-3
 
 
-def shipped_scenarios() -> list[str]:
-    return sorted(p.stem for p in shipped_dir("tasks").glob("*.toml"))
+def shipped_scenarios(kind: str | None = None) -> list[str]:
+    """The shipped scenarios' names (``tasks/*.toml``); `kind`: only those of that kind ("servo", the
+    paper's, or "tasks")."""
+    names = sorted(p.stem for p in shipped_dir("tasks").glob("*.toml"))
+    if kind is None:
+        return names
+    return [n for n in names if is_task_scenario(read_toml(shipped_dir("tasks") / f"{n}.toml")) == (kind == "tasks")]
 
 
 def scenario_path(name_or_path: str | Path | None) -> Path:
@@ -259,8 +272,23 @@ def shipped_scenario(name: str) -> Path:
 
 
 def load_scenario(name_or_path: str | Path | None = None) -> Scenario:
-    """Read and validate a scenario; every error is a one-line InputError naming the key."""
+    """Read and validate a scenario of the paper's kind; every error is a one-line InputError
+    naming the key (a task scenario is load_any_scenario's)."""
     path = scenario_path(name_or_path)
+    data = read_toml(path)
+    if is_task_scenario(data):
+        raise InputError(f"{path}: a task scenario (kind = \"tasks\"), not a target servoed by cameras: "
+                         "`wbc run` and `wbc stack` take it (wbc.lab.scenario.load_any_scenario)")
+    return scenario_from_data(_extended(path), path)
+
+
+def load_any_scenario(name_or_path: str | Path | None = None) -> "Scenario | TaskScenario":
+    """A scenario of either kind (a shipped name or a file): the paper's (a Scenario) or a task
+    scenario (kind = "tasks": a TaskScenario)."""
+    path = scenario_path(name_or_path)
+    data = read_toml(path)
+    if is_task_scenario(data):
+        return task_scenario_from_data(data, path)
     return scenario_from_data(_extended(path), path)
 
 

@@ -1,0 +1,165 @@
+"""Task scenarios: a stack on any robot from a TOML file (kind = "tasks"), run by `wbc run`, its
+stack shown by `wbc stack`, its recording in the browser view. The obstacle scenario's bar: with
+the collision level every watched pair stays at d_s - 0.1 mm or farther at every step (measured
+here by Pinocchio, not by the run's own log), and without it the arm comes closer than d_s."""
+
+from __future__ import annotations
+
+import base64
+import functools
+import io
+import json
+from contextlib import redirect_stdout
+
+import numpy as np
+import pinocchio as pin
+import pytest
+import umsgpack
+
+import wbc
+from test_collision import oracle_distances, oracle_geometry
+from test_view import CHROMIUM, CHROMIUM_ARGS, needs_chromium
+from wbc.app.cli import main
+from wbc.base.errors import InputError
+from wbc.core.task import Stack
+from wbc.lab.scenario import load_any_scenario, load_scenario
+from wbc.lab.taskrun import run_tasks
+from wbc.lab.taskscenario import TaskScenario, task_scenario_from_data
+
+SAFETY = 0.005   # m, the scenario's collision d_s
+
+
+@pytest.fixture(scope="module")
+def browser():
+    needs_chromium()   # a skip here, a failure under CI
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as p:
+        b = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
+        yield b
+        b.close()
+
+
+@functools.lru_cache(maxsize=None)
+def obstacle_runs():
+    """arm_obstacle as shipped, and the same without its collision task (limits kept)."""
+    sc = load_any_scenario("arm_obstacle")
+    robot = wbc.load_robot(sc.robot)
+    free = sc.with_stack(Stack(sc.stack.levels[1:]) << (sc.stack.find("joint_position_limits")
+                                                         + sc.stack.find("joint_velocity_limits")))
+    return sc, run_tasks(robot, sc), run_tasks(robot, free)
+
+
+def oracle_closest(run) -> np.ndarray:
+    """The least distance of a watched pair at each logged state, by pinocchio.computeDistances."""
+    geom, _ = oracle_geometry(run.robot)
+    return np.array([oracle_distances(run.robot, geom, q).min() for q in run.q])
+
+
+def test_the_collision_level_keeps_every_pair_clear_at_every_step():
+    sc, guarded, _ = obstacle_runs()
+    assert isinstance(sc, TaskScenario) and sc.stack.find("collision_avoidance").safety == SAFETY
+    assert guarded.stop_reason == "completed" and guarded.t.size == sc.steps + 1
+    assert len(guarded.pair_names) >= 20
+    closest = oracle_closest(guarded)
+    assert closest.min() >= SAFETY - 1e-4
+    np.testing.assert_allclose(guarded.closest, closest, rtol=0, atol=1e-9)   # the log's own, as Pinocchio
+    s = guarded.summary()
+    assert s["verdict"]["passed"], s["verdict"]
+    assert s["final_error"]["reach"] <= 1e-3 and s["initial_error"]["reach"] == pytest.approx(0.4, rel=1e-9)
+    assert s["u_over_limit_max"] <= 1 + 1e-6   # the velocity limits, strictly above the reach
+
+
+def test_without_the_collision_level_the_arm_comes_closer_than_d_s():
+    _, guarded, free = obstacle_runs()
+    assert oracle_closest(free).min() < SAFETY
+    assert free.summary()["distance_min_m"] < 0 < guarded.summary()["distance_min_m"]   # through the ball
+    assert free.summary()["final_error"]["reach"] <= 1e-3
+
+
+def test_the_log_holds_the_errors_the_frame_gives():
+    _, guarded, _ = obstacle_runs()
+    model, data = guarded.robot.model, guarded.robot.model.createData()
+    target = np.asarray(guarded.scenario.stack.find("frame_task").position)
+    frame = model.getFrameId("panda_hand")
+    for k in (0, 500, 1500, guarded.t.size - 1):
+        pin.framesForwardKinematics(model, data, guarded.q[k])
+        assert guarded.errors[k, 0] == pytest.approx(np.linalg.norm(target - data.oMf[frame].translation), rel=1e-9,
+                                                     abs=1e-12)
+
+
+def test_wbc_run_writes_the_log_the_summary_and_the_recording(tmp_path):
+    buf = io.StringIO()
+    with redirect_stdout(buf):
+        status = main(["run", "arm_obstacle", "--duration", "0.3", "--out", str(tmp_path), "--json", "--check"])
+    s = json.loads(buf.getvalue())
+    assert status == 1 and not s["verdict"]["passed"]   # 0.3 s: the hand is still on its way
+    assert s["verdict"]["checks"] == {"completed": True, "finite": True, "distance_min_m": True,
+                                      "error_max_m": False, "u_over_limit_max": True}
+    assert s["steps"] == 300 and s["pairs_watched"] >= 20
+    with np.load(tmp_path / "run.npz") as log:
+        assert log["q"].shape == (301, 9) and log["u"].shape == (300, 9) and log["met"].shape == (300, 3)
+        assert list(log["servo_names"]) == ["reach"] and log["pair_names"].size == s["pairs_watched"]
+        assert log["closest"].min() == pytest.approx(s["distance_min_m"])
+    assert json.loads((tmp_path / "summary.json").read_text()) == s
+    page = (tmp_path / "run.html").read_text()
+    recording = json.loads(page.split("window.wbc_recording = ", 1)[1].split(";</script>", 1)[0])
+    drawn = {umsgpack.unpackb(base64.b64decode(c)).get("path") for c in recording["scene"]}
+    assert {"/meshcat/obstacles/ball", "/meshcat/goals/reach"} <= drawn
+    assert len(recording["messages"]) == 1 + 301 and recording["messages"][0]["curve"]["unit"] == "mm"
+    buf = io.StringIO()
+    with redirect_stdout(buf):
+        assert main(["stack", "--scenario", "arm_obstacle"]) == 0
+    text = buf.getvalue()
+    assert "collision: 0 equality rows, up to 67 inequality rows" in text
+    assert "panda_hand_capsule_0 - ball" in text and "panda_leftfinger_1 - panda_link5_capsule_0" in text
+
+
+def test_the_recording_plays_in_the_browser(tmp_path, browser):
+    with redirect_stdout(io.StringIO()):
+        assert main(["run", "arm_obstacle", "--duration", "0.5", "--out", str(tmp_path)]) == 0
+    page = browser.new_page()
+    errors = []
+    page.on("pageerror", lambda e: errors.append(str(e)))
+    page.goto((tmp_path / "run.html").as_uri())
+    page.wait_for_function("() => document.documentElement.dataset.wbcReady === '1'", timeout=60000)
+    page.evaluate("() => window.wbc.seek(0.4)")
+    status = page.inner_text("#status")
+    assert errors == []
+    assert status.startswith("t = 0.40 s · reach error = ") and "closest pair: " in status
+    assert page.inner_text("#legend-dashed") == "┅ closest pair"
+    objects = page.evaluate("() => window.viewer.scene_tree.find(['meshcat', 'obstacles', 'ball']).object !== null")
+    assert objects
+    page.close()
+
+
+@pytest.mark.parametrize("change, message", [
+    (lambda d: d.pop("robot"), "missing key 'robot'"),
+    (lambda d: d.update(target={"distance": 1.0}), "unknown key 'target'"),
+    (lambda d: d["timing"].update(dt=-1.0), ".timing.dt = -1.0: expected a number in"),
+    (lambda d: d["obstacles"][0].update(shape="cone"), ".obstacles[0].shape = 'cone'"),
+    (lambda d: d.update(solver="qp"), ".solver = 'qp': expected one of hqp, closed-form"),
+    (lambda d: d["stack"].update(levels=[["nowhere"]]), "nowhere"),
+])
+def test_a_bad_task_scenario_is_one_line_naming_the_key(change, message):
+    import tomllib
+
+    from wbc.base.resources import shipped_dir
+
+    path = shipped_dir("tasks") / "arm_obstacle.toml"
+    data = tomllib.loads(path.read_text())
+    change(data)
+    with pytest.raises(InputError) as err:
+        task_scenario_from_data(data, path)
+    assert message in str(err.value) and "\n" not in str(err.value)
+
+
+def test_the_two_kinds_are_told_apart():
+    with pytest.raises(InputError, match="a task scenario \\(kind = \"tasks\"\\).*`wbc run`"):
+        load_scenario("arm_obstacle")
+    assert not isinstance(load_any_scenario("sway_horizontal"), TaskScenario)
+    sc = load_any_scenario("arm_obstacle")
+    with pytest.raises(InputError, match="robot 'titan8' has cameras"):
+        run_tasks(wbc.load_robot("titan8"), sc)
+    with pytest.raises(InputError, match="solver 'qp'"):
+        run_tasks(wbc.load_robot(sc.robot), sc, "qp")

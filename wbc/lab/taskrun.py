@@ -1,0 +1,172 @@
+"""A task scenario's run (wbc.lab.taskscenario): the robot from its neutral configuration under
+the scenario's stack, integrated kinematically (State.integrate: each joint by u dt, stopped at its
+limits), with what a user of the stack wants to see logged at every step:
+
+- each servo task's error, the norm of the error its rows servo (b = K e: ||e|| = ||b|| / K, in its
+  units: m, rad), measured by a controller of that task alone at the logged state;
+- the closest watched collision pair and its distance (m, negative: overlapping), as the kernel
+  measures them (coal, meshes as their hulls);
+- each level met or not, and the controller's step time (s).
+
+The verdict (`summary()["verdict"]`): the run completed, every value is finite, and the bounds of
+the scenario's [expect] hold: the least distance at or above distance_min_m, every servo task's
+final error at most error_max_m, every |u_j| / limit_j at most u_over_limit_max (+ U_TOLERANCE).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..base.errors import InputError
+from ..core.controller import Controller
+from ..core.kinematics import Kinematics, collision_distances, collision_pairs
+from ..core.robot import Robot
+from ..core.state import State
+from ..core.task import Stack
+from .taskscenario import TaskScenario
+
+SOLVER_NAMES = {"hqp": "hqp", "closed-form": "analytic"}
+U_TOLERANCE = 1e-6   # of a joint's velocity limit: a command on its bound, as a QP meets it
+
+
+@dataclass
+class TaskRun:
+    """The log of a task scenario's run (module doc): K = steps + 1 samples."""
+
+    robot: Robot
+    scenario: TaskScenario
+    solver: str
+    t: np.ndarray                 # (K,) s
+    q: np.ndarray                 # (K, nq)
+    u: np.ndarray                 # (K - 1, nj) rad/s (m/s for a prismatic joint), the commands
+    errors: np.ndarray            # (K, servo tasks): each one's error norm (its units)
+    servo_names: tuple[str, ...]
+    closest: np.ndarray           # (K,) m: the least distance of a watched pair (NaN: none watched)
+    closest_pair: np.ndarray      # (K,) its index into pair_names (-1: none)
+    pair_names: tuple[str, ...]
+    met: np.ndarray               # (K - 1, levels) bool
+    level_names: tuple[str, ...]
+    step_time: np.ndarray         # (K - 1,) s, each controller step
+    stop_reason: str = "completed"
+    extra: dict = field(default_factory=dict)
+
+    def summary(self) -> dict:
+        """Plain numbers (JSON-ready) and the verdict."""
+        lim = self.robot.velocity_limit
+        u_over = float(np.max(np.abs(self.u) / lim)) if self.u.size else 0.0
+        finite = bool(np.all(np.isfinite(self.q)) and np.all(np.isfinite(self.u)) and np.all(np.isfinite(self.errors)))
+        watched = bool(self.pair_names)
+        k_min = int(np.nanargmin(self.closest)) if watched and np.any(np.isfinite(self.closest)) else -1
+        final = {n: float(self.errors[-1, i]) for i, n in enumerate(self.servo_names)} if self.t.size else {}
+        out = {"robot": self.robot.name, "scenario": self.scenario.name, "solver": self.solver,
+               "steps": int(self.u.shape[0]), "duration_s": float(self.t[-1]) if self.t.size else 0.0,
+               "stop_reason": self.stop_reason, "final_error": final,
+               "initial_error": {n: float(self.errors[0, i]) for i, n in enumerate(self.servo_names)} if self.t.size else {},
+               "pairs_watched": len(self.pair_names),
+               "distance_min_m": float(self.closest[k_min]) if k_min >= 0 else None,
+               "distance_min_pair": self.pair_names[int(self.closest_pair[k_min])] if k_min >= 0 else None,
+               "distance_min_t_s": float(self.t[k_min]) if k_min >= 0 else None,
+               "u_over_limit_max": u_over, "levels_met": {n: float(np.mean(self.met[:, i])) if self.met.size else 1.0
+                                                           for i, n in enumerate(self.level_names)},
+               "step_time_median_us": float(np.median(self.step_time) * 1e6) if self.step_time.size else None}
+        e = self.scenario.expect
+        checks = {"completed": self.stop_reason == "completed", "finite": finite}
+        if e.distance_min_m is not None:
+            checks["distance_min_m"] = out["distance_min_m"] is not None and out["distance_min_m"] >= e.distance_min_m
+        if e.error_max_m is not None:
+            checks["error_max_m"] = all(v <= e.error_max_m for v in final.values())
+        if e.u_over_limit_max is not None:   # up to the solver's tolerance on a velocity bound met exactly
+            checks["u_over_limit_max"] = u_over <= e.u_over_limit_max + U_TOLERANCE
+        out["verdict"] = {"passed": all(checks.values()), "checks": checks}
+        return out
+
+
+def servo_probes(robot: Robot, stack: Stack, dt: float) -> list[tuple[str, float, Controller]]:
+    """(name, K sqrt(weight), a controller of that task alone) for each servo task of the stack:
+    a task with a gain that is neither a constraint nor an objective."""
+    out = []
+    for task in stack.tasks:
+        if task.is_constraint or task.is_objective or not getattr(task, "gain", None):
+            continue
+        out.append((task.name, task.gain * np.sqrt(task.weight), Controller(robot, Stack([task]), "hqp", dt=dt)))
+    return out
+
+
+NO_POINTS = np.zeros((0, 3))
+
+
+def servo_errors(probes, state: State, l_d: np.ndarray, dt: float) -> np.ndarray:
+    """Each probe's task's error norm at the state, ||b|| / (K sqrt(w)), in its units (the stance
+    distances asked: l_d, m)."""
+    out = np.empty(len(probes))
+    for i, (_, scale, c) in enumerate(probes):
+        c.set_references(np.zeros(0), l_d, np.ascontiguousarray(state.footholds, float), dt)
+        c.sense(np.asarray(state.q, float), NO_POINTS)
+        out[i] = np.linalg.norm(c.level_rows(0, np.zeros(0))[1]) / scale
+    return out
+
+
+def run_tasks(robot: Robot, scenario: TaskScenario, solver: str | None = None,
+              progress: Callable[[int], None] | None = None, observe: Callable[[int, State], None] | None = None) -> TaskRun:
+    """The scenario's run (module doc) on `robot` among the scenario's obstacles, by `solver`
+    ("hqp" or "closed-form"; default: the scenario's). `progress(k)` after every step; `observe(k,
+    state)` at every logged state. A stop (an error, Ctrl-C) keeps every completed step: the run
+    is returned with the reason (its verdict fails)."""
+    solver = solver or scenario.solver
+    if solver not in SOLVER_NAMES:
+        raise InputError(f"solver {solver!r}: expected one of {', '.join(SOLVER_NAMES)}")
+    if robot.cameras:
+        raise InputError(f"robot '{robot.name}' has cameras: a task scenario runs a robot without cameras "
+                         "(a target seen by cameras is the servo kind, `wbc sway`)")
+    if scenario.obstacles:
+        robot = robot.with_obstacles(robot.obstacles + tuple(scenario.obstacles))
+    c = Controller(robot, scenario.stack, SOLVER_NAMES[solver], dt=scenario.dt)
+    probes = servo_probes(robot, scenario.stack, scenario.dt)
+    pairs = collision_pairs(robot)
+    K, dt = scenario.steps + 1, scenario.dt
+    state = State.standing(robot)
+    t = np.arange(K) * dt
+    q = np.zeros((K, robot.model.nq))
+    u = np.zeros((K - 1, robot.n_joints))
+    errors = np.zeros((K, len(probes)))
+    closest, closest_pair = np.full(K, np.nan), np.full(K, -1)
+    met = np.zeros((K - 1, len(scenario.stack.levels)), bool)
+    step_time = np.zeros(K - 1)
+    done, reason = 0, "completed"
+
+    l_d = Kinematics(robot, 0).snapshot(state.q, NO_POINTS)["l"]   # the stance held: the first state's
+
+    def record(k: int) -> None:
+        q[k] = state.q
+        errors[k] = servo_errors(probes, state, l_d, dt)
+        if pairs:
+            d = collision_distances(robot, state.q)
+            closest_pair[k] = int(np.nanargmin(d))
+            closest[k] = d[closest_pair[k]]
+        if observe is not None:
+            observe(k, state)
+
+    try:
+        record(0)
+        done = 1
+        for k in range(K - 1):
+            start = time.perf_counter()
+            sol = c.step(state)
+            step_time[k] = time.perf_counter() - start
+            u[k] = sol.u
+            met[k] = [lv.met or lv.status == "minimised" for lv in sol.levels]
+            state.integrate(sol.u, dt)
+            record(k + 1)
+            done = k + 2
+            if progress is not None:
+                progress(done)
+    except (Exception, KeyboardInterrupt) as exc:   # noqa: BLE001 - every cause keeps the completed steps
+        reason = "interrupted" if isinstance(exc, KeyboardInterrupt) else f"error: {exc}"
+    n = max(done - 1, 0)
+    return TaskRun(robot, scenario, solver, t[:done], q[:done], u[:n], errors[:done], tuple(p[0] for p in probes),
+                   closest[:done], closest_pair[:done], pairs, met[:n], tuple(lvl.name() for lvl in scenario.stack.levels),
+                   step_time[:n], reason)
