@@ -265,7 +265,7 @@ def test_a_pair_that_cannot_be_parted_in_time_is_named_in_the_conflicts():
     (dict(name="b", shape="box", size=(1.0, 0.0, 1.0)), "size = [1.0, 0.0, 1.0] m, expected positive sides"),
     (dict(name="b", shape="sphere", radius=0.1, size=(1.0, 1.0, 1.0)), "a sphere takes no 'size'"),
     (dict(name="b", shape="plane", normal=(0.0, 0.0, 0.0)), "expected a non-zero vector"),
-    (dict(name="b", shape="sphere", radius=0.1, position=(0.0, float("nan"), 0.0)), ".position = (0.0, nan, 0.0)"),
+    (dict(name="b", shape="sphere", radius=0.1, position=(0.0, float("nan"), 0.0)), ".position = [0.0, nan, 0.0]: expected finite numbers"),
     (dict(name="b", shape="sphere", radius=0.1, colour="red"), ": unknown key 'colour'"),
     (dict(shape="sphere", radius=0.1), ": missing key 'name'"),
     ("ball", " = 'ball': expected a table"),
@@ -295,3 +295,34 @@ def test_a_collision_task_is_refused_where_there_is_nothing_to_watch():
 def test_an_obstacle_object_and_its_table_are_one(panda):
     assert panda.obstacles[0] == Obstacle(**OBSTACLES[0])
     assert bare_panda().with_obstacles([Obstacle(**OBSTACLES[0])]).obstacles == panda.obstacles[:1]
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_the_hqp_with_collision_rows_at_their_bounds_is_the_independent_cascade(seed):
+    """Limits and collision rows above a reach, with rows exactly on their bounds (the fingers at
+    their lower limit, pairs at d_s): the kernel's u against tests/hqp_oracle.py's cascade (numpy's
+    SVDs and DAQP) over the same rows, to 1e-8 of |u|."""
+    from hqp_oracle import cascade
+
+    from wbc.core.task import Rows
+
+    rng = np.random.default_rng(300 + seed)
+    while True:   # a ball near the arm, apart from it
+        robot = bare_panda().with_obstacles([dict(name="ball", shape="sphere", radius=0.08,
+                                                  position=rng.uniform([0.3, -0.2, 0.4], [0.5, 0.2, 0.7]))])
+        q = random_q(robot, rng, 0.5)
+        q[7:9] = 0.0   # the fingers on their lower limit: those rows' bounds are 0
+        d = collision_distances(robot, q)
+        if d.min() > 1e-3:
+            break
+    safety = float(np.sort(d)[2])   # the third closest pair at exactly d_s
+    stack = (FrameTask(name="hand", frame="panda_hand", position=rng.uniform([0.2, -0.4, 0.2], [0.7, 0.4, 0.9]),
+                       gain=5.0) / Regularization(name="rest", space="joints")) << (
+        JointPositionLimits(name="limits") + JointVelocityLimits(name="speed", scale=0.3)
+        + CollisionAvoidance(name="c", influence=safety + 0.05, safety=safety, damping=0.5))
+    c = wbc.Controller(robot, stack, "hqp", dt=0.01)
+    u = c.step(wbc.State.standing(robot, q)).u
+    rows = [Rows.make(robot.n_joints, *c.level_rows(i, np.zeros(0))[:4]) for i in range(len(stack.levels))]
+    assert np.sum(rows[0].d == 0.0) >= 3
+    want = cascade(rows, robot.n_joints, 1e-6)
+    assert np.linalg.norm(u - want) <= 1e-8 * max(np.linalg.norm(want), 1e-12)

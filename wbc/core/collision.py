@@ -76,7 +76,11 @@ class Obstacle:
 
     @classmethod
     def from_table(cls, table, where: str = "obstacle") -> "Obstacle":
-        """An obstacle from a table of its fields, read as a scenario's [[obstacles]] are."""
+        """An obstacle from a table of its fields, read as a scenario's [[obstacles]] are (numpy
+        numbers and arrays taken as the plain numbers they hold)."""
+        if isinstance(table, dict):
+            table = {k: np.asarray(v).tolist() if isinstance(v, (np.ndarray, np.generic, tuple, list)) else v
+                     for k, v in table.items()}
         return schema.read(cls, table, where)
 
     def placement(self) -> pin.SE3:

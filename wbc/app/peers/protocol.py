@@ -1,5 +1,7 @@
 """The worker side of wbc.app.peers' protocol: after the setup line, answer {"calls": N} with N
-per-call times (us) of `step`, until {"quit": true}. Imported by the workers from their folder."""
+per-call times (us) of `step`, or {"run": N} with a closed loop of N steps from the start (`run`:
+its per-step times, us, and its configurations), until {"quit": true}. Imported by the workers
+from their folder."""
 
 import json
 import sys
@@ -10,12 +12,16 @@ def read_setup() -> dict:
     return json.loads(sys.stdin.readline())
 
 
-def serve(step, name: str) -> None:
+def serve(step, name: str, run=None) -> None:
     print(json.dumps({"ready": name}), flush=True)
     for line in sys.stdin:
         msg = json.loads(line)
         if msg.get("quit"):
             return
+        if "run" in msg:
+            times, qs = run(msg["run"])
+            print(json.dumps({"times": times, "q": qs}), flush=True)
+            continue
         times = []
         for _ in range(msg["calls"]):
             tic = time.perf_counter_ns()

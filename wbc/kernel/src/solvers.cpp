@@ -211,16 +211,21 @@ int level_qp(RankRevealing& rr, const Mat& M, const Vec& c, const Mat& Ca, const
   cert = Certificate();
   if (na == 0 && s == 0) return Solved;
   // if it meets every inequality with margin, it is the QP's solution (w = 0, the objective at
-  // its unconstrained minimum, no row active)
-  const double margin = 1e-7;
+  // its unconstrained minimum, no row active). A level without equalities to serve (rank 0: its
+  // cost is its rows' violation alone) is solved by y = 0 wherever y = 0 meets them, on their
+  // bounds too: its cost is 0 there, the least it can be (the rows at their bounds stay for the
+  // levels below, as kept rows)
+  const auto meets = [&](const Vec& t, const Vec& d) {
+    return rr.rank == 0 ? (t.array() <= d.array()).all() : (t.array() < (d.array() - 1e-7)).all();
+  };
   bool inside = true;
   if (na) {
     w.t.noalias() = Ca * y;
-    inside = (w.t.array() < (da.array() - margin)).all();
+    inside = meets(w.t, da);
   }
   if (inside && s) {
     w.t.noalias() = Cl * y;
-    inside = (w.t.array() < (dl.array() - margin)).all();
+    inside = meets(w.t, dl);
   }
   if (inside) return Solved;
   const Eigen::Index r = rr.rank, n = k + s, m = na + s;
