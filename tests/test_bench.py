@@ -25,6 +25,11 @@ def test_bench_without_peers_writes_its_json_and_plot(tmp_path, capsys):
     for axis, counts in (("legs", {"4", "6", "8"}), ("points_per_camera", {"3", "30", "300"})):
         assert set(result["scaling"][axis]) == {"closed form", "HQP"}
         assert all(set(d["median_us"]) == counts for d in result["scaling"][axis].values())
+    arm = result["arm_reach"]   # the peers' rows come with them (not here: --no-peers)
+    assert list(arm) == ["wbc HQP (panda arm reach)"]
+    row = arm["wbc HQP (panda arm reach)"]
+    assert row["steps"] == 300 and row["pairs"] >= 20 and row["failure"] is None
+    assert row["distance_min_m"] >= 0.005 - 1e-4 and row["reach_error_m"] < 0.01
     assert result["runs"] == {}   # the whole runs (--runs N, a rendered one among them) are timed by hand
     assert (tmp_path / "scaling.png").read_bytes()[:4] == b"\x89PNG"
 

@@ -3,6 +3,7 @@ cascade (tests/hqp_oracle.py: numpy SVDs and DAQP), on 300 random states per rob
 velocity bounds at 0.5 x and 0.2 x of eq. 14's largest rate and field-of-view rows that bind;
 certificates; determinism; the oracle itself against brute-force enumeration."""
 
+import functools
 import itertools
 
 import numpy as np
@@ -156,3 +157,38 @@ def test_an_infeasible_hard_level_is_met_in_least_squares_and_names_its_conflict
     assert within(kernel.u, sol.u, 1e-8)
     assert kernel.levels[0].conflicts == top.conflicts
     assert not kernel.levels[0].met and all(not lvl.conflicts for lvl in kernel.levels[1:])
+
+
+@pytest.mark.parametrize("seed", range(40))
+def test_levels_whose_own_rows_conflict_match_the_cascade(seed):
+    """Random levels of mixed rows on a 9-joint arm (PythonTask rows): a first level of
+    inequalities alone, some violated at u = 0 and conflicting with each other, then equalities
+    with inequalities of their own that the optimum trades against them, then a regularization.
+    The kernel's slacks only where an optimum needs them (level_qp) give the independent
+    cascade's u (every row with a slack, DAQP) to 1e-8 of |u|."""
+    import wbc
+    from wbc.core.task import Rows, Stack
+    from wbc.core.tasks import PythonTask, Regularization
+
+    rng = np.random.default_rng(seed)
+    robot = _arm()
+    nj = robot.n_joints
+    C0 = rng.standard_normal((12, nj))
+    d0 = rng.standard_normal(12) * 0.5        # about half violated at u = 0
+    A1, b1 = rng.standard_normal((4, nj)), rng.standard_normal(4)
+    C1, d1 = rng.standard_normal((6, nj)), rng.standard_normal(6) * 0.3
+    level0 = PythonTask(name="walls", rows_fn=lambda ctx: Rows.make(nj, C=C0, d=d0), constraint=True)
+    level1 = PythonTask(name="mixed", rows_fn=lambda ctx: Rows.make(nj, A1, b1, C1, d1))
+    stack = Stack([level0]) / level1 / Regularization(name="rest", space="joints")
+    c = wbc.Controller(robot, stack, "hqp", dt=0.01)
+    u = c.step(wbc.State.standing(robot)).u
+    rows = [Rows.make(nj, *c.level_rows(i, np.zeros(0))[:4]) for i in range(3)]
+    want = cascade(rows, nj, 1e-6)
+    assert np.linalg.norm(u - want) <= 1e-8 * max(np.linalg.norm(want), 1.0), np.abs(u - want).max()
+
+
+@functools.lru_cache(maxsize=None)
+def _arm():
+    from wbc.core.robot import load_robot
+
+    return load_robot("example-robot-data:panda")

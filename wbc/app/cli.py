@@ -499,6 +499,12 @@ def _bench(args) -> int:
     result = {"machine": bench.machine(), "steps": steps}
     with tempfile.TemporaryDirectory() as tmp:
         result["scaling"] = bench.scaling(Path(tmp))
+    from .armbench import ARM_PEERS, arm_reach
+
+    envs = {env: packages for env, packages, _ in bench.PEERS.values()}
+    arm_pythons = {} if args.no_peers else {label: bench.peer_python(env, envs[env], Path(".bench"), say)
+                                            for label, (env, _) in ARM_PEERS.items()}
+    result["arm_reach"] = arm_reach(arm_pythons)
     result["runs"] = bench.runs(args.runs)
     result["api"] = bench.api_costs(args.calls * args.rounds)
     result["per_step"] = bench.per_step(result["runs"], result["api"])
@@ -534,6 +540,11 @@ def _bench(args) -> int:
         console.print(f"{label} ({r['steps']} steps): median {r['median_ms']:.1f} ms over {r['runs']} runs, "
                       f"{each['per_step_us']:.1f} µs a step = {each['ratio_to_compiled_step']:.2f} x its compiled "
                       f"step ({r['step_us']:.1f} µs), {each['ratio_to_compiled_loop']:.2f} x the compiled loop")
+    for label, r in result["arm_reach"].items():
+        ratio = f", wbc's step / this one {r['wbc_step_ratio']:.2f}" if "wbc_step_ratio" in r else ""
+        console.print(f"{label}, {r['pairs']} pairs, {r['steps']} steps x {r['runs']}: median {r['median_us']:.1f} µs "
+                      f"a step{ratio}; hand {r['reach_error_m'] * 1e3:.2f} mm from its target, closest pair "
+                      f"{r['distance_min_m'] * 1e3:.2f} mm")
     for label in peers:
         console.print(f"{label}: " + ", ".join(f"{d} {v}" for d, v in result["steps"][label]["versions"].items()))
     console.print(f"wrote {out / 'bench.json'} and {out / 'scaling.png'}")

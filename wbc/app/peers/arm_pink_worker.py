@@ -36,20 +36,8 @@ def main():
         v = pink.solve_ik(c, [reach, posture], dt, solver="proxqp", barriers=[barrier], safety_break=False)
         c.integrate_inplace(v, dt)
 
-    def run(n):
-        import time
-
-        reset()
-        times, qs = [], [state["c"].q.tolist()]
-        for _ in range(n):
-            tic = time.perf_counter_ns()
-            step()
-            times.append((time.perf_counter_ns() - tic) / 1e3)
-            qs.append(state["c"].q.tolist())
-        return times, qs
-
     reset()
-    serve(step, "pink", run)
+    serve(step, "pink", (reset, step, lambda: state["c"].q.tolist()))
 
 
 if __name__ == "__main__":

@@ -46,23 +46,14 @@ def main():
         reach.target_world = p + gain * dt * (target - p)
         solver.solve(True)
 
-    def run(n):
-        import time
-
+    def reset():
         robot.state.q = q0.copy()
-        times, qs = [], [robot.state.q[7:].tolist()]
-        for _ in range(n):
-            tic = time.perf_counter_ns()
-            step()
-            times.append((time.perf_counter_ns() - tic) / 1e3)
-            qs.append(robot.state.q[7:].tolist())
-        return times, qs
 
     robot.state.q = q0.copy()
     robot.update_kinematics()
     sys.stdout.flush()
     os.dup2(out, 1)
-    serve(step, "placo", run)
+    serve(step, "placo", (reset, step, lambda: robot.state.q[7:].tolist()))
 
 
 if __name__ == "__main__":

@@ -12,6 +12,24 @@ def read_setup() -> dict:
     return json.loads(sys.stdin.readline())
 
 
+def run_loop(run, n: int) -> dict:
+    """`run` = (reset, step, q): n steps from reset(), each timed; a step that raises ends the
+    loop, its error kept ("failure": the step and the message)."""
+    reset, step, q = run
+    reset()
+    times, qs, failure = [], [q()], None
+    for k in range(n):
+        tic = time.perf_counter_ns()
+        try:
+            step()
+        except Exception as exc:   # noqa: BLE001 - the peer's own failure, reported
+            failure = f"step {k}: {type(exc).__name__}: {exc}"
+            break
+        times.append((time.perf_counter_ns() - tic) / 1e3)
+        qs.append(q())
+    return {"times": times, "q": qs, "failure": failure}
+
+
 def serve(step, name: str, run=None) -> None:
     print(json.dumps({"ready": name}), flush=True)
     for line in sys.stdin:
@@ -19,8 +37,7 @@ def serve(step, name: str, run=None) -> None:
         if msg.get("quit"):
             return
         if "run" in msg:
-            times, qs = run(msg["run"])
-            print(json.dumps({"times": times, "q": qs}), flush=True)
+            print(json.dumps(run_loop(run, msg["run"])), flush=True)
             continue
         times = []
         for _ in range(msg["calls"]):

@@ -228,41 +228,62 @@ int level_qp(RankRevealing& rr, const Mat& M, const Vec& c, const Mat& Ca, const
     inside = meets(w.t, dl);
   }
   if (inside) return Solved;
-  const Eigen::Index r = rr.rank, n = k + s, m = na + s;
-  w.A.setZero(r + s, n);
-  w.cc.setZero(r + s);
+  const Eigen::Index r = rr.rank, m = na + s;
   if (r) {
     rr.left(w.U);
     w.MV.noalias() = M * rr.V;
     w.UMV.noalias() = w.U.transpose() * w.MV;
-    w.A.topLeftCorner(r, k).noalias() = w.UMV * rr.V.transpose();
-    w.cc.head(r).noalias() = w.U.transpose() * c;
   }
-  w.A.bottomRightCorner(s, s).setIdentity();
-  w.G.setZero(m, n);
-  w.G.topLeftCorner(na, k) = Ca;
-  w.G.bottomLeftCorner(s, k) = Cl;
-  w.G.bottomRightCorner(s, s).setIdentity();
-  w.G.bottomRightCorner(s, s) *= -1.0;
   w.h.resize(m);
   w.h.head(na) = da;
   w.h.tail(s) = dl;
-  w.x.setZero(n);   // feasible: da >= 0 (the cascade floors it), w = max(0, -dl)
-  w.x.tail(s) = (-dl).cwiseMax(0.0);
-  if (external) {
-    if (!external->solve(w.A, w.cc, w.G, w.h, w.x, message)) return Failed;
+  // the level's own rows that get a slack: every one for an external solver; for the active set,
+  // those y = 0 violates (so that y = 0 with w = max(0, -dl) is feasible), then any row held
+  // hard whose multiplier says the optimum would rather violate it (a slack's multiplier is its
+  // w: a hard row with lambda > 0 has w = 0 < lambda, not optimal): the optimum of every row
+  // with a slack, found in k + (rows with a slack) variables instead of k + s
+  w.slack.clear();
+  for (Eigen::Index i = 0; i < s; ++i)
+    if (external || dl[i] < 0) w.slack.push_back(i);
+  for (;;) {
+    const Eigen::Index v = static_cast<Eigen::Index>(w.slack.size()), n = k + v;
+    w.A.setZero(r + v, n);
+    w.cc.setZero(r + v);
+    if (r) {
+      w.A.topLeftCorner(r, k).noalias() = w.UMV * rr.V.transpose();
+      w.cc.head(r).noalias() = w.U.transpose() * c;
+    }
+    w.A.bottomRightCorner(v, v).setIdentity();
+    w.G.setZero(m, n);
+    w.G.topLeftCorner(na, k) = Ca;
+    w.G.bottomLeftCorner(s, k) = Cl;
+    w.x.setZero(n);   // feasible: da >= 0 (the cascade floors it), the rows without a slack have dl >= 0
+    for (Eigen::Index j = 0; j < v; ++j) {
+      w.G(na + w.slack[j], k + j) = -1.0;
+      w.x[k + j] = std::max(-dl[w.slack[j]], 0.0);
+    }
+    if (external) {
+      if (!external->solve(w.A, w.cc, w.G, w.h, w.x, message)) return Failed;
+      y = w.x.head(k);
+      return Solved;
+    }
+    as.solve(w.A, w.cc, w.G, w.h, as.working, w.x);
     y = w.x.head(k);
-    return Solved;
+    cert = as.cert;
+    if (!as.optimal) {
+      message = "active set: iteration cap (" + std::to_string(as.iterations) + ") reached";
+      return Failed;
+    }
+    const double tol = 1e-10 * std::max(1.0, as.lambda.lpNorm<Eigen::Infinity>());
+    const std::size_t before = w.slack.size();
+    for (Eigen::Index i = 0; i < s; ++i)
+      if (as.lambda[na + i] > tol && std::find(w.slack.begin(), w.slack.end(), i) == w.slack.end())
+        w.slack.push_back(i);
+    if (w.slack.size() == before) return Solved;
+    std::sort(w.slack.begin(), w.slack.end());
   }
-  as.solve(w.A, w.cc, w.G, w.h, as.working, w.x);
-  y = w.x.head(k);
-  cert = as.cert;
-  if (!as.optimal) {
-    message = "active set: iteration cap (" + std::to_string(as.iterations) + ") reached";
-    return Failed;
-  }
-  return Solved;
 }
+
 void hqp(const HqpSettings& set, const std::vector<Level>& levels, const std::vector<Rows>& rows,
                 int nj, std::vector<RankRevealing>& work, std::vector<ActiveSetLS>& qps, std::vector<LevelWork>& lw,
                 Mat& keptC, Vec& keptd, Vec& u, std::vector<LevelOutcome>& outcomes) {

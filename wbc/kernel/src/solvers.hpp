@@ -104,6 +104,7 @@ struct LevelWork {
   Mat Z, AZ, CZ, CZl, Ca;    // the cascade: the null basis below this level, the level in it
   Vec c, da, dl, y;
   std::vector<Eigen::Index> keep;
+  std::vector<Eigen::Index> slack;   // level_qp: the level's own rows given a slack
   Vec residual, gap;         // the report's A u - b and C u - d
 };
 
@@ -111,7 +112,8 @@ struct LevelWork {
 /// `rr`) + 1/2 ||w||^2 s.t. Ca y <= da, Cl y - w <= dl, solved exactly by the
 /// active-set method `as` (warm-started from its last working set), or by `external` if given.
 /// In the least-squares form of ActiveSetLS: x = (y, w), A = [U_r^T M V_r V_r^T, 0; 0, I],
-/// c = (U_r^T c, 0). Returns the status (Solved, or Failed at the iteration cap or where the
+/// c = (U_r^T c, 0); w only for the rows that need one at the optimum (level_qp: the others are
+/// held hard, which their zero multipliers prove optimal). Returns the status (Solved, or Failed at the iteration cap or where the
 /// external solver found nothing, with the message); y, and the certificate (the active set's).
 int level_qp(RankRevealing& rr, const Mat& M, const Vec& c, const Mat& Ca, const Vec& da, const Mat& Cl, const Vec& dl,
              ActiveSetLS& as, LevelWork& w, Vec& y, Certificate& cert, std::string& message,
