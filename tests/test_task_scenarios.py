@@ -82,7 +82,7 @@ def test_the_log_holds_the_errors_the_frame_gives():
     model, data = guarded.robot.model, guarded.robot.model.createData()
     target = np.asarray(guarded.scenario.stack.find("frame_task").position)
     frame = model.getFrameId("panda_hand")
-    for k in (0, 500, 1500, guarded.t.size - 1):
+    for k in (0, 50, 150, guarded.t.size - 1):
         pin.framesForwardKinematics(model, data, guarded.q[k])
         assert guarded.errors[k, 0] == pytest.approx(np.linalg.norm(target - data.oMf[frame].translation), rel=1e-9,
                                                      abs=1e-12)
@@ -96,9 +96,9 @@ def test_wbc_run_writes_the_log_the_summary_and_the_recording(tmp_path):
     assert status == 1 and not s["verdict"]["passed"]   # 0.3 s: the hand is still on its way
     assert s["verdict"]["checks"] == {"completed": True, "finite": True, "distance_min_m": True,
                                       "error_max_m": False, "u_over_limit_max": True}
-    assert s["steps"] == 300 and s["pairs_watched"] >= 20
+    assert s["steps"] == 30 and s["pairs_watched"] >= 20
     with np.load(tmp_path / "run.npz") as log:
-        assert log["q"].shape == (301, 9) and log["u"].shape == (300, 9) and log["met"].shape == (300, 3)
+        assert log["q"].shape == (31, 9) and log["u"].shape == (30, 9) and log["met"].shape == (30, 3)
         assert list(log["servo_names"]) == ["reach"] and log["pair_names"].size == s["pairs_watched"]
         assert log["closest"].min() == pytest.approx(s["distance_min_m"])
     assert json.loads((tmp_path / "summary.json").read_text()) == s
@@ -106,7 +106,7 @@ def test_wbc_run_writes_the_log_the_summary_and_the_recording(tmp_path):
     recording = json.loads(page.split("window.wbc_recording = ", 1)[1].split(";</script>", 1)[0])
     drawn = {umsgpack.unpackb(base64.b64decode(c)).get("path") for c in recording["scene"]}
     assert {"/meshcat/obstacles/ball", "/meshcat/goals/reach"} <= drawn
-    assert len(recording["messages"]) == 1 + 301 and recording["messages"][0]["curve"]["unit"] == "mm"
+    assert len(recording["messages"]) == 1 + 31 and recording["messages"][0]["curve"]["unit"] == "mm"
     buf = io.StringIO()
     with redirect_stdout(buf):
         assert main(["stack", "--scenario", "arm_obstacle"]) == 0
