@@ -24,6 +24,9 @@ EXPECT = {
     "level_body.py": [r"the body's largest tilt 0\.000[0-9] deg \(0\.[3-9][0-9]{2} deg without the level\), its height "
                       r"within 0\.00[0-9] mm", r"level \(frame_task\) \+ height \(base_height\) 214/214"],
     "moving_target.py": [r"peak error 1\.[0-9]{2} px controlled, 9\.[0-9]{2} px with the robot still", r"wrote .*fig4\.png"],
+    "arm_obstacle.py": [r"Robot\(panda_collision: 9 joints, fixed base\), 85 pairs watched",
+                        r"closest: panda_hand_capsule_0 - ball [0-9]+\.[0-9]{2} mm",
+                        r"closest pair over the run: 5\.[0-9]{3} mm \(kept at 5 mm\); hand \(frame_task\) met"],
     "arm_reach.py": [r"Robot\(panda: 9 joints, fixed base\)", r"hand error after 3 s: 0\.0[0-9]{3} mm, 0\.0[0-9]{3} deg",
                      r"hand \(frame_task\) met, fingers \(posture\) met"],
 }
