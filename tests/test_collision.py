@@ -7,7 +7,9 @@ from __future__ import annotations
 
 import functools
 import os
+import warnings
 import xml.etree.ElementTree as ET
+from pathlib import Path
 
 import coal
 import numpy as np
@@ -136,6 +138,21 @@ def test_the_srdf_disabled_pairs_are_not_watched_and_the_adjacent_ones_without_o
     pairs = [p.split(" - ") for p in collision_pairs(bare)]
     assert len(pairs) > len(watched)
     assert all(parent[joint[a]] != joint[b] and parent[joint[b]] != joint[a] for a, b in pairs)
+    # the same URDF given its packages' folder (its meshes found: no warning) and its SRDF
+    root = Path(ROBOTS["panda_collision"]().model_path).parent.parent
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        given = load_robot(str(urdf), package_dirs=[root], srdf=srdf)
+    link = {o.name: given.model.frames[o.parentFrame].name for o in given.collision_model.geometryObjects}
+    kept = [p.split(" - ") for p in collision_pairs(given)]
+    assert kept and len(kept) < len(pairs)
+    assert not [w for w in kept if frozenset(link[n] for n in w) in disabled]
+    for kwargs, message in (({"package_dirs": [tmp_path / "nowhere"]}, "package_dirs entry .*: no such folder"),
+                            ({"srdf": tmp_path / "none.srdf"}, "srdf .*none.srdf.*: no such file")):
+        with pytest.raises(InputError, match=message):
+            load_robot(str(urdf), **kwargs)
+    with pytest.raises(InputError, match="package_dirs and srdf are a bare URDF's"):
+        load_robot("titan8", srdf=srdf)
 
 
 def srdf_beside_erd(name: str) -> str:

@@ -228,15 +228,21 @@ def shipped_robots() -> list[str]:
 ERD = "example-robot-data:"   # a robot of example-robot-data by name, as it is: "example-robot-data:panda"
 
 
-def load_robot(name: "str | Path | pin.Model" = "titan8", rig: str | Path | None = None) -> Robot:
+def load_robot(name: "str | Path | pin.Model" = "titan8", rig: str | Path | None = None,
+               package_dirs=(), srdf: str | Path | None = None) -> Robot:
     """Load a robot by shipped name, rig-file path, URDF path (with `rig` or a same-stem rig, else
     the URDF as it is), ``example-robot-data:NAME``, or a pinocchio.Model (robot_from_model).
 
     A rig names the feet and cameras of a legged robot on a floating base. A URDF or an
     example-robot-data robot without a rig is taken as it is: a fixed base (an arm), no feet, no
-    cameras (wbc.core.robot.robot_from_model); a floating one needs a rig naming its feet.
+    cameras (wbc.core.robot.robot_from_model); a floating one needs a rig naming its feet. A URDF
+    taken as it is finds its meshes in `package_dirs` (folders holding its packages), its folder
+    and ROS_PACKAGE_PATH, and its disabled collision pairs in `srdf` (default: NAME.srdf beside
+    it or ../srdf/NAME.srdf); a rig names its own.
     Raises :class:`InputError` / :class:`ModelError` with a one-line message on bad input.
     """
+    if (package_dirs or srdf is not None) and not (str(name).endswith(".urdf") and rig is None):
+        raise InputError(f"load_robot({name!r}): package_dirs and srdf are a bare URDF's (a rig names its own)")
     if isinstance(name, pin.Model):
         return robot_from_model(name)
     if rig is not None:
@@ -252,9 +258,16 @@ def load_robot(name: "str | Path | pin.Model" = "titan8", rig: str | Path | None
             return _from_rig(beside, urdf_override=path)
         if not path.is_file():
             raise InputError(f"robot '{name}': no such URDF file")
-        model, visual = load_urdf(path, floating=False)
+        dirs = [Path(d) for d in package_dirs]
+        for d in dirs:
+            if not d.is_dir():
+                raise InputError(f"robot '{name}': package_dirs entry '{d}': no such folder")
+        if srdf is not None and not Path(srdf).is_file():
+            raise InputError(f"robot '{name}': srdf '{srdf}': no such file")
+        model, visual = load_urdf(path, dirs, floating=False)
         return robot_from_model(model, path.stem, visual, source=str(path),
-                                collision_model=load_collision(model, path), srdf=srdf_beside(path))
+                                collision_model=load_collision(model, path, dirs),
+                                srdf=srdf_beside(path) if srdf is None else Path(srdf))
     shipped = shipped_dir("robots") / f"{name}.toml"
     if not shipped.is_file():
         raise InputError(f"unknown robot '{name}'{did_you_mean(name, shipped_robots())} (a shipped robot's "
