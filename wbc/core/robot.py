@@ -308,7 +308,7 @@ def robot_from_model(model: pin.Model, name: str = "robot", visual_model: pin.Ge
     if q.shape != (model.nq,) or not np.all(np.isfinite(q)):
         raise InputError(f"robot_from_model: q of shape {q.shape}: expected {model.nq} finite numbers")
     robot.q_neutral = q
-    if collision_model is not None:
+    if collision_model is not None and collision_model.ngeoms:
         from .collision import collision_geometry
 
         robot.collision_model = collision_geometry(model, collision_model.copy(),
