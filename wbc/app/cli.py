@@ -65,10 +65,6 @@ def _parser() -> argparse.ArgumentParser:
     runp.add_argument("--solver", choices=["hqp", "closed-form"],
                       help="hqp: the strict hierarchical QP; closed-form: the closed form (the paper's kind: "
                            "eq. 14) (default: the scenario's; the paper's kind: closed-form)")
-    runp.add_argument("--out", default="out", help="output folder (default: out)")
-    runp.add_argument("--duration", type=float, help="run length in s (default: the scenario's)")
-    runp.add_argument("--json", action="store_true", help="print the result as JSON on stdout, nothing else")
-    runp.add_argument("--check", action="store_true", help="exit 1 if the run fails its verdict")
     runp.add_argument("--debug", action="store_true", help="show tracebacks")
     show = sub.add_parser("stack", help="print a scenario's task stack with its row counts")
     serve = sub.add_parser("serve", help="serve a run in the browser, replayed in a loop until Ctrl-C",
@@ -157,15 +153,16 @@ def _parser() -> argparse.ArgumentParser:
         p.add_argument("--camera", choices=["projected", "rendered"],
                        help="the features: the true projection, or detected in MuJoCo's rendered images; "
                             "default: the scenario's [sensing] camera")
-    for p in (sway, comp, variants, plants):
+    for p in (sway, runp, comp, variants, plants):
         p.add_argument("--out", default="out", help="output folder (default: out)")
         p.add_argument("--duration", type=float, help="run length in s (default: the scenario's)")
         p.add_argument("--json", action="store_true", help="print the result as JSON on stdout, nothing else")
     for p in (sway, serve, soak, variants, plants):
         p.add_argument("--solver", default="analytic", choices=["analytic", "hqp"],
                        help="analytic: the closed form, eq. 14 (default); hqp: the strict hierarchical QP")
-    sway.add_argument("--check", action="store_true",
-                      help="exit 1 if the run fails its verdict (the scenario's [expect] bounds)")
+    for p in (sway, runp):
+        p.add_argument("--check", action="store_true",
+                       help="exit 1 if the run fails its verdict (the scenario's [expect] bounds)")
     for p in (sway, comp):
         p.add_argument("--view", action="store_true",
                        help="stream the run into the browser view as it is computed (prints the URL)")
