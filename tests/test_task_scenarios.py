@@ -18,7 +18,7 @@ import umsgpack
 
 import wbc
 from test_collision import oracle_distances, oracle_geometry
-from test_view import CHROMIUM, CHROMIUM_ARGS, needs_chromium
+from test_view import CHROMIUM, CHROMIUM_ARGS, READY, free_port, needs_chromium, robot_pixels
 from wbc.app.cli import main
 from wbc.base.errors import InputError
 from wbc.core.task import Stack
@@ -131,6 +131,38 @@ def test_the_recording_plays_in_the_browser(tmp_path, browser):
     objects = page.evaluate("() => window.viewer.scene_tree.find(['meshcat', 'obstacles', 'ball']).object !== null")
     assert objects
     page.close()
+
+
+def test_wbc_run_view_serves_on_the_loopback_and_still_writes(tmp_path, capsys):
+    assert main(["run", "arm_obstacle", "--view", "--wait", "0", "--speed", "1000", "--duration", "0.2",
+                 "--port", str(free_port()), "--out", str(tmp_path), "--json"]) == 0
+    out = capsys.readouterr()
+    assert json.loads(out.out)["steps"] == 20 and "view: http://127.0.0.1:" in out.err
+    assert {p.name for p in tmp_path.iterdir()} == {"run.npz", "summary.json", "run.html"}
+
+
+def test_the_live_view_streams_a_task_run(browser):
+    """`wbc run --view` and `wbc serve` on a task scenario: the page gets the run as it comes
+    (here replayed at 1000 x), draws the arm and names its curves; the server on 127.0.0.1."""
+    from wbc.app.server import ViewServer
+    from wbc.app.view import TaskLiveView
+
+    sc = load_any_scenario("arm_obstacle").with_duration(0.5)
+    robot = wbc.load_robot(sc.robot)
+    run = run_tasks(robot, sc)
+    with ViewServer("127.0.0.1", free_port()) as server:
+        view = TaskLiveView(server, robot, sc, "hqp", speed=1000.0)
+        page = browser.new_page(viewport={"width": 1280, "height": 720})
+        errors = []
+        page.on("pageerror", lambda e: errors.append(str(e)))
+        page.goto(server.url)
+        view.replay(run)
+        page.wait_for_function(READY, timeout=60000)
+        page.wait_for_function(f"() => window.wbc.steps.length === {run.t.size}", timeout=60000)
+        assert page.inner_text("#legend-solid") == "━ reach error"
+        assert "reach error = " in page.inner_text("#status") and errors == []
+        assert robot_pixels(page) > 500
+        page.close()
 
 
 @pytest.mark.parametrize("change, message", [

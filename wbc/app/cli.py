@@ -163,13 +163,13 @@ def _parser() -> argparse.ArgumentParser:
     for p in (sway, runp):
         p.add_argument("--check", action="store_true",
                        help="exit 1 if the run fails its verdict (the scenario's [expect] bounds)")
-    for p in (sway, comp):
+    for p in (sway, runp, comp):
         p.add_argument("--view", action="store_true",
                        help="stream the run into the browser view as it is computed (prints the URL)")
         p.add_argument("--wait", type=float, default=30.0,
                        help=f"with --view: seconds to wait for a browser before starting (default 30, "
                             f"at most {MAX_WAIT:g})")
-    for p in (sway, comp, serve):
+    for p in (sway, runp, comp, serve):
         p.add_argument("--speed", type=float, default=1.0,
                        help=f"view playback speed, x real time (default 1, {SPEED_RANGE[0]:g} .. {SPEED_RANGE[1]:g})")
         p.add_argument("--host", default="127.0.0.1",
@@ -294,12 +294,16 @@ def _view(args, robot, scenario, solver):
 
     from .server import is_loopback
 
+    from ..lab.taskscenario import TaskScenario
+    from .view import TaskLiveView
+
     server = ViewServer(args.host, args.port)
     if not is_loopback(args.host):
         print(_one_line(f"wbc: warning: --host {args.host} listens beyond this machine's loopback: anyone who "
                         f"can reach port {server.port} there can watch the run"), file=sys.stderr, flush=True)
     try:
-        view = LiveView(server, robot, scenario, solver, speed=args.speed)
+        kind = TaskLiveView if isinstance(scenario, TaskScenario) else LiveView
+        view = kind(server, robot, scenario, solver, speed=args.speed)
     except BaseException:
         server.stop()
         raise
@@ -427,10 +431,23 @@ def _serve(args) -> int:
     from ..lab.log import check_log_size
 
     _check_view_flags(args)
-    robot, scenario = _load(args)
-    check_log_size(robot, scenario)
-    result = run(robot, scenario, args.solver)
-    server, view = _view(args, robot, scenario, args.solver)
+    from ..lab.scenario import load_any_scenario
+    from ..lab.taskscenario import TaskScenario
+
+    scenario = load_any_scenario(args.scenario)
+    if isinstance(scenario, TaskScenario):   # a task scenario: run it, then replay
+        from ..core.robot import load_robot
+        from ..lab.taskrun import run_tasks
+
+        robot = load_robot(args.robot or scenario.robot)
+        solver = "hqp" if args.solver == "hqp" else scenario.solver
+        result = run_tasks(robot, scenario, solver)
+        server, view = _view(args, robot, scenario, solver)
+    else:
+        robot, scenario = _load(args)
+        check_log_size(robot, scenario)
+        result = run(robot, scenario, args.solver)
+        server, view = _view(args, robot, scenario, args.solver)
     with server:
         print("replaying in a loop; Ctrl-C to stop", flush=True)
         while True:
@@ -750,20 +767,29 @@ def _run(args) -> int:
     scenario = load_any_scenario(args.scenario_pos)
     if not isinstance(scenario, TaskScenario):
         sway = _parser().parse_args(["sway"])
-        for key in ("robot", "out", "duration", "json", "check", "debug"):
+        for key in ("robot", "out", "duration", "json", "check", "debug", "view", "wait", "speed", "host", "port"):
             setattr(sway, key, getattr(args, key))
         sway.scenario = args.scenario_pos
         sway.solver = "hqp" if args.solver == "hqp" else "analytic"
         return _sway(sway)
     from .taskcli import print_summary, run_and_write
 
+    _check_view_flags(args)
     out = Path(args.out)
     check_output_folder(out)
     if args.duration is not None:
         scenario = scenario.with_duration(args.duration)
     robot = load_robot(args.robot or scenario.robot)
-    with Progress(f"{scenario.name}, {args.solver or scenario.solver}", scenario.steps + 1) as tick:
-        summary, paths = run_and_write(robot, scenario, args.solver, out, args.json, tick, _SIGNALS.hurried)
+    solver = args.solver or scenario.solver
+    if args.view:
+        server, view = _view(args, robot, scenario, solver)
+        with server:
+            server.wait_for_browser(args.wait)
+            summary, paths = run_and_write(robot, scenario, solver, out, None, _SIGNALS.hurried, view.observe)
+            _SIGNALS.hold()
+    else:
+        with Progress(f"{scenario.name}, {solver}", scenario.steps + 1) as tick:
+            summary, paths = run_and_write(robot, scenario, solver, out, tick, _SIGNALS.hurried)
     _SIGNALS.hold()
     print_summary(summary, paths, args.json)
     if summary["stop_reason"] != "completed" and _SIGNALS.first is None:
@@ -775,10 +801,10 @@ def _stack(args) -> int:
     from ..lab.scenario import load_any_scenario
     from ..lab.taskscenario import TaskScenario
 
-    if isinstance(load_any_scenario(args.scenario), TaskScenario):
+    scenario = load_any_scenario(args.scenario)
+    if isinstance(scenario, TaskScenario):
         from ..core.robot import load_robot
 
-        scenario = load_any_scenario(args.scenario)
         robot = load_robot(args.robot or scenario.robot).with_obstacles(scenario.obstacles)
         print(f"{scenario.name} on {robot.name}")
         print(scenario.stack.describe(robot, 0))

@@ -24,7 +24,7 @@ from meshcat.servers.zmqserver import VIEWER_ROOT
 from ..base.files import atomic_write
 from ..lab.log import RunResult
 from ..base.resources import shipped_dir
-from .scene import MAX_MESH_BYTES, RunScene, forces_of, png_data_url
+from .scene import MAX_MESH_BYTES, RunScene, forces_of, png_data_url, task_scene
 
 MAX_FRAMES = 3000              # steps of a recording: longer runs are sampled evenly
 MAX_STEP_BYTES = 8 << 20       # the steps' messages together
@@ -71,9 +71,7 @@ def render_task_html(run) -> str:
     """The recording of a task scenario's run (wbc.lab.taskrun.TaskRun): the robot among its
     obstacles, a marker at each frame task's target position, and two curves: the first servo
     task's error (mm, or its own unit) and the closest watched pair's distance (mm)."""
-    goals = [(t.name, t.position) for t in run.scenario.stack.tasks
-             if getattr(t, "kind", "") == "frame_task" and getattr(t, "position", None) is not None]
-    scene = RunScene(run.robot, np.zeros((0, 3)), 0, goals=goals)
+    scene = task_scene(run.robot, run.scenario)
     n = run.t.size
     setup = scene.setup_commands() + (scene.state_commands(run.q[0], np.zeros((0, 3))) if n else [])
     first = run.servo_names[0] if run.servo_names else None
@@ -84,11 +82,7 @@ def render_task_html(run) -> str:
 
     per_step = len(_script_json(step(0))) if n else 1
     keep = frames(n, max(2, min(MAX_FRAMES, MAX_STEP_BYTES // per_step)))
-    meta = scene.meta_message(run.scenario, run.solver, np.zeros(0))
-    meta["curve"] = {"label": f"error of {first} and the closest pair's distance [mm]" if first else
-                     "the closest pair's distance [mm]", "unit": "mm",
-                     "legend": [f"{first} error" if first else "(no servo task)", "closest pair"]}
-    messages = [meta] + [step(int(k)) for k in keep]
+    messages = [scene.task_meta_message(run.scenario, run.solver, first)] + [step(int(k)) for k in keep]
     return _page(scene, setup, messages, run.robot.name, run.scenario.name, run.solver,
                  run.t[-1] if n else 0.0, keep.size, n)
 

@@ -293,6 +293,15 @@ class RunScene:
                 "scene_commands": len({(c["type"], c.get("path", ""), c.get("property", "")) for c in self._setup}),
                 "moving": ["/meshcat/" + path for path in self._moving]}
 
+    def task_meta_message(self, scenario, solver: str, first: str | None) -> dict:
+        """A task scenario's run header (wbc.lab.taskrun): its two curves are the first servo
+        task's error (`first`, mm) and the closest pair's distance (mm)."""
+        meta = self.meta_message(scenario, solver, np.zeros(0))
+        meta["curve"] = {"label": f"error of {first} and the closest pair's distance [mm]" if first else
+                         "the closest pair's distance [mm]", "unit": "mm",
+                         "legend": [f"{first} error" if first else "(no servo task)", "closest pair"]}
+        return meta
+
     def task_step_message(self, k: int, t: float, q: np.ndarray, e: float, e2: float) -> dict:
         """Step k of a task scenario's run (wbc.lab.taskrun): the two curves' values (the
         header's `curve` names them) and the moving objects' matrices."""
@@ -315,6 +324,14 @@ class RunScene:
         if images is not None:
             msg["frames"] = [png_data_url(im) for im in images]
         return msg
+
+
+def task_scene(robot: Robot, scenario) -> "RunScene":
+    """The scene of a task scenario's run: the robot (with its obstacles), a goal marked at each
+    frame task's target position, no target points."""
+    goals = [(t.name, t.position) for t in scenario.stack.tasks
+             if getattr(t, "kind", "") == "frame_task" and getattr(t, "position", None) is not None]
+    return RunScene(robot, np.zeros((0, 3)), 0, goals=goals)
 
 
 def draw_obstacle(node, ob) -> None:

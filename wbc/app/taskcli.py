@@ -42,9 +42,9 @@ def write_outputs(run: TaskRun, summary: dict, out: Path, hurried) -> dict[str, 
     return write_set(out, writers, family=TASK_RUN_FILES, optional=("run.html",), hurried=hurried)
 
 
-def run_and_write(robot, scenario, solver: str | None, out: Path, as_json: bool, progress, hurried) -> tuple[dict, dict]:
-    """The scenario's run with its files written: (summary, paths)."""
-    run = run_tasks(robot, scenario, solver, progress=progress)
+def run_and_write(robot, scenario, solver: str, out: Path, progress, hurried, observe=None) -> tuple[dict, dict]:
+    """The scenario's run with its files written: (summary, paths); `observe`: a live view's."""
+    run = run_tasks(robot, scenario, solver, progress=progress, observe=observe)
     summary = run.summary()
     return summary, write_outputs(run, summary, out, hurried)
 

@@ -15,7 +15,7 @@ import numpy as np
 from ..core.kinematics import Kinematics
 from ..core.robot import Robot
 from ..lab.scenario import Scenario
-from .scene import RunScene, forces_of
+from .scene import RunScene, forces_of, task_scene
 from .server import ViewServer
 
 
@@ -66,3 +66,38 @@ class LiveView:
         kept = dict(zip(result.frame_steps.tolist(), result.frames))
         for k in range(result.t.size):
             self.show(k, result.q[k], result.x_image[k], result.targets[k], forces_of(result, k), kept.get(k))
+
+
+class TaskLiveView:
+    """The live view of a task scenario's run (wbc.lab.taskrun): `observe` is run_tasks'
+    observer, `replay` plays a finished TaskRun; the messages are the recording's
+    (wbc.app.scene.task_scene)."""
+
+    def __init__(self, server: ViewServer, robot: Robot, scenario, solver: str, speed: float = 1.0):
+        from ..lab.taskrun import scenario_robot, servo_probes
+
+        self.server, self.scenario, self.solver, self.speed = server, scenario, solver, speed
+        self.robot = scenario_robot(robot, scenario)
+        names = [name for name, _, _ in servo_probes(self.robot, scenario.stack, scenario.dt)]
+        self.first = names[0] if names else None
+        self.scene = task_scene(self.robot, scenario)
+        server.publish(self.scene.setup_commands())
+        self._t0 = None
+
+    def observe(self, k: int, t: float, q: np.ndarray, errors: np.ndarray, closest: float) -> None:
+        """Step k at t (s): paced to real time (times `speed`), then sent to the page."""
+        if k == 0 or self._t0 is None:
+            self.server.publish_data(self.scene.task_meta_message(self.scenario, self.solver, self.first), reset=True)
+            self._t0 = time.monotonic()
+        delay = self._t0 + t / self.speed - time.monotonic()
+        if delay > 0:
+            time.sleep(delay)
+        e = errors[0] * 1e3 if self.first else float("nan")
+        self.server.publish_data(self.scene.task_step_message(k, t, q, e, closest * 1e3))
+
+    def replay(self, run) -> None:
+        """Show a finished TaskRun once, at real time times `speed`."""
+        self._t0 = None
+        for k in range(run.t.size):
+            self.observe(k, run.t[k], run.q[k], run.errors[k], run.closest[k])
+

@@ -110,20 +110,26 @@ def servo_errors(probes, state: State, l_d: np.ndarray, dt: float) -> np.ndarray
     return out
 
 
-def run_tasks(robot: Robot, scenario: TaskScenario, solver: str | None = None,
-              progress: Callable[[int], None] | None = None, observe: Callable[[int, State], None] | None = None) -> TaskRun:
-    """The scenario's run (module doc) on `robot` among the scenario's obstacles, by `solver`
-    ("hqp" or "closed-form"; default: the scenario's). `progress(k)` after every step; `observe(k,
-    state)` at every logged state. A stop (an error, Ctrl-C) keeps every completed step: the run
-    is returned with the reason (its verdict fails)."""
-    solver = solver or scenario.solver
-    if solver not in SOLVER_NAMES:
-        raise InputError(f"solver {solver!r}: expected one of {', '.join(SOLVER_NAMES)}")
+def scenario_robot(robot: Robot, scenario: TaskScenario) -> Robot:
+    """The robot as the scenario runs it: among its obstacles (InputError for a robot with
+    cameras: a target seen by cameras is the paper's kind of scenario)."""
     if robot.cameras:
         raise InputError(f"robot '{robot.name}' has cameras: a task scenario runs a robot without cameras "
                          "(a target seen by cameras is the servo kind, `wbc sway`)")
-    if scenario.obstacles:
-        robot = robot.with_obstacles(robot.obstacles + tuple(scenario.obstacles))
+    return robot.with_obstacles(robot.obstacles + tuple(scenario.obstacles)) if scenario.obstacles else robot
+
+
+def run_tasks(robot: Robot, scenario: TaskScenario, solver: str | None = None,
+              progress: Callable[[int], None] | None = None,
+              observe: Callable[[int, float, np.ndarray, np.ndarray, float], None] | None = None) -> TaskRun:
+    """The scenario's run (module doc) on `robot` among the scenario's obstacles, by `solver`
+    ("hqp" or "closed-form"; default: the scenario's). `progress(k)` after every step; `observe(k,
+    t, q, errors, closest)` at every logged state (a live view). A stop (an error, Ctrl-C) keeps
+    every completed step: the run is returned with the reason (its verdict fails)."""
+    solver = solver or scenario.solver
+    if solver not in SOLVER_NAMES:
+        raise InputError(f"solver {solver!r}: expected one of {', '.join(SOLVER_NAMES)}")
+    robot = scenario_robot(robot, scenario)
     c = Controller(robot, scenario.stack, SOLVER_NAMES[solver], dt=scenario.dt)
     probes = servo_probes(robot, scenario.stack, scenario.dt)
     pairs = collision_pairs(robot)
@@ -148,7 +154,7 @@ def run_tasks(robot: Robot, scenario: TaskScenario, solver: str | None = None,
             closest_pair[k] = int(np.nanargmin(d))
             closest[k] = d[closest_pair[k]]
         if observe is not None:
-            observe(k, state)
+            observe(k, t[k], q[k], errors[k], closest[k])
 
     try:
         record(0)
