@@ -1,4 +1,4 @@
-"""`wbc bench`'s arm reach: wbc's HQP, pink and placo on their own kind of problem, the same run.
+"""`wbc bench`'s arm reach: wbc's HQP, pink, placo and mink on their own kind of problem, the same run.
 
 The problem: example-robot-data's panda_collision URDF as it is (its <collision> cylinders and
 spheres: 39 shapes), the pairs its SRDF leaves (less those touching at the start: 242 pairs),
@@ -11,7 +11,10 @@ d_s = 5 mm (influence d_i = 5 cm), 300 steps of 10 ms. Each solver in its own wa
 - pink (wbc.app.peers.arm_pink_worker): solve_ik with a position-only frame task of gain K dt, a
   posture task of cost 1e-3, its default limits and SelfCollisionBarrier(d_min = d_s, gain 10);
 - placo (wbc.app.peers.arm_placo_worker): a soft position task moved to K dt of the error each
-  step, joint and velocity limits, its hard self-collision constraint (margin d_s, trigger d_i).
+  step, joint and velocity limits, its hard self-collision constraint (margin d_s, trigger d_i);
+- mink (wbc.app.peers.arm_mink_worker): the same URDF through MuJoCo's own importer, a
+  position-only frame task of gain K dt, a posture task, its configuration and velocity limits
+  and CollisionAvoidanceLimit on the same geometry pairs (d_s, d_i); DAQP.
 
 Per solver: the median step time (us, over `repeats` runs, alternated), the hand's distance to
 the target after the run (m) and the least distance any pair reached (m), both measured here on
@@ -39,8 +42,11 @@ TARGET = (0.15, 0.0, 0.25)   # m: near the base, where the unguarded reach runs 
 GAIN, DT, STEPS = 2.0, 0.01, 300
 SAFETY, INFLUENCE, DAMPING = 0.005, 0.05, 0.5
 FRAME = "panda_hand"
+# mink's environment (pink's and placo's are wbc.app.bench.PEERS'): pinned, as the others
+MINK_PACKAGES = ["mink==1.3.0", "qpsolvers[daqp]==4.13.0"]
 ARM_PEERS = {"pink solve_ik (panda arm reach)": ("pink", "arm_pink_worker.py"),
-             "placo KinematicsSolver (panda arm reach)": ("placo", "arm_placo_worker.py")}
+             "placo KinematicsSolver (panda arm reach)": ("placo", "arm_placo_worker.py"),
+             "mink solve_ik (panda arm reach)": ("mink", "arm_mink_worker.py")}
 
 
 def arm_robot() -> tuple[Robot, str]:
@@ -116,7 +122,7 @@ def arm_reach(peer_pythons: dict[str, Path], repeats: int = 3) -> dict:
     pairs = collision_pairs(robot)
     setup = {"urdf": urdf, "q": robot.q_neutral.tolist(), "frame": FRAME, "target": list(TARGET),
              "pairs": [p.split(" - ") for p in pairs], "dt": DT, "gain": GAIN, "safety": SAFETY,
-             "influence": INFLUENCE}
+             "influence": INFLUENCE, "joints": list(robot.joint_names), "velocity": robot.velocity_limit.tolist()}
     workers = {label: ArmWorker(python, ARM_PEERS[label][1], setup) for label, python in peer_pythons.items()}
     runners = {"wbc HQP (panda arm reach)": lambda: wbc_run(robot), **{k: w.run for k, w in workers.items()}}
     times = {label: [] for label in runners}

@@ -513,9 +513,9 @@ def _bench(args) -> int:
     result = {"machine": bench.machine(), "steps": steps}
     with tempfile.TemporaryDirectory() as tmp:
         result["scaling"] = bench.scaling(Path(tmp))
-    from .armbench import ARM_PEERS, arm_reach
+    from .armbench import ARM_PEERS, MINK_PACKAGES, arm_reach
 
-    envs = {env: packages for env, packages, _ in bench.PEERS.values()}
+    envs = {**{env: packages for env, packages, _ in bench.PEERS.values()}, "mink": MINK_PACKAGES}
     arm_pythons = {} if args.no_peers else {label: bench.peer_python(env, envs[env], Path(".bench"), say)
                                             for label, (env, _) in ARM_PEERS.items()}
     result["arm_reach"] = arm_reach(arm_pythons)
