@@ -186,6 +186,15 @@ def test_a_bad_task_scenario_is_one_line_naming_the_key(change, message):
     assert message in str(err.value) and "\n" not in str(err.value)
 
 
+def test_the_closed_form_runs_a_task_scenario_and_leaves_its_inequalities_out():
+    sc = load_any_scenario("arm_obstacle").with_duration(1.0)
+    run = run_tasks(wbc.load_robot(sc.robot), sc, "closed-form")
+    s = run.summary()
+    assert run.solver == "closed-form" and s["stop_reason"] == "completed"
+    assert s["levels_met"][run.level_names[0]] == 0.0   # ignored by the closed form, never "met"
+    assert s["final_error"]["reach"] < s["initial_error"]["reach"] / 10
+
+
 def test_the_two_kinds_are_told_apart():
     with pytest.raises(InputError, match="a task scenario \\(kind = \"tasks\"\\).*`wbc run`"):
         load_scenario("arm_obstacle")

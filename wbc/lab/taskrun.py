@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -25,11 +25,12 @@ from ..base.errors import InputError
 from ..core.controller import Controller
 from ..core.kinematics import Kinematics, collision_distances, collision_pairs
 from ..core.robot import Robot
+from ..core.solvers import ClosedForm, HierarchicalQP
 from ..core.state import State
 from ..core.task import Stack
 from .taskscenario import TaskScenario
 
-SOLVER_NAMES = {"hqp": "hqp", "closed-form": "analytic"}
+SOLVERS = {"hqp": HierarchicalQP, "closed-form": ClosedForm}
 U_TOLERANCE = 1e-6   # of a joint's velocity limit: a command on its bound, as a QP meets it
 
 
@@ -52,7 +53,6 @@ class TaskRun:
     level_names: tuple[str, ...]
     step_time: np.ndarray         # (K - 1,) s, each controller step
     stop_reason: str = "completed"
-    extra: dict = field(default_factory=dict)
 
     def summary(self) -> dict:
         """Plain numbers (JSON-ready) and the verdict."""
@@ -127,10 +127,10 @@ def run_tasks(robot: Robot, scenario: TaskScenario, solver: str | None = None,
     t, q, errors, closest)` at every logged state (a live view). A stop (an error, Ctrl-C) keeps
     every completed step: the run is returned with the reason (its verdict fails)."""
     solver = solver or scenario.solver
-    if solver not in SOLVER_NAMES:
-        raise InputError(f"solver {solver!r}: expected one of {', '.join(SOLVER_NAMES)}")
+    if solver not in SOLVERS:
+        raise InputError(f"solver {solver!r}: expected one of {', '.join(SOLVERS)}")
     robot = scenario_robot(robot, scenario)
-    c = Controller(robot, scenario.stack, SOLVER_NAMES[solver], dt=scenario.dt)
+    c = Controller(robot, scenario.stack, SOLVERS[solver](rtol=scenario.rank_rtol), dt=scenario.dt)
     probes = servo_probes(robot, scenario.stack, scenario.dt)
     pairs = collision_pairs(robot)
     K, dt = scenario.steps + 1, scenario.dt
@@ -171,7 +171,8 @@ def run_tasks(robot: Robot, scenario: TaskScenario, solver: str | None = None,
             if progress is not None:
                 progress(done)
     except (Exception, KeyboardInterrupt) as exc:   # noqa: BLE001 - every cause keeps the completed steps
-        reason = "interrupted" if isinstance(exc, KeyboardInterrupt) else f"error: {exc}"
+        reason = ("interrupted" if isinstance(exc, KeyboardInterrupt) else
+                  f"error: {exc}" if str(exc) else f"stopped: {type(exc).__name__}")
     n = max(done - 1, 0)
     return TaskRun(robot, scenario, solver, t[:done], q[:done], u[:n], errors[:done], tuple(p[0] for p in probes),
                    closest[:done], closest_pair[:done], pairs, met[:n], tuple(lvl.name() for lvl in scenario.stack.levels),

@@ -16,6 +16,7 @@ this schema (the paper's scenarios, wbc.lab.scenario, are ``kind = "servo"``, th
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -57,7 +58,6 @@ class TaskExpect:
     error_max_m: float | None = setting(None, number(0.0, None, "m"),
                                         "the largest final error of a servo task (its units: m, rad)")
     u_over_limit_max: float | None = setting(1.0, number(0.0, None), "the largest |u_j| / the model's limit")
-    given: frozenset = frozenset()
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -97,8 +97,6 @@ class TaskScenario:
     @property
     def steps(self) -> int:
         """Control periods: the run logs steps + 1 samples, t = 0 .. steps * dt."""
-        import math
-
         return int(math.ceil(self.duration / self.dt - 1e-9))
 
     def with_duration(self, duration: float) -> "TaskScenario":
@@ -132,7 +130,7 @@ def task_scenario_from_data(data: dict, path: Path) -> TaskScenario:
         return schema.value(keys[key].metadata, cfg.get(key, {}), f"{where}.{key}")
 
     timing, num = section("timing"), section("numerics")
-    expect = replace(section("expect"), given=frozenset(cfg.get("expect", {})))
+    expect = section("expect")
     obstacles = section("obstacles") if "obstacles" in cfg else ()
     top = {key: section(key) for key in ("name", "description", "robot", "solver") if key in cfg}
     return TaskScenario(name=top.get("name", Path(path).stem), description=top.get("description", ""),
