@@ -77,6 +77,21 @@ def test_without_the_collision_level_the_arm_comes_closer_than_d_s():
     assert free.summary()["final_error"]["reach"] <= 1e-3
 
 
+def test_a_legged_robot_crouches_over_a_rock_with_its_stance_held():
+    """crouch_rock: titan8 (a floating base on its feet, its cameras seeing nothing here) lowers its
+    body towards a rock; the collision rows, through the closed chain, stop it at d_s (measured by
+    Pinocchio) with the stance held; without them the body goes into the rock."""
+    sc = load_any_scenario("crouch_rock")
+    robot = wbc.load_robot(sc.robot)
+    guarded = run_tasks(robot, sc)
+    safety = sc.stack.find("collision_avoidance").safety
+    assert oracle_closest(guarded).min() >= safety - 1e-4 and guarded.summary()["verdict"]["passed"]
+    stance = guarded.errors[:, guarded.servo_names.index("stance")]   # m: |l - l_d|
+    assert stance.max() < 1e-3 and stance[-1] < 1e-6   # the paper's bar at every step (the crouch's first order: 0.1 mm)
+    free = run_tasks(robot, sc.with_stack(Stack(sc.stack.levels[1:]) << sc.stack.find("joint_velocity_limits")))
+    assert free.summary()["distance_min_m"] < 0 and free.summary()["final_error"]["crouch"] < 1e-3
+
+
 def test_the_log_holds_the_errors_the_frame_gives():
     _, guarded, _ = obstacle_runs()
     model, data = guarded.robot.model, guarded.robot.model.createData()
@@ -200,7 +215,9 @@ def test_the_two_kinds_are_told_apart():
         load_scenario("arm_obstacle")
     assert not isinstance(load_any_scenario("sway_horizontal"), TaskScenario)
     sc = load_any_scenario("arm_obstacle")
-    with pytest.raises(InputError, match="robot 'titan8' has cameras"):
-        run_tasks(wbc.load_robot("titan8"), sc)
+    from wbc.core.tasks import ImagePoints
+
+    with pytest.raises(InputError, match="needs target points in its cameras' images; this controller has none"):
+        run_tasks(wbc.load_robot("titan8"), load_any_scenario("crouch_rock").with_stack(Stack([ImagePoints(name="v")])))
     with pytest.raises(InputError, match="solver 'qp'"):
         run_tasks(wbc.load_robot(sc.robot), sc, "qp")

@@ -263,10 +263,11 @@ class RunScene:
             return out
         R, p = base_pose(q)
         # the plate faces the robot's start (its normal along the ground x axis), at the points' centre
-        out.append(("target/plate", pin.SE3(np.eye(3), targets.mean(axis=0)).homogeneous))
+        if self.n_points:
+            out.append(("target/plate", pin.SE3(np.eye(3), targets.mean(axis=0)).homogeneous))
         for i, t in enumerate(targets):
             out.append((f"target/p{i}", pin.SE3(np.eye(3), t).homogeneous))
-        for cam in self.robot.cameras:
+        for cam in self.robot.cameras if self.n_points else ():   # (no target: no frustum drawn)
             Rc, pc = R @ cam.rotation, p + R @ cam.position
             out.append((f"cameras/{cam.name}", pin.SE3(Rc, pc).homogeneous))
             for i, t in enumerate(targets):
@@ -327,11 +328,11 @@ class RunScene:
 
 
 def task_scene(robot: Robot, scenario) -> "RunScene":
-    """The scene of a task scenario's run: the robot (with its obstacles), a goal marked at each
-    frame task's target position, no target points."""
+    """The scene of a task scenario's run: the robot (with its obstacles; a legged one's footholds
+    where it stands), a goal marked at each frame task's target position, no target points."""
     goals = [(t.name, t.position) for t in scenario.stack.tasks
              if getattr(t, "kind", "") == "frame_task" and getattr(t, "position", None) is not None]
-    return RunScene(robot, np.zeros((0, 3)), 0, goals=goals)
+    return RunScene(robot, Kinematics(robot, 0).feet_world(robot.q_neutral), 0, goals=goals)
 
 
 def draw_obstacle(node, ob) -> None:

@@ -76,7 +76,8 @@ class Controller:
         solver: "analytic" (the closed form: eq. 14, or the recursive null space), "hqp" (the
             strict hierarchical QP), or a solver's settings (wbc.core.solvers.ClosedForm,
             HierarchicalQP).
-        n_points: target points per camera; None: those of the first `step`'s measurement.
+        n_points: target points per camera; None: those of the first `step`'s measurement; 0: none
+            (a stack without image tasks on a robot with cameras: `step(state)` needs no measurement).
         dt: the control period (s) the position-limit rows look ahead by.
         x_d: the desired features (px); None: the first step's (hold the target where it is).
         l_d: the desired stance distances (m); None: the first step's (hold the stance).
@@ -139,7 +140,7 @@ class Controller:
         self.x_d = x_d
 
     def _compile(self, n_points: int) -> None:
-        if self.robot.cameras or n_points != 0:   # (a robot without cameras sees none)
+        if n_points != 0:   # none: the cameras see nothing (a task that needs their points is refused by name)
             check_points(n_points, "Controller")
         robot = self.robot
         kr = kernel_robot(robot)
@@ -209,9 +210,11 @@ class Controller:
             return _solution(self._step(state, points, x), self._reports)
 
     def _nothing_seen(self) -> Measurement:
-        """The measurement of a robot without cameras (none is needed); an InputError for one with cameras."""
-        if self.robot.cameras:
-            raise InputError("step: no measurement: expected wbc.Measurement(features) from this robot's cameras")
+        """The measurement of a robot without cameras, or of a controller of no target point (none
+        is needed); an InputError for one whose cameras see points."""
+        if self.robot.cameras and self.n_points != 0:
+            raise InputError("step: no measurement: expected wbc.Measurement(features) from this robot's cameras "
+                             "(or a controller of no target point: n_points=0)")
         return _NOTHING_SEEN
 
     def points_from_pixels(self, q: np.ndarray, x: np.ndarray) -> np.ndarray:

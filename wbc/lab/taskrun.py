@@ -92,7 +92,7 @@ def servo_probes(robot: Robot, stack: Stack, dt: float) -> list[tuple[str, float
     for task in stack.tasks:
         if task.is_constraint or task.is_objective or not getattr(task, "gain", None):
             continue
-        out.append((task.name, task.gain * np.sqrt(task.weight), Controller(robot, Stack([task]), "hqp", dt=dt)))
+        out.append((task.name, task.gain * np.sqrt(task.weight), Controller(robot, Stack([task]), "hqp", 0, dt=dt)))
     return out
 
 
@@ -111,11 +111,7 @@ def servo_errors(probes, state: State, l_d: np.ndarray, dt: float) -> np.ndarray
 
 
 def scenario_robot(robot: Robot, scenario: TaskScenario) -> Robot:
-    """The robot as the scenario runs it: among its obstacles (InputError for a robot with
-    cameras: a target seen by cameras is the paper's kind of scenario)."""
-    if robot.cameras:
-        raise InputError(f"robot '{robot.name}' has cameras: a task scenario runs a robot without cameras "
-                         "(a target seen by cameras is the servo kind, `wbc sway`)")
+    """The robot as the scenario runs it: among its obstacles."""
     return robot.with_obstacles(robot.obstacles + tuple(scenario.obstacles)) if scenario.obstacles else robot
 
 
@@ -130,7 +126,8 @@ def run_tasks(robot: Robot, scenario: TaskScenario, solver: str | None = None,
     if solver not in SOLVERS:
         raise InputError(f"solver {solver!r}: expected one of {', '.join(SOLVERS)}")
     robot = scenario_robot(robot, scenario)
-    c = Controller(robot, scenario.stack, SOLVERS[solver](rtol=scenario.rank_rtol), dt=scenario.dt)
+    # no target point: a robot's cameras see nothing here (an image task is refused by name)
+    c = Controller(robot, scenario.stack, SOLVERS[solver](rtol=scenario.rank_rtol), 0, dt=scenario.dt)
     probes = servo_probes(robot, scenario.stack, scenario.dt)
     pairs = collision_pairs(robot)
     K, dt = scenario.steps + 1, scenario.dt

@@ -1,5 +1,5 @@
 """Task scenarios: a stack of tasks on any robot, without a target seen by cameras: an arm
-reaching around obstacles, a humanoid keeping its feet. ``kind = "tasks"`` in the file picks
+reaching around obstacles, a legged robot keeping its stance clear of a rock. ``kind = "tasks"`` in the file picks
 this schema (the paper's scenarios, wbc.lab.scenario, are ``kind = "servo"``, the default)::
 
     kind = "tasks"

@@ -106,6 +106,9 @@ class Task {
   /// prepare, the centre of mass asked for first where the task reads it (`com`).
   void prepare_for(const Robot& robot, int n_features, Needs& needs) {
     require(robot);
+    if (requires_.cameras && n_features == 0)
+      throw std::invalid_argument("task '" + name + "' (" + kind + ") needs target points in its cameras' images; "
+                                  "this controller has none (n_points = 0)");
     if (com) need_com(robot, needs);
     prepare(robot, n_features, needs);
   }
