@@ -309,6 +309,22 @@ def test_a_collision_task_is_refused_where_there_is_nothing_to_watch():
                        Regularization(name="r", space="joints") << CollisionAvoidance(name="c"), "hqp", dt=0.01)
 
 
+def test_the_bounds_on_obstacles_pairs_and_names(monkeypatch):
+    from wbc.base import limits
+    from wbc.base.errors import ModelError
+    from wbc.core import collision
+
+    many = [dict(name=f"b{i}", shape="sphere", radius=0.01, position=(5.0 + 0.1 * i, 0.0, 0.0)) for i in range(1001)]
+    with pytest.raises(InputError, match="1001 obstacles: expected at most 1000"):
+        collision_pairs(bare_panda().with_obstacles(many))
+    with pytest.raises(ModelError, match="a name of 300 characters"):
+        collision_pairs(bare_panda().with_obstacles([dict(name="x" * 300, shape="sphere", radius=0.1)]))
+    assert limits.MAX_OBSTACLES == 1000
+    monkeypatch.setattr(collision, "MAX_COLLISION_PAIRS", 50)
+    with pytest.raises(ModelError, match=r"\d+ collision pairs to watch: expected at most 50"):
+        collision_pairs(bare_panda().with_obstacles(OBSTACLES[:1]))
+
+
 def test_an_obstacle_object_and_its_table_are_one(panda):
     assert panda.obstacles[0] == Obstacle(**OBSTACLES[0])
     assert bare_panda().with_obstacles([Obstacle(**OBSTACLES[0])]).obstacles == panda.obstacles[:1]

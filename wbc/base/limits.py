@@ -25,6 +25,9 @@ MAX_FEET = 8
 MAX_CAMERAS = 8
 MAX_POINTS = 300
 MAX_NAME = 256
+MAX_OBSTACLES = 1000          # a scenario's or a robot's obstacles
+MAX_COLLISION_PAIRS = 100_000  # watched pairs: each a distance at every step where it is near
+MAX_HULL_POINTS = 100_000     # a collision mesh's points, before its hull
 
 # the timing and the camera's noise, in a scenario file and in the library alike
 DT_RANGE = (1e-5, 1.0)   # s: 100 kHz .. 1 Hz control

@@ -24,6 +24,7 @@ import pinocchio as pin
 
 from ..base import schema
 from ..base.errors import InputError, ModelError
+from ..base.limits import MAX_COLLISION_PAIRS, MAX_HULL_POINTS, MAX_OBSTACLES, check_names
 from ..base.schema import REQUIRED, choice, number, setting, vector
 
 SHAPES = ("sphere", "box", "capsule", "plane")
@@ -109,6 +110,8 @@ def kernel_shapes(model: pin.Model, geometry: pin.GeometryModel | None, obstacle
     parent joint) then the obstacles (on joint 0), and the watched pairs: the geometry model's
     collision pairs, then each obstacle with every shape that moves. ModelError for a shape the
     kernel cannot take (ellipsoids, cones, height fields, octrees)."""
+    if len(obstacles) > MAX_OBSTACLES:
+        raise InputError(f"{len(obstacles)} obstacles: expected at most {MAX_OBSTACLES} (wbc.base.limits)")
     shapes, pairs = [], []
     if geometry is not None:
         for obj in geometry.geometryObjects:
@@ -122,7 +125,11 @@ def kernel_shapes(model: pin.Model, geometry: pin.GeometryModel | None, obstacle
         k = len(shapes)
         shapes.append(_shape(ob.name, 0, ob.placement(), kind, size, None, None, True))
         pairs += [(i, k) for i in moving]
+    if len(pairs) > MAX_COLLISION_PAIRS:
+        raise ModelError(f"{len(pairs)} collision pairs to watch: expected at most {MAX_COLLISION_PAIRS} "
+                         "(wbc.base.limits; an SRDF's disabled pairs, fewer shapes or obstacles)")
     names = [s.name for s in shapes]
+    check_names(names, "collision shapes")
     if len(set(names)) != len(names):
         dup = sorted({n for n in names if names.count(n) > 1})
         raise InputError(f"collision shapes and obstacles share the names {dup}: expected unique names")
@@ -153,6 +160,9 @@ def _coal_shape(obj: pin.GeometryObject):
         return "box", list(np.asarray(g.halfSide, float)), None, None
     if isinstance(g, (coal.BVHModelBase, coal.ConvexBase)):
         points = np.asarray(g.vertices() if isinstance(g, coal.BVHModelBase) else g.points(), float).reshape(-1, 3)
+        if len(points) > MAX_HULL_POINTS:
+            raise ModelError(f"collision mesh '{obj.name}': {len(points)} points: expected at most {MAX_HULL_POINTS} "
+                             "(wbc.base.limits)")
         return ("convex", [], *convex_hull(points, obj.name))
     raise ModelError(f"collision object '{obj.name}': a {type(g).__name__}, expected a sphere, capsule, cylinder, "
                      "box or mesh")
