@@ -235,10 +235,12 @@ def test_unknown_robot_name_gets_a_suggestion():
 @pytest.mark.slow
 @pytest.mark.parametrize("urdf, passes", [
     ("anymal_c_simple_description/urdf/anymal.urdf", True), ("go2_description/urdf/go2.urdf", True),
-    ("b1_description/urdf/b1.urdf", True), ("solo_description/robots/solo.urdf", False)])
+    ("b1_description/urdf/b1.urdf", True), ("b1_description/urdf/b1-z1.urdf", True),
+    ("solo_description/robots/solo.urdf", False)])
 def test_example_robot_data_quadrupeds_get_a_rig_that_sways_or_none_and_one_line(tmp_path, urdf, passes):
-    """As written by `wbc rig`, 0 edited lines: the rig passes `wbc sway --check`; solo8's
-    two-joint legs get no rig and one line saying why."""
+    """As written by `wbc rig`, 0 edited lines: the rig passes `wbc sway --check` (b1-z1 carries its
+    7-joint arm: joints of no leg, held still by the law's minimum norm); solo8's two-joint legs get
+    no rig and one line saying why."""
     proc = wbc_cli("rig", str(ERD / urdf), "--out", "rig.toml", cwd=tmp_path)
     if not passes:
         assert proc.returncode == 2 and not (tmp_path / "rig.toml").exists() and list(tmp_path.iterdir()) == []
