@@ -110,8 +110,8 @@ def test_a_mesh_is_watched_as_its_convex_hull_never_farther_than_the_mesh():
     for _ in range(10):
         q = random_q(ur5, rng, 1.0)
         mesh, hull = oracle_distances(ur5, geom, q), collision_distances(ur5, q)
-        # up to coal's GJK tolerance (DistanceRequest.gjk_tolerance, 1e-6 of the distances' scale)
-        assert np.all(hull <= mesh + 1e-6 * np.max(np.abs(mesh)))
+        # up to the precision of coal's GJK (DistanceRequest.gjk_tolerance: 1e-6 m on the distance)
+        assert np.all(hull <= mesh + 1e-6)
         closer += np.sum(hull < mesh - 1e-6)
     assert closer > 0   # the hulls are not the meshes
 
@@ -196,7 +196,7 @@ def test_a_floating_base_pair_moves_through_the_closed_chain():
     """titan8's legs near an obstacle: the rows' rates are the distances' rates along the
     closed-chain motion (the joints moved, the base refitted onto the footholds)."""
     # a sphere: its distance to titan8's boxes and cylinders in closed form, smooth enough to difference
-    # (a GJK distance between two polytopes is precise to ~1e-6 of its scale: coal's gjk_tolerance)
+    # (a GJK distance between two polytopes is precise to ~1e-6 m: coal's gjk_tolerance)
     robot = load_robot("titan8").with_obstacles([dict(name="rock", shape="sphere", radius=0.05,
                                                       position=(0.35, 0.45, 0.05))])
     ob = [i for i, p in enumerate(collision_pairs(robot)) if p.endswith(" - rock")]

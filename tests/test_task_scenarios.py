@@ -92,6 +92,29 @@ def test_a_legged_robot_crouches_over_a_rock_with_its_stance_held():
     assert free.summary()["distance_min_m"] < 0 and free.summary()["final_error"]["crouch"] < 1e-3
 
 
+def test_a_quadruped_carrying_an_arm_reaches_past_a_ball_with_its_stance_and_body_held():
+    """quadruped_arm_reach: b1z1 (example-robot-data's b1_z1 on a rig of ours) reaches with its
+    gripper past a ball, the stance and the body's pose held; the arm's pairs with the ball stay at
+    d_s - 0.1 mm or more, by Pinocchio on the meshes (their hulls, the kernel's, closer still)."""
+    sc = load_any_scenario("quadruped_arm_reach")
+    robot = wbc.load_robot(sc.robot)
+    run = run_tasks(robot, sc)
+    s = run.summary()
+    assert s["verdict"]["passed"], s["verdict"]
+    assert run.pair_names and all(p.endswith(" - ball") for p in run.pair_names)   # the task's pairs only
+    geom, names = oracle_geometry(run.robot)
+    geom.removeAllCollisionPairs()   # the ball's pairs alone (the arm's meshes against it)
+    for a, b in names:
+        if b == "ball":
+            geom.addCollisionPair(pin.CollisionPair(geom.getGeometryId(a), geom.getGeometryId(b)))
+    meshes = np.array([oracle_distances(run.robot, geom, q).min() for q in run.q])
+    safety = sc.stack.find("collision_avoidance").safety
+    # a hull is never farther than its mesh, up to the precision of coal's GJK (gjk_tolerance, 1e-6 m)
+    assert meshes.min() >= safety - 1e-4 and np.all(meshes >= run.closest - 1e-6)
+    errors = dict(zip(run.servo_names, run.errors.max(axis=0)))
+    assert errors["stance"] < 1e-6 and errors["body"] < 1e-4 and s["final_error"]["reach"] < 5e-3   # m, rad (body: 5 µm measured)
+
+
 def test_the_log_holds_the_errors_the_frame_gives():
     _, guarded, _ = obstacle_runs()
     model, data = guarded.robot.model, guarded.robot.model.createData()

@@ -4,8 +4,9 @@ limits), with what a user of the stack wants to see logged at every step:
 
 - each servo task's error, the norm of the error its rows servo (b = K e: ||e|| = ||b|| / K, in its
   units: m, rad), measured by a controller of that task alone at the logged state;
-- the closest watched collision pair and its distance (m, negative: overlapping), as the kernel
-  measures them (coal, meshes as their hulls);
+- the closest of the pairs the stack's collision tasks watch (every pair of the robot's if it has
+  none) and its distance (m, negative: overlapping), as the kernel measures them (coal, meshes as
+  their hulls);
 - each level met or not, and the controller's step time (s).
 
 The verdict (`summary()["verdict"]`): the run completed, every value is finite, and the bounds of
@@ -46,9 +47,9 @@ class TaskRun:
     u: np.ndarray                 # (K - 1, nj) rad/s (m/s for a prismatic joint), the commands
     errors: np.ndarray            # (K, servo tasks): each one's error norm (its units)
     servo_names: tuple[str, ...]
-    closest: np.ndarray           # (K,) m: the least distance of a watched pair (NaN: none watched)
+    closest: np.ndarray           # (K,) m: the least distance of a guarded pair (NaN: none)
     closest_pair: np.ndarray      # (K,) its index into pair_names (-1: none)
-    pair_names: tuple[str, ...]
+    pair_names: tuple[str, ...]   # the guarded pairs (guarded_pairs)
     met: np.ndarray               # (K - 1, levels) bool
     level_names: tuple[str, ...]
     step_time: np.ndarray         # (K - 1,) s, each controller step
@@ -83,6 +84,14 @@ class TaskRun:
             checks["u_over_limit_max"] = u_over <= e.u_over_limit_max + U_TOLERANCE
         out["verdict"] = {"passed": all(checks.values()), "checks": checks}
         return out
+
+
+def guarded_pairs(robot: Robot, stack: Stack) -> tuple[str, ...]:
+    """The pairs the stack's collision tasks watch, in the robot's order (every pair of the robot's
+    where the stack has no collision task)."""
+    watched = {name for task in stack.tasks for name in task.watched(robot, 0)}
+    every = collision_pairs(robot)
+    return tuple(p for p in every if p in watched) if watched else every
 
 
 def servo_probes(robot: Robot, stack: Stack, dt: float) -> list[tuple[str, float, Controller]]:
@@ -129,7 +138,9 @@ def run_tasks(robot: Robot, scenario: TaskScenario, solver: str | None = None,
     # no target point: a robot's cameras see nothing here (an image task is refused by name)
     c = Controller(robot, scenario.stack, SOLVERS[solver](rtol=scenario.rank_rtol), 0, dt=scenario.dt)
     probes = servo_probes(robot, scenario.stack, scenario.dt)
-    pairs = collision_pairs(robot)
+    pairs = guarded_pairs(robot, scenario.stack)
+    every = collision_pairs(robot)
+    columns = np.array([every.index(p) for p in pairs], dtype=int)
     K, dt = scenario.steps + 1, scenario.dt
     state = State.standing(robot)
     t = np.arange(K) * dt
@@ -147,7 +158,7 @@ def run_tasks(robot: Robot, scenario: TaskScenario, solver: str | None = None,
         q[k] = state.q
         errors[k] = servo_errors(probes, state, l_d, dt)
         if pairs:
-            d = collision_distances(robot, state.q)
+            d = collision_distances(robot, state.q)[columns]
             closest_pair[k] = int(np.nanargmin(d))
             closest[k] = d[closest_pair[k]]
         if observe is not None:
