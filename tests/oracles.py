@@ -443,9 +443,16 @@ def balance_rows(task: StaticBalance, ctx: TaskContext) -> Rows:
     return make_rows(ctx.robot.n_joints, C=-(N @ snap.J_com[:2]) * ctx.dt, d=N @ snap.com[:2] - h - task.margin)
 
 
+def regularization_space(task: Regularization, robot) -> str:
+    """"feet" or "joints": "auto" is the feet's on a robot standing on its feet, else the joints'."""
+    if task.space == "auto":
+        return "feet" if robot.n_feet >= 3 else "joints"
+    return task.space
+
+
 def regularization_rows(task: Regularization, ctx: TaskContext) -> Rows:
     nj = ctx.robot.n_joints
-    A = ctx.snap.J_rtheta if task.space == "feet" else np.eye(nj)
+    A = ctx.snap.J_rtheta if regularization_space(task, ctx.robot) == "feet" else np.eye(nj)
     return make_rows(nj, A, np.zeros(A.shape[0]))
 
 
@@ -561,7 +568,8 @@ def paper_law(stack: Stack, robot: Robot, rtol: float = 1e-6, leg_singular_rtol:
     types = [[(type(t), t.weight) for t in lvl.tasks] for lvl in eq_levels]
     if len(types) not in (2, 3) or types[0] != [(StanceDistances, 1.0)] or types[1] != [(ImagePoints, 1.0)]:
         return None
-    if len(types) == 3 and not (types[2] == [(Regularization, 1.0)] and eq_levels[2].tasks[0].space == "feet"):
+    if len(types) == 3 and not (types[2] == [(Regularization, 1.0)]
+                                and eq_levels[2].tasks[0].space in ("feet", "auto")):   # (a legged robot's)
         return None
     vision = eq_levels[1].tasks[0]
     if vision.cameras is not None or vision.points is not None:

@@ -1,5 +1,6 @@
 // The lowest level: min ||r-dot||^2 = ||J_rtheta u||^2 (space Feet, what eq. 14's
-// pseudo-inverses pick) or min ||u||^2 (space Joints).
+// pseudo-inverses pick) or min ||u||^2 (space Joints); space "auto" (the default) is the feet's on
+// a robot standing on its feet and the joints' on any other (an arm).
 #include "../task_type.hpp"
 
 namespace wbc {
@@ -10,16 +11,23 @@ enum class Space { Feet, Joints };
 class Regularization : public Task {
  public:
   Regularization(std::string name, double, double weight, const Params& p)
-      : Task(std::move(name), 1.0, weight), space(p.text("space") == "feet" ? Space::Feet : Space::Joints) {}
-  Space space;
+      : Task(std::move(name), 1.0, weight), asked(p.text("space")),
+        space(asked == "joints" ? Space::Joints : Space::Feet) {}
+  std::string asked;   // "feet", "joints" or "auto"
+  Space space;         // the space kept small (auto: resolved in prepare)
   const char* unit() const override { return space == Space::Feet ? "m/s" : "rad/s"; }
   void prepare(const Robot& robot, int, Needs&) override {
-    if (space == Space::Feet && robot.n_feet() == 0)
+    if (asked == "feet" && robot.n_feet() == 0)
       throw std::invalid_argument("task '" + name + "' (regularization) with space = \"feet\" needs a robot "
                                   "standing on its feet; this one has none: expected space = \"joints\"");
+    space = resolved(robot);
   }
   std::pair<int, int> counts(const Robot& robot, int) const override {
-    return {space == Space::Feet ? 3 * robot.n_feet() : robot.nj, 0};
+    return {resolved(robot) == Space::Feet ? 3 * robot.n_feet() : robot.nj, 0};
+  }
+  Space resolved(const Robot& robot) const {
+    if (asked == "auto") return robot.n_feet() >= 3 ? Space::Feet : Space::Joints;
+    return space;
   }
   Eq14Term eq14_term() const override {
     return {space == Space::Feet ? Eq14Role::FootRates : Eq14Role::None, 0.0, 0.0, nullptr};
@@ -49,10 +57,11 @@ class Regularization : public Task {
 WBC_TASK_TYPE(declare_regularization) {
   return TaskType("regularization", "Regularization",
                   "The lowest level: min ||r-dot||^2 (space = \"feet\", what eq. 14's pseudo-inverses pick) or "
-                  "min ||u||^2 (space = \"joints\").")
+                  "min ||u||^2 (space = \"joints\"); \"auto\" (the default): the feet's on a robot standing on "
+                  "its feet, the joints' on any other.")
       .is_objective()
-      .choice("space", "what is kept small: the feet's rates in the base frame, or the joint rates",
-              {"feet", "joints"}, "feet")
+      .choice("space", "what is kept small: the feet's rates in the base frame, the joint rates, or auto (the "
+              "feet's where the robot stands on feet, else the joints')", {"feet", "joints", "auto"}, "auto")
       .make<Regularization>();
 }
 
