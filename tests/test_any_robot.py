@@ -202,3 +202,17 @@ def test_a_legged_rig_with_a_continuous_hip_loads_and_sways(tmp_path):
     scenario = replace(wbc.load_scenario(), duration=2.0)
     a, b = wbc.run(bot, scenario), wbc.run(titan8, scenario)
     np.testing.assert_allclose(a.u, b.u, rtol=0, atol=1e-9 * np.abs(b.u).max())
+
+
+def test_the_regularization_follows_the_robot_by_default():
+    """space = "auto" (the default): an arm's joint rates, a legged robot's foot rates."""
+    rob = arm("ur5")
+    nj = rob.n_joints
+    assert Regularization(name="reg").counts(rob, 0) == (nj, 0)
+    assert Regularization(name="reg").counts(shipped("titan8"), 12) == (12, 0)   # 3 x 4 feet
+    target = np.array([0.3, 0.2, 0.4])
+    stack = FrameTask(name="tip", frame="tool0", position=target) / Regularization(name="reg")
+    u = wbc.Controller(rob, stack, "hqp", dt=0.01).step(wbc.State.standing(rob)).u
+    joints = wbc.Controller(rob, FrameTask(name="tip", frame="tool0", position=target)
+                            / Regularization(name="reg", space="joints"), "hqp", dt=0.01).step(wbc.State.standing(rob)).u
+    np.testing.assert_array_equal(u, joints)
