@@ -232,15 +232,15 @@ def check(obj, where: str | None = None) -> None:
         raw, ann = getattr(obj, f.name), f.metadata["schema"]
         if raw is None or ann is Any or isinstance(ann, (Tables, Tagged, Named)) or dataclasses.is_dataclass(ann):
             continue
-        value(f.metadata, _plain(raw), f"{where}.{name}")
+        value(f.metadata, plain(raw), f"{where}.{name}")
 
 
-def _plain(raw):
+def plain(raw):
     """Python values as TOML gives them: numpy arrays and tuples as lists, numpy scalars as floats."""
     if hasattr(raw, "tolist"):
         return raw.tolist()
     if isinstance(raw, tuple):
-        return [_plain(v) for v in raw]
+        return [plain(v) for v in raw]
     return raw
 
 
@@ -385,7 +385,7 @@ def _key(f: dataclasses.Field, defs: dict) -> dict:
     if doc or unit:
         out["description"] = doc + (f" ({unit})" if unit else "")
     if f.default is not MISSING and f.default is not None and not isinstance(meta["schema"], (Tagged, Named)):
-        default = _plain(f.default)
+        default = plain(f.default)
         if not (dataclasses.is_dataclass(default) or isinstance(default, (list, tuple)) and default
                 and dataclasses.is_dataclass(default[0])):
             out["default"] = default

@@ -51,9 +51,10 @@ class Obstacle:
     normal: tuple | None = setting(None, vector(3, MAX_EXTENT), "a plane's upward normal (default: +z)")
 
     def __post_init__(self):
+        """Each key's type and range (the schema's own checks, for an obstacle built in Python too),
+        then what relates them: the keys a shape needs and takes, a box's sides, a plane's normal."""
         where = f"obstacle '{self.name}'"
-        if self.shape not in SHAPES:
-            raise InputError(f"{where}: shape {self.shape!r}, expected one of {', '.join(SHAPES)}")
+        schema.check(self, where)
         wants = {"sphere": ("radius",), "box": ("size",), "capsule": ("radius", "length"), "plane": ()}[self.shape]
         for key in ("radius", "length", "size", "normal"):
             given = getattr(self, key) is not None
@@ -61,16 +62,7 @@ class Obstacle:
                 raise InputError(f"{where}: a {self.shape} needs '{key}'")
             if given and key not in wants and not (key == "normal" and self.shape == "plane"):
                 raise InputError(f"{where}: a {self.shape} takes no '{key}' (it takes {', '.join(wants) or 'normal'})")
-        for key, n in (("position", 3), ("rpy", 3), ("size", 3), ("normal", 3)):
-            v = getattr(self, key)
-            if v is not None and (np.shape(v) != (n,) or not np.all(np.isfinite(np.asarray(v, float)))
-                                  or np.max(np.abs(v)) > MAX_EXTENT):
-                raise InputError(f"{where}: {key} = {v!r}, expected {n} finite numbers (within {MAX_EXTENT:g})")
-        for key in ("radius", "length"):
-            v = getattr(self, key)
-            if v is not None and not (isinstance(v, (int, float)) and 0 < v <= MAX_SIZE):
-                raise InputError(f"{where}: {key} = {v!r} m, expected a positive number (at most {MAX_SIZE:g})")
-        if self.size is not None and not all(0 < s <= MAX_SIZE for s in self.size):
+        if self.size is not None and not all(s > 0 for s in self.size):
             raise InputError(f"{where}: size = {list(self.size)} m, expected positive sides (at most {MAX_SIZE:g})")
         if self.normal is not None and np.linalg.norm(self.normal) < 1e-9:
             raise InputError(f"{where}: normal = {list(self.normal)}, expected a non-zero vector")
@@ -80,8 +72,7 @@ class Obstacle:
         """An obstacle from a table of its fields, read as a scenario's [[obstacles]] are (numpy
         numbers and arrays taken as the plain numbers they hold)."""
         if isinstance(table, dict):
-            table = {k: np.asarray(v).tolist() if isinstance(v, (np.ndarray, np.generic, tuple, list)) else v
-                     for k, v in table.items()}
+            table = {k: schema.plain(v) for k, v in table.items()}
         return schema.read(cls, table, where)
 
     def placement(self) -> pin.SE3:

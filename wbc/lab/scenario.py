@@ -279,7 +279,7 @@ def load_scenario(name_or_path: str | Path | None = None) -> Scenario:
     if is_task_scenario(data):
         raise InputError(f"{path}: a task scenario (kind = \"tasks\"), not a target servoed by cameras: "
                          "`wbc run` and `wbc stack` take it (wbc.lab.scenario.load_any_scenario)")
-    return scenario_from_data(_extended(path), path)
+    return scenario_from_data(_extended(path, data), path)
 
 
 def load_any_scenario(name_or_path: str | Path | None = None) -> "Scenario | TaskScenario":
@@ -289,7 +289,7 @@ def load_any_scenario(name_or_path: str | Path | None = None) -> "Scenario | Tas
     data = read_toml(path)
     if is_task_scenario(data):
         return task_scenario_from_data(data, path)
-    return scenario_from_data(_extended(path), path)
+    return scenario_from_data(_extended(path, data), path)
 
 
 def scenario_data(name_or_path: str | Path | None = None) -> tuple[dict, Path]:
@@ -340,13 +340,13 @@ def scenario_from_data(data: dict, path: Path) -> Scenario:
     )
 
 
-def _extended(path: Path) -> dict:
+def _extended(path: Path, data: dict | None = None) -> dict:
     """The scenario file at `path` merged over the scenarios it extends (`extends = NAME|FILE`,
     a file relative to this one): tables key by key, any other value replaced; a motion (or a
     task) of another type replaces the base's whole; the name and description are never
     inherited. The duration follows one rule, here as in `Scenario.with_motion`: a file that
     sets a [motion] runs for that motion's duration unless its own [timing] says otherwise."""
-    chain, data = [path], read_toml(path)
+    chain, data = [path], read_toml(path) if data is None else data   # (data: the file's, read already)
     layers = [data]
     while "extends" in data:
         base = data["extends"]

@@ -18,6 +18,7 @@ struct CollisionWorld::Coal {
   std::vector<std::shared_ptr<coal::CollisionGeometry>> geometry;
   std::vector<Vec3> centre;      // each shape's bounding-sphere centre in its own frame, m
   std::vector<double> radius;    // and radius (infinite: a plane)
+  std::vector<char> plane;       // each shape a plane (a half-space) or not
   coal::DistanceRequest request;
 };
 
@@ -75,6 +76,7 @@ CollisionWorld::CollisionWorld(std::vector<ShapeSpec> shapes, std::vector<std::p
     const bool plane = s.kind == "plane";
     coal_->centre.push_back(plane ? Vec3::Zero() : Vec3(g->aabb_center));
     coal_->radius.push_back(plane ? std::numeric_limits<double>::infinity() : g->aabb_radius);
+    coal_->plane.push_back(plane);
   }
   const int n = static_cast<int>(specs_.size());
   for (std::size_t k = 0; k < pairs_.size(); ++k) {
@@ -85,7 +87,7 @@ CollisionWorld::CollisionWorld(std::vector<ShapeSpec> shapes, std::vector<std::p
     if (specs_[a].joint == specs_[b].joint)
       throw std::invalid_argument("collision pair " + pair_name(static_cast<int>(k)) +
                                   ": both shapes on one joint, which never moves them apart");
-    if (specs_[a].kind == "plane" && specs_[b].kind == "plane")
+    if (coal_->plane[a] && coal_->plane[b])
       throw std::invalid_argument("collision pair of two planes (" + specs_[a].name + ", " + specs_[b].name + ")");
   }
 }
@@ -114,9 +116,9 @@ void CollisionWorld::distances(const std::vector<int>& which, const std::vector<
     // broad phase: a lower bound on the distance from the bounding spheres (a plane: its normal)
     const Vec3 ca = Ra * coal_->centre[a] + ta, cb = Rb * coal_->centre[b] + tb;
     double bound;
-    if (specs_[a].kind == "plane")
+    if (coal_->plane[a])
       bound = Ra.col(2).dot(cb - ta) - coal_->radius[b];
-    else if (specs_[b].kind == "plane")
+    else if (coal_->plane[b])
       bound = Rb.col(2).dot(ca - tb) - coal_->radius[a];
     else
       bound = (cb - ca).norm() - coal_->radius[a] - coal_->radius[b];
