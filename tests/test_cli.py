@@ -12,7 +12,7 @@ import pytest
 WBC = [sys.executable, "-m", "wbc.app.cli"]
 ENV = {k: v for k, v in os.environ.items() if k != "COLUMNS"}
 
-NPZ_KEYS = {"t", "q", "u", "x", "x_d", "targets", "l", "l_d", "slip", "camera_in_base", "intrinsics",
+NPZ_KEYS = {"t", "q", "u", "x", "x_d", "targets", "l", "l_d", "slip", "camera_joints", "camera_in_base", "intrinsics",
             "gains", "latency_frames", "dt", "robot", "wbc_version", "pin_version"}
 
 

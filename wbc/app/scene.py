@@ -261,15 +261,14 @@ class RunScene:
         out = [(c.path.lower().removeprefix("/meshcat/"), c.matrix) for c in self._window.take()]
         if self.n_feet < 3:   # an arm: only its links move
             return out
-        R, p = base_pose(q)
         # the plate faces the robot's start (its normal along the ground x axis), at the points' centre
         if self.n_points:
             out.append(("target/plate", pin.SE3(np.eye(3), targets.mean(axis=0)).homogeneous))
         for i, t in enumerate(targets):
             out.append((f"target/p{i}", pin.SE3(np.eye(3), t).homogeneous))
-        for cam in self.robot.cameras if self.n_points else ():   # (no target: no frustum drawn)
-            Rc, pc = R @ cam.rotation, p + R @ cam.position
-            out.append((f"cameras/{cam.name}", pin.SE3(Rc, pc).homogeneous))
+        for cam, M in zip(self.robot.cameras, self.robot.camera_poses(q)) if self.n_points else ():
+            pc = M.translation   # (no target: no frustum drawn)
+            out.append((f"cameras/{cam.name}", M.homogeneous))
             for i, t in enumerate(targets):
                 out.append((f"rays/{cam.name}_{i}", _ray_matrix(pc, t)))
         com = pin.centerOfMass(self.robot.model, self._com_data, q)

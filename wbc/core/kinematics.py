@@ -65,7 +65,7 @@ def kernel_robot(robot: Robot) -> _kernel.Robot:
             for f in robot.foot_ids]
     cams = [_kernel.Camera(rotation=c.rotation, position=c.position, fx=c.intrinsics.fx, fy=c.intrinsics.fy,
                            cx=c.intrinsics.cx, cy=c.intrinsics.cy, width=float(c.intrinsics.width),
-                           height=float(c.intrinsics.height), name=c.name) for c in robot.cameras]
+                           height=float(c.intrinsics.height), name=c.name, joint=c.joint) for c in robot.cameras]
     kr = _kernel.make_robot(joints=joints, feet=feet, legs=[list(map(int, cols)) for cols in robot.leg_joints],
                             cameras=cams, joint_names=list(robot.joint_names), lower=robot.joint_lower,
                             upper=robot.joint_upper, velocity=robot.velocity_limit,

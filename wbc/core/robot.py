@@ -43,13 +43,14 @@ class NeutralTable:
 
 @dataclass(frozen=True)
 class CameraTable:
-    """[[cameras]]: a camera fixed on the base."""
+    """[[cameras]]: a camera fixed on the base, or on a frame of the model (an arm's wrist)."""
 
     name: str = setting(REQUIRED, str, "the camera's name")
-    position: tuple = setting(REQUIRED, vector(3, 10.0, "m"), "its optical centre in the base frame")
-    optical_axis: tuple = setting((1.0, 0.0, 0.0), vector(3), "its optical axis in the base frame")
-    image_down: tuple = setting((0.0, 0.0, -1.0), vector(3), "the image's down direction in the base frame")
+    position: tuple = setting(REQUIRED, vector(3, 10.0, "m"), "its optical centre in its frame")
+    optical_axis: tuple = setting((1.0, 0.0, 0.0), vector(3), "its optical axis in its frame")
+    image_down: tuple = setting((0.0, 0.0, -1.0), vector(3), "the image's down direction in its frame")
     intrinsics: Intrinsics = setting(None, Intrinsics, "its own intrinsics (default: the rig's [intrinsics])")
+    frame: str = setting(None, str, "the model frame it is fixed on (default: the base)")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -76,20 +77,28 @@ def rig_json_schema() -> dict:
 
 @dataclass(frozen=True)
 class CameraMount:
-    """A camera fixed on the base: pose ^bM_c and intrinsics.
+    """A camera fixed in the frame of the model's joint `joint` (1: the floating base; a later
+    joint: a link, e.g. an arm's wrist): pose ^jM_c and intrinsics.
 
     `rotation` (3 x 3) has the camera axes (x right, y down, z optical axis) as columns,
-    expressed in the base frame; `position` (m) is the optical centre in the base frame.
+    expressed in that joint's frame; `position` (m) is the optical centre in it.
     """
 
     name: str
     rotation: np.ndarray
     position: np.ndarray
     intrinsics: Intrinsics
+    joint: int = 1
 
     @property
     def placement(self) -> pin.SE3:
+        """^jM_c: the camera in its joint's frame."""
         return pin.SE3(self.rotation, self.position)
+
+    @property
+    def on_link(self) -> bool:
+        """Whether it rides on a link (its view moves with joints, not only with the base)."""
+        return self.joint != 1
 
 
 @dataclass
@@ -186,6 +195,12 @@ class Robot:
         limits = self.model.lowerPositionLimit if lower else self.model.upperPositionLimit
         return np.array([(-np.inf if lower else np.inf) if self.model.joints[j].nq == 2
                          else limits[self.model.joints[j].idx_q] for j in self._joints], dtype=float)
+
+    def camera_poses(self, q: np.ndarray) -> list[pin.SE3]:
+        """Each camera's pose ^0M_c in the ground frame at configuration q (forward kinematics)."""
+        data = self.model.createData()
+        pin.forwardKinematics(self.model, data, np.asarray(q, dtype=float))
+        return [data.oMi[c.joint] * c.placement for c in self.cameras]
 
     def positions(self, q: np.ndarray) -> np.ndarray:
         """Each column's position at q (nj,): its angle (rad; atan2(sin, cos) for a continuous
@@ -371,11 +386,13 @@ def _from_rig(rig_path: Path, urdf_override: Path | None = None) -> Robot:
     for i, raw in enumerate(raw_cams):
         at = f"{where}.cameras[{i}]"
         cam = schema.given(CameraTable, raw, at, keep=("intrinsics",))
+        joint, on = _camera_frame(model, cam.get("frame"), f"{at}.frame", source)
         cams.append(CameraMount(
             name=cam["name"],
-            rotation=_camera_rotation(cam, at),
-            position=np.asarray(cam["position"], dtype=float),
+            rotation=on.rotation @ _camera_rotation(cam, at),
+            position=on.act(np.asarray(cam["position"], dtype=float)),
             intrinsics=_intrinsics(cam.get("intrinsics", {}), default_k, f"{at}.intrinsics"),
+            joint=joint,
         ))
     if not cams:
         raise ModelError(f"{rig_path}: no [[cameras]]: expected at least one camera")
@@ -643,8 +660,23 @@ def _intrinsics(raw, default: Intrinsics, where: str) -> Intrinsics:
     return Intrinsics(**{**default.__dict__, **given})
 
 
+def _camera_frame(model: pin.Model, frame: str | None, where: str, source: str) -> tuple[int, pin.SE3]:
+    """The joint a camera is fixed on and its frame's placement there: the base's (joint 1, the
+    identity) where no frame is named, else the named frame's parent joint and placement."""
+    if frame is None:
+        return 1, pin.SE3.Identity()
+    ids = [i for i, f in enumerate(model.frames) if f.name == frame]
+    if not ids:
+        raise InputError(f"{where} = '{frame}': no such frame in the model {source}"
+                         f"{did_you_mean(frame, [f.name for f in model.frames])}")
+    f = model.frames[ids[0]]
+    if f.parentJoint == 0:
+        raise InputError(f"{where} = '{frame}' is fixed in the ground frame: expected a frame of the robot")
+    return int(f.parentJoint), f.placement
+
+
 def _camera_rotation(cam: dict, where: str) -> np.ndarray:
-    """Camera axes in the base frame from the optical axis (z) and the image's down direction (y)."""
+    """Camera axes in its frame from the optical axis (z) and the image's down direction (y)."""
     z = np.asarray(cam.get("optical_axis", CameraTable.optical_axis), dtype=float)
     down = np.asarray(cam.get("image_down", CameraTable.image_down), dtype=float)
     nz = np.linalg.norm(z)

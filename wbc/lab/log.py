@@ -135,6 +135,7 @@ def log_arrays(res: RunResult) -> dict[str, np.ndarray]:
     arrays.update(
         friction=np.array(sc.plant.friction), velocity_limit=np.asarray(robot.velocity_limit, float),
         camera_names=np.array([c.name for c in cams]),
+        camera_joints=np.array([robot.model.names[c.joint] for c in cams]),
         camera_in_base=np.array([c.placement.homogeneous for c in cams]),
         intrinsics=np.array([[c.intrinsics.width, c.intrinsics.height, c.intrinsics.fx, c.intrinsics.fy,
                               c.intrinsics.cx, c.intrinsics.cy] for c in cams]),

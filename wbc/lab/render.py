@@ -95,11 +95,10 @@ class RenderedCameras:
             spec.add_material(name=f"dot{j}", rgba=[*PALETTE[j], 1.0], emission=1.0, specular=0.0)
             plate.add_geom(type=mujoco.mjtGeom.mjGEOM_CYLINDER, size=[DOT_RADIUS_M, 0.0005, 0],
                            pos=[p[0], p[1], p[2] - 0.0005], material=f"dot{j}", contype=0, conaffinity=0)
-        base = spec.body(robot.model.names[1])
-        for c in robot.cameras:
+        for c in robot.cameras:   # on the body of its joint (build_spec names bodies by their joint)
             k = c.intrinsics
             cam_axes = c.rotation @ np.diag([1.0, -1.0, -1.0])         # MuJoCo's camera: x right, y up, -z ahead
-            base.add_camera(name=c.name, pos=c.position, quat=mj_quat(cam_axes),
+            spec.body(robot.model.names[c.joint]).add_camera(name=c.name, pos=c.position, quat=mj_quat(cam_axes),
                             fovy=float(np.degrees(2 * np.arctan2(k.height / 2, k.fy))))
         spec.visual.quality.shadowsize = 0
         spec.visual.global_.offwidth = max(c.intrinsics.width for c in robot.cameras)

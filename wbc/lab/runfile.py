@@ -41,7 +41,7 @@ RUN_SCHEMA: dict[str, tuple[str, tuple]] = {
     "level_met": ("b", ("T", "L")), "level_active": ("i", ("T", "L")), "damped": ("b", ("T", "n")), "at_limit": ("b", ("T", "nj")),
     "saturated": ("b", ("T", "nj")), "valid": ("i", ("T",)), "stop_reason": ("U", ()),
     "step_seconds": ("f", ("T",)), "velocity_limit": ("f", ("nj",)), "camera_names": ("U", ("cams",)),
-    "camera_in_base": ("f", ("cams", 4, 4)), "intrinsics": ("f", ("cams", 6)), "intrinsics_columns": ("U", (6,)),
+    "camera_joints": ("U", ("cams",)), "camera_in_base": ("f", ("cams", 4, 4)), "intrinsics": ("f", ("cams", 6)), "intrinsics_columns": ("U", (6,)),
     "foot_frames": ("U", ("n",)), "gains": ("f", (2,)), "gains_columns": ("U", (2,)), "solver": ("U", ()),
     "stack": ("U", ()), "latency_frames": ("i", ()), "dt": ("f", ()), "robot": ("U", ()),
     "robot_source": ("U", ()), "scenario": ("U", ()), "scenario_name": ("U", ()), "wbc_version": ("U", ()),

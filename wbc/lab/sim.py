@@ -59,8 +59,7 @@ from ..core.solvers import StackSolution, make_solver
 def plate_axes(robot: Robot, q: np.ndarray) -> np.ndarray:
     """The target plate's axes (3, 3) at rest, as columns: right, up, and its normal towards the
     cameras (the cameras' mean x, -y and -z axes at q)."""
-    R, _ = base_pose(q)
-    axes = np.mean([R @ c.rotation for c in robot.cameras], axis=0)
+    axes = np.mean([M.rotation for M in robot.camera_poses(q)], axis=0)
     lengths = np.linalg.norm(axes, axis=0)
     if lengths.min() < 0.5:   # cameras' axes more than 120 deg apart: no common 'ahead' for the plate
         raise InputError(f"robot '{robot.name}': its cameras look in directions too far apart (their mean "
@@ -75,8 +74,7 @@ def target_plate(robot: Robot, q: np.ndarray, scenario: Scenario) -> np.ndarray:
     The plate centre is `distance` ahead of the cameras' mean optical centre along their mean
     optical axis, with the plate's 'right' and 'up' axes along the cameras' mean x and -y axes.
     """
-    R, p = base_pose(q)
-    centre = np.mean([p + R @ c.position for c in robot.cameras], axis=0)
+    centre = np.mean([M.translation for M in robot.camera_poses(q)], axis=0)
     right, up, normal = plate_axes(robot, q).T
     plate = centre - scenario.target_distance * normal
     pts = scenario.target_points

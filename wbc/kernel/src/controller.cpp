@@ -28,7 +28,8 @@ Controller::Controller(std::shared_ptr<const Robot> robot, std::vector<Level> le
   const int L = static_cast<int>(levels_spec_.size()), m = kin_.n_features();
   if (settings_.solver == SolverKind::Hqp)
     form_ = Form::Hqp;
-  else if (settings_.use_eq14 && eq14_law(levels_spec_, m, settings_.rtol, settings_.leg_singular_rtol, law_))
+  else if (settings_.use_eq14 && !rob_->link_cameras() &&   // eq. 14's vision moves the base alone
+           eq14_law(levels_spec_, m, settings_.rtol, settings_.leg_singular_rtol, law_))
     form_ = Form::Eq14;
   else
     form_ = Form::RecursiveNullSpace;
@@ -109,7 +110,8 @@ void Controller::solve(const double* x) {
     certificate.row(i) << ce.stationarity, ce.violation, ce.dual_min, ce.complementarity, ce.scale;
   }
   for (std::size_t i = 0; i < damped_.size(); ++i) damped[i] = damped_[i];
-  xdot.noalias() = s.J_xr * rdot_;
+  if (rob_->link_cameras()) xdot.noalias() = s.Jx() * u;
+  else xdot.noalias() = s.J_xr * rdot_;
   // the last guard: every input and row was checked, so this names what is left (the snapshot)
   for (Eigen::Index j = 0; j < u.size(); ++j)
     if (!std::isfinite(u[j]))

@@ -80,8 +80,16 @@ class Controller {
 
   /// An image Jacobian J_xp (m x 6: px/s per base velocity [p-dot; omega] in the ground frame,
   /// m/s and rad/s) that replaces the model's from the next sense on, J_xr = J_xp J_rp^+ with
-  /// it (an on-line estimate); an empty matrix goes back to the model's.
-  void set_image_jacobian(const Eigen::Ref<const Mat>& J) { J_xp_given_ = J; }
+  /// it (an on-line estimate); an empty matrix goes back to the model's. Refused where a camera
+  /// rides on a link: its features move with the joints too, which J_xp does not hold.
+  void set_image_jacobian(const Eigen::Ref<const Mat>& J) {
+    for (const Camera& c : rob_->cameras)
+      if (J.size() && c.on_link())
+        throw std::invalid_argument("an estimated image Jacobian J_xp (per base velocity) cannot stand for camera '" +
+                                    c.name + "', which rides on a link (its image moves with the joints too): "
+                                    "expected cameras on the base");
+    J_xp_given_ = J;
+  }
 
   /// What the law servoes to, kept until changed: x_d desired features (px), l_d desired
   /// distances (m), holds the footholds (n x 3 row-major, ground frame, m), dt the period (s).

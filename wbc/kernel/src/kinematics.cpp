@@ -33,6 +33,8 @@ struct Kinematics::Pinocchio {
   // type would instantiate their templates here)
   pinocchio::Data::Matrix6x Jf;
   Vec q0;   // the neutral configuration (feet_in_base)
+  pinocchio::Data fk{data};   // the forward kinematics of the const queries (cameras on links)
+  std::vector<std::pair<Mat3, Vec3>> poses;   // their cameras' poses
 };
 
 Kinematics::Kinematics(std::shared_ptr<const Robot> robot, int n_points, Needs needs)
@@ -50,6 +52,7 @@ Kinematics::Kinematics(std::shared_ptr<const Robot> robot, int n_points, Needs n
   s.depth.resize(m / 2);
   s.J_xp.resize(m, 6);
   s.J_xr.resize(m, 3 * n);
+  if (rob_->link_cameras()) s.J_xq.setZero(m, nj);
   s.J_x_.resize(m, nj);
   s.J_l_.resize(rob_->pairs.size(), nj);
   s.J_com.setZero(3, nj);
@@ -117,12 +120,19 @@ Snapshot& Kinematics::compute(const Eigen::Ref<const Vec>& q, const Eigen::Ref<c
   const int p = n_points_;
   for (std::size_t c = 0; c < rob_->cameras.size(); ++c) {
     const Camera& cam = rob_->cameras[c];
-    const auto [Rc, pc] = camera_pose(cam, s.R, s.p);
+    const pinocchio::SE3& oMj = data.oMi[cam.joint];
+    const auto [Rc, pc] = camera_pose(cam, oMj.rotation(), oMj.translation());
     const Mat3 Rct = Rc.transpose();
     Mat6 T = Mat6::Zero();   // camera twist (camera frame) from the base twist (ground frame)
     T.topLeftCorner<3, 3>() = Rct;
     T.topRightCorner<3, 3>() = -Rct * skew(pc - s.p);
     T.bottomRightCorner<3, 3>() = Rct;
+    if (cam.on_link()) {   // its twist (camera frame) per joint rate, the base still: cam_q (6 x nj)
+      point_jacobian(cam.joint, cam.p);
+      cam_q_.resize(6, nj);
+      cam_q_.topRows<3>().noalias() = Rct * Jf.topRows<3>().rightCols(nj);
+      cam_q_.bottomRows<3>().noalias() = Rct * Jf.bottomRows<3>().rightCols(nj);
+    }
     for (int i = 0; i < p; ++i) {
       const Vec3 P = Rct * (points.row(i).transpose() - pc);
       if (!(P.z() > 0.0)) {
@@ -141,6 +151,7 @@ Snapshot& Kinematics::compute(const Eigen::Ref<const Vec>& q, const Eigen::Ref<c
       L.row(0) *= cam.fx;
       L.row(1) *= cam.fy;
       s.J_xp.middleRows<2>(row).noalias() = L * T;
+      if (cam.on_link()) s.J_xq.middleRows<2>(row).noalias() = L * cam_q_;
     }
   }
   s.J_xr.noalias() = s.J_xp * s.J_rp_pinv;
@@ -162,13 +173,29 @@ Snapshot& Kinematics::compute(const Eigen::Ref<const Vec>& q, const Eigen::Ref<c
   return s;
 }
 
+const std::vector<std::pair<Mat3, Vec3>>& Kinematics::camera_poses(const Eigen::Ref<const Vec>& q) const {
+  auto& out = pin_->poses;
+  out.resize(rob_->cameras.size());
+  if (!rob_->link_cameras()) {   // every camera on the base: its pose is q's first seven
+    const Mat3 R = base_rotation(q);
+    const Vec3 p = q.head<3>();
+    for (std::size_t c = 0; c < out.size(); ++c) out[c] = camera_pose(rob_->cameras[c], R, p);
+    return out;
+  }
+  pinocchio::forwardKinematics(rob_->model->model, pin_->fk, q);
+  for (std::size_t c = 0; c < out.size(); ++c) {
+    const pinocchio::SE3& oMj = pin_->fk.oMi[rob_->cameras[c].joint];
+    out[c] = camera_pose(rob_->cameras[c], oMj.rotation(), oMj.translation());
+  }
+  return out;
+}
+
 void Kinematics::project(const Eigen::Ref<const Vec>& q, const Eigen::Ref<const RowPoints>& points, Vec& x) const {
-  const Mat3 R = base_rotation(q);
-  const Vec3 p = q.head<3>();
+  const auto& poses = camera_poses(q);
   const int n = static_cast<int>(points.rows());
   x.resize(2 * n * static_cast<int>(rob_->cameras.size()));
   for (std::size_t c = 0; c < rob_->cameras.size(); ++c) {
-    const auto [Rc, pc] = camera_pose(rob_->cameras[c], R, p);
+    const auto& [Rc, pc] = poses[c];
     for (int i = 0; i < n; ++i) {
       const Vec3 P = Rc.transpose() * (points.row(i).transpose() - pc);
       const int row = 2 * (static_cast<int>(c) * n + i);
@@ -179,13 +206,10 @@ void Kinematics::project(const Eigen::Ref<const Vec>& q, const Eigen::Ref<const 
 }
 
 void Kinematics::depths(const Eigen::Ref<const Vec>& q, const Eigen::Ref<const RowPoints>& points, Mat& out) const {
-  const Mat3 R = base_rotation(q);
-  const Vec3 p = q.head<3>();
+  const auto& poses = camera_poses(q);
   out.resize(static_cast<Eigen::Index>(rob_->cameras.size()), points.rows());
-  for (std::size_t c = 0; c < rob_->cameras.size(); ++c) {
-    const auto pose = camera_pose(rob_->cameras[c], R, p);
-    for (Eigen::Index i = 0; i < points.rows(); ++i) out(c, i) = depth_in(pose, points.row(i).transpose());
-  }
+  for (std::size_t c = 0; c < rob_->cameras.size(); ++c)
+    for (Eigen::Index i = 0; i < points.rows(); ++i) out(c, i) = depth_in(poses[c], points.row(i).transpose());
 }
 
 void Kinematics::triangulate(const Eigen::Ref<const Vec>& q, const Eigen::Ref<const Vec>& x, double min_parallax,
@@ -199,8 +223,7 @@ void Kinematics::triangulate(const Eigen::Ref<const Vec>& q, const Eigen::Ref<co
   base.resize(n, 3);
   depth.resize(nc, n);
   status.resize(n);
-  std::vector<std::pair<Mat3, Vec3>> poses;
-  for (const Camera& cam : rob_->cameras) poses.push_back(camera_pose(cam, R, p));
+  const auto& poses = camera_poses(q);
   const double cos_min = std::cos(min_parallax);
   std::vector<Vec3> rays(nc);
   std::vector<int> seen;

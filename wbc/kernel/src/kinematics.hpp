@@ -26,18 +26,23 @@ class Kinematics {
   /// the target points (p x 3, ground frame, m), and what `needs` asked for.
   Snapshot& compute(const Eigen::Ref<const Vec>& q, const Eigen::Ref<const RowPoints>& points);
 
+  /// Each camera's orientation and optical centre in the ground frame at q (nq): from the base
+  /// pose alone where every camera is on the base, else through the forward kinematics (valid
+  /// until the next call).
+  const std::vector<std::pair<Mat3, Vec3>>& camera_poses(const Eigen::Ref<const Vec>& q) const;
+
   /// The features x (2 p per camera, px) of target points (p x 3, ground frame, m) seen from the
-  /// base pose of q (nq), NaN for a point behind a camera (no snapshot, no exception: for
+  /// camera poses at q (nq), NaN for a point behind a camera (no snapshot, no exception: for
   /// records of what a camera would see).
   void project(const Eigen::Ref<const Vec>& q, const Eigen::Ref<const RowPoints>& points, Vec& x) const;
 
-  /// Each point's depth (cameras x p, m) in each camera at the base pose of q: the optical-axis
+  /// Each point's depth (cameras x p, m) in each camera at q: the optical-axis
   /// coordinate e_3^T R_c^T (X - o_c) of the points (p x 3, ground frame, m).
   void depths(const Eigen::Ref<const Vec>& q, const Eigen::Ref<const RowPoints>& points, Mat& out) const;
 
   /// Stereo triangulation (wbc.core.depth): each point's least-squares meeting point of the rays of
-  /// its measured features x (2 p per camera, px, NaN: not measured) through the cameras at the
-  /// base pose of q, X = (sum_c P_c)^-1 sum_c P_c o_c with P_c = I - d_c d_c^T (d_c the unit
+  /// its measured features x (2 p per camera, px, NaN: not measured) through the cameras at q,
+  /// X = (sum_c P_c)^-1 sum_c P_c o_c with P_c = I - d_c d_c^T (d_c the unit
   /// ray). Into `world` (p x 3, ground frame, m) and `base` (the same in the base frame), the
   /// depths (cameras x p, m) and each point's status: 0 triangulated, 1 seen by one camera,
   /// 2 rays within `min_parallax` rad of parallel, 3 less than `min_depth` m in front of a
@@ -75,6 +80,7 @@ class Kinematics {
   /// with its Jacobian (LOCAL_WORLD_ALIGNED: [linear; angular], 6 x nv) into the Jacobian buffer.
   Vec3 point_jacobian(int joint, const Vec3& t);
   Mat base_map_;   // J_base [R^T 0; 0 R^T] J_rp^+ (scratch of through_chain)
+  Mat cam_q_;      // a link camera's twist (camera frame) per joint rate (scratch of compute)
 };
 
 }  // namespace wbc

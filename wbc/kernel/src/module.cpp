@@ -57,8 +57,8 @@ nb::ndarray<nb::numpy, T, nb::ndim<2>> view2(M& v) {
   return {v.data(), {static_cast<std::size_t>(v.rows()), static_cast<std::size_t>(v.cols())}, nb::handle()};
 }
 
-/// Copies of a snapshot's arrays, by their names in snapshot.hpp.
-nb::dict snapshot_dict(const Snapshot& s) {
+/// Copies of a snapshot's arrays, by their names in snapshot.hpp (J_x: Jx()).
+nb::dict snapshot_dict(Snapshot& s) {
   nb::dict d;
   d["R"] = Mat(s.R);
   d["p"] = Vec(s.p);
@@ -72,6 +72,8 @@ nb::dict snapshot_dict(const Snapshot& s) {
   d["depth"] = Vec(s.depth);
   d["J_xp"] = Mat(s.J_xp);
   d["J_xr"] = Mat(s.J_xr);
+  d["J_xq"] = Mat(s.J_xq);
+  d["J_x"] = Mat(s.Jx());
   d["com"] = Vec(s.com);
   d["J_com"] = Mat(s.J_com);
   return d;
@@ -212,8 +214,8 @@ NB_MODULE(_kernel, m) {
   nb::class_<Camera>(m, "Camera")
       .def("__init__",
            [](Camera* c, const Mat3& R, const Vec3& p, double fx, double fy, double cx, double cy, double w, double h,
-              std::string name) { new (c) Camera{R, p, fx, fy, cx, cy, w, h, std::move(name)}; },
-           "rotation"_a, "position"_a, "fx"_a, "fy"_a, "cx"_a, "cy"_a, "width"_a, "height"_a, "name"_a);
+              std::string name, int joint) { new (c) Camera{R, p, fx, fy, cx, cy, w, h, std::move(name), joint}; },
+           "rotation"_a, "position"_a, "fx"_a, "fy"_a, "cx"_a, "cy"_a, "width"_a, "height"_a, "name"_a, "joint"_a = 1);
   nb::class_<Robot>(m, "Robot")
       .def_prop_ro("n_joints", [](const Robot& r) { return r.nj; })
       .def_prop_ro("n_feet", [](const Robot& r) { return r.n_feet(); })

@@ -35,9 +35,9 @@ const RowPoints& PixelPoints::compute(const Eigen::Ref<const Vec>& q, const Eige
   }
   const Mat3 R = base_rotation(q);
   const Vec3 p = q.head<3>();
+  poses_ = kin_.camera_poses(q);
   for (int c = 0; c < nc; ++c) {
     const Camera& cam = rob_->cameras[c];
-    poses_[c] = camera_pose(cam, R, p);
     for (int j = 0; j < n_; ++j) {
       const double u = x[2 * (c * n_ + j)], v = x[2 * (c * n_ + j) + 1];
       seen_(c, j) = std::isfinite(u) && std::isfinite(v);

@@ -14,13 +14,17 @@
 
 namespace wbc {
 
-/// A camera fixed on the base (rotation: camera axes as columns in the base frame; position in
-/// m) with pinhole intrinsics in px.
+/// A camera fixed on joint `joint`'s frame (1: the floating base; a later joint: a link, such as
+/// an arm's wrist), rotation: camera axes as columns in that frame, position in m, with pinhole
+/// intrinsics in px.
 struct Camera {
   Mat3 R;
   Vec3 p;
   double fx, fy, cx, cy, width, height;
   std::string name;
+  int joint = 1;
+  /// Whether it rides on a link (it moves with the joints, not only with the base).
+  bool on_link() const { return joint != 1; }
 };
 
 struct PinocchioModel;   // kinematics.cpp: the model and the feet's frame ids
@@ -74,6 +78,12 @@ struct Robot {
   std::vector<std::pair<int, int>> pairs;   // (i, j), i < j, in combinations() order
   std::shared_ptr<const CollisionWorld> collision;   // none: no collision geometry (with_collision)
   int n_feet() const { return static_cast<int>(legs.size()); }
+  /// Whether a camera rides on a link (its features move with joints as well as with the base).
+  bool link_cameras() const {
+    for (const Camera& c : cameras)
+      if (c.on_link()) return true;
+    return false;
+  }
   /// Where the joints' coordinates start in q (after the free flyer's 7, or 0).
   int joints_q() const { return floating ? 7 : 0; }
   /// Column j's position at q: its angle (rad; a continuous joint's atan2(sin, cos)) or length (m).
@@ -103,7 +113,7 @@ struct ShapeSpec;
 std::shared_ptr<const Robot> with_collision(const Robot& robot, std::vector<ShapeSpec> shapes,
                                             std::vector<std::pair<int, int>> pairs);
 
-/// The camera's orientation and optical centre in the ground frame, for the base at (R, p).
+/// The camera's orientation and optical centre in the ground frame, for its joint's frame at (R, p).
 inline std::pair<Mat3, Vec3> camera_pose(const Camera& cam, const Mat3& R, const Vec3& p) {
   return {R * cam.R, p + R * cam.p};
 }

@@ -93,6 +93,10 @@ std::shared_ptr<const Robot> make_robot(const std::vector<JointSpec>& joints, co
       if (c < 0 || c >= rob->nj)
         throw std::invalid_argument("leg joint column " + std::to_string(c) + ": expected 0 .. " +
                                     std::to_string(rob->nj - 1));
+  for (const Camera& c : cameras)
+    if (c.joint < 1 || c.joint >= model.njoints)
+      throw std::invalid_argument("camera '" + c.name + "': joint " + std::to_string(c.joint) + ", expected 1 .. " +
+                                  std::to_string(model.njoints - 1));
   rob->cameras = cameras;
   check_size(columns.lower.size(), rob->nj, "joint_lower");
   check_size(columns.upper.size(), rob->nj, "joint_upper");

@@ -42,6 +42,7 @@ Mat Snapshot::flex_basis() {
 const Mat& Snapshot::Jx() {
   if (!Jx_done) {
     J_x_.noalias() = J_xr * J_rtheta;
+    if (J_xq.size()) J_x_ += J_xq;
     Jx_done = true;
   }
   return J_x_;

@@ -4,7 +4,8 @@
 // n feet, r (n x 3) the feet in the base frame, J_rtheta (3n x nj) block diagonal per leg, l
 // (nC2) the pairwise foot distances and J_lr (nC2 x 3n), J_rp (3n x 6) the foot velocities of a
 // base twist [p-dot_R; omega_R] in the ground frame with the feet fixed, x (m) the features in
-// px (camera, then point, then (u, v)), J_xp (m x 6) and J_xr = J_xp J_rp^+ (m x 3n); where a
+// px (camera, then point, then (u, v)), J_xp (m x 6) and J_xr = J_xp J_rp^+ (m x 3n), and for a
+// camera on a link J_xq (m x nj), the features' rates per joint rate with the base still; where a
 // task asks for them (Needs), the centre of mass and frames with their Jacobians through the
 // closed chain (the base moving as the fixed feet allow, p-dot = J_rp^+ J_rtheta u).
 // docs/method.md states the method.
@@ -63,10 +64,11 @@ struct Snapshot {
   Vec x, depth;   // m, m/2
   Mat J_xp;       // m x 6
   Mat J_xr;       // m x 3n
+  Mat J_xq;       // m x nj with a camera on a link (its joints move it: rows of base cameras 0), else empty
   Vec3 com = Vec3::Zero();   // the centre of mass, ground frame, m (Needs::com)
   Mat J_com;                 // 3 x nj: its velocity per joint rate through the closed chain, m/rad
   std::vector<FrameState> frames;   // Needs::frames, in their order
-  Mat J_x_;       // m x nj: J_xr J_rtheta (see Jx())
+  Mat J_x_;       // m x nj: J_xr J_rtheta + J_xq (see Jx())
   Mat J_l_;       // nC2 x nj: J_lr J_rtheta (see Jl())
   Mat rigid_basis_;  // 3n x 6 (see rigid_basis())
   Mat rigid_W_;
@@ -103,7 +105,8 @@ struct Snapshot {
   /// space nor rigid motions, after lr(rtol); nf = 3n - 6 - rank > 0.
   Mat flex_basis();
 
-  /// The features' rates per joint rate, J_xr J_rtheta (m x nj), computed on first use.
+  /// The features' rates per joint rate through the closed chain, J_xr J_rtheta (+ J_xq with a
+  /// camera on a link) (m x nj), computed on first use.
   const Mat& Jx();
 
   /// The distances' rates per joint rate, J_lr J_rtheta (nC2 x nj), computed on first use.

@@ -79,6 +79,8 @@ WBC_BIND_TASK(bind_python_task) {
       .def_prop_ro("depth", [](const SnapView& v) { return Vec(v.ctx().snap->depth); })
       .def_prop_ro("J_xp", [](const SnapView& v) { return Mat(v.ctx().snap->J_xp); })
       .def_prop_ro("J_xr", [](const SnapView& v) { return Mat(v.ctx().snap->J_xr); })
+      .def_prop_ro("J_xq", [](const SnapView& v) { return Mat(v.ctx().snap->J_xq); })
+      .def_prop_ro("J_x", [](const SnapView& v) { return Mat(v.ctx().snap->Jx()); })
       .def_prop_ro("com", [](const SnapView& v) { return Vec3(v.ctx().snap->com); })
       .def_prop_ro("J_com", [](const SnapView& v) { return Mat(v.ctx().snap->J_com); });
   nb::class_<StepView>(m, "StepView", "What a Python task reads at one step (wbc.core.tasks.PythonTask).")
