@@ -140,6 +140,7 @@ class Snapshot:
     J_xr: np.ndarray         # (m, 3n) px/m
     J_rp_pinv: np.ndarray    # (6, 3n): the base twist p-dot that best explains r-dot (eq. 12)
     camera_world: tuple[pin.SE3, ...]  # each camera's pose in the ground frame
+    J_x: np.ndarray          # (m, nj) px/rad: x-dot per joint rate through the closed chain (any camera)
     points: np.ndarray | None = None       # (p, 3) the target points the features are of, m
     com: np.ndarray | None = None          # (3,) centre of mass in the ground frame, m
     J_com: np.ndarray | None = None        # (3, nj) c-dot = J_com u through the closed chain, m/rad
@@ -187,28 +188,30 @@ class Kinematics:
             J[rows, 3 * j + c] = -n[:, c]
         return l, J
 
+    def camera_world(self, q: np.ndarray) -> list[pin.SE3]:
+        """Each camera's pose in the ground frame at q: its joint's placement times its mount."""
+        pin.forwardKinematics(self.robot.model, self.data, np.asarray(q, dtype=float))
+        return [self.data.oMi[cam.joint] * cam.placement for cam in self.robot.cameras]
+
     def project_points(self, q: np.ndarray, points_world: np.ndarray) -> np.ndarray:
         """Features x (m,) of world points (p, 3) seen by every camera at configuration q."""
-        R, p = base_pose(q)
-        return np.concatenate([self._camera_points(R, p, cam, points_world)[1] for cam in self.robot.cameras])
+        return np.concatenate([self._camera_points(M, cam, points_world)[1]
+                               for M, cam in zip(self.camera_world(q), self.robot.cameras)])
 
     def project_points_many(self, q: np.ndarray, points_world: np.ndarray) -> np.ndarray:
         """Features (K, m) of K sets of world points (K, p, 3) seen from one configuration q:
         `project_points` for every set at once; a point behind a camera gives NaN (this is a
         record, e.g. of what a robot that does not move would see, and must not fail)."""
-        R, p = base_pose(q)
         pts = np.asarray(points_world, dtype=float)      # (K, p, 3); K may be 0
         out = []
-        for cam in self.robot.cameras:
-            Rc, pc = R @ cam.rotation, p + R @ cam.position
-            P = (pts - pc) @ Rc                          # (K, p, 3), camera frame
+        for M, cam in zip(self.camera_world(q), self.robot.cameras):
+            P = (pts - M.translation) @ M.rotation       # (K, p, 3), camera frame
             out.append(project(P.reshape(-1, 3), cam.intrinsics, behind="nan").reshape(pts.shape[0], 2 * pts.shape[1]))
         return np.concatenate(out, axis=1)
 
     @staticmethod
-    def _camera_points(R, p, cam, points_world):
-        Rc = R @ cam.rotation
-        pc = p + R @ cam.position
+    def _camera_points(M, cam, points_world):
+        Rc, pc = M.rotation, M.translation
         P = (points_world - pc) @ Rc          # rows: Rc^T (P - pc)
         return P, project(P, cam.intrinsics).reshape(-1), Rc, pc
 
@@ -242,23 +245,30 @@ class Kinematics:
             J_rp[3 * k:3 * k + 3, :3] = -R.T
             J_rp[3 * k:3 * k + 3, 3:] = R.T @ skew(R @ r[k])
 
-        xs, zs, jx, cams = [], [], [], []
+        # J_rp has full column rank (n >= 3 feet, not on one line): its pseudo-inverse is
+        # (J_rp^T J_rp)^-1 J_rp^T, one 6 x 6 solve instead of an SVD
+        J_rp_pinv = np.linalg.solve(J_rp.T @ J_rp, J_rp.T)
+        xs, zs, jx, jq, cams = [], [], [], [], []
         for cam in robot.cameras:
-            P, uv, Rc, pc = self._camera_points(R, p, cam, points_world)
-            L = point_interaction_matrices(uv.reshape(-1, 2), P[:, 2], cam.intrinsics)
+            M = data.oMi[cam.joint] * cam.placement
+            P, uv, Rc, pc = self._camera_points(M, cam, points_world)
+            L = point_interaction_matrices(uv.reshape(-1, 2), P[:, 2], cam.intrinsics).reshape(-1, 6)
             # camera twist in the camera frame from the base twist in the ground frame
             T = np.zeros((6, 6))
             T[:3, :3] = Rc.T
             T[:3, 3:] = -Rc.T @ skew(pc - p)
             T[3:, 3:] = Rc.T
-            jx.append(L.reshape(-1, 6) @ T)
+            jx.append(L @ T)
+            # and per joint rate through the closed chain: the camera's own Jacobian (its joint's,
+            # moved to the optical centre), its base columns driven by p-dot = J_rp^+ J_rtheta u
+            Jc = pin.getJointJacobian(model, data, cam.joint, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+            Jc[:3] -= skew(pc - data.oMi[cam.joint].translation) @ Jc[3:]
+            chain = Jc[:, :6] @ local_from_world(R) @ J_rp_pinv @ J_rtheta + Jc[:, 6:]
+            jq.append(L @ np.block([[Rc.T, np.zeros((3, 3))], [np.zeros((3, 3)), Rc.T]]) @ chain)
             xs.append(uv)
             zs.append(P[:, 2])
             cams.append(pin.SE3(Rc, pc))
         J_xp = np.vstack(jx)
-        # J_rp has full column rank (n >= 3 feet, not on one line): its pseudo-inverse is
-        # (J_rp^T J_rp)^-1 J_rp^T, one 6 x 6 solve instead of an SVD
-        J_rp_pinv = np.linalg.solve(J_rp.T @ J_rp, J_rp.T)
         J_xr = J_xp @ J_rp_pinv
         com = J_com = None
         if with_com:
@@ -268,7 +278,7 @@ class Kinematics:
             J_com = base @ J_rtheta + Jc[:, 6:]
         return Snapshot(q.copy(), R, p, r, feet_world, J_rtheta, l, J_lr, J_rp,
                         np.concatenate(xs), np.concatenate(zs), J_xp, J_xr, J_rp_pinv, tuple(cams),
-                        points_world, com, J_com)
+                        np.vstack(jq), points_world, com, J_com)
 
 
 # --- rank-revealing pseudo-inverses and damped leg inverses ---------------------------------
@@ -378,7 +388,7 @@ def image_rows(task: ImagePoints, ctx: TaskContext) -> Rows:
     snap = ctx.snap
     idx = feature_indices(ctx.robot, snap.depth.size // len(ctx.robot.cameras), task.cameras, task.points)
     idx = idx[np.isfinite(ctx.x[idx])]
-    return make_rows(snap.J_rtheta.shape[1], snap.J_xr[idx] @ snap.J_rtheta, task.gain * (ctx.x_d[idx] - ctx.x[idx]))
+    return make_rows(snap.J_rtheta.shape[1], snap.J_x[idx], task.gain * (ctx.x_d[idx] - ctx.x[idx]))
 
 
 def fixed_feet_rows(task: FixedFeet, ctx: TaskContext) -> Rows:
@@ -451,8 +461,13 @@ def regularization_space(task: Regularization, robot) -> str:
 
 
 def regularization_rows(task: Regularization, ctx: TaskContext) -> Rows:
+    """min ||u||^2, or in the feet's space min ||J_rtheta u||^2 + the squared rates of the joints
+    in no leg (an arm's)."""
     nj = ctx.robot.n_joints
-    A = ctx.snap.J_rtheta if regularization_space(task, ctx.robot) == "feet" else np.eye(nj)
+    A = np.eye(nj)
+    if regularization_space(task, ctx.robot) == "feet":
+        in_legs = set(np.concatenate(ctx.robot.leg_joints).tolist())
+        A = np.vstack([ctx.snap.J_rtheta, A[[j for j in range(nj) if j not in in_legs]]])
     return make_rows(nj, A, np.zeros(A.shape[0]))
 
 

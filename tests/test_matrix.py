@@ -30,7 +30,12 @@ def test_the_matrix_covers_what_ships():
 @pytest.mark.parametrize("scenario", shipped_scenarios("servo"))
 @pytest.mark.parametrize("robot", shipped_robots())
 def test_every_robot_scenario_and_solver_runs(tmp_path, robot, scenario, solver):
-    result = wbc.run(load(robot), wbc.load_scenario(scenario).with_duration(0.3), solver)
+    rig, sc = load(robot), wbc.load_scenario(scenario).with_duration(0.3)
+    if sc.estimation.enabled and any(c.on_link for c in rig.cameras):   # J_xp is per base velocity
+        with pytest.raises(wbc.InputError, match="estimation with camera 'left' on a link"):
+            wbc.run(rig, sc, solver)
+        return
+    result = wbc.run(rig, sc, solver)
     summary = wbc.summarize(result)
     assert summary["robot"] == robot and summary["steps"] == 11 and summary["all_finite"]
     assert summary["stop_reason"] == "completed" and summary["stance_error_max_m"] < 1e-3

@@ -114,7 +114,8 @@ class Kinematics:
     def snapshot(self, q: np.ndarray, points: np.ndarray) -> dict[str, np.ndarray]:
         """The snapshot at q with the target points (n_points, 3) (copies, keyed as in
         wbc/kernel/src/snapshot.hpp: R, p, r, J_rtheta, l, J_lr, J_rp, J_rp_pinv, x, depth, J_xp,
-        J_xr; com and J_com with `com`, else zero). A point behind a camera raises CameraError."""
+        J_xr, J_xq (empty unless a camera rides on a link), J_x (x-dot per joint rate through the
+        closed chain); com and J_com with `com`, else zero). A point behind a camera raises CameraError."""
         return self._k.snapshot(np.asarray(q, float), np.ascontiguousarray(points, float))
 
     def triangulate(self, q: np.ndarray, x: np.ndarray, min_parallax: float, min_depth: float):

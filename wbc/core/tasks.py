@@ -268,7 +268,7 @@ __doc__ = __doc__.replace("{types}", "\n".join(
 class PythonTask(Task):
     """A task whose rows come from a Python function, run with the compiled solvers:
     `rows_fn(ctx) -> Rows` is called at every step with the step's context, a wbc._kernel
-    StepView: ctx.snap (q, R, p, r, J_rtheta, l, J_lr, J_rp, J_rp_pinv, x, depth, J_xp, J_xr, and
+    StepView: ctx.snap (q, R, p, r, J_rtheta, l, J_lr, J_rp, J_rp_pinv, x, depth, J_xp, J_xr, J_xq, J_x, and
     com, J_com with `com`; wbc/kernel/src/snapshot.hpp), ctx.x (the measured features), ctx.x_d,
     ctx.l_d, ctx.footholds, ctx.dt; valid during the call only. `constraint`: its rows are inequalities only; `objective`: a cost only minimised.
     `n_rows(robot, n_features)` gives its (equality, inequality) row counts for reports.

@@ -76,6 +76,11 @@ class ImageAids:
                                              measurement_sigma(feedforward, noise_px, round_pixels))
         self.estimation = None
         if estimation.enabled:
+            on_link = [c.name for c in controller.robot.cameras if c.on_link]
+            if on_link:
+                raise InputError(f"ImageAids: image-Jacobian estimation with camera '{on_link[0]}' on a link: "
+                                 "the estimate is J_xp, the image's rate per base velocity, and this image "
+                                 "moves with the joints too: expected cameras on the base")
             if J_model is None:
                 if estimation.start == "model":
                     raise InputError("ImageAids: an estimation from the model needs J_model, the law's "

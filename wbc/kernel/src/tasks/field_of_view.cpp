@@ -1,5 +1,6 @@
 // Every feature stays inside the image, `margin` px from its border, over the next step:
-// margin <= x + J_xr J_rtheta u dt <= (width | height) - margin; 2 rows per feature.
+// margin <= x + J_x u dt <= (width | height) - margin, J_x = J_xr J_rtheta (+ J_xq for a camera
+// on a link: Snapshot::Jx); 2 rows per feature.
 #include "../task_type.hpp"
 
 namespace wbc {
@@ -41,8 +42,8 @@ class FieldOfView : public Task {
 WBC_TASK_TYPE(declare_field_of_view) {
   return TaskType("field_of_view", "FieldOfView",
                   "Every feature stays inside the image, `margin` px from its border, over the next step: margin "
-                  "<= x + J_xr J_rtheta u dt <= (width | height) - margin, with x the model's features at the "
-                  "current state. 2 rows per feature.")
+                  "<= x + J_x u dt <= (width | height) - margin, with x the model's features at the current state "
+                  "and J_x = J_xr J_rtheta (+ J_xq, a camera on a link). 2 rows per feature.")
       .is_constraint()
       .number("margin", "the distance kept from the image's border", 5.0, 0.0, 1e4, "px", false)
       .needs_cameras().needs_floating_base()

@@ -1,6 +1,6 @@
 // Task 2, image-based visual servoing through the closed loop (eq. 13):
-// x-dot = J_xr J_rtheta u = K_x (x_d - x) for the chosen features; a feature not measured at
-// this step (NaN) gives no row.
+// x-dot = J_xr J_rtheta u = K_x (x_d - x) for the chosen features (+ J_xq u where a camera rides
+// on a link: Snapshot::Jx); a feature not measured at this step (NaN) gives no row.
 #include "../task_type.hpp"
 
 namespace wbc {
@@ -58,6 +58,7 @@ class ImagePoints : public Task {
   }
 
   bool report_at(Context& ctx, const Vec&, const Vec& rdot, double, RateReport& out) override {
+    if (ctx.robot->link_cameras()) return false;   // x-dot is not J_xr r-dot alone: the rows' report
     Snapshot& s = *ctx.snap;
     double r2 = 0.0, b2 = 0.0, Au2 = 0.0;
     out.rows = 0;
@@ -95,7 +96,8 @@ class ImagePoints : public Task {
 WBC_TASK_TYPE(declare_image_points) {
   return TaskType("image_points", "ImagePoints",
                   "Task 2, image-based visual servoing through the closed loop (eq. 13): x-dot = J_xr r-dot = K_x "
-                  "(x_d - x) for the chosen cameras (names) and points (0-based); None means all. gain = K_x "
+                  "(x_d - x) for the chosen cameras (names) and points (0-based); None means all. A camera on "
+                  "a link (an arm's wrist) adds its joints' part, x-dot = J_xr r-dot + J_xq u. gain = K_x "
                   "(1/s). Features missing from the measurement (NaN: dropped, out of the image, rejected by the "
                   "gate, target lost) give no rows at that step.")
       .with_gain(10.0)
