@@ -140,11 +140,16 @@ class Snapshot:
     J_xr: np.ndarray         # (m, 3n) px/m
     J_rp_pinv: np.ndarray    # (6, 3n): the base twist p-dot that best explains r-dot (eq. 12)
     camera_world: tuple[pin.SE3, ...]  # each camera's pose in the ground frame
-    J_x: np.ndarray          # (m, nj) px/rad: x-dot per joint rate through the closed chain (any camera)
+    J_xq: np.ndarray         # (m, nj) px/rad: x-dot per joint rate with the base still (0: a base camera)
     points: np.ndarray | None = None       # (p, 3) the target points the features are of, m
     com: np.ndarray | None = None          # (3,) centre of mass in the ground frame, m
     J_com: np.ndarray | None = None        # (3, nj) c-dot = J_com u through the closed chain, m/rad
     _lr_svd: tuple | None = None
+
+    @property
+    def J_x(self) -> np.ndarray:
+        """(m, nj) px/rad: x-dot per joint rate through the closed chain, J_xr J_rtheta + J_xq."""
+        return self.J_xr @ self.J_rtheta + self.J_xq
 
     def lr_svd(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The SVD (U, s, Vt, complete V) of J_lr, computed once per snapshot and shared by the
@@ -191,7 +196,13 @@ class Kinematics:
     def camera_world(self, q: np.ndarray) -> list[pin.SE3]:
         """Each camera's pose in the ground frame at q: its joint's placement times its mount."""
         pin.forwardKinematics(self.robot.model, self.data, np.asarray(q, dtype=float))
-        return [self.data.oMi[cam.joint] * cam.placement for cam in self.robot.cameras]
+        return [pin.SE3(*self._camera_pose(self.data.oMi[cam.joint], cam)) for cam in self.robot.cameras]
+
+    @staticmethod
+    def _camera_pose(oMj: pin.SE3, cam) -> tuple[np.ndarray, np.ndarray]:
+        """(R_c, o_c) in the ground frame of a camera on the joint at oMj."""
+        R, p = oMj.rotation.copy(), oMj.translation.copy()   # (C order: numpy's rounding as before)
+        return R @ cam.rotation, p + R @ cam.position
 
     def project_points(self, q: np.ndarray, points_world: np.ndarray) -> np.ndarray:
         """Features x (m,) of world points (p, 3) seen by every camera at configuration q."""
@@ -250,8 +261,8 @@ class Kinematics:
         J_rp_pinv = np.linalg.solve(J_rp.T @ J_rp, J_rp.T)
         xs, zs, jx, jq, cams = [], [], [], [], []
         for cam in robot.cameras:
-            M = data.oMi[cam.joint] * cam.placement
-            P, uv, Rc, pc = self._camera_points(M, cam, points_world)
+            P, uv, Rc, pc = self._camera_points(pin.SE3(*self._camera_pose(data.oMi[cam.joint], cam)), cam,
+                                                points_world)
             L = point_interaction_matrices(uv.reshape(-1, 2), P[:, 2], cam.intrinsics).reshape(-1, 6)
             # camera twist in the camera frame from the base twist in the ground frame
             T = np.zeros((6, 6))
@@ -259,12 +270,11 @@ class Kinematics:
             T[:3, 3:] = -Rc.T @ skew(pc - p)
             T[3:, 3:] = Rc.T
             jx.append(L @ T)
-            # and per joint rate through the closed chain: the camera's own Jacobian (its joint's,
-            # moved to the optical centre), its base columns driven by p-dot = J_rp^+ J_rtheta u
+            # and per joint rate with the base still: the joint columns of the camera's own
+            # Jacobian (its joint's, moved to the optical centre; zero for a camera on the base)
             Jc = pin.getJointJacobian(model, data, cam.joint, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
             Jc[:3] -= skew(pc - data.oMi[cam.joint].translation) @ Jc[3:]
-            chain = Jc[:, :6] @ local_from_world(R) @ J_rp_pinv @ J_rtheta + Jc[:, 6:]
-            jq.append(L @ np.block([[Rc.T, np.zeros((3, 3))], [np.zeros((3, 3)), Rc.T]]) @ chain)
+            jq.append(L @ np.block([[Rc.T, np.zeros((3, 3))], [np.zeros((3, 3)), Rc.T]]) @ Jc[:, 6:])
             xs.append(uv)
             zs.append(P[:, 2])
             cams.append(pin.SE3(Rc, pc))
@@ -388,7 +398,7 @@ def image_rows(task: ImagePoints, ctx: TaskContext) -> Rows:
     snap = ctx.snap
     idx = feature_indices(ctx.robot, snap.depth.size // len(ctx.robot.cameras), task.cameras, task.points)
     idx = idx[np.isfinite(ctx.x[idx])]
-    return make_rows(snap.J_rtheta.shape[1], snap.J_x[idx], task.gain * (ctx.x_d[idx] - ctx.x[idx]))
+    return make_rows(snap.J_rtheta.shape[1], snap.J_xr[idx] @ snap.J_rtheta + snap.J_xq[idx], task.gain * (ctx.x_d[idx] - ctx.x[idx]))
 
 
 def fixed_feet_rows(task: FixedFeet, ctx: TaskContext) -> Rows:
