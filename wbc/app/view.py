@@ -78,7 +78,7 @@ class TaskLiveView:
 
         self.server, self.scenario, self.solver, self.speed = server, scenario, solver, speed
         self.robot = scenario_robot(robot, scenario)
-        names = [name for name, _, _ in servo_probes(self.robot, scenario.stack, scenario.dt)]
+        names = [probe[0] for probe in servo_probes(self.robot, scenario.stack, scenario.dt)]
         self.first = names[0] if names else None
         self.scene = task_scene(self.robot, scenario)
         server.publish(self.scene.setup_commands())

@@ -25,7 +25,7 @@ import pinocchio as pin
 from .camera import Intrinsics
 from ..base import schema
 from ..base.config import read_regular_file, read_toml
-from ..base.schema import REQUIRED, Tables, names, setting, vector
+from ..base.schema import REQUIRED, Tables, matrix, names, setting, vector
 from ..base.errors import InputError, ModelError, WbcWarning
 from ..base.limits import check_cameras, check_feet, check_joints, check_names
 from ..base.resources import shipped_dir
@@ -64,7 +64,10 @@ class RigFile:
     example_robot_data: str = setting(None, str, "a robot of example-robot-data (or urdf)")
     package_dirs: tuple = setting(None, names("folder"), "folders the URDF's package:// meshes are found in")
     srdf: str = setting(None, str, "an SRDF with reference poses, relative to this file")
-    feet: tuple = setting(REQUIRED, names("foot frame"), "the foot frames, at least three")
+    feet: tuple = setting(REQUIRED, names("foot frame"), "the foot frames: at least three point feet, or flat "
+                          "feet with `sole`")
+    sole: tuple = setting(None, matrix(3, 1.0, "m"), "a flat foot's contact points in its frame (at least three, "
+                          "not on one line): every foot then stands on these")
     neutral: NeutralTable = setting(None, NeutralTable)
     intrinsics: Intrinsics = setting(None, Intrinsics, "every camera's intrinsics unless it gives its own")
     cameras: tuple = setting((), Tables(CameraTable), "the cameras")
@@ -112,7 +115,8 @@ class Robot:
         foot_frames: names of the foot frames, one per leg, in the order of r = [r_1 .. r_n].
         foot_ids: Pinocchio frame ids of the feet.
         leg_joints: for each foot, the indices into the joint-velocity vector u (0 .. nj-1) of
-            the joints that move it (its leg); legs share no joint.
+            the joints that move it (its leg); legs share no joint, but the contact points of one
+            flat foot (a rig's `sole`) share their foot's.
         cameras: the camera rig.
         q_neutral: neutral configuration, base level, mean foot height 0 (on the ground z = 0).
         source: the file the model came from (URDF path or example-robot-data name).
@@ -367,9 +371,10 @@ def _from_rig(rig_path: Path, urdf_override: Path | None = None) -> Robot:
     _check_joints(model, source)
 
     feet = list(cfg["feet"])
-    if len(feet) < 3:
-        raise ModelError(f"{rig_path}: feet = {feet}: expected at least 3 foot frames")
-    check_feet(len(feet), str(rig_path))
+    sole = None if cfg.get("sole") is None else np.asarray(cfg["sole"], dtype=float)
+    if sole is None and len(feet) < 3:
+        raise ModelError(f"{rig_path}: feet = {feet}: expected at least 3 foot frames (or flat feet: sole = "
+                         "[[x, y, z], ...], their contact points)")
     foot_ids = []
     for f in feet:
         if not model.existFrame(f):
@@ -377,6 +382,9 @@ def _from_rig(rig_path: Path, urdf_override: Path | None = None) -> Robot:
                              f"{did_you_mean(f, [fr.name for fr in model.frames])}")
         foot_ids.append(model.getFrameId(f))
     legs = _leg_joints(model, foot_ids, feet, rig_path)
+    if sole is not None:
+        feet, foot_ids, legs = _sole_points(model, feet, foot_ids, legs, sole, f"{where}.sole")
+    check_feet(len(feet), str(rig_path))
 
     default_k = _intrinsics(cfg.get("intrinsics", {}), Intrinsics(), f"{where}.intrinsics")
     cams = []
@@ -394,8 +402,6 @@ def _from_rig(rig_path: Path, urdf_override: Path | None = None) -> Robot:
             intrinsics=_intrinsics(cam.get("intrinsics", {}), default_k, f"{at}.intrinsics"),
             joint=joint,
         ))
-    if not cams:
-        raise ModelError(f"{rig_path}: no [[cameras]]: expected at least one camera")
     check_cameras(len(cams), str(rig_path))
     names = [c.name for c in cams]
     if len(set(names)) != len(names):
@@ -625,6 +631,27 @@ def _check_joints(model: pin.Model, source: str) -> None:
         if not (np.isfinite(limit) and limit > 0):
             raise ModelError(f"{source}: joint '{model.names[j]}' has velocity limit {limit:g} rad/s: "
                              "expected a positive number (set <limit velocity=...> in the URDF)")
+
+
+def _sole_points(model: pin.Model, feet: list[str], foot_ids: list[int], legs: tuple, sole: np.ndarray,
+                 where: str):
+    """Flat feet: each foot frame's sole points (k, 3), m in its frame, become contact points of
+    their own, frames FOOT_sole0 .. added to the model on the foot's joint, each moved by its
+    foot's leg. (names, frame ids, legs) of the contact points, foot by foot."""
+    centred = sole - sole.mean(axis=0)
+    if sole.shape[0] < 3 or np.linalg.svd(centred, compute_uv=False)[1] < 1e-3 * max(np.abs(centred).max(), 1e-300):
+        raise InputError(f"{where} = {sole.tolist()}: expected at least 3 contact points not on one line, m in the "
+                         "foot's frame")
+    names, ids, point_legs = [], [], []
+    for foot, fid, leg in zip(feet, foot_ids, legs):
+        frame = model.frames[fid]
+        for k, point in enumerate(sole):
+            name = f"{foot}_sole{k}"
+            placement = frame.placement * pin.SE3(np.eye(3), point)
+            ids.append(model.addFrame(pin.Frame(name, frame.parentJoint, fid, placement, pin.FrameType.OP_FRAME)))
+            names.append(name)
+            point_legs.append(leg)
+    return names, ids, tuple(point_legs)
 
 
 def _leg_joints(model: pin.Model, foot_ids: list[int], feet: list[str], rig_path: Path):

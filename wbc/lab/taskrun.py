@@ -11,7 +11,8 @@ limits), with what a user of the stack wants to see logged at every step:
 
 The verdict (`summary()["verdict"]`): the run completed, every value is finite, and the bounds of
 the scenario's [expect] hold: the least distance at or above distance_min_m, every servo task's
-final error at most error_max_m, every |u_j| / limit_j at most u_over_limit_max (+ U_TOLERANCE).
+final error in metres (its rows in m/s: positions, distances, the centre of mass) at most
+error_max_m, every |u_j| / limit_j at most u_over_limit_max (+ U_TOLERANCE).
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..base.errors import InputError
-from ..core.controller import Controller
+from ..core.controller import Controller, build_task
 from ..core.kinematics import Kinematics, collision_distances, collision_pairs
 from ..core.robot import Robot
 from ..core.solvers import ClosedForm, HierarchicalQP
@@ -47,6 +48,7 @@ class TaskRun:
     u: np.ndarray                 # (K - 1, nj) rad/s (m/s for a prismatic joint), the commands
     errors: np.ndarray            # (K, servo tasks): each one's error norm (its units)
     servo_names: tuple[str, ...]
+    servo_units: tuple[str, ...]  # each one's rows' unit (m/s: its error is in m)
     closest: np.ndarray           # (K,) m: the least distance of a guarded pair (NaN: none)
     closest_pair: np.ndarray      # (K,) its index into pair_names (-1: none)
     pair_names: tuple[str, ...]   # the guarded pairs (guarded_pairs)
@@ -79,7 +81,8 @@ class TaskRun:
         if e.distance_min_m is not None:
             checks["distance_min_m"] = out["distance_min_m"] is not None and out["distance_min_m"] >= e.distance_min_m
         if e.error_max_m is not None:
-            checks["error_max_m"] = all(v <= e.error_max_m for v in final.values())
+            checks["error_max_m"] = all(v <= e.error_max_m for v, unit in zip(final.values(), self.servo_units)
+                                        if unit == "m/s")
         if e.u_over_limit_max is not None:   # up to the solver's tolerance on a velocity bound met exactly
             checks["u_over_limit_max"] = u_over <= e.u_over_limit_max + U_TOLERANCE
         out["verdict"] = {"passed": all(checks.values()), "checks": checks}
@@ -94,14 +97,15 @@ def guarded_pairs(robot: Robot, stack: Stack) -> tuple[str, ...]:
     return tuple(p for p in every if p in watched) if watched else every
 
 
-def servo_probes(robot: Robot, stack: Stack, dt: float) -> list[tuple[str, float, Controller]]:
-    """(name, K sqrt(weight), a controller of that task alone) for each servo task of the stack:
-    a task with a gain that is neither a constraint nor an objective."""
+def servo_probes(robot: Robot, stack: Stack, dt: float) -> list[tuple[str, float, Controller, str]]:
+    """(name, K sqrt(weight), a controller of that task alone, its rows' unit) for each servo task
+    of the stack: a task with a gain that is neither a constraint nor an objective."""
     out = []
     for task in stack.tasks:
         if task.is_constraint or task.is_objective or not getattr(task, "gain", None):
             continue
-        out.append((task.name, task.gain * np.sqrt(task.weight), Controller(robot, Stack([task]), "hqp", 0, dt=dt)))
+        out.append((task.name, task.gain * np.sqrt(task.weight), Controller(robot, Stack([task]), "hqp", 0, dt=dt),
+                    build_task(task, robot, 0).unit))
     return out
 
 
@@ -112,7 +116,7 @@ def servo_errors(probes, state: State, l_d: np.ndarray, dt: float) -> np.ndarray
     """Each probe's task's error norm at the state, ||b|| / (K sqrt(w)), in its units (the stance
     distances asked: l_d, m)."""
     out = np.empty(len(probes))
-    for i, (_, scale, c) in enumerate(probes):
+    for i, (_, scale, c, _) in enumerate(probes):
         c.set_references(np.zeros(0), l_d, np.ascontiguousarray(state.footholds, float), dt)
         c.sense(np.asarray(state.q, float), NO_POINTS)
         out[i] = np.linalg.norm(c.level_rows(0, np.zeros(0))[1]) / scale
@@ -183,5 +187,6 @@ def run_tasks(robot: Robot, scenario: TaskScenario, solver: str | None = None,
                   f"error: {exc}" if str(exc) else f"stopped: {type(exc).__name__}")
     n = max(done - 1, 0)
     return TaskRun(robot, scenario, solver, t[:done], q[:done], u[:n], errors[:done], tuple(p[0] for p in probes),
+                   tuple(p[3] for p in probes),
                    closest[:done], closest_pair[:done], pairs, met[:n], tuple(lvl.name() for lvl in scenario.stack.levels),
                    step_time[:n], reason)

@@ -56,7 +56,7 @@ class TaskExpect:
     distance_min_m: float | None = setting(None, number(None, None, "m"),
                                            "the least distance any watched collision pair may reach")
     error_max_m: float | None = setting(None, number(0.0, None, "m"),
-                                        "the largest final error of a servo task (its units: m, rad)")
+                                        "the largest final error of a servo task in metres (rows in m/s)")
     u_over_limit_max: float | None = setting(1.0, number(0.0, None), "the largest |u_j| / the model's limit")
 
 

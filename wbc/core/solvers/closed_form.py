@@ -13,7 +13,9 @@ Units: K_l, K_x in 1/s; l in m; x in px; r-dot in m/s; u in rad/s.
 The kernel uses eq. 14 where the stack's structure allows it, read from its tasks' flags
 (wbc/kernel/src/solvers.hpp, eq14_law): a stance task, then a vision task over every feature,
 then optionally the least foot rates, each alone at weight 1, plus levels of inequalities
-only. Any other stack of equality levels is solved by the recursive null space. Inequalities
+only, on a robot whose cameras ride on its base and whose legs share no joint (flat feet's
+contact points share theirs). Any other stack of equality levels is solved by the recursive
+null space. Inequalities
 cannot be honoured in closed form: their levels are left out of the solve and report what they
 would be ("ignored").
 """

@@ -28,7 +28,8 @@ Controller::Controller(std::shared_ptr<const Robot> robot, std::vector<Level> le
   const int L = static_cast<int>(levels_spec_.size()), m = kin_.n_features();
   if (settings_.solver == SolverKind::Hqp)
     form_ = Form::Hqp;
-  else if (settings_.use_eq14 && !rob_->link_cameras() &&   // eq. 14's vision moves the base alone
+  // eq. 14's vision moves the base alone, and it inverts each leg on its own
+  else if (settings_.use_eq14 && !rob_->link_cameras() && !rob_->shared_legs &&
            eq14_law(levels_spec_, m, settings_.rtol, settings_.leg_singular_rtol, law_))
     form_ = Form::Eq14;
   else

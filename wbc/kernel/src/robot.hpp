@@ -78,6 +78,7 @@ struct Robot {
   std::vector<std::pair<int, int>> pairs;   // (i, j), i < j, in combinations() order
   std::shared_ptr<const CollisionWorld> collision;   // none: no collision geometry (with_collision)
   int n_feet() const { return static_cast<int>(legs.size()); }
+  bool shared_legs = false;   // two feet share a joint (the contact points of one flat foot)
   /// Whether a camera rides on a link (its features move with joints as well as with the base).
   bool link_cameras() const {
     for (const Camera& c : cameras)

@@ -88,11 +88,15 @@ std::shared_ptr<const Robot> make_robot(const std::vector<JointSpec>& joints, co
     rob->continuous.push_back(jm.nq() == 2);
   }
   rob->legs = legs;
+  std::vector<char> used(rob->nj, 0);
   for (const auto& cols : legs)
-    for (int c : cols)
+    for (int c : cols) {
       if (c < 0 || c >= rob->nj)
         throw std::invalid_argument("leg joint column " + std::to_string(c) + ": expected 0 .. " +
                                     std::to_string(rob->nj - 1));
+      rob->shared_legs = rob->shared_legs || used[c];
+      used[c] = 1;
+    }
   for (const Camera& c : cameras)
     if (c.joint < 1 || c.joint >= model.njoints)
       throw std::invalid_argument("camera '" + c.name + "': joint " + std::to_string(c.joint) + ", expected 1 .. " +
