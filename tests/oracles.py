@@ -278,7 +278,8 @@ class Kinematics:
             xs.append(uv)
             zs.append(P[:, 2])
             cams.append(pin.SE3(Rc, pc))
-        J_xp = np.vstack(jx)
+        nj = robot.n_joints   # (a robot without cameras: no features)
+        J_xp, J_xq = (np.vstack(jx), np.vstack(jq)) if jx else (np.zeros((0, 6)), np.zeros((0, nj)))
         J_xr = J_xp @ J_rp_pinv
         com = J_com = None
         if with_com:
@@ -287,8 +288,8 @@ class Kinematics:
             base = Jc[:, :6] @ local_from_world(R) @ J_rp_pinv
             J_com = base @ J_rtheta + Jc[:, 6:]
         return Snapshot(q.copy(), R, p, r, feet_world, J_rtheta, l, J_lr, J_rp,
-                        np.concatenate(xs), np.concatenate(zs), J_xp, J_xr, J_rp_pinv, tuple(cams),
-                        np.vstack(jq), points_world, com, J_com)
+                        np.concatenate(xs or [np.zeros(0)]), np.concatenate(zs or [np.zeros(0)]), J_xp, J_xr,
+                        J_rp_pinv, tuple(cams), J_xq, points_world, com, J_com)
 
 
 # --- rank-revealing pseudo-inverses and damped leg inverses ---------------------------------

@@ -154,7 +154,8 @@ def write_rig(tmp_path, text, urdf_text=None):
 
 RIG_CASES = [
     ("foot frame missing", lambda t: t.replace('"LF_foot"', '"LF_paw"'), None, "foot frame 'LF_paw' is not in the model"),
-    ("no cameras", lambda t: t[:t.index("[[cameras]]")], None, "no [[cameras]]: expected at least one camera"),
+    ("no cameras", lambda t: t[:t.index("[[cameras]]")], None, "has no camera: the simulated experiment servoes what "
+     "its cameras see: expected a rig with [[cameras]]"),
     ("urdf missing", lambda t: t.replace('urdf = "titan8.urdf"', 'urdf = "nowhere.urdf"'), None, "nowhere.urdf': no such file"),
     ("urdf garbage", lambda t: t, "<robot name='x'><link", "not a URDF Pinocchio can read"),
     ("neutral out of range", lambda t: t.replace("joints = [0.0, 0.5, -1.9,", "joints = [3.0, 0.5, -1.9,"), None,

@@ -31,6 +31,10 @@ def test_the_matrix_covers_what_ships():
 @pytest.mark.parametrize("robot", shipped_robots())
 def test_every_robot_scenario_and_solver_runs(tmp_path, robot, scenario, solver):
     rig, sc = load(robot), wbc.load_scenario(scenario).with_duration(0.3)
+    if not rig.cameras:   # a humanoid without camera: the paper's experiment is refused by name
+        with pytest.raises(wbc.InputError, match=f"robot '{robot}' has no camera"):
+            wbc.run(rig, sc, solver)
+        return
     if sc.estimation.enabled and any(c.on_link for c in rig.cameras):   # J_xp is per base velocity
         with pytest.raises(wbc.InputError, match="estimation with camera 'left' on a link"):
             wbc.run(rig, sc, solver)
@@ -50,6 +54,10 @@ def test_every_robot_runs_end_to_end_through_the_cli(tmp_path, robot):
     out, err = io.StringIO(), io.StringIO()
     with redirect_stdout(out), redirect_stderr(err):
         code = main(["sway", "--robot", robot, "--solver", "hqp", "--duration", "0.3", "--out", str(tmp_path)])
+    if not load_robot(robot).cameras:   # refused in one line (its task scenarios: test_flat_feet)
+        assert code == 2 and f"robot '{robot}' has no camera" in err.getvalue() and "Traceback" not in err.getvalue()
+        assert not (tmp_path / "run.npz").exists()
+        return
     assert code == 0, err.getvalue()
     assert "Traceback" not in err.getvalue() and "internal error" not in err.getvalue()
     summary = json.loads((tmp_path / "summary.json").read_text())

@@ -18,6 +18,7 @@ import umsgpack
 
 import wbc
 from test_collision import oracle_distances, oracle_geometry
+from test_matrix import scene_paths
 from test_view import CHROMIUM, CHROMIUM_ARGS, READY, free_port, needs_chromium, robot_pixels
 from wbc.app.cli import main
 from wbc.base.errors import InputError
@@ -169,6 +170,21 @@ def test_the_recording_plays_in_the_browser(tmp_path, browser):
     objects = page.evaluate("() => window.viewer.scene_tree.find(['meshcat', 'obstacles', 'ball']).object !== null")
     assert objects
     page.close()
+
+
+def test_the_humanoid_reach_plays_in_the_browser_with_its_eight_footholds(tmp_path, browser):
+    with redirect_stdout(io.StringIO()):
+        assert main(["run", "humanoid_reach", "--duration", "0.3", "--out", str(tmp_path)]) == 0
+    page = browser.new_page()
+    errors = []
+    page.on("pageerror", lambda e: errors.append(str(e)))
+    page.goto((tmp_path / "run.html").as_uri())
+    page.wait_for_function("() => document.documentElement.dataset.wbcReady === '1'", timeout=60000)
+    page.evaluate("() => window.wbc.seek(0.2)")
+    assert errors == [] and page.inner_text("#status").startswith("t = 0.20 s · feet error = ")
+    page.close()
+    paths = scene_paths((tmp_path / "run.html").read_text())
+    assert sum(1 for p in paths if p.startswith("/meshcat/footholds/")) == 8 and "/meshcat/support_polygon" in paths
 
 
 def test_wbc_run_view_serves_on_the_loopback_and_still_writes(tmp_path, capsys):

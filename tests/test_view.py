@@ -283,7 +283,8 @@ def robot_pixels(page) -> int:
 def every_robot_run():
     from wbc.core.robot import shipped_robots
 
-    return {name: run(robot(name), load_scenario().with_duration(0.5)) for name in shipped_robots()}
+    return {name: run(robot(name), load_scenario().with_duration(0.5)) for name in shipped_robots()
+            if robot(name).cameras}
 
 
 @pytest.mark.parametrize("name", ["titan8", "solo12", "go1", "anymal", "hexapod"])

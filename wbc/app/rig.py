@@ -8,6 +8,10 @@ when there is an SRDF, else q = 0 moved inside the joint limits), the proposal i
 - **feet**: the leaf frames (no frame below them) lowest at the neutral pose, within
   FOOT_TOLERANCE_M + FOOT_TOLERANCE_REL x the base's height above them, one per leg (a leg: the
   subtree below one joint of the base), the lowest of each leg, legs in joint order;
+- **sole** (fewer than three feet: flat feet, a humanoid's): the corners of the rectangle, in
+  each foot's frame, around the points of its collision geometry within SOLE_TOLERANCE_M of its
+  lowest at the neutral pose (its sole), the feet's rectangles averaged (one `sole` serves every
+  foot); without collision geometry a DEFAULT_SOLE_M rectangle around the foot frame;
 - **cameras**: the frames on the base whose name holds "camera" and that look forward (within
   CAMERA_CONE_DEG of the base's +x; an `optical` frame looks along its z with its y down, any
   other along its x with its -z down: the ROS conventions), else a stereo pair 0.1 m apart,
@@ -50,6 +54,8 @@ LEG_SINGULAR_RTOL = ClosedForm().leg_singular_rtol   # the law damps a leg below
 BEND_MARGIN = 1.5            # a bent leg clears the law's threshold by at least this factor
 BEND_STEP, MAX_BEND = 0.1, 2.5   # rad: the hip and knee angles searched, in these steps, at most this far
 LIMIT_MARGIN = 0.05          # q = 0 outside a joint's limits goes this fraction of the range inside
+SOLE_TOLERANCE_M = 0.005     # m, a collision point this close to a foot's lowest is on its sole
+DEFAULT_SOLE_M = (0.2, 0.1)  # m, the sole proposed (length along x, width along y) where a foot has no geometry
 
 
 @dataclass(frozen=True)
@@ -94,6 +100,7 @@ class RigProposal:
     cameras: list[CameraProposal]
     notes: list[str] = field(default_factory=list)
     positions: np.ndarray | None = None             # each joint's neutral angle (rad; neutral.joints)
+    sole: np.ndarray | None = None                  # flat feet: their contact points (k, 3), m, foot frame
 
     def toml(self, rig_path: Path) -> str:
         """The rig file, with paths relative to `rig_path`'s folder where they can be."""
@@ -111,7 +118,11 @@ class RigProposal:
             lines.append(f"srdf = {rel(self.srdf)}   # reference poses: {_comment(', '.join(self.references))}")
         leaves = _comment(", ".join(f"{n} ({z:+.3f} m)" for n, z in self.leaves))
         lines += ["# one foot frame per leg; the leaf frames and their heights at the neutral pose:",
-                  f"# {leaves}", f"feet = [{', '.join(_string(f) for f in self.feet)}]", "", "[neutral]"]
+                  f"# {leaves}", f"feet = [{', '.join(_string(f) for f in self.feet)}]"]
+        if self.sole is not None:
+            lines.append(f"sole = [{', '.join(_vector(p) for p in self.sole)}]   # m in each foot's frame: its "
+                         "contact points (flat feet)")
+        lines += ["", "[neutral]"]
         if self.reference is not None:
             lines.append(f"reference = {_string(self.reference)}   # from the SRDF; or joints = [...]")
         else:
@@ -222,14 +233,67 @@ def propose(urdf: str | Path, package_dirs: list[str | Path] | None = None, srdf
             if f not in names:
                 raise InputError(f"--feet {','.join(feet)}: '{f}' is not a frame of {urdf}{did_you_mean(f, names)}")
     check_feet(len(feet), str(urdf))
-    if len(feet) < 3:
-        raise InputError(f"{urdf}: found {len(feet)} feet ({', '.join(feet) or 'none'}) among the leaf frames "
-                         "lowest at the neutral pose: expected at least 3 (give them with --feet A,B,C,...)")
+    if not feet:
+        raise InputError(f"{urdf}: found no foot among the leaf frames lowest at the neutral pose: expected at "
+                         "least one (give them with --feet A,B,C,...)")
     q = _stand_on_bent_legs(model, data, q, feet, reference is None, notes)
     pin.framesForwardKinematics(model, data, q)
+    sole = _sole(model, data, urdf, dirs, feet, notes) if len(feet) < 3 else None
     return RigProposal(name or urdf.stem, urdf, dirs, srdf, reference, list(refs), q, joints,
                        [(model.frames[i].name, float(data.oMf[i].translation[2])) for i in leaves],
-                       feet, _cameras(model, data, feet, notes), notes, joint_positions(model, q))
+                       feet, _cameras(model, data, feet, notes), notes, joint_positions(model, q), sole)
+
+
+def _sole(model: pin.Model, data: pin.Data, urdf: Path, dirs: list[Path], feet: list[str],
+          notes: list[str]) -> np.ndarray:
+    """Flat feet's contact points (4, 3), m in each foot's frame (module doc), at the neutral pose
+    of `data`."""
+    from ..core.robot import load_collision
+
+    geometry = load_collision(model, urdf, dirs)
+    boxes = []
+    for foot in feet:
+        fid = model.getFrameId(foot)
+        oMf = data.oMf[fid]
+        points = []
+        for g in geometry.geometryObjects if geometry is not None else ():
+            if g.parentJoint == model.frames[fid].parentJoint:
+                M = data.oMi[g.parentJoint] * g.placement
+                points.append(_shape_points(g.geometry) @ M.rotation.T + M.translation)
+        world = np.vstack(points) if points else np.zeros((0, 3))
+        if not world.size:
+            notes.append(f"foot '{foot}' has no collision geometry: its sole is a {DEFAULT_SOLE_M[0]:g} x "
+                         f"{DEFAULT_SOLE_M[1]:g} m rectangle around its frame; measure it (sole = ...)")
+            half = np.array(DEFAULT_SOLE_M) / 2
+            boxes.append([-half[0], half[0], -half[1], half[1], 0.0])
+            continue
+        on_sole = world[world[:, 2] <= world[:, 2].min() + SOLE_TOLERANCE_M]
+        local = (on_sole - oMf.translation) @ oMf.rotation
+        boxes.append([local[:, 0].min(), local[:, 0].max(), local[:, 1].min(), local[:, 1].max(), local[:, 2].mean()])
+    x0, x1, y0, y1, z = np.mean(boxes, axis=0)
+    notes.append(f"{len(feet)} feet: flat feet on their soles, {x1 - x0:.3f} x {y1 - y0:.3f} m (the corners of "
+                 "their collision geometry's lowest face, averaged over the feet)")
+    return np.round([[x1, y1, z], [x1, y0, z], [x0, y1, z], [x0, y0, z]], 4)
+
+
+def _shape_points(g) -> np.ndarray:
+    """Points (k, 3) of a collision shape in its own frame: a mesh's vertices, a box's corners, a
+    sphere's, capsule's or cylinder's extreme points along its axes."""
+    import coal
+
+    if isinstance(g, coal.BVHModelBase):
+        return np.asarray(g.vertices(), float).reshape(-1, 3)
+    if isinstance(g, coal.Convex):
+        return np.asarray(g.points(), float).reshape(-1, 3)
+    if isinstance(g, coal.Box):
+        h = np.asarray(g.halfSide, float)
+    elif isinstance(g, coal.Sphere):
+        h = np.full(3, g.radius)
+    elif isinstance(g, (coal.Capsule, coal.Cylinder)):
+        h = np.array([g.radius, g.radius, g.halfLength + (g.radius if isinstance(g, coal.Capsule) else 0.0)])
+    else:
+        return np.zeros((0, 3))
+    return np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]) * h
 
 
 def _package_dirs(urdf: Path) -> list[Path]:

@@ -155,10 +155,13 @@ class Simulation:
     """
 
     def __init__(self, robot: Robot, scenario: Scenario, solver: str = "analytic"):
-        if not (robot.floating and robot.cameras):
+        if not robot.floating:
             raise InputError(f"robot '{robot.name}': the simulated experiment is a legged robot's, standing on its "
                              "feet and seeing through its cameras: expected a rig naming them (`wbc rig URDF`), not "
                              "a fixed-base robot")
+        if not robot.cameras:
+            raise InputError(f"robot '{robot.name}' has no camera: the simulated experiment servoes what its cameras "
+                             "see: expected a rig with [[cameras]] (a task scenario runs it without: `wbc run`)")
         check_faults(scenario.faults, robot)
         n_points = scenario.target_points.shape[0]
         n_features = 2 * len(robot.cameras) * n_points
