@@ -29,7 +29,7 @@ from meshcat.commands import SetTransform
 from pinocchio.visualize import MeshcatVisualizer
 
 from .. import _kernel
-from ..core.kinematics import Kinematics, base_pose
+from ..core.kinematics import Kinematics
 from ..core.robot import Robot
 
 COLOURS = {

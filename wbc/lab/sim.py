@@ -48,7 +48,7 @@ from .log import RunResult, check_log_size, log_layout
 from .faults import check_faults, law_model
 from .aids import ImageAids
 from .estimation import relative_error
-from ..core.kinematics import Kinematics, base_pose, kernel_robot
+from ..core.kinematics import Kinematics, kernel_robot
 from .plant import Fall, KinematicPlant, Odometry, PlantSettings, check_fall
 from ..core.robot import Robot
 from .scenario import Scenario
