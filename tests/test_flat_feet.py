@@ -5,10 +5,12 @@ mass, and `wbc rig` proposing the soles of a bare humanoid URDF (0 edited lines)
 
 import json
 import subprocess
+from dataclasses import replace
 
 import numpy as np
 import pinocchio as pin
 import pytest
+from hypothesis import given, settings, strategies as st
 
 import wbc
 from oracles import Kinematics, TaskContext, task_rows
@@ -19,6 +21,7 @@ from wbc.base.resources import shipped_dir
 from wbc.core.kinematics import Kinematics as KernelKinematics, with_base_pose
 from wbc.core.robot import joint_positions, with_joint_positions
 from wbc.core.state import State
+from wbc.core.task import Stack
 from wbc.core.tasks import FixedFeet
 from wbc.lab.taskrun import run_tasks
 from wbc.lab.scenario import load_any_scenario
@@ -95,6 +98,32 @@ def test_the_contact_rows_of_two_soles_hold_one_foot_against_the_other(talos):
     A, b = ctl.level_rows(0, np.zeros(0))[:2]
     assert np.linalg.norm(A.T @ A - rows.A.T @ rows.A) <= 1e-10 * np.linalg.norm(rows.A) ** 2
 
+
+
+@settings(max_examples=10, deadline=None)
+@given(seed=st.integers(0, 2**16))
+def test_the_humanoid_law_keeps_its_feet_then_its_centre_of_mass_in_both_forms(talos, seed):
+    """humanoid_reach's levels (its bounds left out: equalities only) on random states, the CoM
+    target 2 cm off: both forms give one command (to 1e-8 of |u|), which meets the oracle's
+    contact rows exactly and moves the centre of mass as the oracle's J_com says it asks."""
+    sc = load_any_scenario("humanoid_reach")
+    q = state_of(talos, seed)
+    snap = Kinematics(talos).snapshot(q, np.zeros((0, 3)), with_com=True)
+    ctx = TaskContext(talos, snap, np.zeros(0), np.zeros(0), snap.l, snap.feet_world.copy(), sc.dt)
+    feet = task_rows(FixedFeet(gain=5.0), ctx)
+    com = next(t for t in sc.stack.tasks if t.name == "com")
+    levels = sc.stack.levels[1:]   # feet, com, reach, rest (level 0: the bounds)
+    moved = Stack([replace(com, position=tuple(snap.com + [0.02, -0.02, 0.0]))]).levels
+    stack = Stack([levels[0], *moved, *levels[2:]])
+    us = []
+    for solver in ("analytic", "hqp"):
+        ctl = wbc.Controller(talos, stack, solver=solver, n_points=0, dt=sc.dt)
+        us.append(ctl.step(wbc.State(talos, q, snap.feet_world)).u)
+    u = us[1]
+    assert np.linalg.norm(us[0] - u) <= 1e-8 * np.linalg.norm(u)
+    scale = np.linalg.norm(feet.b) + np.linalg.norm(feet.A) * np.linalg.norm(u)
+    assert np.linalg.norm(feet.A @ u - feet.b) <= 1e-9 * scale
+    assert np.allclose(snap.J_com[:2] @ u, 5.0 * np.array([0.02, -0.02]), rtol=0, atol=1e-8 * np.linalg.norm(u))
 
 def _com_xy(rob, qs):
     data = rob.model.createData()

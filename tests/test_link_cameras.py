@@ -10,10 +10,12 @@ sway runs to its bars with both solvers, which agree."""
 import numpy as np
 import pinocchio as pin
 import pytest
+from hypothesis import given, settings, strategies as st
 
 import wbc
 from conftest import random_state
-from oracles import Kinematics, kabsch
+from hqp_oracle import cascade
+from oracles import Kinematics, TaskContext, kabsch, level_rows
 from wbc import _kernel
 from wbc.base.errors import InputError
 from wbc.base.resources import shipped_dir
@@ -74,23 +76,27 @@ def test_J_x_of_a_wrist_camera_against_central_differences_through_the_closed_ch
     assert np.linalg.norm(J - fd) <= 1e-7 * np.linalg.norm(J)
 
 
-def test_the_closed_form_on_a_wrist_camera_is_the_recursive_null_space_and_agrees_with_the_hqp(wrist):
+@settings(max_examples=15, deadline=None)
+@given(seed=st.integers(0, 2**16), noise=st.floats(0.5, 5.0))
+def test_the_wrist_law_is_the_oracles_cascade_in_both_forms(wrist, seed, noise):
     """Eq. 14 moves the base alone: with a camera on a link the closed form is the recursive
-    null-space form, and its command is the strict HQP's at the same state (one solution: the
-    last level leaves no freedom)."""
+    null-space form. On random states and image errors both forms give the independent cascade's
+    command (tests/hqp_oracle.py over the oracle's rows: numpy SVDs) to 1e-8 of |u|, the arm
+    servoing with the body."""
     sc = wbc.load_scenario("wrist_sway")
-    q, pts = random_state(wrist, 3)
+    q, pts = random_state(wrist, seed)
     snap = Kinematics(wrist).snapshot(q, pts)
-    x = snap.x + np.random.default_rng(3).normal(scale=2.0, size=snap.x.size)
+    x = snap.x + np.random.default_rng(seed).normal(scale=noise, size=snap.x.size)
+    ctx = TaskContext(wrist, snap, x, snap.x, snap.l, snap.feet_world.copy(), sc.dt)
+    want = cascade([level_rows(lvl, ctx) for lvl in sc.stack.levels], wrist.n_joints, sc.rank_rtol)
     state, meas = wbc.State(wrist, q, snap.feet_world), wbc.Measurement(x, points=pts)
-    us = []
     for solver in ("analytic", "hqp"):
         ctl = wbc.Controller(wrist, sc.stack, solver=solver, n_points=3)
         ctl.x_d, ctl.l_d = snap.x, snap.l
-        us.append(ctl.step(state, meas).u)
+        u = ctl.step(state, meas).u
         assert ctl.form == ("recursive null space" if solver == "analytic" else "hqp")
-    assert np.linalg.norm(us[0] - us[1]) <= 1e-8 * np.linalg.norm(us[1])
-    assert np.abs(us[1][12:18]).max() > 1e-3   # the arm servoes too
+        assert np.linalg.norm(u - want) <= 1e-8 * np.linalg.norm(want), solver
+    assert np.abs(want[12:18]).max() > 1e-3 * np.abs(want).max()   # the arm servoes too
 
 
 def test_an_estimated_image_jacobian_is_refused_for_a_wrist_camera(wrist):

@@ -279,15 +279,15 @@ def robot_pixels(page) -> int:
     return nonblank(shown, hidden)
 
 
+VIEWED = ["titan8", "solo12", "go1", "anymal", "hexapod", "b1z1", "b1z1_wrist"]   # with cameras (talos: test_task_scenarios)
+
+
 @pytest.fixture(scope="module")
 def every_robot_run():
-    from wbc.core.robot import shipped_robots
-
-    return {name: run(robot(name), load_scenario().with_duration(0.5)) for name in shipped_robots()
-            if robot(name).cameras}
+    return {name: run(robot(name), load_scenario().with_duration(0.5)) for name in VIEWED}
 
 
-@pytest.mark.parametrize("name", ["titan8", "solo12", "go1", "anymal", "hexapod"])
+@pytest.mark.parametrize("name", VIEWED)
 def test_every_shipped_robot_is_drawn_live_and_in_its_recording(browser, every_robot_run, tmp_path, name):
     from wbc.app.export import MAX_RECORDING_BYTES
     from wbc.app.view import LiveView
