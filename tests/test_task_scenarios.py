@@ -154,16 +154,22 @@ def test_wbc_run_writes_the_log_the_summary_and_the_recording(tmp_path):
     assert "panda_hand_capsule_0 - ball" in text and "panda_leftfinger_1 - panda_link5_capsule_0" in text
 
 
-def test_the_recording_plays_in_the_browser(tmp_path, browser):
+def played(browser, tmp_path, scenario: str, duration: float, at: float):
+    """`wbc run SCENARIO` for `duration` s, its run.html opened in Chromium and sought to `at`
+    s: (the page, the page errors so far, the status line)."""
     with redirect_stdout(io.StringIO()):
-        assert main(["run", "arm_obstacle", "--duration", "0.5", "--out", str(tmp_path)]) == 0
+        assert main(["run", scenario, "--duration", str(duration), "--out", str(tmp_path)]) == 0
     page = browser.new_page()
     errors = []
     page.on("pageerror", lambda e: errors.append(str(e)))
     page.goto((tmp_path / "run.html").as_uri())
     page.wait_for_function("() => document.documentElement.dataset.wbcReady === '1'", timeout=60000)
-    page.evaluate("() => window.wbc.seek(0.4)")
-    status = page.inner_text("#status")
+    page.evaluate(f"() => window.wbc.seek({at})")
+    return page, errors, page.inner_text("#status")
+
+
+def test_the_recording_plays_in_the_browser(tmp_path, browser):
+    page, errors, status = played(browser, tmp_path, "arm_obstacle", 0.5, 0.4)
     assert errors == []
     assert status.startswith("t = 0.40 s · reach error = ") and "closest pair: " in status
     assert page.inner_text("#legend-dashed") == "┅ closest pair"
@@ -173,15 +179,8 @@ def test_the_recording_plays_in_the_browser(tmp_path, browser):
 
 
 def test_the_humanoid_reach_plays_in_the_browser_with_its_eight_footholds(tmp_path, browser):
-    with redirect_stdout(io.StringIO()):
-        assert main(["run", "humanoid_reach", "--duration", "0.3", "--out", str(tmp_path)]) == 0
-    page = browser.new_page()
-    errors = []
-    page.on("pageerror", lambda e: errors.append(str(e)))
-    page.goto((tmp_path / "run.html").as_uri())
-    page.wait_for_function("() => document.documentElement.dataset.wbcReady === '1'", timeout=60000)
-    page.evaluate("() => window.wbc.seek(0.2)")
-    assert errors == [] and page.inner_text("#status").startswith("t = 0.20 s · feet error = ")
+    page, errors, status = played(browser, tmp_path, "humanoid_reach", 0.3, 0.2)
+    assert errors == [] and status.startswith("t = 0.20 s · feet error = ")
     page.close()
     paths = scene_paths((tmp_path / "run.html").read_text())
     assert sum(1 for p in paths if p.startswith("/meshcat/footholds/")) == 8 and "/meshcat/support_polygon" in paths
