@@ -266,11 +266,11 @@ class RunScene:
             out.append(("target/plate", pin.SE3(np.eye(3), targets.mean(axis=0)).homogeneous))
         for i, t in enumerate(targets):
             out.append((f"target/p{i}", pin.SE3(np.eye(3), t).homogeneous))
-        for cam, M in zip(self.robot.cameras, self.robot.camera_poses(q)) if self.n_points else ():
-            pc = M.translation   # (no target: no frustum drawn)
+        poses = self.robot.camera_poses(q) if self.n_points else ()   # (no target: no frustum drawn)
+        for cam, M in zip(self.robot.cameras, poses):
             out.append((f"cameras/{cam.name}", M.homogeneous))
             for i, t in enumerate(targets):
-                out.append((f"rays/{cam.name}_{i}", _ray_matrix(pc, t)))
+                out.append((f"rays/{cam.name}_{i}", _ray_matrix(M.translation, t)))
         com = pin.centerOfMass(self.robot.model, self._com_data, q)
         upright = np.array([[1.0, 0, 0], [0, 0, -1.0], [0, 1.0, 0]])  # meshcat cylinders run along y
         ground = np.array([com[0], com[1], self.footholds[:, 2].mean() + 0.004])

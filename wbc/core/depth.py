@@ -7,8 +7,8 @@ wbc.lab.faults) at its own estimate q of the configuration. A feature (u, v) of 
     X = o_c + s d_c,    d_c = R_c [(u - c_x) / f_x, (v - c_y) / f_y, 1],   s > 0,
 
 with (R_c, o_c) the camera's pose in the ground frame (the pose at q of the frame it is fixed
-on, the base's or a link's, times the camera's mount). **Triangulated** (the default): each point is the least-squares meeting point of the
-rays of every camera that sees it,
+on, the base's or a link's, times the camera's mount). **Triangulated** (the default): each
+point is the least-squares meeting point of the rays of every camera that sees it,
 
     X = argmin sum_c || (I - d^_c d^_c^T)(X - o_c) ||^2 = (sum_c P_c)^-1 sum_c P_c o_c,
 
@@ -19,8 +19,8 @@ depths at the desired pose (the classic IBVS choice, for one camera), or a numbe
 and X = o_c + Z d_c, averaged over the cameras that see the point.
 
 Where a point cannot be triangulated it falls back on its last good position, kept in the base
-frame (the cameras ride on the base or its links): X = o_c + Z_last d_c along its ray if one camera
-sees it, or the kept point itself if none does. The causes, counted (`fallbacks`):
+frame (the cameras ride on the base or its links): X = o_c + Z_last d_c along its ray if one
+camera sees it, or the kept point itself if none does. The causes, counted (`fallbacks`):
 
 - "one camera": seen by fewer than two cameras;
 - "parallel": its rays' largest parallax angle is below MIN_PARALLAX_RAD (depth undefined);

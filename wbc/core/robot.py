@@ -1,8 +1,9 @@
 """Robots: a Pinocchio model with its feet, its camera rig and its neutral stance.
 
 A robot is described by a *rig file* (TOML, in robots/ or the user's own): which URDF (or which
-example-robot-data robot), which frames are the feet, where the cameras sit on the base and
-their intrinsics, and the neutral joint configuration. ``load_robot(name)`` accepts a shipped
+example-robot-data robot), which frames are the feet (points, or flat feet on their soles' contact
+points), where the cameras sit (on the base or on any frame) and their intrinsics, and the
+neutral joint configuration. ``load_robot(name)`` accepts a shipped
 rig's name (``titan8``, ``solo12``, ``go1``, ``anymal``), the path of a rig file, or the path of
 a URDF with ``rig=`` (or a rig file of the same stem beside it).
 
@@ -148,8 +149,8 @@ class Robot:
     def __repr__(self) -> str:
         if not self.floating:
             return f"Robot({self.name}: {self.n_joints} joints, fixed base)"
-        return (f"Robot({self.name}: {self.n_joints} joints, feet {', '.join(self.foot_frames)}, cameras "
-                f"{', '.join(c.name for c in self.cameras)})")
+        cams = f"cameras {', '.join(c.name for c in self.cameras)}" if self.cameras else "no camera"
+        return f"Robot({self.name}: {self.n_joints} joints, feet {', '.join(self.foot_frames)}, {cams})"
 
     @property
     def floating(self) -> bool:

@@ -3,7 +3,8 @@
 [faults] in a scenario (every key optional, all off by default)::
 
   focal_scale           the law's focal lengths are the true ones times this (e.g. 1.2: +20 %)
-  camera_offset         m, added to every camera's position in the law's model (in the frame it is fixed on: the base, or a link)
+  camera_offset         m, added to every camera's position in the law's model (in the frame
+                        it is fixed on: the base's, or a link's)
   camera_rotation_deg   deg, a rotation vector applied to every camera's axes in the law's model
   [[faults.foot_slides]] time (s), foot (index), offset (m, ground frame): at `time` a push
                         displaces the foot by `offset`: its leg gives way (its joints move by

@@ -98,7 +98,8 @@ class RenderedCameras:
         for c in robot.cameras:   # on the body of its joint (build_spec names bodies by their joint)
             k = c.intrinsics
             cam_axes = c.rotation @ np.diag([1.0, -1.0, -1.0])         # MuJoCo's camera: x right, y up, -z ahead
-            spec.body(robot.model.names[c.joint]).add_camera(name=c.name, pos=c.position, quat=mj_quat(cam_axes),
+            body = spec.body(robot.model.names[c.joint])
+            body.add_camera(name=c.name, pos=c.position, quat=mj_quat(cam_axes),
                             fovy=float(np.degrees(2 * np.arctan2(k.height / 2, k.fy))))
         spec.visual.quality.shadowsize = 0
         spec.visual.global_.offwidth = max(c.intrinsics.width for c in robot.cameras)

@@ -27,8 +27,9 @@ enum Fallback { OneCamera = 0, Parallel = 1, Behind = 2 };
 /// takes the depth Z of each camera as given, X = mean over the cameras that see it of
 /// o_c + Z d_c (d_c = R_c [(u - c_x) / f_x, (v - c_y) / f_y, 1]). A point that cannot be
 /// triangulated falls back on its last good position, kept in the base frame (the cameras ride
-/// on it, or on its links): X = o_c + Z_last d_c along the rays of the cameras that see it in front, or the
-/// kept point itself; before any, the desired depths if given, else BadInput naming the point.
+/// on it, or on its links): X = o_c + Z_last d_c along the rays of the cameras that see it in
+/// front, or the kept point itself; before any, the desired depths if given, else BadInput
+/// naming the point.
 class PixelPoints {
  public:
   /// `depth_d` (cameras x p, m): the desired pose's depths (empty: none); `fixed`: the Fixed policy's depth, m.
