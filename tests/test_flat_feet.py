@@ -191,3 +191,31 @@ def test_a_sole_that_cannot_stand_is_refused_in_one_line(tmp_path, sole, message
         wbc.load_robot(path)
     assert message in str(err.value) and "\n" not in str(err.value)
 
+
+
+def test_a_humanoid_from_its_pinocchio_model_needs_no_rig_file(talos):
+    """robot_from_model with the rig's keys as arguments: the same contact points, standing pose and
+    reach as robots/talos.toml; the caller's model is left as it was."""
+    from example_robot_data.robots_loader import ROBOTS
+    import contextlib
+    import io
+
+    with contextlib.redirect_stdout(io.StringIO()):
+        wrapper = ROBOTS["talos"]().robot
+    model = wrapper.model
+    frames = model.nframes
+    half_sitting = next(np.array(e.data()) for e in model.referenceConfigurations if e.key() == "half_sitting")
+    robot = wbc.robot_from_model(model, "talos", wrapper.visual_model, q=half_sitting,
+                                 feet=["left_sole_link", "right_sole_link"], sole=SOLE)
+    assert model.nframes == frames and robot.model.nframes == frames + 8
+    assert robot.foot_frames == talos.foot_frames
+    assert np.allclose(robot.q_neutral, talos.q_neutral, atol=1e-12)
+    assert np.allclose(Kinematics(robot).feet_world(robot.q_neutral), Kinematics(talos).feet_world(talos.q_neutral),
+                       atol=1e-12)
+    sc = load_any_scenario("humanoid_reach").with_duration(0.5)
+    ours, rigs = run_tasks(robot, sc), run_tasks(talos, sc)
+    assert np.allclose(ours.u, rigs.u, rtol=0, atol=1e-12 * np.abs(rigs.u).max())
+    with pytest.raises(wbc.ModelError, match="a floating base stands on its feet: expected them"):
+        wbc.robot_from_model(model)
+    with pytest.raises(InputError, match="has a fixed base"):
+        wbc.robot_from_model(wbc.load_robot("example-robot-data:ur5").model, feet=["tool0"])

@@ -297,26 +297,37 @@ def load_robot(name: "str | Path | pin.Model" = "titan8", rig: str | Path | None
 
 def robot_from_model(model: pin.Model, name: str = "robot", visual_model: pin.GeometryModel | None = None,
                      q: np.ndarray | None = None, source: str | None = None,
-                     collision_model: pin.GeometryModel | None = None, srdf: str | Path | None = None) -> Robot:
-    """A fixed-base robot from a Pinocchio model as it is (an arm): no feet, no cameras; its
-    neutral configuration `q` (default: Pinocchio's neutral one, each joint moved into its limits:
-    to the middle of them where 0 is outside); its collision geometry `collision_model`, whose
-    pairs are set by wbc.core.collision's rule (less the pairs `srdf` disables). A model on a free
-    flyer stands on feet: it needs a rig (`load_robot(rig)`, `wbc rig`). Unsupported joints and bad
-    limits are ModelErrors."""
+                     collision_model: pin.GeometryModel | None = None, srdf: str | Path | None = None,
+                     feet=None, sole=None, cameras=()) -> Robot:
+    """A robot from a Pinocchio model, no rig file needed. A fixed base (an arm): no feet; a free
+    flyer stands on `feet` (frame names: at least three point feet, or flat feet whose contact
+    points `sole` gives, (k, 3) m in each foot's frame, as a rig's keys), placed so that they stand
+    on the ground. Its neutral configuration `q` (default: Pinocchio's neutral one, each joint
+    moved into its limits: to the middle of them where 0 is outside); its `cameras`
+    (CameraMount); its collision geometry `collision_model`, whose pairs are set by
+    wbc.core.collision's rule (less the pairs `srdf` disables). The model is not changed (flat
+    feet's frames go to a copy). Unsupported joints and bad limits are ModelErrors."""
     if not isinstance(model, pin.Model):
         raise InputError(f"robot_from_model: {type(model).__name__}: expected a pinocchio.Model")
     if collision_model is not None and not isinstance(collision_model, pin.GeometryModel):
         raise InputError(f"robot_from_model: collision_model {type(collision_model).__name__}: expected a "
                          "pinocchio.GeometryModel")
     source = source or f"pinocchio model '{name}'"
-    if model.njoints > 1 and model.joints[1].shortname() == "JointModelFreeFlyer":
-        raise ModelError(f"{source}: a floating base stands on its feet: expected a rig naming them "
-                         "(`wbc rig URDF` proposes one), or a fixed-base model")
+    floating = model.njoints > 1 and model.joints[1].shortname() == "JointModelFreeFlyer"
+    if floating and feet is None:
+        raise ModelError(f"{source}: a floating base stands on its feet: expected them (feet=[...], a rig's "
+                         "`feet`; `wbc rig URDF` proposes them), or a fixed-base model")
+    if not floating and (feet is not None or cameras):
+        raise InputError(f"robot_from_model: feet and cameras are a floating base's; {source} has a fixed base")
     if model.njoints < 2:
         raise ModelError(f"{source}: no joint: expected at least one")
     _check_joints(model, source)
-    robot = Robot(name, model, visual_model, (), (), (), (), pin.neutral(model), source)
+    contacts = ((), (), ())
+    if floating:
+        model = pin.Model(model) if sole is not None else model
+        contacts = _contacts(model, list(feet), sole, f"robot_from_model({name!r})", source)
+    robot = Robot(name, model, visual_model, tuple(contacts[0]), tuple(contacts[1]), tuple(contacts[2]),
+                  tuple(cameras), pin.neutral(model), source)
     if q is None:
         q = pin.neutral(model)
         lo, hi = robot.joint_lower, robot.joint_upper
@@ -327,6 +338,9 @@ def robot_from_model(model: pin.Model, name: str = "robot", visual_model: pin.Ge
     q = np.array(q, dtype=float)
     if q.shape != (model.nq,) or not np.all(np.isfinite(q)):
         raise InputError(f"robot_from_model: q of shape {q.shape}: expected {model.nq} finite numbers")
+    if floating:   # level, its feet on the ground
+        q[:7] = [0, 0, 0, 0, 0, 0, 1]
+        q = _standing(model, q, list(robot.foot_ids))
     robot.q_neutral = q
     if collision_model is not None and collision_model.ngeoms:
         from .collision import collision_geometry
@@ -371,21 +385,7 @@ def _from_rig(rig_path: Path, urdf_override: Path | None = None) -> Robot:
     model, visual, collision, references, source = _load_model(cfg, rig_path, urdf_override)
     _check_joints(model, source)
 
-    feet = list(cfg["feet"])
-    sole = None if cfg.get("sole") is None else np.asarray(cfg["sole"], dtype=float)
-    if sole is None and len(feet) < 3:
-        raise ModelError(f"{rig_path}: feet = {feet}: expected at least 3 foot frames (or flat feet: sole = "
-                         "[[x, y, z], ...], their contact points)")
-    foot_ids = []
-    for f in feet:
-        if not model.existFrame(f):
-            raise ModelError(f"{rig_path}: foot frame '{f}' is not in the model {source}"
-                             f"{did_you_mean(f, [fr.name for fr in model.frames])}")
-        foot_ids.append(model.getFrameId(f))
-    legs = _leg_joints(model, foot_ids, feet, rig_path)
-    if sole is not None:
-        feet, foot_ids, legs = _sole_points(model, feet, foot_ids, legs, sole, f"{where}.sole")
-    check_feet(len(feet), str(rig_path))
+    feet, foot_ids, legs = _contacts(model, list(cfg["feet"]), cfg.get("sole"), where, source)
 
     default_k = _intrinsics(cfg.get("intrinsics", {}), Intrinsics(), f"{where}.intrinsics")
     cams = []
@@ -634,6 +634,29 @@ def _check_joints(model: pin.Model, source: str) -> None:
                              "expected a positive number (set <limit velocity=...> in the URDF)")
 
 
+def _contacts(model: pin.Model, feet: list[str], sole, where: str, source: str):
+    """(names, frame ids, legs) of the contact points of `feet` (frame names): the frames
+    themselves (at least three), or with `sole` ((k, 3) m in each foot's frame) each foot's sole
+    points (_sole_points, added to `model`). ModelError / InputError in one line."""
+    if sole is None and len(feet) < 3:
+        raise ModelError(f"{where}: feet = {feet}: expected at least 3 foot frames (or flat feet: sole = "
+                         "[[x, y, z], ...], their contact points)")
+    foot_ids = []
+    for f in feet:
+        if not model.existFrame(f):
+            raise ModelError(f"{where}: foot frame '{f}' is not in the model {source}"
+                             f"{did_you_mean(f, [fr.name for fr in model.frames])}")
+        foot_ids.append(model.getFrameId(f))
+    legs = _leg_joints(model, foot_ids, feet, where)
+    if sole is not None:
+        sole = np.asarray(sole, dtype=float)
+        if sole.ndim != 2 or sole.shape[1] != 3 or not np.all(np.isfinite(sole)):
+            raise InputError(f"{where}.sole: an array of shape {sole.shape}: expected points [x, y, z] in m")
+        feet, foot_ids, legs = _sole_points(model, feet, foot_ids, legs, sole, f"{where}.sole")
+    check_feet(len(feet), where)
+    return feet, foot_ids, legs
+
+
 def _sole_points(model: pin.Model, feet: list[str], foot_ids: list[int], legs: tuple, sole: np.ndarray,
                  where: str):
     """Flat feet: each foot frame's sole points (k, 3), m in its frame, become contact points of
@@ -655,7 +678,7 @@ def _sole_points(model: pin.Model, feet: list[str], foot_ids: list[int], legs: t
     return names, ids, tuple(point_legs)
 
 
-def _leg_joints(model: pin.Model, foot_ids: list[int], feet: list[str], rig_path: Path):
+def _leg_joints(model: pin.Model, foot_ids: list[int], feet: list[str], where: str):
     """Joint-velocity indices (into u) of the chain base -> foot, per foot; checks disjointness."""
     legs, owner = [], {}
     for fid, fname in zip(foot_ids, feet):
@@ -663,13 +686,13 @@ def _leg_joints(model: pin.Model, foot_ids: list[int], feet: list[str], rig_path
         idx = []
         for j in chain:
             if j in owner:
-                raise ModelError(f"{rig_path}: feet '{owner[j]}' and '{fname}' share joint "
+                raise ModelError(f"{where}: feet '{owner[j]}' and '{fname}' share joint "
                                  f"'{model.names[j]}': expected one independent leg per foot")
             owner[j] = fname
             jm = model.joints[j]
             idx.extend(range(jm.idx_v - 6, jm.idx_v - 6 + jm.nv))
         if len(idx) < 3:
-            raise ModelError(f"{rig_path}: foot '{fname}' is moved by {len(idx)} joint velocities, "
+            raise ModelError(f"{where}: foot '{fname}' is moved by {len(idx)} joint velocities, "
                              "expected a leg of at least 3 DOF")
         legs.append(np.array(idx, dtype=int))
     return tuple(legs)
