@@ -215,7 +215,7 @@ def test_a_humanoid_from_its_pinocchio_model_needs_no_rig_file(talos):
     sc = load_any_scenario("humanoid_reach").with_duration(0.5)
     ours, rigs = run_tasks(robot, sc), run_tasks(talos, sc)
     assert np.allclose(ours.u, rigs.u, rtol=0, atol=1e-12 * np.abs(rigs.u).max())
-    with pytest.raises(wbc.ModelError, match="a floating base stands on its feet: expected them"):
+    with pytest.raises(wbc.ModelError, match="a floating base stands on its feet: expected a rig naming them"):
         wbc.robot_from_model(model)
     with pytest.raises(InputError, match="has a fixed base"):
         wbc.robot_from_model(wbc.load_robot("example-robot-data:ur5").model, feet=["tool0"])

@@ -332,6 +332,24 @@ def test_names_in_the_export_are_text_not_markup(browser, short_run, tmp_path):
     assert INJECTED in page.evaluate("document.title")
 
 
+def test_a_browser_opening_mid_run_gets_every_message_once(monkeypatch):
+    """Its history holds what was flushed before it opened; what was published since comes with
+    the next flush, to every browser: were it in the history too, the late one would get it twice
+    (a curve with repeated steps, a step count that never matches)."""
+    with ViewServer("127.0.0.1", free_port()) as server:
+        monkeypatch.setattr(server, "_schedule", lambda: None)   # the loop flushes when the test says
+        server.publish_data({"type": "meta"}, reset=True)
+        server.publish_data({"type": "step", "k": 0})
+        server._flush()
+        server.publish_data({"type": "step", "k": 1})
+        server.publish_data({"type": "step", "k": 2})
+        (batch,) = [json.loads(m) for m in server._data_snapshot()]
+        assert [m.get("k") for m in batch["messages"]] == [None, 0]
+        assert [json.loads(m)["k"] for m in server._outbox] == [1, 2]   # the next flush's, to it too
+        server.publish_data({"type": "meta", "run": 2}, reset=True)    # a new run: the old one's unsent dropped
+        assert server._data_snapshot() == [] and [json.loads(m) for m in server._outbox] == [{"type": "meta", "run": 2}]
+
+
 def test_compare_view_streams_the_lockstep_run(short_run):
     """wbc compare --view feeds the page through the same observer; here without a browser."""
     from wbc.app.compare import compare
@@ -340,6 +358,7 @@ def test_compare_view_streams_the_lockstep_run(short_run):
     with ViewServer("127.0.0.1", free_port()) as server:
         view = LiveView(server, short_run.robot, short_run.scenario, "analytic", speed=1000.0)
         result = compare(short_run.robot, short_run.scenario, observe=view.observe).summary
+        server._flush()   # (what the server's loop does within a frame)
         (batch,) = [json.loads(m) for m in server._data_snapshot()]   # a late browser's history, one batch
     steps = batch["messages"]
     assert batch["type"] == "batch" and result["lockstep_u_diff_max_rad_s"] <= 1e-7

@@ -271,6 +271,7 @@ class ViewServer:
         self._data: list[str] = []
         self._dirty: dict[tuple, None] = {}   # scene keys published since the last flush, in order
         self._outbox: list[str] = []          # data messages published since the last flush
+        self._unsent = 0                      # how many of _data's last messages are in _outbox
         self._flush_pending = False
         self._last_flush = 0.0
         self._meshcat_clients: set = set()
@@ -351,16 +352,19 @@ class ViewServer:
             self._schedule()
 
     def publish_data(self, message: dict, reset: bool = False) -> None:
-        """Send a JSON message to the page; `reset` starts a new history (a new run). A late
-        browser gets the history's first message and its last MAX_HISTORY - 1."""
+        """Send a JSON message to the page; `reset` starts a new history (a new run: the old
+        run's messages not yet sent are dropped, the page starts over). A late browser gets the
+        history's first message and its last MAX_HISTORY - 1, each once: those already flushed
+        when it opens, then the rest with the next flush."""
         text = json.dumps(finite_or_null(message), allow_nan=False)
         with self._lock:
             if reset:
-                self._data = []
+                self._data, self._outbox, self._unsent = [], [], 0
             self._data.append(text)
             if len(self._data) > MAX_HISTORY:
                 del self._data[1:len(self._data) - MAX_HISTORY + 1]
             self._outbox.append(text)
+            self._unsent = min(self._unsent + 1, len(self._data))
             self._schedule()
 
     def _schedule(self) -> None:
@@ -381,7 +385,7 @@ class ViewServer:
             self._last_flush = time.monotonic()
             scene = [self._scene[k] for k in self._dirty if k in self._scene]
             self._dirty.clear()
-            data, self._outbox = self._outbox, []
+            data, self._outbox, self._unsent = self._outbox, [], 0
         self._broadcast(self._meshcat_clients, scene, True)
         if data:
             self._broadcast(self._data_clients, [_batch(data)], False)
@@ -404,8 +408,11 @@ class ViewServer:
             return [v for k, v in sorted(self._scene.items(), key=lambda kv: order.get(kv[0][0], 4))]
 
     def _data_snapshot(self) -> list[str]:
+        """A browser's history when it opens: what was flushed already (the rest comes with the
+        next flush, which sends the outbox to every browser: sent here too, it would come twice)."""
         with self._lock:
-            return [_batch(self._data)] if self._data else []
+            sent = self._data[:len(self._data) - self._unsent]
+            return [_batch(sent)] if sent else []
 
     def wait_for_browser(self, timeout: float) -> bool:
         """Block until a browser has connected (or `timeout` s); True if one did."""

@@ -315,8 +315,8 @@ def robot_from_model(model: pin.Model, name: str = "robot", visual_model: pin.Ge
     source = source or f"pinocchio model '{name}'"
     floating = model.njoints > 1 and model.joints[1].shortname() == "JointModelFreeFlyer"
     if floating and feet is None:
-        raise ModelError(f"{source}: a floating base stands on its feet: expected them (feet=[...], a rig's "
-                         "`feet`; `wbc rig URDF` proposes them), or a fixed-base model")
+        raise ModelError(f"{source}: a floating base stands on its feet: expected a rig naming them (`wbc rig "
+                         "URDF` proposes one) or robot_from_model(model, feet=[...]), or a fixed-base model")
     if not floating and (feet is not None or cameras):
         raise InputError(f"robot_from_model: feet and cameras are a floating base's; {source} has a fixed base")
     if model.njoints < 2:
