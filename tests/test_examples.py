@@ -27,6 +27,9 @@ EXPECT = {
     "arm_obstacle.py": [r"Robot\(panda_collision: 9 joints, fixed base\), 85 pairs watched",
                         r"closest: panda_hand_capsule_0 - ball [0-9]+\.[0-9]{2} mm",
                         r"closest pair over the run: 5\.[0-9]{3} mm \(kept at 5 mm\); hand \(frame_task\) met"],
+    "humanoid.py": [r"Robot\(talos: 32 joints, feet left_sole_link_sole0, .*, no camera\)",
+                    r"hand 0\.[0-9]{2} mm from its target; centre of mass within 0\.0[0-9]{2} mm of where it stood",
+                    r"feet \(fixed_feet\) met, com \(com_position\) met"],
     "arm_reach.py": [r"Robot\(panda: 9 joints, fixed base\)", r"hand error after 3 s: 0\.0[0-9]{3} mm, 0\.0[0-9]{3} deg",
                      r"hand \(frame_task\) met, fingers \(posture\) met"],
 }
