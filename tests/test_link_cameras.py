@@ -4,8 +4,8 @@ stereo pair on link06, the last link of its arm.
 
 The kernel's features and J_x are checked against the test oracle (Pinocchio's forward
 kinematics and joint Jacobians, its own composition) and against central differences of the
-projection with the base refitted onto the footholds (what the kinematic world does); the wrist
-sway runs to its bars with both solvers, which agree."""
+projection with the base refitted onto the footholds (what the kinematic world does); both
+forms of the law give the oracle's cascade; the wrist sway runs to its bars."""
 
 import numpy as np
 import pinocchio as pin
