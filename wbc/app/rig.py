@@ -42,7 +42,8 @@ from ..base.config import read_regular_file
 from ..base.errors import InputError, WbcError, WbcWarning
 from ..base.limits import check_feet
 from ..core.solvers import ClosedForm
-from ..core.robot import MAX_URDF_BYTES, joint_positions, load_urdf, reference_poses
+from ..core.collision import mesh_points
+from ..core.robot import MAX_URDF_BYTES, joint_positions, load_collision, load_urdf, reference_poses
 from ..base.text import did_you_mean
 
 FOOT_TOLERANCE_M = 0.01      # m, a leaf frame this close to the lowest one touches the ground
@@ -248,8 +249,6 @@ def _sole(model: pin.Model, data: pin.Data, urdf: Path, dirs: list[Path], feet: 
           notes: list[str]) -> np.ndarray:
     """Flat feet's contact points (4, 3), m in each foot's frame (module doc), at the neutral pose
     of `data`."""
-    from ..core.robot import load_collision
-
     geometry = load_collision(model, urdf, dirs)
     boxes = []
     for foot in feet:
@@ -281,10 +280,9 @@ def _shape_points(g) -> np.ndarray:
     sphere's, capsule's or cylinder's extreme points along its axes."""
     import coal
 
-    if isinstance(g, coal.BVHModelBase):
-        return np.asarray(g.vertices(), float).reshape(-1, 3)
-    if isinstance(g, coal.Convex):
-        return np.asarray(g.points(), float).reshape(-1, 3)
+    points = mesh_points(g)
+    if points is not None:
+        return points
     if isinstance(g, coal.Box):
         h = np.asarray(g.halfSide, float)
     elif isinstance(g, coal.Sphere):

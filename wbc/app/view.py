@@ -74,12 +74,12 @@ class TaskLiveView:
     (wbc.app.scene.task_scene)."""
 
     def __init__(self, server: ViewServer, robot: Robot, scenario, solver: str, speed: float = 1.0):
-        from ..lab.taskrun import scenario_robot, servo_probes
+        from ..lab.taskrun import scenario_robot, servo_tasks
 
         self.server, self.scenario, self.solver, self.speed = server, scenario, solver, speed
         self.robot = scenario_robot(robot, scenario)
-        names = [probe[0] for probe in servo_probes(self.robot, scenario.stack, scenario.dt)]
-        self.first = names[0] if names else None
+        servo = servo_tasks(scenario.stack)   # (the curve's: the first one's error)
+        self.first = servo[0].name if servo else None
         self.scene = task_scene(self.robot, scenario)
         server.publish(self.scene.setup_commands())
         self._t0 = None

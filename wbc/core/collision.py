@@ -135,6 +135,17 @@ def _shape(name, joint, M: pin.SE3, kind, size, points, faces, obstacle):
                          triangles=np.zeros((0, 3), np.int32) if faces is None else faces, obstacle=obstacle)
 
 
+def mesh_points(g) -> np.ndarray | None:
+    """A collision mesh's (or convex's) vertices (k, 3), m in its own frame; None for a primitive."""
+    import coal
+
+    if isinstance(g, coal.BVHModelBase):
+        return np.asarray(g.vertices(), float).reshape(-1, 3)
+    if isinstance(g, coal.ConvexBase):
+        return np.asarray(g.points(), float).reshape(-1, 3)
+    return None
+
+
 def _coal_shape(obj: pin.GeometryObject):
     """(kind, sizes, points, faces) of a Pinocchio geometry object's coal shape; a mesh as its
     convex hull (scipy's Qhull)."""
@@ -149,8 +160,8 @@ def _coal_shape(obj: pin.GeometryObject):
         return "cylinder", [g.radius, g.halfLength], None, None
     if isinstance(g, coal.Box):
         return "box", list(np.asarray(g.halfSide, float)), None, None
-    if isinstance(g, (coal.BVHModelBase, coal.ConvexBase)):
-        points = np.asarray(g.vertices() if isinstance(g, coal.BVHModelBase) else g.points(), float).reshape(-1, 3)
+    points = mesh_points(g)
+    if points is not None:
         if len(points) > MAX_HULL_POINTS:
             raise ModelError(f"collision mesh '{obj.name}': {len(points)} points: expected at most {MAX_HULL_POINTS} "
                              "(wbc.base.limits)")

@@ -716,7 +716,7 @@ def _camera_frame(model: pin.Model, frame: str | None, where: str, source: str) 
     identity) where no frame is named, else the named frame's parent joint and placement."""
     if frame is None:
         return 1, pin.SE3.Identity()
-    ids = [i for i, f in enumerate(model.frames) if f.name == frame]
+    ids = [i for i, f in enumerate(model.frames) if f.name == frame]   # (getFrameId refuses a name on two frames)
     if not ids:
         raise InputError(f"{where} = '{frame}': no such frame in the model {source}"
                          f"{did_you_mean(frame, [f.name for f in model.frames])}")

@@ -97,16 +97,17 @@ def guarded_pairs(robot: Robot, stack: Stack) -> tuple[str, ...]:
     return tuple(p for p in every if p in watched) if watched else every
 
 
+def servo_tasks(stack: Stack) -> list:
+    """The stack's servo tasks, whose errors a task run logs: those with a gain that are neither a
+    constraint nor an objective."""
+    return [t for t in stack.tasks if not (t.is_constraint or t.is_objective or not getattr(t, "gain", None))]
+
+
 def servo_probes(robot: Robot, stack: Stack, dt: float) -> list[tuple[str, float, Controller, str]]:
     """(name, K sqrt(weight), a controller of that task alone, its rows' unit) for each servo task
-    of the stack: a task with a gain that is neither a constraint nor an objective."""
-    out = []
-    for task in stack.tasks:
-        if task.is_constraint or task.is_objective or not getattr(task, "gain", None):
-            continue
-        out.append((task.name, task.gain * np.sqrt(task.weight), Controller(robot, Stack([task]), "hqp", 0, dt=dt),
-                    build_task(task, robot, 0).unit))
-    return out
+    of the stack (servo_tasks)."""
+    return [(task.name, task.gain * np.sqrt(task.weight), Controller(robot, Stack([task]), "hqp", 0, dt=dt),
+             build_task(task, robot, 0).unit) for task in servo_tasks(stack)]
 
 
 NO_POINTS = np.zeros((0, 3))
