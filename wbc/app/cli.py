@@ -64,7 +64,9 @@ def _parser() -> argparse.ArgumentParser:
     runp.add_argument("--robot", help="the robot (default: the scenario's)")
     runp.add_argument("--solver", choices=["hqp", "closed-form"],
                       help="hqp: the strict hierarchical QP; closed-form: the closed form (the paper's kind: "
-                           "eq. 14) (default: the scenario's; the paper's kind: closed-form)")
+                           "eq. 14), refused for a stack with inequality tasks without --ignore-inequalities "
+                           "(default: the scenario's; the paper's kind: the HQP where its stack has "
+                           "inequality tasks, else the closed form)")
     runp.add_argument("--debug", action="store_true", help="show tracebacks")
     show = sub.add_parser("stack", help="print a scenario's task stack with its row counts")
     serve = sub.add_parser("serve", help="serve a run in the browser, replayed in a loop until Ctrl-C",
@@ -158,8 +160,13 @@ def _parser() -> argparse.ArgumentParser:
         p.add_argument("--duration", type=float, help="run length in s (default: the scenario's)")
         p.add_argument("--json", action="store_true", help="print the result as JSON on stdout, nothing else")
     for p in (sway, serve, soak, variants, plants):
-        p.add_argument("--solver", default="analytic", choices=["analytic", "hqp"],
-                       help="analytic: the closed form, eq. 14 (default); hqp: the strict hierarchical QP")
+        p.add_argument("--solver", default="auto", choices=["auto", "analytic", "hqp"],
+                       help="auto (default): the HQP where the stack has inequality tasks, else the closed form; "
+                            "analytic: the closed form, eq. 14; hqp: the strict hierarchical QP")
+    for p in (sway, runp, comp, serve, soak, variants, plants):
+        p.add_argument("--ignore-inequalities", action="store_true",
+                       help="let the closed form solve a stack with inequality tasks without them (they are "
+                            "reported as ignored; the model's own joint limits still bound every command)")
     for p in (sway, runp):
         p.add_argument("--check", action="store_true",
                        help="exit 1 if the run fails its verdict (the scenario's [expect] bounds)")
@@ -323,7 +330,23 @@ def _load(args):
         scenario = scenario.with_plant(args.plant)
     if getattr(args, "camera", None) is not None:
         scenario = scenario.with_camera(args.camera)
+    _check_solver(args, scenario.stack)
     return load_robot(args.robot or scenario.robot, rig=args.rig), scenario
+
+
+def _check_solver(args, stack) -> None:
+    """args.solver resolved for the stack ("auto": the HQP where it has inequality tasks); the
+    closed form refused (one line) for a stack with inequality tasks unless --ignore-inequalities."""
+    from ..core.solvers import ClosedForm, check_closed_form, resolve_solver
+
+    ignore = getattr(args, "ignore_inequalities", False)
+    if getattr(args, "solver", None) is not None:
+        args.solver = resolve_solver(args.solver, stack)
+    if getattr(args, "solver", "analytic") == "analytic":   # (compare has no --solver: its closed form)
+        try:
+            check_closed_form(ClosedForm(ignore_inequalities=ignore), stack)
+        except InputError as exc:
+            raise InputError(str(exc).replace("ClosedForm(ignore_inequalities=True) / ", "")) from None
 
 
 def _load_for_output(args) -> tuple[Path, object, object]:
@@ -350,11 +373,13 @@ def _sway(args) -> int:
             server, view = _view(args, robot, scenario, args.solver)
             with server:
                 server.wait_for_browser(args.wait)
-                result = run(robot, scenario, args.solver, observe=view.observe, stop_reason=_reason)
+                result = run(robot, scenario, args.solver, observe=view.observe, stop_reason=_reason,
+                             ignore_inequalities=args.ignore_inequalities)
                 _SIGNALS.hold()   # stopping the server and writing: a signal waits for the files
         else:
             with Progress(f"{scenario.name}, {args.solver}", scenario.steps + 1) as tick:
-                result = run(robot, scenario, args.solver, stop_reason=_reason, progress=tick)
+                result = run(robot, scenario, args.solver, stop_reason=_reason, progress=tick,
+                             ignore_inequalities=args.ignore_inequalities)
     except RunStopped as stopped:
         # nothing lost: every completed step is written before the stop is reported (in main)
         _, paths = _write_outputs(stopped.result, out, figures=False)
@@ -381,11 +406,11 @@ def _compare(args) -> int:
         server, view = _view(args, robot, scenario, "analytic (lockstep with hqp)")
         with server:
             server.wait_for_browser(args.wait)
-            comparison = compare(robot, scenario, observe=view.observe)
+            comparison = compare(robot, scenario, observe=view.observe, ignore_inequalities=args.ignore_inequalities)
             _SIGNALS.hold()
     else:
         with Progress(f"compare {scenario.name}: lockstep, then both free runs", 3 * (scenario.steps + 1)) as tick:
-            comparison = compare(robot, scenario, progress=tick)
+            comparison = compare(robot, scenario, progress=tick, ignore_inequalities=args.ignore_inequalities)
     _SIGNALS.hold()
     result = comparison.summary
     text = strict_json(result)
@@ -441,12 +466,12 @@ def _serve(args) -> int:
 
         robot = load_robot(args.robot or scenario.robot)
         solver = "hqp" if args.solver == "hqp" else scenario.solver
-        result = run_tasks(robot, scenario, solver)
+        result = run_tasks(robot, scenario, solver, ignore_inequalities=args.ignore_inequalities)
         server, view = _view(args, robot, scenario, solver)
     else:
         robot, scenario = _load(args)
         check_log_size(robot, scenario)
-        result = run(robot, scenario, args.solver)
+        result = run(robot, scenario, args.solver, ignore_inequalities=args.ignore_inequalities)
         server, view = _view(args, robot, scenario, args.solver)
     with server:
         print("replaying in a loop; Ctrl-C to stop", flush=True)
@@ -767,10 +792,11 @@ def _run(args) -> int:
     scenario = load_any_scenario(args.scenario_pos)
     if not isinstance(scenario, TaskScenario):
         sway = _parser().parse_args(["sway"])
-        for key in ("robot", "out", "duration", "json", "check", "debug", "view", "wait", "speed", "host", "port"):
+        for key in ("robot", "out", "duration", "json", "check", "debug", "view", "wait", "speed", "host", "port",
+                    "ignore_inequalities"):
             setattr(sway, key, getattr(args, key))
         sway.scenario = args.scenario_pos
-        sway.solver = "hqp" if args.solver == "hqp" else "analytic"
+        sway.solver = {"hqp": "hqp", "closed-form": "analytic", None: "auto"}[args.solver]
         return _sway(sway)
     from .taskcli import print_summary, run_and_write
 
@@ -781,15 +807,19 @@ def _run(args) -> int:
         scenario = scenario.with_duration(args.duration)
     robot = load_robot(args.robot or scenario.robot)
     solver = args.solver or scenario.solver
+    _check_solver(argparse.Namespace(solver={"closed-form": "analytic"}.get(solver, solver),
+                                     ignore_inequalities=args.ignore_inequalities), scenario.stack)
     if args.view:
         server, view = _view(args, robot, scenario, solver)
         with server:
             server.wait_for_browser(args.wait)
-            summary, paths = run_and_write(robot, scenario, solver, out, None, _SIGNALS.hurried, view.observe)
+            summary, paths = run_and_write(robot, scenario, solver, out, None, _SIGNALS.hurried, view.observe,
+                                           args.ignore_inequalities)
             _SIGNALS.hold()
     else:
         with Progress(f"{scenario.name}, {solver}", scenario.steps + 1) as tick:
-            summary, paths = run_and_write(robot, scenario, solver, out, tick, _SIGNALS.hurried)
+            summary, paths = run_and_write(robot, scenario, solver, out, tick, _SIGNALS.hurried,
+                                           ignore_inequalities=args.ignore_inequalities)
     _SIGNALS.hold()
     print_summary(summary, paths, args.json)
     if summary["stop_reason"] != "completed" and _SIGNALS.first is None:

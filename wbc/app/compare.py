@@ -37,9 +37,11 @@ class Comparison:
     lockstep_du: np.ndarray
 
 
-def compare(robot: Robot, scenario: Scenario, observe=None, progress=None) -> Comparison:
+def compare(robot: Robot, scenario: Scenario, observe=None, progress=None,
+            ignore_inequalities: bool = False) -> Comparison:
     """The comparison (module doc); `observe` also sees every lockstep step (e.g. a live view);
-    `progress(done)` is told the steps done over the three runs (3 (steps + 1) in all)."""
+    `progress(done)` is told the steps done over the three runs (3 (steps + 1) in all). A stack
+    with inequality tasks needs `ignore_inequalities` (the closed form solves it without them)."""
     stack = scenario.stack
     hqp = HierarchicalQP(rtol=scenario.rank_rtol)
     stance = stack.find("stance_distances")
@@ -56,8 +58,9 @@ def compare(robot: Robot, scenario: Scenario, observe=None, progress=None) -> Co
             observe(k, step)
 
     tell = (lambda base: (lambda k: progress(base + k + 1))) if progress else (lambda base: None)
-    lock = run(robot, scenario, "analytic", observe=lockstep, progress=tell(0))
-    free_analytic = run(robot, scenario, "analytic", progress=tell(scenario.steps + 1))
+    lock = run(robot, scenario, "analytic", observe=lockstep, progress=tell(0), ignore_inequalities=ignore_inequalities)
+    free_analytic = run(robot, scenario, "analytic", progress=tell(scenario.steps + 1),
+                        ignore_inequalities=ignore_inequalities)
     free_hqp = run(robot, scenario, "hqp", progress=tell(2 * (scenario.steps + 1)))
     res_hqp = np.array(res_hqp)
     summary = {

@@ -42,9 +42,10 @@ def write_outputs(run: TaskRun, summary: dict, out: Path, hurried) -> dict[str, 
     return write_set(out, writers, family=TASK_RUN_FILES, optional=("run.html",), hurried=hurried)
 
 
-def run_and_write(robot, scenario, solver: str, out: Path, progress, hurried, observe=None) -> tuple[dict, dict]:
+def run_and_write(robot, scenario, solver: str, out: Path, progress, hurried, observe=None,
+                  ignore_inequalities: bool = False) -> tuple[dict, dict]:
     """The scenario's run with its files written: (summary, paths); `observe`: a live view's."""
-    run = run_tasks(robot, scenario, solver, progress=progress, observe=observe)
+    run = run_tasks(robot, scenario, solver, progress=progress, observe=observe, ignore_inequalities=ignore_inequalities)
     summary = run.summary()
     return summary, write_outputs(run, summary, out, hurried)
 

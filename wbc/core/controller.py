@@ -44,7 +44,7 @@ from ..base.errors import InputError
 from .kinematics import Unsupported, kernel_robot
 from ..base.limits import check_points
 from .robot import Robot
-from .solvers import make_solver
+from .solvers import check_closed_form, make_solver, resolve_solver
 from .state import Measurement
 from .solvers.report import LevelReport, StackSolution
 from .task import Stack
@@ -73,9 +73,13 @@ class Controller:
     Args:
         robot: the robot (wbc.load_robot).
         stack: the task stack (wbc.core.task.Stack), e.g. StanceDistances() / ImagePoints() / Regularization().
-        solver: "analytic" (the closed form: eq. 14, or the recursive null space), "hqp" (the
-            strict hierarchical QP), or a solver's settings (wbc.core.solvers.ClosedForm,
-            HierarchicalQP).
+        solver: "auto" (the default: the HQP where the stack has inequality tasks, else the
+            closed form), "analytic" (the closed form: eq. 14, or the recursive null space),
+            "hqp" (the strict hierarchical QP), or a solver's settings (wbc.core.solvers.ClosedForm,
+            HierarchicalQP). The closed form refuses a stack with inequality tasks unless its
+            settings say ignore_inequalities=True. Whatever the solver, every command stays
+            within the model's joint velocity limits and its position limits one period ahead
+            (`limited` flags the joints held at those bounds; wbc/kernel/src/solvers.hpp).
         n_points: target points per camera; None: those of the first `step`'s measurement; 0: none
             (a stack without image tasks on a robot with cameras: `step(state)` needs no measurement).
         dt: the control period (s) the position-limit rows look ahead by.
@@ -90,11 +94,12 @@ class Controller:
     Unsupported. The stack is compiled when n_points is known.
     """
 
-    def __init__(self, robot: Robot, stack: Stack, solver="analytic", n_points: int | None = None,
+    def __init__(self, robot: Robot, stack: Stack, solver="auto", n_points: int | None = None,
                  dt: float = DEFAULT_DT, x_d: np.ndarray | None = None, l_d: np.ndarray | None = None,
                  depth="triangulated", depth_d: np.ndarray | None = None):
         if isinstance(solver, str):
-            solver = make_solver(solver)
+            solver = make_solver(resolve_solver(solver, stack))
+        check_closed_form(solver, stack)
         if not (isinstance(dt, (int, float)) and np.isfinite(dt) and dt > 0):
             raise InputError(f"Controller: dt = {dt!r}: expected a positive number of seconds")
         self.robot, self.stack, self.solver, self.dt = robot, stack, solver, float(dt)
@@ -169,6 +174,7 @@ class Controller:
         self.u, self.xdot, self.l, self.x_model = c.u, c.xdot, c.l, c.x_model
         self.residual, self.violation, self.active, self.met = c.residual, c.violation, c.active, c.met
         self.status, self.damped, self.certificate = c.status, c.damped, c.certificate
+        self.limited = c.limited   # per joint: its command at a bound of the model's limits
         self.equalities, self.inequalities = c.equalities, c.inequalities
         self._n_features = self.x_model.size
 

@@ -35,7 +35,6 @@ exceed MAX_LOG_BYTES is refused before it starts (`wbc soak` keeps no log).
 from __future__ import annotations
 
 import time
-import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, fields
 
@@ -43,7 +42,7 @@ import numpy as np
 
 from .. import _kernel
 from ..core.controller import Controller, StepState
-from ..base.errors import InputError, SolverError, WbcError, WbcWarning
+from ..base.errors import InputError, SolverError, WbcError
 from .log import RunResult, check_log_size, log_layout
 from .faults import check_faults, law_model
 from .aids import ImageAids
@@ -53,7 +52,7 @@ from .plant import Fall, KinematicPlant, Odometry, PlantSettings, check_fall
 from ..core.robot import Robot
 from .scenario import Scenario
 from .sensing import Camera, Gate
-from ..core.solvers import StackSolution, make_solver
+from ..core.solvers import StackSolution, check_closed_form, make_solver, resolve_solver
 
 
 def plate_axes(robot: Robot, q: np.ndarray) -> np.ndarray:
@@ -154,7 +153,7 @@ class Simulation:
     from their footholds at the start (`original`).
     """
 
-    def __init__(self, robot: Robot, scenario: Scenario, solver: str = "analytic"):
+    def __init__(self, robot: Robot, scenario: Scenario, solver: str = "auto", ignore_inequalities: bool = False):
         if not robot.floating:
             raise InputError(f"robot '{robot.name}': the simulated experiment is a legged robot's, standing on its "
                              "feet and seeing through its cameras: expected a rig naming them (`wbc rig URDF`), not "
@@ -171,12 +170,15 @@ class Simulation:
         if settings.type != "kinematic" and scenario.faults.foot_slides:
             raise InputError("faults.foot_slides: a push that displaces a foot is modelled on the kinematic plant "
                              "only: expected [plant] type = \"kinematic\" or no foot_slides")
+        solver = resolve_solver(solver, scenario.stack)   # "auto": the HQP where the stack has inequalities
         self.robot, self.scenario, self.solver = robot, scenario, solver
         self.truth = Kinematics(robot, n_points)
         model_robot = law_model(robot, scenario.faults)
         self.kin = self.truth if model_robot is robot else Kinematics(model_robot, n_points)
         self.law = make_solver(solver, rtol=scenario.rank_rtol, **(
-            {"leg_singular_rtol": scenario.leg_singular_rtol} if solver == "analytic" else {}))
+            {"leg_singular_rtol": scenario.leg_singular_rtol, "ignore_inequalities": ignore_inequalities}
+            if solver == "analytic" else {}))
+        check_closed_form(self.law, scenario.stack)
         self.plant = make_plant(robot, settings)
         self.original = self.plant.feet.copy()          # the true feet at the start
         self.floor_z = float(self.original[:, 2].mean())
@@ -448,11 +450,13 @@ def _frames(frames: list, robot: Robot) -> np.ndarray:
     return np.zeros((0, len(robot.cameras), 0, 0, 3), np.uint8)
 
 
-def run(robot: Robot, scenario: Scenario, solver: str = "analytic", observe: Observer | None = None,
+def run(robot: Robot, scenario: Scenario, solver: str = "auto", observe: Observer | None = None,
         stop_reason: Callable[[BaseException], str] | None = None,
-        progress: Callable[[int], None] | None = None) -> RunResult:
+        progress: Callable[[int], None] | None = None, ignore_inequalities: bool = False) -> RunResult:
     """The scenario's experiment from the robot's neutral stance, driven by `solver`
-    ('analytic': eq. 14 / recursive null space; 'hqp': the strict hierarchical QP).
+    ('auto': the HQP where the stack has inequality tasks, else the closed form; 'analytic': eq.
+    14 / recursive null space, refused for a stack with inequality tasks unless
+    `ignore_inequalities`; 'hqp': the strict hierarchical QP).
 
     `observe(k, step)`, if given, is called after every control step with its StepRecord,
     carrying the solver's inputs (`step.state`) and solution, e.g. to evaluate another solver in
@@ -465,11 +469,8 @@ def run(robot: Robot, scenario: Scenario, solver: str = "analytic", observe: Obs
     """
     K = scenario.steps + 1
     check_log_size(robot, scenario)
-    ignored = [t.name for t in scenario.stack.tasks if t.is_constraint]
-    if solver == "analytic" and ignored:
-        warnings.warn(f"the closed form ignores the inequality tasks {', '.join(ignored)} (their violation is "
-                      "reported; the HQP, solver 'hqp' or --solver hqp, honours them)", WbcWarning, stacklevel=2)
-    sim = Simulation(robot, scenario, solver)
+    sim = Simulation(robot, scenario, solver, ignore_inequalities)
+    solver = sim.solver
     stack = scenario.stack
     t = np.arange(K) * scenario.dt
     log = {key: np.zeros((K, *shape), dtype) for key, (shape, dtype) in log_layout(robot, scenario).items()}

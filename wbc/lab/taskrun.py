@@ -131,9 +131,11 @@ def scenario_robot(robot: Robot, scenario: TaskScenario) -> Robot:
 
 def run_tasks(robot: Robot, scenario: TaskScenario, solver: str | None = None,
               progress: Callable[[int], None] | None = None,
-              observe: Callable[[int, float, np.ndarray, np.ndarray, float], None] | None = None) -> TaskRun:
+              observe: Callable[[int, float, np.ndarray, np.ndarray, float], None] | None = None,
+              ignore_inequalities: bool = False) -> TaskRun:
     """The scenario's run (module doc) on `robot` among the scenario's obstacles, by `solver`
-    ("hqp" or "closed-form"; default: the scenario's). `progress(k)` after every step; `observe(k,
+    ("hqp" or "closed-form"; default: the scenario's; the closed form refuses a stack with
+    inequality tasks unless `ignore_inequalities`). `progress(k)` after every step; `observe(k,
     t, q, errors, closest)` at every logged state (a live view). A stop (an error, Ctrl-C) keeps
     every completed step: the run is returned with the reason (its verdict fails)."""
     solver = solver or scenario.solver
@@ -141,7 +143,8 @@ def run_tasks(robot: Robot, scenario: TaskScenario, solver: str | None = None,
         raise InputError(f"solver {solver!r}: expected one of {', '.join(SOLVERS)}")
     robot = scenario_robot(robot, scenario)
     # no target point: a robot's cameras see nothing here (an image task is refused by name)
-    c = Controller(robot, scenario.stack, SOLVERS[solver](rtol=scenario.rank_rtol), 0, dt=scenario.dt)
+    settings = dict(ignore_inequalities=ignore_inequalities) if solver == "closed-form" else {}
+    c = Controller(robot, scenario.stack, SOLVERS[solver](rtol=scenario.rank_rtol, **settings), 0, dt=scenario.dt)
     probes = servo_probes(robot, scenario.stack, scenario.dt)
     pairs = guarded_pairs(robot, scenario.stack)
     every = collision_pairs(robot)

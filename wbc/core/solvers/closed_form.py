@@ -16,8 +16,11 @@ then optionally the least foot rates, each alone at weight 1, plus levels of ine
 only, on a robot whose cameras ride on its base and whose legs share no joint (flat feet's
 contact points share theirs). Any other stack of equality levels is solved by the recursive
 null space. Inequalities
-cannot be honoured in closed form: their levels are left out of the solve and report what they
-would be ("ignored").
+cannot be honoured in closed form: a stack with inequality tasks is refused unless the settings
+say `ignore_inequalities=True`, and then their levels are left out of the solve and report what
+they would be ("ignored"). The model's own limits still bound the command: it is scaled into
+the velocity limits, then each joint clipped to the rate that reaches its position limit in one
+period (wbc/kernel/src/solvers.hpp, confine).
 """
 
 from __future__ import annotations
@@ -38,17 +41,23 @@ class ClosedForm:
         tol: an inequality within tol of its bound counts as active (the reports).
         leg_singular_rtol: a leg's inverse is damped below s_min / s_max = this.
         use_eq14: False always takes the recursive null space (for comparison).
+        ignore_inequalities: True solves a stack with inequality tasks without them (they are
+            reported, "ignored"); False (the default) refuses such a stack (wbc.core.solvers).
     """
 
     rtol: float = 1e-6
     tol: float = 1e-6
     leg_singular_rtol: float = 0.1
     use_eq14: bool = True
+    ignore_inequalities: bool = False
 
     def __post_init__(self):
         check_setting("ClosedForm", "rtol", self.rtol, 0.0, 0.5)
         check_setting("ClosedForm", "tol", self.tol, 0.0, 1.0, open_low=False)
         check_setting("ClosedForm", "leg_singular_rtol", self.leg_singular_rtol, 0.0, 1.0, open_low=False)
+        if not isinstance(self.ignore_inequalities, bool):
+            from ...base.errors import InputError
+            raise InputError(f"ClosedForm: ignore_inequalities = {self.ignore_inequalities!r}: expected True or False")
 
     def kernel_settings(self) -> dict:
         """The kernel controller's solver arguments (wbc.core.controller)."""

@@ -46,6 +46,7 @@ Controller::Controller(std::shared_ptr<const Robot> robot, std::vector<Level> le
   inequalities.setZero(L);
   met.setZero(L);
   damped.setZero(rob_->legs.size());
+  limited.setZero(rob_->nj);
   rows_.resize(L);
   outcomes_.resize(L);
   factors_.resize(L);
@@ -74,20 +75,28 @@ void Controller::solve(const double* x) {
   const AllocProbe probe;
   damped_.assign(rob_->legs.size(), 0);
   stance_rank = vision_rank = -1;
+  // the model's own limits bound every command of every form (solvers.hpp, model_box)
+  model_box(*rob_, q_.data(), dt_, box_lo_, box_hi_);
   switch (form_) {
     case Form::Eq14: {
       const LawOutcome o = eq14(law_, ctx, eq14_, u, damped_);
       stance_rank = o.stance_rank;
       vision_rank = o.vision_rank;
       leg_smin_ = o.leg_smin;
+      confine(*rob_, box_lo_, box_hi_, u);
       break;
     }
     case Form::RecursiveNullSpace:
       recursive_null_space(rows_, settings_.rtol, u);
+      confine(*rob_, box_lo_, box_hi_, u);
       break;
     case Form::Hqp:
-      hqp(set_, levels_spec_, rows_, rob_->nj, factors_, qps_, levels_, keptC_, keptd_, u, outcomes_);
+      hqp(set_, levels_spec_, rows_, box_lo_, box_hi_, factors_, qps_, levels_, keptC_, keptd_, u, outcomes_);
       break;
+  }
+  for (Eigen::Index j = 0; j < u.size(); ++j) {   // the joints the box holds at a bound
+    const double eps = settings_.tol * std::max(1.0, rob_->velocity[j]);
+    limited[j] = u[j] >= box_hi_[j] - eps || u[j] <= box_lo_[j] + eps;
   }
   rdot_.noalias() = s.J_rtheta * u;
   for (std::size_t i = 0; i < L; ++i) {

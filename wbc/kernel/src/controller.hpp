@@ -190,6 +190,9 @@ class Controller {
   Vec u, xdot, l, x_model, residual, violation;
   Eigen::VectorXi active, status, equalities, inequalities;
   Eigen::Array<bool, Eigen::Dynamic, 1> met, damped;
+  // per joint: its command at a bound of the model's box (its velocity limit, or the rate that
+  // reaches a position limit in one period: solvers.hpp, model_box)
+  Eigen::Array<bool, Eigen::Dynamic, 1> limited;
   // per level: the QP's certificate (stationarity, violation, smallest multiplier,
   // complementarity, gradient scale), zeros where no QP ran
   Eigen::Matrix<double, Eigen::Dynamic, 5, Eigen::RowMajor> certificate;
@@ -217,6 +220,7 @@ class Controller {
   double leg_smin_ = 0.0;                // eq. 14's smallest leg singular value (eq14_report)
   std::vector<char> damped_;
   Vec q_, x_d_, l_d_, holds_;
+  Vec box_lo_, box_hi_;                  // the model's box on u at this step (model_box)
   double dt_ = 0.0;
   Mat J_xp_given_;                       // set_image_jacobian (empty: the model's)
   bool busy_ = false;                    // a call is under way (InUse)

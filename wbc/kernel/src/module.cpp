@@ -398,6 +398,7 @@ NB_MODULE(_kernel, m) {
       .def_prop_ro("inequalities", [](Controller& c) { return view<int>(c.inequalities); }, nb::rv_policy::reference_internal)
       .def_prop_ro("met", [](Controller& c) { return view<bool>(c.met); }, nb::rv_policy::reference_internal)
       .def_prop_ro("damped", [](Controller& c) { return view<bool>(c.damped); }, nb::rv_policy::reference_internal)
+      .def_prop_ro("limited", [](Controller& c) { return view<bool>(c.limited); }, nb::rv_policy::reference_internal)
       .def_prop_ro("certificate", [](Controller& c) { return view2<double>(c.certificate); }, nb::rv_policy::reference_internal)
       .def_prop_ro("ranks", [](const Controller& c) { return std::make_tuple(c.stance_rank, c.vision_rank); });
 

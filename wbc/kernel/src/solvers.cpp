@@ -284,15 +284,57 @@ int level_qp(RankRevealing& rr, const Mat& M, const Vec& c, const Mat& Ca, const
   }
 }
 
-void hqp(const HqpSettings& set, const std::vector<Level>& levels, const std::vector<Rows>& rows,
-                int nj, std::vector<RankRevealing>& work, std::vector<ActiveSetLS>& qps, std::vector<LevelWork>& lw,
-                Mat& keptC, Vec& keptd, Vec& u, std::vector<LevelOutcome>& outcomes) {
-  u.setZero(nj);
-  Eigen::Index total = 0;   // every level's inequality rows, kept as the cascade goes down
+void model_box(const Robot& robot, const double* q, double dt, Vec& lo, Vec& hi) {
+  const int nj = robot.nj;
+  lo.resize(nj);
+  hi.resize(nj);
+  for (int j = 0; j < nj; ++j) {
+    const double v = robot.velocity[j];
+    if (robot.continuous[j]) {
+      lo[j] = -v;
+      hi[j] = v;
+      continue;
+    }
+    const double theta = robot.position(q, j);
+    lo[j] = std::clamp((robot.lower[j] - theta) / dt, -v, v);
+    hi[j] = std::clamp((robot.upper[j] - theta) / dt, -v, v);
+  }
+}
+
+void confine(const Robot& robot, const Vec& lo, const Vec& hi, Vec& u) {
+  double s = 1.0;
+  for (Eigen::Index j = 0; j < u.size(); ++j)
+    if (std::abs(u[j]) > robot.velocity[j]) s = std::min(s, robot.velocity[j] / std::abs(u[j]));
+  if (s < 1.0) u *= s;
+  for (Eigen::Index j = 0; j < u.size(); ++j) u[j] = std::clamp(u[j], lo[j], hi[j]);
+}
+
+void hqp(const HqpSettings& set, const std::vector<Level>& levels, const std::vector<Rows>& rows, const Vec& lo,
+         const Vec& hi, std::vector<RankRevealing>& work, std::vector<ActiveSetLS>& qps, std::vector<LevelWork>& lw,
+         Mat& keptC, Vec& keptd, Vec& u, std::vector<LevelOutcome>& outcomes) {
+  const Eigen::Index nj = lo.size();
+  // the model's box first: its least-violation point is u = clamp(0, lo, hi) (lo <= hi: no
+  // violation), and its finite rows are kept above every level
+  u = lo.cwiseMax(0.0).cwiseMin(hi);
+  bool moved = (u.array() != 0.0).any();   // u = 0 while false (the products with u skipped)
+  Eigen::Index box = 0;
+  for (Eigen::Index j = 0; j < nj; ++j) box += std::isfinite(hi[j]) + std::isfinite(lo[j]);
+  Eigen::Index total = box;   // and every level's inequality rows, kept as the cascade goes down
   for (const Rows& r : rows) total += r.d.size();
   keptC.resize(total, nj);
   keptd.resize(total);
+  keptC.topRows(box).setZero();
   Eigen::Index c0 = 0;      // the rows of keptC filled so far
+  for (Eigen::Index j = 0; j < nj; ++j) {
+    if (std::isfinite(hi[j])) {
+      keptC(c0, j) = 1.0;
+      keptd[c0++] = hi[j];
+    }
+    if (std::isfinite(lo[j])) {
+      keptC(c0, j) = -1.0;
+      keptd[c0++] = -lo[j];
+    }
+  }
   const Mat* Z = nullptr;   // the null basis of the levels above (nullptr: the identity, no products)
   for (std::size_t li = 0; li < levels.size(); ++li) {
     const Rows& r = rows[li];
@@ -308,7 +350,7 @@ void hqp(const HqpSettings& set, const std::vector<Level>& levels, const std::ve
       if (Z) w.AZ.noalias() = r.A * *Z;
       const Mat& M = Z ? w.AZ : r.A;
       w.c = r.b;
-      if (Z) w.c.noalias() -= r.A * u;   // u = 0 while Z is the identity
+      if (moved) w.c.noalias() -= r.A * u;
       RankRevealing& rr = work[li];
       rr.compute(M, set.rtol, r.A.norm(), !last);
       // the levels above's inequalities in y, rows this level cannot move dropped, floored at 0
@@ -329,10 +371,11 @@ void hqp(const HqpSettings& set, const std::vector<Level>& levels, const std::ve
       if (Z) w.CZl.noalias() = r.C * *Z;
       const Mat& Cl = Z ? w.CZl : r.C;
       w.dl = r.d;
-      if (Z) w.dl.noalias() -= r.C * u;
+      if (moved) w.dl.noalias() -= r.C * u;
       o.status = level_qp(rr, M, w.c, w.Ca, w.da, Cl, w.dl, qps[li], w, w.y, o.certificate, o.message, set.external);
       if (Z) u.noalias() += *Z * w.y;
       else u += w.y;
+      moved = true;
       if (!last) {
         if (Z) w.Z.noalias() = *Z * rr.null;
         else w.Z = rr.null;

@@ -120,9 +120,26 @@ int level_qp(RankRevealing& rr, const Mat& M, const Vec& c, const Mat& Ca, const
              ExternalQP* external = nullptr);
 
 /// The lexicographic cascade (wbc.core.solvers.hqp.HierarchicalQP.solve); u and one outcome per level.
+/// `lo`, `hi`: the model's box lo <= u <= hi (model_box), above every level: the cascade starts
+/// from u = clamp(0, lo, hi) with the box's finite rows kept, so no level leaves it.
 /// `keptC`, `keptd`: the inequalities of the levels solved so far (buffers of the caller).
-void hqp(const HqpSettings& set, const std::vector<Level>& levels, const std::vector<Rows>& rows, int nj,
-         std::vector<RankRevealing>& work, std::vector<ActiveSetLS>& qps, std::vector<LevelWork>& lw, Mat& keptC,
-         Vec& keptd, Vec& u, std::vector<LevelOutcome>& outcomes);
+void hqp(const HqpSettings& set, const std::vector<Level>& levels, const std::vector<Rows>& rows, const Vec& lo,
+         const Vec& hi, std::vector<RankRevealing>& work, std::vector<ActiveSetLS>& qps, std::vector<LevelWork>& lw,
+         Mat& keptC, Vec& keptd, Vec& u, std::vector<LevelOutcome>& outcomes);
+
+/// The model's box on the command at joint positions theta (rad) for the period dt (s): every
+/// joint's rate within its velocity limit v_j, and its position after dt within its limits,
+///
+///     lo_j = clamp((lower_j - theta_j) / dt, -v_j, v_j),  hi_j = clamp((upper_j - theta_j) / dt, -v_j, v_j),
+///
+/// (a continuous joint: -v_j, v_j). lo_j <= hi_j always; a joint past a limit gets a box that
+/// excludes 0 and brings it back, at most at v_j.
+void model_box(const Robot& robot, const double* q, double dt, Vec& lo, Vec& hi);
+
+/// The closed form's command brought into the model's box: scaled by the largest s in (0, 1]
+/// with |s u_j| <= v_j for every joint (the task motion's direction kept), then each joint
+/// clipped into [lo_j, hi_j] (a position limit stops that joint alone, as the joint's own stop
+/// would).
+void confine(const Robot& robot, const Vec& lo, const Vec& hi, Vec& u);
 
 }  // namespace wbc
