@@ -8,6 +8,7 @@ Every failure exploration has found stays in the tests as an explicit @example.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import os
 
@@ -42,6 +43,17 @@ def within(a, b, rtol: float, scale_floor: float = 1.0) -> bool:
 @functools.cache
 def robot(name: str) -> wbc.Robot:
     return wbc.load_robot(name)
+
+
+@functools.cache
+def wide(name: str) -> wbc.Robot:
+    """Robot `name` with velocity limits of 1e4 rad/s: the model's box (which bounds every
+    command) does not bind at the random states' rates, so the tests of the cascade and of eq. 14
+    against their oracles compare the stacks themselves (the box's own tests: test_model_limits.py)."""
+    rob = robot(name)
+    model = pin.Model(rob.model)
+    model.velocityLimit[6 if rob.floating else 0:] = 1e4
+    return dataclasses.replace(rob, model=model)
 
 
 @pytest.fixture(params=["titan8", "solo12"])

@@ -42,8 +42,9 @@ def level_qp(SVt, Utc, Ca, da, Cl, dl) -> np.ndarray:
     C[Ca.shape[0]:, :k] = Cl
     C[Ca.shape[0]:, k:] = -np.eye(s)
     upper = np.concatenate((da, dl))
-    if C.shape[0] == 0:
-        return np.linalg.lstsq(SVt, Utc, rcond=None)[0]
+    y = np.linalg.lstsq(SVt, Utc, rcond=None)[0]   # the least-squares optimum of least norm:
+    if C.shape[0] == 0 or (np.all(Ca @ y <= da) and np.all(Cl @ y <= dl)):   # the optimum where feasible (w = 0)
+        return y
     norms = np.maximum(np.linalg.norm(C, axis=1), 1e-300)
     for eta in (1e-14, 1e-10):   # the proximal iterations' stop; the looser one if the tight one cannot
         x, _, flag, _ = daqp.solve(H, g, C / norms[:, None], upper / norms, np.full(C.shape[0], -INF),
@@ -88,11 +89,21 @@ def _level(rows, u, Z, kept_C, kept_d, rtol):
     return problem, null
 
 
-def _levels(levels_rows, nj: int, rtol: float, u0: np.ndarray | None = None):
+def _levels(levels_rows, nj: int, rtol: float, u0: np.ndarray | None = None, box=None):
     """Walk the cascade: yield each level's (problem or None, rows) and take the next u from the
-    caller (sent back: the solution y, or None to keep u: level_optima's anchored walk)."""
-    u, Z = (np.zeros(nj) if u0 is None else u0), np.eye(nj)
+    caller (sent back: the solution y, or None to keep u: level_optima's anchored walk). `box`:
+    (lo, hi), the model's bounds above every level: u starts at the box's least-norm point
+    clip(0, lo, hi) and the box's finite rows are kept from the start."""
     kept_C, kept_d = np.zeros((0, nj)), np.zeros(0)
+    start = np.zeros(nj)
+    if box is not None:
+        lo, hi = box
+        I = np.eye(nj)
+        up, down = np.isfinite(hi), np.isfinite(lo)
+        kept_C = np.vstack((I[up], -I[down]))
+        kept_d = np.concatenate((hi[up], -lo[down]))
+        start = np.clip(start, lo, hi)
+    u, Z = (start if u0 is None else u0), np.eye(nj)
     for rows in levels_rows:
         if Z.shape[1] and (rows.b.size or rows.d.size):
             problem, null = _level(rows, u, Z, kept_C, kept_d, rtol)
@@ -108,23 +119,24 @@ def _levels(levels_rows, nj: int, rtol: float, u0: np.ndarray | None = None):
     yield u
 
 
-def cascade(levels_rows, nj: int, rtol: float) -> np.ndarray:
-    """u of the strict lexicographic cascade of the levels' rows (wbc.core.task.Rows, in order)."""
-    walk = _levels(levels_rows, nj, rtol)
+def cascade(levels_rows, nj: int, rtol: float, box=None) -> np.ndarray:
+    """u of the strict lexicographic cascade of the levels' rows (wbc.core.task.Rows, in order),
+    below the model's box (lo, hi) if given."""
+    walk = _levels(levels_rows, nj, rtol, box=box)
     problem = next(walk)
     for _ in levels_rows:
         problem = walk.send(None if problem is None else level_qp(*problem))
     return problem
 
 
-def level_optima(levels_rows, u: np.ndarray, rtol: float) -> list[tuple[float, float]]:
+def level_optima(levels_rows, u: np.ndarray, rtol: float, box=None) -> list[tuple[float, float]]:
     """Lexicographic optimality of a solution u, level by level, without error propagation:
     for each level k, (its residual norm at u, the oracle's optimum of level k over every u'
     that keeps each level above where u has it) -- the task values A_j u' = A_j u within the
     rank, the inequalities C_j u' <= max(d_j, C_j u). Residual norms: sqrt(||M y - c||^2 +
     ||w||^2), the rows' units. u is lexicographically optimal iff the two agree on every level."""
     out = []
-    walk = _levels(levels_rows, u.size, rtol, u0=u)
+    walk = _levels(levels_rows, u.size, rtol, u0=u, box=box)
     problem = next(walk)
     for _ in levels_rows:
         if problem is None:

@@ -604,10 +604,35 @@ def paper_law(stack: Stack, robot: Robot, rtol: float = 1e-6, leg_singular_rtol:
     return ClosedFormLaw(robot, stance.gain, vision.gain, stance.rank_rtol, rtol, leg_singular_rtol)
 
 
+# --- the model's own limits, above every stack ----------------------------------------------------
+
+
+def model_box(robot: Robot, q: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """(lo, hi) (nj,): the command's box from the model alone. A joint's rate stays within its
+    velocity limit v, and its position after dt within its limits: (lower - theta) / dt <= u <=
+    (upper - theta) / dt, each side clipped into [-v, v], so that a joint past a limit comes back
+    at most at v (a continuous joint: its velocity limit alone)."""
+    v = robot.velocity_limit
+    theta = robot.positions(q)
+    with np.errstate(invalid="ignore"):   # (inf - theta) / dt for a continuous joint
+        lo = np.clip((robot.joint_lower - theta) / dt, -v, v)
+        hi = np.clip((robot.joint_upper - theta) / dt, -v, v)
+    return lo, hi
+
+
+def confine(robot: Robot, box, u: np.ndarray) -> np.ndarray:
+    """The closed form's u in the model's box: scaled by one factor into the velocity limits
+    (its direction kept), then each joint clipped into [lo, hi]."""
+    lo, hi = box
+    s = min(1.0, float(np.min(robot.velocity_limit / np.maximum(np.abs(u), 1e-300))))
+    return np.clip(s * u, lo, hi)
+
+
 def closed_form(stack: Stack, ctx: TaskContext, rtol: float = 1e-6, tol: float = 1e-6,
                 leg_singular_rtol: float = 0.1, use_eq14: bool = True) -> StackSolution:
     """The closed-form solver: eq. 14 where the stack is the paper's, else the recursive null
-    space of the equality levels; inequalities are left out and reported ("ignored")."""
+    space of the equality levels; inequalities are left out and reported ("ignored"); the command
+    confined to the model's box."""
     rows = [level_rows(lvl, ctx) for lvl in stack.levels]
     law = paper_law(stack, ctx.robot, rtol, leg_singular_rtol) if use_eq14 else None
     damped: tuple[int, ...] = ()
@@ -616,6 +641,7 @@ def closed_form(stack: Stack, ctx: TaskContext, rtol: float = 1e-6, tol: float =
         u, damped = sol.u, sol.damped_legs
     else:
         u = recursive_null_space(rows, rtol, ctx.robot.n_joints)
+    u = confine(ctx.robot, model_box(ctx.robot, ctx.q, ctx.dt), u)
     reports = [report(i, lvl, r, u, tol, "ignored" if r.d.size else "solved", ctx)
                for i, (lvl, r) in enumerate(zip(stack.levels, rows))]
     return StackSolution(u, reports, damped)
@@ -711,7 +737,8 @@ def hqp(stack: Stack, ctx: TaskContext, rtol: float = 1e-6) -> np.ndarray:
     """u of the strict cascade (tests/hqp_oracle.py: numpy SVDs and DAQP) on the stack's rows."""
     from hqp_oracle import cascade
 
-    return cascade([level_rows(lvl, ctx) for lvl in stack.levels], ctx.robot.n_joints, rtol)
+    return cascade([level_rows(lvl, ctx) for lvl in stack.levels], ctx.robot.n_joints, rtol,
+                   model_box(ctx.robot, ctx.q, ctx.dt))
 
 
 # --- the simulated world's per-step work (wbc/kernel/src/world.hpp, pixels.hpp), in numpy ---

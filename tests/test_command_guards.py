@@ -106,12 +106,12 @@ def test_a_changed_stack_is_a_new_stack_and_solves_as_one():
     term, as a fresh solve of the changed stack says (not the cached old one)."""
     ctx = task_context("titan8", 5)
     state = StepState(ctx.robot, ctx.q, ctx.points, ctx.x + 5.0, ctx.x_d, ctx.snap.l, ctx.footholds, 0.033)
-    solver = ClosedForm()
+    solver = ClosedForm(ignore_inequalities=True)
     vision = PAPER.levels[1].tasks[0]
     u1 = solve_at(solver, PAPER, state).u
     doubled = PAPER.replace(vision, dataclasses.replace(vision, gain=2 * vision.gain))
     u2 = solve_at(solver, doubled, state).u
-    fresh = solve_at(ClosedForm(), doubled, state).u
+    fresh = solve_at(ClosedForm(ignore_inequalities=True), doubled, state).u
     np.testing.assert_allclose(u2, fresh, rtol=0, atol=1e-12)
     np.testing.assert_allclose(u2, 2 * u1, rtol=1e-9, atol=1e-12)   # l = l_d: only vision moves
 

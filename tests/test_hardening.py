@@ -68,13 +68,14 @@ def scenario_file(tmp_path, edits, name="s.toml") -> str:
 
 # -- 3. runs that go wrong say so ---------------------------------------------------------
 def test_a_wild_sway_fails_its_verdict_and_check_exits_1(tmp_path):
-    """A 0.6 m sway: stance error of centimetres, |u| far past the limit; the summary says so."""
+    """A 0.6 m sway: stance error of centimetres (the command held within the model's limits);
+    the summary says so."""
     wild = scenario_file(tmp_path, [(["motion", "amplitude"], 0.6)])
     code, out, err = cli("sway", "--scenario", wild, "--duration", "2", "--out", str(tmp_path / "a"), "--check")
     assert code == 1, err
     summary = json.loads((tmp_path / "a" / "summary.json").read_text())
     failed = {c["figure"] for c in summary["verdict"]["checks"] if not c["passed"]}
-    assert not summary["verdict"]["passed"] and {"stance_error_max_m", "u_over_limit_max"} <= failed
+    assert not summary["verdict"]["passed"] and "stance_error_max_m" in failed and "u_over_limit_max" not in failed
     assert "verdict: FAILED" in out and "stance_error_max_m" in out
     code, out, err = cli("sway", "--scenario", wild, "--duration", "2", "--out", str(tmp_path / "b"))
     assert code == 0                                        # without --check the run is reported, not failed
@@ -91,8 +92,9 @@ def test_a_scenario_sets_its_own_bounds(tmp_path):
         load_scenario(scenario_file(tmp_path, [(["expect", "stance_max"], 1.0)], "bad.toml"))
 
 
-def test_joints_saturate_at_their_velocity_limit_unless_told_not_to():
-    """Latency 3 and K_x = 20: the law asks for several times the limit; the joints do not."""
+def test_the_command_stays_within_the_velocity_limit_where_the_law_would_ask_several_times_it():
+    """Latency 3 and K_x = 20: eq. 14 alone would ask for several times the limit; the command,
+    scaled into the model's box, never exceeds it, with the plant's saturation or without."""
     sc = replace(BASE, latency_frames=3, duration=3.0,
                  stack=BASE.stack.replace(BASE.stack.find("image_points"),
                                           replace(BASE.stack.find("image_points"), gain=20.0)))
@@ -102,22 +104,24 @@ def test_joints_saturate_at_their_velocity_limit_unless_told_not_to():
     s = summarize(res)
     applied = np.abs(np.diff(res.q[:, 7:], axis=0)) / sc.dt       # the joints' real rates
     assert np.all(applied <= limit * (1 + 1e-9))
-    assert s["u_over_limit_max"] > 1.5 and s["saturated_steps"] > 0
+    assert 1 - 1e-9 <= s["u_over_limit_max"] <= 1 + 1e-12 and s["saturated_steps"] == 0   # at the limit, never past
     assert np.array_equal(res.saturated, np.abs(res.u) > limit)
     free = run(rob, replace(sc, plant=replace(sc.plant, velocity_saturation=False)))
-    assert (np.abs(np.diff(free.q[:, 7:], axis=0)) / sc.dt).max() > 1.5 * limit.max()
+    assert (np.abs(np.diff(free.q[:, 7:], axis=0)) / sc.dt).max() <= limit.max() * (1 + 1e-9)
     assert summarize(free)["saturated_steps"] == 0
 
 
-def test_the_closed_form_says_it_ignores_inequalities_and_reports_their_violation(tmp_path):
+def test_the_closed_form_refuses_inequalities_unless_asked_then_reports_their_violation(tmp_path):
     text = (shipped_dir("tasks") / "sway_limits.toml").read_text()
     assert "scale = 1.0" in text
     path = tmp_path / "tight.toml"
     path.write_text(text.replace("scale = 1.0", "limit = 0.2"))
-    code, out, err = cli("sway", "--scenario", str(path), "--duration", "3", "--out", str(tmp_path / "o"), "--check")
-    notes = err.strip().splitlines()
-    # one note: sway_limits' static_balance runs compiled, so no reference-path note follows
-    assert "the closed form ignores the inequality tasks" in notes[0] and len(notes) == 1
+    code, out, err = cli("sway", "--scenario", str(path), "--duration", "3", "--solver", "analytic",
+                         "--out", str(tmp_path / "o"))
+    assert code == 2 and err.count("\n") == 1 and "the closed form cannot honour the inequality tasks" in err
+    assert "--ignore-inequalities" in err and not (tmp_path / "o").exists()
+    code, out, err = cli("sway", "--scenario", str(path), "--duration", "3", "--solver", "analytic",
+                         "--ignore-inequalities", "--out", str(tmp_path / "o"), "--check")
     summary = json.loads((tmp_path / "o" / "summary.json").read_text())
     level0 = summary["levels"][0]
     assert level0["ignored"] and level0["violation_max"] > 0.05          # |u| of 0.32 against 0.2 rad/s
@@ -173,9 +177,10 @@ def test_names_from_a_file_are_drawn_as_written_in_every_figure(tmp_path):
 
 # -- 4. nothing computed is lost ----------------------------------------------------------
 def through_the_plane(tmp_path) -> str:
-    """The target flies at the cameras and through their image plane at ~7.8 s."""
+    """The target flies 0.8 m at the cameras from 0.4 m away: through their image plane, past what
+    the body, its rates within the model's limits, can back away."""
     return scenario_file(tmp_path, [(["target", "distance"], 0.4), (["motion", "direction"], [-1.0, 0.0, 0.0]),
-                                    (["motion", "amplitude"], 0.6)], "through.toml")
+                                    (["motion", "amplitude"], 0.8)], "through.toml")
 
 
 def test_a_target_through_the_image_plane_is_not_seen_and_the_law_holds_its_depth(tmp_path):
@@ -441,7 +446,7 @@ def test_the_field_of_view_margin_keeps_features_that_far_inside():
     assert np.sum(gap > 0) == 1
 
 
-@pytest.mark.parametrize("solver", [HierarchicalQP(), ClosedForm()])
+@pytest.mark.parametrize("solver", [HierarchicalQP(), ClosedForm(ignore_inequalities=True)])
 def test_task_weights_share_a_level(solver):
     """Two tasks on one level asking u = a and u = b with weights 1 and 3: u = (a + 3 b) / 4."""
     ctx = _ctx()
@@ -505,9 +510,12 @@ def test_compare_runs_on_the_kernel_in_lockstep(tmp_path):
     assert result["lockstep_u_diff_max_rad_s"] <= 1e-8 * 1.0   # of max |u| (~0.3 rad/s), floor 1 rad/s
 
 
-def test_the_library_warns_where_the_cli_notes_that_the_closed_form_ignores_inequalities():
-    from wbc.base.errors import WbcWarning
+def test_the_library_refuses_the_closed_form_on_inequalities_unless_asked_by_name():
+    from wbc.base.errors import InputError
 
     sc = load_scenario("sway_limits").with_duration(0.2)
-    with pytest.warns(WbcWarning, match="the closed form ignores the inequality tasks"):
+    with pytest.raises(InputError, match="the closed form cannot honour the inequality tasks joint_limits, "
+                                         "velocity_limits, field_of_view, balance"):
         run(robot("titan8"), sc, "analytic")
+    assert run(robot("titan8"), sc, "analytic", ignore_inequalities=True).solver == "analytic"
+    assert run(robot("titan8"), sc).solver == "hqp"   # the default follows the stack

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 from hypothesis import assume, example, given, settings, strategies as st
 
-from conftest import random_state, robot, within
+import oracles
+from conftest import random_state, robot, wide, within
 from wbc.core.controller import solve_at
 from wbc.app.compare import compare
 from oracles import Kinematics, TaskContext
@@ -21,14 +22,16 @@ PAPER = StanceDistances(name="stance", gain=5.0) / ImagePoints(name="vision", ga
 
 def context(name, seed, stance_error=0.002, feature_error=5.0, flat=False):
     """A task context at a random state (or the flat-ground neutral stance with flat=True)."""
-    rob = robot(name)
+    rob = wide(name)
     q, pts = random_state(rob, seed, neutral=flat)
     kin = Kinematics(rob)
     snap = kin.snapshot(q, pts)
     rng = np.random.default_rng(seed + 7)
     l_d = snap.l + rng.normal(scale=stance_error, size=snap.l.size) if stance_error else snap.l.copy()
     x = snap.x + rng.normal(scale=feature_error, size=snap.x.size)
-    return TaskContext(rob, snap, x, snap.x, l_d, snap.feet_world.copy(), 0.033)
+    # dt = 5 ms: the position limits one period ahead (the model's box) leave the random states'
+    # rates (up to ~60 rad/s) room; the properties below compare the stacks, not the box
+    return TaskContext(rob, snap, x, snap.x, l_d, snap.feet_world.copy(), 0.005)
 
 
 ROBOTS = ["titan8", "solo12", "hexapod"]
@@ -51,7 +54,9 @@ def test_hqp_equals_eq14_on_random_states(name, seed):
     """No inequality: u_hqp = u_analytic to 1e-8 of max |u| (at least 1 rad/s), 200 states per robot."""
     ctx = context(name, seed)
     assume(well_conditioned_legs(ctx))
-    ua = solve_at(ClosedForm(), PAPER, ctx).u
+    ua = solve_at(ClosedForm(ignore_inequalities=True), PAPER, ctx).u
+    lo, hi = oracles.model_box(ctx.robot, ctx.q, ctx.dt)
+    assume(np.all((lo < ua) & (ua < hi)))   # eq. 14's own command inside the model's box
     uh = solve_at(HierarchicalQP(), PAPER, ctx).u
     assert within(ua, uh, 1e-8)
 
@@ -64,7 +69,7 @@ def test_hqp_with_inactive_bounds_goes_through_the_level_qp_and_still_equals_eq1
     ctx = context(name, seed)
     assume(well_conditioned_legs(ctx))
     bounds = JointVelocityLimits(name="vmax", limit=1e3) + JointPositionLimits(name="qlim", margin=0.0)
-    cf = solve_at(ClosedForm(), PAPER << bounds, ctx)
+    cf = solve_at(ClosedForm(ignore_inequalities=True), PAPER << bounds, ctx)
     # the property is about bounds that eq. 14's own solution leaves inactive
     assume(all(r.active == 0 and r.violation == 0 for r in cf.levels))
     sol = solve_at(HierarchicalQP(), PAPER << bounds, ctx)
@@ -75,8 +80,8 @@ def test_hqp_with_inactive_bounds_goes_through_the_level_qp_and_still_equals_eq1
 def test_recursive_null_space_form_equals_eq14(name):
     for seed in range(30):
         ctx = context(name, seed)
-        u14 = solve_at(ClosedForm(), PAPER, ctx).u
-        urec = solve_at(ClosedForm(use_eq14=False), PAPER, ctx).u
+        u14 = solve_at(ClosedForm(ignore_inequalities=True), PAPER, ctx).u
+        urec = solve_at(ClosedForm(use_eq14=False, ignore_inequalities=True), PAPER, ctx).u
         assert np.abs(u14 - urec).max() <= 1e-9
 
 
@@ -97,7 +102,7 @@ def test_distances_and_fixed_feet_agree_when_the_distances_are_at_l_d(name, flat
     fixed = FixedFeet(name="feet", gain=5.0) / ImagePoints(name="vision") / Regularization(name="reg")
     for seed in range(20):
         ctx = context(name, seed, stance_error=0.0, flat=flat)
-        for solver in (ClosedForm(), HierarchicalQP()):
+        for solver in (ClosedForm(ignore_inequalities=True), HierarchicalQP()):
             assert np.abs(solve_at(solver, PAPER, ctx).u - solve_at(solver, fixed, ctx).u).max() <= 1e-9
 
 
@@ -122,7 +127,7 @@ def test_an_infeasible_hard_level_is_met_in_least_squares_and_reported():
 
 
 def _sway_with(stack, solver, scenario="sway_horizontal"):
-    return run(robot("titan8"), replace(load_scenario(scenario), stack=stack), solver)
+    return run(robot("titan8"), replace(load_scenario(scenario), stack=stack), solver, ignore_inequalities=True)
 
 
 def test_velocity_limits_at_half_the_unconstrained_peak():
@@ -144,7 +149,7 @@ def test_velocity_limits_at_half_the_unconstrained_peak():
 
 
 def test_field_of_view_keeps_every_feature_inside_under_the_hqp():
-    cf = run(robot("titan8"), load_scenario("fov_edge"), "analytic")
+    cf = run(robot("titan8"), load_scenario("fov_edge"), "analytic", ignore_inequalities=True)
     hqp = run(robot("titan8"), load_scenario("fov_edge"), "hqp")
     margin = load_scenario("fov_edge").stack.find("field_of_view").margin
     assert cf.x_image[:, 0::2].min() < 0.0           # eq. 14 loses a template out of the image
@@ -171,7 +176,7 @@ def test_static_balance_keeps_the_com_inside_the_shrunk_support_polygon_under_th
 
     sc = load_scenario("balance_forward")
     margin = sc.stack.find("static_balance").margin
-    cf = run(robot("titan8"), sc, "analytic")
+    cf = run(robot("titan8"), sc, "analytic", ignore_inequalities=True)
     hqp = run(robot("titan8"), sc, "hqp")
     N, h = support_polygon(hqp.footholds[:, :2])
     inside = lambda c: (c[:, :2] @ N.T - h - margin).min()  # >= 0: inside the shrunk polygon
@@ -190,7 +195,7 @@ def test_every_shipped_stack_keeps_the_feet_on_the_ground(scenario, solver):
     the scenarios whose law has a wrong camera model the law commands other motions than these
     stacks' (the feet rise to 0.13 mm on sway_miscalibrated): their feet are held to the
     verdict's 1 mm (tests/test_estimation.py)."""
-    res = run(robot("titan8"), load_scenario(scenario), solver)
+    res = run(robot("titan8"), load_scenario(scenario), solver, ignore_inequalities=True)
     assert np.abs(res.slip[:, :, 2]).max() <= 1e-4
 
 

@@ -12,7 +12,7 @@ from hypothesis import given, settings, strategies as st
 
 from conftest import PAPER, binding, usable, within
 from hqp_oracle import cascade, level_optima, level_qp
-from oracles import level_rows
+from oracles import level_rows, model_box
 from test_kernel import kernel_step, state
 from wbc.core.controller import solve_at
 from wbc.core.solvers import HierarchicalQP
@@ -39,11 +39,12 @@ def assert_matches_the_oracle(stack, ctx, u, rtol=1e-6):
     """Every level at u at the oracle's optimum given the levels above as u has them (to 1e-9 of
     the level's scale), and u the oracle cascade's (to 1e-8 of |u|)."""
     rows = [level_rows(lvl, ctx) for lvl in stack.levels]
+    box = model_box(ctx.robot, ctx.q, ctx.dt)
     scales = [s for _, _, s in level_figures(stack, ctx, u)]
-    for i, ((at_u, best), scale) in enumerate(zip(level_optima(rows, u, rtol), scales)):
+    for i, ((at_u, best), scale) in enumerate(zip(level_optima(rows, u, rtol, box), scales)):
         assert best <= at_u + 1e-12 * scale, (i, at_u, best)            # the oracle's problem contains u
         assert at_u - best <= 1e-9 * max(scale, 1e-300), (i, at_u, best, scale)
-    want = cascade(rows, ctx.robot.n_joints, rtol)
+    want = cascade(rows, ctx.robot.n_joints, rtol, box)
     assert within(u, want, 1e-8), np.abs(u - want).max()
     return want
 
@@ -181,9 +182,10 @@ def test_levels_whose_own_rows_conflict_match_the_cascade(seed):
     level1 = PythonTask(name="mixed", rows_fn=lambda ctx: Rows.make(nj, A1, b1, C1, d1))
     stack = Stack([level0]) / level1 / Regularization(name="rest", space="joints")
     c = wbc.Controller(robot, stack, "hqp", dt=0.01)
-    u = c.step(wbc.State.standing(robot)).u
+    state = wbc.State.standing(robot)
+    u = c.step(state).u
     rows = [Rows.make(nj, *c.level_rows(i, np.zeros(0))[:4]) for i in range(3)]
-    want = cascade(rows, nj, 1e-6)
+    want = cascade(rows, nj, 1e-6, model_box(robot, state.q, 0.01))
     assert np.linalg.norm(u - want) <= 1e-8 * max(np.linalg.norm(want), 1.0), np.abs(u - want).max()
 
 

@@ -15,7 +15,7 @@ import pytest
 from hypothesis import assume, given, settings, strategies as st
 
 import oracles
-from conftest import binding, random_state, robot, usable, within
+from conftest import binding, random_state, robot, usable, wide, within
 from oracles import Kinematics, TaskContext, chain_step, closed_form, reports_at
 from wbc.core.controller import Controller, Unsupported
 from wbc.core.state import Chain
@@ -49,7 +49,7 @@ STACKS = {
 
 def state(name, seed, stance_error=0.002, feature_error=5.0, flat=False, dropped=0.0):
     """A random state and what the law is given there (as tests/test_hqp.py builds it)."""
-    rob = robot(name)
+    rob = wide(name)
     q, pts = random_state(rob, seed, neutral=flat)
     snap = Kinematics(rob).snapshot(q, pts)
     rng = np.random.default_rng(seed + 7)
@@ -117,7 +117,7 @@ def assert_same_solution(ref, ctl):
 @given(seed=st.integers(0, 2**31))
 def test_snapshot_equals_the_reference(name, seed):
     ctx = state(name, seed)
-    ctl = kernel_step(ctx, PAPER, ClosedForm())
+    ctl = kernel_step(ctx, PAPER, ClosedForm(ignore_inequalities=True))
     got = ctl.snapshot()
     for key in ("R", "p", "r", "J_rtheta", "l", "J_lr", "J_rp", "J_rp_pinv", "x", "depth", "J_xp", "J_xr"):
         want = getattr(ctx.snap, key)
@@ -152,7 +152,7 @@ def test_eq14_equals_the_reference(name, seed, dropped):
     against the oracle's numpy eq. 14 (SVDs, the null space of J_lr)."""
     ctx = state(name, seed, dropped=dropped)
     assume(away_from_damping_switch(ctx))
-    ctl = kernel_step(ctx, PAPER, ClosedForm())
+    ctl = kernel_step(ctx, PAPER, ClosedForm(ignore_inequalities=True))
     assert ctl.form == "eq14"
     assert_same_solution(closed_form(PAPER, ctx), ctl)
 
@@ -160,7 +160,7 @@ def test_eq14_equals_the_reference(name, seed, dropped):
 @pytest.mark.parametrize("name", ROBOTS)
 def test_eq14_on_flat_ground_where_the_stance_rank_drops(name):
     ctx = state(name, 3, flat=True)
-    solver = ClosedForm()
+    solver = ClosedForm(ignore_inequalities=True)
     ctl = kernel_step(ctx, PAPER, solver)
     n = ctx.robot.n_feet
     assert ctl.ranks[0] == 2 * n - 3          # coplanar feet (docs/method.md's trap)
@@ -187,7 +187,7 @@ def test_recursive_null_space_equals_the_reference(name, seed):
     ctx = state(name, seed)
     stack = STACKS["fixed feet"]
     assert oracles.paper_law(stack, ctx.robot) is None
-    ctl = kernel_step(ctx, stack, ClosedForm())
+    ctl = kernel_step(ctx, stack, ClosedForm(ignore_inequalities=True))
     assert ctl.form == "recursive null space"
     assert_same_solution(closed_form(stack, ctx), ctl)
 
@@ -198,15 +198,15 @@ def test_eq14_is_chosen_from_the_tasks_flags_not_their_names(name):
     level holds two tasks, a weight, a subset of the features, or the joints' regularization."""
     ctx = state(name, 5)
     renamed = StanceDistances(name="a") / ImagePoints(name="b") / Regularization(name="c")
-    assert kernel_step(ctx, renamed, ClosedForm()).form == "eq14"
-    assert kernel_step(ctx, renamed << JointVelocityLimits(name="v"), ClosedForm()).form == "eq14"
-    assert kernel_step(ctx, STANCE / VISION, ClosedForm()).form == "eq14"
-    assert kernel_step(ctx, PAPER, ClosedForm(use_eq14=False)).form == "recursive null space"
+    assert kernel_step(ctx, renamed, ClosedForm(ignore_inequalities=True)).form == "eq14"
+    assert kernel_step(ctx, renamed << JointVelocityLimits(name="v"), ClosedForm(ignore_inequalities=True)).form == "eq14"
+    assert kernel_step(ctx, STANCE / VISION, ClosedForm(ignore_inequalities=True)).form == "eq14"
+    assert kernel_step(ctx, PAPER, ClosedForm(use_eq14=False, ignore_inequalities=True)).form == "recursive null space"
     for other in (STANCE / (VISION + 0.1 * Regularization(name="r")), STANCE / (2.0 * VISION),
                   STANCE / ImagePoints(name="one", points=[0]),
                   STANCE / VISION / Regularization(name="r", space="joints"), VISION / STANCE):
         assert oracles.paper_law(other, ctx.robot) is None
-        assert kernel_step(ctx, other, ClosedForm()).form == "recursive null space"
+        assert kernel_step(ctx, other, ClosedForm(ignore_inequalities=True)).form == "recursive null space"
 
 
 def test_active_bounds_run_the_level_qps_in_the_kernel_too():
@@ -310,7 +310,7 @@ def test_what_the_kernel_cannot_model_is_a_clear_error():
 
 def test_outputs_are_views_that_the_next_step_overwrites_and_solution_copies():
     ctx_a, ctx_b = state("titan8", 1), state("titan8", 2)
-    ctl = kernel_step(ctx_a, PAPER, ClosedForm())
+    ctl = kernel_step(ctx_a, PAPER, ClosedForm(ignore_inequalities=True))
     u_view, kept = ctl.u, ctl.solution()
     first = u_view.copy()
     ctl.sense_and_solve(ctx_b.snap.q, ctx_b.snap.points, ctx_b.x)
@@ -320,7 +320,7 @@ def test_outputs_are_views_that_the_next_step_overwrites_and_solution_copies():
 
 def test_bad_sizes_and_a_point_behind_the_camera_are_clear_errors():
     ctx = state("titan8", 1)
-    ctl = kernel_step(ctx, PAPER, ClosedForm())
+    ctl = kernel_step(ctx, PAPER, ClosedForm(ignore_inequalities=True))
     with pytest.raises(ValueError, match="q has 18 values, expected 19"):
         ctl.sense(ctx.snap.q[:-1], ctx.snap.points)
     with pytest.raises(ValueError, match="points has 2 values, expected 3"):
@@ -329,7 +329,7 @@ def test_bad_sizes_and_a_point_behind_the_camera_are_clear_errors():
         ctl.solve(ctx.x[:-1])
     with pytest.raises(ValueError, match="dt = -0.1.* expected a positive period"):
         ctl.set_references(ctx.x_d, ctx.l_d, ctx.footholds, -0.1)
-    fresh = Controller(ctx.robot, PAPER, ClosedForm(), 3)
+    fresh = Controller(ctx.robot, PAPER, ClosedForm(ignore_inequalities=True), 3)
     with pytest.raises(ValueError, match="call set_references"):
         fresh.sense_and_solve(ctx.snap.q, ctx.snap.points, ctx.x)
     cam = ctx.snap.camera_world[0]

@@ -39,7 +39,7 @@ def test_every_robot_scenario_and_solver_runs(tmp_path, robot, scenario, solver)
         with pytest.raises(wbc.InputError, match="estimation with camera 'left' on a link"):
             wbc.run(rig, sc, solver)
         return
-    result = wbc.run(rig, sc, solver)
+    result = wbc.run(rig, sc, solver, ignore_inequalities=True)   # (the closed form's: asked for by name)
     summary = wbc.summarize(result)
     assert summary["robot"] == robot and summary["steps"] == 11 and summary["all_finite"]
     assert summary["stop_reason"] == "completed" and summary["stance_error_max_m"] < 1e-3

@@ -37,7 +37,7 @@ def context(name, seed):
                        snap.feet_world.copy(), 0.033)
 
 
-@pytest.mark.parametrize("solver", [HierarchicalQP(), ClosedForm()])
+@pytest.mark.parametrize("solver", [HierarchicalQP(), ClosedForm(ignore_inequalities=True)])
 @pytest.mark.parametrize("name", ["titan8", "solo12", "hexapod"])
 @pytest.mark.parametrize("seed", range(5))
 def test_a_python_task_gives_what_the_compiled_task_gives(name, seed, solver):
@@ -94,4 +94,4 @@ def test_a_python_constraint_is_honoured_by_the_hqp():
     stack = (StanceDistances(name="s") / ImagePoints(name="v") / Regularization(name="r")) << box
     sol = solve_at(HierarchicalQP(), stack, ctx)
     assert abs(sol.u[0]) <= 0.01 + 1e-9 and sol.levels[0].active == 1
-    assert Controller(ctx.robot, Stack([box]), ClosedForm(), 3).form == "recursive null space"
+    assert Controller(ctx.robot, Stack([box]), ClosedForm(ignore_inequalities=True), 3).form == "recursive null space"

@@ -114,10 +114,11 @@ def test_the_compiled_run_is_the_step_by_step_run(name, solver):
     forces it) give the same log: every array, relative to its scale, to 1e-9 (booleans and
     counts exactly), the same gate rejections and depth fallbacks."""
     scenario, rob = VARIANTS[name], robot("titan8")
-    assert Simulation(rob, scenario, solver).compiled
+    assert Simulation(rob, scenario, solver, ignore_inequalities=True).compiled
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        fast, slow = run(rob, scenario, solver), run(rob, scenario, solver, observe=lambda k, step: None)
+        fast = run(rob, scenario, solver, ignore_inequalities=True)
+        slow = run(rob, scenario, solver, observe=lambda k, step: None, ignore_inequalities=True)
     assert fast.stop_reason == slow.stop_reason == "completed" and fast.t.size == slow.t.size == scenario.steps + 1
     for key in log_layout(rob, scenario):
         a, b = getattr(fast, key), getattr(slow, key)

@@ -42,6 +42,7 @@ import numpy as np
 
 from .. import _kernel
 from ..core.controller import Controller, StepState
+from ..core.depth import PointsFromPixels
 from ..base.errors import InputError, SolverError, WbcError
 from .log import RunResult, check_log_size, log_layout
 from .faults import check_faults, law_model
@@ -78,6 +79,14 @@ def target_plate(robot: Robot, q: np.ndarray, scenario: Scenario) -> np.ndarray:
     plate = centre - scenario.target_distance * normal
     pts = scenario.target_points
     return plate + pts[:, :1] * right + pts[:, 1:2] * up
+
+
+def taught_points(robot: Robot, n_points: int, q: np.ndarray, x: np.ndarray, distance: float) -> np.ndarray:
+    """The target points (p, 3) m the law believes in at the start, from its first image x (px)
+    at its configuration q and nothing else: triangulated through its model cameras (two or more;
+    wbc.core.depth), or at the scenario's stated target distance (m) along each ray (one camera)."""
+    policy = "triangulated" if len(robot.cameras) >= 2 else float(distance)
+    return PointsFromPixels(robot, n_points, policy).points(q, x)
 
 
 def make_plant(robot: Robot, settings: PlantSettings):
@@ -203,7 +212,9 @@ class Simulation:
         if not np.all(np.isfinite(self.x_d)):
             raise InputError("the target is not fully seen at the start: expected every point in every camera's "
                              "image (the desired image is the first one)")
-        law0 = self.kin.snapshot(self.state.q, self.target(0.0))   # the desired pose's depths (taught)
+        # the desired pose's depths and image Jacobian (taught), from the first image alone
+        law0 = self.kin.snapshot(self.state.q, taught_points(model_robot, n_points, self.state.q, self.x_d,
+                                                              scenario.target_distance))
         self.l_d = law0["l"]
         self.controller = Controller(model_robot, scenario.stack, self.law, n_points, depth=scenario.depth,
                                      depth_d=law0["depth"])
