@@ -1,6 +1,7 @@
 """A stack of one's own: the paper's tasks under joint-velocity limits and a field of view,
-solved by the closed form (which must ignore the inequalities) and by the hierarchical QP
-(which honours them), on the same scenario.
+solved by the closed form (asked by name to ignore the inequalities: it cannot honour them; the
+model's own limits still bound its command) and by the hierarchical QP (which honours them), on
+the same scenario.
 
     python examples/custom_stack.py      # prints only
 """
@@ -19,7 +20,7 @@ scenario = wbc.load_scenario().with_stack(stack).with_duration(7.0)
 print(stack)
 
 for solver in ("analytic", "hqp"):
-    result = wbc.run(robot, scenario, solver)
+    result = wbc.run(robot, scenario, solver, ignore_inequalities=solver == "analytic")
     s = wbc.summarize(result)
     print(f"{solver:8s}: max |u| {np.abs(result.u).max():.3f} rad/s (bound 0.2), peak error "
           f"{s['error_peak_px']:.2f} px, limits level violated by at most {result.level_violation[:, 0].max():.3g}")

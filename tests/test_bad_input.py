@@ -72,8 +72,8 @@ SCENARIO_CASES = [
     ("focal scale zero", setter(["faults", "focal_scale"], 0.0), "faults.focal_scale = 0.0: expected a number in (0, 100]"),
     ("sliding foot that does not exist", setter(["faults", "foot_slides"], [{"time": 1.0, "foot": 9, "offset": [0.003, 0, 0]}]),
      "foot 9 does not exist on titan8"),
-    ("target behind the law's cameras", setter(["faults", "camera_rotation_deg"], [0.0, 180.0, 0.0]),
-     "behind the camera"),
+    # (a law camera turned 180 deg is no bad input any more: the law sets up from its first image
+    # alone, which its turned cameras explain by a target behind the robot; that is its belief)
     ("inf in the motion", setter(["motion", "amplitude"], float("inf")), "motion.amplitude = inf: expected a finite number"),
     ("camera not in the rig", setter(["tasks", "vision", "cameras"], ["middle"]), "camera 'middle' is not in the rig"),
     # issue 10: sizes and numbers past any physical range
@@ -135,7 +135,7 @@ def test_bad_scenario(tmp_path, name, edit, message):
     path.write_text(tomli_w.dumps(scenario_with(edit)))
     code, out, err = cli("sway", "--scenario", str(path), "--out", str(tmp_path / "out"), "--duration", "0.2")
     check_clean(code, err, 2, message)
-    assert not (tmp_path / "out" / "run.npz").exists() or name == "target behind the law's cameras"
+    assert not (tmp_path / "out" / "run.npz").exists()
 
 
 TITAN8_URDF = (shipped_dir("robots") / "titan8.urdf").read_text()

@@ -24,6 +24,7 @@ def stepped(solver="analytic", stack=PAPER, **kw):
     """A controller of titan8 and a random state with its measurement (the model's features)."""
     rob = robot("titan8")
     _, state, meas = measured_state(rob, 3, 0.0)
+    solver = ClosedForm(ignore_inequalities=True) if solver == "analytic" else solver   # (bad rows as constraints too)
     return Controller(rob, stack, solver, **kw), state, wbc.Measurement(points=meas.points)
 
 

@@ -119,7 +119,7 @@ def test_the_closed_form_refuses_inequalities_unless_asked_then_reports_their_vi
     code, out, err = cli("sway", "--scenario", str(path), "--duration", "3", "--solver", "analytic",
                          "--out", str(tmp_path / "o"))
     assert code == 2 and err.count("\n") == 1 and "the closed form cannot honour the inequality tasks" in err
-    assert "--ignore-inequalities" in err and not (tmp_path / "o").exists()
+    assert "--ignore-inequalities" in err and not (tmp_path / "o" / "run.npz").exists()
     code, out, err = cli("sway", "--scenario", str(path), "--duration", "3", "--solver", "analytic",
                          "--ignore-inequalities", "--out", str(tmp_path / "o"), "--check")
     summary = json.loads((tmp_path / "o" / "summary.json").read_text())

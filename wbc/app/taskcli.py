@@ -70,7 +70,11 @@ def print_summary(s: dict, paths: dict, as_json: bool) -> None:
             f"{s['distance_min_m'] * 1e3:.3f} mm ({s['distance_min_pair']}, t = {s['distance_min_t_s']:.3f} s)"))
     table.add_row("largest |u| / its limit", f"{s['u_over_limit_max']:.4f}")
     for name, share in s["levels_met"].items():
-        table.add_row(escape(f"level {name}"), f"met {100 * share:.1f} % of the steps")
+        worst = s["violation_max"][name]
+        conflict = s["conflicts"].get(name)
+        table.add_row(escape(f"level {name}"), escape(f"met {100 * share:.1f} % of the steps" + (
+            f"; violated by up to {worst:.3g}" + (f" ({', '.join(conflict[:3])})" if conflict else "") if worst > 0
+            else "")))
     table.add_row("median controller step", "n/a" if s["step_time_median_us"] is None
                   else f"{s['step_time_median_us']:.1f} us")
     verdict = s["verdict"]

@@ -12,7 +12,10 @@ limits), with what a user of the stack wants to see logged at every step:
 The verdict (`summary()["verdict"]`): the run completed, every value is finite, and the bounds of
 the scenario's [expect] hold: the least distance at or above distance_min_m, every servo task's
 final error in metres (its rows in m/s: positions, distances, the centre of mass) at most
-error_max_m, every |u_j| / limit_j at most u_over_limit_max (+ U_TOLERANCE).
+error_max_m, every |u_j| / limit_j at most u_over_limit_max (+ U_TOLERANCE), every inequality level's
+violation at every step at most violation_max (default 1e-6 in its rows' units: a constraint the
+solver could not meet fails the run; the summary names the rows that conflicted, at the step of
+the level's largest violation).
 """
 
 from __future__ import annotations
@@ -53,6 +56,8 @@ class TaskRun:
     closest_pair: np.ndarray      # (K,) its index into pair_names (-1: none)
     pair_names: tuple[str, ...]   # the guarded pairs (guarded_pairs)
     met: np.ndarray               # (K - 1, levels) bool
+    violation: np.ndarray         # (K - 1, levels) each level's inequality violation (its rows' units)
+    conflicts: tuple              # per level: the rows left violated at the step of its largest violation
     level_names: tuple[str, ...]
     step_time: np.ndarray         # (K - 1,) s, each controller step
     stop_reason: str = "completed"
@@ -75,6 +80,9 @@ class TaskRun:
                "distance_min_t_s": float(self.t[k_min]) if k_min >= 0 else None,
                "u_over_limit_max": u_over, "levels_met": {n: float(np.mean(self.met[:, i])) if self.met.size else 1.0
                                                            for i, n in enumerate(self.level_names)},
+               "violation_max": {n: float(self.violation[:, i].max()) if self.violation.size else 0.0
+                                 for i, n in enumerate(self.level_names)},
+               "conflicts": {n: list(c) for n, c in zip(self.level_names, self.conflicts) if c},
                "step_time_median_us": float(np.median(self.step_time) * 1e6) if self.step_time.size else None}
         e = self.scenario.expect
         checks = {"completed": self.stop_reason == "completed", "finite": finite}
@@ -85,6 +93,8 @@ class TaskRun:
                                         if unit == "m/s")
         if e.u_over_limit_max is not None:   # up to the solver's tolerance on a velocity bound met exactly
             checks["u_over_limit_max"] = u_over <= e.u_over_limit_max + U_TOLERANCE
+        if e.violation_max is not None:   # every inequality level met, the closed form's ignored ones too
+            checks["violation_max"] = all(v <= e.violation_max for v in out["violation_max"].values())
         out["verdict"] = {"passed": all(checks.values()), "checks": checks}
         return out
 
@@ -157,6 +167,8 @@ def run_tasks(robot: Robot, scenario: TaskScenario, solver: str | None = None,
     errors = np.zeros((K, len(probes)))
     closest, closest_pair = np.full(K, np.nan), np.full(K, -1)
     met = np.zeros((K - 1, len(scenario.stack.levels)), bool)
+    violation = np.zeros((K - 1, len(scenario.stack.levels)))
+    conflicts = [()] * len(scenario.stack.levels)
     step_time = np.zeros(K - 1)
     done, reason = 0, "completed"
 
@@ -181,6 +193,10 @@ def run_tasks(robot: Robot, scenario: TaskScenario, solver: str | None = None,
             step_time[k] = time.perf_counter() - start
             u[k] = sol.u
             met[k] = [lv.met or lv.status == "minimised" for lv in sol.levels]
+            for i, lv in enumerate(sol.levels):
+                if lv.violation > violation[:k, i].max(initial=0.0) and lv.conflicts:
+                    conflicts[i] = lv.conflicts   # the rows that conflict where the level is worst
+                violation[k, i] = lv.violation
             state.integrate(sol.u, dt)
             record(k + 1)
             done = k + 2
@@ -192,5 +208,6 @@ def run_tasks(robot: Robot, scenario: TaskScenario, solver: str | None = None,
     n = max(done - 1, 0)
     return TaskRun(robot, scenario, solver, t[:done], q[:done], u[:n], errors[:done], tuple(p[0] for p in probes),
                    tuple(p[3] for p in probes),
-                   closest[:done], closest_pair[:done], pairs, met[:n], tuple(lvl.name() for lvl in scenario.stack.levels),
+                   closest[:done], closest_pair[:done], pairs, met[:n], violation[:n], tuple(conflicts),
+                   tuple(lvl.name() for lvl in scenario.stack.levels),
                    step_time[:n], reason)

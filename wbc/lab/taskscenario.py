@@ -58,6 +58,9 @@ class TaskExpect:
     error_max_m: float | None = setting(None, number(0.0, None, "m"),
                                         "the largest final error of a servo task in metres (rows in m/s)")
     u_over_limit_max: float | None = setting(1.0, number(0.0, None), "the largest |u_j| / the model's limit")
+    violation_max: float | None = setting(1e-6, number(0.0, None),
+                                          "the largest violation of an inequality level at any step, in its rows' "
+                                          "units (a constraint the solver could not meet fails the run)")
 
 
 @dataclass(frozen=True, kw_only=True)
