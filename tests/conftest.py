@@ -46,13 +46,18 @@ def robot(name: str) -> wbc.Robot:
 
 
 @functools.cache
-def wide(name: str) -> wbc.Robot:
-    """Robot `name` with velocity limits of 1e4 rad/s: the model's box (which bounds every
-    command) does not bind at the random states' rates, so the tests of the cascade and of eq. 14
-    against their oracles compare the stacks themselves (the box's own tests: test_model_limits.py)."""
+def wide(name: str, velocity: float = 1e4, position: float | None = None) -> wbc.Robot:
+    """Robot `name` with velocity limits of `velocity` rad/s (and, if given, position limits of
+    -position .. position rad): the model's box (which bounds every command) does not bind at the
+    random states' rates, so the tests of the cascade and of eq. 14 against their oracles compare
+    the stacks themselves (the box's own tests: test_model_limits.py)."""
     rob = robot(name)
     model = pin.Model(rob.model)
-    model.velocityLimit[6 if rob.floating else 0:] = 1e4
+    first = 6 if rob.floating else 0
+    model.velocityLimit[first:] = velocity
+    if position is not None:
+        model.lowerPositionLimit[first + 1 if rob.floating else 0:] = -position
+        model.upperPositionLimit[first + 1 if rob.floating else 0:] = position
     return dataclasses.replace(rob, model=model)
 
 
@@ -94,8 +99,9 @@ def measured_state(rob: wbc.Robot, seed: int, noise_px: float):
 
 def task_context(name: str, seed: int, stance_error: float = 0.0) -> TaskContext:
     """The oracle's context at a random state of robot `name` (centre of mass included), the
-    features measured as the model predicts them, the distances asked off by `stance_error` (m)."""
-    rob = robot(name)
+    features measured as the model predicts them, the distances asked off by `stance_error` (m).
+    The robot's velocity limits widened (`wide`): the tasks' own rows are what these tests judge."""
+    rob = wide(name)
     q, pts = random_state(rob, seed)
     snap = Kinematics(rob).snapshot(q, pts, with_com=True)
     l_d = snap.l + np.random.default_rng(seed).normal(scale=stance_error, size=snap.l.size)

@@ -14,7 +14,7 @@ from wbc.lab.estimation import Estimation
 from wbc.lab.faults import law_model
 from wbc.lab.feedforward import FeedForward
 from wbc.lab.scenario import load_scenario
-from wbc.lab.sim import Simulation
+from wbc.lab.sim import Simulation, taught_points
 from wbc.core.solvers import make_solver
 from wbc.core.tasks import Regularization, StanceDistances
 
@@ -37,7 +37,9 @@ def test_a_loop_of_ones_own_with_image_aids_is_the_simulation_step_for_step(name
                                 dt=sc.dt, x_d=world.x_d, l_d=world.l_d)
     truth = wbc.core.kinematics.Kinematics(rob, 3)
     state = wbc.State.standing(rob).refit()
-    J_model = wbc.core.kinematics.Kinematics(believed, 3).snapshot(state.q, world.target(0.0))["J_xp"]
+    # the law's first image Jacobian at the points its first image gives (never the true targets)
+    taught = taught_points(believed, 3, state.q, world.x_d, sc.target_distance)
+    J_model = wbc.core.kinematics.Kinematics(believed, 3).snapshot(state.q, taught)["J_xp"]
     aids = ImageAids(controller, world.x_d, sc.dt, 0, sc.feedforward, sc.estimation, J_model,
                      sc.sensing.noise_px, sc.sensing.round_pixels)
     for k in range(logged.t.size):

@@ -105,7 +105,13 @@ def test_the_contact_rows_of_two_soles_hold_one_foot_against_the_other(talos):
 def test_the_humanoid_law_keeps_its_feet_then_its_centre_of_mass_in_both_forms(talos, seed):
     """humanoid_reach's levels (its bounds left out: equalities only) on random states, the CoM
     target 2 cm off: both forms give one command (to 1e-8 of |u|), which meets the oracle's
-    contact rows exactly and moves the centre of mass as the oracle's J_com says it asks."""
+    contact rows exactly and moves the centre of mass as the oracle's J_com says it asks. Its
+    velocity and position limits widened: the forms differ by design where the model's box binds (the HQP
+    solves within it, the closed form scales into it)."""
+    model = pin.Model(talos.model)
+    model.velocityLimit[6:] = 1e4
+    model.lowerPositionLimit[7:], model.upperPositionLimit[7:] = -1e3, 1e3   # (nor its position limits)
+    talos = replace(talos, model=model)
     sc = load_any_scenario("humanoid_reach")
     q = state_of(talos, seed)
     snap = Kinematics(talos).snapshot(q, np.zeros((0, 3)), with_com=True)

@@ -104,8 +104,9 @@ def test_each_binding_level_carries_its_certificate():
     assert [bool(lv.certificate) for lv in kernel] == [bool(lv.certificate) for lv in reference]
 
 
-def _enumerate(H, g, C, upper):
-    """Brute force: the feasible KKT point with multipliers >= 0, over every active set."""
+def _enumerate(H, g, C, upper, cost=None):
+    """Brute force: the feasible KKT point with multipliers >= 0, over every active set; its
+    value 1/2 z^T H z + g^T z, or cost(z) if given (the objective in a form without cancellation)."""
     n, m = H.shape[0], C.shape[0]
     best = None
     for k in range(min(n, m) + 1):
@@ -116,7 +117,7 @@ def _enumerate(H, g, C, upper):
             sol = np.linalg.lstsq(K, rhs, rcond=None)[0]
             z, lam = sol[:n], sol[n:]
             if np.allclose(K @ sol, rhs, atol=1e-10) and np.all(C @ z <= upper + 1e-10) and np.all(lam >= -1e-10):
-                value = 0.5 * z @ H @ z + g @ z
+                value = cost(z) if cost is not None else 0.5 * z @ H @ z + g @ z
                 if best is None or value < best:
                     best = value
     return best
@@ -133,7 +134,9 @@ def test_the_oracles_qp_solver_is_exact_on_semidefinite_problems(seed):
     y = level_qp(M, c, C, upper, np.zeros((0, 4)), np.zeros(0))
     assert np.all(C @ y <= upper + 1e-9)
     value = 0.5 * np.sum((M @ y - c) ** 2)
-    best = _enumerate(M.T @ M, -M.T @ c, C, upper) + 0.5 * c @ c
+    # 1/2 ||M z - c||^2 itself: its expansion 1/2 z^T H z + g^T z + 1/2 c^T c loses ~1e-9 to
+    # cancellation where the optimum is 0 (a feasible least-squares point, found exactly)
+    best = _enumerate(M.T @ M, -M.T @ c, C, upper, cost=lambda z: 0.5 * np.sum((M @ z - c) ** 2))
     assert abs(value - best) <= 1e-10 * max(1.0, 0.5 * c @ c)
 
 

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import wbc
-from conftest import PAPER, measured_state, random_state, robot
+from conftest import PAPER, measured_state, random_state, robot, wide
 from oracles import Kinematics as OracleKinematics
 from wbc.lab.aids import ImageAids
 from wbc.core.controller import Controller
@@ -71,8 +71,9 @@ def _level(name: str, target: float) -> PythonTask:
 @pytest.mark.parametrize("solver", ["hqp", "analytic"])
 def test_met_is_relative_to_the_level_scale_at_every_scale(eps, solver):
     """Two levels ask u_0 = +eps and u_0 = -eps: the upper one is met, the lower one is not,
-    whatever eps is (an absolute 'met' would call the lower one met at eps = 1e-10)."""
-    rob = robot("titan8")
+    whatever eps is (an absolute 'met' would call the lower one met at eps = 1e-10). The robot's
+    limits widened past 1e6 rad/s: the model's box would hold u_0 at 2 rad/s."""
+    rob = wide("titan8", velocity=1e12, position=1e9)
     q, pts = random_state(rob, 1)
     ctl = Controller(rob, Stack([_level("up", eps), _level("down", -eps)]), solver, n_points=3)
     solution = ctl.step(wbc.State.standing(rob, q), wbc.Measurement(points=pts))

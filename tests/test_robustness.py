@@ -89,7 +89,9 @@ def test_outliers_are_gated():
     s = summarize(gated)
     assert gated.gate_rejections > 50 and s["peak_ratio"] <= 0.15 and s["stance_error_max_m"] <= 0.5e-3
     ungated = summarize(run(robot("titan8"), replace(BASE, sensing=sensing, duration=3.0)))
-    assert ungated["peak_ratio"] > 3 * s["peak_ratio"]   # without the gate, 40 px jumps shake the robot
+    # without the gate, 40 px jumps shake the robot: at its velocity limits (the model's box bounds
+    # the shaking; 0.163 against 0.090 here)
+    assert ungated["peak_ratio"] > 1.5 * s["peak_ratio"] and ungated["u_max_rad_s"] > 2 * s["u_max_rad_s"]
 
 
 def test_gate_rule():
@@ -132,20 +134,24 @@ def test_a_foot_slides_and_the_stance_servo_brings_the_distances_back():
 def test_a_leg_driven_to_its_singularity_is_damped_and_flagged():
     """A sway of 0.25 m stretches the right legs to full reach: the law damps them, the log and
     the summary say so, and nothing blows up. The law's own commands are the point here: the
-    joints are not saturated (with saturation the plant lags and the law asks for more)."""
+    plant does not saturate the joints (the model's box in the law bounds them)."""
     sc = replace(BASE, motion=replace(BASE.motion, amplitude=0.25, pattern=(-1.0,)), duration=3.5,
                  plant=replace(BASE.plant, velocity_saturation=False))
     res = run(robot("titan8"), sc)
     s = summarize(res)
     assert s["damped_steps"] > 0 and res.damped.any()
     limit = robot("titan8").velocity_limit.max()            # 2 rad/s
-    assert s["all_finite"] and s["u_max_rad_s"] < 5 * limit
-    # the same run with the damping switched off blows up: over 50 times the velocity limit
+    assert s["all_finite"] and s["u_max_rad_s"] <= limit * (1 + 1e-12)
+    # the same run with the damping switched off (it blew up past 50 x the limit before the box):
+    # damped on fewer steps, its command still within the model's limit
     undamped = summarize(run(robot("titan8"), replace(sc, leg_singular_rtol=1e-9)))
-    assert undamped["u_max_rad_s"] > 50 * limit
+    assert undamped["damped_steps"] < s["damped_steps"] and undamped["all_finite"]
+    assert undamped["u_max_rad_s"] <= limit * (1 + 1e-12)
 
 
 def test_joint_limits_are_reached_and_held():
+    """A joint whose limit is 0.01 rad from its start reaches it and stays on it: the law's own
+    command stops there (the model's box), so the plant never has to stop it."""
     rob = robot("titan8")
     model = rob.model.copy()
     upper = model.upperPositionLimit.copy()
@@ -154,8 +160,9 @@ def test_joint_limits_are_reached_and_held():
     tight = replace(rob, model=model)
     res = run(tight, BASE)
     s = summarize(res)
-    assert s["joint_limit_steps"] > 0 and s["all_finite"]
+    assert s["joint_limit_steps"] == 0 and s["all_finite"]
     assert res.q[:, 7 + 1].max() <= upper[7 + 1] + 1e-12
+    assert np.count_nonzero(res.q[:, 7 + 1] >= upper[7 + 1] - 1e-12) > 20   # held on its limit
 
 
 def _sway_process(tmp_path, *extra):

@@ -134,7 +134,7 @@ def test_wbc_run_writes_the_log_the_summary_and_the_recording(tmp_path):
     s = json.loads(buf.getvalue())
     assert status == 1 and not s["verdict"]["passed"]   # 0.3 s: the hand is still on its way
     assert s["verdict"]["checks"] == {"completed": True, "finite": True, "distance_min_m": True,
-                                      "error_max_m": False, "u_over_limit_max": True}
+                                      "error_max_m": False, "u_over_limit_max": True, "violation_max": True}
     assert s["steps"] == 30 and s["pairs_watched"] >= 20
     with np.load(tmp_path / "run.npz") as log:
         assert log["q"].shape == (31, 9) and log["u"].shape == (30, 9) and log["met"].shape == (30, 3)
@@ -239,13 +239,16 @@ def test_a_bad_task_scenario_is_one_line_naming_the_key(change, message):
     assert message in str(err.value) and "\n" not in str(err.value)
 
 
-def test_the_closed_form_runs_a_task_scenario_and_leaves_its_inequalities_out():
+def test_the_closed_form_runs_a_task_scenario_and_leaves_its_inequalities_out_only_if_asked():
     sc = load_any_scenario("arm_obstacle").with_duration(1.0)
-    run = run_tasks(wbc.load_robot(sc.robot), sc, "closed-form")
+    with pytest.raises(InputError, match="the closed form cannot honour the inequality tasks limits, speed, collision"):
+        run_tasks(wbc.load_robot(sc.robot), sc, "closed-form")
+    run = run_tasks(wbc.load_robot(sc.robot), sc, "closed-form", ignore_inequalities=True)
     s = run.summary()
     assert run.solver == "closed-form" and s["stop_reason"] == "completed"
     assert s["levels_met"][run.level_names[0]] == 0.0   # ignored by the closed form, never "met"
     assert s["final_error"]["reach"] < s["initial_error"]["reach"] / 10
+    assert s["u_over_limit_max"] <= 1 + 1e-12   # the model's limits bound it all the same
 
 
 def test_the_two_kinds_are_told_apart():
