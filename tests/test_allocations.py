@@ -47,7 +47,7 @@ for name in ("titan8", "solo12", "hexapod"):
             for run in ("first", "again"):
                 sim = Simulation(rob, scenario, solver, ignore_inequalities=True)
                 if controller is not None:   # the run again, on the controller of the first
-                    sim.controller = controller
+                    sim.controller = sim.aids.controller = controller   # (the aids read its u)
                     sim.controller.set_references(sim.x_d, sim.l_d, sim.state.footholds, scenario.dt)
                 controller = sim.controller
                 per_step = []

@@ -219,9 +219,9 @@ int level_qp(RankRevealing& rr, const Mat& M, const Vec& c, const Mat& Ca, const
     return rr.rank == 0 ? (t.array() <= d.array()).all() : (t.array() < (d.array() - 1e-7)).all();
   };
   bool inside = true;
-  if (na) {
-    w.t.noalias() = Ca * y;
-    inside = meets(w.t, da);
+  if (na) {   // (a buffer of its own: w.t holds the level's rows, of another size)
+    w.ta.noalias() = Ca * y;
+    inside = meets(w.ta, da);
   }
   if (inside && s) {
     w.t.noalias() = Cl * y;

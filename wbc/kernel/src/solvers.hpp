@@ -100,7 +100,7 @@ struct HqpSettings {
 /// The buffers of one HQP level, kept from step to step: at a level's usual sizes no heap.
 struct LevelWork {
   Mat A, G, U, MV, UMV;      // level_qp's least-squares form
-  Vec cc, h, x, t;
+  Vec cc, h, x, t, ta;
   Mat Z, AZ, CZ, CZl, Ca;    // the cascade: the null basis below this level, the level in it
   Vec c, da, dl, y;
   std::vector<Eigen::Index> keep;
