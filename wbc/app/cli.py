@@ -40,9 +40,15 @@ from pathlib import Path
 
 from ..base.version import __version__
 from ..base.errors import InputError, WbcError, WbcWarning
-from ..lab.sim import RunStopped
-from .progress import Progress
 from ..base.text import one_line as _one_line
+
+
+def Progress(label: str, total: int):   # noqa: N802 - the class, imported when a command first draws one
+    """wbc.app.progress.Progress (rich), imported on first use: the command line's own imports stay
+    light, so that a Ctrl-C at any moment lands under the signal handlers `main` installs."""
+    from .progress import Progress as Bar
+
+    return Bar(label, total)
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -380,7 +386,11 @@ def _sway(args) -> int:
             with Progress(f"{scenario.name}, {args.solver}", scenario.steps + 1) as tick:
                 result = run(robot, scenario, args.solver, stop_reason=_reason, progress=tick,
                              ignore_inequalities=args.ignore_inequalities)
-    except RunStopped as stopped:
+    except WbcError as stopped:
+        from ..lab.sim import RunStopped   # (imported with run, above)
+
+        if not isinstance(stopped, RunStopped):
+            raise
         # nothing lost: every completed step is written before the stop is reported (in main)
         _, paths = _write_outputs(stopped.result, out, figures=False)
         stopped.note = f"run stopped at t = {stopped.result.t[-1] if stopped.result.t.size else 0:.3f} s; " \
@@ -925,7 +935,11 @@ _show_warning = warnings.showwarning
 
 def main(argv: list[str] | None = None) -> int:
     global _SIGNALS
-    args = _parser().parse_args(argv)
+    try:   # (before the handlers are in place: a Ctrl-C while the arguments are read)
+        args = _parser().parse_args(argv)
+    except KeyboardInterrupt:
+        print("wbc: interrupted", file=sys.stderr)
+        return 130
     _SIGNALS = _Signals()
     _SIGNALS.install()
     try:
@@ -937,6 +951,25 @@ def main(argv: list[str] | None = None) -> int:
         _SIGNALS.restore()
 
 
+def _stopped(stopped, args) -> int:
+    """The exit status of a run that stopped (wbc.lab.sim.RunStopped), its cause in one line."""
+    cause, note = stopped.cause, getattr(stopped, "note", "")
+    if isinstance(cause, KeyboardInterrupt):
+        print(_one_line(f"wbc: interrupted (Ctrl-C): {note}"), file=sys.stderr)
+        return 130
+    if isinstance(cause, _Terminated):
+        print(_one_line(f"wbc: stopped by SIGTERM: {note}"), file=sys.stderr)
+        return 143
+    if args.debug:
+        raise cause
+    if isinstance(cause, WbcError):   # found at run time: exit 1, whatever its kind
+        print(_one_line(f"wbc: error: {cause} ({note})"), file=sys.stderr)
+        return 1
+    print(_one_line(f"wbc: internal error: {cause.__class__.__name__}: {cause} ({note}; run with --debug "
+                    "for the traceback)"), file=sys.stderr)
+    return 1
+
+
 def _command(args) -> int:
     """The command's exit status; every error as one line (the traceback with --debug)."""
     try:
@@ -946,26 +979,14 @@ def _command(args) -> int:
         if _SIGNALS.first is not None:   # came while the files were written: they are complete
             raise _SIGNALS.stop()
         return status
-    except RunStopped as stopped:
-        cause, note = stopped.cause, getattr(stopped, "note", "")
-        if isinstance(cause, KeyboardInterrupt):
-            print(_one_line(f"wbc: interrupted (Ctrl-C): {note}"), file=sys.stderr)
-            return 130
-        if isinstance(cause, _Terminated):
-            print(_one_line(f"wbc: stopped by SIGTERM: {note}"), file=sys.stderr)
-            return 143
-        if args.debug:
-            raise cause
-        if isinstance(cause, WbcError):   # found at run time: exit 1, whatever its kind
-            print(_one_line(f"wbc: error: {cause} ({note})"), file=sys.stderr)
-            return 1
-        print(_one_line(f"wbc: internal error: {cause.__class__.__name__}: {cause} ({note}; run with --debug "
-                        "for the traceback)"), file=sys.stderr)
-        return 1
     except _Terminated:
         print("wbc: stopped by SIGTERM", file=sys.stderr)
         return 143
     except WbcError as exc:
+        from ..lab.sim import RunStopped   # (a run stopped: the module that raised it is loaded)
+
+        if isinstance(exc, RunStopped):
+            return _stopped(exc, args)
         if args.debug:
             raise
         print(_one_line(f"wbc: error: {exc}"), file=sys.stderr)
