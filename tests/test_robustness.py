@@ -2,6 +2,10 @@
 runs that are stopped keep every completed step; long runs keep flat memory."""
 
 import json
+import os
+import pty
+import re
+import select
 import signal
 import subprocess
 import sys
@@ -165,32 +169,71 @@ def test_joint_limits_are_reached_and_held():
     assert np.count_nonzero(res.q[:, 7 + 1] >= upper[7 + 1] - 1e-12) > 20   # held on its limit
 
 
-def _sway_process(tmp_path, *extra):
-    """12 000 s of the paper's motion: 363 636 steps, some 20 s on the compiled kernel. Started
-    with SIGINT at its default, as from a terminal: a test runner started in the background
-    (CI) inherits SIGINT ignored, and Python then keeps ignoring it."""
-    return subprocess.Popen([sys.executable, "-m", "wbc.app.cli", "sway", "--duration", "12000", "--out", str(tmp_path),
-                             *extra], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+SAMPLES = 363_638   # 12 000 s at 33 ms: 363 637 steps, their 363 638 logged states
+ANSI = re.compile(r"\x1b\[[0-9;?]*[A-Za-z]")
+
+
+class _Sway:
+    """12 000 s of the paper's motion (some 20 s on the compiled kernel), its stderr a terminal so
+    that it draws its progress bar: the event the tests wait on (the run is stepping), whatever
+    the machine's load. Started with SIGINT at its default, as from a terminal: a test runner
+    started in the background (CI) inherits SIGINT ignored, and Python then keeps ignoring it."""
+
+    def __init__(self, tmp_path, *extra):
+        self.master, slave = pty.openpty()
+        self.proc = subprocess.Popen([sys.executable, "-m", "wbc.app.cli", "sway", "--duration", "12000", "--out",
+                                      str(tmp_path), *extra], stdout=subprocess.PIPE, stderr=slave, text=True,
+                                     preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+        os.close(slave)
+        self.seen = b""
+
+    def _read(self, timeout: float) -> bool:
+        if select.select([self.master], [], [], timeout)[0]:
+            try:
+                chunk = os.read(self.master, 65536)
+            except OSError:   # the child closed its terminal (it ended)
+                return False
+            self.seen += chunk
+            return bool(chunk)
+        return True
+
+    def wait_stepping(self) -> None:
+        """Until the bar shows a count of the run's samples (a deadline only for a run that hangs)."""
+        end = time.monotonic() + 600
+        while f"/{SAMPLES}".encode() not in self.seen:
+            assert self.proc.poll() is None and time.monotonic() < end, self.seen.decode(errors="replace")
+            self._read(1.0)
+
+    def finish(self) -> str:
+        """The exit, then stderr's lines with the bar's frames and escapes taken out."""
+        self.proc.communicate(timeout=120)
+        while self._read(1.0):
+            pass
+        os.close(self.master)
+        text = ANSI.sub("", self.seen.decode(errors="replace")).replace("\r", "\n")
+        return "\n".join(line for line in text.splitlines() if line.strip() and f"/{SAMPLES}" not in line)
+
+    def kill(self) -> None:
+        if self.proc.poll() is None:
+            self.proc.kill()
+            self.proc.wait()
 
 
 @pytest.mark.parametrize("sig, status, reason", [(signal.SIGTERM, 143, "SIGTERM"),
                                                  (signal.SIGINT, 130, "interrupted (Ctrl-C)")])
 def test_a_signal_mid_run_leaves_every_completed_step(tmp_path, sig, status, reason):
-    proc = _sway_process(tmp_path)
+    sway = _Sway(tmp_path)
     try:
-        time.sleep(6.0)
-        assert proc.poll() is None, proc.stderr.read()
-        proc.send_signal(sig)
-        _, err = proc.communicate(timeout=60)
+        sway.wait_stepping()
+        sway.proc.send_signal(sig)
+        err = sway.finish()
     finally:
-        if proc.poll() is None:
-            proc.kill()
-    assert proc.returncode == status, err
-    assert "Traceback" not in err and len(err.strip().splitlines()) == 1
+        sway.kill()
+    assert sway.proc.returncode == status, err
+    assert "Traceback" not in err and len(err.strip().splitlines()) == 1, err
     with np.load(tmp_path / "run.npz", allow_pickle=False) as log:
         t, q = log["t"], log["q"]
-        assert 10 < t.size < 363637                        # stopped mid-run
+        assert 10 < t.size < SAMPLES                       # stopped mid-run
         np.testing.assert_allclose(t, np.arange(t.size) * 0.033)
         assert q.shape[0] == t.size and np.all(np.isfinite(q)) and np.all(np.isfinite(log["u"]))
         assert str(log["stop_reason"]) == reason
@@ -205,19 +248,18 @@ def test_a_signal_mid_run_leaves_every_completed_step(tmp_path, sig, status, rea
 def test_a_second_signal_soon_after_the_first_loses_nothing(tmp_path, first, second, gap):
     """Ctrl-C twice (or SIGTERM then Ctrl-C): the second signal lands while the stopped run is
     summarised and written, and must only wait for it."""
-    proc = _sway_process(tmp_path)
+    sway = _Sway(tmp_path)
     try:
-        time.sleep(4.0)
-        assert proc.poll() is None, proc.stderr.read()
-        proc.send_signal(first)
-        time.sleep(gap)
-        if proc.poll() is None:
-            proc.send_signal(second)
-        _, err = proc.communicate(timeout=60)
+        sway.wait_stepping()
+        sway.proc.send_signal(first)
+        time.sleep(gap)   # (a spacing between two signals, not a wait for the child: any gap must do)
+        if sway.proc.poll() is None:
+            sway.proc.send_signal(second)
+        err = sway.finish()
     finally:
-        if proc.poll() is None:
-            proc.kill()
-    assert proc.returncode == (130 if first == signal.SIGINT else 143), err
+        sway.kill()
+    assert sway.proc.returncode == (130 if first == signal.SIGINT else 143), err
+    assert "Traceback" not in err, err
     with np.load(tmp_path / "run.npz", allow_pickle=False) as log:
         steps = log["t"].size
         assert steps > 10 and log["q"].shape[0] == steps and np.all(np.isfinite(log["u"]))

@@ -163,7 +163,7 @@ def played(browser, tmp_path, scenario: str, duration: float, at: float):
     errors = []
     page.on("pageerror", lambda e: errors.append(str(e)))
     page.goto((tmp_path / "run.html").as_uri())
-    page.wait_for_function("() => document.documentElement.dataset.wbcReady === '1'", timeout=60000)
+    page.wait_for_function("() => document.documentElement.dataset.wbcReady === '1'", timeout=180000)
     page.evaluate(f"() => window.wbc.seek({at})")
     return page, errors, page.inner_text("#status")
 
@@ -210,8 +210,8 @@ def test_the_live_view_streams_a_task_run(browser):
         page.on("pageerror", lambda e: errors.append(str(e)))
         page.goto(server.url)
         view.replay(run)
-        page.wait_for_function(READY, timeout=60000)
-        page.wait_for_function(f"() => window.wbc.steps.length === {run.t.size}", timeout=60000)
+        page.wait_for_function(READY, timeout=180000)
+        page.wait_for_function(f"() => window.wbc.steps.length === {run.t.size}", timeout=180000)
         assert page.inner_text("#legend-solid") == "━ reach error"
         assert "reach error = " in page.inner_text("#status") and errors == []
         assert robot_pixels(page) > 500

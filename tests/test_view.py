@@ -23,7 +23,7 @@ from conftest import robot
 from wbc.app.export import export_html
 from wbc.lab.scenario import load_scenario
 from wbc.app.scene import RunScene
-from wbc.app.server import ViewServer
+from wbc.app.server import PORT_ATTEMPTS, ViewServer
 from wbc.lab.sim import run
 
 CHROMIUM = "/usr/bin/chromium"
@@ -103,13 +103,15 @@ def test_server_binds_localhost_and_moves_to_the_next_free_port():
         taken.bind(("127.0.0.1", port))
         taken.listen()
         with ViewServer("127.0.0.1", port) as server:
-            assert server.port == port + 1 and server.url == f"http://127.0.0.1:{port + 1}/"
+            # the next free one (port + 1 unless another process holds it: any machine, any load)
+            moved = server.port
+            assert port < moved < port + PORT_ATTEMPTS and server.url == f"http://127.0.0.1:{moved}/"
             page = urllib.request.urlopen(server.url, timeout=10).read().decode()
             assert "/static/main.min.js" in page and "/viz/wbc.js" in page
             assert urllib.request.urlopen(server.url + "static/main.min.js", timeout=10).status == 200
             assert urllib.request.urlopen(server.url + "viz/wbc.js", timeout=10).status == 200
     with pytest.raises(OSError):   # stopped: nothing listens any more
-        urllib.request.urlopen(f"http://127.0.0.1:{port + 1}/", timeout=2)
+        urllib.request.urlopen(f"http://127.0.0.1:{moved}/", timeout=2)
 
 
 def _start_serve(*args):
@@ -191,9 +193,9 @@ def test_live_page_in_a_real_browser_with_its_player(browser, tmp_path):
         errors = []
         page.on("pageerror", lambda e: errors.append(str(e)))
         page.goto(url)
-        page.wait_for_function(READY, timeout=60000)          # the scene in, a frame drawn
+        page.wait_for_function(READY, timeout=180000)          # the scene in, a frame drawn
         assert page.title().endswith("ready")
-        page.wait_for_function("() => window.wbc && window.wbc.steps.length > 20", timeout=30000)
+        page.wait_for_function("() => window.wbc && window.wbc.steps.length > 20", timeout=180000)
         names = _scene_names(page)
         for want in ["/meshcat/robot/visuals/base_link_0", "/meshcat/target/plate", "/meshcat/cameras/left",
                      "/meshcat/cameras/right", "/meshcat/rays/left_0", "/meshcat/support_polygon"]:
@@ -208,13 +210,15 @@ def test_live_page_in_a_real_browser_with_its_player(browser, tmp_path):
             page.evaluate("window.watched = wbc.meta")
             page.click("#play")
             held = page.evaluate("wbc.shown")
-            page.wait_for_timeout(1000)
+            # steps keep coming (an event, whatever the load) while the paused view holds
+            page.wait_for_function(f"() => wbc.steps.length > {held} + 2 || wbc.meta !== window.watched",
+                                   timeout=180000)
             if page.evaluate("wbc.meta === window.watched"):
                 break
             page.click("#play")
         assert page.evaluate("wbc.shown") == held and page.evaluate("wbc.steps.length") > held + 1
         for attempt in range(3):   # the seek, watched the same way (a new loop empties the steps)
-            page.wait_for_function("() => wbc.steps.length > 3", timeout=30000)
+            page.wait_for_function("() => wbc.steps.length > 3", timeout=180000)
             page.evaluate("window.watched = wbc.meta")
             page.fill("#seek", "3")
             page.dispatch_event("#seek", "input")
@@ -226,7 +230,7 @@ def test_live_page_in_a_real_browser_with_its_player(browser, tmp_path):
         assert page.evaluate("[...document.querySelectorAll('#speed option')].map(o => o.value)") == \
             ["0.1", "0.25", "0.5", "1", "2", "4", "10"]
         page.click("#play")                                    # playing again, it catches up with the run
-        page.wait_for_function("() => wbc.follow && wbc.shown === wbc.steps.length - 1", timeout=30000)
+        page.wait_for_function("() => wbc.follow && wbc.shown === wbc.steps.length - 1", timeout=180000)
         # meshcat's controls sit over the 3-D view, not over the panel's title
         gui = page.evaluate("document.querySelector('.dg.main').getBoundingClientRect().right")
         panel = page.evaluate("document.getElementById('panel').getBoundingClientRect().left")
@@ -234,7 +238,8 @@ def test_live_page_in_a_real_browser_with_its_player(browser, tmp_path):
         shot = page.screenshot()
         empty = browser.new_page(viewport={"width": 1280, "height": 720})
         empty.goto(url + "static/index.html")     # meshcat's own page: no scene sent to it
-        empty.wait_for_timeout(1500)
+        empty.wait_for_load_state("load", timeout=180000)
+        empty.evaluate(FRAMES)
         base = empty.screenshot()
         assert nonblank(shot, base) > 20000 and errors == []
         (tmp_path / "live.png").write_bytes(shot)
@@ -247,7 +252,7 @@ def test_the_recording_opens_offline_and_seeking_moves_a_foot(browser, short_run
     page = browser.new_page(viewport={"width": 1000, "height": 700})
     page.route("http*://**", lambda route: route.abort())   # offline: any network request fails
     page.goto(path.as_uri())
-    page.wait_for_function(READY, timeout=30000)
+    page.wait_for_function(READY, timeout=180000)
     names = _scene_names(page)
     assert "/meshcat/robot/visuals/LF_foot_0" in names and "/meshcat/target/p0" in names
     assert page.evaluate("wbc.steps.length") == short_run.t.size and not page.evaluate("wbc.playing")
@@ -265,15 +270,19 @@ def test_the_recording_opens_offline_and_seeking_moves_a_foot(browser, short_run
     assert np.abs(foot1[:3, :3] - foot0[:3, :3]).max() > 1e-2
     assert np.linalg.norm(foot1[:3, 3] - foot0[:3, 3]) < 1e-3
     page.click("#play")                                     # plays to the end, then stops there
-    page.wait_for_function("() => !wbc.playing && wbc.shown === wbc.steps.length - 1", timeout=30000)
+    page.wait_for_function("() => !wbc.playing && wbc.shown === wbc.steps.length - 1", timeout=180000)
     assert page.evaluate("document.title").startswith("wbc")
+
+
+# two animation frames drawn: what the page shows has reached the screen (an event, not a delay)
+FRAMES = "() => new Promise(done => requestAnimationFrame(() => requestAnimationFrame(done)))"
 
 
 def robot_pixels(page) -> int:
     """Pixels the robot covers: a screenshot with it against one with it hidden."""
     shown = page.screenshot()
     page.evaluate("() => { viewer.set_property(['meshcat', 'robot'], 'visible', false); viewer.render(); }")
-    page.wait_for_timeout(300)
+    page.evaluate(FRAMES)
     hidden = page.screenshot()
     page.evaluate("() => { viewer.set_property(['meshcat', 'robot'], 'visible', true); viewer.render(); }")
     return nonblank(shown, hidden)
@@ -304,8 +313,8 @@ def test_every_shipped_robot_is_drawn_live_and_in_its_recording(browser, every_r
             page.on("pageerror", lambda e: errors.append(str(e)))
             page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
             page.goto(url)
-            page.wait_for_function(READY, timeout=60000)
-            page.wait_for_timeout(500)
+            page.wait_for_function(READY, timeout=180000)
+            page.evaluate(FRAMES)
             assert robot_pixels(page) > 500 and errors == [], (url, errors)   # solo12, the smallest: ~1 500
             page.close()
 
@@ -326,7 +335,7 @@ def test_names_in_the_export_are_text_not_markup(browser, short_run, tmp_path):
     page.on("dialog", lambda d: (dialogs.append(d.message), d.dismiss()))
     page.route("http*://**", lambda route: route.abort())
     page.goto(path.as_uri())
-    page.wait_for_function(READY, timeout=30000)
+    page.wait_for_function(READY, timeout=180000)
     assert dialogs == []
     assert INJECTED in page.evaluate("document.getElementById('caption').textContent")
     assert INJECTED in page.evaluate("document.title")
