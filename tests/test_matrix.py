@@ -43,6 +43,7 @@ def test_every_robot_scenario_and_solver_runs(tmp_path, robot, scenario, solver)
     summary = wbc.summarize(result)
     assert summary["robot"] == robot and summary["steps"] == 11 and summary["all_finite"]
     assert summary["stop_reason"] == "completed" and summary["stance_error_max_m"] < 1e-3
+    assert summary["u_over_limit_max"] <= 1.0   # the model's limits, exactly, under every stack and solver
     saved(result).save(tmp_path / "run.npz")
     log = load_run(tmp_path / "run.npz")
     assert log.t.size == 11 and np.all(np.isfinite(log.u)) and np.array_equal(log.u, result.u)

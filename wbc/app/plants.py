@@ -20,7 +20,7 @@ KEYS = ("peak_ratio", "error_peak_px", "stance_error_max_m", "foot_slip_max_m", 
         "friction_cone_max", "base_estimate_error_max_m", "u_max_rad_s")
 
 
-def run_plants(robot: Robot, scenario: Scenario, solver: str = "analytic",
+def run_plants(robot: Robot, scenario: Scenario, solver: str = "auto",
                progress: Callable[[int], None] | None = None) -> dict[str, RunResult]:
     """The scenario on each plant of wbc.lab.plant.PLANTS, by name (`progress(k)` over both runs)."""
     runs, done = {}, 0

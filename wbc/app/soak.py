@@ -23,7 +23,7 @@ def rss_mib() -> float:
         return int(fh.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2**20
 
 
-def soak(robot: Robot, scenario: Scenario, steps: int, solver: str = "analytic", report=None,
+def soak(robot: Robot, scenario: Scenario, steps: int, solver: str = "auto", report=None,
          progress=None) -> dict:
     """`steps` control steps of the scenario's motion repeated without end, keeping no log:
     the largest stance error, slip and |u|, and the resident memory at the start and the end."""

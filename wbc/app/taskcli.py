@@ -68,12 +68,16 @@ def print_summary(s: dict, paths: dict, as_json: bool) -> None:
     if s["pairs_watched"]:
         table.add_row(f"closest of {s['pairs_watched']} watched pairs", escape(
             f"{s['distance_min_m'] * 1e3:.3f} mm ({s['distance_min_pair']}, t = {s['distance_min_t_s']:.3f} s)"))
+    if s["pairs_not_watched"]:
+        names = s["pairs_not_watched"]
+        table.add_row(escape(f"{len(names)} pairs not watched (within 1 mm at the neutral pose)"),
+                      escape(", ".join(names[:4]) + (f", … ({len(names) - 4} more: summary.json)" if len(names) > 4 else "")))
     table.add_row("largest |u| / its limit", f"{s['u_over_limit_max']:.4f}")
     for name, share in s["levels_met"].items():
         worst = s["violation_max"][name]
         conflict = s["conflicts"].get(name)
         table.add_row(escape(f"level {name}"), escape(f"met {100 * share:.1f} % of the steps" + (
-            f"; violated by up to {worst:.3g}" + (f" ({', '.join(conflict[:3])})" if conflict else "") if worst > 0
+            f"; violated by up to {worst:.3g}" + (f" ({', '.join(conflict[:3])})" if conflict else "") if worst > 1e-9
             else "")))
     table.add_row("median controller step", "n/a" if s["step_time_median_us"] is None
                   else f"{s['step_time_median_us']:.1f} us")

@@ -38,7 +38,7 @@ def variant_scenarios(scenario: Scenario) -> dict[str, Scenario]:
     return out
 
 
-def run_variants(robot: Robot, scenario: Scenario, solver: str = "analytic", progress=None) -> dict[str, RunResult]:
+def run_variants(robot: Robot, scenario: Scenario, solver: str = "auto", progress=None) -> dict[str, RunResult]:
     """Every variant run (see the module doc), by label; `progress(k)` after every step of each.
     A variant that fails at run time (a law that diverges on a wrong model until a check of
     the kernel's stops it) is kept with its completed steps and its `stop_reason`; a signal

@@ -85,8 +85,18 @@ def _with_collision(robot: Robot, kr: "_kernel.Robot") -> "_kernel.Robot":
     except ValueError as exc:
         raise ModelError(f"robot '{robot.name}': {exc}") from None
     d = _kernel.Kinematics(with_all, 0).collision_distances(robot.q_neutral, CONTACT_AT_NEUTRAL)
-    keep = [p for p, dist in zip(pairs, d) if shapes[p[1]].obstacle or np.isnan(dist)]
+    kept = [shapes[p[1]].obstacle or np.isnan(dist) for p, dist in zip(pairs, d)]
+    robot.__dict__["_touching_pairs"] = tuple(name for name, k in zip(with_all.collision_pairs, kept) if not k)
+    keep = [p for p, k in zip(pairs, kept) if k]
     return with_all if len(keep) == len(pairs) else _kernel.with_collision(kr, shapes, keep)
+
+
+def touching_pairs(robot: Robot) -> tuple[str, ...]:
+    """The robot's own pairs not watched because they are within CONTACT_AT_NEUTRAL (1 mm) of each
+    other at its neutral configuration (as MoveIt's setup assistant disables the pairs in contact
+    at its reference pose): a row for them would be infeasible from the first step. By name."""
+    kernel_robot(robot)
+    return robot.__dict__.get("_touching_pairs", ())
 
 
 def collision_pairs(robot: Robot) -> tuple[str, ...]:

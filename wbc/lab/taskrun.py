@@ -28,7 +28,7 @@ import numpy as np
 
 from ..base.errors import InputError
 from ..core.controller import Controller, build_task
-from ..core.kinematics import Kinematics, collision_distances, collision_pairs
+from ..core.kinematics import Kinematics, collision_distances, collision_pairs, touching_pairs
 from ..core.robot import Robot
 from ..core.solvers import ClosedForm, HierarchicalQP
 from ..core.state import State
@@ -75,6 +75,7 @@ class TaskRun:
                "stop_reason": self.stop_reason, "final_error": final,
                "initial_error": {n: float(self.errors[0, i]) for i, n in enumerate(self.servo_names)} if self.t.size else {},
                "pairs_watched": len(self.pair_names),
+               "pairs_not_watched": list(touching_pairs(self.robot)),   # in contact at the neutral pose
                "distance_min_m": float(self.closest[k_min]) if k_min >= 0 else None,
                "distance_min_pair": self.pair_names[int(self.closest_pair[k_min])] if k_min >= 0 else None,
                "distance_min_t_s": float(self.t[k_min]) if k_min >= 0 else None,

@@ -92,6 +92,10 @@ void Controller::solve(const double* x) {
       break;
     case Form::Hqp:
       hqp(set_, levels_spec_, rows_, box_lo_, box_hi_, factors_, qps_, levels_, keptC_, keptd_, u, outcomes_);
+      // the QP meets a bound to its rounding (~1e-16 of it, either side): the command sent is
+      // within the box exactly (a larger excursion would be a solver's error, which the tests'
+      // oracle cascade would see)
+      u = u.cwiseMax(box_lo_).cwiseMin(box_hi_);
       break;
   }
   for (Eigen::Index j = 0; j < u.size(); ++j) {   // the joints the box holds at a bound
