@@ -152,3 +152,25 @@ def test_every_command_is_within_the_model_box(seed, gain, solver, dt):
     lo, hi = oracles.model_box(robot, state.q, dt)
     v = robot.velocity_limit
     assert np.all(u >= lo - 1e-9 * v) and np.all(u <= hi + 1e-9 * v), (u, lo, hi)
+
+
+@pytest.mark.parametrize("solver", ["analytic", "hqp"])
+def test_an_estimators_test_motions_stay_within_the_model_limits(solver):
+    """From no model the estimation adds test motions to the law's command while it explores; a
+    law already at its velocity limits (its stance asked off by 5 cm, which the vision's zero
+    estimate leaves for the stance alone) gets the sum back within them (it went 5 % past on MuJoCo)."""
+    from conftest import PAPER, measured_state
+    from wbc.lab.aids import ImageAids
+    from wbc.lab.estimation import Estimation
+
+    rob = wbc.load_robot("titan8")
+    snap, state, meas = measured_state(rob, 4, noise_px=0.0)
+    ctl = Controller(rob, PAPER, solver, x_d=snap.x, l_d=snap.l + 0.05, n_points=meas.points.shape[0])
+    aids = ImageAids(ctl, snap.x, 0.033, estimation=Estimation(method="broyden", start="exploration",
+                                                               exploration_amplitude=0.05))
+    sol = aids.step(0.0, state, wbc.Measurement(snap.x, points=meas.points))
+    assert aids.exploring
+    v = rob.velocity_limit
+    law = ctl.u.copy()
+    assert np.max(np.abs(law) / v) == pytest.approx(1.0, rel=1e-9)     # the law alone at its limit
+    assert np.all(np.abs(sol.u) <= v * (1 + 1e-12)) and not np.array_equal(sol.u, law)   # a test motion, within

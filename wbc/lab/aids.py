@@ -123,13 +123,16 @@ class ImageAids:
     def finish(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         """After the solve at t (s): the command u (nj,) rad/s and its predicted feature rates
         xdot (m,) px/s, the exploration's test motion added while it explores (copies of the
-        controller's); the filter told xdot, the controller given the estimate for the next step."""
+        controller's; the sum brought back into the model's limits as the law's own command is:
+        wbc/kernel/src/solvers.hpp, confine); the filter told xdot, the controller given the
+        estimate for the next step."""
         ctl = self.controller
         u, xdot = ctl.u.copy(), ctl.xdot.copy()
         if self.exploring:   # small body motions, the feet kept
             snap = ctl.snapshot()
             u_e = self.estimation.exploration_rates(t, snap["J_rtheta"], snap["J_rp"])
-            u, xdot = u + u_e, xdot + snap["J_xr"] @ (snap["J_rtheta"] @ u_e)
+            total = ctl.kernel.confine(u + u_e)
+            u, xdot = total, xdot + snap["J_xr"] @ (snap["J_rtheta"] @ (total - u))
         if self.filter is not None:
             self.filter.commanded(xdot)
         if self.estimation is not None:

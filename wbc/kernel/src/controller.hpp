@@ -179,6 +179,13 @@ class Controller {
     return rows_[level];
   }
 
+  /// u brought into the model's box of the last solve (solvers.hpp, confine), for a command
+  /// that adds to the law's after it.
+  void confine_to_box(Vec& u) const {
+    if (box_lo_.size() != u.size()) throw BadInput("confine: no solve yet: expected a step first");
+    confine(*rob_, box_lo_, box_hi_, u);
+  }
+
   const std::string& message(int level) const { return outcomes_.at(level).message; }
   /// The level's conflicting inequality rows of the last step: (task in the level, its row).
   const std::vector<std::pair<int, int>>& conflicts(int level) const { return outcomes_.at(level).conflicts; }

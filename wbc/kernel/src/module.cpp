@@ -360,6 +360,17 @@ NB_MODULE(_kernel, m) {
            "q"_a, "points"_a, "x"_a, "footholds"_a,
            "set_footholds, then step: one control step with the state's footholds; its outputs, "
            "copied when read or before the next step (lazy_outputs)")
+      .def("confine",
+           [](Controller& c, const In1& u) {
+             check(u.shape(0), static_cast<std::size_t>(c.u.size()), "u");
+             Vec v = Eigen::Map<const Vec>(u.data(), static_cast<Eigen::Index>(u.shape(0)));
+             require_finite(v.data(), v.size(), "u");
+             c.confine_to_box(v);
+             return v;
+           },
+           "u"_a,
+           "u (rad/s) brought into the model's box of the last solve (solvers.hpp, confine): for a "
+           "command added to the law's after it (an estimator's test motions)")
       .def("set_image_jacobian",
            [](Controller& c, std::optional<In2> J) {
              if (!J) return c.set_image_jacobian(Mat());
