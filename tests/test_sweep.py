@@ -192,3 +192,50 @@ def test_resuming_another_sweep_in_the_same_store_is_refused(tmp_path):
     with pytest.raises(InputError, match="holds the runs of another sweep"):
         run_sweep(load_sweep(other), tmp_path / "o", workers=1, resume=True)
     assert len(run_sweep(load_sweep(first), tmp_path / "o", workers=1, resume=True)) == 8   # nothing to run
+
+
+def raw_rows(db: Path) -> dict[int, str]:
+    """The store's rows by run, as stored (their text, wall times included)."""
+    con = sqlite3.connect(db)
+    out = dict(con.execute("SELECT run, row FROM runs"))
+    con.close()
+    return out
+
+
+def test_a_resume_runs_exactly_the_missing_runs_whichever_they_are(tmp_path):
+    """A store missing runs 0, 3 and 6 (not a prefix: with several workers the finished runs are
+    any of them): --resume runs those three and nothing else, keeps every other row as stored,
+    and its progress reaches the total; a complete store resumes without running anything."""
+    path, out = sweep_file(tmp_path, SMALL), tmp_path / "o"
+    run_sweep(load_sweep(path), out, workers=1)
+    db = out / "sweep.sqlite"
+    full = raw_rows(db)
+    assert sorted(full) == list(range(8))
+    con = sqlite3.connect(db)
+    con.execute("DELETE FROM runs WHERE run IN (0, 3, 6)")
+    con.commit()
+    con.close()
+    told = []
+    table = run_sweep(load_sweep(path), out, workers=1, resume=True, progress=lambda n, failed: told.append(n))
+    assert table.attrs["ran"] == 3 and sum(told) == 8 and told[0] == 5   # the 5 held, then the 3 run
+    after = raw_rows(db)
+    assert sorted(after) == list(range(8)) and all(after[r] == full[r] for r in full if r not in (0, 3, 6))
+    assert all(json.loads(after[r])["values"] == json.loads(full[r])["values"] for r in (0, 3, 6))
+    again = run_sweep(load_sweep(path), out, workers=1, resume=True)
+    assert again.attrs["ran"] == 0 and raw_rows(db) == after
+
+
+def test_an_edited_base_scenario_does_not_resume_into_the_old_store(tmp_path):
+    from wbc.base.resources import shipped_dir
+
+    scenario = tmp_path / "mine.toml"
+    scenario.write_text((shipped_dir("tasks") / "sway_horizontal.toml").read_text())
+    path = sweep_file(tmp_path, '''
+scenario = "mine.toml"
+[axes]
+"timing.duration" = [0.2]
+''')
+    run_sweep(load_sweep(path), tmp_path / "o", workers=1)
+    scenario.write_text(scenario.read_text().replace("latency_frames = 1 ", "latency_frames = 2 "))
+    with pytest.raises(InputError, match="holds the runs of another sweep"):
+        run_sweep(load_sweep(path), tmp_path / "o", workers=1, resume=True)

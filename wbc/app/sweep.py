@@ -308,7 +308,8 @@ def frame(rows: list[dict]):
 def run_sweep(sweep: Sweep, out: Path, workers: int | None = None, scheduler: str | None = None,
               resume: bool = False, progress=None, expected_seconds: float = 0.1):
     """Run the sweep's missing runs on Dask and return every row (a pandas DataFrame); the rows
-    go to `out`/sweep.sqlite as they come. `progress(done, failed)` after each batch."""
+    go to `out`/sweep.sqlite as they come. `progress(done, failed)` first with the runs a resumed
+    store already holds (if any), then after each batch: its runs, and the stopped runs so far."""
     from dask.distributed import Client, LocalCluster, as_completed
 
     out.mkdir(parents=True, exist_ok=True)
@@ -323,6 +324,9 @@ def run_sweep(sweep: Sweep, out: Path, workers: int | None = None, scheduler: st
         done = store.done()
         missing = [s for s in runs if s["run"] not in done]
         seconds, n_workers = 0.0, 0
+        failed = sum(1 for r in store.rows() if r["error"])
+        if done and progress is not None:   # a resumed store: its runs count towards the total
+            progress(len(done), failed)
         if missing:
             cluster = None
             if scheduler is None:
@@ -345,7 +349,6 @@ def run_sweep(sweep: Sweep, out: Path, workers: int | None = None, scheduler: st
                 batches = [missing[i:i + per] for i in range(0, len(missing), per)]
                 tic = time.perf_counter()
                 futures = [client.submit(run_batch, sweep.data, str(sweep.path), b, pure=False) for b in batches]
-                failed = 0
                 for future in as_completed(futures):
                     rows = future.result()
                     store.add(rows)
