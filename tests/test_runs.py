@@ -235,8 +235,9 @@ def test_a_logged_quantity_has_one_name_from_the_step_to_the_file(tmp_path):
     path = tmp_path / "run.npz"
     saved(res).save(path)
     back = load_run(path)
-    for name in sorted(kept):
-        assert np.array_equal(np.asarray(getattr(res, name)), getattr(back, name)), name
+    for name in sorted(kept):   # (NaN where a value is not tracked: the kinematic plant's contact points)
+        a, b = np.asarray(getattr(res, name)), getattr(back, name)
+        assert np.array_equal(a, b, equal_nan=a.dtype.kind == "f"), name
     assert back.solver.item() == res.solver and back.robot.item() == res.robot.name
 
 

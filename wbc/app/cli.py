@@ -679,12 +679,13 @@ def _plants(args) -> int:
     from rich.table import Table
 
     table = Table(title=_text(f"wbc plants: {robot.name}, {scenario.name}, {args.solver}"))
-    for col in ("plant", "peak ratio", "stance mm", "foot slip mm", "feet off steps", "cone use", "odometry mm",
-                "verdict"):
+    for col in ("plant", "peak ratio", "stance mm", "foot slide / rise mm", "contact roll mm", "feet off steps",
+                "cone use", "odometry mm", "verdict"):
         table.add_column(col, justify="left" if col == "plant" else "right")
     for kind, v in result["plants"].items():
         table.add_row(kind, _figure(v["peak_ratio"], ".4f"), _figure(v["stance_error_max_m"], ".3f", 1e3),
-                      _figure(v["foot_slip_max_m"], ".3f", 1e3), str(v["foot_lift_steps"]),
+                      f'{_figure(v["foot_slide_max_m"], ".3f", 1e3)} / {_figure(v["foot_rise_max_m"], ".3f", 1e3)}',
+                      _figure(v["contact_roll_max_m"], ".2f", 1e3), str(v["foot_lift_steps"]),
                       _figure(v["friction_cone_max"], ".3f"), _figure(v["base_estimate_error_max_m"], ".3f", 1e3),
                       "passed" if v["verdict_passed"] else "failed")
     Console().print(table)
@@ -896,7 +897,10 @@ def _print_summary(s: dict, files: dict) -> None:
         (f"{image}: RMS |x - x_d|, robot not moving", _figure(s["still_error_rms_px"], ".3f") + " px"),
         ("peak ratio controlled / not moving", _figure(s["peak_ratio"], ".4f")),
         ("largest stance-distance error |l - l_d|", _figure(s["stance_error_max_m"], ".4f", 1e3) + " mm"),
-        ("largest foot slip", _figure(s["foot_slip_max_m"], ".4f", 1e3) + " mm"),
+        ("largest foot slip (displacement): its slide (horizontal), rise", _figure(s["foot_slip_max_m"], ".4f", 1e3)
+         + f" mm: {_figure(s['foot_slide_max_m'], '.4f', 1e3)}, {_figure(s['foot_rise_max_m'], '.4f', 1e3)} mm"
+         + (f"; the contact rolled {_figure(s['contact_roll_max_m'], '.2f', 1e3)} mm"
+            if s.get("contact_roll_max_m") is not None else "")),
         ("largest |u| commanded", f"{_figure(s['u_max_rad_s'], '.4f')} rad/s "
                                   f"({_figure(s['u_over_limit_max'], '.1f', 100)} % of the model's limit)"),
         ("steps with a joint at the model's velocity limit (applied rate clipped)",

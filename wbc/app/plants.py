@@ -16,7 +16,8 @@ from ..core.robot import Robot
 from ..lab.scenario import Scenario
 from ..lab.sim import run
 
-KEYS = ("peak_ratio", "error_peak_px", "stance_error_max_m", "foot_slip_max_m", "foot_lift_steps",
+KEYS = ("peak_ratio", "error_peak_px", "stance_error_max_m", "foot_slip_max_m", "foot_slide_max_m", "foot_rise_max_m",
+        "contact_roll_max_m", "foot_lift_steps",
         "friction_cone_max", "base_estimate_error_max_m", "u_max_rad_s")
 
 

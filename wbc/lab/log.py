@@ -81,6 +81,8 @@ class RunResult:
     feet_true: np.ndarray = logged("n", 3)  #: (K, n, 3) m, the true feet (the plant's)
     #: (K, n, 3) N, the floor's force on each foot, ground frame (zeros on the kinematic plant)
     contact_force: np.ndarray = logged("n", 3)
+    #: (K, n, 3) m, where each foot touches the floor (MuJoCo plant; NaN: off it, or not tracked)
+    contact_point: np.ndarray = logged("n", 3)
     base_true: np.ndarray = logged(7)  #: (K, 7) the true base pose [p (m), quaternion x y z w]
     base_estimate: np.ndarray = logged(7)  #: (K, 7) the law's estimate of it (leg odometry)
     #: (K, m) px, detected minus true projection ((K, 0) unless rendered)
@@ -201,6 +203,20 @@ def _rms_seen(a) -> float | None:
     return float(np.sqrt(np.nanmean(np.square(a)))) if np.size(a) and not np.all(np.isnan(a)) else None
 
 
+def _roll(points: np.ndarray) -> float | None:
+    """The largest horizontal distance (m) a foot's contact point moved along the floor from
+    where it first touched, over (K, n, 3) points (NaN: off the floor); None if none touched."""
+    first = np.full(points.shape[1:], np.nan)
+    best = None
+    for k in range(points.shape[0]):
+        fresh = np.isnan(first[:, 0]) & ~np.isnan(points[k, :, 0])
+        first[fresh] = points[k, fresh]
+        d = np.linalg.norm(points[k, :, :2] - first[:, :2], axis=1)
+        if np.any(np.isfinite(d)):
+            best = max(best or 0.0, float(np.nanmax(d)))
+    return best
+
+
 def cone_use(contact_force: np.ndarray, mu: float) -> np.ndarray:
     """|f_t| / (mu f_n) of each loaded foot (K, n) from the contact forces (K, n, 3) N, NaN
     where a foot carries no load (f_n <= 0)."""
@@ -226,7 +242,11 @@ def summarize(res: RunResult) -> dict:
     - error_camera (the camera of the error figures), error_peak_px, error_rms_px,
       still_error_peak_px, still_error_rms_px (the robot not moving), peak_ratio (controlled
       over not moving);
-    - stance_error_max_m (largest abs(l - l_d)), foot_slip_max_m, u_max_rad_s,
+    - stance_error_max_m (largest abs(l - l_d)), foot_slip_max_m (the largest displacement of a
+      foot frame from its foothold), split into foot_slide_max_m (horizontal: the slip) and
+      foot_rise_max_m (vertical: on MuJoCo a rounded sole's foot frame rises as the shank
+      tilts), contact_roll_max_m (MuJoCo: how far the contact point rolled along the floor),
+      u_max_rad_s,
       u_over_limit_max (abs(u) over the model's limit), velocity_saturation, saturated_steps
       (a joint clipped at the model's limit), damped_steps, joint_limit_steps,
       features_used_min, gate_rejections;
@@ -265,6 +285,9 @@ def summarize(res: RunResult) -> dict:
         "peak_ratio": peak / peak_still if peak is not None and peak_still else None,
         "stance_error_max_m": _max(np.abs(res.l - res.l_d)),
         "foot_slip_max_m": _max(np.linalg.norm(res.slip, axis=2)),
+        "foot_slide_max_m": _max(np.linalg.norm(res.slip[:, :, :2], axis=2)),
+        "foot_rise_max_m": _max(np.abs(res.slip[:, :, 2])),
+        "contact_roll_max_m": _roll(res.contact_point) if res.plant == "mujoco" else None,
         "u_max_rad_s": _max(np.abs(res.u)),
         "u_over_limit_max": _max(np.abs(res.u) / limit),
         "velocity_saturation": sc.velocity_saturation,

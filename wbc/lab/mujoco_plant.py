@@ -185,6 +185,7 @@ class MujocoPlant:
         self.feet_kin = Kinematics(robot, 0)
         self.at_limit = np.zeros(robot.n_joints, bool)
         self.contact_force = np.zeros((robot.n_feet, 3))
+        self.contact_point = np.full((robot.n_feet, 3), np.nan)
         self._wrench = np.zeros(6)
         self.feet = self.feet_kin.feet_world(self.q)   # the true foot frames (n, 3), m, after each apply
         self.settle()
@@ -220,9 +221,12 @@ class MujocoPlant:
         self._contacts()
 
     def _contacts(self) -> None:
-        """Each foot's contact force (n, 3) on the foot, N, in the ground frame."""
+        """Each foot's contact force (n, 3) on the foot, N, in the ground frame, and where it
+        touches the floor (n, 3) m: the mean of its contacts' points (NaN: off the floor)."""
         m, d = self.model, self.data
         self.contact_force[:] = 0.0
+        self.contact_point[:] = 0.0
+        touching = np.zeros(len(self.foot_geoms))
         index = {g: k for k, g in enumerate(self.foot_geoms)}
         for c in range(d.ncon):
             con = d.contact[c]
@@ -233,3 +237,7 @@ class MujocoPlant:
             mujoco.mj_contactForce(m, d, c, self._wrench)
             f = con.frame.reshape(3, 3).T @ self._wrench[:3]   # contact frame -> world (on geom2 from geom1)
             self.contact_force[foot] += f if g2 == self.foot_geoms[foot] else -f
+            self.contact_point[foot] += con.pos
+            touching[foot] += 1
+        with np.errstate(invalid="ignore"):
+            self.contact_point /= touching[:, None]   # 0 / 0: NaN, a foot off the floor

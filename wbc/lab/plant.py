@@ -98,6 +98,7 @@ class KinematicPlant:
         self.robot, self.settings = robot, settings
         self.world = State.standing(robot).refit()
         self.contact_force = np.zeros((robot.n_feet, 3))
+        self.contact_point = np.full((robot.n_feet, 3), np.nan)   # (point feet: the foot itself, not tracked)
 
     @property
     def q(self) -> np.ndarray:

@@ -48,6 +48,7 @@ RUN_SCHEMA: dict[str, tuple[str, tuple]] = {
     "robot_source": ("U", ()), "scenario": ("U", ()), "scenario_name": ("U", ()), "wbc_version": ("U", ()),
     "pin_version": ("U", ()), "plant": ("U", ()), "depth": ("f", ("T", "cams", "p")),
     "depth_true": ("f", ("T", "cams", "p")), "feet_true": ("f", ("T", "n", 3)), "contact_force": ("f", ("T", "n", 3)),
+    "contact_point": ("f", ("T", "n", 3)),
     "base_true": ("f", ("T", 7)), "base_estimate": ("f", ("T", 7)), "detection_error": ("f", ("T", None)),
     "frames": ("u", ("F", "cams", None, None, 3)), "frame_steps": ("i", ("F",)), "friction": ("f", ()),
 }

@@ -138,6 +138,7 @@ class StepRecord:
     frames: list | None = None  #: the rendered images of this step (rendered cameras)
     feet_true: np.ndarray | None = None  #: (n, 3) m, the plant's true feet after the step's sensing
     contact_force: np.ndarray | None = None  #: (n, 3) N, the floor's force on each foot (MuJoCo plant)
+    contact_point: np.ndarray | None = None  #: (n, 3) m, where each foot touches the floor (MuJoCo plant)
 
 
 Observer = Callable[[int, StepRecord], None]
@@ -359,7 +360,8 @@ class Simulation:
                           ff_velocity=aids.velocity, jacobian=jacobian, jacobian_error=jacobian_error,
                           depth=ctl.depth.copy(), depth_true=self.truth.depths(q_true, targets), law_points=points.copy(),
                           detection_error=detection_error, frames=frames, feet_true=self.plant.feet,
-                          contact_force=self.plant.contact_force.copy())
+                          contact_force=self.plant.contact_force.copy(),
+                          contact_point=self.plant.contact_point.copy())
 
     CHUNK = 256   # steps per compiled call: between calls Ctrl-C and SIGTERM are handled, progress is told
 
@@ -485,6 +487,7 @@ def run(robot: Robot, scenario: Scenario, solver: str = "auto", observe: Observe
     stack = scenario.stack
     t = np.arange(K) * scenario.dt
     log = {key: np.zeros((K, *shape), dtype) for key, (shape, dtype) in log_layout(robot, scenario).items()}
+    log["contact_point"][:] = np.nan   # (the kinematic plant's feet stand on their footholds: not tracked)
     reason, failure = "completed", None
     try:
         if observe is None and sim.compiled:   # the kernel runs the steps (no Python between them)

@@ -19,8 +19,10 @@ checked only when given)::
     detection_error_rms_px_max RMS detected - true projection, px   optional
 
 On the MuJoCo plant (wbc.lab.plant) the defaults that the scenario does not set are those of
-PLANT_DEFAULTS["mujoco"]: a foot slip of 2 mm (MuJoCo's soft contacts let a loaded foot creep
-elastically; the paper's point feet never do) and half the friction cone.
+PLANT_DEFAULTS["mujoco"]: a foot slip of 2 mm (the foot frame's displacement: on MuJoCo a rounded
+sole rolls as the shank tilts, its frame rising by most of a millimetre while it slides by a
+tenth: summary's foot_rise_max_m and foot_slide_max_m; the paper's point feet never move) and
+half the friction cone.
 
 `wbc sway` prints the verdict under its summary table and `--check` makes a failed one exit 1.
 """
