@@ -7,6 +7,8 @@ kinematics and joint Jacobians, its own composition) and against central differe
 projection with the base refitted onto the footholds (what the kinematic world does); both
 forms of the law give the oracle's cascade; the wrist sway runs to its bars."""
 
+import dataclasses
+
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -82,7 +84,12 @@ def test_the_wrist_law_is_the_oracles_cascade_in_both_forms(wrist, seed, noise):
     """Eq. 14 moves the base alone: with a camera on a link the closed form is the recursive
     null-space form. On random states and image errors both forms give the independent cascade's
     command (tests/hqp_oracle.py over the oracle's rows: numpy SVDs) to 1e-8 of |u|, the arm
-    servoing with the body."""
+    servoing with the body. Its velocity and position limits widened: where the model's box
+    binds the two forms differ by design (the HQP solves within it, the closed form scales)."""
+    model = pin.Model(wrist.model)
+    model.velocityLimit[6:] = 1e4
+    model.lowerPositionLimit[7:], model.upperPositionLimit[7:] = -1e3, 1e3
+    wrist = dataclasses.replace(wrist, model=model)
     sc = wbc.load_scenario("wrist_sway")
     q, pts = random_state(wrist, seed)
     snap = Kinematics(wrist).snapshot(q, pts)

@@ -169,7 +169,7 @@ def test_the_readme_commands_table_renders_as_one_table():
     rows = [tokens[i + 2].content for i, t in enumerate(tokens) if t.type == "tr_open"
             and tokens[i + 1].type == "td_open"]
     commands = [r.split()[1] for r in rows]
-    assert commands == ["sway", "run", "compare", "stack", "sway", "serve", "bench", "soak", "variants", "plants",
+    assert commands == ["sway", "run", "compare", "stack", "serve", "bench", "soak", "variants", "plants",
                         "sweep", "rig", "plot", "schema"], commands
     assert set(commands) == set(_parser()._subparsers._group_actions[0].choices)   # every command, no other
     assert len(rows) == section.count("\n| `wbc ")

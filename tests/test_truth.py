@@ -67,9 +67,9 @@ def test_no_shipped_scenario_reads_the_true_targets(name, monkeypatch):
     assert got.shape == want.shape and np.array_equal(got, want), np.abs(got - want).max()
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", ["sway_horizontal", "sway_miscalibrated_rls", "sway_noisy"])
+@pytest.mark.parametrize("name", [s for s in SERVO if not load_scenario(s).faults.foot_slides])
 def test_the_mujoco_plant_reads_no_true_target(name, monkeypatch):
-    """The same on MuJoCo (0.3 s)."""
+    """The same on MuJoCo (0.3 s; a push that displaces a foot is the kinematic plant's only)."""
     sc = load_scenario(name).with_duration(0.3).with_plant("mujoco")
     robot = wbc.load_robot(sc.robot)
     want = commands(robot, sc)

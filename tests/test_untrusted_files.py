@@ -166,7 +166,7 @@ def test_a_fifo_named_run_npz_is_refused_without_blocking(tmp_path):
 def test_the_schema_reads_back_what_wbc_writes(good_run):
     run = load_run(good_run)
     with np.load(good_run) as npz:
-        assert all(np.array_equal(getattr(run, k), npz[k]) for k in npz.files)
+        assert all(np.array_equal(getattr(run, k), npz[k], equal_nan=npz[k].dtype.kind == "f") for k in npz.files)
 
 
 # -- URDFs and rigs --------------------------------------------------------------------------
