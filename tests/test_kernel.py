@@ -176,7 +176,12 @@ def test_hqp_equals_the_reference(name, stack_name, seed):
     stack = STACKS[stack_name]
     if stack_name == "one camera" and name != "titan8":
         stack = STANCE / ImagePoints(name="one", cameras=[ctx.robot.cameras[0].name], points=[0, 2])
-    assert_hqp_matches_the_oracle(stack, ctx, kernel_step(ctx, stack, HierarchicalQP()))
+    ctl = kernel_step(ctx, stack, HierarchicalQP())
+    if not isinstance(stack.levels[-1].tasks[0], Regularization):
+        # no last level of full rank: where the model's box binds, the optimum is a set, of which
+        # the kernel and the oracle may take different points (both optimal)
+        assume(not ctl.limited.any())
+    assert_hqp_matches_the_oracle(stack, ctx, ctl)
 
 
 @pytest.mark.parametrize("name", ROBOTS)
