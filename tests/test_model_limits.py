@@ -18,7 +18,7 @@ import oracles
 import wbc
 from wbc.core.controller import Controller
 from wbc.core.kinematics import collision_distances
-from wbc.core.solvers import ClosedForm, HierarchicalQP
+from wbc.core.solvers import ClosedForm
 from wbc.core.state import State
 from wbc.core.task import Rows, Stack
 from wbc.core.tasks import FrameTask, PythonTask, Regularization
