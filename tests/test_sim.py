@@ -104,3 +104,29 @@ def test_sway_runs_on_other_quadrupeds(name):
 
     s = summarize(run(robot(name), load_scenario()))
     assert s["all_finite"] and s["peak_ratio"] <= 0.15 and s["foot_slip_max_m"] <= 1e-3
+
+
+@pytest.mark.parametrize("compiled", [True, False])
+def test_the_error_figures_are_of_the_true_projection_not_the_held_frames(tmp_path, compiled):
+    """A camera of one frame in 10 s over a 3 s run: the law is given its first image only, so
+    the robot never moves while the target's image does. The logged x_true is the true
+    projection at every step (the oracle's, from the logged q and targets), on the compiled
+    world and step by step; the summary's figures come from it (peak ratio 1: no better than
+    standing still), the held frames' own beside them (0 px), and `--check` fails."""
+    import wbc
+    from wbc.app.cli import main
+    from wbc.lab.log import summarize
+
+    path = tmp_path / "slow_camera.toml"
+    path.write_text('extends = "sway_horizontal"\n[sensing]\nframe_period = 10.0\n[timing]\nduration = 3.0\n')
+    sc = load_scenario(str(path))
+    seen = []
+    res = run(wbc.load_robot(sc.robot), sc, observe=None if compiled else lambda k, step: seen.append(k))
+    assert bool(seen) != compiled
+    oracle = Kinematics(res.robot)
+    for k in range(0, res.t.size, 7):
+        np.testing.assert_allclose(res.x_true[k], oracle.project_points(res.q[k], res.targets[k]), rtol=0, atol=1e-9)
+    s = summarize(res)
+    assert s["peak_ratio"] == pytest.approx(1.0, rel=1e-12) and s["error_peak_px"] == pytest.approx(19.6, rel=1e-3)
+    assert s["frame_error_peak_px"] == 0.0 and not s["verdict"]["passed"]
+    assert main(["sway", "--scenario", str(path), "--check", "--out", str(tmp_path / "o"), "--json"]) == 1

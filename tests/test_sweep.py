@@ -71,8 +71,8 @@ def test_a_bad_sweep_file_is_refused_in_one_line_before_any_run(tmp_path, text, 
 
 def test_the_runs_are_the_product_of_the_axes_in_order(tmp_path):
     sweep = load_sweep(sweep_file(tmp_path, "repetitions = 2\n" + SMALL))
-    runs = sweep.runs()
-    assert len(runs) == 2 * 2 * 2 * 2 and [r["run"] for r in runs] == list(range(16))
+    runs = list(sweep.runs())
+    assert sweep.count == len(runs) == 2 * 2 * 2 * 2 and [r["run"] for r in runs] == list(range(16))
     assert [r["seed"] for r in runs[:2]] == [0, 1]                   # repetitions over the noise seeds
     assert {r["solver"] for r in runs} == {"analytic", "hqp"} and runs[0]["values"]["tasks.vision.gain"] == 5.0
     assert runs[2]["values"]["tasks.vision.gain"] == pytest.approx(20.0)
@@ -98,24 +98,43 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
-def test_a_real_cluster_of_a_scheduler_and_two_workers_gives_the_same_rows(tmp_path):
-    port = free_port()
-    address = f"tcp://127.0.0.1:{port}"
+def tls_files(folder: Path) -> dict[str, str]:
+    """A CA, and a key and certificate it signed, as PEM files (Dask's Security.temporary makes
+    them; a site has its own): what a secured scheduler, its workers and a client are given."""
+    from distributed.security import Security
+
+    sec = Security.temporary()
+    files = {}
+    for name, text in (("ca", sec.tls_ca_file), ("cert", sec.tls_scheduler_cert), ("key", sec.tls_scheduler_key)):
+        (folder / f"{name}.pem").write_text(text)
+        files[name] = str(folder / f"{name}.pem")
+    return files
+
+
+def test_a_real_tls_cluster_of_a_scheduler_and_two_workers_gives_the_same_rows(tmp_path):
+    """A scheduler and two workers started here (`dask scheduler` / `dask worker` with TLS
+    certificates, on 127.0.0.1, stopped by their pids); wbc reaches it at its tls:// address with
+    the certificates of Dask's own config (docs/reference.md), and its rows equal a local sweep's."""
+    import dask
+
+    port, tls = free_port(), tls_files(tmp_path)
+    address = f"tls://127.0.0.1:{port}"
+    certs = ["--tls-ca-file", tls["ca"], "--tls-cert", tls["cert"], "--tls-key", tls["key"]]
+    config = {"distributed.comm.tls.ca-file": tls["ca"], "distributed.comm.tls.client.cert": tls["cert"],
+              "distributed.comm.tls.client.key": tls["key"]}
     procs = [subprocess.Popen([str(BIN / "dask"), "scheduler", "--host", "127.0.0.1", "--port", str(port),
-                               "--no-dashboard"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
+                               "--protocol", "tls", "--no-dashboard", *certs],
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
     try:
-        time.sleep(2.0)
         procs += [subprocess.Popen([str(BIN / "dask"), "worker", address, "--nthreads", "1", "--host", "127.0.0.1",
-                                    "--no-dashboard", "--name", f"w{i}"],
+                                    "--no-dashboard", "--name", f"w{i}", *certs],
                                    stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL) for i in range(2)]
         path = sweep_file(tmp_path, SMALL)
-        deadline = time.monotonic() + 60
         from dask.distributed import Client
-        with Client(address, timeout=30) as client:
-            while len(client.scheduler_info()["workers"]) < 2 and time.monotonic() < deadline:
-                time.sleep(0.2)
-            assert len(client.scheduler_info()["workers"]) == 2
-        table = run_sweep(load_sweep(path), tmp_path / "cluster", scheduler=address)
+        with dask.config.set(config):
+            with Client(address, timeout=60) as client:
+                client.wait_for_workers(2, timeout=120)
+            table = run_sweep(load_sweep(path), tmp_path / "cluster", scheduler=address)
         assert table.attrs["workers"] == 2 and len(table) == 8
         assert main(["sweep", str(path), "--workers", "1", "--out", str(tmp_path / "local")]) == 0
         assert rows_of(tmp_path / "cluster" / "sweep.sqlite") == rows_of(tmp_path / "local" / "sweep.sqlite")
@@ -239,3 +258,176 @@ scenario = "mine.toml"
     scenario.write_text(scenario.read_text().replace("latency_frames = 1 ", "latency_frames = 2 "))
     with pytest.raises(InputError, match="holds the runs of another sweep"):
         run_sweep(load_sweep(path), tmp_path / "o", workers=1, resume=True)
+
+
+ATTACK = r'''
+import concurrent.futures, json, os, sys, urllib.request
+from distributed import Client
+from distributed.security import Security
+ports, marker = json.loads(sys.argv[1]), sys.argv[2]
+own = Security.temporary()   # a certificate of the intruder's own (not signed by the cluster's CA)
+
+def plant(path):   # what an intruder would run in the worker and in the client's process
+    open(path, "w").write("ran")
+
+def join(address, security):
+    with Client(address, timeout=3, security=security) as c:
+        c.run(plant, marker)
+        c.run_on_scheduler(plant, marker)
+    return "joined"
+
+def read(url):
+    try:
+        with urllib.request.urlopen(url, timeout=3) as r:
+            return f"served {r.status}"
+    except urllib.error.HTTPError as exc:
+        return f"status {exc.code}"
+
+pool = concurrent.futures.ThreadPoolExecutor(32)
+tries = {}
+for port in ports:
+    tries[f"tcp:{port}"] = pool.submit(join, f"tcp://127.0.0.1:{port}", None)
+    tries[f"tls:{port}"] = pool.submit(join, f"tls://127.0.0.1:{port}", own)
+    tries[f"http:{port}"] = pool.submit(read, f"http://127.0.0.1:{port}/info/main/workers.html")
+report = {}
+for name, future in tries.items():
+    try:
+        report[name] = future.result(timeout=10)
+    except concurrent.futures.TimeoutError:
+        report[name] = "refused: no answer"
+    except Exception as exc:
+        report[name] = "refused: " + type(exc).__name__
+print(json.dumps(report), flush=True)
+os._exit(0)   # threads still waiting on a listener that never answers
+'''
+
+
+def listening(procs) -> list[tuple[str, int]]:
+    """The TCP addresses the processes listen on."""
+    return sorted({(c.laddr.ip, c.laddr.port) for p in procs for c in p.net_connections("tcp")
+                   if c.status == "LISTEN"})
+
+
+def other_user() -> dict:
+    """subprocess' keywords that run a process as another user (uid 65534) where this one can
+    (root, and this Python readable by that user), else {} (the same user)."""
+    if os.geteuid() != 0:
+        return {}
+    try:
+        probe = subprocess.run([sys.executable, "-c", "import distributed"], user=65534, cwd="/", capture_output=True)
+    except PermissionError:   # this Python is in a folder that user cannot enter
+        return {}
+    return {"user": 65534} if probe.returncode == 0 else {}
+
+
+def test_no_other_process_joins_a_running_sweep_or_reads_a_dashboard(tmp_path):
+    """While a local sweep runs, another process — another user (uid 65534) where the test can
+    run one, the same user otherwise — tries every port the sweep's processes listen on: Dask's
+    client over tcp:// and tls:// without the cluster's credentials (to run code in a worker and
+    in the client's process), and HTTP (the dashboard's pages). Every one is refused, the code
+    runs nowhere, and every listener is on 127.0.0.1."""
+    import tempfile
+
+    import psutil
+
+    marker = tmp_path / "intruded"
+    attack = Path(tempfile.mkdtemp()) / "attack.py"   # readable by the other user
+    attack.parent.chmod(0o755)
+    attack.write_text(ATTACK)
+    attack.chmod(0o644)
+    seen = {}
+
+    def progress(n, failed):
+        if seen:
+            return
+        me = psutil.Process()
+        seen["listen"] = listening([me, *me.children(recursive=True)])
+        out = subprocess.run([sys.executable, str(attack), json.dumps([p for _, p in seen["listen"]]), str(marker)],
+                             capture_output=True, text=True, cwd="/", timeout=300, **other_user())
+        seen["report"] = json.loads(out.stdout.splitlines()[-1]) if out.stdout else out.stderr
+
+    table = run_sweep(load_sweep(sweep_file(tmp_path, SMALL)), tmp_path / "o", workers=2, progress=progress)
+    assert len(table) == 8 and table["passed"].all()
+    assert len(seen["listen"]) >= 3 and all(ip == "127.0.0.1" for ip, _ in seen["listen"])  # scheduler, nannies, workers
+    report = seen["report"]
+    assert isinstance(report, dict), report
+    joined = [k for k, v in report.items() if v == "joined" or v.startswith("served")]
+    assert joined == [] and not marker.exists(), report
+
+
+def test_the_run_count_is_exact_and_refused_before_any_value_is_checked(tmp_path):
+    """8 axes of 256 values are 2^64 runs (a product in int64 wraps to 0): counted exactly and
+    refused before the values are checked (here the last value of the last axis is bad, and the
+    count is what is named)."""
+    axes = "".join(f'"tasks.vision.gain{"" if i == 0 else i}" = [{", ".join(["1.0"] * 255)}, -1.0]\n'
+                   for i in range(8))
+    text = 'scenario = "sway_horizontal"\n[axes]\n' + axes
+    with pytest.raises(InputError, match=f"{2 ** 64} runs .*expected at most max_runs = 10000"):
+        load_sweep(sweep_file(tmp_path, text))
+
+
+@pytest.mark.parametrize("axis, message", [
+    ("robot", "a run's robot comes from the sweep's own key: expected robots = [...]"),
+    ("plant.type", "expected plants = [...]"),
+    ("name", "not a setting of a run"),
+    ("extends", "not a setting of a run"),
+])
+def test_an_axis_the_run_takes_from_the_sweep_is_refused_naming_the_sweeps_key(tmp_path, axis, message):
+    with pytest.raises(InputError, match=message.replace("[", r"\[").replace("]", r"\]")):
+        load_sweep(sweep_file(tmp_path, f'scenario = "sway_horizontal"\n[axes]\n"{axis}" = ["solo12"]\n'))
+
+
+def test_a_seed_axis_sets_each_points_first_seed(tmp_path):
+    sweep = load_sweep(sweep_file(tmp_path, 'scenario = "sway_horizontal"\nrepetitions = 2\n[axes]\n'
+                                            '"sensing.seed" = [1, 5]\n'))
+    assert [r["seed"] for r in sweep.runs()] == [1, 2, 5, 6]
+
+
+def test_a_sweep_of_a_million_runs_holds_a_bounded_number_of_batches_out(tmp_path):
+    """10^6 runs (the schema's maximum): the runs are made one at a time and at most IN_FLIGHT
+    batches per worker are out, so the client's memory does not grow with the sweep; stopped
+    after its first rows, which are in the store."""
+    from dask.distributed import default_client
+
+    import wbc.app.sweep as sw
+
+    path = sweep_file(tmp_path, 'scenario = "sway_horizontal"\nmax_runs = 1000000\n[axes]\n'
+                                '"timing.duration" = [0.1]\n'
+                                '"tasks.vision.gain" = { from = 1.0, to = 40.0, n = 1000 }\n'
+                                '"sensing.noise_px" = { from = 0.0, to = 1.0, n = 1000 }\n')
+    sweep = load_sweep(path)
+    held = []
+
+    class Enough(Exception):
+        pass
+
+    def progress(n, failed):
+        held.append(len(default_client().futures))
+        if len(held) == 3:
+            raise Enough
+
+    with pytest.raises(Enough):
+        run_sweep(sweep, tmp_path / "o", workers=1, progress=progress)
+    assert sweep.count == 10 ** 6 and max(held) <= sw.IN_FLIGHT
+    con = sqlite3.connect(tmp_path / "o" / "sweep.sqlite")
+    assert 3 <= con.execute("SELECT count(*) FROM runs").fetchone()[0] <= 3 * sw.IN_FLIGHT * 5 * 10
+    con.close()
+
+
+def test_a_sweep_over_strings_and_one_whose_runs_all_stop_write_their_table_and_figure(tmp_path):
+    path = sweep_file(tmp_path, 'scenario = "sway_horizontal"\n[axes]\n"timing.duration" = [0.2]\n'
+                                '"sensing.camera" = ["projected", "rendered"]\n')
+    assert main(["sweep", str(path), "--workers", "1", "--out", str(tmp_path / "s")]) == 0
+    assert (tmp_path / "s" / "sweep.png").read_bytes()[:4] == b"\x89PNG"
+    assert "projected" in (tmp_path / "s" / "sweep.csv").read_text()
+    stopped = sweep_file(tmp_path, '''
+scenario = "sway_horizontal"
+plants = ["mujoco"]
+[axes]
+"plant.kp" = [1.0, 2.0]
+"timing.duration" = [1.0, 1.5]
+''', "fall.toml")
+    assert main(["sweep", str(stopped), "--workers", "1", "--out", str(tmp_path / "f")]) == 0
+    csv = (tmp_path / "f" / "sweep.csv").read_text().splitlines()
+    assert len(csv) == 5 and all("fall" in line for line in csv[1:])
+    assert (tmp_path / "f" / "sweep.png").read_bytes()[:4] == b"\x89PNG"

@@ -113,7 +113,8 @@ def test_a_quadruped_carrying_an_arm_reaches_past_a_ball_with_its_stance_and_bod
     # a hull is never farther than its mesh, up to the precision of coal's GJK (gjk_tolerance, 1e-6 m)
     assert meshes.min() >= safety - 1e-4 and np.all(meshes >= run.closest - 1e-6)
     errors = dict(zip(run.servo_names, run.errors.max(axis=0)))
-    assert errors["stance"] < 1e-6 and errors["body"] < 1e-4 and s["final_error"]["reach"] < 5e-3   # m, rad (body: 5 µm measured)
+    assert errors["stance"] < 1e-6 and errors["body.position"] < 1e-4 and errors["body.orientation"] < 1e-4
+    assert s["final_error"]["reach"] < 5e-3   # m (body: 5 µm, 0 rad measured)
 
 
 def test_the_log_holds_the_errors_the_frame_gives():
@@ -249,6 +250,41 @@ def test_the_closed_form_runs_a_task_scenario_and_leaves_its_inequalities_out_on
     assert s["levels_met"][run.level_names[0]] == 0.0   # ignored by the closed form, never "met"
     assert s["final_error"]["reach"] < s["initial_error"]["reach"] / 10
     assert s["u_over_limit_max"] <= 1 + 1e-12   # the model's limits bound it all the same
+
+
+@pytest.mark.parametrize("reach, failing", [
+    ({"position": [3.0, 3.0, 3.0], "rpy": [3.14159, 0.0, 0.0]}, "reach.position"),
+    ({"position": [3.0, 3.0, 3.0], "rpy": [3.14159, 0.0, 0.0], "error": "log6"}, "reach.position"),
+    ({"rpy": [3.14159, 0.0, 0.0]}, "reach"),   # an orientation alone: judged in rad
+])
+def test_every_servo_error_is_judged_in_its_own_unit_against_its_own_bound(tmp_path, reach, failing):
+    """The hand's target 4.2 m away and turned over (a position and an orientation, each part
+    its own error: m and rad): `wbc run --check` fails (exit 1) naming the error past its bound."""
+    import tomllib
+
+    import tomli_w
+
+    from wbc.base.resources import shipped_dir
+
+    data = tomllib.loads((shipped_dir("tasks") / "arm_obstacle.toml").read_text())
+    data["tasks"]["reach"] = {k: v for k, v in data["tasks"]["reach"].items() if k != "position"} | reach
+    data["expect"]["error_max_rad"] = 0.01
+    path = tmp_path / "far.toml"
+    path.write_text(tomli_w.dumps(data))
+    buf = io.StringIO()
+    with redirect_stdout(buf):
+        status = main(["run", str(path), "--duration", "0.5", "--out", str(tmp_path / "o"), "--check"])
+    text = " ".join(buf.getvalue().split())
+    assert status == 1 and "FAILED" in text and failing in text
+    s = json.loads((tmp_path / "o" / "summary.json").read_text())
+    bound = "error_max_rad" if failing == "reach" else "error_max_m"
+    assert not s["verdict"]["checks"][bound] and any(e.startswith(failing + " ") for e in s["over_bounds"][bound])
+    del data["expect"]["error_max_rad"]   # one unit bounded, the other servoed: refused before the run
+    path.write_text(tomli_w.dumps(data))
+    if "position" in reach:
+        with pytest.raises(InputError, match="bounds the servo errors but not 'reach.orientation' \\(in rad\\): "
+                                             "expected error_max_rad as well"):
+            run_tasks(wbc.load_robot(load_any_scenario(str(path)).robot), load_any_scenario(str(path)))
 
 
 def test_the_two_kinds_are_told_apart():

@@ -372,3 +372,44 @@ def test_compare_view_streams_the_lockstep_run(short_run):
     steps = batch["messages"]
     assert batch["type"] == "batch" and result["lockstep_u_diff_max_rad_s"] <= 1e-7
     assert steps[0]["type"] == "meta" and sum(m["type"] == "step" for m in steps) == short_run.t.size
+
+
+def test_a_flood_of_idle_connections_neither_loses_the_run_nor_floods_stderr(tmp_path):
+    """1 200 idle TCP connections to a `wbc run --view` whose process may open 1 024 files: the
+    server keeps at most MAX_CONNECTIONS of them (the rest closed as they come), the run ends
+    with its files written, and stderr stays under 100 lines."""
+    import resource
+    import subprocess
+    import sys
+
+    from wbc.app.server import MAX_CONNECTIONS
+
+    soft, hard = resource.getrlimit(resource.RLIMIT_NOFILE)
+    resource.setrlimit(resource.RLIMIT_NOFILE, (min(hard, 4096), hard))   # this test's own 1 000 sockets
+    wbc = Path(sys.executable).parent / "wbc"
+    proc = subprocess.Popen([str(wbc), "run", "arm_obstacle", "--view", "--wait", "0", "--speed", "0.05",
+                             "--duration", "0.5", "--port", str(free_port()), "--out", str(tmp_path / "o")],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: resource.setrlimit(resource.RLIMIT_NOFILE, (1024, hard)))
+    sockets = []
+    try:
+        for line in proc.stdout:   # the event: the view's address printed
+            if "http://127.0.0.1:" in line:
+                port = int(line.split("http://127.0.0.1:", 1)[1].split("/", 1)[0])
+                break
+        for _ in range(1200):
+            s = socket.socket()
+            s.connect(("127.0.0.1", port))
+            sockets.append(s)
+        out, err = proc.communicate(timeout=600)
+    finally:
+        for s in sockets:
+            s.close()
+        resource.setrlimit(resource.RLIMIT_NOFILE, (soft, hard))
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 0, err[-2000:]
+    assert {"run.npz", "summary.json", "run.html"} <= {p.name for p in (tmp_path / "o").iterdir()}
+    lines = err.splitlines()
+    assert len(lines) < 100 and any(f"{MAX_CONNECTIONS} connections open: refusing more" in x for x in lines), lines[:20]

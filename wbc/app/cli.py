@@ -137,7 +137,10 @@ def _parser() -> argparse.ArgumentParser:
                                        "DIR/sweep.csv and DIR/sweep.png, and the best and worst rows.")
     sweep.add_argument("sweep", metavar="SWEEP", help="the sweep file (TOML; see wbc/app/sweep.py)")
     sweep.add_argument("--workers", type=int, help="local worker processes (default: the cores)")
-    sweep.add_argument("--scheduler", help="a Dask scheduler's address, tcp://HOST:PORT, instead of local workers")
+    sweep.add_argument("--scheduler", help="a Dask scheduler's address, tls://HOST:PORT (certificates from Dask's "
+                       "config) or tcp://HOST:PORT, instead of local workers")
+    sweep.add_argument("--dashboard", action="store_true",
+                       help="serve Dask's dashboard at http://127.0.0.1:8787 during a local sweep (default: none)")
     sweep.add_argument("--resume", action="store_true", help="complete DIR's sweep: run only the runs it lacks")
     sweep.add_argument("--out", default="out", help="output folder (default: out)")
     sweep.add_argument("--json", action="store_true", help="print the rows as JSON on stdout, nothing else")
@@ -615,16 +618,19 @@ def _write_result(args, out: Path, stem: str, text: str, draw) -> bool:
 def _sweep(args) -> int:
     from ..base.files import check_output_folder
     from .plots import write_sweep
-    from .sweep import load_sweep, run_sweep
+    from .sweep import DASHBOARD, load_sweep, run_sweep
 
     if args.workers is not None and not 1 <= args.workers <= 1024:
         raise InputError(f"--workers {args.workers}: expected 1 .. 1024 worker processes")
     if args.workers is not None and args.scheduler is not None:
         raise InputError("--workers and --scheduler: expected one (local workers, or a cluster's scheduler)")
+    if args.dashboard and args.scheduler is not None:
+        raise InputError("--dashboard and --scheduler: the dashboard is the local cluster's (a cluster's scheduler "
+                         "serves its own)")
     out = Path(args.out)
     check_output_folder(out)
     sweep = load_sweep(args.sweep)
-    total = len(sweep.runs())
+    total = sweep.count
     label = f"sweep {Path(args.sweep).name}"
     with Progress(label, total) as tick:
         done = [0]
@@ -634,13 +640,18 @@ def _sweep(args) -> int:
             done[0] += n
             tick(done[0])
 
-        rows = run_sweep(sweep, out, args.workers, args.scheduler, args.resume, progress)
+        if args.dashboard:
+            print(f"Dask's dashboard: http://{DASHBOARD}/status", flush=True)
+        rows = run_sweep(sweep, out, args.workers, args.scheduler, args.resume, progress, dashboard=args.dashboard)
     _SIGNALS.hold()
     axes = list(sweep.axes)
     from ..base.files import write_set
 
-    write_set(out, {"sweep.csv": lambda fh: fh.write(rows.to_csv(index=False).encode()),
-                    "sweep.png": lambda fh: write_sweep(rows, axes, fh)}, family=("sweep.csv", "sweep.png"))
+    # the table first, on its own: whatever the figure does, the rows are written
+    # (the earlier sweep's figure goes with it), then the figure
+    write_set(out, {"sweep.csv": lambda fh: fh.write(rows.to_csv(index=False).encode())},
+              family=("sweep.csv", "sweep.png"))
+    write_set(out, {"sweep.png": lambda fh: write_sweep(rows, axes, fh)}, family=())
     if args.json:
         print(rows.to_json(orient="records"))
         return 0

@@ -26,6 +26,8 @@ target behind a camera; a diverged run) leave gaps in the curves.
 
 from __future__ import annotations
 
+import json
+
 from collections.abc import Callable
 
 import matplotlib
@@ -96,7 +98,7 @@ def write_fig4(run: SavedRun | RunResult, fh) -> None:
     """The paper's Fig. 4 as PNG into the binary file `fh`: ||x - x_d|| of point 1 in the rig's
     first camera versus time, with the controller and with the robot not moving."""
     run = as_saved(run)
-    e, e_still = _errors(run, run.x_image)[:, 0], _errors(run, run.x_still)[:, 0]
+    e, e_still = _errors(run, run.x_true)[:, 0], _errors(run, run.x_still)[:, 0]
     fig, ax = plt.subplots(figsize=(7.0, 3.6))
     ax.plot(run.t, e_still, color="0.55", lw=1.6, ls="--", label="robot not moving")
     ax.plot(run.t, e, color="tab:red", lw=1.8, label=f"with the controller ({solver_label(run.solver.item())})")
@@ -115,7 +117,7 @@ def write_fig4(run: SavedRun | RunResult, fh) -> None:
 def write_points(run: SavedRun | RunResult, fh) -> None:
     """Fig. 4 for every point (columns) in every camera (rows)."""
     run = as_saved(run)
-    e, e_still = _errors(run, run.x_image), _errors(run, run.x_still)
+    e, e_still = _errors(run, run.x_true), _errors(run, run.x_still)
     cams = [_plain(c) for c in run.camera_names]
     p = e.shape[1] // len(cams)
     fig, axes = plt.subplots(len(cams), p, figsize=(3.2 * p, 2.4 * len(cams)), squeeze=False, sharex=True)
@@ -327,7 +329,7 @@ def _point1_errors(ax, runs: dict[str, SavedRun], styles) -> None:
     ax.plot(first.t, e_still, color="0.55", lw=1.4, ls="--", label="robot not moving")
     curves = [e_still]
     for (label, r), (color, ls, lw) in zip(runs.items(), styles):
-        curves.append(_errors(r, r.x_image)[:, 0])
+        curves.append(_errors(r, r.x_true)[:, 0])
         ax.plot(r.t, curves[-1], color=color, ls=ls, lw=lw, label=label)
     ax.set_ylabel(rf"$\|x - x_d\|$ of point 1, camera {_plain(first.camera_names[0])} [px]")
     ax.set_ylim(0, _top(*curves))
@@ -348,7 +350,7 @@ def write_variants(runs: dict[str, SavedRun | RunResult], fh) -> None:
     peak = np.nanmax(_errors(first, first.x_still)[:, 0])
 
     def labelled(label, r):
-        return f"{label}, peak ratio {np.nanmax(_errors(r, r.x_image)[:, 0]) / peak:.3f}" if peak > 0 else label
+        return f"{label}, peak ratio {np.nanmax(_errors(r, r.x_true)[:, 0]) / peak:.3f}" if peak > 0 else label
 
     _point1_errors(ax, {labelled(label, r): r for label, r in runs.items()}, VARIANT_STYLES * len(runs))
     ax.set_xlabel("time [s]")
@@ -357,36 +359,58 @@ def write_variants(runs: dict[str, SavedRun | RunResult], fh) -> None:
     _save(fig, fh)
 
 
+def _axis_positions(column) -> tuple[list, list[str], bool]:
+    """A sweep axis' values as plot positions: (each row's position, the tick labels, numeric?).
+    Numbers (not booleans) are their own positions; anything else (a string, a table, a list)
+    is a category, placed in the order it first appears and labelled by its text."""
+    values = list(column)
+    if all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values):
+        ticks = sorted(set(values))
+        return values, [f"{v:.3g}" for v in ticks], True
+    labels = [v if isinstance(v, str) else json.dumps(v, sort_keys=True) for v in values]
+    order = list(dict.fromkeys(labels))
+    return [order.index(v) for v in labels], order, False
+
+
 def write_sweep(rows, axes: list[str], fh) -> None:
     """sweep.png: the peak ratio over a sweep's axes (wbc.app.sweep), a panel per solver (and
     robot and plant): a heat map over two axes (log colours; a run that failed its verdict or
-    stopped marked x), a line over one, the runs in order otherwise."""
+    stopped marked x), a line over one (points over a category axis), the runs in order
+    otherwise. A run without a peak ratio (it stopped) is drawn as its x alone."""
     import matplotlib.colors as mcolors
 
     groups = list(rows.groupby(["solver", "robot", "plant"], sort=False))
     fig, panels = plt.subplots(1, len(groups), figsize=(4.6 * len(groups) + 0.8, 3.9), squeeze=False)
-    ratio = rows["peak_ratio"].astype(float)
-    top = float(np.nanmax(ratio)) if np.isfinite(ratio).any() else 1.0
-    norm = mcolors.LogNorm(vmin=max(min(float(np.nanmin(ratio)), 1.0), 1e-3), vmax=max(top, 1.0))
+    ratio = rows["peak_ratio"].astype(float).to_numpy()
+    finite = ratio[np.isfinite(ratio) & (ratio > 0)]
+    low, top = (float(finite.min()), float(finite.max())) if finite.size else (1.0, 1.0)
+    norm = mcolors.LogNorm(vmin=max(min(low, 1.0), 1e-3), vmax=max(top, 1.0))
     image = None
     for ax, ((solver, robot, plant), g) in zip(panels[0], groups):
-        bad = ~g["passed"].astype(bool) | (g["error"] != "")
+        bad = (~g["passed"].astype(bool) | (g["error"] != "")).to_numpy()
+        r = g["peak_ratio"].astype(float).to_numpy()
         if len(axes) == 2:
-            xs, ys = sorted(g[axes[0]].unique()), sorted(g[axes[1]].unique())
+            (px, xs, _), (py, ys, _) = _axis_positions(g[axes[0]]), _axis_positions(g[axes[1]])
+            ix = [sorted(set(px)).index(v) for v in px]
+            iy = [sorted(set(py)).index(v) for v in py]
             grid = np.full((len(ys), len(xs)), np.nan)
-            for _, r in g.groupby([axes[0], axes[1]]).agg({"peak_ratio": "max"}).reset_index().iterrows():
-                grid[ys.index(r[axes[1]]), xs.index(r[axes[0]])] = r["peak_ratio"]
+            for x, y, v in zip(ix, iy, r):   # the worst repetition of each cell
+                if np.isfinite(v):
+                    grid[y, x] = v if np.isnan(grid[y, x]) else max(grid[y, x], v)
             image = ax.imshow(grid, origin="lower", aspect="auto", norm=norm, cmap="viridis")
-            ax.set_xticks(range(len(xs)), [f"{v:.3g}" for v in xs], fontsize=7)
-            ax.set_yticks(range(len(ys)), [f"{v:.3g}" for v in ys], fontsize=7)
-            for _, r in g[bad].iterrows():
-                ax.plot(xs.index(r[axes[0]]), ys.index(r[axes[1]]), "x", color="red", ms=9, mew=2)
+            ax.set_xticks(range(len(xs)), xs, fontsize=7)
+            ax.set_yticks(range(len(ys)), ys, fontsize=7)
+            ax.plot(np.array(ix)[bad], np.array(iy)[bad], "x", color="red", ms=9, mew=2, ls="none")
             ax.set_xlabel(_plain(axes[0]))
             ax.set_ylabel(_plain(axes[1]))
         else:
-            x = g[axes[0]] if axes else g["run"]
-            ax.semilogy(x, g["peak_ratio"].astype(float), "o-", ms=3)
-            ax.semilogy(x[bad], g["peak_ratio"].astype(float)[bad], "x", color="red", ms=8, mew=2)
+            x, labels, numeric = _axis_positions(g[axes[0]]) if axes else (list(g["run"]), [], True)
+            x = np.asarray(x, dtype=float)
+            ax.set_yscale("log")
+            ax.plot(x, r, "o-" if numeric else "o", ms=3)
+            ax.plot(x[bad], np.where(np.isfinite(r[bad]), r[bad], norm.vmax), "x", color="red", ms=8, mew=2, ls="none")
+            if not numeric:
+                ax.set_xticks(range(len(labels)), labels, fontsize=7)
             ax.set_xlabel(_plain(axes[0]) if axes else "run")
             ax.set_ylabel("peak ratio")
             ax.grid(alpha=0.3, which="both")

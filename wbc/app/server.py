@@ -15,7 +15,10 @@ free one; `url` is the address actually served.
 
 What a hostile page or client cannot do: a request whose Host header names neither an IP
 address, nor localhost, nor the `host` given is refused (403: a page of another site that
-resolves its name to 127.0.0.1 cannot read the view); at most MAX_CLIENTS browsers per socket;
+resolves its name to 127.0.0.1 cannot read the view); at most MAX_CONNECTIONS HTTP connections
+open at once (one past it is closed as it is accepted, one line on stderr per burst of them: a
+flood of idle connections cannot take the files the run needs to write its log); at most
+MAX_CLIENTS browsers per socket;
 updates go out coalesced, at most once a frame (FRAME_SECONDS); a browser more than
 BEHIND_BYTES behind gets no frames and is cut off after STALL_SECONDS, or at once past its
 backlog + MAX_PENDING_BYTES (one that never reads cannot grow the server); messages from
@@ -52,6 +55,7 @@ from ..base.resources import shipped_dir
 from ..base.text import one_line
 
 PORT_ATTEMPTS = 100
+MAX_CONNECTIONS = 128             # HTTP connections open at once (the websockets: MAX_CLIENTS each)
 MAX_CLIENTS = 16                  # browsers per websocket endpoint
 MAX_PENDING_BYTES = 16 << 20      # what a browser may lag behind, beyond the scene sent on opening
 BEHIND_BYTES = 1 << 20            # a browser with more unflushed is skipped (its frames dropped) ...
@@ -261,6 +265,31 @@ def _bind(host: str, port: int) -> tuple[list[socket.socket], int]:
     raise InputError(f"no free port in {port} .. {port + PORT_ATTEMPTS - 1} on {host}")
 
 
+class _CappedHTTPServer(tornado.httpserver.HTTPServer):
+    """tornado's HTTPServer with at most MAX_CONNECTIONS connections open (module doc)."""
+
+    def initialize(self, *args, **kwargs):
+        super().initialize(*args, **kwargs)
+        self.open_connections, self.refused, self._burst = 0, 0, False
+
+    def handle_stream(self, stream, address):
+        if self.open_connections >= MAX_CONNECTIONS:
+            stream.close()   # its file is given back at once
+            self.refused += 1
+            if not self._burst:
+                self._burst = True
+                print(f"wbc view: {MAX_CONNECTIONS} connections open: refusing more until one closes", file=sys.stderr,
+                      flush=True)
+            return
+        self._burst = False
+        self.open_connections += 1
+        super().handle_stream(stream, address)
+
+    def on_close(self, server_conn):   # the connection ended (or became a websocket, counted on its own)
+        self.open_connections -= 1
+        super().on_close(server_conn)
+
+
 class ViewServer:
     """Serve the view on a background thread; publish scene commands and data from any thread."""
 
@@ -297,7 +326,7 @@ class ViewServer:
             (r"/ws/meshcat", _MeshcatSocket, {"server": self}),
             (r"/ws/data", _DataSocket, {"server": self}),
         ], websocket_ping_interval=10, log_function=lambda handler: None)
-        self._http = tornado.httpserver.HTTPServer(app)
+        self._http = _CappedHTTPServer(app, idle_connection_timeout=60.0)
         self._http.add_sockets(sockets)
         self._loop.call_soon(self._ready.set)
         self._loop.run_forever()

@@ -39,6 +39,7 @@ from __future__ import annotations
 import hashlib
 import itertools
 import json
+import math
 import os
 import socket
 import sqlite3
@@ -118,17 +119,40 @@ class Sweep:
     plants: tuple[str, ...]
     repetitions: int
 
-    def runs(self) -> list[dict]:
-        """Every run's plain spec, in run order (module doc)."""
+    @property
+    def count(self) -> int:
+        """How many runs (an exact integer: robots x solvers x plants x axes x repetitions)."""
+        return _count(self.robots, self.solvers, self.plants, self.axes.values(), self.repetitions)
+
+    @property
+    def key(self) -> str:
+        """What identifies the sweep's runs (the base scenario's tables and everything above):
+        a store of another sweep is refused."""
+        text = json.dumps([self.data, self.axes, self.robots, self.solvers, self.plants, self.repetitions],
+                          sort_keys=True, default=str)
+        return hashlib.sha256(text.encode()).hexdigest()
+
+    def runs(self):
+        """Every run's plain spec, in run order (module doc), one at a time (a sweep of 10^6 runs
+        is never held as a list). A `sensing.seed` axis sets the first seed of a point's
+        repetitions."""
         names = list(self.axes)
         seed0 = int(self.data.get("sensing", {}).get("seed", 0))
-        out = []
-        for robot, solver, plant, point, rep in itertools.product(
-                self.robots, self.solvers, self.plants, itertools.product(*self.axes.values()),
-                range(self.repetitions)):
-            out.append({"run": len(out), "robot": robot, "solver": solver, "plant": plant, "seed": seed0 + rep,
-                        "values": dict(zip(names, point))})
-        return out
+        products = itertools.product(self.robots, self.solvers, self.plants, itertools.product(*self.axes.values()),
+                                     range(self.repetitions))
+        for run, (robot, solver, plant, point, rep) in enumerate(products):
+            values = dict(zip(names, point))
+            yield {"run": run, "robot": robot, "solver": solver, "plant": plant,
+                   "seed": int(values.get("sensing.seed", seed0)) + rep, "values": values}
+
+
+def _count(robots, solvers, plants, axes_values, repetitions: int) -> int:
+    return len(robots) * len(solvers) * len(plants) * repetitions * math.prod(len(v) for v in axes_values)
+
+
+# keys a run takes from the sweep itself, not from an axis: the sweep's own key for each
+SWEEP_KEYS = {"robot": "robots", "plant.type": "plants", "plant": "plants"}
+NOT_RUN_KEYS = ("extends", "kind", "name", "description")   # not a run's setting at all
 
 
 def _set(data: dict, dotted: str, value) -> dict:
@@ -209,17 +233,28 @@ def load_sweep(path: str | Path) -> Sweep:
         raise InputError(f"{path}.axes = {axes_table!r}: expected a table")
     axes = {}
     for axis, spec in axes_table.items():
-        values = _axis_values(spec, f"{path}.axes.'{axis}'")
+        if axis in SWEEP_KEYS:
+            raise InputError(f"{path}: axes.'{axis}': a run's {axis} comes from the sweep's own key: expected "
+                             f"{SWEEP_KEYS[axis]} = [...]")
+        if axis.split(".")[0] in NOT_RUN_KEYS:
+            raise InputError(f"{path}: axes.'{axis}': not a setting of a run (it names or links the scenario): "
+                             f"expected a key of the scenario's tables, e.g. 'timing.latency_frames'")
+        axes[axis] = _axis_values(spec, f"{path}.axes.'{axis}'")
+    count = _count(robots, solvers, plants, axes.values(), repetitions)   # exact: before any value is checked
+    if count > max_runs:
+        raise InputError(f"{path}: {count} runs (robots x solvers x plants x axes x repetitions): expected at most "
+                         f"max_runs = {max_runs}")
+    for axis, values in axes.items():
+        checked = set()
         for v in values:   # each value alone must give a scenario that loads
+            seen = json.dumps(v, sort_keys=True, default=str)
+            if seen in checked:
+                continue
+            checked.add(seen)
             try:
                 scenario_from_data(_set(data, axis, v), scenario_path)
             except InputError as exc:
                 raise InputError(f"{path}: axes.'{axis}' = {v!r}: {exc}") from None
-        axes[axis] = values
-    count = len(robots) * len(solvers) * len(plants) * repetitions * int(np.prod([len(v) for v in axes.values()]))
-    if count > max_runs:
-        raise InputError(f"{path}: {count} runs (robots x solvers x plants x axes x repetitions): expected at most "
-                         f"max_runs = {max_runs}")
     return Sweep(data, scenario_path, axes, robots, solvers, plants, repetitions)
 
 
@@ -282,6 +317,10 @@ class Store:
     def done(self) -> set[int]:
         return {r for (r,) in self.db.execute("SELECT run FROM runs")}
 
+    def failed(self) -> int:
+        """How many of the stored runs stopped (their error is not empty)."""
+        return sum(1 for (text,) in self.db.execute("SELECT row FROM runs") if json.loads(text)["error"])
+
     def add(self, rows: list[dict]) -> None:
         self.db.executemany("INSERT OR REPLACE INTO runs (run, row) VALUES (?, ?)",
                             [(r["run"], json.dumps(r, allow_nan=True)) for r in rows])
@@ -290,8 +329,13 @@ class Store:
     def rows(self) -> list[dict]:
         return [json.loads(text) for (text,) in self.db.execute("SELECT row FROM runs ORDER BY run")]
 
-    def close(self) -> None:
+    def close(self, drop_if_empty: bool = False) -> None:
+        """Close the store; with `drop_if_empty`, remove its file if it holds no run (nothing
+        ran: a cluster that never answered leaves nothing to --resume)."""
+        (n,) = self.db.execute("SELECT COUNT(*) FROM runs").fetchone()
         self.db.close()
+        if drop_if_empty and n == 0:
+            self.path.unlink(missing_ok=True)
 
 
 def frame(rows: list[dict]):
@@ -305,66 +349,97 @@ def frame(rows: list[dict]):
 
 
 # -- the client -----------------------------------------------------------------------------------
+IN_FLIGHT = 4                       # batches submitted ahead per worker: the client's memory is bounded
+DASHBOARD = "127.0.0.1:8787"        # the local cluster's dashboard, when asked for
+
+
+def local_cluster(workers: int, dashboard: bool):
+    """A LocalCluster that lets in only its own processes: Dask's temporary mutual TLS
+    (`Security.temporary()`: a CA, key and certificate made in memory for this cluster; every
+    connection to the scheduler, the nanny or a worker must present a certificate it signed),
+    every listener on 127.0.0.1, and no HTTP routes at all (no dashboard, no /info, /json or
+    /proxy) unless `dashboard` asks for Dask's dashboard at DASHBOARD."""
+    import dask
+    from dask.distributed import LocalCluster
+
+    # Dask's scheduler serves HTTP even without a dashboard (on 8787 by default): here on a free
+    # port of 127.0.0.1 with no route
+    http = {} if dashboard else {"distributed.scheduler.http.routes": [], "distributed.worker.http.routes": []}
+    with dask.config.set(http):
+        return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
+                            security=True, dashboard_address=DASHBOARD if dashboard else None,
+                            scheduler_kwargs=None if dashboard else {"dashboard_address": "127.0.0.1:0"})
+
+
+def _connect(scheduler: str):
+    """A client of the cluster at `scheduler`, with the security settings of Dask's own config
+    (``distributed.comm.tls.*``: a tls:// address and its certificates; docs/reference.md)."""
+    from dask.distributed import Client
+
+    try:
+        return Client(scheduler, timeout=CONNECT_SECONDS)
+    except (OSError, TimeoutError) as exc:
+        raise InputError(f"--scheduler {scheduler}: no Dask scheduler answered within {CONNECT_SECONDS} "
+                         f"s ({' '.join(str(exc).split())})") from None
+
+
 def run_sweep(sweep: Sweep, out: Path, workers: int | None = None, scheduler: str | None = None,
-              resume: bool = False, progress=None, expected_seconds: float = 0.1):
+              resume: bool = False, progress=None, expected_seconds: float = 0.1, dashboard: bool = False):
     """Run the sweep's missing runs on Dask and return every row (a pandas DataFrame); the rows
-    go to `out`/sweep.sqlite as they come. `progress(done, failed)` first with the runs a resumed
-    store already holds (if any), then after each batch: its runs, and the stopped runs so far."""
-    from dask.distributed import Client, LocalCluster, as_completed
+    go to `out`/sweep.sqlite as they come. At most IN_FLIGHT batches per worker are out at once,
+    so a sweep of any size runs in bounded memory. `progress(done, failed)` first with the runs a
+    resumed store already holds (if any), then after each batch: its runs, and the stopped runs
+    so far. A store the failure of a cluster left with no row is removed."""
+    from dask.distributed import as_completed
 
     out.mkdir(parents=True, exist_ok=True)
     db_path = out / "sweep.sqlite"
     if db_path.exists() and not resume:
         raise InputError(f"{db_path} exists: expected --resume to complete it, or another --out")
-    created = not db_path.exists()
-    runs = sweep.runs()
-    key = hashlib.sha256(json.dumps([sweep.data, runs], sort_keys=True, default=str).encode()).hexdigest()
-    store = Store(db_path, key)
+    store = Store(db_path, sweep.key)
     try:
         done = store.done()
-        missing = [s for s in runs if s["run"] not in done]
-        seconds, n_workers = 0.0, 0
-        failed = sum(1 for r in store.rows() if r["error"])
+        seconds, n_workers, ran = 0.0, 0, 0
+        failed = store.failed()
         if done and progress is not None:   # a resumed store: its runs count towards the total
             progress(len(done), failed)
-        if missing:
-            cluster = None
-            if scheduler is None:
-                cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1,
-                                       processes=True, host="127.0.0.1", dashboard_address=None)
-                client = Client(cluster)
-            else:
-                try:
-                    client = Client(scheduler, timeout=CONNECT_SECONDS)
-                except (OSError, TimeoutError) as exc:
-                    if created:   # nothing ran: no store left behind to --resume
-                        store.close()
-                        db_path.unlink()
-                    raise InputError(f"--scheduler {scheduler}: no Dask scheduler answered within {CONNECT_SECONDS} "
-                                     f"s ({' '.join(str(exc).split())})") from None
+        if len(done) < sweep.count:
+            cluster = client = None
             try:
-                per = max(1, int(BATCH_SECONDS / max(expected_seconds, 1e-3)))
+                if scheduler is None:
+                    cluster = local_cluster(workers or os.cpu_count() or 1, dashboard)
+                    from dask.distributed import Client
+                    client = Client(cluster)
+                else:
+                    client = _connect(scheduler)
                 n_workers = max(1, len(client.scheduler_info()["workers"]))
-                per = max(1, min(per, len(missing) // (4 * n_workers) or 1))
-                batches = [missing[i:i + per] for i in range(0, len(missing), per)]
+                per = max(1, int(BATCH_SECONDS / max(expected_seconds, 1e-3)))
+                per = max(1, min(per, (sweep.count - len(done)) // (4 * n_workers) or 1))
+                missing = (s for s in sweep.runs() if s["run"] not in done)
+                batches = iter(lambda: list(itertools.islice(missing, per)), [])
                 tic = time.perf_counter()
-                futures = [client.submit(run_batch, sweep.data, str(sweep.path), b, pure=False) for b in batches]
-                for future in as_completed(futures):
+                pending = as_completed()
+                for batch in itertools.islice(batches, IN_FLIGHT * n_workers):
+                    pending.add(client.submit(run_batch, sweep.data, str(sweep.path), batch, pure=False))
+                for future in pending:
                     rows = future.result()
                     store.add(rows)
+                    ran += len(rows)
                     failed += sum(1 for r in rows if r["error"])
                     if progress is not None:
                         progress(len(rows), failed)
+                    for batch in itertools.islice(batches, 1):
+                        pending.add(client.submit(run_batch, sweep.data, str(sweep.path), batch, pure=False))
                 seconds = time.perf_counter() - tic
             finally:
-                client.close()
+                if client is not None:
+                    client.close()
                 if cluster is not None:
                     cluster.close()
         table = frame(store.rows())
         # the runs' wall time from the first submission to the last row (the cluster's start
         # not included), the workers that ran them, and how many ran now
-        table.attrs.update(seconds=seconds, workers=n_workers, ran=len(missing))
+        table.attrs.update(seconds=seconds, workers=n_workers, ran=ran)
         return table
     finally:
-        if db_path.exists():
-            store.close()
+        store.close(drop_if_empty=True)

@@ -82,7 +82,8 @@ def print_summary(s: dict, paths: dict, as_json: bool) -> None:
     table.add_row("median controller step", "n/a" if s["step_time_median_us"] is None
                   else f"{s['step_time_median_us']:.1f} us")
     verdict = s["verdict"]
-    failed = [k for k, ok in verdict["checks"].items() if not ok]
+    over = s.get("over_bounds", {})
+    failed = [k + (f" ({'; '.join(over[k])})" if k in over else "") for k, ok in verdict["checks"].items() if not ok]
     table.add_row("verdict", "passed" if verdict["passed"] else f"[bold red]FAILED[/]: {escape(', '.join(failed))}")
     Console(width=None if sys.stdout.isatty() else 120).print(table)
     for path in paths.values():

@@ -49,7 +49,9 @@ class RunResult:
     t: np.ndarray  #: (K,) s
     q: np.ndarray = logged("nq")  #: (K, nq) the true configuration [p (m), quaternion x y z w, joint angles (rad)]
     u: np.ndarray = logged("nj")  #: (K, nj) rad/s; u[k] is applied over [t_k, t_k+1)
-    x_image: np.ndarray = logged("m")  #: (K, m) px, the image taken at t_k
+    x_image: np.ndarray = logged("m")  #: (K, m) px, the camera's image at t_k (the last frame's between frames; detected)
+    #: (K, m) px, the true projection at t_k: what a camera would see then (the summary's error figures)
+    x_true: np.ndarray = logged("m")
     #: (K, m) px, the features the law used at t_k (latency; with feed-forward: predicted for t_k)
     x: np.ndarray = logged("m")
     #: (K, m) px/s, the target's estimated image velocity fed forward at t_k ((K, 0) without feed-forward)
@@ -239,9 +241,11 @@ def summarize(res: RunResult) -> dict:
     - robot, scenario, solver, stop_reason ("completed", "interrupted (Ctrl-C)", "SIGTERM",
       "error: ..."); steps (control steps logged, one per sample t_k), dt_s, duration_s,
       latency_frames;
-    - error_camera (the camera of the error figures), error_peak_px, error_rms_px,
-      still_error_peak_px, still_error_rms_px (the robot not moving), peak_ratio (controlled
-      over not moving);
+    - error_camera (the camera of the error figures), error_peak_px, error_rms_px (of the true
+      projection at every step, x_true), still_error_peak_px, still_error_rms_px (the robot not
+      moving), peak_ratio (controlled over not moving); frame_error_peak_px, frame_error_rms_px
+      (the same of the images the law was given, x_image: held between a camera's frames,
+      detected from rendered pixels);
     - stance_error_max_m (largest abs(l - l_d)), foot_slip_max_m (the largest displacement of a
       foot frame from its foothold), split into foot_slide_max_m (horizontal: the slip) and
       foot_rise_max_m (vertical: on MuJoCo a rounded sole's foot frame rises as the shank
@@ -262,10 +266,11 @@ def summarize(res: RunResult) -> dict:
     - all_finite, step_us_median, wbc_version, pin_version, and verdict (passed, checks).
     """
     sc = res.scenario
-    e = np.linalg.norm(res.x_image[:, :2] - res.x_d[:2], axis=1)
+    e = np.linalg.norm(res.x_true[:, :2] - res.x_d[:2], axis=1)
+    e_frame = np.linalg.norm(res.x_image[:, :2] - res.x_d[:2], axis=1)
     e_still = np.linalg.norm(res.x_still[:, :2] - res.x_d[:2], axis=1)   # NaN: target behind the camera
     limit = res.robot.velocity_limit
-    finite = all(np.all(np.isfinite(a)) for a in (res.q, res.u, res.x_image, res.l, res.slip))
+    finite = all(np.all(np.isfinite(a)) for a in (res.q, res.u, res.x_image, res.x_true, res.l, res.slip))
     peak, peak_still = _max(e), _max_seen(e_still)
     ignores = res.solver == "analytic"   # the closed form cannot honour inequalities (wbc.core.solvers)
     summary = {
@@ -282,6 +287,8 @@ def summarize(res: RunResult) -> dict:
         "error_rms_px": _rms(e),
         "still_error_peak_px": peak_still,
         "still_error_rms_px": _rms_seen(e_still),
+        "frame_error_peak_px": _max(e_frame),
+        "frame_error_rms_px": _rms(e_frame),
         "peak_ratio": peak / peak_still if peak is not None and peak_still else None,
         "stance_error_max_m": _max(np.abs(res.l - res.l_d)),
         "foot_slip_max_m": _max(np.linalg.norm(res.slip, axis=2)),

@@ -113,7 +113,8 @@ class StepRecord:
     its RunResult field and its run.npz array (wbc.lab.log), which stack these records."""
 
     u: np.ndarray  #: (nj,) rad/s, the command (the law's, plus an estimation's exploration)
-    x_image: np.ndarray  #: (m,) px, the image taken at this step
+    x_image: np.ndarray  #: (m,) px, the camera's image at this step (the last frame's between frames)
+    x_true: np.ndarray  #: (m,) px, the true projection at this step (the log's; the law never sees it)
     x: np.ndarray  #: (m,) px, the features the law used (NaN: not measured)
     l: np.ndarray  #: (nC2,) m
     targets: np.ndarray  #: (p, 3) m, the true target points (the log's; the law never sees them)
@@ -322,8 +323,8 @@ class Simulation:
         q_true = self.plant.q
         new = bool(self.frames_due(np.array([k]))[0])
         detection_error = frames = None
+        x_true = self.truth.image(q_true, targets)
         if new:
-            x_true = self.truth.image(q_true, targets)
             if self.renderer is None:
                 image = x_true
             else:
@@ -353,7 +354,7 @@ class Simulation:
             state = StepState(self.controller.robot, q.copy(), points.copy(), x_used, x_d, self.l_d,
                               self.believed.copy(), self.scenario.dt, used_J)
             sol = ctl.solution()
-        return StepRecord(u=u, x_image=image, x=x_used, l=ctl.l.copy(), targets=targets,
+        return StepRecord(u=u, x_image=image, x_true=x_true, x=x_used, l=ctl.l.copy(), targets=targets,
                           level_residual=ctl.residual.copy(), level_violation=ctl.violation.copy(),
                           level_met=ctl.met.copy(), level_active=ctl.active.copy(), damped=ctl.damped.copy(),
                           xdot=xdot, step_seconds=seconds, q=q_true, q_estimate=q.copy(), state=state, solution=sol,
@@ -407,6 +408,13 @@ class Simulation:
             self.done = loop.done
             self.plant.world.at_limit = loop.at_limit
             self.slip = feet - self.original
+            # the true projection: the image itself at a frame (projected, noiseless: the same
+            # call), projected here between frames
+            done = np.arange(self.done)
+            x_true, x_image, q, targets = log["x_true"], log["x_image"], log["q"], log["targets"]
+            x_true[done[due[done]]] = x_image[done[due[done]]]
+            for k in done[~due[done]]:
+                x_true[k] = self.truth.image(q[k], targets[k])
 
     def run_steps(self, log: dict[str, np.ndarray], observe: Observer | None = None,
                   progress: Callable[[int], None] | None = None) -> None:

@@ -3,16 +3,18 @@ the scenario's stack, integrated kinematically (State.integrate: each joint by u
 limits), with what a user of the stack wants to see logged at every step:
 
 - each servo task's error, the norm of the error its rows servo (b = K e: ||e|| = ||b|| / K, in its
-  units: m, rad), measured by a controller of that task alone at the logged state;
+  units: m, rad), measured by a controller of that task alone at the logged state; a pose task
+  with both parts logs two errors, NAME.position (m) and NAME.orientation (rad);
 - the closest of the pairs the stack's collision tasks watch (every pair of the robot's if it has
   none) and its distance (m, negative: overlapping), as the kernel measures them (coal, meshes as
   their hulls);
 - each level met or not, and the controller's step time (s).
 
 The verdict (`summary()["verdict"]`): the run completed, every value is finite, and the bounds of
-the scenario's [expect] hold: the least distance at or above distance_min_m, every servo task's
-final error in metres (its rows in m/s: positions, distances, the centre of mass) at most
-error_max_m, every |u_j| / limit_j at most u_over_limit_max (+ U_TOLERANCE), every inequality level's
+the scenario's [expect] hold: the least distance at or above distance_min_m, every servo error's
+final value in metres (its rows in m/s: positions, distances, the centre of mass) at most
+error_max_m and every one in radians (orientations, joint postures) at most error_max_rad (a
+scenario that bounds one unit bounds both where its stack servoes both), every |u_j| / limit_j at most u_over_limit_max (+ U_TOLERANCE), every inequality level's
 violation at every step at most violation_max (default 1e-6 in its rows' units: a constraint the
 solver could not meet fails the run; the summary names the rows that conflicted, at the step of
 the level's largest violation).
@@ -49,9 +51,9 @@ class TaskRun:
     t: np.ndarray                 # (K,) s
     q: np.ndarray                 # (K, nq)
     u: np.ndarray                 # (K - 1, nj) rad/s (m/s for a prismatic joint), the commands
-    errors: np.ndarray            # (K, servo tasks): each one's error norm (its units)
-    servo_names: tuple[str, ...]
-    servo_units: tuple[str, ...]  # each one's rows' unit (m/s: its error is in m)
+    errors: np.ndarray            # (K, servo errors): each one's norm (its unit)
+    servo_names: tuple[str, ...]  # each servo error's name (servo_parts)
+    servo_units: tuple[str, ...]  # each one's unit: m or rad
     closest: np.ndarray           # (K,) m: the least distance of a guarded pair (NaN: none)
     closest_pair: np.ndarray      # (K,) its index into pair_names (-1: none)
     pair_names: tuple[str, ...]   # the guarded pairs (guarded_pairs)
@@ -89,9 +91,14 @@ class TaskRun:
         checks = {"completed": self.stop_reason == "completed", "finite": finite}
         if e.distance_min_m is not None:
             checks["distance_min_m"] = out["distance_min_m"] is not None and out["distance_min_m"] >= e.distance_min_m
-        if e.error_max_m is not None:
-            checks["error_max_m"] = all(v <= e.error_max_m for v, unit in zip(final.values(), self.servo_units)
-                                        if unit == "m/s")
+        for key, unit in (("error_max_m", "m"), ("error_max_rad", "rad")):
+            bound = getattr(e, key)
+            if bound is not None and unit in self.servo_units:
+                over = [f"{n} {v:.4g} {unit}" for (n, v), u in zip(final.items(), self.servo_units)
+                        if u == unit and not v <= bound]
+                checks[key] = not over and bool(final)
+                if over:   # the errors past their bound, named in the verdict
+                    out.setdefault("over_bounds", {})[key] = over
         if e.u_over_limit_max is not None:   # up to the solver's tolerance on a velocity bound met exactly
             checks["u_over_limit_max"] = u_over <= e.u_over_limit_max + U_TOLERANCE
         if e.violation_max is not None:   # every inequality level met, the closed form's ignored ones too
@@ -114,25 +121,54 @@ def servo_tasks(stack: Stack) -> list:
     return [t for t in stack.tasks if not (t.is_constraint or t.is_objective or not getattr(t, "gain", None))]
 
 
-def servo_probes(robot: Robot, stack: Stack, dt: float) -> list[tuple[str, float, Controller, str]]:
-    """(name, K sqrt(weight), a controller of that task alone, its rows' unit) for each servo task
-    of the stack (servo_tasks)."""
-    return [(task.name, task.gain * np.sqrt(task.weight), Controller(robot, Stack([task]), "hqp", 0, dt=dt),
-             build_task(task, robot, 0).unit) for task in servo_tasks(stack)]
+ERROR_UNITS = {"m/s": "m", "rad/s": "rad"}   # a servo's rows' unit -> its error's
+
+
+def servo_parts(task, unit: str) -> list[tuple[str, str, slice]]:
+    """(the error's name, its unit, the task's rows it is the norm of) for each error of a servo
+    task: one, in its rows' unit; two for a pose task with both parts (rows "m/s, rad/s"):
+    NAME.position (m, its position rows first) and NAME.orientation (rad, the rest; with error =
+    "log6" the twist's linear and angular parts)."""
+    units = [u.strip() for u in unit.split(",")]
+    if len(units) == 1:
+        return [(task.name, ERROR_UNITS.get(unit, unit), slice(None))]
+    n = len(task.position_axes)
+    return [(f"{task.name}.position", "m", slice(0, n)), (f"{task.name}.orientation", "rad", slice(n, None))]
+
+
+def servo_probes(robot: Robot, stack: Stack, dt: float) -> list[tuple[float, Controller, list]]:
+    """(K sqrt(weight), a controller of that task alone, its servo_parts) for each servo task of
+    the stack (servo_tasks)."""
+    return [(task.gain * np.sqrt(task.weight), Controller(robot, Stack([task]), "hqp", 0, dt=dt),
+             servo_parts(task, build_task(task, robot, 0).unit)) for task in servo_tasks(stack)]
 
 
 NO_POINTS = np.zeros((0, 3))
 
 
 def servo_errors(probes, state: State, l_d: np.ndarray, dt: float) -> np.ndarray:
-    """Each probe's task's error norm at the state, ||b|| / (K sqrt(w)), in its units (the stance
-    distances asked: l_d, m)."""
-    out = np.empty(len(probes))
-    for i, (_, scale, c, _) in enumerate(probes):
+    """Each probe's errors at the state, ||b_part|| / (K sqrt(w)) for each of its parts, in their
+    units (the stance distances asked: l_d, m)."""
+    out = []
+    for scale, c, parts in probes:
         c.set_references(np.zeros(0), l_d, np.ascontiguousarray(state.footholds, float), dt)
         c.sense(np.asarray(state.q, float), NO_POINTS)
-        out[i] = np.linalg.norm(c.level_rows(0, np.zeros(0))[1]) / scale
-    return out
+        b = c.level_rows(0, np.zeros(0))[1]
+        out += [np.linalg.norm(b[rows]) / scale for _, _, rows in parts]
+    return np.array(out)
+
+
+def _check_bounds(scenario: TaskScenario, parts: list) -> None:
+    """A scenario that bounds the servo errors of one unit bounds every unit its stack servoes
+    (module doc): InputError naming the first error left without its bound."""
+    e = scenario.expect
+    bounds = {"m": e.error_max_m, "rad": e.error_max_rad}
+    if all(b is None for b in bounds.values()):
+        return
+    for name, unit, _ in parts:
+        if unit in bounds and bounds[unit] is None:
+            raise InputError(f"{scenario.source}: [expect] bounds the servo errors but not '{name}' (in {unit}): "
+                             f"expected error_max_{unit} as well")
 
 
 def scenario_robot(robot: Robot, scenario: TaskScenario) -> Robot:
@@ -157,6 +193,7 @@ def run_tasks(robot: Robot, scenario: TaskScenario, solver: str | None = None,
     settings = dict(ignore_inequalities=ignore_inequalities) if solver == "closed-form" else {}
     c = Controller(robot, scenario.stack, SOLVERS[solver](rtol=scenario.rank_rtol, **settings), 0, dt=scenario.dt)
     probes = servo_probes(robot, scenario.stack, scenario.dt)
+    _check_bounds(scenario, [part for _, _, ps in probes for part in ps])
     pairs = guarded_pairs(robot, scenario.stack)
     every = collision_pairs(robot)
     columns = np.array([every.index(p) for p in pairs], dtype=int)
@@ -165,7 +202,8 @@ def run_tasks(robot: Robot, scenario: TaskScenario, solver: str | None = None,
     t = np.arange(K) * dt
     q = np.zeros((K, robot.model.nq))
     u = np.zeros((K - 1, robot.n_joints))
-    errors = np.zeros((K, len(probes)))
+    parts = [part for _, _, ps in probes for part in ps]
+    errors = np.zeros((K, len(parts)))
     closest, closest_pair = np.full(K, np.nan), np.full(K, -1)
     met = np.zeros((K - 1, len(scenario.stack.levels)), bool)
     violation = np.zeros((K - 1, len(scenario.stack.levels)))
@@ -207,8 +245,8 @@ def run_tasks(robot: Robot, scenario: TaskScenario, solver: str | None = None,
         reason = ("interrupted" if isinstance(exc, KeyboardInterrupt) else
                   f"error: {exc}" if str(exc) else f"stopped: {type(exc).__name__}")
     n = max(done - 1, 0)
-    return TaskRun(robot, scenario, solver, t[:done], q[:done], u[:n], errors[:done], tuple(p[0] for p in probes),
-                   tuple(p[3] for p in probes),
+    return TaskRun(robot, scenario, solver, t[:done], q[:done], u[:n], errors[:done], tuple(p[0] for p in parts),
+                   tuple(p[1] for p in parts),
                    closest[:done], closest_pair[:done], pairs, met[:n], violation[:n], tuple(conflicts),
                    tuple(lvl.name() for lvl in scenario.stack.levels),
                    step_time[:n], reason)

@@ -9,7 +9,7 @@ this schema (the paper's scenarios, wbc.lab.scenario, are ``kind = "servo"``, th
     solver = "hqp" | "closed-form"    the solver (default hqp: the only one that honours inequalities)
     [[obstacles]] name, shape, ...    fixed obstacles (wbc.core.collision.Obstacle)
     [stack], [tasks.NAME]             the stack (wbc.core.stack_toml); its tasks carry their targets
-    [expect]   distance_min_m, error_max_m, u_over_limit_max   the run's verdict (wbc.lab.taskrun)
+    [expect]   distance_min_m, error_max_m, error_max_rad, u_over_limit_max  the run's verdict (wbc.lab.taskrun)
 
 `wbc run` runs one (and the paper's kind too), `wbc stack` prints its stack with its rows.
 """
@@ -57,6 +57,9 @@ class TaskExpect:
                                            "the least distance any watched collision pair may reach")
     error_max_m: float | None = setting(None, number(0.0, None, "m"),
                                         "the largest final error of a servo task in metres (rows in m/s)")
+    error_max_rad: float | None = setting(None, number(0.0, None, "rad"),
+                                          "the largest final error of a servo task in radians (orientations, "
+                                          "postures: rows in rad/s)")
     u_over_limit_max: float | None = setting(1.0, number(0.0, None), "the largest |u_j| / the model's limit")
     violation_max: float | None = setting(1e-6, number(0.0, None),
                                           "the largest violation of an inequality level at any step, in its rows' "

@@ -11,7 +11,9 @@ checked only when given)::
     violation_max           largest violation of any inequality    default 1e-6 (in the rows' units:
                             level, including those a solver          rad, rad/s, px, m)
                             ignores (the closed form)
-    peak_ratio_max          peak ratio controlled / not moving     optional
+    peak_ratio_max          peak ratio controlled / not moving     default 0.9 (the law follows its
+                            (the true projection at every step,      target: a robot that stays
+                            not the held frames)                     still has 1)
     error_peak_px_max       peak |x - x_d| of point 1, px          optional
     foot_lift_steps_max     steps with a foot off the floor        default 0
     friction_cone_max       largest |f_t| / (mu f_n) of a foot     optional; MuJoCo plant: 0.5
@@ -53,7 +55,8 @@ class Expect:
     foot_slip_max_m: float | None = setting(1e-3, BOUND_M, "the largest foot slip (default on MuJoCo: 2e-3)")
     u_over_limit_max: float | None = setting(1.0, BOUND, "the largest joint rate over its limit")
     violation_max: float | None = setting(1e-6, BOUND, "the levels' largest violation")
-    peak_ratio_max: float | None = setting(None, BOUND, "the largest peak ratio")
+    peak_ratio_max: float | None = setting(0.9, BOUND, "the largest peak ratio (1: no better than a robot that "
+                                                         "stays still)")
     error_peak_px_max: float | None = setting(None, number(0.0, None, "px"), "the largest image error peak")
     foot_lift_steps_max: float | None = setting(0, BOUND, "the most steps with a foot lifted")
     friction_cone_max: float | None = setting(None, BOUND, "the largest friction-cone use (default on MuJoCo: 0.5)")
