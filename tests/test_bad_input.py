@@ -199,7 +199,7 @@ CLI_CASES = [
     # issue 10: counts and times with a stated bound, checked before the run
     (["sway", "--duration", "1e9"], "--duration 1000000000.0: expected a positive number of seconds, at most 1e+06"),
     (["sway", "--duration", "1e300"], "--duration 1e+300: expected a positive number of seconds, at most 1e+06"),
-    (["sway", "--duration", "1e6"], "is 30303032 steps, whose log would take 40.6 GiB: expected at most"),
+    (["sway", "--duration", "1e6"], "is 30303032 steps, whose log would take 43.3 GiB: expected at most"),
     (["compare", "--duration", "1e6"], "is 30303032 steps, whose log would take"),
     (["serve", "--speed", "1e-300"], "--speed 1e-300: expected a positive number in 0.001 .. 1000"),
     (["sway", "--view", "--wait", "-5"], "--wait -5.0: expected a number of seconds in 0 .. 3600"),

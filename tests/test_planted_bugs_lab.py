@@ -54,7 +54,7 @@ def test_the_mujoco_plant_gets_its_own_default_bounds_and_a_scenarios_own_stay()
 def test_a_lifted_foot_fails_the_default_verdict():
     assert Expect().foot_lift_steps_max == 0
     summary = {"stop_reason": "completed", "all_finite": True, "stance_error_max_m": 0.0, "foot_slip_max_m": 0.0,
-               "u_over_limit_max": 0.0, "foot_lift_steps": 1, "levels": []}
+               "u_over_limit_max": 0.0, "foot_lift_steps": 1, "peak_ratio": 0.1, "levels": []}
     checks = {c["figure"]: c["passed"] for c in verdict(summary, Expect())["checks"]}
     assert checks["foot_lift_steps_max"] is False
     summary["foot_lift_steps"] = 0

@@ -431,3 +431,62 @@ plants = ["mujoco"]
     csv = (tmp_path / "f" / "sweep.csv").read_text().splitlines()
     assert len(csv) == 5 and all("fall" in line for line in csv[1:])
     assert (tmp_path / "f" / "sweep.png").read_bytes()[:4] == b"\x89PNG"
+
+
+@pytest.mark.parametrize("when", ["starting", "running"])
+def test_ctrl_c_on_a_sweep_is_one_line_and_keeps_its_rows(tmp_path, when):
+    """Ctrl-C as a terminal sends it, twice, to the sweep's whole process group (its workers
+    too): while its cluster starts (the progress bar drawn), or once rows are stored. Exit 130,
+    one line on stderr (Dask's own messages go to DIR/dask.log), the stored rows intact."""
+    import pty
+    import re
+    import select
+
+    path = sweep_file(tmp_path, 'scenario = "sway_horizontal"\n[axes]\n'
+                                '"tasks.vision.gain" = { from = 4.0, to = 20.0, n = 40 }\n"timing.duration" = [2.0]\n')
+    out, master_slave = tmp_path / "o", pty.openpty()
+    master, slave = master_slave
+    proc = subprocess.Popen([str(BIN / "wbc"), "sweep", str(path), "--workers", "2", "--out", str(out)],
+                            stdout=subprocess.DEVNULL, stderr=slave, start_new_session=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    os.close(slave)
+    seen = b""
+
+    def read(timeout: float) -> bool:
+        nonlocal seen
+        if select.select([master], [], [], timeout)[0]:
+            try:
+                chunk = os.read(master, 65536)
+            except OSError:   # the process closed its terminal
+                return False
+            seen += chunk
+            return bool(chunk)
+        return True
+
+    try:
+        end = time.monotonic() + 600   # a deadline only for a sweep that hangs
+        while b"/40" not in seen:   # the progress bar: the sweep has started
+            assert proc.poll() is None and time.monotonic() < end, seen
+            read(1.0)
+        if when == "running":
+            while not (out / "sweep.sqlite").exists() or not rows_of(out / "sweep.sqlite"):
+                assert proc.poll() is None and time.monotonic() < end, seen
+                read(0.2)
+        os.killpg(proc.pid, signal.SIGINT)
+        read(0.5)
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGINT)   # a second Ctrl-C
+        proc.wait(timeout=120)
+        while read(1.0):
+            pass
+    finally:
+        os.close(master)
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+    text = re.sub(r"\x1b\[[0-9;?]*[A-Za-z]", "", seen.decode(errors="replace")).replace("\r", "\n")
+    lines = [x for x in text.splitlines() if x.strip() and "/40" not in x and x.strip() != "^C"]
+    assert proc.returncode == 130 and lines == ["wbc: interrupted"], text
+    if when == "running":
+        rows = rows_of(out / "sweep.sqlite")
+        assert 1 <= len(rows) < 40 and all(r["error"] == "" for r in rows.values())

@@ -298,3 +298,47 @@ def test_the_two_kinds_are_told_apart():
         run_tasks(wbc.load_robot("titan8"), load_any_scenario("crouch_rock").with_stack(Stack([ImagePoints(name="v")])))
     with pytest.raises(InputError, match="solver 'qp'"):
         run_tasks(wbc.load_robot(sc.robot), sc, "qp")
+
+
+def far_scenario(tmp_path, change) -> str:
+    """arm_obstacle changed by `change(tables)`, written to a file: its path."""
+    import tomllib
+
+    import tomli_w
+
+    from wbc.base.resources import shipped_dir
+
+    data = tomllib.loads((shipped_dir("tasks") / "arm_obstacle.toml").read_text())
+    change(data)
+    path = tmp_path / "changed.toml"
+    path.write_text(tomli_w.dumps(data))
+    return str(path)
+
+
+def test_a_task_run_whose_log_would_not_fit_is_refused_before_it_starts(tmp_path, capsys):
+    path = far_scenario(tmp_path, lambda d: d["timing"].update(dt=1e-5, duration=1e5))
+    assert main(["run", path, "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert "10000000001 steps (duration / dt) of " in err and "expected at most " in err and "(2 GiB)" in err
+    assert len(err.strip().splitlines()) == 1 and not any((tmp_path / "o").glob("*"))   # nothing written
+
+
+def test_a_stopped_task_run_says_which_signal_stopped_it():
+    from wbc.app.cli import _reason, _Terminated
+
+    sc = load_any_scenario("arm_obstacle").with_duration(0.5)
+
+    def progress(k):
+        if k == 5:
+            raise _Terminated()
+
+    run = run_tasks(wbc.load_robot(sc.robot), sc, progress=progress, stop_reason=_reason)
+    assert run.stop_reason == "SIGTERM" and run.t.size == 5 and not run.summary()["verdict"]["passed"]
+
+
+def test_a_name_with_terminal_controls_is_printed_escaped(tmp_path, capsys):
+    evil = "\u001b[2J\u001b[31mRED\u0007"
+    path = far_scenario(tmp_path, lambda d: d["obstacles"][0].update(name=evil))
+    assert main(["run", path, "--duration", "1.5", "--out", str(tmp_path / "o")]) == 0
+    out = capsys.readouterr().out   # the ball is the closest pair's at t = 1.01 s
+    assert "\x1b" not in out and "\x07" not in out and "\\x1b[2J\\x1b[31mRED" in out

@@ -264,3 +264,20 @@ def test_extends_by_name_stays_inside_tasks(tmp_path, base, message):
     (tmp_path / "s.toml").write_text(tomli_w.dumps({"extends": base, "name": "s"}))
     code, out, err = cli("stack", "--scenario", str(tmp_path / "s.toml"))
     one_line_exit_2(code, err, message)
+
+
+@pytest.mark.parametrize("element", ["visual", "collision"])
+def test_a_mesh_past_its_bound_is_refused_by_its_size_before_it_is_parsed(tmp_path, element):
+    """A 150 MB STL (a sparse file: its size alone) as a link's visual or collision mesh: one line
+    naming the mesh and the bound, exit 2, and the parser never reads it (peak memory small)."""
+    from wbc.core.robot import MAX_MESH_BYTES
+
+    (tmp_path / "meshes").mkdir()
+    with open(tmp_path / "meshes" / "big.stl", "wb") as fh:
+        fh.truncate(150_000_000)
+    mesh = f'<{element}><geometry><mesh filename="meshes/big.stl"/></geometry></{element}>'
+    (tmp_path / "big.urdf").write_text(leg_urdf(4).replace('<link name="base"/>', f'<link name="base">{mesh}</link>'))
+    code, err, rss = peak_rss_mib(["rig", str(tmp_path / "big.urdf"), "--out", str(tmp_path / "big.toml")])
+    assert code == 2 and len(err.splitlines()) == 1, err
+    assert f"big.stl is 143.1 MiB: expected at most {MAX_MESH_BYTES >> 20} MiB" in err
+    assert rss <= 500, f"peak RSS {rss:.0f} MiB"

@@ -836,12 +836,12 @@ def _run(args) -> int:
         with server:
             server.wait_for_browser(args.wait)
             summary, paths = run_and_write(robot, scenario, solver, out, None, _SIGNALS.hurried, view.observe,
-                                           args.ignore_inequalities)
+                                           args.ignore_inequalities, _reason)
             _SIGNALS.hold()
     else:
         with Progress(f"{scenario.name}, {solver}", scenario.steps + 1) as tick:
             summary, paths = run_and_write(robot, scenario, solver, out, tick, _SIGNALS.hurried,
-                                           ignore_inequalities=args.ignore_inequalities)
+                                           ignore_inequalities=args.ignore_inequalities, stop_reason=_reason)
     _SIGNALS.hold()
     print_summary(summary, paths, args.json)
     if summary["stop_reason"] != "completed" and _SIGNALS.first is None:

@@ -36,6 +36,7 @@ the sweep file) must be at the same path on every worker of a cluster.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import itertools
 import json
@@ -349,6 +350,7 @@ def frame(rows: list[dict]):
 
 
 # -- the client -----------------------------------------------------------------------------------
+DASK_LOG = "dask.log"               # the local cluster's own messages (dask_messages_to)
 IN_FLIGHT = 4                       # batches submitted ahead per worker: the client's memory is bounded
 DASHBOARD = "127.0.0.1:8787"        # the local cluster's dashboard, when asked for
 
@@ -365,10 +367,63 @@ def local_cluster(workers: int, dashboard: bool):
     # Dask's scheduler serves HTTP even without a dashboard (on 8787 by default): here on a free
     # port of 127.0.0.1 with no route
     http = {} if dashboard else {"distributed.scheduler.http.routes": [], "distributed.worker.http.routes": []}
-    with dask.config.set(http):
+    with dask.config.set(http), signals_deferred():
         return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
                             security=True, dashboard_address=DASHBOARD if dashboard else None,
                             scheduler_kwargs=None if dashboard else {"dashboard_address": "127.0.0.1:0"})
+
+
+@contextlib.contextmanager
+def signals_deferred():
+    """SIGINT and SIGTERM held while the block runs, the first one then raised again through the
+    handler it would have met (a cluster stopped halfway through its start cannot be closed:
+    Dask's exit handler fails on it with a traceback). In the main thread only; elsewhere, as is."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    got = []
+    before = {s: signal.signal(s, lambda number, frame: got.append(number)) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for s, handler in before.items():
+            signal.signal(s, handler)
+        if got:
+            signal.raise_signal(got[0])
+
+
+@contextlib.contextmanager
+def dask_messages_to(path: Path):
+    """Dask's own messages into `path` (DIR/dask.log) while the block runs: its logging in this
+    process (the scheduler's, the nannies'), and everything the worker processes it starts here
+    print, from their first line (their standard error is that file: a Ctrl-C, which the
+    terminal sends to every process of its group, interrupts them mid-import with tracebacks
+    that belong in a log, not on the user's screen)."""
+    import logging
+
+    log = logging.getLogger("distributed")
+    with open(path, "a", buffering=1) as fh:
+        handler = logging.StreamHandler(fh)
+        handler.setFormatter(logging.Formatter("%(asctime)s - %(name)s - %(levelname)s - %(message)s"))
+        kept, log.handlers = log.handlers, [handler]
+        saved = os.dup(2)
+        os.dup2(fh.fileno(), 2)
+        restored = False
+
+        def restore():   # this process's own standard error back, once the workers have theirs
+            nonlocal restored
+            if not restored:
+                os.dup2(saved, 2)
+                os.close(saved)
+                restored = True
+        try:
+            yield restore
+        finally:
+            restore()
+            log.handlers = kept
 
 
 def _connect(scheduler: str):
@@ -405,9 +460,12 @@ def run_sweep(sweep: Sweep, out: Path, workers: int | None = None, scheduler: st
             progress(len(done), failed)
         if len(done) < sweep.count:
             cluster = client = None
+            stack = contextlib.ExitStack()
             try:
                 if scheduler is None:
+                    messages = stack.enter_context(dask_messages_to(out / DASK_LOG))
                     cluster = local_cluster(workers or os.cpu_count() or 1, dashboard)
+                    messages()
                     from dask.distributed import Client
                     client = Client(cluster)
                 else:
@@ -432,10 +490,11 @@ def run_sweep(sweep: Sweep, out: Path, workers: int | None = None, scheduler: st
                         pending.add(client.submit(run_batch, sweep.data, str(sweep.path), batch, pure=False))
                 seconds = time.perf_counter() - tic
             finally:
-                if client is not None:
-                    client.close()
-                if cluster is not None:
-                    cluster.close()
+                with stack:   # Dask's messages go to its log until its processes are gone
+                    if client is not None:
+                        client.close()
+                    if cluster is not None:
+                        cluster.close()
         table = frame(store.rows())
         # the runs' wall time from the first submission to the last row (the cluster's start
         # not included), the workers that ran them, and how many ran now

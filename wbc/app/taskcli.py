@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from ..base.jsonio import strict_json
+from ..base.text import one_line
 from ..lab.taskrun import TaskRun, run_tasks
 
 TASK_RUN_FILES = ("run.npz", "summary.json", "run.html")
@@ -43,11 +44,21 @@ def write_outputs(run: TaskRun, summary: dict, out: Path, hurried) -> dict[str, 
 
 
 def run_and_write(robot, scenario, solver: str, out: Path, progress, hurried, observe=None,
-                  ignore_inequalities: bool = False) -> tuple[dict, dict]:
-    """The scenario's run with its files written: (summary, paths); `observe`: a live view's."""
-    run = run_tasks(robot, scenario, solver, progress=progress, observe=observe, ignore_inequalities=ignore_inequalities)
+                  ignore_inequalities: bool = False, stop_reason=None) -> tuple[dict, dict]:
+    """The scenario's run with its files written: (summary, paths); `observe`: a live view's;
+    `stop_reason(exception)`: what a stopped run's reason says (the CLI's: which signal)."""
+    run = run_tasks(robot, scenario, solver, progress=progress, observe=observe, ignore_inequalities=ignore_inequalities,
+                    stop_reason=stop_reason)
     summary = run.summary()
     return summary, write_outputs(run, summary, out, hurried)
+
+
+def _shown(text) -> str:
+    """A name from a user's file (an obstacle's, a task's, a pair's) for the table: one line of
+    printable characters (a control character escaped: it cannot drive the terminal), no markup."""
+    from rich.markup import escape
+
+    return escape(one_line(text))
 
 
 def print_summary(s: dict, paths: dict, as_json: bool) -> None:
@@ -56,27 +67,26 @@ def print_summary(s: dict, paths: dict, as_json: bool) -> None:
         print(strict_json(s))
         return
     from rich.console import Console
-    from rich.markup import escape
     from rich.table import Table
 
-    table = Table(title=escape(f"wbc run: {s['robot']}, {s['scenario']}, {s['solver']} ({s['steps']} steps, "
+    table = Table(title=_shown(f"wbc run: {s['robot']}, {s['scenario']}, {s['solver']} ({s['steps']} steps, "
                                f"t = 0 .. {s['duration_s']:.3f} s)"))
     table.add_column("figure")
     table.add_column("value", justify="right")
     for name, e in s["final_error"].items():
-        table.add_row(escape(f"{name}: error at the start, at the end"), f"{s['initial_error'][name]:.4g}, {e:.4g}")
+        table.add_row(_shown(f"{name}: error at the start, at the end"), f"{s['initial_error'][name]:.4g}, {e:.4g}")
     if s["pairs_watched"]:
-        table.add_row(f"closest of {s['pairs_watched']} watched pairs", escape(
+        table.add_row(f"closest of {s['pairs_watched']} watched pairs", _shown(
             f"{s['distance_min_m'] * 1e3:.3f} mm ({s['distance_min_pair']}, t = {s['distance_min_t_s']:.3f} s)"))
     if s["pairs_not_watched"]:
         names = s["pairs_not_watched"]
-        table.add_row(escape(f"{len(names)} pairs not watched (within 1 mm at the neutral pose)"),
-                      escape(", ".join(names[:4]) + (f", … ({len(names) - 4} more: summary.json)" if len(names) > 4 else "")))
+        table.add_row(_shown(f"{len(names)} pairs not watched (within 1 mm at the neutral pose)"),
+                      _shown(", ".join(names[:4]) + (f", … ({len(names) - 4} more: summary.json)" if len(names) > 4 else "")))
     table.add_row("largest |u| / its limit", f"{s['u_over_limit_max']:.4f}")
     for name, share in s["levels_met"].items():
         worst = s["violation_max"][name]
         conflict = s["conflicts"].get(name)
-        table.add_row(escape(f"level {name}"), escape(f"met {100 * share:.1f} % of the steps" + (
+        table.add_row(_shown(f"level {name}"), _shown(f"met {100 * share:.1f} % of the steps" + (
             f"; violated by up to {worst:.3g}" + (f" ({', '.join(conflict[:3])})" if conflict else "") if worst > 1e-9
             else "")))
     table.add_row("median controller step", "n/a" if s["step_time_median_us"] is None
@@ -84,7 +94,7 @@ def print_summary(s: dict, paths: dict, as_json: bool) -> None:
     verdict = s["verdict"]
     over = s.get("over_bounds", {})
     failed = [k + (f" ({'; '.join(over[k])})" if k in over else "") for k, ok in verdict["checks"].items() if not ok]
-    table.add_row("verdict", "passed" if verdict["passed"] else f"[bold red]FAILED[/]: {escape(', '.join(failed))}")
+    table.add_row("verdict", "passed" if verdict["passed"] else f"[bold red]FAILED[/]: {_shown(', '.join(failed))}")
     Console(width=None if sys.stdout.isatty() else 120).print(table)
     for path in paths.values():
         print(path)

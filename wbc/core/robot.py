@@ -473,8 +473,9 @@ def load_urdf(path: Path, package_dirs: list[Path] = (), floating: bool = True) 
     frame) and its visual geometry; `package://PKG/...` meshes are looked for in `package_dirs`
     (folders holding PKG), the URDF's folder, ROS_PACKAGE_PATH. A file Pinocchio cannot read, or
     a mesh not found, is a one-line ModelError."""
-    _utf8(read_regular_file(path, MAX_URDF_BYTES, "URDF file"), path, "URDF")   # before the parser
+    text = _utf8(read_regular_file(path, MAX_URDF_BYTES, "URDF file"), path, "URDF")   # before the parser
     dirs = [str(d) for d in package_dirs] + [str(path.parent)]
+    check_mesh_sizes(text, path, dirs)
     model = visual = None
     with _native_stderr() as said:
         try:
@@ -502,6 +503,40 @@ def load_urdf(path: Path, package_dirs: list[Path] = (), floating: bool = True) 
     if isinstance(failure, ModelError):
         raise failure
     raise ModelError(f"{path}: not a URDF Pinocchio can read ({_why(text, said())})")
+
+
+def mesh_files(text: str, urdf: Path, dirs: list[str]) -> list[Path]:
+    """The files of the URDF's <mesh filename=...> elements (visual and collision) that exist,
+    found as Pinocchio finds them: package://PKG/REST in a folder of `dirs` or ROS_PACKAGE_PATH
+    holding PKG, file:// and absolute paths as they are, other paths relative to the URDF."""
+    import xml.etree.ElementTree as ET
+
+    try:
+        root = ET.fromstring(text)
+    except ET.ParseError:
+        return []   # Pinocchio's parser says what is wrong with it
+    roots = [*dirs, *filter(None, os.environ.get("ROS_PACKAGE_PATH", "").split(os.pathsep))]
+    found = []
+    for mesh in root.iter("mesh"):
+        name = mesh.get("filename", "")
+        if name.startswith("package://"):
+            candidates = [Path(d) / name[len("package://"):] for d in roots]
+        elif name.startswith("file://"):
+            candidates = [Path(name[len("file://"):])]
+        else:
+            candidates = [urdf.parent / name]
+        found += [c for c in candidates if c.is_file()][:1]
+    return found
+
+
+def check_mesh_sizes(text: str, urdf: Path, dirs: list[str]) -> None:
+    """Every mesh file of the URDF at most MAX_MESH_BYTES, checked by its size before any is
+    parsed: a one-line ModelError naming the first one past it."""
+    for mesh in mesh_files(text, urdf, dirs):
+        size = mesh.stat().st_size
+        if size > MAX_MESH_BYTES:
+            raise ModelError(f"{urdf}: mesh {mesh} is {size / 2**20:.1f} MiB: expected at most "
+                             f"{MAX_MESH_BYTES >> 20} MiB (wbc.core.robot.MAX_MESH_BYTES)")
 
 
 def load_collision(model: pin.Model, path: Path, package_dirs: list[Path] = ()) -> pin.GeometryModel | None:
@@ -594,6 +629,7 @@ def _why(message: str, native: str) -> str:
 
 
 MAX_URDF_BYTES = 64 << 20   # 64 MiB
+MAX_MESH_BYTES = 64 << 20   # a mesh file: twice example-robot-data's largest (go1's trunk.dae, 28.8 MB)
 
 
 @contextlib.contextmanager

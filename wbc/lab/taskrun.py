@@ -35,6 +35,7 @@ from ..core.robot import Robot
 from ..core.solvers import ClosedForm, HierarchicalQP
 from ..core.state import State
 from ..core.task import Stack
+from .log import MAX_LOG_BYTES
 from .taskscenario import TaskScenario
 
 SOLVERS = {"hqp": HierarchicalQP, "closed-form": ClosedForm}
@@ -179,12 +180,14 @@ def scenario_robot(robot: Robot, scenario: TaskScenario) -> Robot:
 def run_tasks(robot: Robot, scenario: TaskScenario, solver: str | None = None,
               progress: Callable[[int], None] | None = None,
               observe: Callable[[int, float, np.ndarray, np.ndarray, float], None] | None = None,
-              ignore_inequalities: bool = False) -> TaskRun:
+              ignore_inequalities: bool = False,
+              stop_reason: Callable[[BaseException], str] | None = None) -> TaskRun:
     """The scenario's run (module doc) on `robot` among the scenario's obstacles, by `solver`
     ("hqp" or "closed-form"; default: the scenario's; the closed form refuses a stack with
     inequality tasks unless `ignore_inequalities`). `progress(k)` after every step; `observe(k,
     t, q, errors, closest)` at every logged state (a live view). A stop (an error, Ctrl-C) keeps
-    every completed step: the run is returned with the reason (its verdict fails)."""
+    every completed step: the run is returned with the reason, `stop_reason(exception)` where
+    given (its verdict fails). A log past MAX_LOG_BYTES is refused before the run."""
     solver = solver or scenario.solver
     if solver not in SOLVERS:
         raise InputError(f"solver {solver!r}: expected one of {', '.join(SOLVERS)}")
@@ -198,6 +201,12 @@ def run_tasks(robot: Robot, scenario: TaskScenario, solver: str | None = None,
     every = collision_pairs(robot)
     columns = np.array([every.index(p) for p in pairs], dtype=int)
     K, dt = scenario.steps + 1, scenario.dt
+    n_parts, n_levels = sum(len(ps) for _, _, ps in probes), len(scenario.stack.levels)
+    per_step = 8 * (robot.model.nq + robot.n_joints + n_parts + 4 + n_levels) + n_levels   # t, closest, pair, time; met
+    if K * per_step > MAX_LOG_BYTES:
+        raise InputError(f"{scenario.source}: {K} steps (duration / dt) of {per_step} bytes: the log would take "
+                         f"{K * per_step / 2**30:.3g} GiB: expected at most {MAX_LOG_BYTES // per_step} steps "
+                         f"({MAX_LOG_BYTES / 2**30:g} GiB)")
     state = State.standing(robot)
     t = np.arange(K) * dt
     q = np.zeros((K, robot.model.nq))
@@ -242,8 +251,8 @@ def run_tasks(robot: Robot, scenario: TaskScenario, solver: str | None = None,
             if progress is not None:
                 progress(done)
     except (Exception, KeyboardInterrupt) as exc:   # noqa: BLE001 - every cause keeps the completed steps
-        reason = ("interrupted" if isinstance(exc, KeyboardInterrupt) else
-                  f"error: {exc}" if str(exc) else f"stopped: {type(exc).__name__}")
+        reason = (stop_reason(exc) if stop_reason is not None else "interrupted" if isinstance(exc, KeyboardInterrupt)
+                  else f"error: {exc}" if str(exc) else f"stopped: {type(exc).__name__}")
     n = max(done - 1, 0)
     return TaskRun(robot, scenario, solver, t[:done], q[:done], u[:n], errors[:done], tuple(p[0] for p in parts),
                    tuple(p[1] for p in parts),
