@@ -906,6 +906,8 @@ def _print_summary(s: dict, files: dict) -> None:
         (f"{image}: RMS |x - x_d|, controlled", _figure(s["error_rms_px"], ".3f") + " px"),
         (f"{image}: peak |x - x_d|, robot not moving", _figure(s["still_error_peak_px"], ".3f") + " px"),
         (f"{image}: RMS |x - x_d|, robot not moving", _figure(s["still_error_rms_px"], ".3f") + " px"),
+        (f"{image}: peak |x - x_d| in the images the law was given (held frames, detected)",
+         _figure(s["frame_error_peak_px"], ".3f") + " px"),
         ("peak ratio controlled / not moving", _figure(s["peak_ratio"], ".4f")),
         ("largest stance-distance error |l - l_d|", _figure(s["stance_error_max_m"], ".4f", 1e3) + " mm"),
         ("largest foot slip (displacement): its slide (horizontal), rise", _figure(s["foot_slip_max_m"], ".4f", 1e3)

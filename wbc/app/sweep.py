@@ -367,7 +367,7 @@ def local_cluster(workers: int, dashboard: bool):
     # Dask's scheduler serves HTTP even without a dashboard (on 8787 by default): here on a free
     # port of 127.0.0.1 with no route
     http = {} if dashboard else {"distributed.scheduler.http.routes": [], "distributed.worker.http.routes": []}
-    with dask.config.set(http), signals_deferred():
+    with dask.config.set(http):
         return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
                             security=True, dashboard_address=DASHBOARD if dashboard else None,
                             scheduler_kwargs=None if dashboard else {"dashboard_address": "127.0.0.1:0"})
@@ -464,7 +464,8 @@ def run_sweep(sweep: Sweep, out: Path, workers: int | None = None, scheduler: st
             try:
                 if scheduler is None:
                     messages = stack.enter_context(dask_messages_to(out / DASK_LOG))
-                    cluster = local_cluster(workers or os.cpu_count() or 1, dashboard)
+                    with signals_deferred():   # a signal now stops the sweep once `cluster` can be closed
+                        cluster = local_cluster(workers or os.cpu_count() or 1, dashboard)
                     messages()
                     from dask.distributed import Client
                     client = Client(cluster)
