@@ -398,17 +398,20 @@ def signals_deferred():
 @contextlib.contextmanager
 def dask_messages_to(path: Path):
     """Dask's own messages into `path` (DIR/dask.log) while the block runs: its logging in this
-    process (the scheduler's, the nannies'), and everything the worker processes it starts here
-    print, from their first line (their standard error is that file: a Ctrl-C, which the
+    process (the scheduler's, the nannies', and tornado's and asyncio's under them: an interrupt
+    inside one of Dask's calls is logged there), and everything the worker processes it starts
+    here print, from their first line (their standard error is that file: a Ctrl-C, which the
     terminal sends to every process of its group, interrupts them mid-import with tracebacks
     that belong in a log, not on the user's screen)."""
     import logging
 
-    log = logging.getLogger("distributed")
+    loggers = [logging.getLogger(name) for name in ("distributed", "tornado", "asyncio")]
     with open(path, "a", buffering=1) as fh:
         handler = logging.StreamHandler(fh)
         handler.setFormatter(logging.Formatter("%(asctime)s - %(name)s - %(levelname)s - %(message)s"))
-        kept, log.handlers = log.handlers, [handler]
+        kept = [(log.handlers, log.propagate) for log in loggers]
+        for log in loggers:
+            log.handlers, log.propagate = [handler], False
         saved = os.dup(2)
         os.dup2(fh.fileno(), 2)
         restored = False
@@ -423,7 +426,8 @@ def dask_messages_to(path: Path):
             yield restore
         finally:
             restore()
-            log.handlers = kept
+            for log, (handlers, propagate) in zip(loggers, kept):
+                log.handlers, log.propagate = handlers, propagate
 
 
 def _connect(scheduler: str):
