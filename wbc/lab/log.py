@@ -49,7 +49,8 @@ class RunResult:
     t: np.ndarray  #: (K,) s
     q: np.ndarray = logged("nq")  #: (K, nq) the true configuration [p (m), quaternion x y z w, joint angles (rad)]
     u: np.ndarray = logged("nj")  #: (K, nj) rad/s; u[k] is applied over [t_k, t_k+1)
-    x_image: np.ndarray = logged("m")  #: (K, m) px, the camera's image at t_k (the last frame's between frames; detected)
+    #: (K, m) px, the camera's image at t_k (between a camera's frames the last frame's; detected)
+    x_image: np.ndarray = logged("m")
     #: (K, m) px, the true projection at t_k: what a camera would see then (the summary's error figures)
     x_true: np.ndarray = logged("m")
     #: (K, m) px, the features the law used at t_k (latency; with feed-forward: predicted for t_k)

@@ -33,7 +33,8 @@ MAX_TEXT_CHARS = 1 << 16     # one string of run.npz (a stack's description, a p
 # None (any: the estimator's features are 0 or m)
 RUN_SCHEMA: dict[str, tuple[str, tuple]] = {
     "t": ("f", ("T",)), "q": ("f", ("T", "nq")), "u": ("f", ("T", "nj")),
-    "x": ("f", ("T", "m")), "x_image": ("f", ("T", "m")), "x_true": ("f", ("T", "m")), "x_still": ("f", ("T", "m")), "x_d": ("f", ("m",)),
+    "x": ("f", ("T", "m")), "x_image": ("f", ("T", "m")), "x_true": ("f", ("T", "m")), "x_still": ("f", ("T", "m")),
+    "x_d": ("f", ("m",)),
     "ff_velocity": ("f", ("T", None)), "jacobian": ("f", ("T", None, 6)), "jacobian_error": ("f", ("T", None)),
     "targets": ("f", ("T", "p", 3)), "law_points": ("f", ("T", "p", 3)), "l": ("f", ("T", "pairs")), "l_d": ("f", ("pairs",)),
     "slip": ("f", ("T", "n", 3)), "footholds": ("f", ("n", 3)),

@@ -14,10 +14,11 @@ The verdict (`summary()["verdict"]`): the run completed, every value is finite, 
 the scenario's [expect] hold: the least distance at or above distance_min_m, every servo error's
 final value in metres (its rows in m/s: positions, distances, the centre of mass) at most
 error_max_m and every one in radians (orientations, joint postures) at most error_max_rad (a
-scenario that bounds one unit bounds both where its stack servoes both), every |u_j| / limit_j at most u_over_limit_max (+ U_TOLERANCE), every inequality level's
-violation at every step at most violation_max (default 1e-6 in its rows' units: a constraint the
-solver could not meet fails the run; the summary names the rows that conflicted, at the step of
-the level's largest violation).
+scenario that bounds one unit bounds both where its stack servoes both), every |u_j| / limit_j
+at most u_over_limit_max (+ U_TOLERANCE), every inequality level's violation at every step at
+most violation_max (default 1e-6 in its rows' units: a constraint the solver could not meet
+fails the run; the summary names the rows that conflicted, at the step of the level's largest
+violation).
 """
 
 from __future__ import annotations
