@@ -41,6 +41,7 @@ from pathlib import Path
 from ..base.version import __version__
 from ..base.errors import InputError, WbcError, WbcWarning
 from ..base.text import one_line as _one_line
+from ..base.text import table_text as _text
 
 
 def Progress(label: str, total: int):   # noqa: N802 - the class, imported when a command first draws one
@@ -866,13 +867,6 @@ def _stack(args) -> int:
     print(f"{scenario.name} on {robot.name}")
     print(scenario.stack.describe(robot, n_features))
     return 0
-
-
-def _text(value) -> str:
-    """A name from a user's file, safe to print in a rich table: one line, no markup."""
-    from rich.markup import escape
-
-    return escape(_one_line(value))
 
 
 def _level_row(lv: dict, steps: int) -> str:

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from ..base.jsonio import strict_json
-from ..base.text import one_line
+from ..base.text import table_text as _shown
 from ..lab.taskrun import TaskRun, run_tasks
 
 TASK_RUN_FILES = ("run.npz", "summary.json", "run.html")
@@ -51,14 +51,6 @@ def run_and_write(robot, scenario, solver: str, out: Path, progress, hurried, ob
                     stop_reason=stop_reason)
     summary = run.summary()
     return summary, write_outputs(run, summary, out, hurried)
-
-
-def _shown(text) -> str:
-    """A name from a user's file (an obstacle's, a task's, a pair's) for the table: one line of
-    printable characters (a control character escaped: it cannot drive the terminal), no markup."""
-    from rich.markup import escape
-
-    return escape(one_line(text))
 
 
 def print_summary(s: dict, paths: dict, as_json: bool) -> None:

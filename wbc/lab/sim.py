@@ -410,11 +410,10 @@ class Simulation:
             self.slip = feet - self.original
             # the true projection: the image itself at a frame (projected, noiseless: the same
             # call), projected here between frames
-            done = np.arange(self.done)
-            x_true, x_image, q, targets = log["x_true"], log["x_image"], log["q"], log["targets"]
-            x_true[done[due[done]]] = x_image[done[due[done]]]
-            for k in done[~due[done]]:
-                x_true[k] = self.truth.image(q[k], targets[k])
+            framed = due[:self.done]
+            log["x_true"][:self.done][framed] = log["x_image"][:self.done][framed]
+            for k in np.flatnonzero(~framed):
+                log["x_true"][k] = self.truth.image(log["q"][k], log["targets"][k])
 
     def run_steps(self, log: dict[str, np.ndarray], observe: Observer | None = None,
                   progress: Callable[[int], None] | None = None) -> None:

@@ -197,13 +197,14 @@ def run_tasks(robot: Robot, scenario: TaskScenario, solver: str | None = None,
     settings = dict(ignore_inequalities=ignore_inequalities) if solver == "closed-form" else {}
     c = Controller(robot, scenario.stack, SOLVERS[solver](rtol=scenario.rank_rtol, **settings), 0, dt=scenario.dt)
     probes = servo_probes(robot, scenario.stack, scenario.dt)
-    _check_bounds(scenario, [part for _, _, ps in probes for part in ps])
+    parts = [part for _, _, ps in probes for part in ps]   # every servo error, in the log's order
+    _check_bounds(scenario, parts)
     pairs = guarded_pairs(robot, scenario.stack)
     every = collision_pairs(robot)
     columns = np.array([every.index(p) for p in pairs], dtype=int)
     K, dt = scenario.steps + 1, scenario.dt
-    n_parts, n_levels = sum(len(ps) for _, _, ps in probes), len(scenario.stack.levels)
-    per_step = 8 * (robot.model.nq + robot.n_joints + n_parts + 4 + n_levels) + n_levels   # t, closest, pair, time; met
+    n_levels = len(scenario.stack.levels)
+    per_step = 8 * (robot.model.nq + robot.n_joints + len(parts) + 4 + n_levels) + n_levels   # t, closest, pair, time; met
     if K * per_step > MAX_LOG_BYTES:
         raise InputError(f"{scenario.source}: {K} steps (duration / dt) of {per_step} bytes: the log would take "
                          f"{K * per_step / 2**30:.3g} GiB: expected at most {MAX_LOG_BYTES // per_step} steps "
@@ -212,12 +213,11 @@ def run_tasks(robot: Robot, scenario: TaskScenario, solver: str | None = None,
     t = np.arange(K) * dt
     q = np.zeros((K, robot.model.nq))
     u = np.zeros((K - 1, robot.n_joints))
-    parts = [part for _, _, ps in probes for part in ps]
     errors = np.zeros((K, len(parts)))
     closest, closest_pair = np.full(K, np.nan), np.full(K, -1)
-    met = np.zeros((K - 1, len(scenario.stack.levels)), bool)
-    violation = np.zeros((K - 1, len(scenario.stack.levels)))
-    conflicts = [()] * len(scenario.stack.levels)
+    met = np.zeros((K - 1, n_levels), bool)
+    violation = np.zeros((K - 1, n_levels))
+    conflicts = [()] * n_levels
     step_time = np.zeros(K - 1)
     done, reason = 0, "completed"
 
