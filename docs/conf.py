@@ -10,7 +10,7 @@ copyright = "2026, the wbc authors"
 extensions = ["sphinx.ext.autodoc", "sphinx.ext.napoleon", "myst_parser"]
 source_suffix = {".rst": "restructuredtext", ".md": "markdown"}
 root_doc = "index"
-exclude_patterns = ["_build"]
+exclude_patterns = ["_build", "figures"]   # figures/: stored command outputs, held against the pages by tests/test_figures.py
 
 autodoc_member_order = "bysource"
 autodoc_typehints = "description"

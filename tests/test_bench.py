@@ -5,6 +5,7 @@ import json
 import pytest
 
 from wbc.app.bench import _grid, octopod_rig, stats
+from wbc.app.benchreport import markdown
 from wbc.app.cli import main
 from wbc.core.robot import load_robot
 
@@ -32,6 +33,9 @@ def test_bench_without_peers_writes_its_json_and_plot(tmp_path, capsys):
     assert row["distance_min_m"] >= 0.005 - 1e-4 and row["reach_error_m"] < 0.01
     assert result["runs"] == {}   # the whole runs (--runs N, a rendered one among them) are timed by hand
     assert (tmp_path / "scaling.png").read_bytes()[:4] == b"\x89PNG"
+    report = (tmp_path / "bench.md").read_text()
+    assert report == markdown(result) and "| wbc closed form (eq. 14), titan8 |" in report
+    assert "## Whole runs" not in report          # no part that was not timed
 
 
 def test_synthetic_octopod_and_template_grid(tmp_path):

@@ -1,31 +1,49 @@
-"""The pages' fast figures, re-measured: each figure README.md or docs/measurements.md states of a
-run that takes seconds is computed again here and must appear on its page as the page writes it
-(issue 34, C7). A figure that moves fails this test until its page says the new value. The slow
-figures (`wbc bench`'s timings, the sweeps) are the benchmark's, dated on their page.
+"""The pages' figures held against what measures them. The fast ones (a run of seconds) are
+computed again here and must appear on their page as the page writes it: a figure that moves
+fails this test until its page says the new value. The bench's (timings) are held against the
+stored output of `wbc bench --out docs/figures`, dated: every block of its report on its page,
+and no time on either page that is not in one of them.
 """
 
 from __future__ import annotations
 
 import functools
+import json
+import re
 
 import numpy as np
 import pinocchio as pin
 import pytest
 
 import wbc
+from wbc.app.benchreport import blocks, markdown
 from wbc.base.resources import shipped_dir
 from wbc.core.kinematics import Kinematics
 from wbc.lab.scenario import load_any_scenario, load_scenario
 from wbc.lab.taskrun import run_tasks
 
-README = (shipped_dir("tasks").parent / "README.md").read_text()
-MEASUREMENTS = (shipped_dir("tasks").parent / "docs" / "measurements.md").read_text()
+ROOT = shipped_dir("tasks").parent
+README = (ROOT / "README.md").read_text()
+MEASUREMENTS = (ROOT / "docs" / "measurements.md").read_text()
+STORED = ROOT / "docs" / "figures"
+BENCH = json.loads((STORED / "bench.json").read_text())
+BENCH_PAGES = {"README.md": (README, ("headline", "arm")),
+               "docs/measurements.md": (MEASUREMENTS, ("date", "steps", "scaling", "api", "runs", "arm"))}
 
 
 @functools.cache
-def sway(scenario: str = "sway_horizontal", plant: str = "kinematic") -> dict:
+def sway(scenario: str = "sway_horizontal", plant: str = "kinematic", robot: str | None = None) -> dict:
     sc = load_scenario(scenario).with_plant(plant)
-    return wbc.summarize(wbc.run(wbc.load_robot(sc.robot), sc))
+    return wbc.summarize(wbc.run(wbc.load_robot(robot or sc.robot), sc))
+
+
+def plants_row(robot: str) -> str:
+    """The README's row of `wbc plants --robot R` for the paper's sway: the peak ratio on each
+    plant, then MuJoCo's stance error, foot slide / rise / contact roll, cone use, feet off."""
+    k, m = sway(robot=robot), sway(robot=robot, plant="mujoco")
+    return (f"| {robot} | {k['peak_ratio']:.4f} | {m['peak_ratio']:.4f} | {1e3 * m['stance_error_max_m']:.2f} mm | "
+            f"{1e3 * m['foot_slide_max_m']:.3f} / {1e3 * m['foot_rise_max_m']:.3f} / "
+            f"{1e3 * m['contact_roll_max_m']:.2f} mm | {m['friction_cone_max']:.2f} | {m['foot_lift_steps']} steps |")
 
 
 @functools.cache
@@ -51,10 +69,8 @@ FIGURES = [   # (what, its value now, the text the page writes, the page)
     ("the paper's sway: the controlled peak", lambda: sway()["error_peak_px"], "{:.2f} px", README),
     ("the paper's sway: the controlled RMS", lambda: sway()["error_rms_px"], "{:.2f} px", README),
     ("feed-forward", lambda: sway("sway_feedforward")["peak_ratio"], "fed forward {:.4f}", README),
-    ("titan8 on MuJoCo: peak ratio", lambda: sway(plant="mujoco")["peak_ratio"], "| titan8 | 0.0898 | {:.4f} |", README),
-    ("titan8 on MuJoCo: slide / rise / roll",
-     lambda: tuple(1e3 * sway(plant="mujoco")[k] for k in ("foot_slide_max_m", "foot_rise_max_m", "contact_roll_max_m")),
-     "{:.3f} / {:.3f} / {:.2f} mm", README),
+    *[(f"{robot} on both plants", functools.partial(plants_row, robot), "{}", README)
+      for robot in ("titan8", "solo12", "go1", "anymal", "hexapod")],
     ("RLS from the wrong model", lambda: sway("sway_miscalibrated_rls")["peak_ratio"], "**{:.4f}**", MEASUREMENTS),
     ("Broyden from the wrong model", lambda: sway("sway_miscalibrated_broyden")["peak_ratio"], "**{:.4f}**",
      MEASUREMENTS),
@@ -82,3 +98,27 @@ def test_the_page_states_the_figure_as_measured_now(what, value, text, page):
         return
     shown = text.format(*v) if isinstance(v, tuple) else text.format(v)
     assert shown in page, f"{what}: the page should say {shown!r}"
+
+
+def test_the_stored_bench_is_a_whole_run_and_its_report():
+    """docs/figures holds one complete `wbc bench` (the peers, the whole runs, the arm reach's
+    four solvers) and the report that command wrote from it."""
+    assert len(BENCH["steps"]) == 9 and len(BENCH["arm_reach"]) == 4 and len(BENCH["runs"]) == 4
+    assert all(r["failure"] is None for r in BENCH["arm_reach"].values())
+    assert (STORED / "bench.md").read_text() == markdown(BENCH)
+    assert (STORED / "scaling.png").read_bytes()[:4] == b"\x89PNG"
+
+
+@pytest.mark.parametrize("page", BENCH_PAGES)
+def test_the_page_states_the_stored_bench_and_no_other_time(page):
+    """Each of the page's bench blocks as the stored run's report writes it, the run's date on
+    the page; with those blocks taken out, no figure in µs is left on the page (none of an
+    earlier run, none measured by hand)."""
+    text, names = BENCH_PAGES[page]
+    report = blocks(BENCH)
+    assert f"`wbc bench` on {BENCH['machine']['time'][:10]}" in text
+    for name in names:
+        assert report[name] in text, f"{page}: its '{name}' block should read\n{report[name]}"
+        text = text.replace(report[name], "")
+    left = re.findall(r"[^\n]{0,40}[0-9] µs", text)
+    assert not left, f"{page}: times that are not the stored bench's: {left}"

@@ -9,6 +9,7 @@ The default solver follows the stack; the closed form refuses inequality tasks u
 from __future__ import annotations
 
 import functools
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -17,7 +18,7 @@ from hypothesis import given, settings, strategies as st
 import oracles
 import wbc
 from wbc.core.controller import Controller
-from wbc.core.kinematics import collision_distances
+from wbc.core.kinematics import collision_distances, collision_pairs
 from wbc.core.solvers import ClosedForm
 from wbc.core.state import State
 from wbc.core.task import Rows, Stack
@@ -174,3 +175,96 @@ def test_an_estimators_test_motions_stay_within_the_model_limits(solver):
     law = ctl.u.copy()
     assert np.max(np.abs(law) / v) == pytest.approx(1.0, rel=1e-9)     # the law alone at its limit
     assert np.all(np.abs(sol.u) <= v * (1 + 1e-12)) and not np.array_equal(sol.u, law)   # a test motion, within
+
+
+G1_REACH = """kind = "tasks"
+name = "g1_reach"
+description = "g1 reaches ahead with its right hand, self-collision kept at 10 mm"
+robot = "{rig}"
+solver = "hqp"
+
+[timing]
+dt = 0.01
+duration = 1.0
+
+[stack]
+constraints = ["limits", "speed", "collision"]
+levels = [["feet"], ["reach"], ["rest"]]
+
+[tasks.limits]
+type = "joint_position_limits"
+margin = 0.0
+
+[tasks.speed]
+type = "joint_velocity_limits"
+
+[tasks.collision]
+type = "collision_avoidance"
+influence = 0.05
+safety = 0.010
+damping = 0.5
+pairs = "all"
+
+[tasks.feet]
+type = "fixed_feet"
+gain = 5.0
+
+[tasks.reach]
+type = "frame_task"
+frame = "right_rubber_hand"
+position = [0.3, -0.2, 0.1]
+gain = 2.0
+
+[tasks.rest]
+type = "posture"
+gain = 1.0
+
+[expect]
+error_max_m = 10.0
+error_max_rad = 10.0
+"""
+
+
+@pytest.mark.slow
+def test_g1s_infeasible_start_gives_bounded_rates_names_the_pairs_and_fails(tmp_path):
+    """g1 from example-robot-data as a new user rigs it (`wbc rig`, its proposal unedited), then
+    reaching with self-collision at d_s = 10 mm: at q = 0 several watched pairs already sit inside
+    d_s (the torso and a shoulder at 7.8 mm, each elbow and its wrist), so the constraint level
+    cannot be met. Every command within the URDF's velocity limits, the level's conflict named
+    as pairs that start inside d_s, the hand still closing on its target, `wbc run --check` exits 1
+    on violation_max alone (the error bounds here are loose)."""
+    import json
+    import subprocess
+    import sys
+
+    from example_robot_data.robots_loader import getModelPath
+
+    urdf = "g1_description/urdf/g1_29dof_rev_1_0.urdf"
+    urdf = Path(getModelPath(urdf)) / urdf
+    rig = tmp_path / "g1.toml"
+    done = subprocess.run([sys.executable, "-m", "wbc.app.cli", "rig", str(urdf), "--out", str(rig)],
+                          capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr
+    scenario = tmp_path / "g1_reach.toml"
+    scenario.write_text(G1_REACH.format(rig=rig))
+    done = subprocess.run([sys.executable, "-m", "wbc.app.cli", "run", str(scenario), "--check", "--out",
+                           str(tmp_path / "o")], capture_output=True, text=True, timeout=600)
+    assert done.returncode == 1, done.stdout + done.stderr
+    s = json.loads((tmp_path / "o" / "summary.json").read_text())
+    assert s["u_over_limit_max"] <= 1 + 1e-9
+    failed = [k for k, ok in s["verdict"]["checks"].items() if not ok]
+    assert failed == ["violation_max"], s["verdict"]
+    assert "violation_max" in done.stdout and "violated by up to" in done.stdout
+    level = next(n for n in s["violation_max"] if n.startswith("limits"))
+    assert s["violation_max"][level] > 1e-3
+    assert s["final_error"]["reach"] < 0.5 * s["initial_error"]["reach"]
+
+    robot = wbc.load_robot(str(rig))
+    names = collision_pairs(robot)
+    start = collision_distances(robot, State.standing(robot).q)
+    assert s["distance_min_t_s"] == 0.0 and s["distance_min_m"] == pytest.approx(start.min(), abs=1e-9)
+    assert start.min() < 0.010
+    conflicts = s["conflicts"][level]
+    assert conflicts and all(row.startswith("collision: ") for row in conflicts), conflicts
+    for row in conflicts:
+        assert start[names.index(row.removeprefix("collision: "))] < 0.010, row

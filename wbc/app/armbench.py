@@ -37,6 +37,7 @@ from ..core.kinematics import collision_distances, collision_pairs
 from ..core.robot import Robot, load_collision, load_urdf, robot_from_model
 from ..core.state import State
 from ..core.tasks import CollisionAvoidance, FrameTask, JointPositionLimits, JointVelocityLimits, Regularization
+from .bench import peer_versions
 
 TARGET = (0.15, 0.0, 0.25)   # m: near the base, where the unguarded reach runs the hand into link 1
 GAIN, DT, STEPS = 2.0, 0.01, 300
@@ -44,9 +45,18 @@ SAFETY, INFLUENCE, DAMPING = 0.005, 0.05, 0.5
 FRAME = "panda_hand"
 # mink's environment (pink's and placo's are wbc.app.bench.PEERS'): pinned, as the others
 MINK_PACKAGES = ["mink==1.3.0", "qpsolvers[daqp]==4.13.0"]
+WBC_ARM = "wbc HQP (panda arm reach)"
 ARM_PEERS = {"pink solve_ik (panda arm reach)": ("pink", "arm_pink_worker.py"),
              "placo KinematicsSolver (panda arm reach)": ("placo", "arm_placo_worker.py"),
              "mink solve_ik (panda arm reach)": ("mink", "arm_mink_worker.py")}
+SETTINGS = {   # what each candidate is given (the module doc), as the report states it
+    WBC_ARM: "limits and collisions strictly above the reach; a joint regularisation, no posture task",
+    "pink solve_ik (panda arm reach)": "SelfCollisionBarrier, gain 10 (at 1 its QP turns infeasible at step 149); "
+                                       "a posture task, cost 1e-3",
+    "placo KinematicsSolver (panda arm reach)": "a hard self-collision constraint; no posture task",
+    "mink solve_ik (panda arm reach)": "CollisionAvoidanceLimit at its default gain, on MuJoCo's import of the URDF; "
+                                       "a posture task, cost 1e-3",
+}
 
 
 def arm_robot() -> tuple[Robot, str]:
@@ -124,7 +134,7 @@ def arm_reach(peer_pythons: dict[str, Path], repeats: int = 3) -> dict:
              "pairs": [p.split(" - ") for p in pairs], "dt": DT, "gain": GAIN, "safety": SAFETY,
              "influence": INFLUENCE, "joints": list(robot.joint_names), "velocity": robot.velocity_limit.tolist()}
     workers = {label: ArmWorker(python, ARM_PEERS[label][1], setup) for label, python in peer_pythons.items()}
-    runners = {"wbc HQP (panda arm reach)": lambda: wbc_run(robot), **{k: w.run for k, w in workers.items()}}
+    runners = {WBC_ARM: lambda: wbc_run(robot), **{k: w.run for k, w in workers.items()}}
     times = {label: [] for label in runners}
     last, failures = {}, {}
     try:
@@ -143,8 +153,9 @@ def arm_reach(peer_pythons: dict[str, Path], repeats: int = 3) -> dict:
         t = np.asarray(times[label])
         out[label] = {"median_us": float(np.median(t)), "p10_us": float(np.percentile(t, 10)),
                       "p90_us": float(np.percentile(t, 90)), "steps": len(last[label]) - 1, "runs": repeats,
-                      "pairs": len(pairs), "failure": failures.get(label), **figures(robot, last[label])}
-    ours = out["wbc HQP (panda arm reach)"]
-    for label in workers:
-        out[label]["wbc_step_ratio"] = ours["median_us"] / out[label]["median_us"]
+                      "pairs": len(pairs), "failure": failures.get(label), "settings": SETTINGS[label],
+                      **figures(robot, last[label])}
+    for label, python in peer_pythons.items():
+        out[label]["versions"] = peer_versions(python)
+        out[label]["wbc_step_ratio"] = out[WBC_ARM]["median_us"] / out[label]["median_us"]
     return out

@@ -50,7 +50,9 @@ PEERS = {
     "pink solve_ik (solo12)": ("pink", ["pin-pink==4.4.0", "qpsolvers[proxqp]==4.13.0"], "pink_worker.py"),
     "placo KinematicsSolver (solo12)": ("placo", ["placo==0.10.2"], "placo_worker.py"),
 }
-PEER_DISTRIBUTIONS = ("pin-pink", "placo", "qpsolvers", "proxsuite", "pin")
+PEER_DISTRIBUTIONS = ("pin-pink", "placo", "mink", "qpsolvers", "proxsuite", "daqp", "pin")
+CLOSED_FORM, HQP = "wbc closed form (eq. 14), titan8", "wbc HQP, titan8"   # the two headline candidates
+AXES = {"legs": "legs", "points_per_camera": "feature points per camera"}   # the scaling's axes
 
 
 def _state(robot, scenario):
@@ -264,8 +266,8 @@ def benchmark(calls: int = 250, rounds: int = 8, peers: bool = True, root: Path 
     base_z = Simulation(titan8, scenario).q[2]
     python_task = Stack([*stack.levels[:-1], _base_height(base_z - 0.01), stack.levels[-1]])
     ours = {
-        "wbc closed form (eq. 14), titan8": _step(titan8, scenario, cf, stack),
-        "wbc HQP, titan8": _step(titan8, scenario, hqp, stack),
+        CLOSED_FORM: _step(titan8, scenario, cf, stack),
+        HQP: _step(titan8, scenario, hqp, stack),
         "wbc HQP + velocity limits + field of view, titan8": _step(titan8, scenario, hqp, bounded),
         "wbc HQP + velocity limits (binding) + field of view, titan8": _step(titan8, scenario, hqp, binding),
         "wbc HQP + velocity limits (binding at 0.2 x) + field of view, titan8": _step(titan8, scenario, hqp, tight),
@@ -411,18 +413,16 @@ def runs(repeats: int = 10) -> dict:
     return out
 
 
-def plot_scaling(result: dict, path: Path) -> Path:
+def plot_scaling(result: dict, fh) -> None:
+    """The scaling's medians, log-log, as a PNG into the open binary file `fh`."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-
-    from ..base.files import atomic_write
-
     from matplotlib.ticker import LogLocator, NullFormatter, ScalarFormatter
 
     fig, axes = plt.subplots(1, 2, figsize=(9, 3.9), dpi=120)
-    for ax, key, label in ((axes[0], "legs", "legs"), (axes[1], "points_per_camera", "feature points per camera")):
+    for ax, (key, label) in zip(axes, AXES.items()):
         for (solver, d), color in zip(result[key].items(), ("tab:blue", "tab:orange")):
             x = np.array([float(k) for k in d["median_us"]])
             ax.loglog(x, list(d["median_us"].values()), "o-", color=color, label=f"{solver}: {growth(d)}")
@@ -438,9 +438,8 @@ def plot_scaling(result: dict, path: Path) -> Path:
         ax.grid(alpha=0.3, which="both")
     fig.suptitle("wbc's compiled control step (default stack, this machine), log-log", fontsize=11)
     fig.tight_layout()
-    atomic_write(path, lambda fh: fig.savefig(fh, format="png"))
+    fig.savefig(fh, format="png")
     plt.close(fig)
-    return path
 
 
 def growth(d: dict) -> str:

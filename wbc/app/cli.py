@@ -97,7 +97,7 @@ def _parser() -> argparse.ArgumentParser:
                            description="Time wbc's control step (closed form, HQP, HQP with bounds) and the "
                                        "peers' (pink, placo, in environments of their own under .bench/) in "
                                        "alternating rounds; time the scaling in legs and feature points. "
-                                       "Writes DIR/bench.json and DIR/scaling.png.")
+                                       "Writes DIR/bench.json, its tables as DIR/bench.md, and DIR/scaling.png.")
     bench.add_argument("--calls", type=int, default=250, help="calls per round and candidate (default 250, "
                                                               f"at most {MAX_CALLS})")
     bench.add_argument("--rounds", type=int, default=8, help=f"alternating rounds (default 8, at most {MAX_ROUNDS})")
@@ -536,7 +536,6 @@ def _bench(args) -> int:
     import tempfile
 
     from . import bench
-    from ..base.files import atomic_write
 
     if not (1 <= args.calls <= MAX_CALLS and 1 <= args.rounds <= MAX_ROUNDS):
         raise InputError(f"--calls {args.calls} --rounds {args.rounds}: expected 1 .. {MAX_CALLS} calls and "
@@ -561,10 +560,15 @@ def _bench(args) -> int:
     result["runs"] = bench.runs(args.runs)
     result["api"] = bench.api_costs(args.calls * args.rounds)
     result["per_step"] = bench.per_step(result["runs"], result["api"])
+    from .benchreport import blocks, markdown
+    from ..base.files import write_set
+
     out = Path(args.out)
     text = json.dumps(result, indent=2)
-    atomic_write(out / "bench.json", lambda fh: fh.write((text + "\n").encode()))
-    bench.plot_scaling(result["scaling"], out / "scaling.png")
+    files = ("bench.json", "bench.md", "scaling.png")
+    write_set(out, {"bench.json": lambda fh: fh.write((text + "\n").encode()),
+                    "bench.md": lambda fh: fh.write(markdown(result).encode()),
+                    "scaling.png": lambda fh: bench.plot_scaling(result["scaling"], fh)}, family=files)
     if args.json:
         print(text)
         return 0
@@ -580,27 +584,10 @@ def _bench(args) -> int:
                       *[f"{r[f'ratio_to {p}']:.2f}" for p in peers])
     console = Console(width=None if sys.stdout.isatty() else 140)
     console.print(table)
-    for axis, label in (("legs", "legs"), ("points_per_camera", "feature points per camera")):
-        for solver, d in result["scaling"][axis].items():
-            console.print(f"{solver} step against {label}: " + ", ".join(
-                f"{k}: {v:.1f} µs" for k, v in d["median_us"].items()) + f" ({bench.growth(d)})")
-    for label, r in result["api"].items():
-        lo, hi = r["ratio_range"]
-        console.print(f"{label}: {r['api_us']:.1f} / {r['compiled_us']:.1f} µs = {r['ratio']:.2f} (call by call; "
-                      f"median of {r['batches']} batches, {lo:.2f}–{hi:.2f})")
-    for label, r in result["runs"].items():
-        each = result["per_step"][label]
-        console.print(f"{label} ({r['steps']} steps): median {r['median_ms']:.1f} ms over {r['runs']} runs, "
-                      f"{each['per_step_us']:.1f} µs a step = {each['ratio_to_compiled_step']:.2f} x its compiled "
-                      f"step ({r['step_us']:.1f} µs), {each['ratio_to_compiled_loop']:.2f} x the compiled loop")
-    for label, r in result["arm_reach"].items():
-        ratio = f", wbc's step / this one {r['wbc_step_ratio']:.2f}" if "wbc_step_ratio" in r else ""
-        console.print(f"{label}, {r['pairs']} pairs, {r['steps']} steps x {r['runs']}: median {r['median_us']:.1f} µs "
-                      f"a step{ratio}; hand {r['reach_error_m'] * 1e3:.2f} mm from its target, closest pair "
-                      f"{r['distance_min_m'] * 1e3:.2f} mm")
-    for label in peers:
-        console.print(f"{label}: " + ", ".join(f"{d} {v}" for d, v in result["steps"][label]["versions"].items()))
-    console.print(f"wrote {out / 'bench.json'} and {out / 'scaling.png'}")
+    for name, block in blocks(result).items():
+        if name != "steps":
+            console.print(block, markup=False, highlight=False)
+    console.print(f"wrote {', '.join(str(out / f) for f in files)}")
     return 0
 
 
