@@ -5,13 +5,16 @@ resumed with every run exactly once."""
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import signal
 import socket
 import sqlite3
+import struct
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -202,6 +205,89 @@ def test_a_scheduler_that_does_not_answer_is_one_line_and_leaves_no_store(tmp_pa
     with pytest.raises(InputError, match=f"--scheduler {address}: no Dask scheduler answered within 1 s"):
         run_sweep(load_sweep(sweep_file(tmp_path, SMALL)), tmp_path / "o", scheduler=address)
     assert not (tmp_path / "o" / "sweep.sqlite").exists()
+
+
+@contextlib.contextmanager
+def rogue_peer(send):
+    """A "scheduler" on 127.0.0.1 that answers each connection with `send(conn, stop)` (until
+    the client hangs up or the test ends); yields its tcp:// address."""
+    server = socket.create_server(("127.0.0.1", 0))
+    server.settimeout(0.2)
+    stop = threading.Event()
+
+    def talk(conn):
+        try:
+            send(conn, stop)
+        except OSError:   # the client hung up
+            pass
+
+    def serve():
+        conns = []
+        while not stop.is_set():
+            try:
+                conn, _ = server.accept()
+            except OSError:
+                continue
+            conns.append(conn)
+            threading.Thread(target=talk, args=(conn,), daemon=True).start()
+        for conn in conns:
+            conn.close()
+
+    thread = threading.Thread(target=serve, daemon=True)
+    thread.start()
+    try:
+        yield f"tcp://127.0.0.1:{server.getsockname()[1]}"
+    finally:
+        stop.set()
+        thread.join(timeout=10)
+        server.close()
+
+
+def sweep_with_peak(args) -> tuple[subprocess.CompletedProcess, list[str], int]:
+    """`wbc ARGS` in a process of its own: (the process, its stderr lines less the last, its
+    peak resident memory in KiB, printed last)."""
+    code = ("import resource, sys\nfrom wbc.app.cli import main\nrc = main(sys.argv[1:])\n"
+            "print('maxrss', resource.getrusage(resource.RUSAGE_SELF).ru_maxrss, file=sys.stderr)\nsys.exit(rc)")
+    done = subprocess.run([sys.executable, "-c", code, *args], capture_output=True, text=True, timeout=600)
+    *lines, peak = done.stderr.splitlines()
+    return done, lines, int(peak.split()[1])
+
+
+def test_a_peer_that_claims_a_huge_message_is_one_line_and_bounded(tmp_path):
+    """A "scheduler" at a tcp:// address that answers a connection with a 3 GB frame header and
+    streams zeros: `wbc sweep --scheduler` exits 2 with one line naming the bound, its memory
+    stays far below the claim (it grew by 5.9 GiB before), and no store is left."""
+    def flood(conn, stop):
+        conn.sendall(struct.pack("Q", 3_000_000_000))
+        zeros = bytes(1 << 20)
+        while not stop.is_set():
+            conn.sendall(zeros)
+
+    out = tmp_path / "o"
+    with rogue_peer(flood) as address:
+        done, lines, peak = sweep_with_peak(["sweep", str(sweep_file(tmp_path, SMALL)), "--scheduler", address,
+                                             "--out", str(out)])
+    assert done.returncode == 2 and lines == [
+        f"wbc: error: --scheduler {address}: its peer sent more than this sweep holds from a cluster (2 GiB): "
+        "expected a Dask scheduler"], done.stderr
+    assert peak < 1 << 20            # KiB: under 1 GiB at its peak
+    assert not (out / "sweep.sqlite").exists()
+
+
+def test_a_peer_that_is_not_a_scheduler_is_one_line(tmp_path):
+    """A peer that answers with a well-framed message of bytes that are not Dask's: one line
+    naming the peer and what Dask made of it, exit 2, no store."""
+    def garbage(conn, stop):
+        conn.sendall(struct.pack("Q", 24) + struct.pack("Q", 16) + b"\xff" * 16)
+        stop.wait()
+
+    out = tmp_path / "o"
+    with rogue_peer(garbage) as address:
+        done, lines, _ = sweep_with_peak(["sweep", str(sweep_file(tmp_path, SMALL)), "--scheduler", address,
+                                          "--out", str(out)])
+    assert done.returncode == 2 and len(lines) == 1, done.stderr
+    assert lines[0].startswith(f"wbc: error: --scheduler {address}: its peer did not answer as a Dask scheduler")
+    assert not (out / "sweep.sqlite").exists()
 
 
 def test_resuming_another_sweep_in_the_same_store_is_refused(tmp_path):

@@ -64,6 +64,7 @@ SOLVERS = ("analytic", "hqp")
 MAX_RUNS = 1_000_000
 BATCH_SECONDS = 0.5                 # expected work per Dask task
 CONNECT_SECONDS = 30                # to reach a cluster's scheduler
+PEER_BYTES = 2 << 30                # what a joined cluster may make this process hold (above what it held)
 FIGURES = ("peak_ratio", "error_peak_px", "stance_error_max_m", "foot_slip_max_m", "u_max_rad_s",
            "friction_cone_max", "foot_lift_steps")
 COLUMNS = ("run", "robot", "solver", "plant", "seed", "values", "passed", "error", "seconds", "worker",
@@ -430,6 +431,31 @@ def dask_messages_to(path: Path):
                 log.handlers, log.propagate = handlers, propagate
 
 
+@contextlib.contextmanager
+def data_bounded(extra: int = PEER_BYTES):
+    """The process's data segment bounded to what it holds now plus `extra` bytes (RLIMIT_DATA's
+    soft limit, the previous one restored after; Linux, where /proc/self/status says VmData).
+    Dask reads a peer's message into a buffer of the size the peer claims, so a claim past the
+    bound fails its allocation (MemoryError) instead of growing the process by gigabytes."""
+    import resource
+
+    try:
+        vm_data = next(int(line.split()[1]) * 1024 for line in Path("/proc/self/status").read_text().splitlines()
+                       if line.startswith("VmData:"))
+    except (OSError, StopIteration, ValueError):   # no /proc: not bounded (docs/reference.md)
+        yield
+        return
+    soft, hard = resource.getrlimit(resource.RLIMIT_DATA)
+    bound = vm_data + extra
+    if hard != resource.RLIM_INFINITY:
+        bound = min(bound, hard)
+    resource.setrlimit(resource.RLIMIT_DATA, (bound if soft == resource.RLIM_INFINITY else min(soft, bound), hard))
+    try:
+        yield
+    finally:
+        resource.setrlimit(resource.RLIMIT_DATA, (soft, hard))
+
+
 def _connect(scheduler: str):
     """A client of the cluster at `scheduler`, with the security settings of Dask's own config
     (``distributed.comm.tls.*``: a tls:// address and its certificates; docs/reference.md)."""
@@ -440,6 +466,16 @@ def _connect(scheduler: str):
     except (OSError, TimeoutError) as exc:
         raise InputError(f"--scheduler {scheduler}: no Dask scheduler answered within {CONNECT_SECONDS} "
                          f"s ({' '.join(str(exc).split())})") from None
+    except MemoryError:
+        raise InputError(_too_much(scheduler)) from None
+    except Exception as exc:   # a peer that is not a scheduler: whatever its bytes made Dask raise
+        raise InputError(f"--scheduler {scheduler}: its peer did not answer as a Dask scheduler "
+                         f"({type(exc).__name__}: {' '.join(str(exc).split())[:200]})") from None
+
+
+def _too_much(scheduler: str) -> str:
+    return (f"--scheduler {scheduler}: its peer sent more than this sweep holds from a cluster "
+            f"({PEER_BYTES >> 30} GiB): expected a Dask scheduler")
 
 
 def run_sweep(sweep: Sweep, out: Path, workers: int | None = None, scheduler: str | None = None,
@@ -474,6 +510,7 @@ def run_sweep(sweep: Sweep, out: Path, workers: int | None = None, scheduler: st
                     from dask.distributed import Client
                     client = Client(cluster)
                 else:
+                    stack.enter_context(data_bounded())
                     client = _connect(scheduler)
                 n_workers = max(1, len(client.scheduler_info()["workers"]))
                 per = max(1, int(BATCH_SECONDS / max(expected_seconds, 1e-3)))
@@ -494,6 +531,10 @@ def run_sweep(sweep: Sweep, out: Path, workers: int | None = None, scheduler: st
                     for batch in itertools.islice(batches, 1):
                         pending.add(client.submit(run_batch, sweep.data, str(sweep.path), batch, pure=False))
                 seconds = time.perf_counter() - tic
+            except MemoryError:
+                if scheduler is None:
+                    raise
+                raise InputError(_too_much(scheduler)) from None
             finally:
                 with stack:   # Dask's messages go to its log until its processes are gone
                     if client is not None:
