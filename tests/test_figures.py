@@ -27,6 +27,7 @@ README = (ROOT / "README.md").read_text()
 MEASUREMENTS = (ROOT / "docs" / "measurements.md").read_text()
 STORED = ROOT / "docs" / "figures"
 BENCH = json.loads((STORED / "bench.json").read_text())
+RENDERED = {path.stem: json.loads(path.read_text()) for path in sorted((STORED / "rendered").glob("*.json"))}
 BENCH_PAGES = {"README.md": (README, ("headline", "arm")),
                "docs/measurements.md": (MEASUREMENTS, ("date", "steps", "scaling", "api", "runs", "arm"))}
 
@@ -122,3 +123,61 @@ def test_the_page_states_the_stored_bench_and_no_other_time(page):
         text = text.replace(report[name], "")
     left = re.findall(r"[^\n]{0,40}[0-9] µs", text)
     assert not left, f"{page}: times that are not the stored bench's: {left}"
+
+
+def flat(text: str) -> str:
+    return " ".join(text.split())
+
+
+def rendered_row(name: str) -> str:
+    """The measurements page's row of the rendered-camera table for a stored summary."""
+    s = RENDERED[name]
+    plant = {"kinematic": "kinematic", "mujoco": "MuJoCo"}[s["plant"]]
+    solver = {"analytic": "closed form", "hqp": "HQP"}[s["solver"]]
+    cone = "—" if s["friction_cone_max"] is None else f"{s['friction_cone_max']:.3f}"
+    return (f"| {s['robot']} | {plant} | {solver} | {s['peak_ratio']:.4f} | {s['detection_error_rms_px']:.3f} px | "
+            f"{1e3 * s['stance_error_max_m']:.3f} mm | {1e3 * s['foot_slide_max_m']:.3f} mm | {cone} |")
+
+
+RENDERED_FIGURES = [   # (the stored run, its figure as a page writes it, the page)
+    *[(n, rendered_row, MEASUREMENTS) for n in ("titan8-kinematic-analytic", "titan8-kinematic-hqp",
+                                               "titan8-mujoco-analytic", "titan8-mujoco-hqp",
+                                               "solo12-mujoco-analytic", "go1-mujoco-analytic",
+                                               "anymal-mujoco-analytic")],
+    ("rls-kinematic-analytic", lambda n: f"**{RENDERED[n]['peak_ratio']:.4f} on the kinematic plant, failed**",
+     MEASUREMENTS),
+    ("rls-mujoco-analytic", lambda n: f"{RENDERED[n]['peak_ratio']:.4f} on MuJoCo, passed", MEASUREMENTS),
+    ("titan8-kinematic-analytic", lambda n: f"peak ratio {RENDERED[n]['peak_ratio']:.4f} on the kinematic plant",
+     README),
+    ("titan8-mujoco-analytic", lambda n: f"{RENDERED[n]['peak_ratio']:.4f} on MuJoCo", README),
+    ("titan8-kinematic-analytic", lambda n: "features {:.3f}–{:.3f} px RMS".format(*sorted(
+        RENDERED[f"titan8-{p}"]["detection_error_rms_px"] for p in ("kinematic-analytic", "kinematic-hqp",
+                                                                   "mujoco-analytic", "mujoco-hqp"))[::3]), README),
+    ("rls-kinematic-analytic", lambda n: f"RLS from rendered pixels {RENDERED[n]['peak_ratio']:.4f}", README),
+    ("rls-kinematic-analytic", lambda n: f"the stance error to {1e3 * RENDERED[n]['stance_error_max_m']:.0f} mm",
+     MEASUREMENTS),
+    ("rls-mujoco-analytic", lambda n: f"/ {RENDERED[n]['peak_ratio']:.4f}", README),
+    ("wrist-kinematic-hqp", lambda n: (f"| HQP, `--camera rendered` (MuJoCo's images of the wrist pair) | "
+                                       f"{RENDERED[n]['peak_ratio']:.4f} | {1e3 * RENDERED[n]['stance_error_max_m']:.4f} mm |"),
+     MEASUREMENTS),
+]
+
+
+def test_the_stored_rendered_runs_are_the_commands_they_name():
+    """docs/figures/rendered/ROBOT-PLANT-SOLVER.json (rls-, wrist-: their scenarios) is
+    `wbc sway --camera rendered [--robot R] [--scenario S] [--plant P] [--solver S] --json` of this
+    code's version, a whole run."""
+    from wbc.base.version import __version__
+
+    scenarios = {"rls": "sway_miscalibrated_rls", "wrist": "wrist_sway"}
+    for name, s in RENDERED.items():
+        who, plant, solver = name.split("-")
+        assert (s["camera"], s["plant"], s["solver"], s["stop_reason"]) == ("rendered", plant, solver, "completed")
+        assert s["scenario"] == scenarios.get(who, "sway_horizontal") and (who in scenarios or s["robot"] == who)
+        assert s["wbc_version"] == __version__
+
+
+@pytest.mark.parametrize("name, shown, page", RENDERED_FIGURES, ids=[f"{f[0]}:{i}" for i, f in enumerate(RENDERED_FIGURES)])
+def test_the_page_states_the_stored_rendered_run(name, shown, page):
+    """The rendered runs take half a minute each: their figures are held against the stored runs."""
+    assert flat(shown(name)) in flat(page), f"the page should say {shown(name)!r}"
