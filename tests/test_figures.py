@@ -33,9 +33,10 @@ BENCH_PAGES = {"README.md": (README, ("headline", "arm")),
 
 
 @functools.cache
-def sway(scenario: str = "sway_horizontal", plant: str = "kinematic", robot: str | None = None) -> dict:
+def sway(scenario: str = "sway_horizontal", plant: str = "kinematic", robot: str | None = None,
+         solver: str = "auto") -> dict:
     sc = load_scenario(scenario).with_plant(plant)
-    return wbc.summarize(wbc.run(wbc.load_robot(robot or sc.robot), sc))
+    return wbc.summarize(wbc.run(wbc.load_robot(robot or sc.robot), sc, solver))
 
 
 def plants_row(robot: str) -> str:
@@ -45,6 +46,38 @@ def plants_row(robot: str) -> str:
     return (f"| {robot} | {k['peak_ratio']:.4f} | {m['peak_ratio']:.4f} | {1e3 * m['stance_error_max_m']:.2f} mm | "
             f"{1e3 * m['foot_slide_max_m']:.3f} / {1e3 * m['foot_rise_max_m']:.3f} / "
             f"{1e3 * m['contact_roll_max_m']:.2f} mm | {m['friction_cone_max']:.2f} | {m['foot_lift_steps']} steps |")
+
+
+def sway_row(robot: str) -> str:
+    """The measurements page's row of the paper's sway on `robot` (kinematic plant), up to the
+    share of the model's velocity limit."""
+    s = sway(robot=robot)
+    return (f"| {robot} | {s['peak_ratio']:.4f} | {s['error_peak_px']:.3f} / {s['error_rms_px']:.3f} | "
+            f"{s['still_error_peak_px']:.3f} | {1e3 * s['stance_error_max_m']:.3f} mm | {1e3 * s['foot_slip_max_m']:.3f} mm | "
+            f"{s['u_max_rad_s']:.3f} rad/s ({100 * s['u_over_limit_max']:.1f} %")
+
+
+def both_plants_row(robot: str, solver: str) -> str:
+    """The measurements page's row of `wbc plants --robot R --solver S`."""
+    k, m = sway(robot=robot, solver=solver), sway(robot=robot, plant="mujoco", solver=solver)
+    return (f"| {robot} | {'closed form' if solver == 'analytic' else 'HQP'} | {k['peak_ratio']:.4f} / "
+            f"{m['peak_ratio']:.4f} | {1e3 * m['stance_error_max_m']:.3f} mm | {1e3 * m['foot_slip_max_m']:.3f} mm | "
+            f"{m['friction_cone_max']:.3f} | {m['foot_lift_steps']} | {1e3 * m['base_estimate_error_max_m']:.3f} mm | "
+            f"{'passed' if m['verdict']['passed'] else 'failed'} |")
+
+
+def scenario_on_mujoco_row(names: tuple[str, ...], solver: str = "auto") -> str:
+    """The measurements page's row of shipped scenarios on both plants (titan8), up to the
+    verdict: every scenario of the row must give the same figures."""
+    def row(name):
+        k, m = sway(name, solver=solver), sway(name, "mujoco", solver=solver)
+        return (f"{k['peak_ratio']:.4f} → {m['peak_ratio']:.4f} | {1e3 * m['stance_error_max_m']:.2f} / "
+                f"{1e3 * m['foot_slip_max_m']:.2f} mm | {m['friction_cone_max']:.2f} | "
+                f"{'passed' if m['verdict']['passed'] else 'failed'}")
+    rows = {row(name) for name in names}
+    assert len(rows) == 1, rows
+    label = ", ".join(f"`{n}`" for n in names) + (", HQP" if solver == "hqp" else "")
+    return f"| {label} | {rows.pop()}"
 
 
 @functools.cache
@@ -64,14 +97,22 @@ def humanoid_contacts() -> tuple[float, float]:
     return feet, float(np.linalg.norm(com - com[0], axis=1).max())
 
 
+ROBOTS = ("titan8", "solo12", "go1", "anymal", "hexapod")
 FIGURES = [   # (what, its value now, the text the page writes, the page)
     ("the paper's sway: peak ratio", lambda: sway()["peak_ratio"], "**{:.4f}**", README),
     ("the paper's sway: the still robot's peak", lambda: sway()["still_error_peak_px"], "{:.2f} px", README),
     ("the paper's sway: the controlled peak", lambda: sway()["error_peak_px"], "{:.2f} px", README),
     ("the paper's sway: the controlled RMS", lambda: sway()["error_rms_px"], "{:.2f} px", README),
     ("feed-forward", lambda: sway("sway_feedforward")["peak_ratio"], "fed forward {:.4f}", README),
-    *[(f"{robot} on both plants", functools.partial(plants_row, robot), "{}", README)
-      for robot in ("titan8", "solo12", "go1", "anymal", "hexapod")],
+    *[(f"{robot} on both plants", functools.partial(plants_row, robot), "{}", README) for robot in ROBOTS],
+    *[(f"{robot}'s sway", functools.partial(sway_row, robot), "{}", MEASUREMENTS) for robot in ROBOTS],
+    *[(f"{names[0]} on both plants", functools.partial(scenario_on_mujoco_row, names, solver), "{}", MEASUREMENTS)
+      for names, solver in ((("sway_horizontal", "sway_fixed_feet", "sway_limits"), "auto"), (("sway_vertical",), "auto"),
+                            (("yaw_rotation",), "auto"), (("sway_miscalibrated_broyden",), "auto"),
+                            (("sway_miscalibrated_exploration",), "auto"), (("sway_miscalibrated_rls",), "auto"),
+                            (("fov_edge",), "hqp"), (("balance_forward",), "hqp"))],
+    *[(f"{robot} on both plants, {solver}", functools.partial(both_plants_row, robot, solver), "{}", MEASUREMENTS)
+      for robot in ROBOTS for solver in ("analytic", "hqp")],
     ("RLS from the wrong model", lambda: sway("sway_miscalibrated_rls")["peak_ratio"], "**{:.4f}**", MEASUREMENTS),
     ("Broyden from the wrong model", lambda: sway("sway_miscalibrated_broyden")["peak_ratio"], "**{:.4f}**",
      MEASUREMENTS),
