@@ -222,3 +222,60 @@ def test_the_stored_rendered_runs_are_the_commands_they_name():
 def test_the_page_states_the_stored_rendered_run(name, shown, page):
     """The rendered runs take half a minute each: their figures are held against the stored runs."""
     assert flat(shown(name)) in flat(page), f"the page should say {shown(name)!r}"
+
+
+@functools.cache
+def variants(scenario: str, plant: str = "kinematic", solver: str = "auto") -> dict:
+    """`wbc variants --scenario S --plant P --solver S --json`'s variants, by name."""
+    import subprocess
+    import sys
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as out:
+        done = subprocess.run([sys.executable, "-m", "wbc.app.cli", "variants", "--scenario", scenario, "--plant", plant,
+                               "--solver", solver, "--json", "--out", out], capture_output=True, text=True, timeout=600, check=True)
+    return json.loads(done.stdout)["variants"]
+
+
+def page_row(page: str, header: str, label: str) -> str:
+    """The row starting with `label` of the table of `page` whose header starts with `header`
+    (its bold marks dropped)."""
+    table = page[page.index(f"| {header}"):].split("\n\n")[0].splitlines()
+    rows = [line for line in table if line.startswith(f"| {label} |") or line.startswith(f"| {label} (")]
+    assert len(rows) == 1, (label, rows)
+    return rows[0].replace("**", "")
+
+
+FEEDFORWARD_ROWS = {"sway_horizontal": "`sway_horizontal`", "sway_noisy": "`sway_noisy`",
+                    "sway_vertical": "`sway_vertical`", "yaw_rotation": "`yaw_rotation`", "approach": "`approach`"}
+ESTIMATION_ROWS = {"feedback": "fixed (wrong) model, feedback", "feed-forward": "fixed model, feed-forward",
+                   "RLS": "RLS from the wrong model", "Broyden": "Broyden from the wrong model",
+                   "RLS from exploration": "RLS from no model"}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("scenario", FEEDFORWARD_ROWS)
+def test_the_feedforward_table_is_wbc_variants(scenario):
+    """Each row of the feed-forward table: `wbc variants`' feedback and feed-forward figures."""
+    v = variants(scenario)
+    fb, ff = v["feedback"], v["feed-forward"]
+    row = page_row(MEASUREMENTS, "scenario | feedback: peak ratio", FEEDFORWARD_ROWS[scenario])
+    cells = [f"| {fb['peak_ratio']:.4f} ({fb['error_peak_px']:.3f}) |", f"| {ff['peak_ratio']:.4f} ({ff['error_peak_px']:.3f})",
+             f"| {1e3 * fb['stance_error_max_m']:.3f} / {1e3 * ff['stance_error_max_m']:.3f} mm |",
+             f"| {fb['u_max_rad_s']:.3f} / {ff['u_max_rad_s']:.3f} rad/s"]
+    if scenario == "sway_noisy":   # its HQP figures too
+        hqp = variants(scenario, solver="hqp")
+        cells.append(f"HQP {hqp['feedback']['peak_ratio']:.4f} → {hqp['feed-forward']['peak_ratio']:.4f} |")
+    assert all(c in row for c in cells), (row, cells)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("variant", ESTIMATION_ROWS)
+def test_the_estimation_table_is_wbc_variants(variant):
+    """Each estimator's row on the miscalibrated rig: `wbc variants --scenario sway_miscalibrated`'s
+    figures on the kinematic plant, and its peak ratio with `--plant mujoco`."""
+    k, m = variants("sway_miscalibrated")[variant], variants("sway_miscalibrated", "mujoco")[variant]
+    row = page_row(MEASUREMENTS, "variant | peak ratio", ESTIMATION_ROWS[variant])
+    cells = [f"| {k['peak_ratio']:.4f}", f"| {1e3 * k['stance_error_max_m']:.2f} mm |", f"| {k['u_max_rad_s']:.3f} rad/s",
+             f"| {100 * k['jacobian_error_end']:.1f} %", f"| {m['peak_ratio']:.4f}"]
+    assert all(c in row for c in cells), (row, cells)
