@@ -279,3 +279,21 @@ def test_the_estimation_table_is_wbc_variants(variant):
     cells = [f"| {k['peak_ratio']:.4f}", f"| {1e3 * k['stance_error_max_m']:.2f} mm |", f"| {k['u_max_rad_s']:.3f} rad/s",
              f"| {100 * k['jacobian_error_end']:.1f} %", f"| {m['peak_ratio']:.4f}"]
     assert all(c in row for c in cells), (row, cells)
+
+
+def test_the_sweeps_boundary_is_the_sweeps_runs():
+    """The latency x gain sweep's figures on the page: the first gain that oscillates at each
+    latency (its peak ratio by each solver), from the sweep's own runs."""
+    from wbc.app.sweep import load_sweep, run_batch
+
+    sweep = load_sweep(ROOT / "examples" / "sweeps" / "latency_gain.toml")
+    wanted = {(1, 40), (2, 26), (3, 17), (4, 11)}    # (frames, K_x rounded) as the page names them
+    specs = [s for s in sweep.runs()
+             if (s["values"]["timing.latency_frames"], round(s["values"]["tasks.vision.gain"])) in wanted]
+    rows = {(r["solver"], r["values"]["timing.latency_frames"]): r for r in run_batch(sweep.data, str(sweep.path), specs)}
+    cf, hqp = ([rows[(s, k)]["peak_ratio"] for k in (1, 2, 3, 4)] for s in ("analytic", "hqp"))
+    passing = "passing" if rows[("analytic", 4)]["passed"] and rows[("hqp", 4)]["passed"] else "failing"
+    shown = (f"K_x = 40 already at 1 frame of latency (closed form / HQP {cf[0]:.3f} / {hqp[0]:.3f}), 26 at 2 "
+             f"({cf[1]:.3f} / {hqp[1]:.3f}), 17 at 3 ({cf[2]:.3f} / {hqp[2]:.3f}), 11 at 4 ({cf[3]:.3f} / {hqp[3]:.3f}, "
+             f"still {passing})")
+    assert flat(shown) in flat(MEASUREMENTS), shown
