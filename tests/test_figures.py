@@ -297,3 +297,66 @@ def test_the_sweeps_boundary_is_the_sweeps_runs():
              f"({cf[1]:.3f} / {hqp[1]:.3f}), 17 at 3 ({cf[2]:.3f} / {hqp[2]:.3f}), 11 at 4 ({cf[3]:.3f} / {hqp[3]:.3f}, "
              f"still {passing})")
     assert flat(shown) in flat(MEASUREMENTS), shown
+
+
+@functools.cache
+def task_variant(name: str, *changes: tuple[str, str]) -> dict:
+    """The summary of the shipped task scenario `name` with its file's text changed by each
+    (old, new) of `changes` (the page's variants: another damping, period, no collision task)."""
+    import tempfile
+    from pathlib import Path
+
+    from wbc.lab.taskscenario import load_task_scenario
+
+    text = (shipped_dir("tasks") / f"{name}.toml").read_text()
+    for old, new in changes:
+        assert old in text, (name, old)
+        text = text.replace(old, new)
+    with tempfile.TemporaryDirectory() as folder:
+        path = Path(folder) / f"{name}.toml"
+        path.write_text(text)
+        sc = load_task_scenario(path)
+        return run_tasks(wbc.load_robot(sc.robot), sc).summary()
+
+
+ARM_PERIODS = {"10 ms (shipped)": "0.01", "2 ms": "0.002", "1 ms": "0.001"}
+NO_COLLISION = {"arm_obstacle": ('["limits", "speed", "collision"]', '["limits", "speed"]'),
+                "crouch_rock": ('["speed", "collision"]', '["speed"]'),
+                "quadruped_arm_reach": ('["speed", "collision"]', '["speed"]')}
+
+
+def arm_run(period: str, xi: str) -> dict:
+    return task_variant("arm_obstacle", ("damping = 0.5 ", f"damping = {xi} "), ("dt = 0.01 ", f"dt = {ARM_PERIODS[period]} "))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("period", ARM_PERIODS)
+def test_the_arm_obstacles_damping_table_is_its_runs(period):
+    """arm_obstacle's closest pair by the damper's xi and the control period, and the hand's
+    final error over the table's runs."""
+    d = [1e3 * arm_run(period, xi)["distance_min_m"] for xi in ("0.5", "1.0", "2.0")]
+    row = page_row(MEASUREMENTS, "period | ξ = 0.5 m/s", period)
+    assert row == f"| {period} | {d[0]:.3f} mm | {d[1]:.3f} mm | {d[2]:.3f} mm |", row
+    worst = max(arm_run(period, xi)["final_error"]["reach"] for xi in ("0.5", "1.0", "2.0"))
+    assert worst < 6e-6 and "The hand ends within 6 µm of its target in every case" in MEASUREMENTS
+
+
+@pytest.mark.slow
+def test_the_collision_scenarios_figures_are_their_runs():
+    """crouch_rock's and quadruped_arm_reach's figures, and each scenario without its collision
+    task (how far into the obstacle it goes), as the page writes them."""
+    without = {n: -1e3 * task_variant(n, change)["distance_min_m"] for n, change in NO_COLLISION.items()}
+    crouch, reach = task("crouch_rock").summary(), task("quadruped_arm_reach").summary()
+    shown = [f"without the collision task (limits kept)\nit goes through the ball: −{without['arm_obstacle']:.1f} mm",
+             f"the crouch {1e3 * crouch['final_error']['crouch']:.1f} mm short of its target",
+             f"first order; {crouch['final_error']['stance']:.0e} m at the end)",
+             f"without the collision task the body goes {without['crouch_rock']:.2f} mm into the rock",
+             f"the gripper {1e3 * reach['final_error']['reach']:.2f} mm from\nits target at the end",
+             f"without the collision task the gripper goes {without['quadruped_arm_reach']:.1f} mm into the ball"]
+    for xi in ("0.25", "0.2"):
+        d = 1e3 * task_variant("quadruped_arm_reach", ("damping = 0.15 ", f"damping = {xi} "))["distance_min_m"]
+        shown.append(f"{d:.3f} {'mm ' if xi == '0.25' else ''}with ξ = {xi}")
+    for text in shown:
+        assert flat(text) in flat(MEASUREMENTS), text
+    lo, hi = (float(x) for x in MEASUREMENTS.split("the closest of them ")[1].split(" mm")[0].split("–"))
+    assert lo - 5e-3 <= 1e3 * reach["distance_min_m"] <= hi + 5e-3
