@@ -360,3 +360,30 @@ def test_the_collision_scenarios_figures_are_their_runs():
         assert flat(text) in flat(MEASUREMENTS), text
     lo, hi = (float(x) for x in MEASUREMENTS.split("the closest of them ")[1].split(" mm")[0].split("–"))
     assert lo - 5e-3 <= 1e3 * reach["distance_min_m"] <= hi + 5e-3
+
+
+@pytest.mark.slow
+def test_the_wrist_sway_table_is_its_runs():
+    """wrist_sway's rows (the rendered one is held against its stored run): both solvers on the
+    kinematic plant, the HQP on MuJoCo."""
+    rows = {"HQP": sway("wrist_sway", solver="hqp"), "closed form": sway("wrist_sway", solver="analytic")}
+    for label, s in rows.items():
+        row = page_row(MEASUREMENTS, "run | peak ratio | stance error", label)
+        assert row.endswith(f"| {s['peak_ratio']:.4f} | {1e3 * s['stance_error_max_m']:.4f} mm | "
+                            f"{1e3 * s['foot_slip_max_m']:.4f} mm | {s['u_max_rad_s']:.3f} rad/s |"), row
+    m = sway("wrist_sway", "mujoco", solver="hqp")
+    row = page_row(MEASUREMENTS, "run | peak ratio | stance error", "HQP, `--plant mujoco`")
+    assert row.endswith(f"| {m['peak_ratio']:.4f} | {1e3 * m['stance_error_max_m']:.3f} mm | "
+                        f"{1e3 * m['foot_slip_max_m']:.3f} mm | — |"), row
+
+
+@pytest.mark.slow
+def test_the_humanoids_figures_are_its_runs():
+    """humanoid_reach's start, its fixed feet at the end, and the run without its CoM level."""
+    s = task("humanoid_reach").summary()
+    alone = task_variant("humanoid_reach", ('[["feet"], ["com"], ["reach"], ["rest"]]', '[["feet"], ["reach"], ["rest"]]'))
+    shown = [f"the right hand from {s['initial_error']['reach']:.2f} m away",
+             f"the fixed-feet error\n{s['final_error']['feet']:.1e} m at the end".replace("e-0", "e-"),
+             f"without the CoM level the hand gets there too ({1e3 * alone['final_error']['reach']:.2f} mm)"]
+    for text in shown:
+        assert flat(text) in flat(MEASUREMENTS), text
