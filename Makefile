@@ -36,7 +36,7 @@ sway: $(KERNEL)
 	$(BIN)/wbc sway
 
 test: $(KERNEL)
-	$(BIN)/python -m pytest -q -n auto
+	$(BIN)/python -m pytest -q -n auto --dist loadgroup   # a group (xdist_group) runs on one worker: its caches shared
 
 # the API reference, the tutorial, the reference and the measurements as HTML, into out/docs
 # (warnings are errors)

@@ -19,9 +19,11 @@ import wbc
 from wbc.app.benchreport import blocks, markdown
 from wbc.base.resources import shipped_dir
 from wbc.core.kinematics import Kinematics
+from wbc.core.solvers import resolve_solver
 from wbc.lab.scenario import load_any_scenario, load_scenario
 from wbc.lab.taskrun import run_tasks
 
+pytestmark = pytest.mark.xdist_group("figures")   # one worker: the runs the figures share are made once
 ROOT = shipped_dir("tasks").parent
 README = (ROOT / "README.md").read_text()
 MEASUREMENTS = (ROOT / "docs" / "measurements.md").read_text()
@@ -32,9 +34,15 @@ BENCH_PAGES = {"README.md": (README, ("headline", "arm")),
                "docs/measurements.md": (MEASUREMENTS, ("date", "steps", "scaling", "api", "runs", "arm"))}
 
 
-@functools.cache
 def sway(scenario: str = "sway_horizontal", plant: str = "kinematic", robot: str | None = None,
          solver: str = "auto") -> dict:
+    """The run's summary, computed once per solver it resolves to ("auto" and the solver it
+    picks are one run)."""
+    return _sway(scenario, plant, robot, resolve_solver(solver, load_scenario(scenario).stack))
+
+
+@functools.cache
+def _sway(scenario: str, plant: str, robot: str | None, solver: str) -> dict:
     sc = load_scenario(scenario).with_plant(plant)
     return wbc.summarize(wbc.run(wbc.load_robot(robot or sc.robot), sc, solver))
 
