@@ -307,10 +307,15 @@ def test_the_sweeps_boundary_is_the_sweeps_runs():
     assert flat(shown) in flat(MEASUREMENTS), shown
 
 
-@functools.cache
 def task_variant(name: str, *changes: tuple[str, str]) -> dict:
     """The summary of the shipped task scenario `name` with its file's text changed by each
     (old, new) of `changes` (the page's variants: another damping, period, no collision task)."""
+    return task_variant_run(name, *changes).summary()
+
+
+@functools.cache
+def task_variant_run(name: str, *changes: tuple[str, str]):
+    """The run of task_variant."""
     import tempfile
     from pathlib import Path
 
@@ -324,7 +329,7 @@ def task_variant(name: str, *changes: tuple[str, str]) -> dict:
         path = Path(folder) / f"{name}.toml"
         path.write_text(text)
         sc = load_task_scenario(path)
-        return run_tasks(wbc.load_robot(sc.robot), sc).summary()
+        return run_tasks(wbc.load_robot(sc.robot), sc)
 
 
 ARM_PERIODS = {"10 ms (shipped)": "0.01", "2 ms": "0.002", "1 ms": "0.001"}
@@ -395,3 +400,27 @@ def test_the_humanoids_figures_are_its_runs():
              f"without the CoM level the hand gets there too ({1e3 * alone['final_error']['reach']:.2f} mm)"]
     for text in shown:
         assert flat(text) in flat(MEASUREMENTS), text
+
+
+@pytest.mark.slow
+def test_the_readmes_prose_figures_are_their_runs():
+    """The README's figures in its prose that no table above holds: the sway's stance and slip,
+    the humanoid without its CoM level, the wrist sway's stance, arm_obstacle without its
+    collision task and under the closed form that ignores it."""
+    s, wrist = sway(), sway("wrist_sway")
+    alone = task_variant_run("humanoid_reach", ('[["feet"], ["com"], ["reach"], ["rest"]]', '[["feet"], ["reach"], ["rest"]]'))
+    data = alone.robot.model.createData()
+    com = np.array([pin.centerOfMass(alone.robot.model, data, q)[:2] for q in alone.q])
+    sc = load_any_scenario("arm_obstacle")
+    ignored = run_tasks(wbc.load_robot(sc.robot), sc, "closed-form", ignore_inequalities=True).summary()
+    assert s["stance_error_max_m"] < 0.02e-3 and "the stance error stays below 0.02 mm" in README
+    shown = [f"the feet slip by {1e3 * s['foot_slip_max_m']:.3f} mm",
+             f"({1e2 * np.linalg.norm(com - com[0], axis=1).max():.1f} cm without that\nlevel)",
+             f"peak ratio {wrist['peak_ratio']:.4f}, stance\n{1e3 * wrist['stance_error_max_m']:.3f} mm",
+             f"the closed form went {-1e3 * ignored['distance_min_m']:.0f} mm into the ball",
+             f"−{-1e3 * task_variant('arm_obstacle', NO_COLLISION['arm_obstacle'])['distance_min_m']:.1f} mm without the task"]
+    for text in shown:
+        assert flat(text) in flat(README), text
+    travel = np.abs(com - com[0]).max(axis=0)   # forward, sideways
+    shown = f"the centre of mass moves\n{1e2 * travel[0]:.1f} cm forward and {1e2 * travel[1]:.1f} cm sideways"
+    assert flat(shown) in flat(MEASUREMENTS), shown

@@ -245,9 +245,11 @@ def rogue_peer(send):
 
 def sweep_with_peak(args) -> tuple[subprocess.CompletedProcess, list[str], int]:
     """`wbc ARGS` in a process of its own: (the process, its stderr lines less the last, its
-    peak resident memory in KiB, printed last)."""
-    code = ("import resource, sys\nfrom wbc.app.cli import main\nrc = main(sys.argv[1:])\n"
-            "print('maxrss', resource.getrusage(resource.RUSAGE_SELF).ru_maxrss, file=sys.stderr)\nsys.exit(rc)")
+    peak resident memory in KiB, printed last: VmHWM, its own memory's; ru_maxrss would carry the
+    forking process's over the exec)."""
+    code = ("import sys\nfrom wbc.app.cli import main\nrc = main(sys.argv[1:])\n"
+            "print(next(l.strip() for l in open('/proc/self/status') if l.startswith('VmHWM')), file=sys.stderr)\n"
+            "sys.exit(rc)")
     done = subprocess.run([sys.executable, "-c", code, *args], capture_output=True, text=True, timeout=600)
     *lines, peak = done.stderr.splitlines()
     return done, lines, int(peak.split()[1])
