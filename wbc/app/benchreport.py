@@ -31,7 +31,8 @@ def _versions(row: dict) -> str:
 def date_line(result: dict) -> str:
     """When and where the result was measured."""
     m = result["machine"]
-    return f"`wbc bench` on {m['time'][:10]} at {m['time'][11:16]} ({m['cpus']} CPUs, {m['machine']}, Python {m['python']})"
+    return (f"`wbc bench` on {m['time'][:10]} at {m['time'][11:16]} {m['time'][19:]} ({m['cpus']} CPUs, {m['machine']}, "
+            f"Python {m['python']})")
 
 
 def headline(result: dict) -> str:
@@ -44,15 +45,19 @@ def headline(result: dict) -> str:
     return f"{_us(cf)} for eq. 14{ratio_cf} and {_us(hqp)} for the HQP{ratio_hqp}"
 
 
+def _row(cells) -> str:
+    return "| " + " | ".join(cells) + " |"
+
+
 def steps_table(result: dict) -> str:
     """Every candidate's step: median, p10–p90, and its ratio to each peer."""
     peers = _peers(result)
-    lines = ["| candidate | median | p10–p90 | " + " | ".join(f"÷ {p.split()[0]}" for p in peers) + " |",
-             "|---|---|---|" + "---|" * len(peers)]
+    lines = [_row(["candidate", "median", "p10–p90 (µs)", *(f"÷ {p.split()[0]}" for p in peers)]),
+             _row(["---"] * (3 + len(peers)))]
     for label, r in result["steps"].items():
         name = f"{label}: {_versions(r)}" if label in peers else label
-        lines.append(f"| {name} | {_us(r['median_us'])} | {r['p10_us']:.1f}–{r['p90_us']:.1f} | "
-                     + " | ".join(f"{r[f'ratio_to {p}']:.2f}" for p in peers) + " |")
+        lines.append(_row([name, _us(r["median_us"]), f"{r['p10_us']:.1f}–{r['p90_us']:.1f}",
+                           *(f"{r[f'ratio_to {p}']:.2f}" for p in peers)]))
     return "\n".join(lines)
 
 

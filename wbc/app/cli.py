@@ -560,7 +560,7 @@ def _bench(args) -> int:
     result["runs"] = bench.runs(args.runs)
     result["api"] = bench.api_costs(args.calls * args.rounds)
     result["per_step"] = bench.per_step(result["runs"], result["api"])
-    from .benchreport import blocks, markdown
+    from .benchreport import markdown
     from ..base.files import write_set
 
     out = Path(args.out)
@@ -572,22 +572,9 @@ def _bench(args) -> int:
     if args.json:
         print(text)
         return 0
-    from rich.console import Console
-    from rich.table import Table
-
-    peers = [k for k in result["steps"] if not k.startswith("wbc")]
-    table = Table(title=f"wbc bench: medians over {args.rounds} alternating rounds of {args.calls} calls")
-    for col in ["candidate", "median µs", "p10–p90 µs", *[f"÷ {p.split()[0]}" for p in peers]]:
-        table.add_column(col, justify="left" if col == "candidate" else "right")
-    for label, r in result["steps"].items():
-        table.add_row(label, f"{r['median_us']:.1f}", f"{r['p10_us']:.1f}–{r['p90_us']:.1f}",
-                      *[f"{r[f'ratio_to {p}']:.2f}" for p in peers])
-    console = Console(width=None if sys.stdout.isatty() else 140)
-    console.print(table)
-    for name, block in blocks(result).items():
-        if name != "steps":
-            console.print(block, markup=False, highlight=False)
-    console.print(f"wrote {', '.join(str(out / f) for f in files)}")
+    print(f"medians over {args.rounds} alternating rounds of {args.calls} calls\n")
+    print(markdown(result))
+    print(f"wrote {', '.join(str(out / f) for f in files)}")
     return 0
 
 
