@@ -43,8 +43,13 @@ def sway(scenario: str = "sway_horizontal", plant: str = "kinematic", robot: str
 
 @functools.cache
 def _sway(scenario: str, plant: str, robot: str | None, solver: str) -> dict:
+    from wbc.lab.sim import RunStopped
+
     sc = load_scenario(scenario).with_plant(plant)
-    return wbc.summarize(wbc.run(wbc.load_robot(robot or sc.robot), sc, solver))
+    try:
+        return wbc.summarize(wbc.run(wbc.load_robot(robot or sc.robot), sc, solver))
+    except RunStopped as stopped:   # a fall, say: the summary of the steps it made
+        return wbc.summarize(stopped.result)
 
 
 def plants_row(robot: str) -> str:
@@ -424,3 +429,47 @@ def test_the_readmes_prose_figures_are_their_runs():
     travel = np.abs(com - com[0]).max(axis=0)   # forward, sideways
     shown = f"the centre of mass moves\n{1e2 * travel[0]:.1f} cm forward and {1e2 * travel[1]:.1f} cm sideways"
     assert flat(shown) in flat(MEASUREMENTS), shown
+
+
+@pytest.mark.slow
+def test_the_cross_check_figures_are_wbc_compare():
+    """`wbc compare`'s lockstep and free-run differences on the default sway and on sway_limits
+    (its bounds dropped for the closed form: every one is inactive there)."""
+    from wbc.app.compare import compare
+
+    robot = wbc.load_robot("titan8")
+    sway_ = compare(robot, load_scenario("sway_horizontal")).summary
+    limits = compare(robot, load_scenario("sway_limits"), ignore_inequalities=True).summary
+    shown = [f"lockstep max |u_analytic − u_hqp| = {sway_['lockstep_u_diff_max_rad_s']:.1e} rad/s on `sway_horizontal`",
+             f"and {limits['lockstep_u_diff_max_rad_s']:.1e} rad/s on\n`sway_limits` (every bound inactive",
+             f"free runs\ndiffer by {sway_['trajectory_joint_diff_max_rad']:.1e} / {limits['trajectory_joint_diff_max_rad']:.1e} "
+             "rad in the joints",
+             f"Fixed feet against distances in lockstep: {sway_['fixed_vs_distance_u_diff_max_rad_s']:.1e} rad/s"]
+    for text in shown:
+        assert flat(text) in flat(MEASUREMENTS), text
+
+
+@pytest.mark.slow
+def test_the_mujoco_tables_rows_of_several_runs_are_their_runs():
+    """The rows of the shipped scenarios on MuJoCo that carry several runs: sway_noisy by both
+    solvers, the four fed-forward sways, the miscalibrated rig's fixed model by both solvers."""
+    row = page_row(MEASUREMENTS, "scenario | peak ratio kinematic → MuJoCo", "`sway_noisy`")
+    k, m = [sway("sway_noisy", solver=s) for s in ("analytic", "hqp")], [sway("sway_noisy", "mujoco", solver=s)
+                                                                       for s in ("analytic", "hqp")]
+    assert row.startswith(f"| `sway_noisy` | {k[0]['peak_ratio']:.4f} / {k[1]['peak_ratio']:.4f} → "
+                          f"{m[0]['peak_ratio']:.4f} / {m[1]['peak_ratio']:.4f} | {1e3 * m[0]['stance_error_max_m']:.2f} / "
+                          f"{1e3 * m[0]['foot_slip_max_m']:.2f} mm | {m[0]['friction_cone_max']:.2f} | passed |"), row
+    names = ("sway_feedforward", "sway_vertical_feedforward", "yaw_rotation_feedforward", "sway_noisy_feedforward")
+    k, m = [sway(n) for n in names], [sway(n, "mujoco") for n in names]
+    row = page_row(MEASUREMENTS, "scenario | peak ratio kinematic → MuJoCo", "the `_feedforward` sways")
+    stance, slip = (max(1e3 * s[key] for s in m) for key in ("stance_error_max_m", "foot_slip_max_m"))
+    ratios = [", ".join(f"{s['peak_ratio']:.4f}" for s in runs) for runs in (k, m)]
+    assert row == (f"| the `_feedforward` sways (horizontal, vertical, yaw, noisy) | {ratios[0]} → {ratios[1]} | "
+                   f"≤ {stance:.2f} / {slip:.2f} mm | "
+                   f"{max(s['friction_cone_max'] for s in m):.2f} | "
+                   f"{'passed' if all(s['verdict']['passed'] for s in m) else 'failed'} |"), row
+    k, m = [sway("sway_miscalibrated", solver=s) for s in ("analytic", "hqp")], [
+        sway("sway_miscalibrated", "mujoco", solver=s) for s in ("analytic", "hqp")]
+    row = page_row(MEASUREMENTS, "scenario | peak ratio kinematic → MuJoCo", "`sway_miscalibrated`")
+    assert (f"| {k[0]['peak_ratio']:.4f} / {k[1]['peak_ratio']:.4f} → {m[0]['peak_ratio']:.4f} / "
+            f"{m[1]['peak_ratio']:.4f} |") in row, row

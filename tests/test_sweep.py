@@ -521,6 +521,24 @@ plants = ["mujoco"]
     assert (tmp_path / "f" / "sweep.png").read_bytes()[:4] == b"\x89PNG"
 
 
+def test_dasks_messages_after_the_cluster_has_closed_go_to_its_log(tmp_path):
+    """Dask's event loop outlives the cluster: a callback it runs after `wbc sweep` closed its
+    cluster (under load, a worker's connection reset during a Ctrl-C's teardown) still logs,
+    through tornado.application or distributed.client (which Dask's import gives handlers of
+    their own), and that goes to DIR/dask.log, not onto the screen (it printed a 40-line
+    traceback once). The command in a process of its own, its standard error as it is."""
+    out = tmp_path / "o"
+    code = ("import logging, sys\nfrom wbc.app.cli import main\nrc = main(sys.argv[1:])\n"
+            "for name in ('tornado.application', 'distributed.client', 'distributed.worker'):\n"
+            "    logging.getLogger(name).error('a straggler in %s', name)\nsys.exit(rc)")
+    done = subprocess.run([sys.executable, "-c", code, "sweep", str(sweep_file(tmp_path, SMALL)), "--workers", "1",
+                           "--out", str(out)], capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0 and "straggler" not in done.stderr, done.stderr
+    log = (out / "dask.log").read_text()
+    assert all(f"ERROR - a straggler in {n}" in log for n in ("tornado.application", "distributed.client",
+                                                               "distributed.worker")), log[-2000:]
+
+
 @pytest.mark.parametrize("when", ["starting", "running"])
 def test_ctrl_c_on_a_sweep_is_one_line_and_keeps_its_rows(tmp_path, when):
     """Ctrl-C as a terminal sends it, twice, to the sweep's whole process group (its workers

@@ -593,7 +593,7 @@ def _write_result(args, out: Path, stem: str, text: str, draw) -> bool:
 def _sweep(args) -> int:
     from ..base.files import check_output_folder
     from .plots import write_sweep
-    from .sweep import DASHBOARD, load_sweep, run_sweep
+    from .sweep import DASHBOARD, DASK_LOG, load_sweep, log_dask_to, run_sweep
 
     if args.workers is not None and not 1 <= args.workers <= 1024:
         raise InputError(f"--workers {args.workers}: expected 1 .. 1024 worker processes")
@@ -605,6 +605,8 @@ def _sweep(args) -> int:
     out = Path(args.out)
     check_output_folder(out)
     sweep = load_sweep(args.sweep)
+    out.mkdir(parents=True, exist_ok=True)
+    log_dask_to(out / DASK_LOG)   # to the command's end: Dask's loop outlives the cluster
     total = sweep.count
     label = f"sweep {Path(args.sweep).name}"
     with Progress(label, total) as tick:

@@ -396,6 +396,40 @@ def signals_deferred():
             signal.raise_signal(got[0])
 
 
+DASK_LOGGERS = ("distributed", "tornado", "asyncio", "bokeh")   # Dask's logging, and its event loop's under it
+DASK_FORMAT = "%(asctime)s - %(name)s - %(levelname)s - %(message)s"
+
+
+def _route_dask_logging(handler) -> list:
+    """Every logger of DASK_LOGGERS and under them into `handler` alone, Dask imported first
+    (its import gives some children, e.g. tornado.application, a standard-error handler of their
+    own that does not propagate): the tops get the handler, the children none and propagate to
+    them. Returns each touched logger with its (handlers, propagate) before."""
+    import logging
+
+    import distributed  # noqa: F401  (its logging set up now, not over ours later)
+
+    names = [n for n in logging.root.manager.loggerDict if n.split(".")[0] in DASK_LOGGERS and "." in n]
+    touched = []
+    for name in [*DASK_LOGGERS, *names]:
+        log = logging.getLogger(name)
+        touched.append((log, log.handlers, log.propagate))
+        log.handlers, log.propagate = ([handler], False) if name in DASK_LOGGERS else ([], True)
+    return touched
+
+
+def log_dask_to(path: Path) -> None:
+    """Dask's logging (DASK_LOGGERS) into `path` from now to the end of the process: for a
+    command, whose process ends with the sweep. Dask's event loop outlives the cluster it ran,
+    and a callback it runs after the cluster has closed (a worker's connection reset during the
+    teardown of a Ctrl-C) still logs: into the log, not onto the user's screen."""
+    import logging
+
+    handler = logging.FileHandler(path, delay=True)
+    handler.setFormatter(logging.Formatter(DASK_FORMAT))
+    _route_dask_logging(handler)
+
+
 @contextlib.contextmanager
 def dask_messages_to(path: Path):
     """Dask's own messages into `path` (DIR/dask.log) while the block runs: its logging in this
@@ -406,13 +440,10 @@ def dask_messages_to(path: Path):
     that belong in a log, not on the user's screen)."""
     import logging
 
-    loggers = [logging.getLogger(name) for name in ("distributed", "tornado", "asyncio")]
     with open(path, "a", buffering=1) as fh:
         handler = logging.StreamHandler(fh)
-        handler.setFormatter(logging.Formatter("%(asctime)s - %(name)s - %(levelname)s - %(message)s"))
-        kept = [(log.handlers, log.propagate) for log in loggers]
-        for log in loggers:
-            log.handlers, log.propagate = [handler], False
+        handler.setFormatter(logging.Formatter(DASK_FORMAT))
+        touched = _route_dask_logging(handler)
         saved = os.dup(2)
         os.dup2(fh.fileno(), 2)
         restored = False
@@ -427,7 +458,7 @@ def dask_messages_to(path: Path):
             yield restore
         finally:
             restore()
-            for log, (handlers, propagate) in zip(loggers, kept):
+            for log, handlers, propagate in touched:
                 log.handlers, log.propagate = handlers, propagate
 
 
