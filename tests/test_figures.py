@@ -2,7 +2,8 @@
 computed again here and must appear on their page as the page writes it: a figure that moves
 fails this test until its page says the new value. The bench's (timings) are held against the
 stored output of `wbc bench --out docs/figures`, dated: every block of its report on its page,
-and no time on either page that is not in one of them.
+and no step time (µs) on either page that is not in one of them; the rendered runs' against
+their stored outputs in docs/figures/rendered.
 """
 
 from __future__ import annotations
