@@ -342,6 +342,7 @@ ARM_PERIODS = {"10 ms (shipped)": "0.01", "2 ms": "0.002", "1 ms": "0.001"}
 NO_COLLISION = {"arm_obstacle": ('["limits", "speed", "collision"]', '["limits", "speed"]'),
                 "crouch_rock": ('["speed", "collision"]', '["speed"]'),
                 "quadruped_arm_reach": ('["speed", "collision"]', '["speed"]')}
+NO_COM = ('[["feet"], ["com"], ["reach"], ["rest"]]', '[["feet"], ["reach"], ["rest"]]')   # humanoid_reach less its CoM level
 
 
 def arm_run(period: str, xi: str) -> dict:
@@ -400,7 +401,7 @@ def test_the_wrist_sway_table_is_its_runs():
 def test_the_humanoids_figures_are_its_runs():
     """humanoid_reach's start, its fixed feet at the end, and the run without its CoM level."""
     s = task("humanoid_reach").summary()
-    alone = task_variant("humanoid_reach", ('[["feet"], ["com"], ["reach"], ["rest"]]', '[["feet"], ["reach"], ["rest"]]'))
+    alone = task_variant("humanoid_reach", NO_COM)
     shown = [f"the right hand from {s['initial_error']['reach']:.2f} m away",
              f"the fixed-feet error\n{s['final_error']['feet']:.1e} m at the end".replace("e-0", "e-"),
              f"without the CoM level the hand gets there too ({1e3 * alone['final_error']['reach']:.2f} mm)"]
@@ -414,7 +415,7 @@ def test_the_readmes_prose_figures_are_their_runs():
     the humanoid without its CoM level, the wrist sway's stance, arm_obstacle without its
     collision task and under the closed form that ignores it."""
     s, wrist = sway(), sway("wrist_sway")
-    alone = task_variant_run("humanoid_reach", ('[["feet"], ["com"], ["reach"], ["rest"]]', '[["feet"], ["reach"], ["rest"]]'))
+    alone = task_variant_run("humanoid_reach", NO_COM)
     data = alone.robot.model.createData()
     com = np.array([pin.centerOfMass(alone.robot.model, data, q)[:2] for q in alone.q])
     sc = load_any_scenario("arm_obstacle")
